@@ -1,0 +1,39 @@
+#pragma once
+// Accuracy the 7-Scenes way: % of frames within 5 cm and 5 degrees (and 2/2, 10/10), median errors.
+// A frame without a pose counts as wrong, with infinite error in the medians.
+#include <string>
+#include <vector>
+
+#include "btrf/relocalizer.h"
+
+namespace btrf {
+
+struct FrameEvaluation {
+  std::string name;
+  bool success = false;
+  std::string failure_reason;
+  double translation_cm = 0.0;  // infinite when there is no pose
+  double rotation_deg = 0.0;
+  int inliers = 0;
+  double inlier_ratio = 0.0;
+  StageTimings timings;
+};
+
+struct EvaluationSummary {
+  int frames = 0;
+  int frames_without_pose = 0;
+  double pct_5cm_5deg = 0.0;
+  double pct_2cm_2deg = 0.0;
+  double pct_10cm_10deg = 0.0;
+  double median_translation_cm = 0.0;
+  double median_rotation_deg = 0.0;
+  StageTimings median_timings;  // per-stage medians; total_ms is the median time per frame
+};
+
+// Evaluates one relocalization against the frame's ground truth (rotations projected onto SO(3)).
+FrameEvaluation evaluateFrame(const RgbdFrame& frame, const RelocalizationResult& result);
+EvaluationSummary summarize(const std::vector<FrameEvaluation>& frames);
+double percentWithin(const std::vector<FrameEvaluation>& frames, double cm, double deg);
+double median(std::vector<double> values);
+
+}  // namespace btrf

@@ -1,0 +1,64 @@
+#pragma once
+// The regression forest and its prediction with backtracking (Meng et al. 2017, Algorithm 1).
+#include <cstdint>
+#include <vector>
+
+#include <Eigen/Core>
+#include <opencv2/core.hpp>
+
+#include "btrf/forest/features.h"
+#include "btrf/forest/training_options.h"
+#include "btrf/forest/tree.h"
+#include "btrf/geometry/camera.h"
+
+namespace btrf {
+
+struct PredictionOptions {
+  int max_leaves = 16;       // N_max: leaves examined per tree (1 = plain greedy descent)
+  float offset_scale = 1.f;  // multiplies the feature offsets: f_query / f_train when the focal lengths differ
+  int threads = 0;           // 0: all (OpenMP default)
+  void validate() const;
+};
+
+// One tree's answer for one pixel: the examined leaf whose descriptor is nearest the query's.
+struct TreePrediction {
+  Eigen::Vector3f point = Eigen::Vector3f::Zero();
+  float distance = 0.f;  // L2 distance between the leaf's and the query's descriptors (0 when N_max = 1)
+  int32_t leaf = -1;
+};
+
+struct PredictionStats {
+  double descriptor_ms = 0.0;
+  double forest_ms = 0.0;
+  int64_t leaves_examined = 0;
+};
+
+class Forest {
+ public:
+  Forest() = default;
+  Forest(std::vector<Tree> trees, TrainingOptions options, CameraModel camera)
+      : trees_(std::move(trees)), options_(std::move(options)), camera_(camera) {}
+
+  const std::vector<Tree>& trees() const { return trees_; }
+  const TrainingOptions& trainingOptions() const { return options_; }
+  const CameraModel& camera() const { return camera_; }
+  size_t numTrees() const { return trees_.size(); }
+
+  // Predicts for every pixel each tree's winner: out[i * numTrees() + t]. The colour image is 8-bit BGR
+  // (the training convention). Pixels must lie inside the image with a valid positive depth.
+  void predict(const cv::Mat& color, const std::vector<PixelSample>& pixels, const PredictionOptions& options,
+               std::vector<TreePrediction>* out, PredictionStats* stats = nullptr) const;
+
+  // One tree, one pixel: Algorithm 1. query may be null when max_leaves == 1. Returns the number of
+  // leaves examined. Unexplored branches met in every traversal (not only the first path) are queued
+  // by |f(p) - threshold|.
+  int predictTree(const Tree& tree, const cv::Mat& color, const PixelSample& p, float inv_depth,
+                  const float* query, int max_leaves, TreePrediction* out) const;
+
+ private:
+  std::vector<Tree> trees_;
+  TrainingOptions options_;
+  CameraModel camera_;
+};
+
+}  // namespace btrf

@@ -1,0 +1,31 @@
+#pragma once
+// The model file: binary, little-endian.
+//   bytes 0-7   magic "BTRFMODL"
+//   bytes 8-11  format version (uint32, currently 1)
+//   bytes 12-15 reserved (0)
+//   bytes 16-23 payload size in bytes (uint64)
+//   payload     training options, camera model, trees (nodes, leaves, leaf descriptors)
+//   last 8      FNV-1a 64-bit checksum of the payload
+// Every count is checked against the bytes left before anything is allocated; a truncated, corrupted or
+// future-version file is rejected with a btrf::Error that says which.
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "btrf/forest/forest.h"
+
+namespace btrf {
+
+constexpr uint32_t kModelFormatVersion = 1;
+
+std::vector<uint8_t> serializeForest(const Forest& forest);
+Forest deserializeForest(const std::vector<uint8_t>& bytes, const std::string& source = "model");
+
+// Writes atomically (a temporary file beside the target, then rename): a failed write leaves any existing
+// file untouched. Throws btrf::Error.
+void saveForest(const Forest& forest, const std::string& path);
+Forest loadForest(const std::string& path);
+
+uint64_t fnv1a64(const uint8_t* data, size_t size);
+
+}  // namespace btrf

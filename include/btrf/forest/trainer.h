@@ -1,0 +1,50 @@
+#pragma once
+// Forest training (Meng et al. 2017, sec. III-B): per node, random candidate features and thresholds; the
+// sample-balance objective |L - R| / (L + R) at depth < L_max, the spatial-variance objective
+// sum_d |S_d| / |S| V(S_d) below; leaves keep the mean scene coordinate and the mean WHT descriptor.
+#include <cstdint>
+#include <functional>
+#include <string>
+#include <vector>
+
+#include "btrf/forest/forest.h"
+#include "btrf/forest/training_options.h"
+#include "btrf/frame.h"
+
+namespace btrf {
+
+struct TrainingProgress {
+  int tree = 0;           // tree being trained (0-based)
+  int num_trees = 0;
+  int depth = 0;          // level just finished
+  int64_t nodes = 0;      // nodes of this tree so far
+  int64_t samples = 0;    // samples of this tree
+  double seconds = 0.0;   // since training started
+  std::string stage;      // "sampling", "level", "leaves", "done"
+};
+using ProgressCallback = std::function<void(const TrainingProgress&)>;
+
+struct TrainingSummary {
+  double seconds = 0.0;
+  int64_t samples = 0;  // over all trees
+  int64_t nodes = 0;
+  int64_t leaves = 0;
+  int max_depth = 0;
+};
+
+// Objectives on label sums, exposed for tests. Both take the counts and label statistics of the two sides:
+// sum = sum of labels, sq = sum of squared norms of labels.
+double balanceObjective(int64_t left, int64_t right);
+double varianceObjective(int64_t left, const Eigen::Vector3d& left_sum, double left_sq, int64_t right,
+                         const Eigen::Vector3d& right_sum, double right_sq);
+
+// Trains a forest on frames with colour, depth and ground-truth pose (frames without pose or depth throw
+// btrf::Error). The camera of the first frame is stored in the forest. The same frames, options and seed
+// give the same forest whatever the thread count. progress, when set, is called from the calling thread.
+Forest trainForest(const std::vector<RgbdFrame>& frames, const TrainingOptions& options,
+                   const ProgressCallback& progress = {}, TrainingSummary* summary = nullptr);
+
+// A deterministic 64-bit mix (splitmix64), used to derive per-tree and per-node seeds.
+uint64_t mixSeed(uint64_t x);
+
+}  // namespace btrf

@@ -1,0 +1,46 @@
+#pragma once
+// The RGB-D estimator for preemptive RANSAC: each pixel has a camera point (from depth) and one predicted
+// scene coordinate per tree; a pixel is an inlier when its nearest prediction lies within the threshold of
+// the transformed camera point (Shotton et al. 2013).
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "btrf/geometry/pose.h"
+
+namespace btrf {
+
+struct KabschEstimatorOptions {
+  double inlier_threshold_m = 0.1;
+  double rigidity_tolerance_m = 0.05;  // |camera distance - world distance| allowed per sample pair
+  double min_sample_spread_m = 0.02;   // sampled camera points closer than this are degenerate
+  void validate() const;
+};
+
+class KabschEstimator {
+ public:
+  using Model = Pose;  // world_from_camera
+  static constexpr int kSampleSize = 3;
+
+  // camera_points: N points; world_points: N * per_pixel predictions, pixel-major.
+  KabschEstimator(const std::vector<Eigen::Vector3f>& camera_points, const std::vector<Eigen::Vector3f>& world_points,
+                  int per_pixel, const KabschEstimatorOptions& options);
+
+  size_t numSampleable() const { return world_.size(); }
+  size_t numData() const { return camera_.size(); }
+  bool solveMinimal(const size_t* sample, Model* model) const;
+  bool isInlier(const Model& model, size_t i) const { return residual2(model, i) < threshold2_; }
+  bool refit(const std::vector<size_t>& inliers, Model* model) const;
+
+  // Squared distance from the transformed camera point to its nearest prediction; `which` gets its index.
+  float residual2(const Model& model, size_t i, int* which = nullptr) const;
+
+ private:
+  const std::vector<Eigen::Vector3f>& camera_;
+  const std::vector<Eigen::Vector3f>& world_;
+  int per_pixel_;
+  KabschEstimatorOptions options_;
+  float threshold2_;
+};
+
+}  // namespace btrf

@@ -1,0 +1,153 @@
+#pragma once
+// Preemptive RANSAC (Nister 2005) in the scheme of Shotton et al. 2013: K hypotheses from minimal samples,
+// scored on successive batches of data, the worse half dropped each round, survivors refit on the inliers
+// seen so far; the winner is refined on all its inliers. One driver for every estimator.
+//
+// Estimator concept:
+//   using Model = ...;
+//   static constexpr int kSampleSize;                       // correspondences per minimal sample
+//   size_t numSampleable() const;                           // correspondences minimal samples draw from
+//   size_t numData() const;                                 // data items hypotheses are scored on
+//   bool solveMinimal(const size_t* sample, Model* model) const;  // false: degenerate sample
+//   bool isInlier(const Model& model, size_t data) const;
+//   bool refit(const std::vector<size_t>& inlier_data, Model* model) const;  // false: keep the model
+#include <algorithm>
+#include <chrono>
+#include <cstdint>
+#include <numeric>
+#include <random>
+#include <string>
+#include <vector>
+
+#include <omp.h>
+
+#include "btrf/error.h"
+
+namespace btrf {
+
+struct PreemptiveRansacOptions {
+  int num_hypotheses = 1024;       // K
+  int batch_size = 500;            // data items added to the score each round
+  int max_attempts_factor = 20;    // at most K * factor minimal samples are drawn
+  int refine_iterations = 5;       // final refinement: re-collect inliers on all data and refit
+  uint64_t seed = 42;
+  int threads = 0;                 // 0: all; the result does not depend on it
+  void validate() const {
+    if (num_hypotheses < 1) throw Error("num_hypotheses must be >= 1");
+    if (batch_size < 1) throw Error("batch_size must be >= 1");
+    if (max_attempts_factor < 1) throw Error("max_attempts_factor must be >= 1");
+    if (refine_iterations < 0) throw Error("refine_iterations must be >= 0");
+    if (threads < 0) throw Error("threads must be >= 0");
+  }
+};
+
+template <typename Model>
+struct PreemptiveRansacResult {
+  bool success = false;
+  std::string failure_reason;
+  Model model{};
+  std::vector<size_t> inliers;  // data indices, after the final refinement
+  int hypotheses = 0;           // valid hypotheses generated
+  int sample_attempts = 0;
+  int rounds = 0;
+  double hypothesis_ms = 0.0;   // generation + preemptive rounds
+  double refine_ms = 0.0;       // final refinement
+};
+
+template <typename Estimator>
+PreemptiveRansacResult<typename Estimator::Model> preemptiveRansac(const Estimator& est,
+                                                                   const PreemptiveRansacOptions& options) {
+  using Model = typename Estimator::Model;
+  options.validate();
+  PreemptiveRansacResult<Model> result;
+  const auto t0 = std::chrono::steady_clock::now();
+  auto ms = [](std::chrono::steady_clock::time_point a) {
+    return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - a).count();
+  };
+  const int threads = options.threads > 0 ? options.threads : omp_get_max_threads();
+  const size_t n_sample = est.numSampleable();
+  const size_t n_data = est.numData();
+  if (n_sample < static_cast<size_t>(Estimator::kSampleSize) || n_data == 0) {
+    result.failure_reason = "too few correspondences for a minimal sample";
+    return result;
+  }
+  std::mt19937_64 rng(options.seed);
+  std::uniform_int_distribution<size_t> pick(0, n_sample - 1);
+
+  // Samples are drawn sequentially (deterministic); minimal solves run in parallel in chunks.
+  std::vector<Model> hyps;
+  const long max_attempts = static_cast<long>(options.num_hypotheses) * options.max_attempts_factor;
+  long attempts = 0;
+  while (static_cast<int>(hyps.size()) < options.num_hypotheses && attempts < max_attempts) {
+    const long chunk = std::min<long>(options.num_hypotheses - static_cast<long>(hyps.size()), max_attempts - attempts);
+    std::vector<size_t> samples(static_cast<size_t>(chunk) * Estimator::kSampleSize);
+    for (size_t& s : samples) s = pick(rng);
+    std::vector<Model> models(chunk);
+    std::vector<char> ok(chunk, 0);
+#pragma omp parallel for schedule(static) num_threads(threads)
+    for (long k = 0; k < chunk; ++k) ok[k] = est.solveMinimal(samples.data() + k * Estimator::kSampleSize, &models[k]);
+    for (long k = 0; k < chunk; ++k)
+      if (ok[k]) hyps.push_back(models[k]);
+    attempts += chunk;
+  }
+  result.sample_attempts = static_cast<int>(attempts);
+  result.hypotheses = static_cast<int>(hyps.size());
+  if (hyps.empty()) {
+    result.failure_reason = "no valid hypothesis: every minimal sample was degenerate or not rigid";
+    result.hypothesis_ms = ms(t0);
+    return result;
+  }
+
+  std::vector<size_t> order(n_data);
+  std::iota(order.begin(), order.end(), size_t{0});
+  std::shuffle(order.begin(), order.end(), rng);
+  std::vector<int> score(hyps.size(), 0);
+  std::vector<std::vector<size_t>> inliers(hyps.size());
+  std::vector<int> active(hyps.size());
+  std::iota(active.begin(), active.end(), 0);
+  size_t pos = 0;
+  while (active.size() > 1 && pos < n_data) {
+    const size_t end = std::min(n_data, pos + static_cast<size_t>(options.batch_size));
+#pragma omp parallel for schedule(dynamic, 4) num_threads(threads)
+    for (long a = 0; a < static_cast<long>(active.size()); ++a) {
+      const int h = active[a];
+      for (size_t i = pos; i < end; ++i) {
+        if (est.isInlier(hyps[h], order[i])) {
+          ++score[h];
+          inliers[h].push_back(order[i]);
+        }
+      }
+    }
+    pos = end;
+    ++result.rounds;
+    std::stable_sort(active.begin(), active.end(), [&](int a, int b) { return score[a] > score[b]; });
+    active.resize((active.size() + 1) / 2);
+#pragma omp parallel for schedule(dynamic, 1) num_threads(threads)
+    for (long a = 0; a < static_cast<long>(active.size()); ++a) est.refit(inliers[active[a]], &hyps[active[a]]);
+  }
+  if (active.size() > 1)  // data exhausted: the best score wins
+    std::stable_sort(active.begin(), active.end(), [&](int a, int b) { return score[a] > score[b]; });
+  result.model = hyps[active.front()];
+  result.hypothesis_ms = ms(t0);
+
+  const auto t1 = std::chrono::steady_clock::now();
+  std::vector<size_t> all;
+  for (int it = 0; it <= options.refine_iterations; ++it) {
+    std::vector<char> in(n_data, 0);
+#pragma omp parallel for schedule(static) num_threads(threads)
+    for (long i = 0; i < static_cast<long>(n_data); ++i) in[i] = est.isInlier(result.model, static_cast<size_t>(i));
+    std::vector<size_t> now;
+    for (size_t i = 0; i < n_data; ++i)
+      if (in[i]) now.push_back(i);
+    const bool stable = now == all;
+    all.swap(now);
+    if (stable || it == options.refine_iterations) break;
+    if (!est.refit(all, &result.model)) break;
+  }
+  result.inliers = std::move(all);
+  result.refine_ms = ms(t1);
+  result.success = true;
+  return result;
+}
+
+}  // namespace btrf

@@ -1,0 +1,71 @@
+#pragma once
+// The facade: an RGB-D frame in, a camera pose with its quality out.
+#include <memory>
+#include <string>
+
+#include <Eigen/Core>
+
+#include "btrf/forest/forest.h"
+#include "btrf/frame.h"
+#include "btrf/geometry/pose.h"
+#include "btrf/ransac/kabsch_estimator.h"
+#include "btrf/ransac/preemptive_ransac.h"
+
+namespace btrf {
+
+struct RelocalizerOptions {
+  int num_pixels = 5000;        // query pixels with valid depth per frame
+  PredictionOptions prediction; // N_max etc.; offset_scale is set from the frame's focal length
+  PreemptiveRansacOptions ransac;
+  KabschEstimatorOptions kabsch;
+  int min_inliers = 30;         // fewer final inliers is a failure
+  double min_inlier_ratio = 0.0;
+  uint64_t seed = 7;            // pixel sampling (the same frame gives the same pose)
+  int threads = 0;              // 0: all; applies to prediction and RANSAC
+  void validate() const;
+};
+
+struct StageTimings {
+  double prepare_ms = 0.0;      // depth checks, pixel sampling, camera points
+  double descriptor_ms = 0.0;   // WHT descriptors of the query pixels
+  double forest_ms = 0.0;       // descent + backtracking
+  double ransac_ms = 0.0;       // hypotheses + preemptive rounds
+  double refine_ms = 0.0;       // final refinement on all inliers
+  double total_ms = 0.0;
+};
+
+struct RelocalizationResult {
+  bool success = false;
+  std::string failure_reason;
+  Pose world_from_camera = Pose::Identity();
+  // 6x6 covariance of the pose, order x, y, z, rot x, rot y, rot z (REP-103), a perturbation on the world
+  // side: sigma^2 (J^T J)^-1 from the final Kabsch refinement, sigma^2 the residual variance of the inliers.
+  Eigen::Matrix<double, 6, 6> covariance = Eigen::Matrix<double, 6, 6>::Identity();
+  int correspondences = 0;      // query pixels used
+  int inliers = 0;
+  double inlier_ratio = 0.0;
+  double mean_inlier_error_m = 0.0;
+  int hypotheses = 0;
+  int64_t leaves_examined = 0;
+  StageTimings timings;
+};
+
+class Relocalizer {
+ public:
+  Relocalizer(std::shared_ptr<const Forest> forest, const RelocalizerOptions& options);
+  // Never throws on bad data: an invalid frame (wrong types, mismatched sizes, no valid depth) is a failure
+  // with its reason.
+  RelocalizationResult relocalize(const RgbdFrame& frame) const;
+  const RelocalizerOptions& options() const { return options_; }
+  const Forest& forest() const { return *forest_; }
+
+ private:
+  std::shared_ptr<const Forest> forest_;
+  RelocalizerOptions options_;
+};
+
+// Covariance of a world_from_camera pose fitted to point pairs (see RelocalizationResult::covariance).
+Eigen::Matrix<double, 6, 6> rigidPoseCovariance(const Pose& world_from_camera, const Eigen::Matrix3Xd& camera_points,
+                                                const Eigen::Matrix3Xd& world_points);
+
+}  // namespace btrf

@@ -1,0 +1,37 @@
+<?xml version="1.0"?>
+<package format="3">
+  <name>btrf_relocalization</name>
+  <version>0.1.0</version>
+  <description>
+    Camera relocalization from a single RGB-D frame with backtracking regression forests
+    (Meng et al., IROS 2017): a ROS-free core library, command-line tools to train and evaluate,
+    and a ROS nodelet.
+  </description>
+  <maintainer email="btrf@example.org">btrf_relocalization developers</maintainer>
+  <license>BSD-3-Clause</license>
+
+  <buildtool_depend>catkin</buildtool_depend>
+
+  <depend>eigen</depend>
+  <depend>libopencv-dev</depend>
+  <depend>roscpp</depend>
+  <depend>nodelet</depend>
+  <depend>pluginlib</depend>
+  <depend>message_filters</depend>
+  <depend>image_transport</depend>
+  <depend>cv_bridge</depend>
+  <depend>tf2_ros</depend>
+  <depend>tf2_geometry_msgs</depend>
+  <depend>tf2_eigen</depend>
+  <depend>diagnostic_updater</depend>
+  <depend>std_msgs</depend>
+  <depend>std_srvs</depend>
+  <depend>geometry_msgs</depend>
+  <depend>sensor_msgs</depend>
+  <depend>rosbag</depend>
+  <build_depend>message_generation</build_depend>
+  <exec_depend>message_runtime</exec_depend>
+
+  <test_depend>gtest</test_depend>
+  <test_depend>rostest</test_depend>
+</package>

@@ -1,0 +1,38 @@
+#!/usr/bin/env bash
+# Installs every Debian package that the build, the tests and the demo of btrf_relocalization need.
+# Idempotent: on a complete system it only checks (about a second). Run as root (or with sudo).
+set -euo pipefail
+
+PACKAGES=(
+  # build
+  build-essential cmake pkg-config
+  # core library
+  libeigen3-dev libopencv-dev
+  # ROS 1 (Debian's own packages)
+  catkin ros-message-generation ros-message-runtime libroscpp-dev libnodeletlib-dev libnodeletlib-tools
+  pluginlib-dev libmessage-filters-dev libcv-bridge-dev libimage-transport-dev libtf2-ros-dev
+  libtf2-geometry-msgs-dev libtf2-eigen-dev libdiagnostic-updater-dev
+  ros-geometry-msgs ros-std-msgs ros-sensor-msgs ros-std-srvs librosbag-dev python3-rosbag
+  # tests
+  libgtest-dev googletest librostest-dev python3-rostest
+)
+
+missing=()
+for p in "${PACKAGES[@]}"; do
+  if ! dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed"; then
+    missing+=("$p")
+  fi
+done
+
+if [ ${#missing[@]} -eq 0 ]; then
+  echo "install_deps: all ${#PACKAGES[@]} packages present"
+  exit 0
+fi
+
+SUDO=""
+if [ "$(id -u)" -ne 0 ]; then SUDO="sudo"; fi
+echo "install_deps: installing ${#missing[@]} packages: ${missing[*]}"
+export DEBIAN_FRONTEND=noninteractive
+$SUDO apt-get update -qq
+$SUDO apt-get install -y -qq --no-install-recommends "${missing[@]}" >/dev/null
+echo "install_deps: done"

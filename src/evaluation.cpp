@@ -1,0 +1,68 @@
+#include "btrf/evaluation.h"
+
+#include <algorithm>
+#include <limits>
+
+namespace btrf {
+
+FrameEvaluation evaluateFrame(const RgbdFrame& frame, const RelocalizationResult& result) {
+  FrameEvaluation e;
+  e.name = frame.name;
+  e.success = result.success;
+  e.failure_reason = result.failure_reason;
+  e.inliers = result.inliers;
+  e.inlier_ratio = result.inlier_ratio;
+  e.timings = result.timings;
+  if (result.success && frame.has_pose) {
+    const PoseError err = poseError(result.world_from_camera.matrix(), frame.world_from_camera);
+    e.translation_cm = err.translation_m * 100.0;
+    e.rotation_deg = err.rotation_deg;
+  } else {
+    e.translation_cm = e.rotation_deg = std::numeric_limits<double>::infinity();
+  }
+  return e;
+}
+
+double median(std::vector<double> values) {
+  if (values.empty()) return 0.0;
+  const size_t mid = values.size() / 2;
+  std::nth_element(values.begin(), values.begin() + mid, values.end());
+  if (values.size() % 2) return values[mid];
+  const double hi = values[mid];
+  const double lo = *std::max_element(values.begin(), values.begin() + mid);
+  return 0.5 * (lo + hi);
+}
+
+double percentWithin(const std::vector<FrameEvaluation>& frames, double cm, double deg) {
+  if (frames.empty()) return 0.0;
+  const auto n = std::count_if(frames.begin(), frames.end(), [&](const FrameEvaluation& f) {
+    return f.success && f.translation_cm <= cm && f.rotation_deg <= deg;
+  });
+  return 100.0 * static_cast<double>(n) / static_cast<double>(frames.size());
+}
+
+EvaluationSummary summarize(const std::vector<FrameEvaluation>& frames) {
+  EvaluationSummary s;
+  s.frames = static_cast<int>(frames.size());
+  std::vector<double> t, r, prep, desc, forest, ransac, refine, total;
+  for (const FrameEvaluation& f : frames) {
+    if (!f.success) ++s.frames_without_pose;
+    t.push_back(f.translation_cm);
+    r.push_back(f.rotation_deg);
+    prep.push_back(f.timings.prepare_ms);
+    desc.push_back(f.timings.descriptor_ms);
+    forest.push_back(f.timings.forest_ms);
+    ransac.push_back(f.timings.ransac_ms);
+    refine.push_back(f.timings.refine_ms);
+    total.push_back(f.timings.total_ms);
+  }
+  s.pct_5cm_5deg = percentWithin(frames, 5.0, 5.0);
+  s.pct_2cm_2deg = percentWithin(frames, 2.0, 2.0);
+  s.pct_10cm_10deg = percentWithin(frames, 10.0, 10.0);
+  s.median_translation_cm = median(t);
+  s.median_rotation_deg = median(r);
+  s.median_timings = {median(prep), median(desc), median(forest), median(ransac), median(refine), median(total)};
+  return s;
+}
+
+}  // namespace btrf

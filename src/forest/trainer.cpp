@@ -1,0 +1,328 @@
+#include "btrf/forest/trainer.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <limits>
+#include <random>
+
+#include <omp.h>
+
+#include "btrf/error.h"
+#include "btrf/geometry/depth.h"
+
+namespace btrf {
+namespace {
+
+struct Sample {
+  uint32_t frame = 0;
+  PixelSample pixel;
+  Eigen::Vector3f label = Eigen::Vector3f::Zero();
+};
+
+struct NodeTask {
+  int32_t node = 0;
+  uint32_t begin = 0;
+  uint32_t end = 0;
+  int depth = 0;
+};
+
+struct Split {
+  bool valid = false;
+  double objective = std::numeric_limits<double>::infinity();
+  PixelFeature feature;
+  float threshold = 0.f;
+};
+
+struct Candidate {
+  PixelFeature feature;
+  std::vector<uint32_t> threshold_positions;
+};
+
+// Label statistics of one side of a split.
+struct Stats {
+  int64_t n = 0;
+  Eigen::Vector3d sum = Eigen::Vector3d::Zero();
+  double sq = 0.0;
+  void add(const Eigen::Vector3f& m) {
+    ++n;
+    sum += m.cast<double>();
+    sq += m.cast<double>().squaredNorm();
+  }
+  void add(const Stats& o) {
+    n += o.n;
+    sum += o.sum;
+    sq += o.sq;
+  }
+  double variance() const { return n > 0 ? std::max(0.0, sq / n - (sum / n).squaredNorm()) : 0.0; }
+};
+
+class TreeTrainer {
+ public:
+  TreeTrainer(const std::vector<RgbdFrame>& frames, const TrainingOptions& options, uint64_t seed, int threads)
+      : frames_(frames), options_(options), seed_(seed), threads_(threads) {}
+
+  Tree train(const std::function<void(int, int64_t, const std::string&)>& on_level);
+  int64_t sampleCount() const { return static_cast<int64_t>(samples_.size()); }
+
+ private:
+  void drawSamples();
+  float feature(const Sample& s, const PixelFeature& f) const {
+    return evaluateFeature(frames_[s.frame].color, s.pixel, 1.f / s.pixel.depth, f);
+  }
+  Split findSplit(const NodeTask& task, bool parallel_candidates) const;
+  void scoreCandidate(const NodeTask& task, const Candidate& c, Split* best) const;
+  uint32_t partition(const NodeTask& task, const Split& split);
+  void makeLeaves(Tree* tree, const std::vector<NodeTask>& leaf_tasks) const;
+
+  const std::vector<RgbdFrame>& frames_;
+  const TrainingOptions& options_;
+  uint64_t seed_;
+  int threads_;
+  std::vector<Sample> samples_;
+};
+
+void TreeTrainer::drawSamples() {
+  std::mt19937_64 rng(mixSeed(seed_ ^ 0x5a5a5a5aULL));
+  std::vector<uint32_t> order(frames_.size());
+  for (uint32_t i = 0; i < order.size(); ++i) order[i] = i;
+  std::shuffle(order.begin(), order.end(), rng);
+  const size_t used = std::min<size_t>(order.size(), static_cast<size_t>(options_.frames_per_tree));
+  order.resize(used);
+  std::sort(order.begin(), order.end());
+  std::vector<uint64_t> frame_seeds(used);
+  for (auto& s : frame_seeds) s = rng();
+
+  std::vector<std::vector<Sample>> per_frame(used);
+#pragma omp parallel for schedule(dynamic) num_threads(threads_)
+  for (long k = 0; k < static_cast<long>(used); ++k) {
+    const RgbdFrame& f = frames_[order[k]];
+    std::mt19937_64 frng(frame_seeds[k]);
+    std::uniform_int_distribution<int> du(0, f.depth.cols - 1), dv(0, f.depth.rows - 1);
+    const Eigen::Matrix4d& pose = f.world_from_camera;
+    auto& out = per_frame[k];
+    out.reserve(options_.pixels_per_frame);
+    const long attempts = 50L * options_.pixels_per_frame;
+    for (long a = 0; a < attempts && static_cast<int>(out.size()) < options_.pixels_per_frame; ++a) {
+      const int u = du(frng), v = dv(frng);
+      const float d = f.depth.at<float>(v, u);
+      if (!isValidDepth(d)) continue;
+      Sample s;
+      s.frame = order[k];
+      s.pixel = {static_cast<uint16_t>(u), static_cast<uint16_t>(v), d};
+      const Eigen::Vector3d pc = f.camera.unproject(u, v, d);
+      s.label = (pose.topLeftCorner<3, 3>() * pc + pose.topRightCorner<3, 1>()).cast<float>();
+      out.push_back(s);
+    }
+  }
+  for (auto& v : per_frame) samples_.insert(samples_.end(), v.begin(), v.end());
+}
+
+void TreeTrainer::scoreCandidate(const NodeTask& task, const Candidate& c, Split* best) const {
+  std::vector<float> thresholds;
+  thresholds.reserve(c.threshold_positions.size());
+  for (uint32_t pos : c.threshold_positions) thresholds.push_back(feature(samples_[pos], c.feature));
+  std::sort(thresholds.begin(), thresholds.end());
+  thresholds.erase(std::unique(thresholds.begin(), thresholds.end()), thresholds.end());
+  // bins[k]: samples with thresholds[k-1] < f <= thresholds[k]; the last bin holds f > every threshold.
+  std::vector<Stats> bins(thresholds.size() + 1);
+  for (uint32_t i = task.begin; i < task.end; ++i) {
+    const float f = feature(samples_[i], c.feature);
+    const size_t k = std::lower_bound(thresholds.begin(), thresholds.end(), f) - thresholds.begin();
+    bins[k].add(samples_[i].label);
+  }
+  Stats total;
+  for (const Stats& b : bins) total.add(b);
+  Stats left;
+  const bool balance = task.depth < options_.balance_depth;
+  for (size_t k = 0; k < thresholds.size(); ++k) {
+    left.add(bins[k]);
+    const int64_t nr = total.n - left.n;
+    if (left.n < options_.min_samples_leaf || nr < options_.min_samples_leaf) continue;
+    double q;
+    if (balance) {
+      q = balanceObjective(left.n, nr);
+    } else {
+      q = varianceObjective(left.n, left.sum, left.sq, nr, total.sum - left.sum, total.sq - left.sq);
+    }
+    if (q < best->objective) {
+      *best = {true, q, c.feature, thresholds[k]};
+    }
+  }
+}
+
+Split TreeTrainer::findSplit(const NodeTask& task, bool parallel_candidates) const {
+  const uint32_t n = task.end - task.begin;
+  if (task.depth >= options_.max_depth || n < 2u * static_cast<uint32_t>(options_.min_samples_leaf)) return {};
+  Stats all;
+  for (uint32_t i = task.begin; i < task.end; ++i) all.add(samples_[i].label);
+  if (std::sqrt(all.variance()) < options_.min_spread_m) return {};
+
+  std::mt19937_64 rng(mixSeed(seed_ + 0x9e3779b97f4a7c15ULL * (static_cast<uint64_t>(task.node) + 1)));
+  std::uniform_real_distribution<float> offset(-options_.max_offset_pm, options_.max_offset_pm);
+  std::uniform_int_distribution<int> channel(0, 2);
+  std::uniform_int_distribution<uint32_t> position(task.begin, task.end - 1);
+  std::vector<Candidate> candidates(options_.num_features);
+  for (Candidate& c : candidates) {
+    c.feature.dx = offset(rng);
+    c.feature.dy = offset(rng);
+    c.feature.c1 = static_cast<uint8_t>(channel(rng));
+    c.feature.c2 = static_cast<uint8_t>(channel(rng));
+    c.threshold_positions.resize(options_.num_thresholds);
+    for (uint32_t& p : c.threshold_positions) p = position(rng);
+  }
+  std::vector<Split> best(candidates.size());
+#pragma omp parallel for schedule(dynamic) num_threads(threads_) if (parallel_candidates)
+  for (long k = 0; k < static_cast<long>(candidates.size()); ++k) scoreCandidate(task, candidates[k], &best[k]);
+  Split winner;
+  for (const Split& s : best)
+    if (s.valid && s.objective < winner.objective) winner = s;  // first best wins: deterministic
+  return winner;
+}
+
+uint32_t TreeTrainer::partition(const NodeTask& task, const Split& split) {
+  auto mid = std::partition(samples_.begin() + task.begin, samples_.begin() + task.end,
+                            [&](const Sample& s) { return feature(s, split.feature) <= split.threshold; });
+  return static_cast<uint32_t>(mid - samples_.begin());
+}
+
+void TreeTrainer::makeLeaves(Tree* tree, const std::vector<NodeTask>& leaf_tasks) const {
+  tree->leaves.resize(leaf_tasks.size());
+  tree->descriptors.assign(leaf_tasks.size() * kDescriptorSize, 0.f);
+#pragma omp parallel for schedule(dynamic, 16) num_threads(threads_)
+  for (long l = 0; l < static_cast<long>(leaf_tasks.size()); ++l) {
+    const NodeTask& t = leaf_tasks[l];
+    Stats st;
+    std::vector<double> desc(kDescriptorSize, 0.0);
+    float d[kDescriptorSize];
+    for (uint32_t i = t.begin; i < t.end; ++i) {
+      const Sample& s = samples_[i];
+      st.add(s.label);
+      computeWhtDescriptor(frames_[s.frame].color, s.pixel, options_.wht, d);
+      for (int k = 0; k < kDescriptorSize; ++k) desc[k] += d[k];
+    }
+    TreeLeaf& leaf = tree->leaves[l];
+    leaf.count = static_cast<uint32_t>(st.n);
+    leaf.mean = (st.sum / std::max<int64_t>(st.n, 1)).cast<float>();
+    leaf.spread = static_cast<float>(std::sqrt(st.variance()));
+    float* out = tree->descriptors.data() + l * kDescriptorSize;
+    for (int k = 0; k < kDescriptorSize; ++k) out[k] = static_cast<float>(desc[k] / std::max<int64_t>(st.n, 1));
+  }
+}
+
+Tree TreeTrainer::train(const std::function<void(int, int64_t, const std::string&)>& on_level) {
+  drawSamples();
+  on_level(0, 0, "sampling");
+  if (samples_.size() < 1) throw Error("no training pixel with valid depth");
+  Tree tree;
+  tree.nodes.emplace_back();
+  std::vector<NodeTask> level{{0, 0, static_cast<uint32_t>(samples_.size()), 0}};
+  std::vector<NodeTask> leaf_tasks;
+  while (!level.empty()) {
+    std::vector<Split> splits(level.size());
+    std::vector<uint32_t> mids(level.size());
+    const bool by_node = static_cast<int>(level.size()) >= 2 * threads_;
+#pragma omp parallel for schedule(dynamic) num_threads(threads_) if (by_node)
+    for (long k = 0; k < static_cast<long>(level.size()); ++k) {
+      splits[k] = findSplit(level[k], !by_node);
+      if (splits[k].valid) mids[k] = partition(level[k], splits[k]);
+    }
+    std::vector<NodeTask> next;
+    for (size_t k = 0; k < level.size(); ++k) {
+      const NodeTask& t = level[k];
+      TreeNode& node = tree.nodes[t.node];
+      if (!splits[k].valid) {
+        node.child = TreeNode::leafChild(static_cast<int32_t>(leaf_tasks.size()));
+        leaf_tasks.push_back(t);
+        continue;
+      }
+      node.feature = splits[k].feature;
+      node.threshold = splits[k].threshold;
+      node.child = static_cast<int32_t>(tree.nodes.size());
+      tree.nodes.emplace_back();
+      tree.nodes.emplace_back();
+      next.push_back({node.child, t.begin, mids[k], t.depth + 1});
+      next.push_back({node.child + 1, mids[k], t.end, t.depth + 1});
+    }
+    on_level(level.front().depth, static_cast<int64_t>(tree.nodes.size()), "level");
+    level.swap(next);
+  }
+  makeLeaves(&tree, leaf_tasks);
+  on_level(tree.maxDepth(), static_cast<int64_t>(tree.nodes.size()), "leaves");
+  return tree;
+}
+
+}  // namespace
+
+uint64_t mixSeed(uint64_t x) {
+  x += 0x9e3779b97f4a7c15ULL;
+  x = (x ^ (x >> 30)) * 0xbf58476d1ce4e5b9ULL;
+  x = (x ^ (x >> 27)) * 0x94d049bb133111ebULL;
+  return x ^ (x >> 31);
+}
+
+double balanceObjective(int64_t left, int64_t right) {
+  const int64_t n = left + right;
+  return n > 0 ? static_cast<double>(std::llabs(left - right)) / static_cast<double>(n) : 0.0;
+}
+
+double varianceObjective(int64_t left, const Eigen::Vector3d& left_sum, double left_sq, int64_t right,
+                         const Eigen::Vector3d& right_sum, double right_sq) {
+  const double n = static_cast<double>(left + right);
+  if (n <= 0) return 0.0;
+  auto v = [](int64_t k, const Eigen::Vector3d& s, double q) {
+    return k > 0 ? std::max(0.0, q / k - (s / static_cast<double>(k)).squaredNorm()) : 0.0;
+  };
+  return left / n * v(left, left_sum, left_sq) + right / n * v(right, right_sum, right_sq);
+}
+
+void TrainingOptions::validate() const {
+  auto check = [](bool ok, const char* what) {
+    if (!ok) throw Error(std::string("invalid training option: ") + what);
+  };
+  check(num_trees >= 1 && num_trees <= 64, "num_trees must be in [1, 64]");
+  check(frames_per_tree >= 1, "frames_per_tree must be >= 1");
+  check(pixels_per_frame >= 1 && pixels_per_frame <= 1000000, "pixels_per_frame must be in [1, 1e6]");
+  check(max_depth >= 0 && max_depth <= 40, "max_depth must be in [0, 40]");
+  check(balance_depth >= 0, "balance_depth (L_max) must be >= 0");
+  check(num_features >= 1 && num_features <= 10000, "num_features must be in [1, 10000]");
+  check(num_thresholds >= 1 && num_thresholds <= 1000, "num_thresholds must be in [1, 1000]");
+  check(min_samples_leaf >= 1, "min_samples_leaf must be >= 1");
+  check(std::isfinite(min_spread_m) && min_spread_m >= 0.0, "min_spread_m must be >= 0");
+  check(std::isfinite(max_offset_pm) && max_offset_pm >= 0.f, "max_offset_pm must be >= 0");
+  check(threads >= 0, "threads must be >= 0");
+  wht.validate();
+}
+
+Forest trainForest(const std::vector<RgbdFrame>& frames, const TrainingOptions& options,
+                   const ProgressCallback& progress, TrainingSummary* summary) {
+  options.validate();
+  if (frames.empty()) throw Error("no training frames");
+  for (const RgbdFrame& f : frames) {
+    f.validate();
+    if (f.depth.empty()) throw Error("training frame " + f.name + " has no depth");
+    if (!f.has_pose) throw Error("training frame " + f.name + " has no ground-truth pose");
+    if (!(f.camera == frames.front().camera)) throw Error("training frame " + f.name + " has another camera");
+  }
+  const int threads = options.threads > 0 ? options.threads : omp_get_max_threads();
+  const auto t0 = std::chrono::steady_clock::now();
+  auto seconds = [&] { return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(); };
+  std::vector<Tree> trees;
+  TrainingSummary sum;
+  for (int t = 0; t < options.num_trees; ++t) {
+    TreeTrainer trainer(frames, options, mixSeed(options.seed * 1000003ULL + static_cast<uint64_t>(t)), threads);
+    trees.push_back(trainer.train([&](int depth, int64_t nodes, const std::string& stage) {
+      if (progress) progress({t, options.num_trees, depth, nodes, trainer.sampleCount(), seconds(), stage});
+    }));
+    sum.samples += trainer.sampleCount();
+    sum.nodes += static_cast<int64_t>(trees.back().nodes.size());
+    sum.leaves += static_cast<int64_t>(trees.back().leaves.size());
+    sum.max_depth = std::max(sum.max_depth, trees.back().maxDepth());
+  }
+  sum.seconds = seconds();
+  if (summary) *summary = sum;
+  if (progress) progress({options.num_trees, options.num_trees, sum.max_depth, sum.nodes, sum.samples, sum.seconds, "done"});
+  return Forest(std::move(trees), options, frames.front().camera);
+}
+
+}  // namespace btrf

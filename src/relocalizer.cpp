@@ -1,0 +1,154 @@
+#include "btrf/relocalizer.h"
+
+#include <chrono>
+#include <cmath>
+#include <random>
+
+#include "btrf/error.h"
+#include "btrf/geometry/depth.h"
+
+namespace btrf {
+namespace {
+
+double msSince(std::chrono::steady_clock::time_point t0) {
+  return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+}
+
+Eigen::Matrix3d skew(const Eigen::Vector3d& v) {
+  Eigen::Matrix3d m;
+  m << 0, -v.z(), v.y(), v.z(), 0, -v.x(), -v.y(), v.x(), 0;
+  return m;
+}
+
+// Up to n distinct pixels with valid depth, uniformly at random (deterministic for the seed).
+std::vector<PixelSample> samplePixels(const cv::Mat& depth, int n, uint64_t seed) {
+  std::vector<PixelSample> out;
+  std::mt19937_64 rng(seed);
+  std::uniform_int_distribution<int> du(0, depth.cols - 1), dv(0, depth.rows - 1);
+  std::vector<uint8_t> taken(static_cast<size_t>(depth.rows) * depth.cols, 0);
+  const long attempts = 20L * n;
+  for (long a = 0; a < attempts && static_cast<int>(out.size()) < n; ++a) {
+    const int u = du(rng), v = dv(rng);
+    const float d = depth.at<float>(v, u);
+    uint8_t& t = taken[static_cast<size_t>(v) * depth.cols + u];
+    if (t || !isValidDepth(d)) continue;
+    t = 1;
+    out.push_back({static_cast<uint16_t>(u), static_cast<uint16_t>(v), d});
+  }
+  return out;
+}
+
+}  // namespace
+
+void RelocalizerOptions::validate() const {
+  if (num_pixels < 3) throw Error("num_pixels must be >= 3");
+  prediction.validate();
+  ransac.validate();
+  kabsch.validate();
+  if (min_inliers < 3) throw Error("min_inliers must be >= 3");
+  if (!(min_inlier_ratio >= 0.0 && min_inlier_ratio <= 1.0)) throw Error("min_inlier_ratio must be in [0, 1]");
+  if (threads < 0) throw Error("threads must be >= 0");
+}
+
+Eigen::Matrix<double, 6, 6> rigidPoseCovariance(const Pose& world_from_camera, const Eigen::Matrix3Xd& camera_points,
+                                                const Eigen::Matrix3Xd& world_points) {
+  Eigen::Matrix<double, 6, 6> jtj = Eigen::Matrix<double, 6, 6>::Zero();
+  double sq = 0.0;
+  const Eigen::Index n = camera_points.cols();
+  for (Eigen::Index i = 0; i < n; ++i) {
+    const Eigen::Vector3d p = world_from_camera * camera_points.col(i).eval();
+    Eigen::Matrix<double, 3, 6> j;
+    j << Eigen::Matrix3d::Identity(), -skew(p);  // d(p + dt + dtheta x p) / d(dt, dtheta)
+    jtj += j.transpose() * j;
+    sq += (p - world_points.col(i)).squaredNorm();
+  }
+  const double dof = std::max<double>(1.0, 3.0 * n - 6.0);
+  const double sigma2 = sq / dof;
+  Eigen::Matrix<double, 6, 6> cov = sigma2 * jtj.completeOrthogonalDecomposition().pseudoInverse();
+  return 0.5 * (cov + cov.transpose());
+}
+
+Relocalizer::Relocalizer(std::shared_ptr<const Forest> forest, const RelocalizerOptions& options)
+    : forest_(std::move(forest)), options_(options) {
+  if (!forest_ || forest_->numTrees() == 0) throw Error("Relocalizer needs a trained forest");
+  options_.validate();
+}
+
+RelocalizationResult Relocalizer::relocalize(const RgbdFrame& frame) const {
+  RelocalizationResult r;
+  const auto t_start = std::chrono::steady_clock::now();
+  try {
+    frame.validate();
+  } catch (const Error& e) {
+    r.failure_reason = e.what();
+    return r;
+  }
+  if (frame.depth.empty()) {
+    r.failure_reason = "the frame has no depth image (the RGB-D forest needs depth)";
+    return r;
+  }
+  auto t0 = std::chrono::steady_clock::now();
+  const std::vector<PixelSample> pixels = samplePixels(frame.depth, options_.num_pixels, options_.seed);
+  if (pixels.size() < static_cast<size_t>(std::max(options_.min_inliers, 3))) {
+    r.failure_reason = "too few pixels with valid depth (" + std::to_string(pixels.size()) + ")";
+    return r;
+  }
+  std::vector<Eigen::Vector3f> camera_points(pixels.size());
+  for (size_t i = 0; i < pixels.size(); ++i)
+    camera_points[i] = frame.camera.unproject(pixels[i].u, pixels[i].v, pixels[i].depth).cast<float>();
+  r.correspondences = static_cast<int>(pixels.size());
+  r.timings.prepare_ms = msSince(t0);
+
+  PredictionOptions prediction = options_.prediction;
+  prediction.offset_scale = static_cast<float>(frame.camera.fx / forest_->camera().fx);
+  prediction.threads = options_.threads;
+  std::vector<TreePrediction> predictions;
+  PredictionStats stats;
+  forest_->predict(frame.color, pixels, prediction, &predictions, &stats);
+  r.timings.descriptor_ms = stats.descriptor_ms;
+  r.timings.forest_ms = stats.forest_ms;
+  r.leaves_examined = stats.leaves_examined;
+
+  std::vector<Eigen::Vector3f> world_points(predictions.size());
+  for (size_t k = 0; k < predictions.size(); ++k) world_points[k] = predictions[k].point;
+  const int per_pixel = static_cast<int>(forest_->numTrees());
+  KabschEstimator estimator(camera_points, world_points, per_pixel, options_.kabsch);
+  PreemptiveRansacOptions ransac = options_.ransac;
+  ransac.threads = options_.threads;
+  const auto result = preemptiveRansac(estimator, ransac);
+  r.timings.ransac_ms = result.hypothesis_ms;
+  r.timings.refine_ms = result.refine_ms;
+  r.hypotheses = result.hypotheses;
+  if (!result.success) {
+    r.failure_reason = result.failure_reason;
+    r.timings.total_ms = msSince(t_start);
+    return r;
+  }
+  r.world_from_camera = result.model;
+  r.inliers = static_cast<int>(result.inliers.size());
+  r.inlier_ratio = static_cast<double>(r.inliers) / static_cast<double>(pixels.size());
+  Eigen::Matrix3Xd c(3, r.inliers), w(3, r.inliers);
+  double err = 0.0;
+  for (int k = 0; k < r.inliers; ++k) {
+    int which = 0;
+    err += std::sqrt(estimator.residual2(result.model, result.inliers[k], &which));
+    c.col(k) = camera_points[result.inliers[k]].cast<double>();
+    w.col(k) = world_points[result.inliers[k] * per_pixel + which].cast<double>();
+  }
+  r.mean_inlier_error_m = r.inliers > 0 ? err / r.inliers : 0.0;
+  if (r.inliers >= 3) r.covariance = rigidPoseCovariance(result.model, c, w);
+  r.timings.total_ms = msSince(t_start);
+  if (r.inliers < options_.min_inliers) {
+    r.failure_reason = "too few inliers (" + std::to_string(r.inliers) + " < min_inliers " +
+                       std::to_string(options_.min_inliers) + ")";
+    return r;
+  }
+  if (r.inlier_ratio < options_.min_inlier_ratio) {
+    r.failure_reason = "inlier ratio " + std::to_string(r.inlier_ratio) + " below min_inlier_ratio";
+    return r;
+  }
+  r.success = true;
+  return r;
+}
+
+}  // namespace btrf

@@ -1,0 +1,214 @@
+// btrf_evaluate: relocalizes every frame of a dataset with a trained model and reports the accuracy
+// (the 7-Scenes way), the time per stage, a per-frame CSV, JSON, and PNG plots.
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <iostream>
+#include <memory>
+
+#include <omp.h>
+
+#include "btrf/dataset/dataset.h"
+#include "btrf/evaluation.h"
+#include "btrf/forest/model_file.h"
+#include "btrf/relocalizer.h"
+#include "common/cli.h"
+#include "common/dataset_flags.h"
+#include "common/plot.h"
+
+namespace {
+
+using namespace btrf;
+
+const char* kUsage =
+    "usage: btrf_evaluate --model MODEL --dataset DIR [--split FILE] [options]\n"
+    "%s"
+    "  --model MODEL          model file written by btrf_train\n"
+    "  --max-leaves N         N_max, leaves examined per tree (default 16; 1 = no backtracking)\n"
+    "  --pixels N             query pixels per frame (default 5000)\n"
+    "  --hypotheses N         RANSAC hypotheses (default 1024)\n"
+    "  --inlier-threshold M   RANSAC inlier threshold, metres (default 0.1)\n"
+    "  --threads N            threads (default: all cores)\n"
+    "  --sweep LIST           also evaluate these N_max values, e.g. 1,2,4,8,16,32\n"
+    "  --csv FILE             per-frame results (for the --max-leaves run)\n"
+    "  --json FILE            summary as one JSON object\n"
+    "  --plots DIR            PNG plots: error_cdf.png, and accuracy_vs_nmax.png with --sweep\n"
+    "  --quiet                no progress output\n";
+
+struct Run {
+  int max_leaves = 16;
+  std::vector<FrameEvaluation> frames;
+  EvaluationSummary summary;
+};
+
+Run evaluate(const std::shared_ptr<const Forest>& forest, const std::vector<RgbdFrame>& frames,
+             RelocalizerOptions options, int max_leaves, bool quiet) {
+  options.prediction.max_leaves = max_leaves;
+  const Relocalizer relocalizer(forest, options);
+  Run run;
+  run.max_leaves = max_leaves;
+  for (size_t i = 0; i < frames.size(); ++i) {
+    run.frames.push_back(evaluateFrame(frames[i], relocalizer.relocalize(frames[i])));
+    if (!quiet && (i + 1) % 10 == 0)
+      std::fprintf(stderr, "\r  N_max=%d: %zu/%zu frames   ", max_leaves, i + 1, frames.size());
+  }
+  if (!quiet) std::fprintf(stderr, "\r%40s\r", "");
+  run.summary = summarize(run.frames);
+  return run;
+}
+
+void printTable(const Run& run, size_t pixels) {
+  const EvaluationSummary& s = run.summary;
+  const StageTimings& t = s.median_timings;
+  std::printf("N_max=%d, %zu pixels, %d frames\n", run.max_leaves, pixels, s.frames);
+  std::printf("  within 5 cm / 5 deg     %6.1f %%\n", s.pct_5cm_5deg);
+  std::printf("  within 2 cm / 2 deg     %6.1f %%\n", s.pct_2cm_2deg);
+  std::printf("  within 10 cm / 10 deg   %6.1f %%\n", s.pct_10cm_10deg);
+  std::printf("  median translation      %6.2f cm\n", s.median_translation_cm);
+  std::printf("  median rotation         %6.2f deg\n", s.median_rotation_deg);
+  std::printf("  frames without pose     %6d\n", s.frames_without_pose);
+  std::printf("  median ms per frame     %6.1f  (prepare %.1f, descriptors %.1f, forest %.1f, ransac %.1f, "
+              "refine %.1f)\n",
+              t.total_ms, t.prepare_ms, t.descriptor_ms, t.forest_ms, t.ransac_ms, t.refine_ms);
+}
+
+std::string jsonSummary(const Run& run) {
+  const EvaluationSummary& s = run.summary;
+  const StageTimings& t = s.median_timings;
+  char buf[1024];
+  auto finite = [](double v) { return std::isfinite(v) ? v : -1.0; };
+  std::snprintf(buf, sizeof(buf),
+                "{\"max_leaves\": %d, \"frames\": %d, \"pct_5cm_5deg\": %.3f, \"pct_2cm_2deg\": %.3f, "
+                "\"pct_10cm_10deg\": %.3f, \"median_translation_cm\": %.4f, \"median_rotation_deg\": %.4f, "
+                "\"frames_without_pose\": %d, \"ms_per_frame_median\": %.3f, \"ms_prepare_median\": %.3f, "
+                "\"ms_descriptor_median\": %.3f, \"ms_forest_median\": %.3f, \"ms_ransac_median\": %.3f, "
+                "\"ms_refine_median\": %.3f}",
+                run.max_leaves, s.frames, s.pct_5cm_5deg, s.pct_2cm_2deg, s.pct_10cm_10deg,
+                finite(s.median_translation_cm), finite(s.median_rotation_deg), s.frames_without_pose, t.total_ms,
+                t.prepare_ms, t.descriptor_ms, t.forest_ms, t.ransac_ms, t.refine_ms);
+  return buf;
+}
+
+void writeCsv(const std::string& path, const Run& run) {
+  std::ofstream out(path);
+  if (!out) throw Error("cannot write " + path);
+  out << "frame,success,translation_cm,rotation_deg,inliers,inlier_ratio,ms_total,ms_prepare,ms_descriptor,"
+         "ms_forest,ms_ransac,ms_refine,failure_reason\n";
+  for (const FrameEvaluation& f : run.frames) {
+    out << f.name << ',' << (f.success ? 1 : 0) << ',' << f.translation_cm << ',' << f.rotation_deg << ','
+        << f.inliers << ',' << f.inlier_ratio << ',' << f.timings.total_ms << ',' << f.timings.prepare_ms << ','
+        << f.timings.descriptor_ms << ',' << f.timings.forest_ms << ',' << f.timings.ransac_ms << ','
+        << f.timings.refine_ms << ",\"" << f.failure_reason << "\"\n";
+  }
+  if (!out) throw Error("cannot write " + path);
+}
+
+void writePlots(const std::string& dir, const Run& main_run, const std::vector<Run>& sweep) {
+  std::vector<double> t, r;
+  for (const FrameEvaluation& f : main_run.frames) {
+    t.push_back(f.translation_cm);
+    r.push_back(f.rotation_deg);
+  }
+  plot::Axes cdf{"Cumulative error distribution (N_max=" + std::to_string(main_run.max_leaves) + ")",
+                 "error threshold (cm for translation, degrees for rotation)", "% of frames", 0, 10, 0, 100};
+  plot::writeLinePlot(dir + "/error_cdf.png", cdf,
+                      {plot::cumulative("translation (cm)", t, 10, {200, 80, 20}),
+                       plot::cumulative("rotation (deg)", r, 10, {30, 30, 220})});
+  if (sweep.empty()) return;
+  plot::Series s5{"5 cm / 5 deg", {}, {}, {200, 80, 20}, true}, s2{"2 cm / 2 deg", {}, {}, {30, 30, 220}, true};
+  double lo = 100;
+  for (const Run& run : sweep) {
+    s5.x.push_back(run.max_leaves);
+    s5.y.push_back(run.summary.pct_5cm_5deg);
+    s2.x.push_back(run.max_leaves);
+    s2.y.push_back(run.summary.pct_2cm_2deg);
+    lo = std::min(lo, run.summary.pct_2cm_2deg);
+  }
+  plot::Axes acc{"Accuracy against N_max (backtracking leaves)", "N_max", "% of frames",
+                 double(sweep.front().max_leaves), double(sweep.back().max_leaves), std::max(0.0, std::floor(lo / 10) * 10 - 10), 100, true};
+  if (acc.x_max <= acc.x_min) acc.x_max = acc.x_min * 2;
+  plot::writeLinePlot(dir + "/accuracy_vs_nmax.png", acc, {s5, s2});
+}
+
+int run(int argc, char** argv) {
+  std::set<std::string> known = cli::datasetFlagNames();
+  for (const char* f : {"model", "max-leaves", "pixels", "hypotheses", "inlier-threshold", "threads", "sweep", "csv",
+                        "json", "plots", "quiet", "help"})
+    known.insert(f);
+  const cli::Flags flags(argc, argv, known, {"quiet", "help"});
+  if (flags.has("help")) {
+    std::printf(kUsage, cli::datasetFlagsHelp());
+    return 0;
+  }
+  const bool quiet = flags.has("quiet");
+  RelocalizerOptions options;
+  options.num_pixels = flags.integer("pixels", options.num_pixels);
+  options.ransac.num_hypotheses = flags.integer("hypotheses", options.ransac.num_hypotheses);
+  options.kabsch.inlier_threshold_m = flags.number("inlier-threshold", options.kabsch.inlier_threshold_m);
+  options.threads = flags.integer("threads", 0);
+  const int max_leaves = flags.integer("max-leaves", 16);
+  options.prediction.max_leaves = max_leaves;
+  options.validate();
+  std::vector<int> sweep_values = flags.integers("sweep", {});
+  for (int v : sweep_values)
+    if (v < 1) throw Error("--sweep values must be >= 1");
+  if (options.threads > 0) omp_set_num_threads(options.threads);
+
+  const std::string model_path = flags.required("model");
+  auto forest = std::make_shared<const Forest>(loadForest(model_path));
+  const std::string dir = flags.required("dataset");
+  const Dataset dataset = openDataset(dir, cli::datasetOptions(flags));
+  std::vector<RgbdFrame> frames(dataset.frames.size());
+  std::vector<std::string> errors(frames.size());
+#pragma omp parallel for schedule(dynamic)
+  for (long i = 0; i < static_cast<long>(frames.size()); ++i) {
+    try {
+      frames[i] = dataset.load(i);
+    } catch (const std::exception& e) {
+      errors[i] = e.what();
+    }
+  }
+  for (const std::string& e : errors)
+    if (!e.empty()) throw Error(e);
+  std::vector<RgbdFrame> with_pose;
+  for (RgbdFrame& f : frames)
+    if (f.has_pose) with_pose.push_back(std::move(f));
+  if (with_pose.empty()) throw Error(dir + ": no frame with a ground-truth pose to evaluate");
+  std::printf("btrf_evaluate: %s on %s (%s), %zu frames\n", model_path.c_str(), dir.c_str(),
+              toString(dataset.format).c_str(), with_pose.size());
+
+  const Run main_run = evaluate(forest, with_pose, options, max_leaves, quiet);
+  printTable(main_run, options.num_pixels);
+  std::vector<Run> sweep;
+  for (int v : sweep_values) sweep.push_back(v == max_leaves ? main_run : evaluate(forest, with_pose, options, v, quiet));
+  if (!sweep.empty()) {
+    std::printf("\n  N_max   5cm/5deg   2cm/2deg  10cm/10deg  median cm  median deg  ms/frame\n");
+    for (const Run& r : sweep)
+      std::printf("  %5d   %7.1f %%  %7.1f %%  %8.1f %%  %9.2f  %10.2f  %8.1f\n", r.max_leaves, r.summary.pct_5cm_5deg,
+                  r.summary.pct_2cm_2deg, r.summary.pct_10cm_10deg, r.summary.median_translation_cm,
+                  r.summary.median_rotation_deg, r.summary.median_timings.total_ms);
+  }
+  if (flags.has("csv")) writeCsv(flags.str("csv"), main_run);
+  if (flags.has("json")) {
+    std::ofstream out(flags.str("json"));
+    std::string json = jsonSummary(main_run);
+    if (!sweep.empty()) {
+      json.pop_back();
+      json += ", \"sweep\": [";
+      for (size_t i = 0; i < sweep.size(); ++i) json += (i ? ", " : "") + jsonSummary(sweep[i]);
+      json += "]}";
+    }
+    out << json << "\n";
+    if (!out) throw Error("cannot write " + flags.str("json"));
+  }
+  if (flags.has("plots")) {
+    std::filesystem::create_directories(flags.str("plots"));
+    writePlots(flags.str("plots"), main_run, sweep);
+  }
+  return 0;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) { return btrf::cli::guardedMain("btrf_evaluate", run, argc, argv); }

@@ -1,0 +1,111 @@
+// btrf_train: trains a backtracking regression forest on an RGB-D dataset and writes the model file.
+#include <chrono>
+#include <cstdio>
+#include <filesystem>
+#include <iostream>
+
+#include <omp.h>
+
+#include "btrf/dataset/dataset.h"
+#include "btrf/error.h"
+#include "btrf/forest/model_file.h"
+#include "btrf/forest/trainer.h"
+#include "common/cli.h"
+#include "common/dataset_flags.h"
+
+namespace {
+
+const char* kUsage =
+    "usage: btrf_train --dataset DIR [--split FILE] --out MODEL [options]\n"
+    "%s"
+    "  --out MODEL          model file to write (refuses to replace an existing file without --force)\n"
+    "  --trees N            number of trees T (default 5)\n"
+    "  --frames-per-tree N  training frames per tree, capped by the dataset (default 500)\n"
+    "  --pixels N           training pixels per frame (default 5000)\n"
+    "  --max-depth N        maximum tree depth (default 25)\n"
+    "  --lmax N             L_max: depth above which the sample-balance objective is used; 0 = UBRF (default 8)\n"
+    "  --features N         candidate features per node (default 32)\n"
+    "  --thresholds N       candidate thresholds per feature (default 16)\n"
+    "  --min-samples N      minimum samples per leaf (default 16)\n"
+    "  --max-offset PM      feature offset range, pixel-metres (default 130)\n"
+    "  --seed S             master seed (default 1); same seed, same model bytes\n"
+    "  --threads N          threads (default: all cores)\n"
+    "  --force              replace an existing model file\n"
+    "  --quiet              no progress output\n";
+
+int run(int argc, char** argv) {
+  using namespace btrf;
+  std::set<std::string> known = cli::datasetFlagNames();
+  for (const char* f : {"out", "trees", "frames-per-tree", "pixels", "max-depth", "lmax", "features", "thresholds",
+                        "min-samples", "max-offset", "seed", "threads", "force", "quiet", "help"})
+    known.insert(f);
+  const cli::Flags flags(argc, argv, known, {"force", "quiet", "help"});
+  if (flags.has("help")) {
+    std::printf(kUsage, cli::datasetFlagsHelp());
+    return 0;
+  }
+  const std::string dir = flags.required("dataset");
+  const std::string out = flags.required("out");
+  if (std::filesystem::exists(out) && !flags.has("force"))
+    throw Error(out + " exists; pass --force to replace it");
+
+  TrainingOptions o;
+  o.num_trees = flags.integer("trees", o.num_trees);
+  o.frames_per_tree = flags.integer("frames-per-tree", o.frames_per_tree);
+  o.pixels_per_frame = flags.integer("pixels", o.pixels_per_frame);
+  o.max_depth = flags.integer("max-depth", o.max_depth);
+  o.balance_depth = flags.integer("lmax", o.balance_depth);
+  o.num_features = flags.integer("features", o.num_features);
+  o.num_thresholds = flags.integer("thresholds", o.num_thresholds);
+  o.min_samples_leaf = flags.integer("min-samples", o.min_samples_leaf);
+  o.max_offset_pm = static_cast<float>(flags.number("max-offset", o.max_offset_pm));
+  o.seed = static_cast<uint64_t>(flags.integer("seed", static_cast<int>(o.seed)));
+  o.threads = flags.integer("threads", 0);
+  o.validate();
+  if (o.threads > 0) omp_set_num_threads(o.threads);
+  const bool quiet = flags.has("quiet");
+
+  const auto t0 = std::chrono::steady_clock::now();
+  const Dataset dataset = openDataset(dir, cli::datasetOptions(flags));
+  std::vector<RgbdFrame> frames(dataset.frames.size());
+  std::vector<std::string> errors(frames.size());
+#pragma omp parallel for schedule(dynamic)
+  for (long i = 0; i < static_cast<long>(frames.size()); ++i) {
+    try {
+      frames[i] = dataset.load(i);
+    } catch (const std::exception& e) {
+      errors[i] = e.what();
+    }
+  }
+  for (const std::string& e : errors)
+    if (!e.empty()) throw Error(e);
+  std::vector<RgbdFrame> usable;
+  for (RgbdFrame& f : frames)
+    if (f.has_pose) usable.push_back(std::move(f));
+  const double load_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  if (!quiet)
+    std::fprintf(stderr, "btrf_train: %zu frames with pose from %s (%s), loaded in %.1f s\n", usable.size(),
+                 dir.c_str(), toString(dataset.format).c_str(), load_s);
+
+  TrainingSummary summary;
+  const Forest forest = trainForest(usable, o, [&](const TrainingProgress& p) {
+    if (quiet) return;
+    if (p.stage == "level")
+      std::fprintf(stderr, "\r  tree %d/%d: depth %2d, %8lld nodes, %.1f s   ", p.tree + 1, p.num_trees, p.depth,
+                   static_cast<long long>(p.nodes), p.seconds);
+    else if (p.stage == "leaves")
+      std::fprintf(stderr, "\r  tree %d/%d: done, %lld nodes, %lld samples, %.1f s          \n", p.tree + 1,
+                   p.num_trees, static_cast<long long>(p.nodes), static_cast<long long>(p.samples), p.seconds);
+  }, &summary);
+  saveForest(forest, out);
+  const auto size = std::filesystem::file_size(out);
+  std::printf("btrf_train: %s: %d trees, %lld nodes, %lld leaves, max depth %d, %lld samples, %.1f s training, "
+              "%.1f MB\n",
+              out.c_str(), o.num_trees, static_cast<long long>(summary.nodes), static_cast<long long>(summary.leaves),
+              summary.max_depth, static_cast<long long>(summary.samples), summary.seconds, size / 1e6);
+  return 0;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) { return btrf::cli::guardedMain("btrf_train", run, argc, argv); }
