@@ -629,10 +629,9 @@ Eigen::Matrix4d SyntheticScene::Impl::pose(int i) const {
   const double s = static_cast<double>(i) / loop_frames;  // loops so far
   const double a = 2.0 * kPi * s + phase[0];
   const double dr = 0.08 * std::sin(2.0 * a + 0.6 * s + phase[1]) + 0.05 * std::sin(0.7 * s + phase[2]);
-  // A superellipse (exponent 2.5): closer to the room's rectangle than an ellipse.
-  const double ca = std::cos(a), sa = std::sin(a);
-  const double ex = std::copysign(std::pow(std::abs(ca), 0.8), ca), ey = std::copysign(std::pow(std::abs(sa), 0.8), sa);
-  const Vector3d centre((1.8 + dr) * ex, (1.3 + dr) * ey,
+  // A squarish loop (third harmonic): closer to the room's rectangle than an ellipse.
+  const double ex = std::cos(a) - 0.1 * std::cos(3.0 * a), ey = std::sin(a) + 0.1 * std::sin(3.0 * a);
+  const Vector3d centre((2.0 + dr) * ex, (1.45 + dr) * ey,
                         1.5 + 0.22 * std::sin(3.0 * a + 0.45 * s + phase[3]));
   const double yaw = std::atan2(-centre.y(), -centre.x()) + 20.0 * kDeg * std::sin(a + 0.25 * s + phase[4]) +
                      8.0 * kDeg * std::sin(3.0 * a + 0.4 * s + phase[5]);

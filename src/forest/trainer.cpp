@@ -181,7 +181,8 @@ Split TreeTrainer::findSplit(const NodeTask& task, bool parallel_candidates) con
 }
 
 uint32_t TreeTrainer::partition(const NodeTask& task, const Split& split) {
-  auto mid = std::partition(samples_.begin() + task.begin, samples_.begin() + task.end,
+  // Stable: samples stay sorted by frame inside every node, which keeps feature lookups cache-friendly.
+  auto mid = std::stable_partition(samples_.begin() + task.begin, samples_.begin() + task.end,
                             [&](const Sample& s) { return feature(s, split.feature) <= split.threshold; });
   return static_cast<uint32_t>(mid - samples_.begin());
 }

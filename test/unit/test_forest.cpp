@@ -1,0 +1,156 @@
+// Training objectives and prediction with backtracking (Algorithm 1).
+#include <random>
+
+#include <gtest/gtest.h>
+
+#include "btrf/forest/forest.h"
+#include "btrf/forest/trainer.h"
+
+using namespace btrf;
+
+TEST(Objectives, BalanceObjectiveCountsOnly) {
+  EXPECT_DOUBLE_EQ(balanceObjective(5, 5), 0.0);
+  EXPECT_DOUBLE_EQ(balanceObjective(10, 0), 1.0);
+  EXPECT_DOUBLE_EQ(balanceObjective(3, 1), 0.5);
+  EXPECT_DOUBLE_EQ(balanceObjective(1, 3), 0.5);
+}
+
+TEST(Objectives, VarianceObjectiveOnHandMadeSets) {
+  // Left {(0,0,0), (2,0,0)}: V = 1. Right {(10,0,0)}: V = 0. Q = 2/3 * 1 + 1/3 * 0.
+  const Eigen::Vector3d ls(2, 0, 0), rs(10, 0, 0);
+  EXPECT_NEAR(varianceObjective(2, ls, 4.0, 1, rs, 100.0), 2.0 / 3.0, 1e-12);
+  // A split that separates two clusters perfectly scores 0; mixing them scores more.
+  const Eigen::Vector3d a(0, 0, 0), b(20, 0, 0);
+  EXPECT_NEAR(varianceObjective(2, a, 0.0, 2, b, 200.0), 0.0, 1e-12);
+  EXPECT_GT(varianceObjective(2, Eigen::Vector3d(10, 0, 0), 100.0, 2, Eigen::Vector3d(10, 0, 0), 100.0), 24.0);
+}
+
+namespace {
+
+// A full binary tree of the given depth whose features are always 0 (zero offset, same channel): the
+// thresholds alone decide the path (f = 0 <= threshold goes left) and the margins |0 - threshold|.
+Tree fullTree(int depth, uint64_t seed) {
+  std::mt19937_64 rng(seed);
+  std::uniform_real_distribution<float> thr(-1.f, 1.f), desc(0.f, 1.f);
+  Tree t;
+  t.nodes.resize((size_t(1) << (depth + 1)) - 1);
+  const size_t first_leaf = (size_t(1) << depth) - 1;
+  for (size_t n = 0; n < t.nodes.size(); ++n) {
+    if (n < first_leaf) {
+      t.nodes[n].threshold = thr(rng);
+      t.nodes[n].child = static_cast<int32_t>(2 * n + 1);
+    } else {
+      const int32_t leaf = static_cast<int32_t>(n - first_leaf);
+      t.nodes[n].child = TreeNode::leafChild(leaf);
+      TreeLeaf l;
+      l.mean = Eigen::Vector3f(float(leaf), 0.f, 0.f);
+      t.leaves.push_back(l);
+    }
+  }
+  t.descriptors.resize(t.leaves.size() * kDescriptorSize);
+  for (float& d : t.descriptors) d = desc(rng);
+  return t;
+}
+
+}  // namespace
+
+class Backtracking : public ::testing::TestWithParam<uint64_t> {};
+
+TEST_P(Backtracking, OneLeafEqualsGreedyDescent) {
+  const Tree tree = fullTree(6, GetParam());
+  const Forest forest({tree}, TrainingOptions{}, CameraModel{});
+  cv::Mat img(10, 10, CV_8UC3, cv::Scalar(9, 9, 9));
+  Descriptor q;
+  q.fill(0.5f);
+  TreePrediction p;
+  EXPECT_EQ(forest.predictTree(tree, img, {5, 5, 1.f}, 1.f, q.data(), 1, &p), 1);
+  EXPECT_EQ(p.leaf, tree.descend(img, {5, 5, 1.f}, 1.f));
+}
+
+TEST_P(Backtracking, AllLeavesEqualsBruteForce) {
+  const Tree tree = fullTree(6, GetParam());
+  const Forest forest({tree}, TrainingOptions{}, CameraModel{});
+  cv::Mat img(10, 10, CV_8UC3, cv::Scalar(9, 9, 9));
+  std::mt19937_64 rng(GetParam() + 100);
+  std::uniform_real_distribution<float> u(0.f, 1.f);
+  Descriptor q;
+  for (float& v : q) v = u(rng);
+  int best = -1;
+  float best_d = 1e30f;
+  for (size_t l = 0; l < tree.leaves.size(); ++l) {
+    float d = 0.f;
+    for (int k = 0; k < kDescriptorSize; ++k) d += std::pow(tree.descriptor(l)[k] - q[k], 2.f);
+    if (d < best_d) best_d = d, best = static_cast<int>(l);
+  }
+  TreePrediction p;
+  const int n = static_cast<int>(tree.leaves.size());
+  // Every leaf is reached: branches met in later traversals are queued too, not only the first path's.
+  EXPECT_EQ(forest.predictTree(tree, img, {5, 5, 1.f}, 1.f, q.data(), n, &p), n);
+  EXPECT_EQ(p.leaf, best);
+  EXPECT_NEAR(p.distance, std::sqrt(best_d), 1e-5);
+  EXPECT_FLOAT_EQ(p.point.x(), float(best));
+  // Asking for more leaves than exist stops when the queue is empty.
+  EXPECT_EQ(forest.predictTree(tree, img, {5, 5, 1.f}, 1.f, q.data(), 10 * n, &p), n);
+}
+
+TEST_P(Backtracking, MoreLeavesNeverIncreaseTheDistance) {
+  const Tree tree = fullTree(5, GetParam());
+  const Forest forest({tree}, TrainingOptions{}, CameraModel{});
+  cv::Mat img(10, 10, CV_8UC3, cv::Scalar(9, 9, 9));
+  Descriptor q;
+  q.fill(0.3f);
+  float last = 1e30f;
+  for (int n = 1; n <= 32; ++n) {
+    TreePrediction p;
+    forest.predictTree(tree, img, {5, 5, 1.f}, 1.f, q.data(), n, &p);
+    if (n > 1) EXPECT_LE(p.distance, last);
+    last = p.distance;
+  }
+}
+
+INSTANTIATE_TEST_SUITE_P(Seeds, Backtracking, ::testing::Values(1, 2, 3, 4, 5));
+
+TEST(Backtracking, SecondLeafIsTheSmallestMarginBranch) {
+  // Depth 2: root threshold 0.9 (left, margin 0.9), left child threshold -0.1 (right, margin 0.1).
+  // Descent reaches leaf 1 (left-right); the smallest margin queued is the left child's other branch,
+  // leaf 0, so N_max = 2 examines leaves 1 and 0 and never the root's right subtree.
+  Tree t = fullTree(2, 9);
+  t.nodes[0].threshold = 0.9f;
+  t.nodes[1].threshold = -0.1f;
+  t.nodes[2].threshold = 0.5f;
+  std::fill(t.descriptors.begin(), t.descriptors.end(), 1.f);
+  std::fill(t.descriptors.begin(), t.descriptors.begin() + kDescriptorSize, 0.f);  // leaf 0 is nearest
+  std::fill(t.descriptors.begin() + 2 * kDescriptorSize, t.descriptors.begin() + 3 * kDescriptorSize, 0.f);
+  const Forest forest({t}, TrainingOptions{}, CameraModel{});
+  cv::Mat img(4, 4, CV_8UC3, cv::Scalar(0, 0, 0));
+  Descriptor q;
+  q.fill(0.f);
+  TreePrediction p;
+  forest.predictTree(t, img, {1, 1, 1.f}, 1.f, q.data(), 1, &p);
+  EXPECT_EQ(p.leaf, 1);
+  forest.predictTree(t, img, {1, 1, 1.f}, 1.f, q.data(), 2, &p);
+  EXPECT_EQ(p.leaf, 0);  // leaf 2 is as near but lies behind the larger margin
+}
+
+TEST(Forest, PredictRejectsBadInput) {
+  const Forest forest({fullTree(2, 1)}, TrainingOptions{}, CameraModel{});
+  std::vector<TreePrediction> out;
+  cv::Mat img(4, 4, CV_8UC3, cv::Scalar(0, 0, 0));
+  EXPECT_THROW(forest.predict(img, {{10, 1, 1.f}}, PredictionOptions{}, &out), std::runtime_error);
+  EXPECT_THROW(forest.predict(img, {{1, 1, std::nanf("")}}, PredictionOptions{}, &out), std::runtime_error);
+  EXPECT_THROW(forest.predict(cv::Mat(4, 4, CV_8UC1), {{1, 1, 1.f}}, PredictionOptions{}, &out), std::runtime_error);
+  PredictionOptions zero;
+  zero.max_leaves = 0;
+  EXPECT_THROW(forest.predict(img, {{1, 1, 1.f}}, zero, &out), std::runtime_error);
+}
+
+TEST(TrainingOptions, ValidateNamesTheBadField) {
+  TrainingOptions o;
+  o.num_trees = 0;
+  try {
+    o.validate();
+    FAIL() << "no throw";
+  } catch (const std::exception& e) {
+    EXPECT_NE(std::string(e.what()).find("num_trees"), std::string::npos);
+  }
+}

@@ -1,0 +1,156 @@
+// Model file: round trip, same seed same bytes, and rejection of bad files.
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <random>
+#include <unistd.h>
+
+#include <gtest/gtest.h>
+
+#include "btrf/error.h"
+#include "btrf/forest/model_file.h"
+#include "btrf/forest/trainer.h"
+
+using namespace btrf;
+
+namespace {
+
+// Small frames of a textured plane at 1.5 m seen from slightly shifted poses.
+std::vector<RgbdFrame> planeFrames(int count) {
+  std::vector<RgbdFrame> frames;
+  std::mt19937_64 rng(4);
+  cv::Mat texture(60, 80, CV_8UC3);
+  cv::RNG cv_rng(4);  // a local generator: cv::randu would advance OpenCV's global one
+  cv_rng.fill(texture, cv::RNG::UNIFORM, 0, 255);
+  for (int i = 0; i < count; ++i) {
+    RgbdFrame f;
+    f.name = "plane-" + std::to_string(i);
+    f.camera = CameraModel{70, 70, 40, 30, 80, 60};
+    f.color = texture.clone();
+    f.depth = cv::Mat(60, 80, CV_32FC1, cv::Scalar(1.5f));
+    f.has_pose = true;
+    f.world_from_camera = Eigen::Matrix4d::Identity();
+    f.world_from_camera(0, 3) = 0.01 * i;
+    frames.push_back(f);
+  }
+  return frames;
+}
+
+TrainingOptions smallOptions(int threads) {
+  TrainingOptions o;
+  o.num_trees = 3;
+  o.pixels_per_frame = 300;
+  o.max_depth = 10;
+  o.min_samples_leaf = 4;
+  o.threads = threads;
+  return o;
+}
+
+Forest smallForest(uint64_t seed = 1, int threads = 1) {
+  TrainingOptions o = smallOptions(threads);
+  o.seed = seed;
+  return trainForest(planeFrames(6), o);
+}
+
+std::string tempPath(const std::string& name) {
+  return (std::filesystem::temp_directory_path() / ("btrf_model_test_" + std::to_string(::getpid()) + name)).string();
+}
+
+void expectRejected(const std::vector<uint8_t>& bytes, const std::string& fragment) {
+  try {
+    deserializeForest(bytes, "test.btrf");
+    FAIL() << "accepted a bad file, expected: " << fragment;
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find(fragment), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("test.btrf"), std::string::npos) << e.what();
+  }
+}
+
+// Re-seals a payload edited in place: recomputes the checksum so that only the structural checks remain.
+void reseal(std::vector<uint8_t>* bytes) {
+  const uint64_t h = fnv1a64(bytes->data() + 24, bytes->size() - 32);
+  std::memcpy(bytes->data() + bytes->size() - 8, &h, 8);
+}
+
+}  // namespace
+
+TEST(ModelFile, RoundTripKeepsEveryByteAndPrediction) {
+  const Forest f = smallForest();
+  const std::vector<uint8_t> bytes = serializeForest(f);
+  const Forest g = deserializeForest(bytes);
+  EXPECT_EQ(serializeForest(g), bytes);
+  EXPECT_EQ(g.camera(), f.camera());
+  EXPECT_EQ(g.trainingOptions().min_samples_leaf, 4);
+  const std::string path = tempPath("roundtrip.btrf");
+  saveForest(f, path);
+  EXPECT_EQ(serializeForest(loadForest(path)), bytes);
+  std::filesystem::remove(path);
+}
+
+TEST(ModelFile, SameSeedSameBytesWhateverTheThreadCount) {
+  const std::vector<uint8_t> a = serializeForest(smallForest(7, 1));
+  EXPECT_EQ(serializeForest(smallForest(7, 2)), a);
+  EXPECT_EQ(serializeForest(smallForest(7, 1)), a);
+  EXPECT_NE(serializeForest(smallForest(8, 1)), a);
+}
+
+TEST(ModelFile, RejectsTruncatedFilesAtEveryLength) {
+  const std::vector<uint8_t> bytes = serializeForest(smallForest());
+  for (size_t len : {size_t(0), size_t(7), size_t(23), size_t(40), bytes.size() / 2, bytes.size() - 1}) {
+    std::vector<uint8_t> cut(bytes.begin(), bytes.begin() + len);
+    EXPECT_THROW(deserializeForest(cut), Error) << "length " << len;
+  }
+  expectRejected(std::vector<uint8_t>(bytes.begin(), bytes.end() - 1), "truncated");
+}
+
+TEST(ModelFile, RejectsCorruptedBytesAndBadMagic) {
+  std::vector<uint8_t> bytes = serializeForest(smallForest());
+  std::vector<uint8_t> flipped = bytes;
+  flipped[bytes.size() / 2] ^= 0x40;
+  expectRejected(flipped, "checksum");
+  std::vector<uint8_t> magic = bytes;
+  magic[0] = 'X';
+  expectRejected(magic, "not a btrf model");
+}
+
+TEST(ModelFile, RejectsFutureVersion) {
+  std::vector<uint8_t> bytes = serializeForest(smallForest());
+  const uint32_t v = kModelFormatVersion + 1;
+  std::memcpy(bytes.data() + 8, &v, 4);
+  expectRejected(bytes, "newer");
+}
+
+TEST(ModelFile, RejectsBillionNodesBeforeAllocating) {
+  std::vector<uint8_t> bytes = serializeForest(smallForest());
+  // The first tree's node count follows the options (8 int32, double, float, uint64, 3 floats), the camera
+  // (4 doubles, 2 int32) and the tree count (uint32).
+  const size_t at = 24 + 8 * 4 + 8 + 4 + 8 + 3 * 4 + 4 * 8 + 2 * 4 + 4;
+  const uint32_t billion = 1000000000u;
+  std::memcpy(bytes.data() + at, &billion, 4);
+  reseal(&bytes);
+  expectRejected(bytes, "exceed the file size");
+}
+
+TEST(ModelFile, RejectsOutOfRangeChildIndex) {
+  std::vector<uint8_t> bytes = serializeForest(smallForest());
+  const size_t first_node = 24 + 8 * 4 + 8 + 4 + 8 + 3 * 4 + 4 * 8 + 2 * 4 + 4 + 8;
+  const int32_t bad = 1 << 30;
+  std::memcpy(bytes.data() + first_node + 14, &bad, 4);  // the root's child index
+  reseal(&bytes);
+  expectRejected(bytes, "child index");
+}
+
+TEST(ModelFile, FailedSaveLeavesExistingFileUntouched) {
+  const std::string path = tempPath("keep.btrf");
+  {
+    std::ofstream out(path);
+    out << "precious";
+  }
+  EXPECT_THROW(saveForest(smallForest(), path + "/no/such/dir/x.btrf"), Error);
+  std::ifstream in(path);
+  std::string s;
+  in >> s;
+  EXPECT_EQ(s, "precious");
+  std::filesystem::remove(path);
+  EXPECT_THROW(loadForest(path), Error);  // missing file: a clear error
+}
