@@ -46,6 +46,8 @@ void RelocalizerOptions::validate() const {
   ransac.validate();
   kabsch.validate();
   if (min_inliers < 3) throw Error("min_inliers must be >= 3");
+  for (double t : refine_thresholds_m)
+    if (!(t > 0.0) || !std::isfinite(t)) throw Error("refine_thresholds_m must be positive");
   if (!(min_inlier_ratio >= 0.0 && min_inlier_ratio <= 1.0)) throw Error("min_inlier_ratio must be in [0, 1]");
   if (threads < 0) throw Error("threads must be >= 0");
 }
@@ -124,19 +126,34 @@ RelocalizationResult Relocalizer::relocalize(const RgbdFrame& frame) const {
     r.timings.total_ms = msSince(t_start);
     return r;
   }
-  r.world_from_camera = result.model;
-  r.inliers = static_cast<int>(result.inliers.size());
+  Pose pose = result.model;
+  std::vector<size_t> inliers = result.inliers;
+  const auto t_refine = std::chrono::steady_clock::now();
+  for (double threshold : options_.refine_thresholds_m) {
+    KabschEstimatorOptions tight = options_.kabsch;
+    tight.inlier_threshold_m = threshold;
+    const KabschEstimator refiner(camera_points, world_points, per_pixel, tight);
+    Pose candidate = pose;
+    std::vector<size_t> in = refineOnInliers(refiner, ransac.refine_iterations, ransac.threads > 0 ? ransac.threads : 1,
+                                             &candidate);
+    if (in.size() < static_cast<size_t>(options_.min_inliers)) break;  // too tight: keep the previous stage
+    pose = candidate;
+    inliers.swap(in);
+  }
+  r.timings.refine_ms += msSince(t_refine);
+  r.world_from_camera = pose;
+  r.inliers = static_cast<int>(inliers.size());
   r.inlier_ratio = static_cast<double>(r.inliers) / static_cast<double>(pixels.size());
   Eigen::Matrix3Xd c(3, r.inliers), w(3, r.inliers);
   double err = 0.0;
   for (int k = 0; k < r.inliers; ++k) {
     int which = 0;
-    err += std::sqrt(estimator.residual2(result.model, result.inliers[k], &which));
-    c.col(k) = camera_points[result.inliers[k]].cast<double>();
-    w.col(k) = world_points[result.inliers[k] * per_pixel + which].cast<double>();
+    err += std::sqrt(estimator.residual2(pose, inliers[k], &which));
+    c.col(k) = camera_points[inliers[k]].cast<double>();
+    w.col(k) = world_points[inliers[k] * per_pixel + which].cast<double>();
   }
   r.mean_inlier_error_m = r.inliers > 0 ? err / r.inliers : 0.0;
-  if (r.inliers >= 3) r.covariance = rigidPoseCovariance(result.model, c, w);
+  if (r.inliers >= 3) r.covariance = rigidPoseCovariance(pose, c, w);
   r.timings.total_ms = msSince(t_start);
   if (r.inliers < options_.min_inliers) {
     r.failure_reason = "too few inliers (" + std::to_string(r.inliers) + " < min_inliers " +

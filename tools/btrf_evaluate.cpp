@@ -6,6 +6,7 @@
 #include <fstream>
 #include <iostream>
 #include <memory>
+#include <sstream>
 
 #include <omp.h>
 
@@ -29,6 +30,8 @@ const char* kUsage =
     "  --pixels N             query pixels per frame (default 5000)\n"
     "  --hypotheses N         RANSAC hypotheses (default 1024)\n"
     "  --inlier-threshold M   RANSAC inlier threshold, metres (default 0.1)\n"
+    "  --refine-thresholds L  extra refinement stages, metres, e.g. 0.05,0.03 (default: the library's)\n"
+    "  --dc-weight W          weight of the DC (mean intensity) values in the descriptor distance (default 0)\n"
     "  --threads N            threads (default: all cores)\n"
     "  --sweep LIST           also evaluate these N_max values, e.g. 1,2,4,8,16,32\n"
     "  --csv FILE             per-frame results (for the --max-leaves run)\n"
@@ -133,7 +136,7 @@ void writePlots(const std::string& dir, const Run& main_run, const std::vector<R
 
 int run(int argc, char** argv) {
   std::set<std::string> known = cli::datasetFlagNames();
-  for (const char* f : {"model", "max-leaves", "pixels", "hypotheses", "inlier-threshold", "threads", "sweep", "csv",
+  for (const char* f : {"model", "max-leaves", "pixels", "hypotheses", "inlier-threshold", "refine-thresholds", "dc-weight", "threads", "sweep", "csv",
                         "json", "plots", "quiet", "help"})
     known.insert(f);
   const cli::Flags flags(argc, argv, known, {"quiet", "help"});
@@ -147,8 +150,14 @@ int run(int argc, char** argv) {
   options.ransac.num_hypotheses = flags.integer("hypotheses", options.ransac.num_hypotheses);
   options.kabsch.inlier_threshold_m = flags.number("inlier-threshold", options.kabsch.inlier_threshold_m);
   options.threads = flags.integer("threads", 0);
+  if (flags.has("refine-thresholds")) {
+    options.refine_thresholds_m.clear();
+    std::stringstream list(flags.str("refine-thresholds"));
+    for (std::string item; std::getline(list, item, ',');) options.refine_thresholds_m.push_back(std::stod(item));
+  }
   const int max_leaves = flags.integer("max-leaves", 16);
   options.prediction.max_leaves = max_leaves;
+  options.prediction.descriptor_dc_weight = static_cast<float>(flags.number("dc-weight", 0.0));
   options.validate();
   std::vector<int> sweep_values = flags.integers("sweep", {});
   for (int v : sweep_values)

@@ -43,7 +43,9 @@ long long parseInteger(const std::string& flag, const std::string& text) {
   } catch (const std::exception&) {
     used = 0;
   }
-  if (used == 0 || used != text.size()) throw std::runtime_error(flag + " expects an integer, got '" + text + "'");
+  if (used == 0 || used != text.size()) {
+    throw std::runtime_error(flag + " expects an integer, got '" + text + "'");
+  }
   return value;
 }
 
@@ -56,7 +58,9 @@ double parseNumber(const std::string& flag, const std::string& text) {
   } catch (const std::exception&) {
     used = 0;
   }
-  if (used == 0 || used != text.size()) throw std::runtime_error(flag + " expects a number, got '" + text + "'");
+  if (used == 0 || used != text.size()) {
+    throw std::runtime_error(flag + " expects a number, got '" + text + "'");
+  }
   return value;
 }
 
@@ -138,7 +142,9 @@ void run(const Flags& flags) {
   const btrf::SyntheticScene scene(flags.scene);
   const int total = scene.frameCount();
   scene.writeFlatFolder(flags.out, [total](int done) {
-    if (done % 20 == 0 || done == total) std::fprintf(stderr, "btrf_make_synthetic: %d/%d frames\n", done, total);
+    if (done % 20 == 0 || done == total) {
+      std::fprintf(stderr, "btrf_make_synthetic: %d/%d frames\n", done, total);
+    }
   });
   int train = 0;
   for (int i = 0; i < total; ++i) train += scene.isTraining(i) ? 1 : 0;

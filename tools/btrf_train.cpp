@@ -5,6 +5,7 @@
 #include <iostream>
 
 #include <omp.h>
+#include <unistd.h>
 
 #include "btrf/dataset/dataset.h"
 #include "btrf/error.h"
@@ -28,6 +29,7 @@ const char* kUsage =
     "  --thresholds N       candidate thresholds per feature (default 16)\n"
     "  --min-samples N      minimum samples per leaf (default 16)\n"
     "  --max-offset PM      feature offset range, pixel-metres (default 130)\n"
+    "  --leaf-mode M         leaf position: densest mode of the samples within M metres (default 0.05; 0: their mean, as in the paper)\n"
     "  --seed S             master seed (default 1); same seed, same model bytes\n"
     "  --threads N          threads (default: all cores)\n"
     "  --force              replace an existing model file\n"
@@ -37,7 +39,7 @@ int run(int argc, char** argv) {
   using namespace btrf;
   std::set<std::string> known = cli::datasetFlagNames();
   for (const char* f : {"out", "trees", "frames-per-tree", "pixels", "max-depth", "lmax", "features", "thresholds",
-                        "min-samples", "max-offset", "seed", "threads", "force", "quiet", "help"})
+                        "min-samples", "max-offset", "leaf-mode", "seed", "threads", "force", "quiet", "help"})
     known.insert(f);
   const cli::Flags flags(argc, argv, known, {"force", "quiet", "help"});
   if (flags.has("help")) {
@@ -59,6 +61,7 @@ int run(int argc, char** argv) {
   o.num_thresholds = flags.integer("thresholds", o.num_thresholds);
   o.min_samples_leaf = flags.integer("min-samples", o.min_samples_leaf);
   o.max_offset_pm = static_cast<float>(flags.number("max-offset", o.max_offset_pm));
+  o.leaf_mode_radius_m = flags.number("leaf-mode", o.leaf_mode_radius_m);
   o.seed = static_cast<uint64_t>(flags.integer("seed", static_cast<int>(o.seed)));
   o.threads = flags.integer("threads", 0);
   o.validate();
@@ -88,14 +91,17 @@ int run(int argc, char** argv) {
                  dir.c_str(), toString(dataset.format).c_str(), load_s);
 
   TrainingSummary summary;
+  // On a terminal the current level is rewritten in place; in a log, one line per finished tree.
+  const bool tty = ::isatty(2);
   const Forest forest = trainForest(usable, o, [&](const TrainingProgress& p) {
     if (quiet) return;
-    if (p.stage == "level")
+    if (p.stage == "level" && tty)
       std::fprintf(stderr, "\r  tree %d/%d: depth %2d, %8lld nodes, %.1f s   ", p.tree + 1, p.num_trees, p.depth,
                    static_cast<long long>(p.nodes), p.seconds);
     else if (p.stage == "leaves")
-      std::fprintf(stderr, "\r  tree %d/%d: done, %lld nodes, %lld samples, %.1f s          \n", p.tree + 1,
-                   p.num_trees, static_cast<long long>(p.nodes), static_cast<long long>(p.samples), p.seconds);
+      std::fprintf(stderr, "%s  tree %d/%d: done, %lld nodes, %lld samples, depth %d, %.1f s          \n",
+                   tty ? "\r" : "", p.tree + 1, p.num_trees, static_cast<long long>(p.nodes),
+                   static_cast<long long>(p.samples), p.depth, p.seconds);
   }, &summary);
   saveForest(forest, out);
   const auto size = std::filesystem::file_size(out);

@@ -2,6 +2,7 @@
 // The facade: an RGB-D frame in, a camera pose with its quality out.
 #include <memory>
 #include <string>
+#include <vector>
 
 #include <Eigen/Core>
 
@@ -18,6 +19,9 @@ struct RelocalizerOptions {
   PredictionOptions prediction; // N_max etc.; offset_scale is set from the frame's focal length
   PreemptiveRansacOptions ransac;
   KabschEstimatorOptions kabsch;
+  // After RANSAC (inlier threshold kabsch.inlier_threshold_m), the pose is refined again on the inliers within
+  // each of these tighter thresholds in turn (metres; empty: no extra stage).
+  std::vector<double> refine_thresholds_m;
   int min_inliers = 30;         // fewer final inliers is a failure
   double min_inlier_ratio = 0.0;
   uint64_t seed = 7;            // pixel sampling (the same frame gives the same pose)

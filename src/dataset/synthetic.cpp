@@ -100,7 +100,8 @@ double valueNoise3(double x, double y, double z, uint64_t salt) {
   double layer[2];
   for (int k = 0; k < 2; ++k) {
     const double a = lerp(latticeHash(ix, iy, iz + k, salt), latticeHash(ix + 1, iy, iz + k, salt), sx);
-    const double b = lerp(latticeHash(ix, iy + 1, iz + k, salt), latticeHash(ix + 1, iy + 1, iz + k, salt), sx);
+    const double b =
+        lerp(latticeHash(ix, iy + 1, iz + k, salt), latticeHash(ix + 1, iy + 1, iz + k, salt), sx);
     layer[k] = lerp(a, b, sy);
   }
   return lerp(layer[0], layer[1], sz);
@@ -149,7 +150,8 @@ Vector3d colourNoise(double x, double y, double z, bool three_d, uint64_t salt) 
   Vector3d layer[2];
   for (int k = 0; k < (three_d ? 2 : 1); ++k) {
     const Vector3d a = latticeColour(ix, iy, iz + k, salt), b = latticeColour(ix + 1, iy, iz + k, salt);
-    const Vector3d c = latticeColour(ix, iy + 1, iz + k, salt), d = latticeColour(ix + 1, iy + 1, iz + k, salt);
+    const Vector3d c = latticeColour(ix, iy + 1, iz + k, salt),
+                   d = latticeColour(ix + 1, iy + 1, iz + k, salt);
     const Vector3d ab = a + (b - a) * sx, cd = c + (d - c) * sx;
     layer[k] = ab + (cd - ab) * sy;
   }
@@ -224,7 +226,8 @@ inline double contrast(double n, double gain) { return clamp01(0.5 + gain * (n -
 
 // Exit hit of a ray from inside the room: the wall, floor or ceiling it reaches first.
 Hit roomHit(const Vector3d& o, const Vector3d& d) {
-  static const int kWallMaterial[3][2] = {{kWallWest, kWallEast}, {kWallSouth, kWallNorth}, {kFloor, kCeiling}};
+  static const int kWallMaterial[3][2] = {
+      {kWallWest, kWallEast}, {kWallSouth, kWallNorth}, {kFloor, kCeiling}};
   Hit hit{std::numeric_limits<double>::infinity(), Vector3d::Zero(), kFloor};
   for (int k = 0; k < 3; ++k) {
     if (d[k] == 0.0) continue;
@@ -441,7 +444,8 @@ void SyntheticScene::Impl::placeObjects(std::mt19937_64& rng) {
   const double table_y = poster_west_u + jitter(-0.2, 0.3), table_h = jitter(0.72, 0.78);
   boxes.push_back({Vector3d(-2.95, table_y, 0.0), Vector3d(-2.3, table_y + 1.3, table_h), kWood});
   const double small_y = table_y + jitter(0.2, 0.8);
-  boxes.push_back({Vector3d(-2.8, small_y, table_h), Vector3d(-2.45, small_y + 0.28, table_h + 0.22), kBlobs});
+  boxes.push_back(
+      {Vector3d(-2.8, small_y, table_h), Vector3d(-2.45, small_y + 0.28, table_h + 0.22), kBlobs});
   const double cabinet_x = jitter(0.5, 1.5);
   boxes.push_back({Vector3d(cabinet_x, -2.498, 0.0), Vector3d(cabinet_x + 0.9, -1.95, 1.9), kCabinet});
   const double crate_y = jitter(-1.6, -1.0), crate_h = jitter(0.45, 0.55);
@@ -500,7 +504,9 @@ Vector3d SyntheticScene::Impl::albedo(int material, const Vector3d& p, const Vec
 Vector3d SyntheticScene::Impl::floorAlbedo(const Vector3d& p) const {
   if (p.x() > rug[0] && p.x() < rug[2] && p.y() > rug[1] && p.y() < rug[3]) {
     const double bx = std::min(p.x() - rug[0], rug[2] - p.x()), by = std::min(p.y() - rug[1], rug[3] - p.y());
-    if (std::min(bx, by) < 0.12) return Vector3d(0.45, 0.08, 0.1) * (0.8 + 0.4 * fbm2(p.x() * 9, p.y() * 9, 2, salt + 1));
+    if (std::min(bx, by) < 0.12) {
+      return Vector3d(0.45, 0.08, 0.1) * (0.8 + 0.4 * fbm2(p.x() * 9, p.y() * 9, 2, salt + 1));
+    }
     const Vector3d n = colourFbm(Vector3d(p.x() * 2.5, p.y() * 2.5, 0.0), 4, false, salt + 2);
     return Vector3d(contrast(n[0], 2.6), contrast(n[1], 2.6) * 0.8, contrast(n[2], 2.4));
   }
@@ -600,19 +606,22 @@ Vector3d SyntheticScene::Impl::objectAlbedo(int material, const Vector3d& p, con
     }
     case kBlobs: {
       const double v = fbm3(p * 7.0, 3, salt + 21);
-      return v > 0.56 ? Vector3d(0.95, 0.85, 0.1) : v < 0.44 ? Vector3d(0.1, 0.2, 0.8) : Vector3d(0.9, 0.9, 0.9);
+      return v > 0.56   ? Vector3d(0.95, 0.85, 0.1)
+             : v < 0.44 ? Vector3d(0.1, 0.2, 0.8)
+                        : Vector3d(0.9, 0.9, 0.9);
     }
     case kChecker: {
-      const int k = static_cast<int>(std::floor(p.x() * 8.0) + std::floor(p.y() * 8.0) + std::floor(p.z() * 8.0));
+      const int k =
+          static_cast<int>(std::floor(p.x() * 8.0) + std::floor(p.y() * 8.0) + std::floor(p.z() * 8.0));
       return (k & 1) ? Vector3d(0.85, 0.2, 0.2) : Vector3d(0.95, 0.95, 0.9);
     }
     case kStripes: {
       if (p.z() > 0.4 && p.z() < 0.45) return Vector3d(0.1, 0.1, 0.1);
       const double angle = std::atan2(p.y() - pedestal.y(), p.x() - pedestal.x()) + kPi;
-      return (static_cast<int>(angle / (2.0 * kPi) * 10.0) & 1) ? Vector3d(0.2, 0.6, 0.3) : Vector3d(0.9, 0.9, 0.85);
+      return (static_cast<int>(angle / (2.0 * kPi) * 10.0) & 1) ? Vector3d(0.2, 0.6, 0.3)
+                                                                : Vector3d(0.9, 0.9, 0.85);
     }
-    case kMarble:
-    {
+    case kMarble: {
       const Vector3d v = colourFbm(p * 5.0, 3, true, salt + 22);
       return Vector3d(contrast(v[0], 2.5), contrast(v[1], 2.5), contrast(v[2], 2.5));
     }
@@ -649,6 +658,7 @@ Eigen::Matrix4d SyntheticScene::Impl::pose(int i) const {
   return m;
 }
 
+// Throws btrf::Error naming the first option out of range.
 void SyntheticSceneOptions::validate() const {
   auto fail = [](const std::string& what) { throw Error("synthetic scene: " + what); };
   if (width <= 0 || width > 4096 || height <= 0 || height > 4096) {
@@ -662,9 +672,11 @@ void SyntheticSceneOptions::validate() const {
   if (!(hole_fraction >= 0.0 && hole_fraction <= 0.9)) fail("hole fraction must be within [0, 0.9]");
 }
 
+// Validates the options (btrf::Error) and builds the seed-dependent scene.
 SyntheticScene::SyntheticScene(const SyntheticSceneOptions& options)
     : options_(options), impl_((options.validate(), std::make_shared<const Impl>(options))) {}
 
+// fx = fy = focal_px, principal point at (width / 2, height / 2).
 CameraModel SyntheticScene::camera() const {
   CameraModel camera;
   camera.fx = camera.fy = options_.focal_px;
@@ -675,6 +687,7 @@ CameraModel SyntheticScene::camera() const {
   return camera;
 }
 
+// world_from_camera of frame i; throws btrf::Error when i is out of range.
 Eigen::Matrix4d SyntheticScene::pose(int i) const {
   if (i < 0 || i >= options_.frames) {
     throw Error("synthetic scene: frame " + std::to_string(i) + " out of range 0.." +
@@ -712,6 +725,7 @@ cv::Mat holeMask(int width, int height, double fraction, std::mt19937_64& rng) {
 
 }  // namespace
 
+// Ray-casts frame i: exact geometry, then colour noise, depth noise and holes (per-row RNG streams).
 RgbdFrame SyntheticScene::render(int i) const {
   RgbdFrame frame;
   frame.world_from_camera = pose(i);  // checks i
@@ -749,13 +763,16 @@ RgbdFrame SyntheticScene::render(int i) const {
       const double z = hit.t;  // depth along the optical axis: d has camera z = 1
       const double noisy = z + options_.depth_noise_m * z * z * gauss.next();
       const bool grazing = std::abs(hit.normal.dot(d)) < kGrazingCos * d.norm();
-      out_depth[c] = (hole[c] || grazing || z > kMaxDepth || !(noisy > 0.0)) ? nan : static_cast<float>(noisy);
+      out_depth[c] =
+          (hole[c] || grazing || z > kMaxDepth || !(noisy > 0.0)) ? nan : static_cast<float>(noisy);
     }
   }
   return frame;
 }
 
-void SyntheticScene::writeFlatFolder(const std::string& dir, const std::function<void(int done)>& progress) const {
+// Writes the flat folder, frames in parallel; throws btrf::Error naming the first file that failed.
+void SyntheticScene::writeFlatFolder(const std::string& dir,
+                                     const std::function<void(int done)>& progress) const {
   std::error_code ec;
   std::filesystem::create_directories(dir, ec);
   if (ec || !std::filesystem::is_directory(dir)) {

@@ -16,11 +16,18 @@ double msSince(std::chrono::steady_clock::time_point t0) {
   return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
 }
 
-float squaredDistance(const float* a, const float* b) {
+// Squared L2 distance; the first (DC, mean intensity) value of each channel is weighted by dc_weight.
+float squaredDistance(const float* a, const float* b, float dc_weight) {
   float s = 0.f;
-  for (int i = 0; i < kDescriptorSize; ++i) {
-    const float d = a[i] - b[i];
-    s += d * d;
+  for (int c = 0; c < 3; ++c) {
+    const float* x = a + c * kWhtPerChannel;
+    const float* y = b + c * kWhtPerChannel;
+    const float dc = x[0] - y[0];
+    s += dc_weight * dc * dc;
+    for (int i = 1; i < kWhtPerChannel; ++i) {
+      const float d = x[i] - y[i];
+      s += d * d;
+    }
   }
   return s;
 }
@@ -37,6 +44,8 @@ void PredictionOptions::validate() const {
   if (max_leaves < 1) throw Error("max_leaves must be at least 1");
   if (!(offset_scale > 0.f) || !std::isfinite(offset_scale)) throw Error("offset_scale must be positive");
   if (threads < 0) throw Error("threads must be >= 0");
+  if (!(descriptor_dc_weight >= 0.f) || !std::isfinite(descriptor_dc_weight))
+    throw Error("descriptor_dc_weight must be >= 0");
 }
 
 int Tree::maxDepth() const {
@@ -54,7 +63,7 @@ int Tree::maxDepth() const {
 }
 
 int Forest::predictTree(const Tree& tree, const cv::Mat& color, const PixelSample& p, float inv_depth,
-                        const float* query, int max_leaves, TreePrediction* out) const {
+                        const float* query, int max_leaves, TreePrediction* out, float dc_weight) const {
   // Min-heap of unexplored branches. A small reused buffer: at most depth * max_leaves entries.
   thread_local std::vector<Branch> heap;
   heap.clear();
@@ -76,7 +85,7 @@ int Forest::predictTree(const Tree& tree, const cv::Mat& color, const PixelSampl
     }
     const int32_t leaf = tree.nodes[n].leafIndex();
     ++examined;
-    const float d = query ? squaredDistance(tree.descriptor(leaf), query) : 0.f;
+    const float d = query ? squaredDistance(tree.descriptor(leaf), query, dc_weight) : 0.f;
     if (examined == 1 || d < best) {
       best = d;
       out->leaf = leaf;
@@ -86,7 +95,7 @@ int Forest::predictTree(const Tree& tree, const cv::Mat& color, const PixelSampl
     start = heap.back().node;
     heap.pop_back();
   }
-  out->point = tree.leaves[out->leaf].mean;
+  out->point = tree.leaves[out->leaf].position;
   out->distance = std::sqrt(best);
   return examined;
 }
@@ -123,7 +132,8 @@ void Forest::predict(const cv::Mat& color, const std::vector<PixelSample>& pixel
     const float inv_depth = options.offset_scale / p.depth;
     const float* query = descriptors.empty() ? nullptr : descriptors.data() + i * kDescriptorSize;
     for (size_t t = 0; t < t_count; ++t)
-      examined += predictTree(trees_[t], color, p, inv_depth, query, options.max_leaves, &(*out)[i * t_count + t]);
+      examined += predictTree(trees_[t], color, p, inv_depth, query, options.max_leaves, &(*out)[i * t_count + t],
+                              options.descriptor_dc_weight);
   }
   if (stats) {
     stats->descriptor_ms = descriptor_ms;

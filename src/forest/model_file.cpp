@@ -68,6 +68,7 @@ void writeOptions(Writer& w, const TrainingOptions& o, const CameraModel& c) {
     w.put<int32_t>(v);
   w.put<double>(o.min_spread_m);
   w.put<float>(o.max_offset_pm);
+  w.put<double>(o.leaf_mode_radius_m);
   w.put<uint64_t>(o.seed);
   w.put<float>(o.wht.patch_size_pm);
   w.put<float>(o.wht.min_side_px);
@@ -83,6 +84,7 @@ void readOptions(Reader& r, TrainingOptions* o, CameraModel* c) {
     *v = r.get<int32_t>();
   o->min_spread_m = r.get<double>();
   o->max_offset_pm = r.get<float>();
+  o->leaf_mode_radius_m = r.get<double>();
   o->seed = r.get<uint64_t>();
   o->wht.patch_size_pm = r.get<float>();
   o->wht.min_side_px = r.get<float>();
@@ -110,7 +112,7 @@ void writeTree(Writer& w, const Tree& t) {
     w.put<int32_t>(n.child);
   }
   for (const TreeLeaf& l : t.leaves) {
-    for (int k = 0; k < 3; ++k) w.put<float>(l.mean[k]);
+    for (int k = 0; k < 3; ++k) w.put<float>(l.position[k]);
     w.put<float>(l.spread);
     w.put<uint32_t>(l.count);
   }
@@ -147,7 +149,7 @@ Tree readTree(Reader& r) {
   }
   t.leaves.resize(num_leaves);
   for (TreeLeaf& l : t.leaves) {
-    for (int k = 0; k < 3; ++k) l.mean[k] = r.getFinite();
+    for (int k = 0; k < 3; ++k) l.position[k] = r.getFinite();
     l.spread = r.getFinite();
     l.count = r.get<uint32_t>();
   }

@@ -74,6 +74,7 @@ class TreeTrainer {
   void scoreCandidate(const NodeTask& task, const Candidate& c, Split* best) const;
   uint32_t partition(const NodeTask& task, const Split& split);
   void makeLeaves(Tree* tree, const std::vector<NodeTask>& leaf_tasks) const;
+  Eigen::Vector3f leafMode(const NodeTask& leaf, const Eigen::Vector3f& mean) const;
 
   const std::vector<RgbdFrame>& frames_;
   const TrainingOptions& options_;
@@ -204,11 +205,48 @@ void TreeTrainer::makeLeaves(Tree* tree, const std::vector<NodeTask>& leaf_tasks
     }
     TreeLeaf& leaf = tree->leaves[l];
     leaf.count = static_cast<uint32_t>(st.n);
-    leaf.mean = (st.sum / std::max<int64_t>(st.n, 1)).cast<float>();
+    leaf.position = (st.sum / std::max<int64_t>(st.n, 1)).cast<float>();
+    if (options_.leaf_mode_radius_m > 0.0 && st.n > 2) leaf.position = leafMode(t, leaf.position);
     leaf.spread = static_cast<float>(std::sqrt(st.variance()));
     float* out = tree->descriptors.data() + l * kDescriptorSize;
     for (int k = 0; k < kDescriptorSize; ++k) out[k] = static_cast<float>(desc[k] / std::max<int64_t>(st.n, 1));
   }
+}
+
+// Mean shift with a flat kernel from the mean and from up to 16 evenly spaced samples (at most 1024 samples
+// considered); returns the mode with the most samples within the radius.
+Eigen::Vector3f TreeTrainer::leafMode(const NodeTask& t, const Eigen::Vector3f& mean) const {
+  const uint32_t n = t.end - t.begin;
+  const uint32_t stride = std::max<uint32_t>(1, n / 1024);
+  const float r2 = static_cast<float>(options_.leaf_mode_radius_m * options_.leaf_mode_radius_m);
+  std::vector<Eigen::Vector3f> starts{mean};
+  for (uint32_t k = 0; k < 16 && k < n; ++k) starts.push_back(samples_[t.begin + k * n / std::min<uint32_t>(n, 16)].label);
+  Eigen::Vector3f best = mean;
+  int best_support = -1;
+  for (Eigen::Vector3f m : starts) {
+    int support = 0;
+    for (int it = 0; it < 10; ++it) {
+      Eigen::Vector3f sum = Eigen::Vector3f::Zero();
+      support = 0;
+      for (uint32_t i = t.begin; i < t.end; i += stride) {
+        const Eigen::Vector3f& x = samples_[i].label;
+        if ((x - m).squaredNorm() <= r2) {
+          sum += x;
+          ++support;
+        }
+      }
+      if (support == 0) break;
+      const Eigen::Vector3f next = sum / static_cast<float>(support);
+      const bool converged = (next - m).squaredNorm() < 1e-8f;
+      m = next;
+      if (converged) break;
+    }
+    if (support > best_support) {
+      best_support = support;
+      best = m;
+    }
+  }
+  return best;
 }
 
 Tree TreeTrainer::train(const std::function<void(int, int64_t, const std::string&)>& on_level) {
@@ -291,6 +329,7 @@ void TrainingOptions::validate() const {
   check(min_samples_leaf >= 1, "min_samples_leaf must be >= 1");
   check(std::isfinite(min_spread_m) && min_spread_m >= 0.0, "min_spread_m must be >= 0");
   check(std::isfinite(max_offset_pm) && max_offset_pm >= 0.f, "max_offset_pm must be >= 0");
+  check(std::isfinite(leaf_mode_radius_m) && leaf_mode_radius_m >= 0.0, "leaf_mode_radius_m must be >= 0");
   check(threads >= 0, "threads must be >= 0");
   wht.validate();
 }

@@ -43,7 +43,7 @@ Tree fullTree(int depth, uint64_t seed) {
       const int32_t leaf = static_cast<int32_t>(n - first_leaf);
       t.nodes[n].child = TreeNode::leafChild(leaf);
       TreeLeaf l;
-      l.mean = Eigen::Vector3f(float(leaf), 0.f, 0.f);
+      l.position = Eigen::Vector3f(float(leaf), 0.f, 0.f);
       t.leaves.push_back(l);
     }
   }
@@ -85,12 +85,26 @@ TEST_P(Backtracking, AllLeavesEqualsBruteForce) {
   TreePrediction p;
   const int n = static_cast<int>(tree.leaves.size());
   // Every leaf is reached: branches met in later traversals are queued too, not only the first path's.
-  EXPECT_EQ(forest.predictTree(tree, img, {5, 5, 1.f}, 1.f, q.data(), n, &p), n);
+  EXPECT_EQ(forest.predictTree(tree, img, {5, 5, 1.f}, 1.f, q.data(), n, &p, /*dc_weight=*/1.f), n);
   EXPECT_EQ(p.leaf, best);
   EXPECT_NEAR(p.distance, std::sqrt(best_d), 1e-5);
   EXPECT_FLOAT_EQ(p.point.x(), float(best));
   // Asking for more leaves than exist stops when the queue is empty.
   EXPECT_EQ(forest.predictTree(tree, img, {5, 5, 1.f}, 1.f, q.data(), 10 * n, &p), n);
+}
+
+TEST_P(Backtracking, DcWeightZeroIgnoresMeanIntensity) {
+  const Tree tree = fullTree(4, GetParam());
+  const Forest forest({tree}, TrainingOptions{}, CameraModel{});
+  cv::Mat img(10, 10, CV_8UC3, cv::Scalar(9, 9, 9));
+  Descriptor q;
+  q.fill(0.5f);
+  TreePrediction a, b;
+  forest.predictTree(tree, img, {5, 5, 1.f}, 1.f, q.data(), 16, &a, 0.f);
+  for (int c = 0; c < 3; ++c) q[c * kWhtPerChannel] += 7.f;  // a large change of the DC values only
+  forest.predictTree(tree, img, {5, 5, 1.f}, 1.f, q.data(), 16, &b, 0.f);
+  EXPECT_EQ(a.leaf, b.leaf);
+  EXPECT_FLOAT_EQ(a.distance, b.distance);
 }
 
 TEST_P(Backtracking, MoreLeavesNeverIncreaseTheDistance) {

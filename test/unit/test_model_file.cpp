@@ -124,7 +124,7 @@ TEST(ModelFile, RejectsBillionNodesBeforeAllocating) {
   std::vector<uint8_t> bytes = serializeForest(smallForest());
   // The first tree's node count follows the options (8 int32, double, float, uint64, 3 floats), the camera
   // (4 doubles, 2 int32) and the tree count (uint32).
-  const size_t at = 24 + 8 * 4 + 8 + 4 + 8 + 3 * 4 + 4 * 8 + 2 * 4 + 4;
+  const size_t at = 24 + 8 * 4 + 8 + 4 + 8 + 8 + 3 * 4 + 4 * 8 + 2 * 4 + 4;
   const uint32_t billion = 1000000000u;
   std::memcpy(bytes.data() + at, &billion, 4);
   reseal(&bytes);
@@ -133,7 +133,7 @@ TEST(ModelFile, RejectsBillionNodesBeforeAllocating) {
 
 TEST(ModelFile, RejectsOutOfRangeChildIndex) {
   std::vector<uint8_t> bytes = serializeForest(smallForest());
-  const size_t first_node = 24 + 8 * 4 + 8 + 4 + 8 + 3 * 4 + 4 * 8 + 2 * 4 + 4 + 8;
+  const size_t first_node = 24 + 8 * 4 + 8 + 4 + 8 + 8 + 3 * 4 + 4 * 8 + 2 * 4 + 4 + 8;
   const int32_t bad = 1 << 30;
   std::memcpy(bytes.data() + first_node + 14, &bad, 4);  // the root's child index
   reseal(&bytes);

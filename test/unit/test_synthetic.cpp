@@ -73,8 +73,9 @@ double invalidFraction(const cv::Mat& depth) {
 // A fresh, empty folder under the system temp folder.
 fs::path freshFolder(const std::string& name) {
   static std::atomic<int> counter(0);
-  const fs::path dir = fs::temp_directory_path() /
-                       ("btrf_test_synthetic_" + name + "_" + std::to_string(::getpid()) + "_" + std::to_string(counter++));
+  const fs::path dir =
+      fs::temp_directory_path() /
+      ("btrf_test_synthetic_" + name + "_" + std::to_string(::getpid()) + "_" + std::to_string(counter++));
   fs::remove_all(dir);
   return dir;
 }
@@ -166,11 +167,13 @@ TEST(SyntheticScene, SameSeedGivesIdenticalFramesAndPoses) {
 }
 
 TEST(SyntheticScene, DifferentSeedGivesDifferentImages) {
-  const RgbdFrame a = SyntheticScene(smallOptions(1)).render(0), b = SyntheticScene(smallOptions(2)).render(0);
+  const RgbdFrame a = SyntheticScene(smallOptions(1)).render(0),
+                  b = SyntheticScene(smallOptions(2)).render(0);
   cv::Mat diff;
   cv::absdiff(a.color, b.color, diff);
   EXPECT_GT(cv::mean(diff)[0] + cv::mean(diff)[1] + cv::mean(diff)[2], 15.0);
-  EXPECT_FALSE(SyntheticScene(smallOptions(1)).pose(0).isApprox(SyntheticScene(smallOptions(2)).pose(0), 1e-3));
+  EXPECT_FALSE(
+      SyntheticScene(smallOptions(1)).pose(0).isApprox(SyntheticScene(smallOptions(2)).pose(0), 1e-3));
 }
 
 TEST(SyntheticScene, FrameHasTheDocumentedLayout) {
@@ -405,8 +408,8 @@ TEST(SyntheticScene, WriteFlatFolderWritesTheExpectedFiles) {
   });
   EXPECT_EQ(calls, 6);
   EXPECT_EQ(last, 6);
-  EXPECT_EQ(readLines(dir / "train.txt"), (std::vector<std::string>{"frame-000000", "frame-000001", "frame-000004",
-                                                                    "frame-000005"}));
+  EXPECT_EQ(readLines(dir / "train.txt"),
+            (std::vector<std::string>{"frame-000000", "frame-000001", "frame-000004", "frame-000005"}));
   EXPECT_EQ(readLines(dir / "test.txt"), (std::vector<std::string>{"frame-000002", "frame-000003"}));
   const std::vector<double> k = readNumbers(dir / "camera-intrinsics.txt");
   EXPECT_EQ(k, (std::vector<double>{58.5, 0, 32, 0, 58.5, 24, 0, 0, 1}));
@@ -414,8 +417,10 @@ TEST(SyntheticScene, WriteFlatFolderWritesTheExpectedFiles) {
     char stem[32];
     std::snprintf(stem, sizeof(stem), "frame-%06d", i);
     const RgbdFrame f = scene.render(i);
-    const cv::Mat color = cv::imread((dir / (std::string(stem) + ".color.png")).string(), cv::IMREAD_UNCHANGED);
-    const cv::Mat depth = cv::imread((dir / (std::string(stem) + ".depth.png")).string(), cv::IMREAD_UNCHANGED);
+    const cv::Mat color =
+        cv::imread((dir / (std::string(stem) + ".color.png")).string(), cv::IMREAD_UNCHANGED);
+    const cv::Mat depth =
+        cv::imread((dir / (std::string(stem) + ".depth.png")).string(), cv::IMREAD_UNCHANGED);
     ASSERT_EQ(color.type(), CV_8UC3) << stem;
     ASSERT_EQ(depth.type(), CV_16UC1) << stem;
     EXPECT_TRUE(sameBytes(color, f.color)) << stem;
@@ -458,7 +463,7 @@ int runCommand(const std::string& command) {
 
 TEST(SyntheticTool, WritesAFolderAndRefusesToOverwrite) {
   const std::string tool = std::string(BTRF_TOOL_DIR) + "/btrf_make_synthetic";
-  if (!fs::exists(tool)) GTEST_SKIP() << tool << " not built";
+  ASSERT_TRUE(fs::exists(tool)) << tool << " not built (it is a dependency of btrf_unit_tests)";
   const fs::path dir = freshFolder("tool");
   const std::string base = tool + " --out " + dir.string() + " --frames 3 --width 64 --height 48 --block 1";
   EXPECT_EQ(runCommand(base), 0);

@@ -17,13 +17,17 @@ struct PredictionOptions {
   int max_leaves = 16;       // N_max: leaves examined per tree (1 = plain greedy descent)
   float offset_scale = 1.f;  // multiplies the feature offsets: f_query / f_train when the focal lengths differ
   int threads = 0;           // 0: all (OpenMP default)
+  // Weight of the three DC values (patch mean intensity per channel) in the descriptor distance. Mean
+  // intensity changes with exposure and lighting between frames; on 7-Scenes redkitchen comparing the 57
+  // AC values alone (weight 0) makes backtracking pay off (see README, Results).
+  float descriptor_dc_weight = 0.f;
   void validate() const;
 };
 
 // One tree's answer for one pixel: the examined leaf whose descriptor is nearest the query's.
 struct TreePrediction {
   Eigen::Vector3f point = Eigen::Vector3f::Zero();
-  float distance = 0.f;  // L2 distance between the leaf's and the query's descriptors (0 when N_max = 1)
+  float distance = 0.f;  // descriptor distance of the winning leaf (see descriptor_dc_weight; 0 when N_max = 1)
   int32_t leaf = -1;
 };
 
@@ -53,7 +57,7 @@ class Forest {
   // leaves examined. Unexplored branches met in every traversal (not only the first path) are queued
   // by |f(p) - threshold|.
   int predictTree(const Tree& tree, const cv::Mat& color, const PixelSample& p, float inv_depth,
-                  const float* query, int max_leaves, TreePrediction* out) const;
+                  const float* query, int max_leaves, TreePrediction* out, float dc_weight = 0.f) const;
 
  private:
   std::vector<Tree> trees_;

@@ -18,6 +18,9 @@ struct TrainingOptions {
   int min_samples_leaf = 16;        // a split must leave at least this many samples on each side
   double min_spread_m = 0.01;       // no split when sqrt(V(S)) is below this
   float max_offset_pm = 130.f;      // feature offsets uniform in [-max, max] pixel-metres
+  // Leaf position: the mean of the samples (0), or the densest mode found by mean shift with a flat kernel of
+  // this radius (metres), which ignores minority clusters that a mean would be pulled towards.
+  double leaf_mode_radius_m = 0.05;
   uint64_t seed = 1;
   int threads = 0;                  // 0: all; the model does not depend on it
   WhtOptions wht;

@@ -20,7 +20,9 @@ struct TreeNode {
 };
 
 struct TreeLeaf {
-  Eigen::Vector3f mean = Eigen::Vector3f::Zero();  // mean scene coordinate of the leaf's samples, metres
+  // Predicted scene coordinate (metres): the mean of the leaf's samples, or their densest mode when
+  // TrainingOptions::leaf_mode_radius_m > 0.
+  Eigen::Vector3f position = Eigen::Vector3f::Zero();
   float spread = 0.f;                              // sqrt of the mean squared distance to the mean, metres
   uint32_t count = 0;                              // training samples that reached the leaf
 };

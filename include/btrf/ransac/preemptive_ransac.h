@@ -54,6 +54,28 @@ struct PreemptiveRansacResult {
   double refine_ms = 0.0;       // final refinement
 };
 
+// Final refinement: collects the inliers of *model on all data and refits, until the inlier set stops changing
+// or after `iterations` refits. Returns the inliers of the final model.
+template <typename Estimator>
+std::vector<size_t> refineOnInliers(const Estimator& est, int iterations, int threads,
+                                    typename Estimator::Model* model) {
+  const size_t n_data = est.numData();
+  std::vector<size_t> all;
+  for (int it = 0; it <= iterations; ++it) {
+    std::vector<char> in(n_data, 0);
+#pragma omp parallel for schedule(static) num_threads(threads)
+    for (long i = 0; i < static_cast<long>(n_data); ++i) in[i] = est.isInlier(*model, static_cast<size_t>(i));
+    std::vector<size_t> now;
+    for (size_t i = 0; i < n_data; ++i)
+      if (in[i]) now.push_back(i);
+    const bool stable = now == all;
+    all.swap(now);
+    if (stable || it == iterations) break;
+    if (!est.refit(all, model)) break;
+  }
+  return all;
+}
+
 template <typename Estimator>
 PreemptiveRansacResult<typename Estimator::Model> preemptiveRansac(const Estimator& est,
                                                                    const PreemptiveRansacOptions& options) {
@@ -131,20 +153,7 @@ PreemptiveRansacResult<typename Estimator::Model> preemptiveRansac(const Estimat
   result.hypothesis_ms = ms(t0);
 
   const auto t1 = std::chrono::steady_clock::now();
-  std::vector<size_t> all;
-  for (int it = 0; it <= options.refine_iterations; ++it) {
-    std::vector<char> in(n_data, 0);
-#pragma omp parallel for schedule(static) num_threads(threads)
-    for (long i = 0; i < static_cast<long>(n_data); ++i) in[i] = est.isInlier(result.model, static_cast<size_t>(i));
-    std::vector<size_t> now;
-    for (size_t i = 0; i < n_data; ++i)
-      if (in[i]) now.push_back(i);
-    const bool stable = now == all;
-    all.swap(now);
-    if (stable || it == options.refine_iterations) break;
-    if (!est.refit(all, &result.model)) break;
-  }
-  result.inliers = std::move(all);
+  result.inliers = refineOnInliers(est, options.refine_iterations, threads, &result.model);
   result.refine_ms = ms(t1);
   result.success = true;
   return result;

@@ -1,0 +1,97 @@
+// End to end: train on the synthetic scene and on a subset of the real 7-Scenes redkitchen frames,
+// relocalize held-out frames, and check the accuracy against floors that a broken pipeline cannot reach.
+#include <filesystem>
+#include <memory>
+
+#include <gtest/gtest.h>
+
+#include "btrf/dataset/dataset.h"
+#include "btrf/dataset/synthetic.h"
+#include "btrf/evaluation.h"
+#include "btrf/forest/trainer.h"
+#include "btrf/relocalizer.h"
+
+using namespace btrf;
+
+namespace {
+
+struct Outcome {
+  EvaluationSummary backtracking;  // N_max = 16
+  EvaluationSummary descent;       // N_max = 1
+};
+
+Outcome trainAndEvaluate(const std::vector<RgbdFrame>& train, const std::vector<RgbdFrame>& test,
+                         const TrainingOptions& training) {
+  auto forest = std::make_shared<const Forest>(trainForest(train, training));
+  Outcome out;
+  for (int n_max : {16, 1}) {
+    RelocalizerOptions o;
+    o.prediction.max_leaves = n_max;
+    const Relocalizer relocalizer(forest, o);
+    std::vector<FrameEvaluation> evals;
+    for (const RgbdFrame& f : test) evals.push_back(evaluateFrame(f, relocalizer.relocalize(f)));
+    (n_max == 16 ? out.backtracking : out.descent) = summarize(evals);
+  }
+  return out;
+}
+
+void report(const char* what, const EvaluationSummary& s) {
+  std::printf("%s: %.1f %% within 5 cm / 5 deg, median %.2f cm %.2f deg, %d without pose, %.1f ms/frame\n", what,
+              s.pct_5cm_5deg, s.median_translation_cm, s.median_rotation_deg, s.frames_without_pose,
+              s.median_timings.total_ms);
+}
+
+std::string sharedData(const std::string& sub) {
+  const std::string dir = std::string(BTRF_SHARED_DATA_DIR) + "/" + sub;
+  if (!std::filesystem::is_directory(dir))
+    ADD_FAILURE() << "shared test data is missing: " << dir << " (the tests need ../shared/data beside the repo)";
+  return dir;
+}
+
+}  // namespace
+
+TEST(EndToEnd, SyntheticSceneIsRelocalized) {
+  SyntheticSceneOptions so;
+  so.width = 320;
+  so.height = 240;
+  so.focal_px = 292.5;
+  so.frames = 120;
+  so.block = 20;
+  const SyntheticScene scene(so);
+  std::vector<RgbdFrame> train, test;
+  for (int i = 0; i < scene.frameCount(); ++i) (scene.isTraining(i) ? train : test).push_back(scene.render(i));
+  TrainingOptions t;
+  t.num_trees = 3;
+  t.pixels_per_frame = 2000;
+  t.max_offset_pm = 65.f;  // half the image size: offsets scale with the focal length
+  t.wht.patch_size_pm = 32.f;
+  const Outcome o = trainAndEvaluate(train, test, t);
+  report("synthetic, N_max=16", o.backtracking);
+  report("synthetic, N_max=1", o.descent);
+  EXPECT_GE(o.backtracking.pct_5cm_5deg, 80.0);
+  EXPECT_LT(o.backtracking.median_translation_cm, 3.0);
+  EXPECT_LT(o.backtracking.median_rotation_deg, 3.0);
+}
+
+TEST(EndToEnd, RedkitchenSubsetBeatsTheFloor) {
+  const std::string dir = sharedData("7scenes-redkitchen");
+  ASSERT_TRUE(std::filesystem::is_directory(dir));
+  DatasetOptions train_opts, test_opts;
+  train_opts.split_file = dir + "/train.txt";
+  test_opts.split_file = dir + "/test.txt";
+  const Dataset train_set = openDataset(dir, train_opts);
+  const Dataset test_set = openDataset(dir, test_opts);
+  ASSERT_EQ(train_set.frames.size(), 250u);
+  ASSERT_EQ(test_set.frames.size(), 250u);
+  std::vector<RgbdFrame> train, test;
+  for (size_t i = 0; i < train_set.frames.size(); i += 4) train.push_back(train_set.load(i));  // 63 frames
+  for (size_t i = 3; i < test_set.frames.size(); i += 8) test.push_back(test_set.load(i));    // 32 frames
+  TrainingOptions t;
+  t.num_trees = 3;
+  t.pixels_per_frame = 2000;
+  const Outcome o = trainAndEvaluate(train, test, t);
+  report("redkitchen subset, N_max=16", o.backtracking);
+  report("redkitchen subset, N_max=1", o.descent);
+  EXPECT_GE(o.backtracking.pct_5cm_5deg, 60.0);
+  EXPECT_LT(o.backtracking.median_translation_cm, 4.0);
+}
