@@ -1,0 +1,59 @@
+#pragma once
+// Conversions between ROS messages and the core's types. Every function that reads a message throws
+// btrf::Error with a reason that names the offending field; none of them needs a running master.
+#include <string>
+
+#include <Eigen/Core>
+#include <geometry_msgs/Pose.h>
+#include <geometry_msgs/Transform.h>
+#include <opencv2/core.hpp>
+#include <sensor_msgs/CameraInfo.h>
+#include <sensor_msgs/Image.h>
+
+#include "btrf/frame.h"
+#include "btrf/geometry/camera.h"
+#include "btrf/geometry/pose.h"
+
+namespace btrf {
+namespace ros {
+
+using Covariance6d = Eigen::Matrix<double, 6, 6>;
+
+// Pinhole model from K of a camera_info (distortion ignored: see hasDistortion). width/height of 0 in the
+// message (some drivers) take the image size. Throws on non-finite or non-positive focal lengths, a
+// non-finite principal point, or a size different from the image's.
+CameraModel cameraModelFromInfo(const sensor_msgs::CameraInfo& info, int image_width, int image_height);
+
+// True when D holds a non-zero coefficient (the core's model is distortion-free).
+bool hasDistortion(const sensor_msgs::CameraInfo& info);
+
+// Colour image as 8-bit BGR: bgr8 is wrapped without a copy (the result shares the message's buffer and is
+// valid while the message lives); rgb8 and mono8 are converted. Any row step >= width * channels.
+// Throws on any other encoding, on a step too small or data shorter than step * height.
+cv::Mat colorToBgr(const sensor_msgs::Image& image);
+
+// Depth image in metres (CV_32FC1, NaN where invalid) through btrf::depthToMetres: 16UC1 (or mono16)
+// millimetres with 0 invalid, 32FC1 metres with non-finite invalid (REP-118). Big-endian data is swapped.
+cv::Mat depthToMetres(const sensor_msgs::Image& image);
+
+// The frame the core relocalizes: colour, depth (when given; nullptr: RGB only) and camera model. Throws
+// when the colour and depth sizes differ or on any error above.
+RgbdFrame frameFromMessages(const sensor_msgs::Image& color, const sensor_msgs::CameraInfo& info,
+                            const sensor_msgs::Image* depth);
+
+geometry_msgs::Pose poseToMsg(const Pose& pose);
+Pose poseFromMsg(const geometry_msgs::Pose& msg);
+geometry_msgs::Transform transformToMsg(const Pose& pose);
+Pose transformFromMsg(const geometry_msgs::Transform& msg);
+
+// The core's covariance is that of a perturbation on the world side, x -> x + dt + dtheta x x (see
+// btrf::RelocalizationResult::covariance). ROS wants the covariance of the pose's own position and of the
+// rotation about the parent's fixed axes: the position c moves by dt + dtheta x c, so
+// cov_ros = A cov A^T with A = [I, -[c]x; 0, I], c = the translation of parent_from_child.
+Covariance6d covarianceForPosition(const Covariance6d& world_side, const Eigen::Vector3d& position);
+
+// Row-major 6x6 as the 36 doubles of geometry_msgs/PoseWithCovariance.
+void covarianceToMsg(const Covariance6d& covariance, boost::array<double, 36>* out);
+
+}  // namespace ros
+}  // namespace btrf

@@ -1,0 +1,28 @@
+# One relocalization attempt of btrf_relocalization's relocalizer, successful or not.
+# header.stamp: the stamp of the image that was processed; header.frame_id: the map frame.
+std_msgs/Header header
+
+bool success
+string failure_reason          # empty on success; otherwise why the frame gave no pose
+
+# Pose of the camera (or of base_frame when set) in the map frame, with its 6x6 covariance, order
+# x, y, z, rot x, rot y, rot z (REP-103; rotations about the map's fixed axes). Meaningful only on success,
+# or when a pose was found but rejected by min_inliers / min_inlier_ratio.
+geometry_msgs/PoseWithCovariance pose
+string child_frame_id          # the frame whose pose this is (camera optical frame or base_frame)
+
+int32 inliers                  # RANSAC inliers of the final pose
+float64 inlier_ratio           # inliers / correspondences
+int32 correspondences          # query pixels with valid depth used
+float64 mean_inlier_error_m    # mean 3-D distance of the inliers to their scene coordinates, metres
+
+# Stage timings of the core, milliseconds.
+float64 prepare_ms
+float64 descriptor_ms
+float64 forest_ms
+float64 ransac_ms
+float64 refine_ms
+float64 total_ms
+float64 latency_ms             # from the image stamp to the publication of this message (ROS time)
+
+uint32 frames_dropped          # synchronized frames dropped so far because the worker was busy

@@ -1,0 +1,117 @@
+// The command-line contract of btrf_train and btrf_evaluate: exit status, one-line errors, JSON keys,
+// no silent overwrite.
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <cstdio>
+#include <filesystem>
+#include <algorithm>
+#include <fstream>
+#include <sstream>
+
+#include <gtest/gtest.h>
+
+#include "btrf/dataset/synthetic.h"
+
+namespace fs = std::filesystem;
+
+namespace {
+
+struct CommandResult {
+  int status = -1;
+  std::string output;  // stdout and stderr
+};
+
+CommandResult runCommand(const std::string& command) {
+  CommandResult r;
+  FILE* pipe = ::popen((command + " 2>&1").c_str(), "r");
+  if (!pipe) return r;
+  char buf[4096];
+  while (size_t n = std::fread(buf, 1, sizeof(buf), pipe)) r.output.append(buf, n);
+  const int status = ::pclose(pipe);
+  r.status = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+  return r;
+}
+
+std::string tool(const std::string& name) { return std::string(BTRF_TOOL_DIR) + "/" + name; }
+
+class Tools : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    dir_ = fs::temp_directory_path() / ("btrf_tools_test_" + std::to_string(::getpid()));
+    fs::remove_all(dir_);
+    btrf::SyntheticSceneOptions o;
+    o.width = 160;
+    o.height = 120;
+    o.frames = 24;
+    o.block = 6;
+    btrf::SyntheticScene(o).writeFlatFolder((dir_ / "scene").string());
+  }
+  static void TearDownTestSuite() { fs::remove_all(dir_); }
+  static std::string scene() { return (dir_ / "scene").string(); }
+  static fs::path dir_;
+};
+fs::path Tools::dir_;
+
+}  // namespace
+
+TEST_F(Tools, TrainThenEvaluateWritesJsonWithTheDocumentedKeys) {
+  const std::string model = (dir_ / "m.btrf").string();
+  const std::string json = (dir_ / "r.json").string();
+  const CommandResult train = runCommand(tool("btrf_train") + " --dataset " + scene() + " --split " + scene() + "/train.txt --out " +
+                        model + " --trees 2 --pixels 500 --max-offset 30 --quiet");
+  ASSERT_EQ(train.status, 0) << train.output;
+  EXPECT_NE(train.output.find("2 trees"), std::string::npos) << train.output;
+  const CommandResult eval = runCommand(tool("btrf_evaluate") + " --model " + model + " --dataset " + scene() + " --split " + scene() +
+                       "/test.txt --json " + json + " --csv " + (dir_ / "r.csv").string() + " --plots " +
+                       (dir_ / "plots").string() + " --sweep 1,4 --quiet");
+  ASSERT_EQ(eval.status, 0) << eval.output;
+  EXPECT_NE(eval.output.find("within 5 cm / 5 deg"), std::string::npos);
+  std::ifstream in(json);
+  std::stringstream ss;
+  ss << in.rdbuf();
+  for (const char* key : {"\"frames\": 12", "pct_5cm_5deg", "pct_2cm_2deg", "pct_10cm_10deg", "median_translation_cm",
+                          "median_rotation_deg", "frames_without_pose", "ms_per_frame_median", "\"sweep\""})
+    EXPECT_NE(ss.str().find(key), std::string::npos) << key << " missing in " << ss.str();
+  EXPECT_TRUE(fs::exists(dir_ / "plots" / "error_cdf.png"));
+  EXPECT_TRUE(fs::exists(dir_ / "plots" / "accuracy_vs_nmax.png"));
+  std::ifstream csv(dir_ / "r.csv");
+  int lines = 0;
+  for (std::string l; std::getline(csv, l);) ++lines;
+  EXPECT_EQ(lines, 13);  // header + 12 test frames
+}
+
+TEST_F(Tools, TrainRefusesToOverwriteWithoutForce) {
+  const fs::path model = dir_ / "existing.btrf";
+  std::ofstream(model) << "keep me";
+  const CommandResult r = runCommand(tool("btrf_train") + " --dataset " + scene() + " --out " + model.string() + " --quiet");
+  EXPECT_EQ(r.status, 1);
+  EXPECT_NE(r.output.find("--force"), std::string::npos) << r.output;
+  std::ifstream in(model);
+  std::string s;
+  std::getline(in, s);
+  EXPECT_EQ(s, "keep me");
+}
+
+TEST_F(Tools, BadInputExitsOneWithAOneLineMessage) {
+  const std::vector<std::string> commands = {
+      tool("btrf_train") + " --dataset /no/such/dir --out " + (dir_ / "x.btrf").string(),
+      tool("btrf_train") + " --dataset " + scene() + " --out " + (dir_ / "x.btrf").string() + " --trees zero",
+      tool("btrf_train") + " --dataset " + scene() + " --out " + (dir_ / "x.btrf").string() + " --bogus 1",
+      tool("btrf_train") + " --dataset " + scene(),
+      tool("btrf_evaluate") + " --model /no/such/model.btrf --dataset " + scene(),
+      tool("btrf_evaluate") + " --model " + scene() + "/train.txt --dataset " + scene(),
+      tool("btrf_evaluate") + " --dataset " + scene() + " --model x --max-leaves 0",
+  };
+  for (const std::string& c : commands) {
+    const CommandResult r = runCommand(c);
+    EXPECT_EQ(r.status, 1) << c << "\n" << r.output;
+    EXPECT_EQ(std::count(r.output.begin(), r.output.end(), '\n'), 1) << c << "\n" << r.output;
+    EXPECT_NE(r.output.find(": error: "), std::string::npos) << r.output;
+  }
+}
+
+TEST_F(Tools, HelpExitsZero) {
+  EXPECT_EQ(runCommand(tool("btrf_train") + " --help").status, 0);
+  EXPECT_EQ(runCommand(tool("btrf_evaluate") + " --help").status, 0);
+}
