@@ -83,3 +83,8 @@ TEST(WhtDescriptor, PatchScalesWithDepthAndStaysInsideImageAtBorders) {
     EXPECT_LE(std::fabs(b[k]), 1.f + 1e-6);
   }
 }
+
+TEST(PixelFeature, RoundToPixelIsFloorOfXPlusHalf) {
+  for (float x : {0.f, 0.49f, 0.5f, 0.51f, 1.f, 99.45f, 99.5f, -0.49f, -0.5f, -0.51f, -1.5f, -2.7f, 3e9f, -3e9f})
+    EXPECT_EQ(roundToPixel(x), static_cast<int>(std::floor(std::min(std::max(x, -1e6f), 1e6f) + 0.5f))) << x;
+}

@@ -17,7 +17,7 @@ struct PixelSample {
 };
 
 // f(p) = I(p, c1) - I(p + delta / D(p), c2), delta in pixel-metres (dx, dy), channels 0..2 of BGR.
-// The probe position is rounded to the nearest pixel; a probe outside the image reads the nearest border
+// The probe position is rounded to the nearest pixel (halves up); a probe outside the image reads the nearest border
 // pixel (replicated border), so every feature is defined for every pixel with valid depth. The depth at the
 // probe is never read, so invalid depth there does not matter; pixels without valid depth are never sampled.
 struct PixelFeature {
@@ -29,9 +29,16 @@ struct PixelFeature {
 
 // offset_scale multiplies delta (1 when the query camera has the training focal length; f_query / f_train
 // otherwise). inv_depth = offset_scale / D(p) is precomputed by the caller.
+// Nearest integer (halves up), floor(x + 0.5) without a libm call; clamped far outside any image.
+inline int roundToPixel(float x) {
+  const float y = std::min(std::max(x, -1.0e6f), 1.0e6f) + 0.5f;
+  const int t = static_cast<int>(y);  // truncates towards zero
+  return t - (y < static_cast<float>(t) ? 1 : 0);
+}
+
 inline float evaluateFeature(const cv::Mat& color, const PixelSample& p, float inv_depth, const PixelFeature& f) {
-  const int u2 = std::min(std::max(static_cast<int>(std::lround(p.u + f.dx * inv_depth)), 0), color.cols - 1);
-  const int v2 = std::min(std::max(static_cast<int>(std::lround(p.v + f.dy * inv_depth)), 0), color.rows - 1);
+  const int u2 = std::min(std::max(roundToPixel(p.u + f.dx * inv_depth), 0), color.cols - 1);
+  const int v2 = std::min(std::max(roundToPixel(p.v + f.dy * inv_depth), 0), color.rows - 1);
   const uint8_t* a = color.ptr<uint8_t>(p.v) + 3 * p.u;
   const uint8_t* b = color.ptr<uint8_t>(v2) + 3 * u2;
   return static_cast<float>(a[f.c1]) - static_cast<float>(b[f.c2]);

@@ -1,0 +1,141 @@
+#pragma once
+// btrf_relocalization/RelocalizerNodelet: the ROS wrapper of btrf::Relocalizer. Subscribes to colour,
+// camera_info and depth, relocalizes the latest synchronized frame in a worker thread, and publishes the
+// pose, a result message and tf (map -> odom, or map -> camera without odometry). See README, "ROS".
+#include <atomic>
+#include <memory>
+#include <mutex>
+#include <optional>
+#include <string>
+#include <thread>
+
+#include <diagnostic_updater/diagnostic_updater.h>
+#include <geometry_msgs/PoseWithCovarianceStamped.h>
+#include <image_transport/image_transport.h>
+#include <image_transport/subscriber_filter.h>
+#include <message_filters/subscriber.h>
+#include <message_filters/sync_policies/approximate_time.h>
+#include <message_filters/sync_policies/exact_time.h>
+#include <message_filters/synchronizer.h>
+#include <nodelet/nodelet.h>
+#include <ros/ros.h>
+#include <sensor_msgs/CameraInfo.h>
+#include <sensor_msgs/Image.h>
+#include <std_msgs/Bool.h>
+#include <tf2_ros/buffer.h>
+#include <tf2_ros/transform_broadcaster.h>
+#include <tf2_ros/transform_listener.h>
+
+#include <btrf_relocalization/LoadModel.h>
+#include <btrf_relocalization/RelocalizationResult.h>
+#include <btrf_relocalization/Relocalize.h>
+
+#include "btrf/relocalizer.h"
+#include "btrf/ros/latest_frame_slot.h"
+#include "btrf/ros/node_options.h"
+#include "btrf/ros/statistics.h"
+
+namespace btrf {
+namespace ros {
+
+class RelocalizerNodelet : public nodelet::Nodelet {
+ public:
+  RelocalizerNodelet() = default;
+  ~RelocalizerNodelet() override;
+
+ private:
+  struct Frame {  // one synchronized input, shared with the messages (no copy)
+    sensor_msgs::ImageConstPtr color;
+    sensor_msgs::CameraInfoConstPtr info;
+    sensor_msgs::ImageConstPtr depth;
+  };
+  using Slot = LatestFrameSlot<Frame>;
+  struct Outcome {
+    uint64_t seq = 0;
+    btrf_relocalization::RelocalizationResult result;
+    geometry_msgs::PoseWithCovarianceStamped pose;  // valid when result.success
+  };
+  using ApproxPolicy = message_filters::sync_policies::ApproximateTime<sensor_msgs::Image,
+                                                                       sensor_msgs::CameraInfo, sensor_msgs::Image>;
+  using ExactPolicy =
+      message_filters::sync_policies::ExactTime<sensor_msgs::Image, sensor_msgs::CameraInfo, sensor_msgs::Image>;
+
+  void onInit() override;
+  void subscribe();
+  void advertise();
+
+  // Inputs (callbacks catch everything).
+  void frameCallback(const sensor_msgs::ImageConstPtr& color, const sensor_msgs::CameraInfoConstPtr& info,
+                     const sensor_msgs::ImageConstPtr& depth);
+  void trackingLostCallback(const std_msgs::BoolConstPtr& msg);
+  bool relocalizeService(btrf_relocalization::Relocalize::Request& req,
+                         btrf_relocalization::Relocalize::Response& res);
+  bool loadModelService(btrf_relocalization::LoadModel::Request& req,
+                        btrf_relocalization::LoadModel::Response& res);
+  void tfTimerCallback(const ::ros::TimerEvent& event);
+  void watchdogCallback(const ::ros::WallTimerEvent& event);
+  void diagnose(diagnostic_updater::DiagnosticStatusWrapper& status);
+
+  // Processing: one frame at a time (worker and service share it); publishes and caches the outcome.
+  void workerLoop();
+  Outcome process(const Slot::Entry& entry);
+  Outcome relocalizeFrame(const Slot::Entry& entry, const Relocalizer& relocalizer);
+  void publishOutcome(const Outcome& outcome, const Slot::Entry& entry);
+  void updateTf(const ::ros::Time& stamp, const std::string& camera_frame, const Pose& map_from_camera,
+                const std::string& child_frame, const Pose& map_from_child);
+  bool parentIsFree(const std::string& child, std::string* parent) const;
+  void checkCameraOnce(const sensor_msgs::CameraInfo& info, const CameraModel& frame_camera,
+                       const CameraModel& model_camera);
+
+  bool loadModel(const std::string& path, std::string* message);
+  std::shared_ptr<const Relocalizer> relocalizer() const;
+  bool rateAllows(const ::ros::Time& stamp);
+  bool isFresh(const Slot::Entry& entry) const;
+  std::string inputDiagnosis() const;
+
+  NodeOptions options_;
+  RelocalizerOptions core_options_;
+
+  mutable std::mutex model_mutex_;
+  std::shared_ptr<const Relocalizer> relocalizer_;
+  std::string model_path_, model_status_;
+  std::atomic<bool> camera_checked_{false};
+
+  Slot slot_;
+  std::mutex process_mutex_;  // one relocalization at a time
+  std::mutex cache_mutex_;
+  std::optional<Outcome> last_outcome_;
+  std::thread worker_;
+  ProcessingStatistics statistics_;
+
+  std::mutex rate_mutex_;
+  ::ros::Time last_accepted_stamp_;
+
+  // Input monitoring (steady seconds of the last message on each topic, 0: never).
+  std::atomic<double> last_color_s_{0.0}, last_depth_s_{0.0}, last_info_s_{0.0}, last_sync_s_{0.0};
+  double start_s_ = 0.0;
+  bool depth_missing_reported_ = false;
+
+  std::unique_ptr<image_transport::ImageTransport> image_transport_;
+  image_transport::SubscriberFilter color_sub_, depth_sub_;
+  message_filters::Subscriber<sensor_msgs::CameraInfo> info_sub_;
+  std::unique_ptr<message_filters::Synchronizer<ApproxPolicy>> approx_sync_;
+  std::unique_ptr<message_filters::Synchronizer<ExactPolicy>> exact_sync_;
+  ::ros::Subscriber tracking_lost_sub_;
+  ::ros::Publisher pose_pub_, result_pub_;
+  ::ros::ServiceServer relocalize_srv_, load_model_srv_;
+
+  std::unique_ptr<tf2_ros::Buffer> tf_buffer_;
+  std::unique_ptr<tf2_ros::TransformListener> tf_listener_;
+  std::unique_ptr<tf2_ros::TransformBroadcaster> tf_broadcaster_;
+  std::mutex tf_mutex_;
+  std::optional<geometry_msgs::TransformStamped> map_from_odom_;  // last map -> odom, re-sent by the timer
+  ::ros::Time last_tf_stamp_;
+
+  std::unique_ptr<diagnostic_updater::Updater> diagnostics_;
+  ::ros::Timer tf_timer_;  // ROS time: re-sent stamps advance with the (possibly simulated) clock
+  ::ros::WallTimer watchdog_timer_, diagnostics_timer_;
+};
+
+}  // namespace ros
+}  // namespace btrf

@@ -1,0 +1,195 @@
+#include "btrf/ros/conversions.h"
+
+#include <cmath>
+#include <sstream>
+
+#include <Eigen/Geometry>
+#include <opencv2/imgproc.hpp>
+#include <sensor_msgs/image_encodings.h>
+
+#include "btrf/error.h"
+#include "btrf/geometry/depth.h"
+
+namespace btrf {
+namespace ros {
+namespace {
+
+namespace enc = sensor_msgs::image_encodings;
+
+// Wraps the message buffer (no copy) after checking that step and data size fit the image.
+cv::Mat wrap(const sensor_msgs::Image& image, int cv_type, int bytes_per_pixel, const std::string& what) {
+  if (image.width == 0 || image.height == 0) throw Error(what + " image is empty (" + image.encoding + ")");
+  const size_t row_bytes = static_cast<size_t>(image.width) * bytes_per_pixel;
+  if (image.step < row_bytes) {
+    std::ostringstream s;
+    s << what << " image: step " << image.step << " is smaller than width * " << bytes_per_pixel << " = "
+      << row_bytes << " bytes";
+    throw Error(s.str());
+  }
+  const size_t needed = static_cast<size_t>(image.step) * (image.height - 1) + row_bytes;
+  if (image.data.size() < needed) {
+    std::ostringstream s;
+    s << what << " image: " << image.data.size() << " bytes of data, " << image.width << "x" << image.height
+      << " with step " << image.step << " needs " << needed;
+    throw Error(s.str());
+  }
+  return cv::Mat(static_cast<int>(image.height), static_cast<int>(image.width), cv_type,
+                 const_cast<uint8_t*>(image.data.data()), image.step);
+}
+
+}  // namespace
+
+CameraModel cameraModelFromInfo(const sensor_msgs::CameraInfo& info, int image_width, int image_height) {
+  CameraModel camera;
+  camera.fx = info.K[0];
+  camera.fy = info.K[4];
+  camera.cx = info.K[2];
+  camera.cy = info.K[5];
+  camera.width = info.width > 0 ? static_cast<int>(info.width) : image_width;
+  camera.height = info.height > 0 ? static_cast<int>(info.height) : image_height;
+  auto positive = [](double v) { return std::isfinite(v) && v > 0.0; };
+  if (!positive(camera.fx) || !positive(camera.fy) || !std::isfinite(camera.cx) || !std::isfinite(camera.cy)) {
+    std::ostringstream s;
+    s << "camera_info: invalid intrinsics K (fx=" << camera.fx << " fy=" << camera.fy << " cx=" << camera.cx
+      << " cy=" << camera.cy << "): focal lengths must be positive and finite";
+    throw Error(s.str());
+  }
+  if (camera.width != image_width || camera.height != image_height) {
+    std::ostringstream s;
+    s << "camera_info is " << camera.width << "x" << camera.height << " but the colour image is " << image_width
+      << "x" << image_height;
+    throw Error(s.str());
+  }
+  return camera;
+}
+
+bool hasDistortion(const sensor_msgs::CameraInfo& info) {
+  for (double d : info.D)
+    if (d != 0.0) return true;
+  return false;
+}
+
+cv::Mat colorToBgr(const sensor_msgs::Image& image) {
+  if (image.encoding == enc::BGR8) return wrap(image, CV_8UC3, 3, "colour");
+  cv::Mat bgr;
+  if (image.encoding == enc::RGB8) {
+    cv::cvtColor(wrap(image, CV_8UC3, 3, "colour"), bgr, cv::COLOR_RGB2BGR);
+  } else if (image.encoding == enc::MONO8) {
+    cv::cvtColor(wrap(image, CV_8UC1, 1, "colour"), bgr, cv::COLOR_GRAY2BGR);
+  } else {
+    throw Error("colour image has encoding '" + image.encoding + "'; expected bgr8, rgb8 or mono8");
+  }
+  return bgr;
+}
+
+cv::Mat depthToMetres(const sensor_msgs::Image& image) {
+  cv::Mat raw;
+  if (image.encoding == enc::TYPE_16UC1 || image.encoding == enc::MONO16) {
+    raw = wrap(image, CV_16UC1, 2, "depth");
+    if (image.is_bigendian) {
+      cv::Mat swapped(raw.size(), CV_16UC1);
+      for (int r = 0; r < raw.rows; ++r) {
+        const uint16_t* in = raw.ptr<uint16_t>(r);
+        uint16_t* out = swapped.ptr<uint16_t>(r);
+        for (int c = 0; c < raw.cols; ++c) out[c] = static_cast<uint16_t>((in[c] >> 8) | (in[c] << 8));
+      }
+      raw = swapped;
+    }
+  } else if (image.encoding == enc::TYPE_32FC1) {
+    raw = wrap(image, CV_32FC1, 4, "depth");
+    if (image.is_bigendian) {
+      cv::Mat swapped(raw.size(), CV_32FC1);
+      for (int r = 0; r < raw.rows; ++r) {
+        const uint8_t* in = raw.ptr<uint8_t>(r);
+        uint8_t* out = swapped.ptr<uint8_t>(r);
+        for (int c = 0; c < raw.cols * 4; c += 4)
+          for (int b = 0; b < 4; ++b) out[c + b] = in[c + 3 - b];
+      }
+      raw = swapped;
+    }
+  } else {
+    throw Error("depth image has encoding '" + image.encoding +
+                "'; expected 16UC1 (millimetres) or 32FC1 (metres), REP-118");
+  }
+  return btrf::depthToMetres(raw, kMillimetre);
+}
+
+RgbdFrame frameFromMessages(const sensor_msgs::Image& color, const sensor_msgs::CameraInfo& info,
+                            const sensor_msgs::Image* depth) {
+  RgbdFrame frame;
+  std::ostringstream name;
+  name << (color.header.frame_id.empty() ? "image" : color.header.frame_id) << "@" << color.header.stamp.sec
+       << "." << color.header.stamp.nsec;
+  frame.name = name.str();
+  frame.color = colorToBgr(color);
+  frame.camera = cameraModelFromInfo(info, frame.color.cols, frame.color.rows);
+  if (depth) {
+    if (depth->width != color.width || depth->height != color.height) {
+      std::ostringstream s;
+      s << "colour image is " << color.width << "x" << color.height << " but depth is " << depth->width << "x"
+        << depth->height << " (depth must be registered to the colour camera)";
+      throw Error(s.str());
+    }
+    frame.depth = depthToMetres(*depth);
+  }
+  frame.validate();
+  return frame;
+}
+
+geometry_msgs::Pose poseToMsg(const Pose& pose) {
+  geometry_msgs::Pose msg;
+  const Eigen::Quaterniond q(pose.rotation());
+  msg.position.x = pose.translation().x();
+  msg.position.y = pose.translation().y();
+  msg.position.z = pose.translation().z();
+  msg.orientation.x = q.x();
+  msg.orientation.y = q.y();
+  msg.orientation.z = q.z();
+  msg.orientation.w = q.w();
+  return msg;
+}
+
+Pose poseFromMsg(const geometry_msgs::Pose& msg) {
+  Pose pose = Pose::Identity();
+  pose.linear() =
+      Eigen::Quaterniond(msg.orientation.w, msg.orientation.x, msg.orientation.y, msg.orientation.z)
+          .normalized()
+          .toRotationMatrix();
+  pose.translation() = Eigen::Vector3d(msg.position.x, msg.position.y, msg.position.z);
+  return pose;
+}
+
+geometry_msgs::Transform transformToMsg(const Pose& pose) {
+  const geometry_msgs::Pose p = poseToMsg(pose);
+  geometry_msgs::Transform msg;
+  msg.translation.x = p.position.x;
+  msg.translation.y = p.position.y;
+  msg.translation.z = p.position.z;
+  msg.rotation = p.orientation;
+  return msg;
+}
+
+Pose transformFromMsg(const geometry_msgs::Transform& msg) {
+  geometry_msgs::Pose p;
+  p.position.x = msg.translation.x;
+  p.position.y = msg.translation.y;
+  p.position.z = msg.translation.z;
+  p.orientation = msg.rotation;
+  return poseFromMsg(p);
+}
+
+Covariance6d covarianceForPosition(const Covariance6d& world_side, const Eigen::Vector3d& position) {
+  Covariance6d a = Covariance6d::Identity();
+  a.block<3, 3>(0, 3) << 0, position.z(), -position.y(), -position.z(), 0, position.x(), position.y(),
+      -position.x(), 0;  // -[c]x
+  const Covariance6d cov = a * world_side * a.transpose();
+  return 0.5 * (cov + cov.transpose());
+}
+
+void covarianceToMsg(const Covariance6d& covariance, boost::array<double, 36>* out) {
+  for (int r = 0; r < 6; ++r)
+    for (int c = 0; c < 6; ++c) (*out)[r * 6 + c] = covariance(r, c);
+}
+
+}  // namespace ros
+}  // namespace btrf

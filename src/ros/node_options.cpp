@@ -1,0 +1,180 @@
+#include "btrf/ros/node_options.h"
+
+#include <cmath>
+#include <functional>
+#include <sstream>
+#include <vector>
+
+#include "btrf/error.h"
+
+namespace btrf {
+namespace ros {
+namespace {
+
+std::string describe(const XmlRpc::XmlRpcValue& v) {
+  // toXml() would do, but this reads better in a log line.
+  switch (v.getType()) {
+    case XmlRpc::XmlRpcValue::TypeBoolean: return "a boolean";
+    case XmlRpc::XmlRpcValue::TypeInt: return "an integer";
+    case XmlRpc::XmlRpcValue::TypeDouble: return "a number";
+    case XmlRpc::XmlRpcValue::TypeString: return "a string";
+    case XmlRpc::XmlRpcValue::TypeArray: return "a list";
+    case XmlRpc::XmlRpcValue::TypeStruct: return "a dictionary";
+    default: return "an unsupported value";
+  }
+}
+
+// Reads ~name into *value when present; throws naming the parameter when it has the wrong type. Integers
+// are accepted where a double is wanted.
+class Reader {
+ public:
+  explicit Reader(const ::ros::NodeHandle& nh) : nh_(nh) {}
+
+  template <typename T>
+  void read(const std::string& name, T* value, const std::function<void()>& check) {
+    if (!nh_.hasParam(name)) return;
+    XmlRpc::XmlRpcValue raw;
+    nh_.getParam(name, raw);
+    if (!get(raw, value)) throw Error("~" + name + ": expected " + expected(*value) + ", got " + describe(raw));
+    try {
+      check();
+    } catch (const std::exception& e) {
+      throw Error("~" + name + ": " + e.what());
+    }
+  }
+
+ private:
+  static bool get(XmlRpc::XmlRpcValue& v, bool* out) {
+    if (v.getType() != XmlRpc::XmlRpcValue::TypeBoolean) return false;
+    *out = static_cast<bool>(v);
+    return true;
+  }
+  static bool get(XmlRpc::XmlRpcValue& v, int* out) {
+    if (v.getType() != XmlRpc::XmlRpcValue::TypeInt) return false;
+    *out = static_cast<int>(v);
+    return true;
+  }
+  static bool get(XmlRpc::XmlRpcValue& v, uint64_t* out) {
+    if (v.getType() != XmlRpc::XmlRpcValue::TypeInt || static_cast<int>(v) < 0) return false;
+    *out = static_cast<uint64_t>(static_cast<int>(v));
+    return true;
+  }
+  static bool get(XmlRpc::XmlRpcValue& v, double* out) {
+    if (v.getType() == XmlRpc::XmlRpcValue::TypeInt) {
+      *out = static_cast<int>(v);
+      return true;
+    }
+    if (v.getType() != XmlRpc::XmlRpcValue::TypeDouble) return false;
+    *out = static_cast<double>(v);
+    return true;
+  }
+  static bool get(XmlRpc::XmlRpcValue& v, float* out) {
+    double d = 0.0;
+    if (!get(v, &d)) return false;
+    *out = static_cast<float>(d);
+    return true;
+  }
+  static bool get(XmlRpc::XmlRpcValue& v, std::string* out) {
+    if (v.getType() != XmlRpc::XmlRpcValue::TypeString) return false;
+    *out = static_cast<std::string>(v);
+    return true;
+  }
+  static bool get(XmlRpc::XmlRpcValue& v, std::vector<double>* out) {
+    if (v.getType() != XmlRpc::XmlRpcValue::TypeArray) return false;
+    std::vector<double> values;
+    for (int i = 0; i < v.size(); ++i) {
+      double d = 0.0;
+      if (!get(v[i], &d)) return false;
+      values.push_back(d);
+    }
+    *out = values;
+    return true;
+  }
+  static std::string expected(bool) { return "a boolean"; }
+  static std::string expected(int) { return "an integer"; }
+  static std::string expected(uint64_t) { return "a non-negative integer"; }
+  static std::string expected(double) { return "a number"; }
+  static std::string expected(float) { return "a number"; }
+  static std::string expected(const std::string&) { return "a string"; }
+  static std::string expected(const std::vector<double>&) { return "a list of numbers"; }
+
+  const ::ros::NodeHandle& nh_;
+};
+
+void requirePositive(double v, const char* what) {
+  if (!(v > 0.0) || !std::isfinite(v)) throw Error(std::string(what) + " must be positive");
+}
+void requireNonNegative(double v, const char* what) {
+  if (!(v >= 0.0) || !std::isfinite(v)) throw Error(std::string(what) + " must be >= 0");
+}
+
+void readCore(Reader& r, RelocalizerOptions* o) {
+  // The core's validate() after each parameter: the defaults are valid, so a throw names this parameter.
+  const std::function<void()> check = [o] { o->validate(); };
+  r.read("num_pixels", &o->num_pixels, check);
+  r.read("max_leaves", &o->prediction.max_leaves, check);
+  r.read("descriptor_dc_weight", &o->prediction.descriptor_dc_weight, check);
+  r.read("num_hypotheses", &o->ransac.num_hypotheses, check);
+  r.read("batch_size", &o->ransac.batch_size, check);
+  r.read("max_attempts_factor", &o->ransac.max_attempts_factor, check);
+  r.read("refine_iterations", &o->ransac.refine_iterations, check);
+  r.read("ransac_seed", &o->ransac.seed, check);
+  r.read("inlier_threshold_m", &o->kabsch.inlier_threshold_m, check);
+  r.read("rigidity_tolerance_m", &o->kabsch.rigidity_tolerance_m, check);
+  r.read("min_sample_spread_m", &o->kabsch.min_sample_spread_m, check);
+  r.read("refine_thresholds_m", &o->refine_thresholds_m, check);
+  r.read("min_inliers", &o->min_inliers, check);
+  r.read("min_inlier_ratio", &o->min_inlier_ratio, check);
+  r.read("seed", &o->seed, check);
+  r.read("threads", &o->threads, check);
+}
+
+}  // namespace
+
+const char* modeName(Mode mode) { return mode == Mode::kContinuous ? "continuous" : "on_demand"; }
+
+void NodeOptions::validate() const {
+  requireNonNegative(max_rate_hz, "max_rate_hz");
+  if (queue_size < 1) throw Error("queue_size must be >= 1");
+  if (map_frame.empty()) throw Error("map_frame must not be empty");
+  if (map_frame == odom_frame) throw Error("odom_frame must differ from map_frame");
+  if (!base_frame.empty() && (base_frame == map_frame || base_frame == odom_frame))
+    throw Error("base_frame must differ from map_frame and odom_frame");
+  requireNonNegative(transform_tolerance, "transform_tolerance");
+  requireNonNegative(tf_rate_hz, "tf_rate_hz");
+  requireNonNegative(tf_lookup_timeout, "tf_lookup_timeout");
+  requireNonNegative(max_frame_age, "max_frame_age");
+  requirePositive(relocalize_timeout, "relocalize_timeout");
+  requirePositive(diagnostics_window, "diagnostics_window");
+}
+
+void readParameters(const ::ros::NodeHandle& private_nh, NodeOptions* node, RelocalizerOptions* core) {
+  Reader r(private_nh);
+  const std::function<void()> check = [node] { node->validate(); };
+  r.read("model", &node->model, check);
+  std::string mode = modeName(node->mode);
+  r.read("mode", &mode, [&] {
+    if (mode == "continuous") node->mode = Mode::kContinuous;
+    else if (mode == "on_demand") node->mode = Mode::kOnDemand;
+    else throw Error("'" + mode + "' is not a mode; use continuous or on_demand");
+  });
+  r.read("max_rate_hz", &node->max_rate_hz, check);
+  r.read("exact_sync", &node->exact_sync, check);
+  r.read("queue_size", &node->queue_size, check);
+  r.read("map_frame", &node->map_frame, check);
+  r.read("odom_frame", &node->odom_frame, check);
+  r.read("base_frame", &node->base_frame, check);
+  r.read("publish_tf", &node->publish_tf, check);
+  r.read("transform_tolerance", &node->transform_tolerance, check);
+  r.read("tf_rate_hz", &node->tf_rate_hz, check);
+  r.read("tf_lookup_timeout", &node->tf_lookup_timeout, check);
+  r.read("max_frame_age", &node->max_frame_age, check);
+  r.read("relocalize_timeout", &node->relocalize_timeout, check);
+  r.read("diagnostics_window", &node->diagnostics_window, check);
+  readCore(r, core);
+  node->validate();
+  core->validate();
+}
+
+}  // namespace ros
+}  // namespace btrf
