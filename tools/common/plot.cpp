@@ -32,19 +32,27 @@ void writeLinePlot(const std::string& path, const Axes& axes, const std::vector<
   };
   auto py = [&](double y) { return kHeight - kBottom - (y - axes.y_min) / (axes.y_max - axes.y_min) * (kHeight - kTop - kBottom); };
   const cv::Scalar grid(225, 225, 225), black(0, 0, 0);
-  for (int k = 0; k <= 10; ++k) {  // grid and tick labels
+  for (int k = 0; k <= 10; ++k) {  // horizontal grid and y tick labels
     const double yv = axes.y_min + k * (axes.y_max - axes.y_min) / 10;
     cv::line(img, {kLeft, int(py(yv))}, {kWidth - kRight, int(py(yv))}, grid, 1);
     cv::putText(img, format(yv), {34, int(py(yv)) + 5}, cv::FONT_HERSHEY_SIMPLEX, 0.45, black, 1, cv::LINE_AA);
-    double xv = axes.log2_x ? std::pow(2.0, x0 + k * (x1 - x0) / 10) : axes.x_min + k * (axes.x_max - axes.x_min) / 10;
-    if (axes.log2_x && std::fabs(std::log2(xv) - std::round(std::log2(xv))) > 1e-9) continue;
+  }
+  std::vector<double> xticks;  // powers of two on a log2 axis, ten steps otherwise
+  if (axes.log2_x) {
+    for (double v = std::pow(2.0, std::ceil(x0)); v <= axes.x_max * (1 + 1e-9); v *= 2) xticks.push_back(v);
+  } else {
+    for (int k = 0; k <= 10; ++k) xticks.push_back(axes.x_min + k * (axes.x_max - axes.x_min) / 10);
+  }
+  for (double xv : xticks) {
     cv::line(img, {int(px(xv)), kTop}, {int(px(xv)), kHeight - kBottom}, grid, 1);
     cv::putText(img, format(xv), {int(px(xv)) - 12, kHeight - kBottom + 20}, cv::FONT_HERSHEY_SIMPLEX, 0.45, black, 1,
                 cv::LINE_AA);
   }
   cv::rectangle(img, {kLeft, kTop}, {kWidth - kRight, kHeight - kBottom}, black, 1);
   cv::putText(img, axes.title, {kLeft, 32}, cv::FONT_HERSHEY_SIMPLEX, 0.7, black, 2, cv::LINE_AA);
-  cv::putText(img, axes.x_label, {kWidth / 2 - 80, kHeight - 20}, cv::FONT_HERSHEY_SIMPLEX, 0.55, black, 1, cv::LINE_AA);
+  int baseline = 0;
+  const int label_width = cv::getTextSize(axes.x_label, cv::FONT_HERSHEY_SIMPLEX, 0.55, 1, &baseline).width;
+  cv::putText(img, axes.x_label, {(kLeft + kWidth - kRight - label_width) / 2, kHeight - 20}, cv::FONT_HERSHEY_SIMPLEX, 0.55, black, 1, cv::LINE_AA);
   cv::Mat ylab(30, kHeight, CV_8UC3, cv::Scalar(255, 255, 255));
   cv::putText(ylab, axes.y_label, {kHeight / 2 - 100, 20}, cv::FONT_HERSHEY_SIMPLEX, 0.55, black, 1, cv::LINE_AA);
   cv::rotate(ylab, ylab, cv::ROTATE_90_COUNTERCLOCKWISE);
