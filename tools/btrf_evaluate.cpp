@@ -168,21 +168,7 @@ int run(int argc, char** argv) {
   auto forest = std::make_shared<const Forest>(loadForest(model_path));
   const std::string dir = flags.required("dataset");
   const Dataset dataset = openDataset(dir, cli::datasetOptions(flags));
-  std::vector<RgbdFrame> frames(dataset.frames.size());
-  std::vector<std::string> errors(frames.size());
-#pragma omp parallel for schedule(dynamic)
-  for (long i = 0; i < static_cast<long>(frames.size()); ++i) {
-    try {
-      frames[i] = dataset.load(i);
-    } catch (const std::exception& e) {
-      errors[i] = e.what();
-    }
-  }
-  for (const std::string& e : errors)
-    if (!e.empty()) throw Error(e);
-  std::vector<RgbdFrame> with_pose;
-  for (RgbdFrame& f : frames)
-    if (f.has_pose) with_pose.push_back(std::move(f));
+  std::vector<RgbdFrame> with_pose = loadFramesWithPose(dataset);
   if (with_pose.empty()) throw Error(dir + ": no frame with a ground-truth pose to evaluate");
   std::printf("btrf_evaluate: %s on %s (%s), %zu frames\n", model_path.c_str(), dir.c_str(),
               toString(dataset.format).c_str(), with_pose.size());

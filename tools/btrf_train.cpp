@@ -70,21 +70,7 @@ int run(int argc, char** argv) {
 
   const auto t0 = std::chrono::steady_clock::now();
   const Dataset dataset = openDataset(dir, cli::datasetOptions(flags));
-  std::vector<RgbdFrame> frames(dataset.frames.size());
-  std::vector<std::string> errors(frames.size());
-#pragma omp parallel for schedule(dynamic)
-  for (long i = 0; i < static_cast<long>(frames.size()); ++i) {
-    try {
-      frames[i] = dataset.load(i);
-    } catch (const std::exception& e) {
-      errors[i] = e.what();
-    }
-  }
-  for (const std::string& e : errors)
-    if (!e.empty()) throw Error(e);
-  std::vector<RgbdFrame> usable;
-  for (RgbdFrame& f : frames)
-    if (f.has_pose) usable.push_back(std::move(f));
+  std::vector<RgbdFrame> usable = loadFramesWithPose(dataset);
   const double load_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   if (!quiet)
     std::fprintf(stderr, "btrf_train: %zu frames with pose from %s (%s), loaded in %.1f s\n", usable.size(),

@@ -64,6 +64,10 @@ struct Dataset {
   RgbdFrame load(size_t i) const;
 };
 
+// Loads every frame that has a ground-truth pose, in parallel (OpenMP), in dataset order. Throws the error of
+// the first frame (in dataset order) that cannot be read.
+std::vector<RgbdFrame> loadFramesWithPose(const Dataset& dataset);
+
 // Opens DIR. Throws btrf::Error on a missing folder, an undetectable format or malformed files.
 Dataset openDataset(const std::string& dir, const DatasetOptions& options = {});
 
