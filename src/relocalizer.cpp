@@ -153,6 +153,8 @@ RelocalizationResult Relocalizer::relocalize(const RgbdFrame& frame) const {
     w.col(k) = world_points[inliers[k] * per_pixel + which].cast<double>();
   }
   r.mean_inlier_error_m = r.inliers > 0 ? err / r.inliers : 0.0;
+  r.inlier_world_points.resize(r.inliers);
+  for (int k = 0; k < r.inliers; ++k) r.inlier_world_points[k] = w.col(k).cast<float>();
   if (r.inliers >= 3) r.covariance = rigidPoseCovariance(pose, c, w);
   r.timings.total_ms = msSince(t_start);
   if (r.inliers < options_.min_inliers) {

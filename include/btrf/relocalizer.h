@@ -45,6 +45,9 @@ struct RelocalizationResult {
   // 6x6 covariance of the pose, order x, y, z, rot x, rot y, rot z (REP-103), a perturbation on the world
   // side: sigma^2 (J^T J)^-1 from the final Kabsch refinement, sigma^2 the residual variance of the inliers.
   Eigen::Matrix<double, 6, 6> covariance = Eigen::Matrix<double, 6, 6>::Identity();
+  // Scene coordinates (world frame) of the final inliers: for each, the tree prediction nearest the transformed
+  // camera point. For display (e.g. a point cloud); empty on failure before RANSAC.
+  std::vector<Eigen::Vector3f> inlier_world_points;
   int correspondences = 0;      // query pixels used
   int inliers = 0;
   double inlier_ratio = 0.0;
