@@ -9,6 +9,7 @@
 #include <sstream>
 
 #include <omp.h>
+#include <unistd.h>
 
 #include "btrf/dataset/dataset.h"
 #include "btrf/evaluation.h"
@@ -53,10 +54,10 @@ Run evaluate(const std::shared_ptr<const Forest>& forest, const std::vector<Rgbd
   run.max_leaves = max_leaves;
   for (size_t i = 0; i < frames.size(); ++i) {
     run.frames.push_back(evaluateFrame(frames[i], relocalizer.relocalize(frames[i])));
-    if (!quiet && (i + 1) % 10 == 0)
+    if (!quiet && ::isatty(2) && (i + 1) % 10 == 0)
       std::fprintf(stderr, "\r  N_max=%d: %zu/%zu frames   ", max_leaves, i + 1, frames.size());
   }
-  if (!quiet) std::fprintf(stderr, "\r%40s\r", "");
+  if (!quiet && ::isatty(2)) std::fprintf(stderr, "\r%40s\r", "");
   run.summary = summarize(run.frames);
   return run;
 }

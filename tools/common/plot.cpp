@@ -12,7 +12,7 @@ namespace btrf {
 namespace plot {
 namespace {
 
-constexpr int kWidth = 800, kHeight = 560, kLeft = 80, kRight = 30, kTop = 50, kBottom = 70;
+constexpr int kWidth = 800, kHeight = 580, kLeft = 80, kRight = 30, kTop = 72, kBottom = 70;
 
 std::string format(double v) {
   char buf[32];
@@ -57,7 +57,8 @@ void writeLinePlot(const std::string& path, const Axes& axes, const std::vector<
   cv::putText(ylab, axes.y_label, {kHeight / 2 - 100, 20}, cv::FONT_HERSHEY_SIMPLEX, 0.55, black, 1, cv::LINE_AA);
   cv::rotate(ylab, ylab, cv::ROTATE_90_COUNTERCLOCKWISE);
   ylab.copyTo(img(cv::Rect(0, 0, ylab.cols, ylab.rows)));
-  int legend_y = kTop + 20;
+  int legend_x = kLeft;  // one row under the title, outside the plot area
+
   for (const Series& s : series) {
     std::vector<cv::Point> pts;
     for (size_t i = 0; i < s.x.size() && i < s.y.size(); ++i) {
@@ -67,9 +68,9 @@ void writeLinePlot(const std::string& path, const Axes& axes, const std::vector<
     if (pts.size() > 1) cv::polylines(img, pts, false, s.color, 2, cv::LINE_AA);
     if (s.markers)
       for (const auto& p : pts) cv::circle(img, p, 4, s.color, cv::FILLED, cv::LINE_AA);
-    cv::line(img, {kWidth - kRight - 230, legend_y - 5}, {kWidth - kRight - 200, legend_y - 5}, s.color, 3);
-    cv::putText(img, s.label, {kWidth - kRight - 192, legend_y}, cv::FONT_HERSHEY_SIMPLEX, 0.5, black, 1, cv::LINE_AA);
-    legend_y += 22;
+    cv::line(img, {legend_x, 55}, {legend_x + 30, 55}, s.color, 3);
+    cv::putText(img, s.label, {legend_x + 38, 60}, cv::FONT_HERSHEY_SIMPLEX, 0.5, black, 1, cv::LINE_AA);
+    legend_x += 38 + cv::getTextSize(s.label, cv::FONT_HERSHEY_SIMPLEX, 0.5, 1, &baseline).width + 30;
   }
   if (!cv::imwrite(path, img)) throw std::runtime_error("cannot write plot " + path);
 }
