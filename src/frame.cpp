@@ -20,8 +20,8 @@ void RgbdFrame::validate() const {
     if (depth.type() != CV_32FC1) throw Error("frame " + name + ": depth must be CV_32FC1 metres");
     if (depth.size() != color.size()) {
       std::ostringstream s;
-      s << "frame " << name << ": depth is " << depth.cols << "x" << depth.rows << " but colour is "
-        << color.cols << "x" << color.rows;
+      s << "frame " << name << ": depth is " << depth.cols << "x" << depth.rows << " but colour is " << color.cols
+        << "x" << color.rows;
       throw Error(s.str());
     }
   }

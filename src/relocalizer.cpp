@@ -134,8 +134,8 @@ RelocalizationResult Relocalizer::relocalize(const RgbdFrame& frame) const {
     tight.inlier_threshold_m = threshold;
     const KabschEstimator refiner(camera_points, world_points, per_pixel, tight);
     Pose candidate = pose;
-    std::vector<size_t> in = refineOnInliers(refiner, ransac.refine_iterations, ransac.threads > 0 ? ransac.threads : 1,
-                                             &candidate);
+    std::vector<size_t> in =
+        refineOnInliers(refiner, ransac.refine_iterations, ransac.threads > 0 ? ransac.threads : 1, &candidate);
     if (in.size() < static_cast<size_t>(options_.min_inliers)) break;  // too tight: keep the previous stage
     pose = candidate;
     inliers.swap(in);

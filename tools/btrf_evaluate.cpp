@@ -72,9 +72,10 @@ void printTable(const Run& run, size_t pixels) {
   std::printf("  median translation      %6.2f cm\n", s.median_translation_cm);
   std::printf("  median rotation         %6.2f deg\n", s.median_rotation_deg);
   std::printf("  frames without pose     %6d\n", s.frames_without_pose);
-  std::printf("  median ms per frame     %6.1f  (prepare %.1f, descriptors %.1f, forest %.1f, ransac %.1f, "
-              "refine %.1f)\n",
-              t.total_ms, t.prepare_ms, t.descriptor_ms, t.forest_ms, t.ransac_ms, t.refine_ms);
+  std::printf(
+      "  median ms per frame     %6.1f  (prepare %.1f, descriptors %.1f, forest %.1f, ransac %.1f, "
+      "refine %.1f)\n",
+      t.total_ms, t.prepare_ms, t.descriptor_ms, t.forest_ms, t.ransac_ms, t.refine_ms);
 }
 
 std::string jsonSummary(const Run& run) {
@@ -100,8 +101,8 @@ void writeCsv(const std::string& path, const Run& run) {
   out << "frame,success,translation_cm,rotation_deg,inliers,inlier_ratio,ms_total,ms_prepare,ms_descriptor,"
          "ms_forest,ms_ransac,ms_refine,failure_reason\n";
   for (const FrameEvaluation& f : run.frames) {
-    out << f.name << ',' << (f.success ? 1 : 0) << ',' << f.translation_cm << ',' << f.rotation_deg << ','
-        << f.inliers << ',' << f.inlier_ratio << ',' << f.timings.total_ms << ',' << f.timings.prepare_ms << ','
+    out << f.name << ',' << (f.success ? 1 : 0) << ',' << f.translation_cm << ',' << f.rotation_deg << ',' << f.inliers
+        << ',' << f.inlier_ratio << ',' << f.timings.total_ms << ',' << f.timings.prepare_ms << ','
         << f.timings.descriptor_ms << ',' << f.timings.forest_ms << ',' << f.timings.ransac_ms << ','
         << f.timings.refine_ms << ",\"" << f.failure_reason << "\"\n";
   }
@@ -115,7 +116,12 @@ void writePlots(const std::string& dir, const Run& main_run, const std::vector<R
     r.push_back(f.rotation_deg);
   }
   plot::Axes cdf{"Cumulative error distribution (N_max=" + std::to_string(main_run.max_leaves) + ")",
-                 "error threshold (cm for translation, degrees for rotation)", "% of frames", 0, 10, 0, 100};
+                 "error threshold (cm for translation, degrees for rotation)",
+                 "% of frames",
+                 0,
+                 10,
+                 0,
+                 100};
   plot::writeLinePlot(dir + "/error_cdf.png", cdf,
                       {plot::cumulative("translation (cm)", t, 10, {200, 80, 20}),
                        plot::cumulative("rotation (deg)", r, 10, {30, 30, 220})});
@@ -129,16 +135,22 @@ void writePlots(const std::string& dir, const Run& main_run, const std::vector<R
     s2.y.push_back(run.summary.pct_2cm_2deg);
     lo = std::min(lo, run.summary.pct_2cm_2deg);
   }
-  plot::Axes acc{"Accuracy against N_max (backtracking leaves)", "N_max", "% of frames",
-                 double(sweep.front().max_leaves), double(sweep.back().max_leaves), std::max(0.0, std::floor(lo / 10) * 10 - 10), 100, true};
+  plot::Axes acc{"Accuracy against N_max (backtracking leaves)",
+                 "N_max",
+                 "% of frames",
+                 double(sweep.front().max_leaves),
+                 double(sweep.back().max_leaves),
+                 std::max(0.0, std::floor(lo / 10) * 10 - 10),
+                 100,
+                 true};
   if (acc.x_max <= acc.x_min) acc.x_max = acc.x_min * 2;
   plot::writeLinePlot(dir + "/accuracy_vs_nmax.png", acc, {s5, s2});
 }
 
 int run(int argc, char** argv) {
   std::set<std::string> known = cli::datasetFlagNames();
-  for (const char* f : {"model", "max-leaves", "pixels", "hypotheses", "inlier-threshold", "refine-thresholds", "dc-weight", "threads", "sweep", "csv",
-                        "json", "plots", "quiet", "help"})
+  for (const char* f : {"model", "max-leaves", "pixels", "hypotheses", "inlier-threshold", "refine-thresholds",
+                        "dc-weight", "threads", "sweep", "csv", "json", "plots", "quiet", "help"})
     known.insert(f);
   const cli::Flags flags(argc, argv, known, {"quiet", "help"});
   if (flags.has("help")) {
@@ -177,7 +189,8 @@ int run(int argc, char** argv) {
   const Run main_run = evaluate(forest, with_pose, options, max_leaves, quiet);
   printTable(main_run, options.num_pixels);
   std::vector<Run> sweep;
-  for (int v : sweep_values) sweep.push_back(v == max_leaves ? main_run : evaluate(forest, with_pose, options, v, quiet));
+  for (int v : sweep_values)
+    sweep.push_back(v == max_leaves ? main_run : evaluate(forest, with_pose, options, v, quiet));
   if (!sweep.empty()) {
     std::printf("\n  N_max   5cm/5deg   2cm/2deg  10cm/10deg  median cm  median deg  ms/frame\n");
     for (const Run& r : sweep)
@@ -207,4 +220,6 @@ int run(int argc, char** argv) {
 
 }  // namespace
 
-int main(int argc, char** argv) { return btrf::cli::guardedMain("btrf_evaluate", run, argc, argv); }
+int main(int argc, char** argv) {
+  return btrf::cli::guardedMain("btrf_evaluate", run, argc, argv);
+}

@@ -29,7 +29,8 @@ const char* kUsage =
     "  --thresholds N       candidate thresholds per feature (default 16)\n"
     "  --min-samples N      minimum samples per leaf (default 16)\n"
     "  --max-offset PM      feature offset range, pixel-metres (default 130)\n"
-    "  --leaf-mode M         leaf position: densest mode of the samples within M metres (default 0.05; 0: their mean, as in the paper)\n"
+    "  --leaf-mode M         leaf position: densest mode of the samples within M metres (default 0.05; 0: their mean, "
+    "as in the paper)\n"
     "  --seed S             master seed (default 1); same seed, same model bytes\n"
     "  --threads N          threads (default: all cores)\n"
     "  --force              replace an existing model file\n"
@@ -48,8 +49,7 @@ int run(int argc, char** argv) {
   }
   const std::string dir = flags.required("dataset");
   const std::string out = flags.required("out");
-  if (std::filesystem::exists(out) && !flags.has("force"))
-    throw Error(out + " exists; pass --force to replace it");
+  if (std::filesystem::exists(out) && !flags.has("force")) throw Error(out + " exists; pass --force to replace it");
 
   TrainingOptions o;
   o.num_trees = flags.integer("trees", o.num_trees);
@@ -79,25 +79,31 @@ int run(int argc, char** argv) {
   TrainingSummary summary;
   // On a terminal the current level is rewritten in place; in a log, one line per finished tree.
   const bool tty = ::isatty(2);
-  const Forest forest = trainForest(usable, o, [&](const TrainingProgress& p) {
-    if (quiet) return;
-    if (p.stage == "level" && tty)
-      std::fprintf(stderr, "\r  tree %d/%d: depth %2d, %8lld nodes, %.1f s   ", p.tree + 1, p.num_trees, p.depth,
-                   static_cast<long long>(p.nodes), p.seconds);
-    else if (p.stage == "leaves")
-      std::fprintf(stderr, "%s  tree %d/%d: done, %lld nodes, %lld samples, depth %d, %.1f s          \n",
-                   tty ? "\r" : "", p.tree + 1, p.num_trees, static_cast<long long>(p.nodes),
-                   static_cast<long long>(p.samples), p.depth, p.seconds);
-  }, &summary);
+  const Forest forest = trainForest(
+      usable, o,
+      [&](const TrainingProgress& p) {
+        if (quiet) return;
+        if (p.stage == "level" && tty)
+          std::fprintf(stderr, "\r  tree %d/%d: depth %2d, %8lld nodes, %.1f s   ", p.tree + 1, p.num_trees, p.depth,
+                       static_cast<long long>(p.nodes), p.seconds);
+        else if (p.stage == "leaves")
+          std::fprintf(stderr, "%s  tree %d/%d: done, %lld nodes, %lld samples, depth %d, %.1f s          \n",
+                       tty ? "\r" : "", p.tree + 1, p.num_trees, static_cast<long long>(p.nodes),
+                       static_cast<long long>(p.samples), p.depth, p.seconds);
+      },
+      &summary);
   saveForest(forest, out);
   const auto size = std::filesystem::file_size(out);
-  std::printf("btrf_train: %s: %d trees, %lld nodes, %lld leaves, max depth %d, %lld samples, %.1f s training, "
-              "%.1f MB\n",
-              out.c_str(), o.num_trees, static_cast<long long>(summary.nodes), static_cast<long long>(summary.leaves),
-              summary.max_depth, static_cast<long long>(summary.samples), summary.seconds, size / 1e6);
+  std::printf(
+      "btrf_train: %s: %d trees, %lld nodes, %lld leaves, max depth %d, %lld samples, %.1f s training, "
+      "%.1f MB\n",
+      out.c_str(), o.num_trees, static_cast<long long>(summary.nodes), static_cast<long long>(summary.leaves),
+      summary.max_depth, static_cast<long long>(summary.samples), summary.seconds, size / 1e6);
   return 0;
 }
 
 }  // namespace
 
-int main(int argc, char** argv) { return btrf::cli::guardedMain("btrf_train", run, argc, argv); }
+int main(int argc, char** argv) {
+  return btrf::cli::guardedMain("btrf_train", run, argc, argv);
+}

@@ -15,26 +15,26 @@
 namespace btrf {
 
 struct RelocalizerOptions {
-  int num_pixels = 5000;        // query pixels with valid depth per frame
-  PredictionOptions prediction; // N_max etc.; offset_scale is set from the frame's focal length
+  int num_pixels = 5000;         // query pixels with valid depth per frame
+  PredictionOptions prediction;  // N_max etc.; offset_scale is set from the frame's focal length
   PreemptiveRansacOptions ransac;
   KabschEstimatorOptions kabsch;
   // After RANSAC (inlier threshold kabsch.inlier_threshold_m), the pose is refined again on the inliers within
   // each of these tighter thresholds in turn (metres; empty: no extra stage).
   std::vector<double> refine_thresholds_m;
-  int min_inliers = 30;         // fewer final inliers is a failure
+  int min_inliers = 30;  // fewer final inliers is a failure
   double min_inlier_ratio = 0.0;
-  uint64_t seed = 7;            // pixel sampling (the same frame gives the same pose)
-  int threads = 0;              // 0: all; applies to prediction and RANSAC
+  uint64_t seed = 7;  // pixel sampling (the same frame gives the same pose)
+  int threads = 0;    // 0: all; applies to prediction and RANSAC
   void validate() const;
 };
 
 struct StageTimings {
-  double prepare_ms = 0.0;      // depth checks, pixel sampling, camera points
-  double descriptor_ms = 0.0;   // WHT descriptors of the query pixels
-  double forest_ms = 0.0;       // descent + backtracking
-  double ransac_ms = 0.0;       // hypotheses + preemptive rounds
-  double refine_ms = 0.0;       // final refinement on all inliers
+  double prepare_ms = 0.0;     // depth checks, pixel sampling, camera points
+  double descriptor_ms = 0.0;  // WHT descriptors of the query pixels
+  double forest_ms = 0.0;      // descent + backtracking
+  double ransac_ms = 0.0;      // hypotheses + preemptive rounds
+  double refine_ms = 0.0;      // final refinement on all inliers
   double total_ms = 0.0;
 };
 
@@ -48,7 +48,7 @@ struct RelocalizationResult {
   // Scene coordinates (world frame) of the final inliers: for each, the tree prediction nearest the transformed
   // camera point. For display (e.g. a point cloud); empty on failure before RANSAC.
   std::vector<Eigen::Vector3f> inlier_world_points;
-  int correspondences = 0;      // query pixels used
+  int correspondences = 0;  // query pixels used
   int inliers = 0;
   double inlier_ratio = 0.0;
   double mean_inlier_error_m = 0.0;

@@ -32,8 +32,7 @@ cv::Mat readRawDepth(const std::string& path) {
   const cv::Mat raw = readImage(path, cv::IMREAD_UNCHANGED, "depth");
   if (raw.type() != CV_16UC1) {
     throw Error("depth image " + path + " must be 16-bit unsigned, one channel (found " +
-                std::to_string(raw.channels()) + " channel(s) of OpenCV depth " +
-                std::to_string(raw.depth()) + ")");
+                std::to_string(raw.channels()) + " channel(s) of OpenCV depth " + std::to_string(raw.depth()) + ")");
   }
   return raw;
 }
@@ -57,11 +56,16 @@ bool hasFrameColorFile(const std::vector<fs::directory_entry>& entries) {
 
 Dataset readFormat(DatasetFormat format, const std::string& dir) {
   switch (format) {
-    case DatasetFormat::SevenScenes: return readSevenScenes(dir);
-    case DatasetFormat::Flat: return readFlat(dir);
-    case DatasetFormat::TwelveScenes: return readTwelveScenes(dir);
-    case DatasetFormat::Tum: return readTum(dir);
-    case DatasetFormat::Auto: break;
+    case DatasetFormat::SevenScenes:
+      return readSevenScenes(dir);
+    case DatasetFormat::Flat:
+      return readFlat(dir);
+    case DatasetFormat::TwelveScenes:
+      return readTwelveScenes(dir);
+    case DatasetFormat::Tum:
+      return readTum(dir);
+    case DatasetFormat::Auto:
+      break;
   }
   throw Error("cannot detect the dataset format of " + dir +
               ": looked for info.txt (12-Scenes), rgb.txt and depth.txt (TUM), seq-* folders (7-Scenes) and "
@@ -101,11 +105,16 @@ DatasetFormat parseDatasetFormat(const std::string& name) {
 
 std::string toString(DatasetFormat format) {
   switch (format) {
-    case DatasetFormat::Auto: return "auto";
-    case DatasetFormat::SevenScenes: return "7scenes";
-    case DatasetFormat::Flat: return "flat";
-    case DatasetFormat::TwelveScenes: return "12scenes";
-    case DatasetFormat::Tum: return "tum";
+    case DatasetFormat::Auto:
+      return "auto";
+    case DatasetFormat::SevenScenes:
+      return "7scenes";
+    case DatasetFormat::Flat:
+      return "flat";
+    case DatasetFormat::TwelveScenes:
+      return "12scenes";
+    case DatasetFormat::Tum:
+      return "tum";
   }
   return "unknown";
 }
@@ -130,8 +139,7 @@ Dataset openDataset(const std::string& dir, const DatasetOptions& options) {
   std::error_code ec;
   if (!fs::exists(dir, ec)) throw Error("dataset folder does not exist: " + dir);
   if (!isDirectory(dir)) throw Error("dataset path is not a folder: " + dir);
-  const DatasetFormat format =
-      options.format == DatasetFormat::Auto ? detectDatasetFormat(dir) : options.format;
+  const DatasetFormat format = options.format == DatasetFormat::Auto ? detectDatasetFormat(dir) : options.format;
   Dataset dataset = readFormat(format, dir);
   dataset.root = dir;
   dataset.format = format;

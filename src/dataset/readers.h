@@ -40,8 +40,7 @@ bool isFrameColorFile(const std::string& file_name);
 // Frames frame-N.color.{png,jpg,jpeg} of a folder in numeric order of N, with frame-N.depth.png and
 // frame-N.pose.txt where they exist (a pose with non-finite values gives has_pose = false). Names are
 // name_prefix + "frame-N" (N as written in the file name).
-std::vector<FrameRecord> scanFrameFolder(const fs::path& folder, const std::string& name_prefix,
-                                         double depth_scale_m);
+std::vector<FrameRecord> scanFrameFolder(const fs::path& folder, const std::string& name_prefix, double depth_scale_m);
 
 // Width and height of the camera from the first frame: its depth image when it has one (the reference that
 // load() resizes colour to), else its colour image.

@@ -48,10 +48,11 @@ Eigen::Matrix3d readIntrinsicsFile(const std::string& path) {
 
 }  // namespace
 
-bool isFrameColorFile(const std::string& file_name) { return std::regex_match(file_name, kFrameColorFile); }
+bool isFrameColorFile(const std::string& file_name) {
+  return std::regex_match(file_name, kFrameColorFile);
+}
 
-std::vector<FrameRecord> scanFrameFolder(const fs::path& folder, const std::string& name_prefix,
-                                         double depth_scale_m) {
+std::vector<FrameRecord> scanFrameFolder(const fs::path& folder, const std::string& name_prefix, double depth_scale_m) {
   std::vector<FrameRecord> records;
   for (const auto& [index, files] : findColorFiles(folder)) {
     FrameRecord record;

@@ -114,8 +114,12 @@ Eigen::Matrix<double, N, N> readSquareMatrix(const std::string& path) {
 }  // namespace
 }  // namespace dataset_detail
 
-Eigen::Matrix4d readMatrix4(const std::string& path) { return dataset_detail::readSquareMatrix<4>(path); }
+Eigen::Matrix4d readMatrix4(const std::string& path) {
+  return dataset_detail::readSquareMatrix<4>(path);
+}
 
-Eigen::Matrix3d readMatrix3(const std::string& path) { return dataset_detail::readSquareMatrix<3>(path); }
+Eigen::Matrix3d readMatrix3(const std::string& path) {
+  return dataset_detail::readSquareMatrix<3>(path);
+}
 
 }  // namespace btrf

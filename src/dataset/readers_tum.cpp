@@ -40,8 +40,7 @@ std::vector<ListEntry> readImageList(const std::string& path) {
     const std::vector<std::string> tokens = splitTokens(stripComment(lines[i]));
     if (tokens.empty()) continue;
     if (tokens.size() != 2) {
-      throw lineError(path, line,
-                      "expected 2 fields (timestamp filename), found " + std::to_string(tokens.size()));
+      throw lineError(path, line, "expected 2 fields (timestamp filename), found " + std::to_string(tokens.size()));
     }
     entries.push_back(ListEntry{parseTimestamp(tokens[0], path, line), tokens[0], tokens[1], line});
   }
@@ -59,16 +58,14 @@ std::vector<PoseEntry> readGroundTruth(const std::string& path) {
     const std::vector<std::string> tokens = splitTokens(stripComment(lines[i]));
     if (tokens.empty()) continue;
     if (tokens.size() != 8) {
-      throw lineError(
-          path, line,
-          "expected 8 fields (timestamp tx ty tz qx qy qz qw), found " + std::to_string(tokens.size()));
+      throw lineError(path, line,
+                      "expected 8 fields (timestamp tx ty tz qx qy qz qw), found " + std::to_string(tokens.size()));
     }
     double v[8];
     for (int k = 0; k < 8; ++k) v[k] = parseNumber(tokens[k], path, line);
     const Eigen::Quaterniond q(v[7], v[4], v[5], v[6]);
     const double norm = q.norm();
-    if (!std::isfinite(v[0]) || !std::isfinite(norm) || norm < 1e-6 ||
-        !Eigen::Vector3d(v[1], v[2], v[3]).allFinite()) {
+    if (!std::isfinite(v[0]) || !std::isfinite(norm) || norm < 1e-6 || !Eigen::Vector3d(v[1], v[2], v[3]).allFinite()) {
       throw lineError(path, line, "pose must be finite with a non-zero quaternion");
     }
     PoseEntry pose;
@@ -85,8 +82,8 @@ std::vector<PoseEntry> readGroundTruth(const std::string& path) {
 // Index of the element of a timestamp-sorted vector nearest to t within kMaxTimeDifference; -1 if none.
 template <typename T>
 long nearest(const std::vector<T>& sorted, double t) {
-  const auto after = std::lower_bound(sorted.begin(), sorted.end(), t,
-                                      [](const T& e, double value) { return e.timestamp < value; });
+  const auto after =
+      std::lower_bound(sorted.begin(), sorted.end(), t, [](const T& e, double value) { return e.timestamp < value; });
   long best = -1;
   double best_dt = kMaxTimeDifference;
   for (auto it : {after - (after == sorted.begin() ? 0 : 1), after}) {
@@ -115,8 +112,7 @@ Dataset readTum(const std::string& root) {
   const std::vector<ListEntry> rgb = readImageList(rgb_list);
   const std::vector<ListEntry> depth = readImageList(depth_list);
   // groundtruth.txt is optional (TUM's validation sequences have none): then no frame has a pose.
-  const std::vector<PoseEntry> poses =
-      isRegularFile(gt_path) ? readGroundTruth(gt_path) : std::vector<PoseEntry>{};
+  const std::vector<PoseEntry> poses = isRegularFile(gt_path) ? readGroundTruth(gt_path) : std::vector<PoseEntry>{};
   Dataset dataset;
   dataset.camera = CameraModel{525.0, 525.0, 319.5, 239.5, 640, 480};
   for (const ListEntry& entry : rgb) {

@@ -49,28 +49,25 @@ std::vector<double> numbersOf(const InfoValue& value, const std::string& key, co
   return numbers;
 }
 
-double positiveNumber(const std::map<std::string, InfoValue>& info, const std::string& key,
-                      const std::string& path, bool integral) {
+double positiveNumber(const std::map<std::string, InfoValue>& info, const std::string& key, const std::string& path,
+                      bool integral) {
   const InfoValue& value = requireKey(info, key, path);
   const std::vector<double> numbers = numbersOf(value, key, path);
   const bool integral_ok =
       !integral || (numbers.size() == 1 && numbers[0] == std::floor(numbers[0]) && numbers[0] <= 1e6);
   if (numbers.size() != 1 || !(numbers[0] > 0.0) || !integral_ok) {
-    throw lineError(path, value.line,
-                    key + " must be one positive " + (integral ? "integer (at most 1e6)" : "number"));
+    throw lineError(path, value.line, key + " must be one positive " + (integral ? "integer (at most 1e6)" : "number"));
   }
   return numbers[0];
 }
 
 // fx, fy, cx, cy from m_calibrationDepthIntrinsic: a row-major 4x4 (as 12-Scenes writes it) or 3x3 K.
-void readDepthIntrinsic(const std::map<std::string, InfoValue>& info, const std::string& path,
-                        CameraModel& camera) {
+void readDepthIntrinsic(const std::map<std::string, InfoValue>& info, const std::string& path, CameraModel& camera) {
   const std::string key = "m_calibrationDepthIntrinsic";
   const InfoValue& value = requireKey(info, key, path);
   const std::vector<double> k = numbersOf(value, key, path);
   if (k.size() != 16 && k.size() != 9) {
-    throw lineError(path, value.line,
-                    key + " must hold 16 (4x4) or 9 (3x3) values, found " + std::to_string(k.size()));
+    throw lineError(path, value.line, key + " must hold 16 (4x4) or 9 (3x3) values, found " + std::to_string(k.size()));
   }
   const size_t stride = k.size() == 16 ? 4 : 3;
   camera.fx = k[0];

@@ -50,15 +50,43 @@ constexpr double kSkirting = 0.1;      // skirting board height, m
 constexpr double kPosterW = 1.4, kPosterH = 1.0, kPosterTop = 2.05;
 
 enum Material : int {
-  kFloor, kWallWest, kWallEast, kWallSouth, kWallNorth, kCeiling,
-  kWood, kCabinet, kBlobs, kChecker, kStripes, kMarble, kBall
+  kFloor,
+  kWallWest,
+  kWallEast,
+  kWallSouth,
+  kWallNorth,
+  kCeiling,
+  kWood,
+  kCabinet,
+  kBlobs,
+  kChecker,
+  kStripes,
+  kMarble,
+  kBall
 };
 
-struct Box { Vector3d lo, hi; int material; };
-struct Sphere { Vector3d centre; double radius; int material; };
-struct Cylinder { double x, y, radius, z0, z1; int material; };  // vertical axis
-struct Rect { double u0, v0, u1, v1; Vector3d colour; };
-struct Hit { double t; Vector3d normal; int material; };
+struct Box {
+  Vector3d lo, hi;
+  int material;
+};
+struct Sphere {
+  Vector3d centre;
+  double radius;
+  int material;
+};
+struct Cylinder {
+  double x, y, radius, z0, z1;
+  int material;
+};  // vertical axis
+struct Rect {
+  double u0, v0, u1, v1;
+  Vector3d colour;
+};
+struct Hit {
+  double t;
+  Vector3d normal;
+  int material;
+};
 
 // splitmix64 finaliser: a strong 64-bit mix.
 inline uint64_t mix64(uint64_t z) {
@@ -70,17 +98,25 @@ inline uint64_t mix64(uint64_t z) {
 
 // Hash of the lattice point (x, y, z) under salt, uniform in [0, 1).
 inline double latticeHash(int64_t x, int64_t y, int64_t z, uint64_t salt) {
-  const uint64_t h = mix64(salt + static_cast<uint64_t>(x) * 0x9E3779B97F4A7C15ull +
-                           static_cast<uint64_t>(y) * 0xC2B2AE3D27D4EB4Full +
-                           static_cast<uint64_t>(z) * 0x165667B19E3779F9ull);
+  const uint64_t h =
+      mix64(salt + static_cast<uint64_t>(x) * 0x9E3779B97F4A7C15ull + static_cast<uint64_t>(y) * 0xC2B2AE3D27D4EB4Full +
+            static_cast<uint64_t>(z) * 0x165667B19E3779F9ull);
   return static_cast<double>(h >> 11) * (1.0 / 9007199254740992.0);
 }
 
 // Hermite smoothstep of a fraction in [0, 1].
-inline double smooth(double f) { return f * f * (3.0 - 2.0 * f); }
-inline double lerp(double a, double b, double t) { return a + (b - a) * t; }
-inline double clamp01(double v) { return std::min(1.0, std::max(0.0, v)); }
-inline double frac(double v) { return v - std::floor(v); }
+inline double smooth(double f) {
+  return f * f * (3.0 - 2.0 * f);
+}
+inline double lerp(double a, double b, double t) {
+  return a + (b - a) * t;
+}
+inline double clamp01(double v) {
+  return std::min(1.0, std::max(0.0, v));
+}
+inline double frac(double v) {
+  return v - std::floor(v);
+}
 
 // 2-D value noise in [0, 1], smooth, lattice spacing 1.
 double valueNoise2(double x, double y, uint64_t salt) {
@@ -100,8 +136,7 @@ double valueNoise3(double x, double y, double z, uint64_t salt) {
   double layer[2];
   for (int k = 0; k < 2; ++k) {
     const double a = lerp(latticeHash(ix, iy, iz + k, salt), latticeHash(ix + 1, iy, iz + k, salt), sx);
-    const double b =
-        lerp(latticeHash(ix, iy + 1, iz + k, salt), latticeHash(ix + 1, iy + 1, iz + k, salt), sx);
+    const double b = lerp(latticeHash(ix, iy + 1, iz + k, salt), latticeHash(ix + 1, iy + 1, iz + k, salt), sx);
     layer[k] = lerp(a, b, sy);
   }
   return lerp(layer[0], layer[1], sz);
@@ -135,9 +170,9 @@ double fbm3(const Vector3d& p, int octaves, uint64_t salt) {
 
 // Three values in [0, 1) from one 64-bit lattice hash: the corner value of colour noise.
 inline Vector3d latticeColour(int64_t x, int64_t y, int64_t z, uint64_t salt) {
-  const uint64_t h = mix64(salt + static_cast<uint64_t>(x) * 0x9E3779B97F4A7C15ull +
-                           static_cast<uint64_t>(y) * 0xC2B2AE3D27D4EB4Full +
-                           static_cast<uint64_t>(z) * 0x165667B19E3779F9ull);
+  const uint64_t h =
+      mix64(salt + static_cast<uint64_t>(x) * 0x9E3779B97F4A7C15ull + static_cast<uint64_t>(y) * 0xC2B2AE3D27D4EB4Full +
+            static_cast<uint64_t>(z) * 0x165667B19E3779F9ull);
   constexpr double kScale = 1.0 / 2097152.0;  // 2^-21
   return Vector3d((h & 0x1FFFFF) * kScale, ((h >> 21) & 0x1FFFFF) * kScale, (h >> 43) * kScale);
 }
@@ -150,8 +185,7 @@ Vector3d colourNoise(double x, double y, double z, bool three_d, uint64_t salt) 
   Vector3d layer[2];
   for (int k = 0; k < (three_d ? 2 : 1); ++k) {
     const Vector3d a = latticeColour(ix, iy, iz + k, salt), b = latticeColour(ix + 1, iy, iz + k, salt);
-    const Vector3d c = latticeColour(ix, iy + 1, iz + k, salt),
-                   d = latticeColour(ix + 1, iy + 1, iz + k, salt);
+    const Vector3d c = latticeColour(ix, iy + 1, iz + k, salt), d = latticeColour(ix + 1, iy + 1, iz + k, salt);
     const Vector3d ab = a + (b - a) * sx, cd = c + (d - c) * sx;
     layer[k] = ab + (cd - ab) * sy;
   }
@@ -173,12 +207,12 @@ Vector3d colourFbm(Vector3d q, int octaves, bool three_d, uint64_t salt) {
 
 // Inverse normal CDF (Acklam's rational approximation, relative error about 1e-9), 0 < p < 1.
 double normalQuantile(double p) {
-  static const double a[] = {-3.969683028665376e+01, 2.209460984245205e+02, -2.759285104469687e+02,
-                             1.383577518672690e+02, -3.066479806614716e+01, 2.506628277459239e+00};
+  static const double a[] = {-3.969683028665376e+01, 2.209460984245205e+02,  -2.759285104469687e+02,
+                             1.383577518672690e+02,  -3.066479806614716e+01, 2.506628277459239e+00};
   static const double b[] = {-5.447609879822406e+01, 1.615858368580409e+02, -1.556989798598866e+02,
                              6.680131188771972e+01, -1.328068155288572e+01};
   static const double c[] = {-7.784894002430293e-03, -3.223964580411365e-01, -2.400758277161838e+00,
-                             -2.549671010422128e+00, 4.374664141464968e+00, 2.938163982698783e+00};
+                             -2.549671010422128e+00, 4.374664141464968e+00,  2.938163982698783e+00};
   static const double d[] = {7.784695709041462e-03, 3.224671290700398e-01, 2.445134137142996e+00,
                              3.754408661907416e+00};
   if (p < 0.02425 || p > 1.0 - 0.02425) {
@@ -222,12 +256,13 @@ class GaussianSource {
 };
 
 // fBm stretched around its mean so that it spans most of [0, 1].
-inline double contrast(double n, double gain) { return clamp01(0.5 + gain * (n - 0.5)); }
+inline double contrast(double n, double gain) {
+  return clamp01(0.5 + gain * (n - 0.5));
+}
 
 // Exit hit of a ray from inside the room: the wall, floor or ceiling it reaches first.
 Hit roomHit(const Vector3d& o, const Vector3d& d) {
-  static const int kWallMaterial[3][2] = {
-      {kWallWest, kWallEast}, {kWallSouth, kWallNorth}, {kFloor, kCeiling}};
+  static const int kWallMaterial[3][2] = {{kWallWest, kWallEast}, {kWallSouth, kWallNorth}, {kFloor, kCeiling}};
   Hit hit{std::numeric_limits<double>::infinity(), Vector3d::Zero(), kFloor};
   for (int k = 0; k < 3; ++k) {
     if (d[k] == 0.0) continue;
@@ -306,7 +341,9 @@ void cylinderHit(const Cylinder& cy, const Vector3d& o, const Vector3d& d, Hit& 
 }
 
 // Per-frame random seed from the scene seed and the frame index.
-inline uint64_t frameSeed(uint64_t seed, int i) { return mix64(mix64(seed) ^ mix64(0x5EEDull + i)); }
+inline uint64_t frameSeed(uint64_t seed, int i) {
+  return mix64(mix64(seed) ^ mix64(0x5EEDull + i));
+}
 
 // Writes text to path; throws btrf::Error naming the file on failure.
 void writeText(const std::string& path, const std::string& text) {
@@ -369,12 +406,12 @@ struct SyntheticScene::Impl {
   std::vector<Box> boxes;
   std::vector<Sphere> spheres;
   std::vector<Cylinder> cylinders;
-  std::vector<Rect> poster;           // the shared poster, in poster coordinates [0, 1]^2
-  double poster_west_u = 0.0;         // left edge of the poster along the west wall (u = y)
-  double poster_east_u = 0.0;         // left edge of the poster along the east wall (u = -y)
-  double blob_poster_u = 0.0;         // left edge of the east wall's blob poster
-  double rug[4] = {0, 0, 0, 0};       // x0, y0, x1, y1
-  double door_x = 0.0;                // left edge of the north wall's door
+  std::vector<Rect> poster;      // the shared poster, in poster coordinates [0, 1]^2
+  double poster_west_u = 0.0;    // left edge of the poster along the west wall (u = y)
+  double poster_east_u = 0.0;    // left edge of the poster along the east wall (u = -y)
+  double blob_poster_u = 0.0;    // left edge of the east wall's blob poster
+  double rug[4] = {0, 0, 0, 0};  // x0, y0, x1, y1
+  double door_x = 0.0;           // left edge of the north wall's door
   Vector3d pedestal = Vector3d::Zero();
   std::array<Vector3d, 2> lights;
   Vector3d tile_a, tile_b, paint_west, paint_east, paint_north;
@@ -444,8 +481,7 @@ void SyntheticScene::Impl::placeObjects(std::mt19937_64& rng) {
   const double table_y = poster_west_u + jitter(-0.2, 0.3), table_h = jitter(0.72, 0.78);
   boxes.push_back({Vector3d(-2.95, table_y, 0.0), Vector3d(-2.3, table_y + 1.3, table_h), kWood});
   const double small_y = table_y + jitter(0.2, 0.8);
-  boxes.push_back(
-      {Vector3d(-2.8, small_y, table_h), Vector3d(-2.45, small_y + 0.28, table_h + 0.22), kBlobs});
+  boxes.push_back({Vector3d(-2.8, small_y, table_h), Vector3d(-2.45, small_y + 0.28, table_h + 0.22), kBlobs});
   const double cabinet_x = jitter(0.5, 1.5);
   boxes.push_back({Vector3d(cabinet_x, -2.498, 0.0), Vector3d(cabinet_x + 0.9, -1.95, 1.9), kCabinet});
   const double crate_y = jitter(-1.6, -1.0), crate_h = jitter(0.45, 0.55);
@@ -487,16 +523,22 @@ Vector3d SyntheticScene::Impl::radiance(const Hit& hit, const Vector3d& p) const
 }
 
 // Albedo of surface point p of a material; emissive is set for light panels.
-Vector3d SyntheticScene::Impl::albedo(int material, const Vector3d& p, const Vector3d& n,
-                                      bool& emissive) const {
+Vector3d SyntheticScene::Impl::albedo(int material, const Vector3d& p, const Vector3d& n, bool& emissive) const {
   switch (material) {
-    case kFloor: return floorAlbedo(p);
-    case kWallWest: return sideWallAlbedo(p, false);
-    case kWallEast: return sideWallAlbedo(p, true);
-    case kWallSouth: return southWallAlbedo(p);
-    case kWallNorth: return northWallAlbedo(p);
-    case kCeiling: return ceilingAlbedo(p, emissive);
-    default: return objectAlbedo(material, p, n);
+    case kFloor:
+      return floorAlbedo(p);
+    case kWallWest:
+      return sideWallAlbedo(p, false);
+    case kWallEast:
+      return sideWallAlbedo(p, true);
+    case kWallSouth:
+      return southWallAlbedo(p);
+    case kWallNorth:
+      return northWallAlbedo(p);
+    case kCeiling:
+      return ceilingAlbedo(p, emissive);
+    default:
+      return objectAlbedo(material, p, n);
   }
 }
 
@@ -559,8 +601,7 @@ Vector3d SyntheticScene::Impl::southWallAlbedo(const Vector3d& p) const {
   const double blob = fbm2(u * 1.5, z * 1.5, 2, salt + 12);
   if (blob > 0.66) return Vector3d(0.85, 0.35, 0.1) * (0.8 + 0.4 * fbm2(u * 8, z * 8, 2, salt + 13));
   const Vector3d n = colourFbm(Vector3d(u * 3.0, z * 3.0, 0.0), 4, false, salt + 14);
-  return Vector3d(0.15 + 0.8 * contrast(n[0], 2.2), 0.15 + 0.8 * contrast(n[1], 2.2),
-                  0.15 + 0.8 * contrast(n[2], 2.2));
+  return Vector3d(0.15 + 0.8 * contrast(n[0], 2.2), 0.15 + 0.8 * contrast(n[1], 2.2), 0.15 + 0.8 * contrast(n[2], 2.2));
 }
 
 // North wall: plain, almost uniform paint with a plain door (texture-poor).
@@ -606,20 +647,16 @@ Vector3d SyntheticScene::Impl::objectAlbedo(int material, const Vector3d& p, con
     }
     case kBlobs: {
       const double v = fbm3(p * 7.0, 3, salt + 21);
-      return v > 0.56   ? Vector3d(0.95, 0.85, 0.1)
-             : v < 0.44 ? Vector3d(0.1, 0.2, 0.8)
-                        : Vector3d(0.9, 0.9, 0.9);
+      return v > 0.56 ? Vector3d(0.95, 0.85, 0.1) : v < 0.44 ? Vector3d(0.1, 0.2, 0.8) : Vector3d(0.9, 0.9, 0.9);
     }
     case kChecker: {
-      const int k =
-          static_cast<int>(std::floor(p.x() * 8.0) + std::floor(p.y() * 8.0) + std::floor(p.z() * 8.0));
+      const int k = static_cast<int>(std::floor(p.x() * 8.0) + std::floor(p.y() * 8.0) + std::floor(p.z() * 8.0));
       return (k & 1) ? Vector3d(0.85, 0.2, 0.2) : Vector3d(0.95, 0.95, 0.9);
     }
     case kStripes: {
       if (p.z() > 0.4 && p.z() < 0.45) return Vector3d(0.1, 0.1, 0.1);
       const double angle = std::atan2(p.y() - pedestal.y(), p.x() - pedestal.x()) + kPi;
-      return (static_cast<int>(angle / (2.0 * kPi) * 10.0) & 1) ? Vector3d(0.2, 0.6, 0.3)
-                                                                : Vector3d(0.9, 0.9, 0.85);
+      return (static_cast<int>(angle / (2.0 * kPi) * 10.0) & 1) ? Vector3d(0.2, 0.6, 0.3) : Vector3d(0.9, 0.9, 0.85);
     }
     case kMarble: {
       const Vector3d v = colourFbm(p * 5.0, 3, true, salt + 22);
@@ -640,8 +677,7 @@ Eigen::Matrix4d SyntheticScene::Impl::pose(int i) const {
   const double dr = 0.08 * std::sin(2.0 * a + 0.6 * s + phase[1]) + 0.05 * std::sin(0.7 * s + phase[2]);
   // A squarish loop (third harmonic): closer to the room's rectangle than an ellipse.
   const double ex = std::cos(a) - 0.1 * std::cos(3.0 * a), ey = std::sin(a) + 0.1 * std::sin(3.0 * a);
-  const Vector3d centre((2.0 + dr) * ex, (1.45 + dr) * ey,
-                        1.5 + 0.22 * std::sin(3.0 * a + 0.45 * s + phase[3]));
+  const Vector3d centre((2.0 + dr) * ex, (1.45 + dr) * ey, 1.5 + 0.22 * std::sin(3.0 * a + 0.45 * s + phase[3]));
   const double yaw = std::atan2(-centre.y(), -centre.x()) + 20.0 * kDeg * std::sin(a + 0.25 * s + phase[4]) +
                      8.0 * kDeg * std::sin(3.0 * a + 0.4 * s + phase[5]);
   const double pitch = -5.0 * kDeg + 8.0 * kDeg * std::sin(2.0 * a + 0.3 * s + phase[6]);
@@ -763,16 +799,14 @@ RgbdFrame SyntheticScene::render(int i) const {
       const double z = hit.t;  // depth along the optical axis: d has camera z = 1
       const double noisy = z + options_.depth_noise_m * z * z * gauss.next();
       const bool grazing = std::abs(hit.normal.dot(d)) < kGrazingCos * d.norm();
-      out_depth[c] =
-          (hole[c] || grazing || z > kMaxDepth || !(noisy > 0.0)) ? nan : static_cast<float>(noisy);
+      out_depth[c] = (hole[c] || grazing || z > kMaxDepth || !(noisy > 0.0)) ? nan : static_cast<float>(noisy);
     }
   }
   return frame;
 }
 
 // Writes the flat folder, frames in parallel; throws btrf::Error naming the first file that failed.
-void SyntheticScene::writeFlatFolder(const std::string& dir,
-                                     const std::function<void(int done)>& progress) const {
+void SyntheticScene::writeFlatFolder(const std::string& dir, const std::function<void(int done)>& progress) const {
   std::error_code ec;
   std::filesystem::create_directories(dir, ec);
   if (ec || !std::filesystem::is_directory(dir)) {

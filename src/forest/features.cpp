@@ -31,9 +31,9 @@ const WalshTable& walshTable() {
 }
 
 // The (vertical, horizontal) sequency pairs of the 20 kernels, in zig-zag order.
-constexpr std::array<std::array<int, 2>, kWhtPerChannel> kKernels = {{
-    {0, 0}, {0, 1}, {1, 0}, {0, 2}, {1, 1}, {2, 0}, {0, 3}, {1, 2}, {2, 1}, {3, 0},
-    {0, 4}, {1, 3}, {2, 2}, {3, 1}, {4, 0}, {0, 5}, {1, 4}, {2, 3}, {3, 2}, {4, 1}}};
+constexpr std::array<std::array<int, 2>, kWhtPerChannel> kKernels = {
+    {{0, 0}, {0, 1}, {1, 0}, {0, 2}, {1, 1}, {2, 0}, {0, 3}, {1, 2}, {2, 1}, {3, 0},
+     {0, 4}, {1, 3}, {2, 2}, {3, 1}, {4, 0}, {0, 5}, {1, 4}, {2, 3}, {3, 2}, {4, 1}}};
 
 }  // namespace
 
@@ -42,7 +42,9 @@ void WhtOptions::validate() const {
     throw Error("invalid WHT options: need patch_size_pm > 0 and 1 <= min_side_px <= max_side_px");
 }
 
-int walsh16(int k, int x) { return walshTable().w.at(k).at(x); }
+int walsh16(int k, int x) {
+  return walshTable().w.at(k).at(x);
+}
 
 void computeWhtDescriptor(const cv::Mat& color, const PixelSample& p, const WhtOptions& options, float* out) {
   const auto& w = walshTable().w;

@@ -1,11 +1,11 @@
 #include "btrf/forest/model_file.h"
 
+#include <unistd.h>
 #include <cmath>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
-#include <unistd.h>
 
 #include "btrf/error.h"
 
@@ -193,8 +193,8 @@ Forest deserializeForest(const std::vector<uint8_t>& bytes, const std::string& s
   uint32_t version;
   std::memcpy(&version, bytes.data() + 8, 4);
   if (version > kModelFormatVersion) {
-    throw Error(source + ": model format version " + std::to_string(version) +
-                " is newer than this build reads (" + std::to_string(kModelFormatVersion) + ")");
+    throw Error(source + ": model format version " + std::to_string(version) + " is newer than this build reads (" +
+                std::to_string(kModelFormatVersion) + ")");
   }
   if (version == 0) throw Error(source + ": corrupt model file (format version 0)");
   uint64_t payload_size;

@@ -184,7 +184,7 @@ Split TreeTrainer::findSplit(const NodeTask& task, bool parallel_candidates) con
 uint32_t TreeTrainer::partition(const NodeTask& task, const Split& split) {
   // Stable: samples stay sorted by frame inside every node, which keeps feature lookups cache-friendly.
   auto mid = std::stable_partition(samples_.begin() + task.begin, samples_.begin() + task.end,
-                            [&](const Sample& s) { return feature(s, split.feature) <= split.threshold; });
+                                   [&](const Sample& s) { return feature(s, split.feature) <= split.threshold; });
   return static_cast<uint32_t>(mid - samples_.begin());
 }
 
@@ -220,7 +220,8 @@ Eigen::Vector3f TreeTrainer::leafMode(const NodeTask& t, const Eigen::Vector3f& 
   const uint32_t stride = std::max<uint32_t>(1, n / 1024);
   const float r2 = static_cast<float>(options_.leaf_mode_radius_m * options_.leaf_mode_radius_m);
   std::vector<Eigen::Vector3f> starts{mean};
-  for (uint32_t k = 0; k < 16 && k < n; ++k) starts.push_back(samples_[t.begin + k * n / std::min<uint32_t>(n, 16)].label);
+  for (uint32_t k = 0; k < 16 && k < n; ++k)
+    starts.push_back(samples_[t.begin + k * n / std::min<uint32_t>(n, 16)].label);
   Eigen::Vector3f best = mean;
   int best_support = -1;
   for (Eigen::Vector3f m : starts) {
@@ -361,7 +362,8 @@ Forest trainForest(const std::vector<RgbdFrame>& frames, const TrainingOptions& 
   }
   sum.seconds = seconds();
   if (summary) *summary = sum;
-  if (progress) progress({options.num_trees, options.num_trees, sum.max_depth, sum.nodes, sum.samples, sum.seconds, "done"});
+  if (progress)
+    progress({options.num_trees, options.num_trees, sum.max_depth, sum.nodes, sum.samples, sum.seconds, "done"});
   return Forest(std::move(trees), options, frames.front().camera);
 }
 

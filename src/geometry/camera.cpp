@@ -9,11 +9,10 @@ namespace btrf {
 
 void CameraModel::validate() const {
   auto positive = [](double v) { return std::isfinite(v) && v > 0.0; };
-  if (!positive(fx) || !positive(fy) || !std::isfinite(cx) || !std::isfinite(cy) || width <= 0 ||
-      height <= 0) {
+  if (!positive(fx) || !positive(fy) || !std::isfinite(cx) || !std::isfinite(cy) || width <= 0 || height <= 0) {
     std::ostringstream s;
-    s << "invalid camera model: fx=" << fx << " fy=" << fy << " cx=" << cx << " cy=" << cy
-      << " size=" << width << "x" << height;
+    s << "invalid camera model: fx=" << fx << " fy=" << fy << " cx=" << cx << " cy=" << cy << " size=" << width << "x"
+      << height;
     throw Error(s.str());
   }
 }

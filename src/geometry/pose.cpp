@@ -24,8 +24,8 @@ Pose poseFromMatrix(const Eigen::Matrix4d& m) {
 PoseError poseError(const Eigen::Matrix4d& estimate, const Eigen::Matrix4d& truth) {
   PoseError e;
   e.translation_m = (estimate.topRightCorner<3, 1>() - truth.topRightCorner<3, 1>()).norm();
-  const Eigen::Matrix3d r = projectToSO3(estimate.topLeftCorner<3, 3>()).transpose() *
-                            projectToSO3(truth.topLeftCorner<3, 3>());
+  const Eigen::Matrix3d r =
+      projectToSO3(estimate.topLeftCorner<3, 3>()).transpose() * projectToSO3(truth.topLeftCorner<3, 3>());
   const double c = std::clamp((r.trace() - 1.0) / 2.0, -1.0, 1.0);
   e.rotation_deg = std::acos(c) * 180.0 / M_PI;
   return e;

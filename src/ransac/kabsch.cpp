@@ -5,8 +5,7 @@
 
 namespace btrf {
 
-int solveKabsch(const Eigen::Matrix3Xd& camera_points, const Eigen::Matrix3Xd& world_points,
-                Pose* world_from_camera) {
+int solveKabsch(const Eigen::Matrix3Xd& camera_points, const Eigen::Matrix3Xd& world_points, Pose* world_from_camera) {
   const Eigen::Index n = camera_points.cols();
   if (n < 3 || world_points.cols() != n) return 0;
   const Eigen::Matrix3Xd centred = camera_points.colwise() - camera_points.rowwise().mean();

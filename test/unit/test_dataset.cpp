@@ -33,9 +33,9 @@ class ScratchDir {
   ScratchDir() {
     static int counter = 0;
     const testing::TestInfo* info = testing::UnitTest::GetInstance()->current_test_info();
-    path_ = fs::path(testing::TempDir()) /
-            ("btrf_dataset_" + std::string(info->test_suite_name()) + "_" + info->name() + "_" +
-             std::to_string(::getpid()) + "_" + std::to_string(counter++));
+    path_ =
+        fs::path(testing::TempDir()) / ("btrf_dataset_" + std::string(info->test_suite_name()) + "_" + info->name() +
+                                        "_" + std::to_string(::getpid()) + "_" + std::to_string(counter++));
     fs::remove_all(path_);
     fs::create_directories(path_);
   }
@@ -52,7 +52,9 @@ class ScratchDir {
   fs::path path_;
 };
 
-std::string sharedData(const std::string& sub) { return std::string(BTRF_SHARED_DATA_DIR) + "/" + sub; }
+std::string sharedData(const std::string& sub) {
+  return std::string(BTRF_SHARED_DATA_DIR) + "/" + sub;
+}
 
 // Fails (never skips) a test whose real data is not there.
 testing::AssertionResult sharedDataPresent(const std::string& path) {
@@ -65,8 +67,7 @@ const std::string kSevenScenesStairs = sharedData("7scenes-layout-fixture/stairs
 const std::string kRedKitchen = sharedData("7scenes-redkitchen");
 
 // Runs fn; success when it throws btrf::Error whose message contains every needle.
-testing::AssertionResult throwsErrorWith(const std::function<void()>& fn,
-                                         const std::vector<std::string>& needles) {
+testing::AssertionResult throwsErrorWith(const std::function<void()>& fn, const std::vector<std::string>& needles) {
   try {
     fn();
   } catch (const btrf::Error& e) {
@@ -114,8 +115,7 @@ std::string frameStem(int index) {
 }
 
 // frame-%06d.{color.png, depth.png (index * 100 + 1000 mm), pose.txt} in folder.
-void writeFrame(const fs::path& folder, int index, cv::Size size = kSize,
-                const std::string& color_ext = "png") {
+void writeFrame(const fs::path& folder, int index, cv::Size size = kSize, const std::string& color_ext = "png") {
   const std::string stem = frameStem(index);
   writeColor(folder / (stem + ".color." + color_ext), size);
   writeDepth(folder / (stem + ".depth.png"), size, static_cast<uint16_t>(1000 + 100 * index));
@@ -208,8 +208,7 @@ TEST(DatasetMatrixText, ReadMatrix4WrongValueCountNamesFileAndLine) {
 TEST(DatasetMatrixText, ReadMatrix4NonNumericTokenNamesFileAndLine) {
   ScratchDir dir;
   writeText(dir.path() / "pose.txt", "1 0 0 0\n0 1 0 0\n0 0 one 0\n0 0 0 1\n");
-  EXPECT_TRUE(
-      throwsErrorWith([&] { btrf::readMatrix4(dir.str() + "/pose.txt"); }, {"pose.txt", "line 3", "one"}));
+  EXPECT_TRUE(throwsErrorWith([&] { btrf::readMatrix4(dir.str() + "/pose.txt"); }, {"pose.txt", "line 3", "one"}));
 }
 
 TEST(DatasetMatrixText, ReadMatrix4TooFewOrTooManyRowsNamesFileAndLine) {
@@ -236,8 +235,7 @@ TEST(DatasetMatrixText, ReadMatrix3SkipsBlankLinesAndAcceptsSignsAndExponents) {
 }
 
 TEST(DatasetMatrixText, MissingMatrixFileNamesPath) {
-  EXPECT_TRUE(throwsErrorWith([] { btrf::readMatrix4("/nonexistent/btrf/pose.txt"); },
-                              {"/nonexistent/btrf/pose.txt"}));
+  EXPECT_TRUE(throwsErrorWith([] { btrf::readMatrix4("/nonexistent/btrf/pose.txt"); }, {"/nonexistent/btrf/pose.txt"}));
 }
 
 // ---------------------------------------------------------------- real 7-Scenes layout fixture
@@ -271,8 +269,7 @@ TEST(DatasetSevenScenesFixture, CameraHasSevenScenesIntrinsicsAndImageSize) {
 
 TEST(DatasetSevenScenesFixture, TrainSplitSelectsSequencesTwoAndThree) {
   ASSERT_TRUE(sharedDataPresent(kSevenScenesStairs));
-  const Dataset train =
-      btrf::openDataset(kSevenScenesStairs, withSplit(kSevenScenesStairs + "/TrainSplit.txt"));
+  const Dataset train = btrf::openDataset(kSevenScenesStairs, withSplit(kSevenScenesStairs + "/TrainSplit.txt"));
   ASSERT_EQ(train.frames.size(), 6u);
   EXPECT_EQ(train.frames.front().name, "seq-02/frame-000000");
   EXPECT_EQ(train.frames.back().name, "seq-03/frame-000002");
@@ -301,9 +298,8 @@ TEST(DatasetSevenScenesFixture, SplitSequenceMatchingNoFrameNamesFileAndLine) {
   ASSERT_TRUE(sharedDataPresent(kSevenScenesStairs));
   ScratchDir dir;
   writeText(dir.path() / "split.txt", "sequence1\nsequence9\n");
-  EXPECT_TRUE(
-      throwsErrorWith([&] { btrf::openDataset(kSevenScenesStairs, withSplit(dir.str() + "/split.txt")); },
-                      {"split.txt", "line 2", "sequence9"}));
+  EXPECT_TRUE(throwsErrorWith([&] { btrf::openDataset(kSevenScenesStairs, withSplit(dir.str() + "/split.txt")); },
+                              {"split.txt", "line 2", "sequence9"}));
 }
 
 TEST(DatasetSevenScenesFixture, LoadGivesMetricDepthColourAndFilePose) {
@@ -438,8 +434,7 @@ TEST(DatasetFlat, FramesAreInNumericOrderOfIndex) {
   for (const char* stem : {"frame-10", "frame-9", "frame-100"}) {
     writeColor(dir.path() / (std::string(stem) + ".color.png"), kSize);
   }
-  EXPECT_EQ(namesOf(btrf::openDataset(dir.str())),
-            (std::vector<std::string>{"frame-9", "frame-10", "frame-100"}));
+  EXPECT_EQ(namesOf(btrf::openDataset(dir.str())), (std::vector<std::string>{"frame-9", "frame-10", "frame-100"}));
 }
 
 TEST(DatasetFlat, CameraIntrinsicsFileWinsOverDepthIntrinsicsFile) {
@@ -499,8 +494,7 @@ TEST(DatasetFlat, SplitEntryMatchingNoFrameNamesFileAndLine) {
   EXPECT_TRUE(throwsErrorWith([&] { btrf::openDataset(dir.str(), withSplit("split.txt")); },
                               {"split.txt", "line 3", "frame-000999"}));
   writeText(dir.path() / "seq.txt", "sequence1\n");
-  EXPECT_TRUE(
-      throwsErrorWith([&] { btrf::openDataset(dir.str(), withSplit("seq.txt")); }, {"seq.txt", "line 1"}));
+  EXPECT_TRUE(throwsErrorWith([&] { btrf::openDataset(dir.str(), withSplit("seq.txt")); }, {"seq.txt", "line 1"}));
 }
 
 TEST(DatasetFlat, MalformedSplitLinesNameFileAndLine) {
@@ -509,18 +503,17 @@ TEST(DatasetFlat, MalformedSplitLinesNameFileAndLine) {
   writeText(dir.path() / "two.txt", "frame-000000 frame-000001\n");
   writeText(dir.path() / "odd.txt", "0\nkitchen\n");
   writeText(dir.path() / "empty.txt", "# nothing\n\n");
+  EXPECT_TRUE(throwsErrorWith([&] { btrf::openDataset(dir.str(), withSplit("two.txt")); }, {"two.txt", "line 1"}));
   EXPECT_TRUE(
-      throwsErrorWith([&] { btrf::openDataset(dir.str(), withSplit("two.txt")); }, {"two.txt", "line 1"}));
-  EXPECT_TRUE(throwsErrorWith([&] { btrf::openDataset(dir.str(), withSplit("odd.txt")); },
-                              {"odd.txt", "line 2", "kitchen"}));
+      throwsErrorWith([&] { btrf::openDataset(dir.str(), withSplit("odd.txt")); }, {"odd.txt", "line 2", "kitchen"}));
   EXPECT_TRUE(throwsErrorWith([&] { btrf::openDataset(dir.str(), withSplit("empty.txt")); }, {"empty.txt"}));
 }
 
 TEST(DatasetFlat, MissingSplitFileNamesIt) {
   ScratchDir dir;
   writeFrame(dir.path(), 0);
-  EXPECT_TRUE(throwsErrorWith([&] { btrf::openDataset(dir.str(), withSplit("nosuch-split.txt")); },
-                              {"nosuch-split.txt"}));
+  EXPECT_TRUE(
+      throwsErrorWith([&] { btrf::openDataset(dir.str(), withSplit("nosuch-split.txt")); }, {"nosuch-split.txt"}));
 }
 
 TEST(DatasetFlat, MalformedPoseNamesFileAndLine) {
@@ -665,8 +658,7 @@ TEST(DatasetTwelveScenes, LoadResizesColourToDepthSizeAndScalesDepthByShift) {
 TEST(DatasetTwelveScenes, FramesBesideInfoTxtAreFound) {
   ScratchDir dir;
   writeTwelveScenes(dir.path(), false);
-  EXPECT_EQ(namesOf(btrf::openDataset(dir.str())),
-            (std::vector<std::string>{"frame-000000", "frame-000001"}));
+  EXPECT_EQ(namesOf(btrf::openDataset(dir.str())), (std::vector<std::string>{"frame-000000", "frame-000001"}));
 }
 
 TEST(DatasetTwelveScenes, InfoLineWithoutKeyValueNamesFileAndLine) {
@@ -701,8 +693,7 @@ TEST(DatasetTwelveScenes, InfoMissingKeyNamesFileAndKey) {
   ScratchDir dir;
   writeTwelveScenes(dir.path());
   writeText(dir.path() / "info.txt", "m_depthWidth = 64\nm_depthHeight = 48\nm_depthShift = 1000\n");
-  EXPECT_TRUE(
-      throwsErrorWith([&] { btrf::openDataset(dir.str()); }, {"info.txt", "m_calibrationDepthIntrinsic"}));
+  EXPECT_TRUE(throwsErrorWith([&] { btrf::openDataset(dir.str()); }, {"info.txt", "m_calibrationDepthIntrinsic"}));
 }
 
 TEST(DatasetTwelveScenes, DepthOfOtherSizeThanInfoIsErrorNamingFile) {
@@ -756,8 +747,7 @@ TEST(DatasetTum, SplitSelectsByTimestampOrName) {
   EXPECT_EQ(namesOf(btrf::openDataset(dir.str(), withSplit("split.txt"))),
             (std::vector<std::string>{"rgb/1.033000", "rgb/2.000000"}));
   writeText(dir.path() / "bad.txt", "1.5\n");
-  EXPECT_TRUE(
-      throwsErrorWith([&] { btrf::openDataset(dir.str(), withSplit("bad.txt")); }, {"bad.txt", "line 1"}));
+  EXPECT_TRUE(throwsErrorWith([&] { btrf::openDataset(dir.str(), withSplit("bad.txt")); }, {"bad.txt", "line 1"}));
 }
 
 TEST(DatasetTum, ListLineWithWrongFieldCountNamesFileAndLine) {
@@ -791,8 +781,7 @@ TEST(DatasetTum, MissingListOrImageFileNamesPath) {
   ScratchDir dir;
   writeTum(dir.path());
   fs::remove(dir.path() / "depth/1.040000.png");
-  EXPECT_TRUE(
-      throwsErrorWith([&] { btrf::openDataset(dir.str()); }, {"1.040000.png", "depth.txt", "line 3"}));
+  EXPECT_TRUE(throwsErrorWith([&] { btrf::openDataset(dir.str()); }, {"1.040000.png", "depth.txt", "line 3"}));
   fs::remove(dir.path() / "depth.txt");
   DatasetOptions options;
   options.format = DatasetFormat::Tum;
@@ -823,8 +812,7 @@ TEST(DatasetOpen, MissingFolderOrFileInsteadOfFolderNamesPath) {
   const std::string missing = dir.str() + "/no-such-dataset";
   EXPECT_TRUE(throwsErrorWith([&] { btrf::openDataset(missing); }, {missing, "does not exist"}));
   writeText(dir.path() / "file.txt", "x\n");
-  EXPECT_TRUE(
-      throwsErrorWith([&] { btrf::openDataset(dir.str() + "/file.txt"); }, {"file.txt", "not a folder"}));
+  EXPECT_TRUE(throwsErrorWith([&] { btrf::openDataset(dir.str() + "/file.txt"); }, {"file.txt", "not a folder"}));
 }
 
 TEST(DatasetOpen, UndetectableFolderErrorSaysWhatItLookedFor) {

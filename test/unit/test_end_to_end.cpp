@@ -36,9 +36,11 @@ Outcome trainAndEvaluate(const std::vector<RgbdFrame>& train, const std::vector<
 }
 
 void report(const char* what, const EvaluationSummary& s) {
-  std::printf("%s: %.1f %% within 5 cm / 5 deg, %.1f %% within 10 cm / 10 deg, median %.2f cm %.2f deg, %d without pose, %.1f ms/frame\n", what,
-              s.pct_5cm_5deg, s.pct_10cm_10deg, s.median_translation_cm, s.median_rotation_deg, s.frames_without_pose,
-              s.median_timings.total_ms);
+  std::printf(
+      "%s: %.1f %% within 5 cm / 5 deg, %.1f %% within 10 cm / 10 deg, median %.2f cm %.2f deg, %d without pose, %.1f "
+      "ms/frame\n",
+      what, s.pct_5cm_5deg, s.pct_10cm_10deg, s.median_translation_cm, s.median_rotation_deg, s.frames_without_pose,
+      s.median_timings.total_ms);
 }
 
 std::string sharedData(const std::string& sub) {
@@ -88,7 +90,7 @@ TEST(EndToEnd, RedkitchenSubsetBeatsTheFloor) {
   ASSERT_EQ(test_set.frames.size(), 250u);
   std::vector<RgbdFrame> train, test;
   for (size_t i = 0; i < train_set.frames.size(); i += 4) train.push_back(train_set.load(i));  // 63 frames
-  for (size_t i = 3; i < test_set.frames.size(); i += 8) test.push_back(test_set.load(i));    // 31 frames
+  for (size_t i = 3; i < test_set.frames.size(); i += 8) test.push_back(test_set.load(i));     // 31 frames
   TrainingOptions t;
   t.num_trees = 3;
   t.pixels_per_frame = 2000;

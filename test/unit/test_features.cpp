@@ -67,16 +67,16 @@ TEST(WhtDescriptor, HorizontalStepLoadsFirstHorizontalKernel) {
   float d[kDescriptorSize];
   WhtOptions o;  // at 2 m the patch is 32 px wide; centred on the edge
   computeWhtDescriptor(img, {100, 100, 2.f}, o, d);
-  EXPECT_NEAR(d[0], 0.5f, 1e-5);      // DC: half white
+  EXPECT_NEAR(d[0], 0.5f, 1e-5);             // DC: half white
   EXPECT_NEAR(std::fabs(d[1]), 0.5f, 1e-5);  // kernel (0,1): one sign change along x
-  EXPECT_NEAR(d[2], 0.f, 1e-6);       // kernel (1,0): vertical, sees no change
+  EXPECT_NEAR(d[2], 0.f, 1e-6);              // kernel (1,0): vertical, sees no change
 }
 
 TEST(WhtDescriptor, PatchScalesWithDepthAndStaysInsideImageAtBorders) {
   cv::Mat img(120, 160, CV_8UC3);
   cv::randu(img, 0, 255);
   float a[kDescriptorSize], b[kDescriptorSize];
-  computeWhtDescriptor(img, {0, 0, 0.5f}, WhtOptions{}, a);   // corner, largest patch: clamped reads
+  computeWhtDescriptor(img, {0, 0, 0.5f}, WhtOptions{}, a);  // corner, largest patch: clamped reads
   computeWhtDescriptor(img, {159, 119, 8.f}, WhtOptions{}, b);
   for (int k = 0; k < kDescriptorSize; ++k) {
     EXPECT_TRUE(std::isfinite(a[k]));

@@ -1,9 +1,9 @@
 // Model file: round trip, same seed same bytes, and rejection of bad files.
+#include <unistd.h>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <random>
-#include <unistd.h>
 
 #include <gtest/gtest.h>
 

@@ -73,9 +73,8 @@ double invalidFraction(const cv::Mat& depth) {
 // A fresh, empty folder under the system temp folder.
 fs::path freshFolder(const std::string& name) {
   static std::atomic<int> counter(0);
-  const fs::path dir =
-      fs::temp_directory_path() /
-      ("btrf_test_synthetic_" + name + "_" + std::to_string(::getpid()) + "_" + std::to_string(counter++));
+  const fs::path dir = fs::temp_directory_path() / ("btrf_test_synthetic_" + name + "_" + std::to_string(::getpid()) +
+                                                    "_" + std::to_string(counter++));
   fs::remove_all(dir);
   return dir;
 }
@@ -137,8 +136,8 @@ Reprojection reproject(const RgbdFrame& a, const RgbdFrame& b) {
       result.depth_errors.push_back(error);
       if (error < 0.01) {
         const cv::Vec3b ca = a.color.at<cv::Vec3b>(r, c);
-        const cv::Vec3b cb = b.color.at<cv::Vec3b>(static_cast<int>(std::lround(uv.y())),
-                                                   static_cast<int>(std::lround(uv.x())));
+        const cv::Vec3b cb =
+            b.color.at<cv::Vec3b>(static_cast<int>(std::lround(uv.y())), static_cast<int>(std::lround(uv.x())));
         double diff = 0.0;
         for (int k = 0; k < 3; ++k) diff += std::abs(static_cast<double>(ca[k]) - cb[k]) / 3.0;
         result.colour_errors.push_back(diff);
@@ -167,13 +166,11 @@ TEST(SyntheticScene, SameSeedGivesIdenticalFramesAndPoses) {
 }
 
 TEST(SyntheticScene, DifferentSeedGivesDifferentImages) {
-  const RgbdFrame a = SyntheticScene(smallOptions(1)).render(0),
-                  b = SyntheticScene(smallOptions(2)).render(0);
+  const RgbdFrame a = SyntheticScene(smallOptions(1)).render(0), b = SyntheticScene(smallOptions(2)).render(0);
   cv::Mat diff;
   cv::absdiff(a.color, b.color, diff);
   EXPECT_GT(cv::mean(diff)[0] + cv::mean(diff)[1] + cv::mean(diff)[2], 15.0);
-  EXPECT_FALSE(
-      SyntheticScene(smallOptions(1)).pose(0).isApprox(SyntheticScene(smallOptions(2)).pose(0), 1e-3));
+  EXPECT_FALSE(SyntheticScene(smallOptions(1)).pose(0).isApprox(SyntheticScene(smallOptions(2)).pose(0), 1e-3));
 }
 
 TEST(SyntheticScene, FrameHasTheDocumentedLayout) {
@@ -302,10 +299,9 @@ TEST(SyntheticScene, HoleFractionIsRoughlyAsAsked) {
         ++valid_before;
         if (isValidDepth(holey.depth.at<float>(r, c))) continue;
         ++lost;
-        const bool neighbour_valid = isValidDepth(holey.depth.at<float>(r - 1, c)) &&
-                                     isValidDepth(holey.depth.at<float>(r + 1, c)) &&
-                                     isValidDepth(holey.depth.at<float>(r, c - 1)) &&
-                                     isValidDepth(holey.depth.at<float>(r, c + 1));
+        const bool neighbour_valid =
+            isValidDepth(holey.depth.at<float>(r - 1, c)) && isValidDepth(holey.depth.at<float>(r + 1, c)) &&
+            isValidDepth(holey.depth.at<float>(r, c - 1)) && isValidDepth(holey.depth.at<float>(r, c + 1));
         isolated += neighbour_valid ? 1 : 0;
       }
     }
@@ -417,10 +413,8 @@ TEST(SyntheticScene, WriteFlatFolderWritesTheExpectedFiles) {
     char stem[32];
     std::snprintf(stem, sizeof(stem), "frame-%06d", i);
     const RgbdFrame f = scene.render(i);
-    const cv::Mat color =
-        cv::imread((dir / (std::string(stem) + ".color.png")).string(), cv::IMREAD_UNCHANGED);
-    const cv::Mat depth =
-        cv::imread((dir / (std::string(stem) + ".depth.png")).string(), cv::IMREAD_UNCHANGED);
+    const cv::Mat color = cv::imread((dir / (std::string(stem) + ".color.png")).string(), cv::IMREAD_UNCHANGED);
+    const cv::Mat depth = cv::imread((dir / (std::string(stem) + ".depth.png")).string(), cv::IMREAD_UNCHANGED);
     ASSERT_EQ(color.type(), CV_8UC3) << stem;
     ASSERT_EQ(depth.type(), CV_16UC1) << stem;
     EXPECT_TRUE(sameBytes(color, f.color)) << stem;

@@ -3,9 +3,9 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cstdio>
 #include <filesystem>
-#include <algorithm>
 #include <fstream>
 #include <sstream>
 
@@ -33,7 +33,9 @@ CommandResult runCommand(const std::string& command) {
   return r;
 }
 
-std::string tool(const std::string& name) { return std::string(BTRF_TOOL_DIR) + "/" + name; }
+std::string tool(const std::string& name) {
+  return std::string(BTRF_TOOL_DIR) + "/" + name;
+}
 
 class Tools : public ::testing::Test {
  protected:
@@ -58,13 +60,15 @@ fs::path Tools::dir_;
 TEST_F(Tools, TrainThenEvaluateWritesJsonWithTheDocumentedKeys) {
   const std::string model = (dir_ / "m.btrf").string();
   const std::string json = (dir_ / "r.json").string();
-  const CommandResult train = runCommand(tool("btrf_train") + " --dataset " + scene() + " --split " + scene() + "/train.txt --out " +
-                        model + " --trees 2 --pixels 500 --max-offset 30 --quiet");
+  const CommandResult train =
+      runCommand(tool("btrf_train") + " --dataset " + scene() + " --split " + scene() + "/train.txt --out " + model +
+                 " --trees 2 --pixels 500 --max-offset 30 --quiet");
   ASSERT_EQ(train.status, 0) << train.output;
   EXPECT_NE(train.output.find("2 trees"), std::string::npos) << train.output;
-  const CommandResult eval = runCommand(tool("btrf_evaluate") + " --model " + model + " --dataset " + scene() + " --split " + scene() +
-                       "/test.txt --json " + json + " --csv " + (dir_ / "r.csv").string() + " --plots " +
-                       (dir_ / "plots").string() + " --sweep 1,4 --quiet");
+  const CommandResult eval =
+      runCommand(tool("btrf_evaluate") + " --model " + model + " --dataset " + scene() + " --split " + scene() +
+                 "/test.txt --json " + json + " --csv " + (dir_ / "r.csv").string() + " --plots " +
+                 (dir_ / "plots").string() + " --sweep 1,4 --quiet");
   ASSERT_EQ(eval.status, 0) << eval.output;
   EXPECT_NE(eval.output.find("within 5 cm / 5 deg"), std::string::npos);
   std::ifstream in(json);
@@ -84,7 +88,8 @@ TEST_F(Tools, TrainThenEvaluateWritesJsonWithTheDocumentedKeys) {
 TEST_F(Tools, TrainRefusesToOverwriteWithoutForce) {
   const fs::path model = dir_ / "existing.btrf";
   std::ofstream(model) << "keep me";
-  const CommandResult r = runCommand(tool("btrf_train") + " --dataset " + scene() + " --out " + model.string() + " --quiet");
+  const CommandResult r =
+      runCommand(tool("btrf_train") + " --dataset " + scene() + " --out " + model.string() + " --quiet");
   EXPECT_EQ(r.status, 1);
   EXPECT_NE(r.output.find("--force"), std::string::npos) << r.output;
   std::ifstream in(model);

@@ -30,7 +30,9 @@ void writeLinePlot(const std::string& path, const Axes& axes, const std::vector<
     const double xv = axes.log2_x ? std::log2(std::max(x, 1e-12)) : x;
     return kLeft + (xv - x0) / (x1 - x0) * (kWidth - kLeft - kRight);
   };
-  auto py = [&](double y) { return kHeight - kBottom - (y - axes.y_min) / (axes.y_max - axes.y_min) * (kHeight - kTop - kBottom); };
+  auto py = [&](double y) {
+    return kHeight - kBottom - (y - axes.y_min) / (axes.y_max - axes.y_min) * (kHeight - kTop - kBottom);
+  };
   const cv::Scalar grid(225, 225, 225), black(0, 0, 0);
   for (int k = 0; k <= 10; ++k) {  // horizontal grid and y tick labels
     const double yv = axes.y_min + k * (axes.y_max - axes.y_min) / 10;
@@ -52,7 +54,8 @@ void writeLinePlot(const std::string& path, const Axes& axes, const std::vector<
   cv::putText(img, axes.title, {kLeft, 32}, cv::FONT_HERSHEY_SIMPLEX, 0.7, black, 2, cv::LINE_AA);
   int baseline = 0;
   const int label_width = cv::getTextSize(axes.x_label, cv::FONT_HERSHEY_SIMPLEX, 0.55, 1, &baseline).width;
-  cv::putText(img, axes.x_label, {(kLeft + kWidth - kRight - label_width) / 2, kHeight - 20}, cv::FONT_HERSHEY_SIMPLEX, 0.55, black, 1, cv::LINE_AA);
+  cv::putText(img, axes.x_label, {(kLeft + kWidth - kRight - label_width) / 2, kHeight - 20}, cv::FONT_HERSHEY_SIMPLEX,
+              0.55, black, 1, cv::LINE_AA);
   cv::Mat ylab(30, kHeight, CV_8UC3, cv::Scalar(255, 255, 255));
   cv::putText(ylab, axes.y_label, {kHeight / 2 - 100, 20}, cv::FONT_HERSHEY_SIMPLEX, 0.55, black, 1, cv::LINE_AA);
   cv::rotate(ylab, ylab, cv::ROTATE_90_COUNTERCLOCKWISE);
@@ -63,7 +66,8 @@ void writeLinePlot(const std::string& path, const Axes& axes, const std::vector<
     std::vector<cv::Point> pts;
     for (size_t i = 0; i < s.x.size() && i < s.y.size(); ++i) {
       if (!std::isfinite(s.x[i]) || !std::isfinite(s.y[i])) continue;
-      pts.emplace_back(int(px(std::clamp(s.x[i], axes.x_min, axes.x_max))), int(py(std::clamp(s.y[i], axes.y_min, axes.y_max))));
+      pts.emplace_back(int(px(std::clamp(s.x[i], axes.x_min, axes.x_max))),
+                       int(py(std::clamp(s.y[i], axes.y_min, axes.y_max))));
     }
     if (pts.size() > 1) cv::polylines(img, pts, false, s.color, 2, cv::LINE_AA);
     if (s.markers)

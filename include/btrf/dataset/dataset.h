@@ -22,8 +22,8 @@
 #include <Eigen/Core>
 
 #include "btrf/frame.h"
-#include "btrf/geometry/depth.h"
 #include "btrf/geometry/camera.h"
+#include "btrf/geometry/depth.h"
 
 namespace btrf {
 
@@ -39,18 +39,18 @@ struct IntrinsicsOverride {
 
 struct DatasetOptions {
   DatasetFormat format = DatasetFormat::Auto;
-  std::string split_file;           // empty: every frame
-  IntrinsicsOverride intrinsics;    // flags override what the dataset says
+  std::string split_file;         // empty: every frame
+  IntrinsicsOverride intrinsics;  // flags override what the dataset says
 };
 
 struct FrameRecord {
-  std::string name;                 // unique within the dataset, e.g. "seq-01/frame-000012"
+  std::string name;  // unique within the dataset, e.g. "seq-01/frame-000012"
   std::string color_path;
-  std::string depth_path;           // empty when the frame has no depth
-  double depth_scale_m = kMillimetre;     // metres per unit of a 16-bit depth PNG
+  std::string depth_path;              // empty when the frame has no depth
+  double depth_scale_m = kMillimetre;  // metres per unit of a 16-bit depth PNG
   bool has_pose = false;
   Eigen::Matrix4d world_from_camera = Eigen::Matrix4d::Identity();
-  double timestamp = 0.0;           // TUM only
+  double timestamp = 0.0;  // TUM only
 };
 
 struct Dataset {

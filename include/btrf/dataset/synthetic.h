@@ -18,13 +18,13 @@ struct SyntheticSceneOptions {
   uint64_t seed = 1;
   int width = 640;
   int height = 480;
-  double focal_px = 585.0;           // fx = fy; cx, cy at the image centre
-  int frames = 200;                  // trajectory length
-  int block = 20;                    // train/test split in alternating blocks of this many frames
-  double depth_noise_m = 0.004;      // std. dev. of the depth noise at 1 m (grows with depth squared)
-  double hole_fraction = 0.03;       // fraction of pixels with invalid depth (holes, in blobs)
-  double image_noise = 3.0;          // std. dev. of colour noise, grey levels
-  void validate() const;             // throws btrf::Error
+  double focal_px = 585.0;       // fx = fy; cx, cy at the image centre
+  int frames = 200;              // trajectory length
+  int block = 20;                // train/test split in alternating blocks of this many frames
+  double depth_noise_m = 0.004;  // std. dev. of the depth noise at 1 m (grows with depth squared)
+  double hole_fraction = 0.03;   // fraction of pixels with invalid depth (holes, in blobs)
+  double image_noise = 3.0;      // std. dev. of colour noise, grey levels
+  void validate() const;         // throws btrf::Error
 };
 
 class SyntheticScene {

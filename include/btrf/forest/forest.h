@@ -56,8 +56,8 @@ class Forest {
   // One tree, one pixel: Algorithm 1. query may be null when max_leaves == 1. Returns the number of
   // leaves examined. Unexplored branches met in every traversal (not only the first path) are queued
   // by |f(p) - threshold|.
-  int predictTree(const Tree& tree, const cv::Mat& color, const PixelSample& p, float inv_depth,
-                  const float* query, int max_leaves, TreePrediction* out, float dc_weight = 0.f) const;
+  int predictTree(const Tree& tree, const cv::Mat& color, const PixelSample& p, float inv_depth, const float* query,
+                  int max_leaves, TreePrediction* out, float dc_weight = 0.f) const;
 
  private:
   std::vector<Tree> trees_;

@@ -14,13 +14,13 @@
 namespace btrf {
 
 struct TrainingProgress {
-  int tree = 0;           // tree being trained (0-based)
+  int tree = 0;  // tree being trained (0-based)
   int num_trees = 0;
-  int depth = 0;          // level just finished
-  int64_t nodes = 0;      // nodes of this tree so far
-  int64_t samples = 0;    // samples of this tree
-  double seconds = 0.0;   // since training started
-  std::string stage;      // "sampling", "level", "leaves", "done"
+  int depth = 0;         // level just finished
+  int64_t nodes = 0;     // nodes of this tree so far
+  int64_t samples = 0;   // samples of this tree
+  double seconds = 0.0;  // since training started
+  std::string stage;     // "sampling", "level", "leaves", "done"
 };
 using ProgressCallback = std::function<void(const TrainingProgress&)>;
 

@@ -9,23 +9,23 @@ namespace btrf {
 // depth 25) where it gives them.
 struct TrainingOptions {
   int num_trees = 5;
-  int frames_per_tree = 500;        // capped by the number of training frames
-  int pixels_per_frame = 5000;      // with valid depth
-  int max_depth = 25;               // root has depth 0
-  int balance_depth = 8;            // L_max: nodes at depth < L_max use the sample-balance objective (0: UBRF)
-  int num_features = 32;            // candidate features per node
-  int num_thresholds = 16;          // candidate thresholds per feature
-  int min_samples_leaf = 16;        // a split must leave at least this many samples on each side
-  double min_spread_m = 0.01;       // no split when sqrt(V(S)) is below this
-  float max_offset_pm = 130.f;      // feature offsets uniform in [-max, max] pixel-metres
+  int frames_per_tree = 500;    // capped by the number of training frames
+  int pixels_per_frame = 5000;  // with valid depth
+  int max_depth = 25;           // root has depth 0
+  int balance_depth = 8;        // L_max: nodes at depth < L_max use the sample-balance objective (0: UBRF)
+  int num_features = 32;        // candidate features per node
+  int num_thresholds = 16;      // candidate thresholds per feature
+  int min_samples_leaf = 16;    // a split must leave at least this many samples on each side
+  double min_spread_m = 0.01;   // no split when sqrt(V(S)) is below this
+  float max_offset_pm = 130.f;  // feature offsets uniform in [-max, max] pixel-metres
   // Leaf position: the mean of the samples (0), or the densest mode found by mean shift with a flat kernel of
   // this radius (metres), which ignores minority clusters that a mean would be pulled towards.
   double leaf_mode_radius_m = 0.05;
   uint64_t seed = 1;
-  int threads = 0;                  // 0: all; the model does not depend on it
+  int threads = 0;  // 0: all; the model does not depend on it
   WhtOptions wht;
 
-  void validate() const;            // throws btrf::Error naming the bad field
+  void validate() const;  // throws btrf::Error naming the bad field
 };
 
 }  // namespace btrf

@@ -23,12 +23,12 @@ struct TreeLeaf {
   // Predicted scene coordinate (metres): the mean of the leaf's samples, or their densest mode when
   // TrainingOptions::leaf_mode_radius_m > 0.
   Eigen::Vector3f position = Eigen::Vector3f::Zero();
-  float spread = 0.f;                              // sqrt of the mean squared distance to the mean, metres
-  uint32_t count = 0;                              // training samples that reached the leaf
+  float spread = 0.f;  // sqrt of the mean squared distance to the mean, metres
+  uint32_t count = 0;  // training samples that reached the leaf
 };
 
 struct Tree {
-  std::vector<TreeNode> nodes;     // nodes[0] is the root
+  std::vector<TreeNode> nodes;  // nodes[0] is the root
   std::vector<TreeLeaf> leaves;
   std::vector<float> descriptors;  // leaves.size() * kDescriptorSize: mean WHT descriptor of each leaf
 

@@ -16,9 +16,7 @@ struct CameraModel {
   void validate() const;
 
   // Camera-frame point of pixel (u, v) at depth z (metres along the optical axis).
-  Eigen::Vector3d unproject(double u, double v, double z) const {
-    return {(u - cx) * z / fx, (v - cy) * z / fy, z};
-  }
+  Eigen::Vector3d unproject(double u, double v, double z) const { return {(u - cx) * z / fx, (v - cy) * z / fy, z}; }
   Eigen::Vector2d project(const Eigen::Vector3d& p_camera) const {
     return {fx * p_camera.x() / p_camera.z() + cx, fy * p_camera.y() / p_camera.z() + cy};
   }

@@ -12,6 +12,8 @@ constexpr double kMillimetre = 0.001;
 cv::Mat depthToMetres(const cv::Mat& raw, double scale_m = kMillimetre);
 
 // True when a converted depth value is usable.
-inline bool isValidDepth(float d) { return d > 0.f && d == d && d < 1e6f; }
+inline bool isValidDepth(float d) {
+  return d > 0.f && d == d && d < 1e6f;
+}
 
 }  // namespace btrf

@@ -26,12 +26,12 @@
 namespace btrf {
 
 struct PreemptiveRansacOptions {
-  int num_hypotheses = 1024;       // K
-  int batch_size = 500;            // data items added to the score each round
-  int max_attempts_factor = 20;    // at most K * factor minimal samples are drawn
-  int refine_iterations = 5;       // final refinement: re-collect inliers on all data and refit
+  int num_hypotheses = 1024;     // K
+  int batch_size = 500;          // data items added to the score each round
+  int max_attempts_factor = 20;  // at most K * factor minimal samples are drawn
+  int refine_iterations = 5;     // final refinement: re-collect inliers on all data and refit
   uint64_t seed = 42;
-  int threads = 0;                 // 0: all; the result does not depend on it
+  int threads = 0;  // 0: all; the result does not depend on it
   void validate() const {
     if (num_hypotheses < 1) throw Error("num_hypotheses must be >= 1");
     if (batch_size < 1) throw Error("batch_size must be >= 1");
@@ -50,8 +50,8 @@ struct PreemptiveRansacResult {
   int hypotheses = 0;           // valid hypotheses generated
   int sample_attempts = 0;
   int rounds = 0;
-  double hypothesis_ms = 0.0;   // generation + preemptive rounds
-  double refine_ms = 0.0;       // final refinement
+  double hypothesis_ms = 0.0;  // generation + preemptive rounds
+  double refine_ms = 0.0;      // final refinement
 };
 
 // Final refinement: collects the inliers of *model on all data and refits, until the inlier set stops changing
