@@ -85,6 +85,21 @@ TEST_F(Tools, TrainThenEvaluateWritesJsonWithTheDocumentedKeys) {
   EXPECT_EQ(lines, 13);  // header + 12 test frames
 }
 
+TEST_F(Tools, BenchmarkTimesEveryStageAndComparesTwoConfigurations) {
+  const std::string model = (dir_ / "bench.btrf").string();
+  ASSERT_EQ(runCommand(tool("btrf_train") + " --dataset " + scene() + " --split " + scene() + "/train.txt --out " +
+                       model + " --trees 2 --pixels 300 --max-offset 30 --quiet")
+                .status,
+            0);
+  const CommandResult r =
+      runCommand(tool("btrf_benchmark") + " --model " + model + " --dataset " + scene() + " --split " + scene() +
+                 "/test.txt --frames 2 --repetitions 2 --threads 1 --compare-max-leaves 1");
+  ASSERT_EQ(r.status, 0) << r.output;
+  for (const char* line : {"load", "depth conversion", "descriptors (WHT)", "forest (descent+backtrack)",
+                           "preemptive RANSAC", "refinement", "end to end", "ratio N_max=1 / baseline", "peak memory"})
+    EXPECT_NE(r.output.find(line), std::string::npos) << line << " missing in\n" << r.output;
+}
+
 TEST_F(Tools, TrainRefusesToOverwriteWithoutForce) {
   const fs::path model = dir_ / "existing.btrf";
   std::ofstream(model) << "keep me";

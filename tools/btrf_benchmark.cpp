@@ -1,0 +1,230 @@
+// btrf_benchmark: times every stage of RGB-D relocalization (warm-up, repetitions, median and spread), with
+// one thread and with all threads, next to the accuracy of the same runs; model loading, model size, depth
+// conversion, optionally training; and a second configuration as a ratio against the first.
+#include <sys/resource.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cstdio>
+#include <filesystem>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include <omp.h>
+#include <opencv2/imgcodecs.hpp>
+
+#include "btrf/dataset/dataset.h"
+#include "btrf/error.h"
+#include "btrf/evaluation.h"
+#include "btrf/forest/model_file.h"
+#include "btrf/forest/trainer.h"
+#include "btrf/geometry/depth.h"
+#include "btrf/relocalizer.h"
+#include "common/cli.h"
+#include "common/dataset_flags.h"
+
+namespace {
+
+using namespace btrf;
+using Clock = std::chrono::steady_clock;
+
+const char* kUsage =
+    "usage: btrf_benchmark --model MODEL --dataset DIR [--split FILE] [options]\n"
+    "%s"
+    "  --frames N             test frames used, evenly spread over the split (default 20)\n"
+    "  --repetitions R        timed repetitions per frame after one warm-up (default 5)\n"
+    "  --threads LIST         thread counts to time (default 1,0; 0 = all cores)\n"
+    "  --max-leaves N         N_max of the configuration (default 16)\n"
+    "  --pixels N             query pixels (default 5000)\n"
+    "  --hypotheses K         RANSAC hypotheses (default 1024)\n"
+    "  --compare-max-leaves N time a second configuration with this N_max and print ratios\n"
+    "  --compare-model MODEL  time a second model with the same settings and print ratios\n"
+    "  --train-split FILE     also time training a forest (model's options) on these frames, once\n";
+
+double msSince(Clock::time_point t0) {
+  return std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
+}
+
+struct Spread {
+  double median = 0, p25 = 0, p75 = 0;
+};
+
+Spread spread(std::vector<double> v) {
+  Spread s;
+  if (v.empty()) return s;
+  std::sort(v.begin(), v.end());
+  auto at = [&](double q) { return v[static_cast<size_t>(q * (v.size() - 1) + 0.5)]; };
+  s.median = btrf::median(v);
+  s.p25 = at(0.25);
+  s.p75 = at(0.75);
+  return s;
+}
+
+struct StageSamples {
+  std::vector<double> prepare, descriptor, forest, ransac, refine, total;
+  void add(const StageTimings& t) {
+    prepare.push_back(t.prepare_ms);
+    descriptor.push_back(t.descriptor_ms);
+    forest.push_back(t.forest_ms);
+    ransac.push_back(t.ransac_ms);
+    refine.push_back(t.refine_ms);
+    total.push_back(t.total_ms);
+  }
+};
+
+struct Measurement {
+  std::string label;
+  int threads = 0;
+  StageSamples stages;
+  EvaluationSummary accuracy;
+};
+
+Measurement measure(const std::string& label, const std::shared_ptr<const Forest>& forest,
+                    const std::vector<RgbdFrame>& frames, RelocalizerOptions options, int threads, int repetitions) {
+  options.threads = threads;
+  const Relocalizer relocalizer(forest, options);
+  Measurement m;
+  m.label = label;
+  m.threads = threads > 0 ? threads : omp_get_max_threads();
+  std::vector<FrameEvaluation> evals;
+  for (const RgbdFrame& f : frames) {
+    evals.push_back(evaluateFrame(f, relocalizer.relocalize(f)));  // warm-up, and the accuracy
+    for (int r = 0; r < repetitions; ++r) m.stages.add(relocalizer.relocalize(f).timings);
+  }
+  m.accuracy = summarize(evals);
+  return m;
+}
+
+void printMeasurement(const Measurement& m) {
+  auto row = [](const char* name, const std::vector<double>& v) {
+    const Spread s = spread(v);
+    std::printf("    %-28s %8.2f ms  (IQR %.2f-%.2f)\n", name, s.median, s.p25, s.p75);
+  };
+  std::printf("  %s, %d thread%s: %.1f %% within 5 cm / 5 deg, median %.2f cm %.2f deg\n", m.label.c_str(), m.threads,
+              m.threads == 1 ? "" : "s", m.accuracy.pct_5cm_5deg, m.accuracy.median_translation_cm,
+              m.accuracy.median_rotation_deg);
+  row("pixel sampling + points", m.stages.prepare);
+  row("descriptors (WHT)", m.stages.descriptor);
+  row("forest (descent+backtrack)", m.stages.forest);
+  row("preemptive RANSAC", m.stages.ransac);
+  row("refinement", m.stages.refine);
+  row("end to end", m.stages.total);
+}
+
+std::vector<RgbdFrame> pickFrames(const Dataset& dataset, int count) {
+  std::vector<RgbdFrame> all = loadFramesWithPose(dataset);
+  if (all.empty()) throw Error("no frame with a ground-truth pose");
+  std::vector<RgbdFrame> picked;
+  const size_t n = std::min(all.size(), static_cast<size_t>(std::max(count, 1)));
+  for (size_t k = 0; k < n; ++k) picked.push_back(all[k * all.size() / n]);
+  return picked;
+}
+
+void timeLoading(const std::string& path, int repetitions) {
+  std::vector<double> ms;
+  for (int r = 0; r <= repetitions; ++r) {
+    const auto t0 = Clock::now();
+    const Forest f = loadForest(path);
+    if (r > 0) ms.push_back(msSince(t0));  // the first load warms the page cache
+  }
+  const Spread s = spread(ms);
+  std::printf("model %s: %.1f MB, load %.1f ms (IQR %.1f-%.1f)\n", path.c_str(), std::filesystem::file_size(path) / 1e6,
+              s.median, s.p25, s.p75);
+}
+
+void timeDepthConversion(const Dataset& dataset, int repetitions) {
+  const FrameRecord& rec = dataset.frames.front();
+  if (rec.depth_path.empty()) return;
+  const cv::Mat raw = cv::imread(rec.depth_path, cv::IMREAD_UNCHANGED);
+  if (raw.empty()) return;
+  std::vector<double> ms;
+  for (int r = 0; r <= repetitions * 4; ++r) {
+    const auto t0 = Clock::now();
+    const cv::Mat d = depthToMetres(raw, rec.depth_scale_m);
+    if (r > 0) ms.push_back(msSince(t0));
+  }
+  std::printf("depth conversion (%dx%d): %.2f ms median\n", raw.cols, raw.rows, spread(ms).median);
+}
+
+void timeTraining(const std::string& dir, const cli::Flags& flags, const TrainingOptions& options) {
+  DatasetOptions o = cli::datasetOptions(flags);
+  o.split_file = flags.str("train-split");
+  const std::vector<RgbdFrame> frames = loadFramesWithPose(openDataset(dir, o));
+  TrainingSummary summary;
+  trainForest(frames, options, {}, &summary);
+  std::printf("training: %zu frames, %lld samples, %lld nodes: %.1f s on %d threads\n", frames.size(),
+              static_cast<long long>(summary.samples), static_cast<long long>(summary.nodes), summary.seconds,
+              omp_get_max_threads());
+}
+
+void printRatios(const Measurement& base, const Measurement& other) {
+  const double a = spread(base.stages.total).median, b = spread(other.stages.total).median;
+  std::printf("  ratio %s / %s (%d threads): end to end %.2fx, forest %.2fx; 5 cm / 5 deg %.1f vs %.1f %%\n",
+              other.label.c_str(), base.label.c_str(), base.threads, b / a,
+              spread(other.stages.forest).median / spread(base.stages.forest).median, other.accuracy.pct_5cm_5deg,
+              base.accuracy.pct_5cm_5deg);
+}
+
+int run(int argc, char** argv) {
+  std::set<std::string> known = cli::datasetFlagNames();
+  for (const char* f : {"model", "frames", "repetitions", "threads", "max-leaves", "pixels", "hypotheses",
+                        "compare-max-leaves", "compare-model", "train-split", "help"})
+    known.insert(f);
+  const cli::Flags flags(argc, argv, known, {"help"});
+  if (flags.has("help")) {
+    std::printf(kUsage, cli::datasetFlagsHelp());
+    return 0;
+  }
+  const int repetitions = flags.integer("repetitions", 5);
+  if (repetitions < 1) throw Error("--repetitions must be >= 1");
+  RelocalizerOptions options;
+  options.prediction.max_leaves = flags.integer("max-leaves", 16);
+  options.num_pixels = flags.integer("pixels", options.num_pixels);
+  options.ransac.num_hypotheses = flags.integer("hypotheses", options.ransac.num_hypotheses);
+  options.validate();
+  const std::vector<int> thread_counts = flags.integers("threads", {1, 0});
+
+  const std::string model_path = flags.required("model");
+  const std::string dir = flags.required("dataset");
+  timeLoading(model_path, repetitions);
+  auto forest = std::make_shared<const Forest>(loadForest(model_path));
+  const Dataset dataset = openDataset(dir, cli::datasetOptions(flags));
+  timeDepthConversion(dataset, repetitions);
+  const std::vector<RgbdFrame> frames = pickFrames(dataset, flags.integer("frames", 20));
+  std::printf("%zu frames x %d repetitions (after one warm-up each), N_max=%d, %d pixels, %d hypotheses\n",
+              frames.size(), repetitions, options.prediction.max_leaves, options.num_pixels,
+              options.ransac.num_hypotheses);
+
+  std::shared_ptr<const Forest> other_forest = forest;
+  RelocalizerOptions other_options = options;
+  std::string other_label;
+  if (flags.has("compare-model")) {
+    other_forest = std::make_shared<const Forest>(loadForest(flags.str("compare-model")));
+    other_label = "model " + flags.str("compare-model");
+  } else if (flags.has("compare-max-leaves")) {
+    other_options.prediction.max_leaves = flags.integer("compare-max-leaves", 1);
+    other_options.validate();
+    other_label = "N_max=" + std::to_string(other_options.prediction.max_leaves);
+  }
+  for (int threads : thread_counts) {
+    const Measurement base = measure("baseline", forest, frames, options, threads, repetitions);
+    printMeasurement(base);
+    if (other_label.empty()) continue;
+    const Measurement other = measure(other_label, other_forest, frames, other_options, threads, repetitions);
+    printMeasurement(other);
+    printRatios(base, other);
+  }
+  if (flags.has("train-split")) timeTraining(dir, flags, forest->trainingOptions());
+  struct rusage usage;
+  ::getrusage(RUSAGE_SELF, &usage);
+  std::printf("peak memory: %.0f MB\n", usage.ru_maxrss / 1024.0);
+  return 0;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  return btrf::cli::guardedMain("btrf_benchmark", run, argc, argv);
+}
