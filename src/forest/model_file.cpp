@@ -49,6 +49,15 @@ class Reader {
     if (n > size_ - pos_) fail(std::string("truncated: ") + what + " needs more bytes than the file has");
   }
   size_t left() const { return size_ - pos_; }
+  // Bulk read of n finite floats (little-endian, as written).
+  void getFiniteFloats(float* out, size_t n) {
+    need(n * sizeof(float), "float array");
+    std::memcpy(out, data_ + pos_, n * sizeof(float));
+    pos_ += n * sizeof(float);
+    bool finite = true;
+    for (size_t i = 0; i < n; ++i) finite &= std::isfinite(out[i]);
+    if (!finite) fail("non-finite value in a float array");
+  }
   [[noreturn]] void fail(const std::string& what) const {
     std::ostringstream s;
     s << source_ << ": corrupt model file (" << what << " at byte " << pos_ + kHeaderSize << ")";
@@ -154,7 +163,7 @@ Tree readTree(Reader& r) {
     l.count = r.get<uint32_t>();
   }
   t.descriptors.resize(num_leaves * kDescriptorSize);
-  for (float& d : t.descriptors) d = r.getFinite();
+  r.getFiniteFloats(t.descriptors.data(), t.descriptors.size());
   for (uint8_t seen : leaf_seen)
     if (!seen) r.fail("leaf not referenced by any node");
   return t;
@@ -162,12 +171,16 @@ Tree readTree(Reader& r) {
 
 }  // namespace
 
-uint64_t fnv1a64(const uint8_t* data, size_t size) {
+uint64_t payloadChecksum(const uint8_t* data, size_t size) {
+  // FNV-1a over little-endian 64-bit words (then the tail bytes): one multiply per 8 bytes.
   uint64_t h = 1469598103934665603ULL;
-  for (size_t i = 0; i < size; ++i) {
-    h ^= data[i];
-    h *= 1099511628211ULL;
+  size_t i = 0;
+  for (; i + 8 <= size; i += 8) {
+    uint64_t w;
+    std::memcpy(&w, data + i, 8);
+    h = (h ^ w) * 1099511628211ULL;
   }
+  for (; i < size; ++i) h = (h ^ data[i]) * 1099511628211ULL;
   return h;
 }
 
@@ -183,7 +196,7 @@ std::vector<uint8_t> serializeForest(const Forest& forest) {
   w.put<uint32_t>(0);
   w.put<uint64_t>(payload.bytes.size());
   w.bytes.insert(w.bytes.end(), payload.bytes.begin(), payload.bytes.end());
-  w.put<uint64_t>(fnv1a64(payload.bytes.data(), payload.bytes.size()));
+  w.put<uint64_t>(payloadChecksum(payload.bytes.data(), payload.bytes.size()));
   return w.bytes;
 }
 
@@ -206,7 +219,8 @@ Forest deserializeForest(const std::vector<uint8_t>& bytes, const std::string& s
   const uint8_t* payload = bytes.data() + kHeaderSize;
   uint64_t checksum;
   std::memcpy(&checksum, payload + payload_size, 8);
-  if (checksum != fnv1a64(payload, payload_size)) throw Error(source + ": corrupt model file (checksum mismatch)");
+  if (checksum != payloadChecksum(payload, payload_size))
+    throw Error(source + ": corrupt model file (checksum mismatch)");
 
   Reader r(payload, payload_size, source);
   TrainingOptions options;

@@ -68,7 +68,7 @@ void expectRejected(const std::vector<uint8_t>& bytes, const std::string& fragme
 
 // Re-seals a payload edited in place: recomputes the checksum so that only the structural checks remain.
 void reseal(std::vector<uint8_t>* bytes) {
-  const uint64_t h = fnv1a64(bytes->data() + 24, bytes->size() - 32);
+  const uint64_t h = payloadChecksum(bytes->data() + 24, bytes->size() - 32);
   std::memcpy(bytes->data() + bytes->size() - 8, &h, 8);
 }
 

@@ -5,7 +5,7 @@
 //   bytes 12-15 reserved (0)
 //   bytes 16-23 payload size in bytes (uint64)
 //   payload     training options, camera model, trees (nodes, leaves, leaf descriptors)
-//   last 8      FNV-1a 64-bit checksum of the payload
+//   last 8      checksum of the payload (FNV-1a over 64-bit words, see payloadChecksum)
 // Every count is checked against the bytes left before anything is allocated; a truncated, corrupted or
 // future-version file is rejected with a btrf::Error that says which.
 #include <cstdint>
@@ -26,6 +26,6 @@ Forest deserializeForest(const std::vector<uint8_t>& bytes, const std::string& s
 void saveForest(const Forest& forest, const std::string& path);
 Forest loadForest(const std::string& path);
 
-uint64_t fnv1a64(const uint8_t* data, size_t size);
+uint64_t payloadChecksum(const uint8_t* data, size_t size);
 
 }  // namespace btrf
