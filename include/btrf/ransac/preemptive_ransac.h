@@ -25,6 +25,10 @@
 
 namespace btrf {
 
+// Loops over fewer data-hypothesis pairs than this run on one thread: a parallel region costs a barrier,
+// and barriers are what slows down most when other processes compete for the cores.
+constexpr size_t kMinParallelWork = 32768;
+
 struct PreemptiveRansacOptions {
   int num_hypotheses = 1024;     // K
   int batch_size = 500;          // data items added to the score each round
@@ -63,7 +67,7 @@ std::vector<size_t> refineOnInliers(const Estimator& est, int iterations, int th
   std::vector<size_t> all;
   for (int it = 0; it <= iterations; ++it) {
     std::vector<char> in(n_data, 0);
-#pragma omp parallel for schedule(static) num_threads(threads)
+#pragma omp parallel for schedule(static) num_threads(threads) if (n_data >= kMinParallelWork)
     for (long i = 0; i < static_cast<long>(n_data); ++i) in[i] = est.isInlier(*model, static_cast<size_t>(i));
     std::vector<size_t> now;
     for (size_t i = 0; i < n_data; ++i)
@@ -130,7 +134,8 @@ PreemptiveRansacResult<typename Estimator::Model> preemptiveRansac(const Estimat
   size_t pos = 0;
   while (active.size() > 1 && pos < n_data) {
     const size_t end = std::min(n_data, pos + static_cast<size_t>(options.batch_size));
-#pragma omp parallel for schedule(dynamic, 4) num_threads(threads)
+    const bool parallel_scoring = active.size() * (end - pos) >= kMinParallelWork;
+#pragma omp parallel for schedule(dynamic, 4) num_threads(threads) if (parallel_scoring)
     for (long a = 0; a < static_cast<long>(active.size()); ++a) {
       const int h = active[a];
       for (size_t i = pos; i < end; ++i) {
@@ -144,7 +149,7 @@ PreemptiveRansacResult<typename Estimator::Model> preemptiveRansac(const Estimat
     ++result.rounds;
     std::stable_sort(active.begin(), active.end(), [&](int a, int b) { return score[a] > score[b]; });
     active.resize((active.size() + 1) / 2);
-#pragma omp parallel for schedule(dynamic, 1) num_threads(threads)
+#pragma omp parallel for schedule(dynamic, 1) num_threads(threads) if (active.size() >= 8)
     for (long a = 0; a < static_cast<long>(active.size()); ++a) est.refit(inliers[active[a]], &hyps[active[a]]);
   }
   if (active.size() > 1)  // data exhausted: the best score wins
