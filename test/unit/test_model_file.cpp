@@ -154,3 +154,12 @@ TEST(ModelFile, FailedSaveLeavesExistingFileUntouched) {
   std::filesystem::remove(path);
   EXPECT_THROW(loadForest(path), Error);  // missing file: a clear error
 }
+
+TEST(ModelFile, RejectsAbsurdCameraSize) {
+  std::vector<uint8_t> bytes = serializeForest(smallForest());
+  const size_t width_at = 24 + 8 * 4 + 8 + 4 + 8 + 8 + 3 * 4 + 4 * 8;  // after the options and fx, fy, cx, cy
+  const int32_t huge = 1 << 30;
+  std::memcpy(bytes.data() + width_at, &huge, 4);
+  reseal(&bytes);
+  expectRejected(bytes, "invalid camera model");
+}

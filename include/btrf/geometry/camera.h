@@ -4,6 +4,9 @@
 
 namespace btrf {
 
+// Pixel coordinates are stored in 16 bits (btrf::PixelSample): larger images are rejected.
+constexpr int kMaxImageSide = 65535;
+
 struct CameraModel {
   double fx = 585.0;
   double fy = 585.0;
@@ -12,7 +15,7 @@ struct CameraModel {
   int width = 640;
   int height = 480;
 
-  // Throws btrf::Error when a focal length is not positive and finite or the size is not positive.
+  // Throws btrf::Error when a focal length is not positive and finite or the size is not in [1, 65535].
   void validate() const;
 
   // Camera-frame point of pixel (u, v) at depth z (metres along the optical axis).
