@@ -15,14 +15,23 @@ foreach(_py PYTHON_EXECUTABLE Python3_EXECUTABLE)
   endif()
 endforeach()
 
-find_package(catkin REQUIRED)
+# ROS packages of the wrapper only (btrf_ros, relocalizer_node); the core never uses catkin_INCLUDE_DIRS or
+# catkin_LIBRARIES.
+set(BTRF_ROS_DEPENDS roscpp nodelet pluginlib message_filters image_transport tf2 tf2_ros diagnostic_updater
+    diagnostic_msgs std_msgs geometry_msgs sensor_msgs)
+find_package(catkin REQUIRED COMPONENTS ${BTRF_ROS_DEPENDS} message_generation)
 find_package(Eigen3 REQUIRED NO_MODULE)
 find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs)
 find_package(OpenMP REQUIRED)
 
+add_message_files(DIRECTORY msg FILES RelocalizationResult.msg)
+add_service_files(DIRECTORY srv FILES Relocalize.srv LoadModel.srv)
+generate_messages(DEPENDENCIES std_msgs geometry_msgs)
+
 catkin_package(
   INCLUDE_DIRS include
-  LIBRARIES btrf_core
+  LIBRARIES btrf_core btrf_ros
+  CATKIN_DEPENDS message_runtime ${BTRF_ROS_DEPENDS}
 )
 
 # ---------------------------------------------------------------- core library (no ROS)
@@ -36,6 +45,30 @@ target_include_directories(btrf_core PUBLIC
 target_link_libraries(btrf_core PUBLIC Eigen3::Eigen ${OpenCV_LIBS} OpenMP::OpenMP_CXX)
 target_compile_options(btrf_core PRIVATE -Wall -Wextra)
 set_target_properties(btrf_core PROPERTIES POSITION_INDEPENDENT_CODE ON)
+
+# ---------------------------------------------------------------- ROS wrapper (src/ros, include/btrf/ros)
+file(GLOB BTRF_ROS_SOURCES CONFIGURE_DEPENDS src/ros/*.cpp)
+list(REMOVE_ITEM BTRF_ROS_SOURCES ${CMAKE_CURRENT_SOURCE_DIR}/src/ros/relocalizer_node.cpp)
+add_library(btrf_ros ${BTRF_ROS_SOURCES})
+target_include_directories(btrf_ros PUBLIC
+  $<BUILD_INTERFACE:${CATKIN_DEVEL_PREFIX}/${CATKIN_GLOBAL_INCLUDE_DESTINATION}>)
+target_include_directories(btrf_ros SYSTEM PUBLIC ${catkin_INCLUDE_DIRS})
+target_link_libraries(btrf_ros PUBLIC btrf_core ${catkin_LIBRARIES})
+target_compile_options(btrf_ros PRIVATE -Wall -Wextra)
+add_dependencies(btrf_ros ${PROJECT_NAME}_generate_messages_cpp ${catkin_EXPORTED_TARGETS})
+
+# The core stays ROS-free: fail the configure if anything makes it link a ROS library.
+get_target_property(_btrf_core_links btrf_core LINK_LIBRARIES)
+foreach(_lib ${catkin_LIBRARIES})
+  if(_lib IN_LIST _btrf_core_links)
+    message(FATAL_ERROR "btrf_core must not link ROS (${_lib}); ROS code belongs in btrf_ros")
+  endif()
+endforeach()
+
+add_executable(relocalizer_node src/ros/relocalizer_node.cpp)
+target_link_libraries(relocalizer_node btrf_ros)
+set_target_properties(relocalizer_node PROPERTIES RUNTIME_OUTPUT_DIRECTORY
+  ${CATKIN_DEVEL_PREFIX}/${CATKIN_PACKAGE_BIN_DESTINATION})
 
 # ---------------------------------------------------------------- command-line tools (no ROS)
 set(BTRF_TOOL_DIR ${CATKIN_DEVEL_PREFIX}/${CATKIN_PACKAGE_BIN_DESTINATION})
@@ -52,12 +85,13 @@ foreach(_src ${BTRF_TOOL_SOURCES})
   list(APPEND BTRF_TOOLS ${_name})
 endforeach()
 
-install(TARGETS btrf_core ${BTRF_TOOLS}
+install(TARGETS btrf_core btrf_ros relocalizer_node ${BTRF_TOOLS}
   ARCHIVE DESTINATION ${CATKIN_PACKAGE_LIB_DESTINATION}
   LIBRARY DESTINATION ${CATKIN_PACKAGE_LIB_DESTINATION}
   RUNTIME DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION})
 install(DIRECTORY include/btrf/ DESTINATION ${CATKIN_GLOBAL_INCLUDE_DESTINATION}/btrf)
 install(DIRECTORY launch config DESTINATION ${CATKIN_PACKAGE_SHARE_DESTINATION})
+install(FILES nodelet_plugins.xml DESTINATION ${CATKIN_PACKAGE_SHARE_DESTINATION})
 
 # ---------------------------------------------------------------- tests
 if(CATKIN_ENABLE_TESTING)
@@ -76,4 +110,36 @@ if(CATKIN_ENABLE_TESTING)
     BTRF_SOURCE_DIR="${CMAKE_CURRENT_SOURCE_DIR}")
   add_dependencies(btrf_unit_tests ${BTRF_TOOLS})
   gtest_discover_tests(btrf_unit_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
+
+  # -------------------------------------------------------------- ROS wrapper tests (test/ros)
+  # Without a master: conversions, covariance, latest-frame hand-over, statistics.
+  add_executable(btrf_ros_unit_tests test/ros/test_ros_units.cpp)
+  target_link_libraries(btrf_ros_unit_tests btrf_ros GTest::gtest_main)
+  gtest_discover_tests(btrf_ros_unit_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 120)
+
+  # rostests. Fixture: a small model trained at build time by the package's own tools on the synthetic scene
+  # (the test node renders the same scene with btrf::SyntheticScene).
+  find_package(rostest REQUIRED)
+  set(BTRF_ROS_FIXTURE_DIR ${CMAKE_CURRENT_BINARY_DIR}/test_fixture)
+  set(BTRF_ROS_FIXTURE_MODEL ${BTRF_ROS_FIXTURE_DIR}/synthetic_320x240.btrf)
+  add_custom_command(OUTPUT ${BTRF_ROS_FIXTURE_MODEL}
+    COMMAND btrf_make_synthetic --out ${BTRF_ROS_FIXTURE_DIR}/scene --frames 60 --width 320 --height 240
+            --block 10 --force
+    COMMAND btrf_train --dataset ${BTRF_ROS_FIXTURE_DIR}/scene --split ${BTRF_ROS_FIXTURE_DIR}/scene/train.txt
+            --out ${BTRF_ROS_FIXTURE_MODEL} --trees 3 --pixels 1500 --force --quiet
+    DEPENDS btrf_make_synthetic btrf_train
+    COMMENT "Training the rostest fixture model on the synthetic scene"
+    VERBATIM)
+  add_custom_target(btrf_ros_test_fixture ALL DEPENDS ${BTRF_ROS_FIXTURE_MODEL})
+
+  add_executable(test_relocalizer_ros test/ros/test_relocalizer_ros.cpp)
+  target_link_libraries(test_relocalizer_ros btrf_ros GTest::gtest)
+  set_target_properties(test_relocalizer_ros PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${BTRF_TOOL_DIR})
+  add_dependencies(test_relocalizer_ros btrf_ros_test_fixture relocalizer_node)
+  foreach(_test continuous on_demand bad_input no_model odom base_frame max_rate)
+    configure_file(test/ros/${_test}.test.in ${CMAKE_CURRENT_BINARY_DIR}/test/ros/${_test}.test @ONLY)
+    add_rostest(${CMAKE_CURRENT_BINARY_DIR}/test/ros/${_test}.test DEPENDENCIES test_relocalizer_ros)
+    set_tests_properties(_ctest_${PROJECT_NAME}_rostest_test_ros_${_test}.test PROPERTIES TIMEOUT 300
+      ENVIRONMENT "ROS_HOME=${CMAKE_CURRENT_BINARY_DIR}/ros_home")
+  endforeach()
 endif()

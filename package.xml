@@ -20,10 +20,12 @@
   <depend>message_filters</depend>
   <depend>image_transport</depend>
   <depend>cv_bridge</depend>
+  <depend>tf2</depend>
   <depend>tf2_ros</depend>
   <depend>tf2_geometry_msgs</depend>
   <depend>tf2_eigen</depend>
   <depend>diagnostic_updater</depend>
+  <depend>diagnostic_msgs</depend>
   <depend>std_msgs</depend>
   <depend>std_srvs</depend>
   <depend>geometry_msgs</depend>
@@ -34,4 +36,8 @@
 
   <test_depend>gtest</test_depend>
   <test_depend>rostest</test_depend>
+
+  <export>
+    <nodelet plugin="${prefix}/nodelet_plugins.xml"/>
+  </export>
 </package>

@@ -3,9 +3,10 @@
 #include <cmath>
 #include <sstream>
 
+#include <sensor_msgs/image_encodings.h>
+#include <sensor_msgs/point_cloud2_iterator.h>
 #include <Eigen/Geometry>
 #include <opencv2/imgproc.hpp>
-#include <sensor_msgs/image_encodings.h>
 
 #include "btrf/error.h"
 #include "btrf/geometry/depth.h"
@@ -22,8 +23,8 @@ cv::Mat wrap(const sensor_msgs::Image& image, int cv_type, int bytes_per_pixel, 
   const size_t row_bytes = static_cast<size_t>(image.width) * bytes_per_pixel;
   if (image.step < row_bytes) {
     std::ostringstream s;
-    s << what << " image: step " << image.step << " is smaller than width * " << bytes_per_pixel << " = "
-      << row_bytes << " bytes";
+    s << what << " image: step " << image.step << " is smaller than width * " << bytes_per_pixel << " = " << row_bytes
+      << " bytes";
     throw Error(s.str());
   }
   const size_t needed = static_cast<size_t>(image.step) * (image.height - 1) + row_bytes;
@@ -56,8 +57,8 @@ CameraModel cameraModelFromInfo(const sensor_msgs::CameraInfo& info, int image_w
   }
   if (camera.width != image_width || camera.height != image_height) {
     std::ostringstream s;
-    s << "camera_info is " << camera.width << "x" << camera.height << " but the colour image is " << image_width
-      << "x" << image_height;
+    s << "camera_info is " << camera.width << "x" << camera.height << " but the colour image is " << image_width << "x"
+      << image_height;
     throw Error(s.str());
   }
   return camera;
@@ -118,8 +119,8 @@ RgbdFrame frameFromMessages(const sensor_msgs::Image& color, const sensor_msgs::
                             const sensor_msgs::Image* depth) {
   RgbdFrame frame;
   std::ostringstream name;
-  name << (color.header.frame_id.empty() ? "image" : color.header.frame_id) << "@" << color.header.stamp.sec
-       << "." << color.header.stamp.nsec;
+  name << (color.header.frame_id.empty() ? "image" : color.header.frame_id) << "@" << color.header.stamp.sec << "."
+       << color.header.stamp.nsec;
   frame.name = name.str();
   frame.color = colorToBgr(color);
   frame.camera = cameraModelFromInfo(info, frame.color.cols, frame.color.rows);
@@ -151,10 +152,9 @@ geometry_msgs::Pose poseToMsg(const Pose& pose) {
 
 Pose poseFromMsg(const geometry_msgs::Pose& msg) {
   Pose pose = Pose::Identity();
-  pose.linear() =
-      Eigen::Quaterniond(msg.orientation.w, msg.orientation.x, msg.orientation.y, msg.orientation.z)
-          .normalized()
-          .toRotationMatrix();
+  pose.linear() = Eigen::Quaterniond(msg.orientation.w, msg.orientation.x, msg.orientation.y, msg.orientation.z)
+                      .normalized()
+                      .toRotationMatrix();
   pose.translation() = Eigen::Vector3d(msg.position.x, msg.position.y, msg.position.z);
   return pose;
 }
@@ -180,10 +180,28 @@ Pose transformFromMsg(const geometry_msgs::Transform& msg) {
 
 Covariance6d covarianceForPosition(const Covariance6d& world_side, const Eigen::Vector3d& position) {
   Covariance6d a = Covariance6d::Identity();
-  a.block<3, 3>(0, 3) << 0, position.z(), -position.y(), -position.z(), 0, position.x(), position.y(),
-      -position.x(), 0;  // -[c]x
+  a.block<3, 3>(0, 3) << 0, position.z(), -position.y(), -position.z(), 0, position.x(), position.y(), -position.x(),
+      0;  // -[c]x
   const Covariance6d cov = a * world_side * a.transpose();
   return 0.5 * (cov + cov.transpose());
+}
+
+sensor_msgs::PointCloud2 pointsToCloud(const std::vector<Eigen::Vector3f>& points, const std_msgs::Header& header) {
+  sensor_msgs::PointCloud2 cloud;
+  cloud.header = header;
+  sensor_msgs::PointCloud2Modifier modifier(cloud);
+  modifier.setPointCloud2FieldsByString(1, "xyz");
+  modifier.resize(points.size());
+  sensor_msgs::PointCloud2Iterator<float> x(cloud, "x"), y(cloud, "y"), z(cloud, "z");
+  for (const Eigen::Vector3f& p : points) {
+    *x = p.x();
+    *y = p.y();
+    *z = p.z();
+    ++x;
+    ++y;
+    ++z;
+  }
+  return cloud;
 }
 
 void covarianceToMsg(const Covariance6d& covariance, boost::array<double, 36>* out) {

@@ -2,6 +2,7 @@
 
 #include <cmath>
 #include <functional>
+#include <set>
 #include <sstream>
 #include <vector>
 
@@ -14,13 +15,20 @@ namespace {
 std::string describe(const XmlRpc::XmlRpcValue& v) {
   // toXml() would do, but this reads better in a log line.
   switch (v.getType()) {
-    case XmlRpc::XmlRpcValue::TypeBoolean: return "a boolean";
-    case XmlRpc::XmlRpcValue::TypeInt: return "an integer";
-    case XmlRpc::XmlRpcValue::TypeDouble: return "a number";
-    case XmlRpc::XmlRpcValue::TypeString: return "a string";
-    case XmlRpc::XmlRpcValue::TypeArray: return "a list";
-    case XmlRpc::XmlRpcValue::TypeStruct: return "a dictionary";
-    default: return "an unsupported value";
+    case XmlRpc::XmlRpcValue::TypeBoolean:
+      return "a boolean";
+    case XmlRpc::XmlRpcValue::TypeInt:
+      return "an integer";
+    case XmlRpc::XmlRpcValue::TypeDouble:
+      return "a number";
+    case XmlRpc::XmlRpcValue::TypeString:
+      return "a string";
+    case XmlRpc::XmlRpcValue::TypeArray:
+      return "a list";
+    case XmlRpc::XmlRpcValue::TypeStruct:
+      return "a dictionary";
+    default:
+      return "an unsupported value";
   }
 }
 
@@ -32,6 +40,7 @@ class Reader {
 
   template <typename T>
   void read(const std::string& name, T* value, const std::function<void()>& check) {
+    known_.insert(name);
     if (!nh_.hasParam(name)) return;
     XmlRpc::XmlRpcValue raw;
     nh_.getParam(name, raw);
@@ -99,6 +108,26 @@ class Reader {
   static std::string expected(const std::vector<double>&) { return "a list of numbers"; }
 
   const ::ros::NodeHandle& nh_;
+
+ public:
+  // Private parameters (first level) that no read() asked for.
+  std::vector<std::string> unknown() const {
+    // Read by image_transport and diagnostic_updater through the same handle.
+    std::set<std::string> others = {"image_transport", "depth_image_transport", "diagnostic_period"};
+    std::vector<std::string> names, out;
+    nh_.getParamNames(names);
+    const std::string prefix = nh_.getNamespace() + "/";
+    std::set<std::string> seen;
+    for (const std::string& full : names) {
+      if (full.compare(0, prefix.size(), prefix) != 0) continue;
+      const std::string name = full.substr(prefix.size(), full.find('/', prefix.size()) - prefix.size());
+      if (!known_.count(name) && !others.count(name) && seen.insert(name).second) out.push_back(name);
+    }
+    return out;
+  }
+
+ private:
+  std::set<std::string> known_;
 };
 
 void requirePositive(double v, const char* what) {
@@ -131,11 +160,14 @@ void readCore(Reader& r, RelocalizerOptions* o) {
 
 }  // namespace
 
-const char* modeName(Mode mode) { return mode == Mode::kContinuous ? "continuous" : "on_demand"; }
+const char* modeName(Mode mode) {
+  return mode == Mode::kContinuous ? "continuous" : "on_demand";
+}
 
 void NodeOptions::validate() const {
   requireNonNegative(max_rate_hz, "max_rate_hz");
   if (queue_size < 1) throw Error("queue_size must be >= 1");
+  requireNonNegative(max_sync_interval, "max_sync_interval");
   if (map_frame.empty()) throw Error("map_frame must not be empty");
   if (map_frame == odom_frame) throw Error("odom_frame must differ from map_frame");
   if (!base_frame.empty() && (base_frame == map_frame || base_frame == odom_frame))
@@ -148,19 +180,24 @@ void NodeOptions::validate() const {
   requirePositive(diagnostics_window, "diagnostics_window");
 }
 
-void readParameters(const ::ros::NodeHandle& private_nh, NodeOptions* node, RelocalizerOptions* core) {
+void readParameters(const ::ros::NodeHandle& private_nh, NodeOptions* node, RelocalizerOptions* core,
+                    std::vector<std::string>* unknown) {
   Reader r(private_nh);
   const std::function<void()> check = [node] { node->validate(); };
   r.read("model", &node->model, check);
   std::string mode = modeName(node->mode);
   r.read("mode", &mode, [&] {
-    if (mode == "continuous") node->mode = Mode::kContinuous;
-    else if (mode == "on_demand") node->mode = Mode::kOnDemand;
-    else throw Error("'" + mode + "' is not a mode; use continuous or on_demand");
+    if (mode == "continuous")
+      node->mode = Mode::kContinuous;
+    else if (mode == "on_demand")
+      node->mode = Mode::kOnDemand;
+    else
+      throw Error("'" + mode + "' is not a mode; use continuous or on_demand");
   });
   r.read("max_rate_hz", &node->max_rate_hz, check);
   r.read("exact_sync", &node->exact_sync, check);
   r.read("queue_size", &node->queue_size, check);
+  r.read("max_sync_interval", &node->max_sync_interval, check);
   r.read("map_frame", &node->map_frame, check);
   r.read("odom_frame", &node->odom_frame, check);
   r.read("base_frame", &node->base_frame, check);
@@ -174,6 +211,7 @@ void readParameters(const ::ros::NodeHandle& private_nh, NodeOptions* node, Relo
   readCore(r, core);
   node->validate();
   core->validate();
+  if (unknown) *unknown = r.unknown();
 }
 
 }  // namespace ros

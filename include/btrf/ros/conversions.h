@@ -2,13 +2,15 @@
 // Conversions between ROS messages and the core's types. Every function that reads a message throws
 // btrf::Error with a reason that names the offending field; none of them needs a running master.
 #include <string>
+#include <vector>
 
-#include <Eigen/Core>
 #include <geometry_msgs/Pose.h>
 #include <geometry_msgs/Transform.h>
-#include <opencv2/core.hpp>
 #include <sensor_msgs/CameraInfo.h>
 #include <sensor_msgs/Image.h>
+#include <sensor_msgs/PointCloud2.h>
+#include <Eigen/Core>
+#include <opencv2/core.hpp>
 
 #include "btrf/frame.h"
 #include "btrf/geometry/camera.h"
@@ -51,6 +53,9 @@ Pose transformFromMsg(const geometry_msgs::Transform& msg);
 // rotation about the parent's fixed axes: the position c moves by dt + dtheta x c, so
 // cov_ros = A cov A^T with A = [I, -[c]x; 0, I], c = the translation of parent_from_child.
 Covariance6d covarianceForPosition(const Covariance6d& world_side, const Eigen::Vector3d& position);
+
+// Points as an unorganized PointCloud2 (height 1) with float32 fields x, y, z.
+sensor_msgs::PointCloud2 pointsToCloud(const std::vector<Eigen::Vector3f>& points, const std_msgs::Header& header);
 
 // Row-major 6x6 as the 36 doubles of geometry_msgs/PoseWithCovariance.
 void covarianceToMsg(const Covariance6d& covariance, boost::array<double, 36>* out);

@@ -18,7 +18,7 @@ class LatestFrameSlot {
  public:
   struct Entry {
     Job job;
-    uint64_t seq = 0;                                  // 1, 2, ... in arrival order
+    uint64_t seq = 0;  // 1, 2, ... in arrival order
     std::chrono::steady_clock::time_point received;
   };
 

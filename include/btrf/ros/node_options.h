@@ -3,6 +3,7 @@
 // they are written; config/relocalizer.yaml repeats them for users), and the reading of both from the
 // private node handle.
 #include <string>
+#include <vector>
 
 #include <ros/node_handle.h>
 
@@ -14,30 +15,33 @@ namespace ros {
 enum class Mode { kContinuous, kOnDemand };
 
 struct NodeOptions {
-  std::string model;                    // model file; empty or unreadable: start without one (~load_model)
-  Mode mode = Mode::kContinuous;        // param "continuous" | "on_demand"
-  double max_rate_hz = 0.0;             // continuous mode: at most this many frames per second; 0: every frame
-  bool exact_sync = false;              // ExactTime instead of ApproximateTime for image, camera_info, depth
-  int queue_size = 5;                   // message_filters queue per topic
+  std::string model;               // model file; empty or unreadable: start without one (~load_model)
+  Mode mode = Mode::kContinuous;   // param "continuous" | "on_demand"
+  double max_rate_hz = 0.0;        // continuous mode: at most this many frames per second; 0: every frame
+  bool exact_sync = false;         // ExactTime instead of ApproximateTime for image, camera_info, depth
+  int queue_size = 5;              // message_filters queue per topic
+  double max_sync_interval = 0.1;  // s: approximate sync never pairs messages further apart; 0: no limit
   std::string map_frame = "map";
-  std::string odom_frame = "odom";      // empty: publish map -> camera (or base) directly
-  std::string base_frame;               // empty: ~pose is the camera's (the colour image's frame_id)
+  std::string odom_frame = "odom";  // empty: publish map -> camera (or base) directly
+  std::string base_frame;           // empty: ~pose is the camera's (the colour image's frame_id)
   bool publish_tf = true;
-  double transform_tolerance = 0.1;     // s: map -> odom is future-dated by this much
-  double tf_rate_hz = 20.0;             // map -> odom re-sent at this rate; 0: only on new poses
-  double tf_lookup_timeout = 0.1;       // s: wait for odom -> camera at the image stamp
-  double max_frame_age = 0.5;           // s: ~relocalize uses the last frame when it is at most this old
-  double relocalize_timeout = 1.0;      // s: ~relocalize waits this long for a frame when the request says 0
-  double diagnostics_window = 10.0;     // s: rate, latency and success ratio over this window
+  double transform_tolerance = 0.1;  // s: map -> odom is future-dated by this much
+  double tf_rate_hz = 20.0;          // map -> odom re-sent at this rate; 0: only on new poses
+  double tf_lookup_timeout = 0.1;    // s: wait for odom -> camera at the image stamp
+  double max_frame_age = 0.5;        // s: ~relocalize uses the last frame when it is at most this old
+  double relocalize_timeout = 1.0;   // s: ~relocalize waits this long for a frame when the request says 0
+  double diagnostics_window = 10.0;  // s: rate, latency and success ratio over this window
 
-  void validate() const;                // throws btrf::Error naming the parameter
+  void validate() const;  // throws btrf::Error naming the parameter
 };
 
 const char* modeName(Mode mode);
 
 // Reads every parameter once from the private handle. A parameter that is absent keeps the struct's value;
 // one of the wrong type or out of range throws btrf::Error naming it ("~num_pixels: ...").
-void readParameters(const ::ros::NodeHandle& private_nh, NodeOptions* node, RelocalizerOptions* core);
+// unknown, when given, receives the private parameters that are not the relocalizer's (typos), for a warning.
+void readParameters(const ::ros::NodeHandle& private_nh, NodeOptions* node, RelocalizerOptions* core,
+                    std::vector<std::string>* unknown = nullptr);
 
 }  // namespace ros
 }  // namespace btrf

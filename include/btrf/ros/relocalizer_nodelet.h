@@ -8,6 +8,7 @@
 #include <optional>
 #include <string>
 #include <thread>
+#include <vector>
 
 #include <diagnostic_updater/diagnostic_updater.h>
 #include <geometry_msgs/PoseWithCovarianceStamped.h>
@@ -18,9 +19,11 @@
 #include <message_filters/sync_policies/exact_time.h>
 #include <message_filters/synchronizer.h>
 #include <nodelet/nodelet.h>
+#include <ros/callback_queue.h>
 #include <ros/ros.h>
 #include <sensor_msgs/CameraInfo.h>
 #include <sensor_msgs/Image.h>
+#include <sensor_msgs/PointCloud2.h>
 #include <std_msgs/Bool.h>
 #include <tf2_ros/buffer.h>
 #include <tf2_ros/transform_broadcaster.h>
@@ -54,9 +57,13 @@ class RelocalizerNodelet : public nodelet::Nodelet {
     uint64_t seq = 0;
     btrf_relocalization::RelocalizationResult result;
     geometry_msgs::PoseWithCovarianceStamped pose;  // valid when result.success
+    std::string camera_frame;                       // the colour image's frame_id
+    Pose map_from_camera = Pose::Identity();
+    Pose map_from_child = Pose::Identity();      // child: base_frame when set, else the camera
+    std::vector<Eigen::Vector3f> inlier_points;  // map frame; filled only while ~inliers has subscribers
   };
-  using ApproxPolicy = message_filters::sync_policies::ApproximateTime<sensor_msgs::Image,
-                                                                       sensor_msgs::CameraInfo, sensor_msgs::Image>;
+  using ApproxPolicy =
+      message_filters::sync_policies::ApproximateTime<sensor_msgs::Image, sensor_msgs::CameraInfo, sensor_msgs::Image>;
   using ExactPolicy =
       message_filters::sync_policies::ExactTime<sensor_msgs::Image, sensor_msgs::CameraInfo, sensor_msgs::Image>;
 
@@ -68,10 +75,8 @@ class RelocalizerNodelet : public nodelet::Nodelet {
   void frameCallback(const sensor_msgs::ImageConstPtr& color, const sensor_msgs::CameraInfoConstPtr& info,
                      const sensor_msgs::ImageConstPtr& depth);
   void trackingLostCallback(const std_msgs::BoolConstPtr& msg);
-  bool relocalizeService(btrf_relocalization::Relocalize::Request& req,
-                         btrf_relocalization::Relocalize::Response& res);
-  bool loadModelService(btrf_relocalization::LoadModel::Request& req,
-                        btrf_relocalization::LoadModel::Response& res);
+  bool relocalizeService(btrf_relocalization::Relocalize::Request& req, btrf_relocalization::Relocalize::Response& res);
+  bool loadModelService(btrf_relocalization::LoadModel::Request& req, btrf_relocalization::LoadModel::Response& res);
   void tfTimerCallback(const ::ros::TimerEvent& event);
   void watchdogCallback(const ::ros::WallTimerEvent& event);
   void diagnose(diagnostic_updater::DiagnosticStatusWrapper& status);
@@ -80,9 +85,8 @@ class RelocalizerNodelet : public nodelet::Nodelet {
   void workerLoop();
   Outcome process(const Slot::Entry& entry);
   Outcome relocalizeFrame(const Slot::Entry& entry, const Relocalizer& relocalizer);
-  void publishOutcome(const Outcome& outcome, const Slot::Entry& entry);
-  void updateTf(const ::ros::Time& stamp, const std::string& camera_frame, const Pose& map_from_camera,
-                const std::string& child_frame, const Pose& map_from_child);
+  void publishOutcome(Outcome* outcome);
+  void updateTf(const Outcome& outcome);
   bool parentIsFree(const std::string& child, std::string* parent) const;
   void checkCameraOnce(const sensor_msgs::CameraInfo& info, const CameraModel& frame_camera,
                        const CameraModel& model_camera);
@@ -122,7 +126,11 @@ class RelocalizerNodelet : public nodelet::Nodelet {
   std::unique_ptr<message_filters::Synchronizer<ApproxPolicy>> approx_sync_;
   std::unique_ptr<message_filters::Synchronizer<ExactPolicy>> exact_sync_;
   ::ros::Subscriber tracking_lost_sub_;
-  ::ros::Publisher pose_pub_, result_pub_;
+  ::ros::Publisher pose_pub_, result_pub_, inliers_pub_;
+  // The services wait for frames: they run on a queue and thread of their own, so that a waiting call never
+  // holds a thread that the image callbacks need.
+  ::ros::CallbackQueue service_queue_;
+  std::unique_ptr<::ros::AsyncSpinner> service_spinner_;
   ::ros::ServiceServer relocalize_srv_, load_model_srv_;
 
   std::unique_ptr<tf2_ros::Buffer> tf_buffer_;

@@ -13,8 +13,8 @@ namespace ros {
 class ProcessingStatistics {
  public:
   struct Summary {
-    int frames = 0;            // processed in the window
-    double rate_hz = 0.0;      // frames / window
+    int frames = 0;        // processed in the window
+    double rate_hz = 0.0;  // frames / window
     double success_ratio = 0.0;
     double latency_ms_median = 0.0;  // image stamp to publication
     double latency_ms_max = 0.0;
@@ -22,6 +22,11 @@ class ProcessingStatistics {
   };
 
   explicit ProcessingStatistics(double window_s = 10.0) : window_(window_s) {}
+
+  void setWindow(double window_s) {
+    std::lock_guard<std::mutex> lock(mutex_);
+    window_ = std::chrono::duration<double>(window_s);
+  }
 
   void add(bool success, double latency_ms, double processing_ms) {
     std::lock_guard<std::mutex> lock(mutex_);

@@ -1,0 +1,62 @@
+# Parameters of btrf_relocalization's relocalizer (nodelet btrf_relocalization/RelocalizerNodelet or
+# relocalizer_node), read once at start-up from the private namespace. Every value below is the default
+# compiled into the package (test/ros checks that they agree); a parameter left out keeps its default, one of
+# the wrong type or out of range stops the start-up with a message naming it.
+
+# ---------------------------------------------------------------- model and mode
+model: ""                  # string: model file written by btrf_train; empty or unreadable: the node starts
+                           # without a model and ~relocalize answers why, until ~load_model succeeds
+mode: continuous           # string: continuous (every frame, up to max_rate_hz) | on_demand (only when
+                           # ~relocalize is called or std_msgs/Bool true arrives on tracking_lost)
+max_rate_hz: 0.0           # double, Hz: continuous mode processes at most this many frames per second (by
+                           # image stamp); 0: as many as the worker manages (frames arriving while it is busy
+                           # are dropped, never queued)
+
+# ---------------------------------------------------------------- inputs
+exact_sync: false          # bool: ExactTime synchronization of rgb/image, rgb/camera_info, depth/image
+                           # (false: ApproximateTime)
+queue_size: 5              # int: message_filters queue length per input topic
+max_sync_interval: 0.1     # double, s: approximate sync never pairs colour, camera_info and depth whose stamps
+                           # lie further apart than this; 0: no limit
+# image_transport: raw     # string: transport of rgb/image (image_transport's own parameter)
+# depth_image_transport: raw   # string: transport of depth/image
+
+# ---------------------------------------------------------------- frames and tf (REP-105)
+map_frame: map             # string: frame of ~pose and parent of the published transform; it is the frame
+                           # of the model (the training poses' world frame)
+odom_frame: odom           # string: publish map_frame -> odom_frame (from odom -> camera at the image stamp);
+                           # empty: publish map_frame -> camera frame (or base_frame) directly
+base_frame: ""             # string: report the pose of this frame (via tf from the camera) instead of the
+                           # camera's; with odom_frame empty, also the child of the published transform
+publish_tf: true           # bool: publish tf at all
+transform_tolerance: 0.1   # double, s: map -> odom is stamped image stamp + this (future-dated, as amcl)
+tf_rate_hz: 20.0           # double, Hz: re-send the last map -> odom at this rate so that it stays valid;
+                           # 0: only when a new pose arrives
+tf_lookup_timeout: 0.1     # double, s: how long to wait for odom -> camera (or camera -> base) at the stamp
+
+# ---------------------------------------------------------------- ~relocalize service
+max_frame_age: 0.5         # double, s: the service uses the last frame when it arrived at most this long ago,
+                           # otherwise it waits for the next one
+relocalize_timeout: 1.0    # double, s: how long the service waits for a frame when the request's timeout_s is 0
+
+# ---------------------------------------------------------------- diagnostics
+diagnostics_window: 10.0   # double, s: processing rate, latency and success ratio over this window
+
+# ---------------------------------------------------------------- relocalization (btrf::RelocalizerOptions)
+num_pixels: 5000           # int: query pixels with valid depth per frame
+max_leaves: 16             # int: N_max, leaves examined per tree with backtracking (1: plain descent)
+descriptor_dc_weight: 0.0  # double: weight of the patch mean intensities in the leaf descriptor distance
+num_hypotheses: 1024       # int: K, preemptive RANSAC hypotheses
+batch_size: 500            # int: correspondences added to the score per preemptive round
+max_attempts_factor: 20    # int: at most K * this minimal samples are drawn
+refine_iterations: 5       # int: final refinement: re-collect inliers on all data and refit, at most this often
+ransac_seed: 42            # int: RANSAC seed (the same frame gives the same pose)
+inlier_threshold_m: 0.1    # double, m: 3-D distance below which a correspondence is an inlier
+rigidity_tolerance_m: 0.05 # double, m: allowed |camera distance - scene distance| between sampled pairs
+min_sample_spread_m: 0.02  # double, m: sampled camera points closer than this make a degenerate sample
+refine_thresholds_m: []    # list of double, m: extra refinement stages on the inliers within each of these
+                           # tighter thresholds in turn, e.g. [0.05, 0.03]
+min_inliers: 30            # int: fewer final inliers is a failure (on ~result only: no ~pose, no tf)
+min_inlier_ratio: 0.0      # double in [0, 1]: a lower inliers / correspondences is a failure
+seed: 7                    # int: pixel sampling seed
+threads: 0                 # int: threads for prediction and RANSAC; 0: all cores

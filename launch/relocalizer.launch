@@ -1,0 +1,44 @@
+<!--
+  The relocalizer beside a camera driver (and a SLAM stack):
+    roslaunch btrf_relocalization relocalizer.launch model:=/path/scene.btrf camera:=/camera
+  Starts a nodelet manager of its own, or joins a running one with manager:=NAME (e.g. the camera driver's,
+  for zero-copy images: camera:=/camera manager:=/camera/camera_nodelet_manager).
+-->
+<launch>
+  <arg name="model" doc="model file written by btrf_train"/>
+  <arg name="camera" default="/camera" doc="namespace of the RGB-D camera driver"/>
+  <arg name="rgb_topic" default="rgb/image_rect_color" doc="colour image, relative to camera"/>
+  <arg name="camera_info_topic" default="rgb/camera_info" doc="colour camera_info, relative to camera"/>
+  <arg name="depth_topic" default="depth_registered/image_raw"
+       doc="depth registered to the colour camera (16UC1 mm or 32FC1 m), relative to camera"/>
+  <arg name="map_frame" default="map"/>
+  <arg name="odom_frame" default="odom" doc="empty: publish map -> camera directly"/>
+  <arg name="base_frame" default="" doc="report this frame's pose instead of the camera's"/>
+  <arg name="mode" default="continuous" doc="continuous | on_demand"/>
+  <arg name="tracking_lost_topic" default="tracking_lost"
+       doc="std_msgs/Bool: true triggers a relocalization in on_demand mode"/>
+  <arg name="manager" default="" doc="existing nodelet manager to join; empty: start one"/>
+  <arg name="name" default="relocalizer"/>
+  <arg name="config" default="$(find btrf_relocalization)/config/relocalizer.yaml"/>
+
+  <arg name="own_manager" value="$(eval arg('manager') == '')"/>
+  <arg name="manager_name" value="$(arg name)_manager" if="$(arg own_manager)"/>
+  <arg name="manager_name" value="$(arg manager)" unless="$(arg own_manager)"/>
+
+  <node if="$(arg own_manager)" pkg="nodelet" type="nodelet" name="$(arg name)_manager" args="manager"
+        output="screen"/>
+
+  <node pkg="nodelet" type="nodelet" name="$(arg name)" output="screen"
+        args="load btrf_relocalization/RelocalizerNodelet $(arg manager_name)">
+    <rosparam command="load" file="$(arg config)"/>
+    <param name="model" value="$(arg model)"/>
+    <param name="mode" value="$(arg mode)"/>
+    <param name="map_frame" value="$(arg map_frame)"/>
+    <param name="odom_frame" value="$(arg odom_frame)"/>
+    <param name="base_frame" value="$(arg base_frame)"/>
+    <remap from="rgb/image" to="$(arg camera)/$(arg rgb_topic)"/>
+    <remap from="rgb/camera_info" to="$(arg camera)/$(arg camera_info_topic)"/>
+    <remap from="depth/image" to="$(arg camera)/$(arg depth_topic)"/>
+    <remap from="tracking_lost" to="$(arg tracking_lost_topic)"/>
+  </node>
+</launch>

@@ -1,0 +1,745 @@
+// Test node of the rostests in test/ros: publishes frames of the synthetic scene (btrf::SyntheticScene, the
+// scene the fixture model was trained on) to the relocalizer at /relocalizer and checks its outputs. Each
+// .test file picks its tests with --gtest_filter; ~model is the fixture model, ~node the relocalizer_node
+// executable.
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <cstring>
+#include <fstream>
+#include <functional>
+#include <map>
+#include <mutex>
+#include <optional>
+#include <thread>
+#include <vector>
+
+#include <diagnostic_msgs/DiagnosticArray.h>
+#include <gtest/gtest.h>
+#include <ros/ros.h>
+#include <sensor_msgs/PointCloud2.h>
+#include <std_msgs/Bool.h>
+#include <tf2_ros/buffer.h>
+#include <tf2_ros/transform_broadcaster.h>
+#include <tf2_ros/transform_listener.h>
+#include <boost/make_shared.hpp>
+
+#include <btrf_relocalization/LoadModel.h>
+#include <btrf_relocalization/RelocalizationResult.h>
+#include <btrf_relocalization/Relocalize.h>
+
+#include "btrf/dataset/synthetic.h"
+#include "btrf/geometry/pose.h"
+#include "btrf/ros/conversions.h"
+#include "btrf/ros/node_options.h"
+
+namespace {
+
+using btrf_relocalization::RelocalizationResult;
+using geometry_msgs::PoseWithCovarianceStamped;
+
+constexpr char kCameraFrame[] = "camera_rgb_optical_frame";
+constexpr int kTestFrames[] = {10, 11, 12, 13, 14, 15, 16, 17, 18, 19};  // the first test block, unseen in training
+
+// The scene of the fixture model (CMakeLists.txt: btrf_make_synthetic --frames 60 --width 320 --height 240
+// --block 10; the tool's focal length is 585 * width / 640).
+const btrf::SyntheticScene& scene() {
+  static const btrf::SyntheticScene s([] {
+    btrf::SyntheticSceneOptions o;
+    o.width = 320;
+    o.height = 240;
+    o.focal_px = 292.5;
+    o.frames = 60;
+    o.block = 10;
+    return o;
+  }());
+  return s;
+}
+
+const btrf::RgbdFrame& frame(int i) {
+  static std::mutex mutex;
+  static std::map<int, btrf::RgbdFrame> cache;
+  std::lock_guard<std::mutex> lock(mutex);
+  auto it = cache.find(i);
+  if (it == cache.end()) it = cache.emplace(i, scene().render(i)).first;
+  return it->second;
+}
+
+struct Input {
+  sensor_msgs::ImagePtr color;
+  sensor_msgs::CameraInfoPtr info;
+  sensor_msgs::ImagePtr depth;
+};
+
+// Colour as bgr8 (or rgb8), rows padded by `padding` bytes; depth as 32FC1 metres or 16UC1 millimetres.
+Input makeInput(int i, const ros::Time& stamp, bool millimetres = false, bool rgb = false, int padding = 0) {
+  const btrf::RgbdFrame& f = frame(i);
+  Input in;
+  in.color = boost::make_shared<sensor_msgs::Image>();
+  in.color->header.stamp = stamp;
+  in.color->header.frame_id = kCameraFrame;
+  in.color->width = f.color.cols;
+  in.color->height = f.color.rows;
+  in.color->encoding = rgb ? "rgb8" : "bgr8";
+  in.color->step = f.color.cols * 3 + padding;
+  in.color->data.assign(static_cast<size_t>(in.color->step) * f.color.rows, 0);
+  for (int r = 0; r < f.color.rows; ++r)
+    for (int c = 0; c < f.color.cols; ++c)
+      for (int k = 0; k < 3; ++k)
+        in.color->data[r * in.color->step + c * 3 + k] = f.color.at<cv::Vec3b>(r, c)[rgb ? 2 - k : k];
+  in.depth = boost::make_shared<sensor_msgs::Image>();
+  in.depth->header = in.color->header;
+  in.depth->width = f.depth.cols;
+  in.depth->height = f.depth.rows;
+  in.depth->encoding = millimetres ? "16UC1" : "32FC1";
+  in.depth->step = f.depth.cols * (millimetres ? 2 : 4);
+  in.depth->data.resize(static_cast<size_t>(in.depth->step) * f.depth.rows);
+  for (int r = 0; r < f.depth.rows; ++r)
+    for (int c = 0; c < f.depth.cols; ++c) {
+      const float d = f.depth.at<float>(r, c);
+      uint8_t* out = &in.depth->data[r * in.depth->step];
+      if (millimetres) {
+        const uint16_t mm = std::isfinite(d) ? static_cast<uint16_t>(std::lround(d * 1000.0)) : 0;
+        std::memcpy(out + c * 2, &mm, 2);
+      } else {
+        std::memcpy(out + c * 4, &d, 4);
+      }
+    }
+  in.info = boost::make_shared<sensor_msgs::CameraInfo>();
+  in.info->header = in.color->header;
+  in.info->width = f.camera.width;
+  in.info->height = f.camera.height;
+  in.info->distortion_model = "plumb_bob";
+  in.info->D.assign(5, 0.0);
+  in.info->K = {f.camera.fx, 0, f.camera.cx, 0, f.camera.fy, f.camera.cy, 0, 0, 1};
+  in.info->P = {f.camera.fx, 0, f.camera.cx, 0, 0, f.camera.fy, f.camera.cy, 0, 0, 0, 1, 0};
+  return in;
+}
+
+btrf::PoseError errorToTruth(const geometry_msgs::Pose& pose, int i) {
+  return btrf::poseError(btrf::ros::poseFromMsg(pose).matrix(), frame(i).world_from_camera);
+}
+
+class RelocalizerTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    color_pub_ = nh_.advertise<sensor_msgs::Image>("/camera/rgb/image_raw", 5);
+    info_pub_ = nh_.advertise<sensor_msgs::CameraInfo>("/camera/rgb/camera_info", 5);
+    depth_pub_ = nh_.advertise<sensor_msgs::Image>("/camera/depth_registered/image_raw", 5);
+    lost_pub_ = nh_.advertise<std_msgs::Bool>("/tracking_lost", 1);
+    result_sub_ = nh_.subscribe("/relocalizer/result", 50, &RelocalizerTest::onResult, this);
+    pose_sub_ = nh_.subscribe("/relocalizer/pose", 50, &RelocalizerTest::onPose, this);
+    ASSERT_TRUE(ros::service::waitForService("/relocalizer/relocalize", ros::Duration(30.0)));
+    const ros::WallTime deadline = ros::WallTime::now() + ros::WallDuration(15.0);
+    while ((color_pub_.getNumSubscribers() == 0 || depth_pub_.getNumSubscribers() == 0 ||
+            info_pub_.getNumSubscribers() == 0 || lost_pub_.getNumSubscribers() == 0 ||
+            result_sub_.getNumPublishers() == 0 || pose_sub_.getNumPublishers() == 0) &&
+           ros::WallTime::now() < deadline)
+      ros::WallDuration(0.05).sleep();
+    ASSERT_GT(color_pub_.getNumSubscribers(), 0u) << "the relocalizer does not subscribe to the colour topic";
+    ASSERT_GT(result_sub_.getNumPublishers(), 0u) << "nobody publishes /relocalizer/result";
+  }
+
+  void publish(const Input& in, bool color = true, bool info = true, bool depth = true) {
+    if (color) color_pub_.publish(in.color);
+    if (info) info_pub_.publish(in.info);
+    if (depth) depth_pub_.publish(in.depth);
+  }
+
+  // Publishes frame i stamped now and returns the stamp.
+  ros::Time publishFrame(int i, bool millimetres = false) {
+    const ros::Time stamp = ros::Time::now();
+    publish(makeInput(i, stamp, millimetres, i % 3 == 1, i % 4 == 3 ? 8 : 0));
+    return stamp;
+  }
+
+  std::optional<RelocalizationResult> waitResult(const ros::Time& stamp, double timeout_s = 20.0) {
+    const ros::WallTime deadline = ros::WallTime::now() + ros::WallDuration(timeout_s);
+    do {
+      {
+        std::lock_guard<std::mutex> lock(mutex_);
+        for (const RelocalizationResult& r : results_)
+          if (r.header.stamp == stamp) return r;
+      }
+      ros::WallDuration(0.01).sleep();
+    } while (ros::WallTime::now() < deadline);
+    return std::nullopt;
+  }
+
+  std::optional<PoseWithCovarianceStamped> poseAt(const ros::Time& stamp) {
+    std::lock_guard<std::mutex> lock(mutex_);
+    for (const PoseWithCovarianceStamped& p : poses_)
+      if (p.header.stamp == stamp) return p;
+    return std::nullopt;
+  }
+
+  size_t resultCount() {
+    std::lock_guard<std::mutex> lock(mutex_);
+    return results_.size();
+  }
+  size_t poseCount() {
+    std::lock_guard<std::mutex> lock(mutex_);
+    return poses_.size();
+  }
+
+  btrf_relocalization::Relocalize::Response relocalize(double timeout_s) {
+    btrf_relocalization::Relocalize srv;
+    srv.request.timeout_s = timeout_s;
+    EXPECT_TRUE(ros::service::call("/relocalizer/relocalize", srv));
+    return srv.response;
+  }
+
+  btrf_relocalization::LoadModel::Response loadModel(const std::string& path) {
+    btrf_relocalization::LoadModel srv;
+    srv.request.path = path;
+    EXPECT_TRUE(ros::service::call("/relocalizer/load_model", srv));
+    return srv.response;
+  }
+
+  // Expects a successful result for the frame of `stamp`, within 5 cm / 5 deg of frame i's truth.
+  void expectAccurate(const RelocalizationResult& r, int i) {
+    ASSERT_TRUE(r.success) << "frame " << i << ": " << r.failure_reason;
+    const btrf::PoseError e = errorToTruth(r.pose.pose, i);
+    EXPECT_LT(e.translation_m, 0.05) << "frame " << i;
+    EXPECT_LT(e.rotation_deg, 5.0) << "frame " << i;
+    EXPECT_GE(r.inliers, 30);
+    for (int k = 0; k < 6; ++k) EXPECT_GT(r.pose.covariance[k * 7], 0.0) << "covariance diagonal " << k;
+  }
+
+  ros::NodeHandle nh_;
+  ros::Publisher color_pub_, info_pub_, depth_pub_, lost_pub_;
+  ros::Subscriber result_sub_, pose_sub_;
+  std::mutex mutex_;
+  std::vector<RelocalizationResult> results_;
+  std::vector<PoseWithCovarianceStamped> poses_;
+
+ private:
+  void onResult(const RelocalizationResult& r) {
+    std::lock_guard<std::mutex> lock(mutex_);
+    results_.push_back(r);
+  }
+  void onPose(const PoseWithCovarianceStamped& p) {
+    std::lock_guard<std::mutex> lock(mutex_);
+    poses_.push_back(p);
+  }
+};
+
+// Publishes `make(stamp)` at `rate_hz` in a thread of its own until destroyed.
+class Streamer {
+ public:
+  Streamer(std::function<void(const ros::Time&)> publish, double rate_hz)
+      : thread_([this, publish, rate_hz] {
+          while (!stop_) {
+            publish(ros::Time::now());
+            std::this_thread::sleep_for(std::chrono::duration<double>(1.0 / rate_hz));
+          }
+        }) {}
+  ~Streamer() {
+    stop_ = true;
+    thread_.join();
+  }
+
+ private:
+  std::atomic<bool> stop_{false};
+  std::thread thread_;
+};
+
+using Continuous = RelocalizerTest;
+using OnDemand = RelocalizerTest;
+using BadInput = RelocalizerTest;
+using NoModel = RelocalizerTest;
+using Odom = RelocalizerTest;
+using BaseFrame = RelocalizerTest;
+using MaxRate = RelocalizerTest;
+
+}  // namespace
+
+TEST_F(Continuous, PosesTfAndServiceMatchTheTruth) {
+  tf2_ros::Buffer tf;
+  tf2_ros::TransformListener listener(tf);
+  ros::WallDuration(1.0).sleep();  // /tf is not latched: connect before the first pose
+  for (int i : kTestFrames) {
+    const ros::Time stamp = publishFrame(i, i % 2 == 0);
+    const std::optional<RelocalizationResult> r = waitResult(stamp);
+    ASSERT_TRUE(r) << "no ~result for frame " << i;
+    expectAccurate(*r, i);
+    EXPECT_EQ(r->header.frame_id, "map");
+    EXPECT_EQ(r->child_frame_id, kCameraFrame);
+    ros::WallDuration(0.05).sleep();
+    const std::optional<PoseWithCovarianceStamped> pose = poseAt(stamp);
+    ASSERT_TRUE(pose) << "no ~pose for frame " << i;
+    EXPECT_EQ(pose->header.frame_id, "map");
+    EXPECT_EQ(pose->pose.pose.position.x, r->pose.pose.position.x);
+    // tf: map -> camera at the image stamp is the published pose.
+    std::string error;
+    ASSERT_TRUE(tf.canTransform("map", kCameraFrame, stamp, ros::Duration(2.0), &error)) << error;
+    const geometry_msgs::TransformStamped t = tf.lookupTransform("map", kCameraFrame, stamp);
+    const btrf::Pose from_tf = btrf::ros::transformFromMsg(t.transform);
+    const btrf::PoseError diff = btrf::poseError(from_tf.matrix(), btrf::ros::poseFromMsg(pose->pose.pose).matrix());
+    EXPECT_LT(diff.translation_m, 1e-6);
+    EXPECT_LT(diff.rotation_deg, 1e-4);
+  }
+  // The service on the last (fresh) frame returns the pose published for that frame.
+  const ros::Time stamp = publishFrame(12);
+  const std::optional<RelocalizationResult> r = waitResult(stamp);
+  ASSERT_TRUE(r);
+  const auto res = relocalize(2.0);
+  ASSERT_TRUE(res.success) << res.message;
+  EXPECT_EQ(res.pose.header.stamp, stamp);
+  EXPECT_EQ(res.pose.header.frame_id, "map");
+  EXPECT_EQ(res.inliers, r->inliers);
+  EXPECT_EQ(res.pose.pose.pose.position.x, r->pose.pose.position.x);
+  EXPECT_EQ(res.pose.pose.pose.orientation.w, r->pose.pose.orientation.w);
+  EXPECT_EQ(res.pose.pose.covariance, r->pose.covariance);
+}
+
+TEST_F(Continuous, FramesArrivingWhileBusyAreDroppedNotQueued) {
+  // 15 frames at 100 Hz, prepared beforehand: far faster than a frame is processed.
+  std::vector<Input> inputs;
+  for (int k = 0; k < 15; ++k) inputs.push_back(makeInput(kTestFrames[k % 10], ros::Time(0)));
+  std::vector<ros::Time> stamps;
+  for (Input& in : inputs) {
+    stamps.push_back(ros::Time::now());
+    in.color->header.stamp = in.info->header.stamp = in.depth->header.stamp = stamps.back();
+    publish(in);
+    ros::WallDuration(0.01).sleep();
+  }
+  const std::optional<RelocalizationResult> last = waitResult(stamps.back());
+  ASSERT_TRUE(last) << "the newest frame must always be processed";
+  ros::WallDuration(1.0).sleep();
+  size_t processed = 0;
+  for (const ros::Time& s : stamps) processed += waitResult(s, 0.0) ? 1 : 0;
+  EXPECT_GE(processed, 2u);
+  EXPECT_LT(processed, stamps.size()) << "at 30 Hz every frame was processed: nothing to drop?";
+  EXPECT_GT(last->frames_dropped, 0u);
+  // One frame in processing and at most one waiting: the newest waits for at most two processing times.
+  EXPECT_LT(last->latency_ms, 2.5 * last->total_ms + 500.0);
+  std::printf("latency of the newest frame: %.1f ms (processing %.1f ms), %zu of %zu frames processed\n",
+              last->latency_ms, last->total_ms, processed, stamps.size());
+}
+
+TEST_F(Continuous, DiagnosticsReportTheModelAndTheRate) {
+  std::mutex mutex;
+  std::optional<diagnostic_msgs::DiagnosticStatus> status;
+  const ros::Subscriber sub = nh_.subscribe<diagnostic_msgs::DiagnosticArray>(
+      "/diagnostics", 10, [&](const diagnostic_msgs::DiagnosticArray::ConstPtr& msg) {
+        for (const diagnostic_msgs::DiagnosticStatus& s : msg->status)
+          if (s.name.find("relocalizer") != std::string::npos) {
+            std::lock_guard<std::mutex> lock(mutex);
+            status = s;
+          }
+      });
+  ASSERT_TRUE(waitResult(publishFrame(11)));
+  const ros::WallTime deadline = ros::WallTime::now() + ros::WallDuration(5.0);
+  while (ros::WallTime::now() < deadline) {
+    {
+      std::lock_guard<std::mutex> lock(mutex);
+      if (status) break;
+    }
+    ros::WallDuration(0.05).sleep();
+  }
+  std::lock_guard<std::mutex> lock(mutex);
+  ASSERT_TRUE(status) << "no relocalizer status on /diagnostics";
+  std::map<std::string, std::string> values;
+  for (const diagnostic_msgs::KeyValue& kv : status->values) values[kv.key] = kv.value;
+  EXPECT_EQ(values["model loaded"], "True");
+  EXPECT_TRUE(values.count("processing rate (Hz)"));
+  EXPECT_TRUE(values.count("latency median (ms)"));
+  EXPECT_TRUE(values.count("success ratio"));
+}
+
+TEST_F(Continuous, InlierCloudOfTheSceneWhenSubscribed) {
+  std::mutex mutex;
+  std::vector<sensor_msgs::PointCloud2> clouds;
+  const ros::Subscriber sub = nh_.subscribe<sensor_msgs::PointCloud2>(
+      "/relocalizer/inliers", 5, [&](const sensor_msgs::PointCloud2::ConstPtr& msg) {
+        std::lock_guard<std::mutex> lock(mutex);
+        clouds.push_back(*msg);
+      });
+  ros::WallDuration(1.0).sleep();
+  const ros::Time stamp = publishFrame(14);
+  const std::optional<RelocalizationResult> r = waitResult(stamp);
+  ASSERT_TRUE(r && r->success);
+  ros::WallDuration(0.5).sleep();
+  std::lock_guard<std::mutex> lock(mutex);
+  ASSERT_EQ(clouds.size(), 1u);
+  const sensor_msgs::PointCloud2& cloud = clouds.front();
+  EXPECT_EQ(cloud.header.stamp, stamp);
+  EXPECT_EQ(cloud.header.frame_id, "map");
+  EXPECT_EQ(static_cast<int>(cloud.width * cloud.height), r->inliers);
+  // Scene coordinates lie in the room (x in [-3, 3], y in [-2.5, 2.5], z in [0, 3]).
+  for (size_t k = 0; k < cloud.width; ++k) {
+    float p[3];
+    std::memcpy(p, &cloud.data[k * cloud.point_step], sizeof p);
+    EXPECT_TRUE(std::abs(p[0]) < 3.2f && std::abs(p[1]) < 2.7f && p[2] > -0.2f && p[2] < 3.2f)
+        << p[0] << " " << p[1] << " " << p[2];
+  }
+}
+
+TEST_F(Continuous, LatencyAt30Hz) {
+  // 3 s of frames at 30 Hz: how long from the image stamp to the result, and how many frames are dropped.
+  std::vector<Input> inputs;
+  for (int k = 0; k < 90; ++k) inputs.push_back(makeInput(kTestFrames[k % 10], ros::Time(0)));
+  std::vector<ros::Time> stamps;
+  const size_t before = resultCount();
+  for (Input& in : inputs) {
+    stamps.push_back(ros::Time::now());
+    in.color->header.stamp = in.info->header.stamp = in.depth->header.stamp = stamps.back();
+    publish(in);
+    ros::WallDuration(1.0 / 30.0).sleep();
+  }
+  ASSERT_TRUE(waitResult(stamps.back()));
+  std::vector<double> latency;
+  int successes = 0;
+  for (const ros::Time& s : stamps) {
+    const std::optional<RelocalizationResult> r = waitResult(s, 0.0);
+    if (!r) continue;
+    latency.push_back(r->latency_ms);
+    successes += r->success ? 1 : 0;
+  }
+  ASSERT_FALSE(latency.empty());
+  std::sort(latency.begin(), latency.end());
+  const double median = latency[latency.size() / 2];
+  const double p95 = latency[std::min(latency.size() - 1, static_cast<size_t>(0.95 * latency.size()))];
+  std::printf(
+      "30 Hz for 3 s: %zu of %zu frames processed (%d with a pose), %zu dropped or skipped; latency "
+      "median %.1f ms, p95 %.1f ms\n",
+      latency.size(), stamps.size(), successes, stamps.size() - latency.size(), median, p95);
+  EXPECT_EQ(resultCount() - before, latency.size()) << "a result for a frame that was not published";
+  EXPECT_GE(successes, static_cast<int>(latency.size()) * 8 / 10);
+}
+
+TEST_F(Odom, MapToOdomCorrectsTheDriftWithOneParentPerFrame) {
+  // The test plays odometry: odom -> camera is the truth seen through a drift; the relocalizer must publish
+  // map -> odom = drift^-1 (map -> camera back on the truth) and never map -> camera.
+  tf2_ros::Buffer tf;
+  tf2_ros::TransformListener listener(tf);
+  tf2_ros::TransformBroadcaster broadcaster;
+  ros::WallDuration(1.0).sleep();
+  btrf::Pose drift = btrf::Pose::Identity();
+  drift.linear() = Eigen::AngleAxisd(8.0 * M_PI / 180.0, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+  drift.translation() = Eigen::Vector3d(0.4, -0.3, 0.05);
+  for (int i : {10, 12, 14, 16, 18}) {
+    const ros::Time stamp = ros::Time::now();
+    geometry_msgs::TransformStamped odom_from_camera;
+    odom_from_camera.header.stamp = stamp;
+    odom_from_camera.header.frame_id = "odom";
+    odom_from_camera.child_frame_id = kCameraFrame;
+    odom_from_camera.transform = btrf::ros::transformToMsg(drift * btrf::poseFromMatrix(frame(i).world_from_camera));
+    broadcaster.sendTransform(odom_from_camera);
+    ros::WallDuration(0.05).sleep();
+    publish(makeInput(i, stamp));
+    const std::optional<RelocalizationResult> r = waitResult(stamp);
+    ASSERT_TRUE(r);
+    expectAccurate(*r, i);
+    std::string error;
+    ASSERT_TRUE(tf.canTransform("map", "odom", stamp + ros::Duration(0.1), ros::Duration(2.0), &error)) << error;
+    const btrf::Pose map_from_odom =
+        btrf::ros::transformFromMsg(tf.lookupTransform("map", "odom", stamp + ros::Duration(0.1)).transform);
+    const btrf::PoseError e = btrf::poseError(map_from_odom.matrix(), drift.inverse().matrix());
+    EXPECT_LT(e.translation_m, 0.05) << "frame " << i;
+    EXPECT_LT(e.rotation_deg, 5.0) << "frame " << i;
+    std::string parent;
+    ASSERT_TRUE(tf._getParent("odom", ros::Time(), parent));
+    EXPECT_EQ(parent, "map");
+    ASSERT_TRUE(tf._getParent(kCameraFrame, ros::Time(), parent));
+    EXPECT_EQ(parent, "odom") << "the camera got a second parent";
+  }
+  // Without new frames map -> odom is re-sent (future-dated), so it stays valid now.
+  ros::WallDuration(1.0).sleep();
+  std::string error;
+  EXPECT_TRUE(tf.canTransform("map", "odom", ros::Time::now(), ros::Duration(0.5), &error)) << error;
+}
+
+TEST_F(BaseFrame, PoseOfTheBaseFrameAndOneParentPerFrame) {
+  // A driver-like tree camera_link -> optical frame, no odometry, base_frame camera_link: the relocalizer
+  // reports and publishes map -> camera_link, never map -> optical frame (it has a parent already).
+  tf2_ros::Buffer tf;
+  tf2_ros::TransformListener listener(tf);
+  tf2_ros::TransformBroadcaster broadcaster;
+  ros::WallDuration(1.0).sleep();
+  btrf::Pose link_from_camera = btrf::Pose::Identity();  // REP-103 body frame -> optical frame
+  link_from_camera.linear() << 0, 0, 1, -1, 0, 0, 0, -1, 0;
+  link_from_camera.translation() = Eigen::Vector3d(0.02, -0.045, 0.0);
+  for (int i : {11, 13, 15}) {
+    const ros::Time stamp = ros::Time::now();
+    geometry_msgs::TransformStamped t;
+    t.header.stamp = stamp;
+    t.header.frame_id = "camera_link";
+    t.child_frame_id = kCameraFrame;
+    t.transform = btrf::ros::transformToMsg(link_from_camera);
+    broadcaster.sendTransform(t);
+    ros::WallDuration(0.05).sleep();
+    publish(makeInput(i, stamp));
+    const std::optional<RelocalizationResult> r = waitResult(stamp);
+    ASSERT_TRUE(r);
+    ASSERT_TRUE(r->success) << r->failure_reason;
+    EXPECT_EQ(r->child_frame_id, "camera_link");
+    const btrf::Pose truth = btrf::poseFromMatrix(frame(i).world_from_camera) * link_from_camera.inverse();
+    const btrf::PoseError e = btrf::poseError(btrf::ros::poseFromMsg(r->pose.pose).matrix(), truth.matrix());
+    EXPECT_LT(e.translation_m, 0.05) << "frame " << i;
+    EXPECT_LT(e.rotation_deg, 5.0) << "frame " << i;
+    std::string error;
+    ASSERT_TRUE(tf.canTransform("map", "camera_link", stamp, ros::Duration(2.0), &error)) << error;
+    const btrf::Pose from_tf = btrf::ros::transformFromMsg(tf.lookupTransform("map", "camera_link", stamp).transform);
+    EXPECT_LT(btrf::poseError(from_tf.matrix(), btrf::ros::poseFromMsg(r->pose.pose).matrix()).translation_m, 1e-6);
+    std::string parent;
+    ASSERT_TRUE(tf._getParent(kCameraFrame, ros::Time(), parent));
+    EXPECT_EQ(parent, "camera_link") << "the optical frame got a second parent";
+  }
+}
+
+TEST_F(MaxRate, FramesBeyondTheRateAreSkippedNotCountedAsDropped) {
+  // max_rate_hz 2 in the .test file: 30 frames at 20 Hz (1.5 s of stamps) give at most 4 processed frames.
+  std::vector<Input> inputs;
+  for (int k = 0; k < 30; ++k) inputs.push_back(makeInput(kTestFrames[k % 10], ros::Time(0)));
+  std::vector<ros::Time> stamps;
+  for (Input& in : inputs) {
+    stamps.push_back(ros::Time::now());
+    in.color->header.stamp = in.info->header.stamp = in.depth->header.stamp = stamps.back();
+    publish(in);
+    ros::WallDuration(0.05).sleep();
+  }
+  ros::WallDuration(2.0).sleep();
+  std::vector<RelocalizationResult> processed;
+  for (const ros::Time& s : stamps)
+    if (const auto r = waitResult(s, 0.0)) processed.push_back(*r);
+  ASSERT_GE(processed.size(), 1u);
+  EXPECT_LE(processed.size(), 4u);
+  for (size_t k = 1; k < processed.size(); ++k)
+    EXPECT_GE((processed[k].header.stamp - processed[k - 1].header.stamp).toSec(), 0.95 * 0.5);
+}
+
+TEST_F(OnDemand, NothingUntilTriggeredThenExactlyOneResult) {
+  ros::Time stamp;
+  for (int i = 10; i < 16; ++i) {
+    stamp = publishFrame(i);
+    ros::WallDuration(0.2).sleep();
+  }
+  EXPECT_EQ(resultCount(), 0u) << "on_demand published a result without a trigger";
+  EXPECT_EQ(poseCount(), 0u);
+  const auto res = relocalize(2.0);
+  ASSERT_TRUE(res.success) << res.message;
+  EXPECT_EQ(res.pose.header.stamp, stamp) << "the service must use the last fresh frame";
+  const btrf::PoseError e = errorToTruth(res.pose.pose.pose, 15);
+  EXPECT_LT(e.translation_m, 0.05);
+  EXPECT_LT(e.rotation_deg, 5.0);
+  ros::WallDuration(1.0).sleep();
+  ASSERT_EQ(resultCount(), 1u);
+  EXPECT_EQ(poseCount(), 1u);
+  EXPECT_TRUE(waitResult(stamp, 0.0));
+
+  // tracking_lost true: exactly one more result, on a frame that arrives after it.
+  std_msgs::Bool lost;
+  lost.data = true;
+  lost_pub_.publish(lost);
+  ros::WallDuration(0.3).sleep();
+  for (int i = 16; i < 20; ++i) {
+    publishFrame(i);
+    ros::WallDuration(0.25).sleep();
+  }
+  ros::WallDuration(1.5).sleep();
+  EXPECT_EQ(resultCount(), 2u);
+  lost.data = false;
+  lost_pub_.publish(lost);
+  publishFrame(17);
+  ros::WallDuration(1.0).sleep();
+  EXPECT_EQ(resultCount(), 2u) << "tracking_lost false must not trigger";
+}
+
+TEST_F(BadInput, BadFramesFailWithAReasonAndTheNodeCarriesOn) {
+  struct Case {
+    const char* what;
+    std::function<void(Input*)> corrupt;
+    const char* reason;
+  };
+  const std::vector<Case> cases = {
+      {"colour encoding", [](Input* in) { in->color->encoding = "bgra8"; }, "encoding 'bgra8'"},
+      {"depth encoding", [](Input* in) { in->depth->encoding = "8UC1"; }, "expected 16UC1"},
+      {"size mismatch",
+       [](Input* in) {
+         in->depth->width /= 2;
+         in->depth->height /= 2;
+         in->depth->step /= 2;
+         in->depth->data.resize(in->depth->step * in->depth->height);
+       },
+       "but depth is 160x120"},
+      {"all-invalid depth", [](Input* in) { std::fill(in->depth->data.begin(), in->depth->data.end(), 0); },
+       "valid depth"},
+      {"NaN camera_info", [](Input* in) { in->info->K[0] = std::nan(""); }, "camera_info"},
+      {"zero camera_info", [](Input* in) { in->info->K[4] = 0.0; }, "camera_info"},
+      {"short data", [](Input* in) { in->color->data.resize(100); }, "bytes of data"},
+      {"empty frame_id", [](Input* in) { in->color->header.frame_id.clear(); }, "frame_id"},
+  };
+  for (const Case& c : cases) {
+    Input in = makeInput(12, ros::Time::now(), true);
+    c.corrupt(&in);
+    publish(in);
+    const std::optional<RelocalizationResult> r = waitResult(in.color->header.stamp);
+    ASSERT_TRUE(r) << c.what << ": no ~result";
+    EXPECT_FALSE(r->success) << c.what;
+    EXPECT_NE(r->failure_reason.find(c.reason), std::string::npos) << c.what << ": " << r->failure_reason;
+    EXPECT_FALSE(poseAt(in.color->header.stamp)) << c.what << ": a failure must not reach ~pose";
+  }
+  const std::optional<RelocalizationResult> good = waitResult(publishFrame(12));
+  ASSERT_TRUE(good) << "the node died on bad input";
+  expectAccurate(*good, 12);
+}
+
+TEST_F(BadInput, MissingInputsAreNamedByTheService) {
+  {
+    Streamer no_info([this](const ros::Time& s) { publish(makeInput(12, s), true, false, true); }, 10.0);
+    ros::WallDuration(2.5).sleep();
+    const auto res = relocalize(1.0);
+    EXPECT_FALSE(res.success);
+    EXPECT_NE(res.message.find("no camera_info"), std::string::npos) << res.message;
+  }
+  {
+    Streamer no_depth([this](const ros::Time& s) { publish(makeInput(12, s), true, true, false); }, 10.0);
+    ros::WallDuration(2.5).sleep();
+    const auto t0 = std::chrono::steady_clock::now();
+    const auto res = relocalize(1.0);
+    EXPECT_LT(std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(), 1.8);
+    EXPECT_FALSE(res.success);
+    EXPECT_NE(res.message.find("needs depth"), std::string::npos) << res.message;
+  }
+  const std::optional<RelocalizationResult> good = waitResult(publishFrame(13));
+  ASSERT_TRUE(good);
+  expectAccurate(*good, 13);
+}
+
+TEST_F(BadInput, CorruptModelIsRejectedAndTheOldOneKept) {
+  const std::string model = ros::param::param<std::string>("~model", "");
+  ASSERT_FALSE(model.empty()) << "the .test file must set ~model";
+  const std::string corrupt = "/tmp/btrf_rostest_corrupt_" + std::to_string(::getpid()) + ".btrf";
+  {
+    std::ifstream in(model, std::ios::binary);
+    std::vector<char> bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    ASSERT_GT(bytes.size(), 1000u);
+    bytes[bytes.size() / 2] ^= 0x5a;  // the checksum no longer matches
+    std::ofstream(corrupt, std::ios::binary).write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
+  }
+  const auto res = loadModel(corrupt);
+  std::remove(corrupt.c_str());
+  EXPECT_FALSE(res.success);
+  EXPECT_NE(res.message.find("cannot load model"), std::string::npos) << res.message;
+  EXPECT_NE(res.message.find("still using"), std::string::npos) << res.message;
+  const auto missing = loadModel("/nonexistent/model.btrf");
+  EXPECT_FALSE(missing.success);
+  const std::optional<RelocalizationResult> good = waitResult(publishFrame(14));
+  ASSERT_TRUE(good);
+  expectAccurate(*good, 14);
+}
+
+TEST_F(NoModel, ServiceSaysWhyThenLoadModelWorks) {
+  const auto t0 = std::chrono::steady_clock::now();
+  const auto res = relocalize(0.0);
+  EXPECT_LT(std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(), 0.5);
+  EXPECT_FALSE(res.success);
+  EXPECT_NE(res.message.find("no model loaded"), std::string::npos) << res.message;
+  EXPECT_NE(res.message.find("/nonexistent/missing.btrf"), std::string::npos) << res.message;
+  publishFrame(12);
+  ros::WallDuration(0.5).sleep();
+  EXPECT_EQ(resultCount(), 0u);
+
+  const std::string model = ros::param::param<std::string>("~model", "");
+  const auto loaded = loadModel(model);
+  ASSERT_TRUE(loaded.success) << loaded.message;
+  const std::optional<RelocalizationResult> r = waitResult(publishFrame(12));
+  ASSERT_TRUE(r);
+  expectAccurate(*r, 12);
+  const auto again = relocalize(1.0);
+  EXPECT_TRUE(again.success) << again.message;
+}
+
+TEST(Parameters, ConfigFileEqualsTheCompiledDefaults) {
+  // The .test file loads config/relocalizer.yaml into /yaml_check.
+  ASSERT_TRUE(ros::param::has("/yaml_check/num_pixels")) << "config/relocalizer.yaml was not loaded";
+  btrf::ros::NodeOptions node;
+  btrf::RelocalizerOptions core;
+  std::vector<std::string> unknown;
+  btrf::ros::readParameters(ros::NodeHandle("/yaml_check"), &node, &core, &unknown);
+  EXPECT_TRUE(unknown.empty()) << unknown.front();
+  const btrf::ros::NodeOptions n0;
+  const btrf::RelocalizerOptions c0;
+  EXPECT_EQ(node.model, n0.model);
+  EXPECT_EQ(node.mode, n0.mode);
+  EXPECT_EQ(node.max_rate_hz, n0.max_rate_hz);
+  EXPECT_EQ(node.exact_sync, n0.exact_sync);
+  EXPECT_EQ(node.queue_size, n0.queue_size);
+  EXPECT_EQ(node.max_sync_interval, n0.max_sync_interval);
+  EXPECT_EQ(node.map_frame, n0.map_frame);
+  EXPECT_EQ(node.odom_frame, n0.odom_frame);
+  EXPECT_EQ(node.base_frame, n0.base_frame);
+  EXPECT_EQ(node.publish_tf, n0.publish_tf);
+  EXPECT_EQ(node.transform_tolerance, n0.transform_tolerance);
+  EXPECT_EQ(node.tf_rate_hz, n0.tf_rate_hz);
+  EXPECT_EQ(node.tf_lookup_timeout, n0.tf_lookup_timeout);
+  EXPECT_EQ(node.max_frame_age, n0.max_frame_age);
+  EXPECT_EQ(node.relocalize_timeout, n0.relocalize_timeout);
+  EXPECT_EQ(node.diagnostics_window, n0.diagnostics_window);
+  EXPECT_EQ(core.num_pixels, c0.num_pixels);
+  EXPECT_EQ(core.prediction.max_leaves, c0.prediction.max_leaves);
+  EXPECT_EQ(core.prediction.descriptor_dc_weight, c0.prediction.descriptor_dc_weight);
+  EXPECT_EQ(core.ransac.num_hypotheses, c0.ransac.num_hypotheses);
+  EXPECT_EQ(core.ransac.batch_size, c0.ransac.batch_size);
+  EXPECT_EQ(core.ransac.max_attempts_factor, c0.ransac.max_attempts_factor);
+  EXPECT_EQ(core.ransac.refine_iterations, c0.ransac.refine_iterations);
+  EXPECT_EQ(core.ransac.seed, c0.ransac.seed);
+  EXPECT_EQ(core.kabsch.inlier_threshold_m, c0.kabsch.inlier_threshold_m);
+  EXPECT_EQ(core.kabsch.rigidity_tolerance_m, c0.kabsch.rigidity_tolerance_m);
+  EXPECT_EQ(core.kabsch.min_sample_spread_m, c0.kabsch.min_sample_spread_m);
+  EXPECT_EQ(core.refine_thresholds_m, c0.refine_thresholds_m);
+  EXPECT_EQ(core.min_inliers, c0.min_inliers);
+  EXPECT_EQ(core.min_inlier_ratio, c0.min_inlier_ratio);
+  EXPECT_EQ(core.seed, c0.seed);
+  EXPECT_EQ(core.threads, c0.threads);
+}
+
+TEST(Parameters, BadValuesNameTheParameter) {
+  const std::vector<std::pair<std::string, XmlRpc::XmlRpcValue>> cases = {
+      {"num_pixels", XmlRpc::XmlRpcValue(-1)},        {"min_inliers", XmlRpc::XmlRpcValue("many")},
+      {"mode", XmlRpc::XmlRpcValue("sometimes")},     {"inlier_threshold_m", XmlRpc::XmlRpcValue(0.0)},
+      {"min_inlier_ratio", XmlRpc::XmlRpcValue(1.5)}, {"queue_size", XmlRpc::XmlRpcValue(0)},
+      {"map_frame", XmlRpc::XmlRpcValue("")},         {"exact_sync", XmlRpc::XmlRpcValue(1)},
+  };
+  for (const auto& c : cases) {
+    const std::string ns = "/bad_parameters/" + c.first;
+    ros::param::set(ns + "/" + c.first, c.second);
+    btrf::ros::NodeOptions node;
+    btrf::RelocalizerOptions core;
+    try {
+      btrf::ros::readParameters(ros::NodeHandle(ns), &node, &core);
+      ADD_FAILURE() << c.first << ": accepted";
+    } catch (const std::exception& e) {
+      EXPECT_EQ(std::string(e.what()).rfind("~" + c.first + ":", 0), 0u) << e.what();
+    }
+  }
+}
+
+TEST(Parameters, TheNodeRefusesToStartWithABadValue) {
+  const std::string node = ros::param::param<std::string>("~node", "");
+  ASSERT_FALSE(node.empty());
+  const std::string cmd = "timeout 30 " + node + " __name:=bad_relocalizer _num_hypotheses:=0 2>&1";
+  FILE* pipe = ::popen(cmd.c_str(), "r");
+  ASSERT_NE(pipe, nullptr);
+  std::string output;
+  char buffer[512];
+  while (std::fgets(buffer, sizeof buffer, pipe)) output += buffer;
+  const int status = ::pclose(pipe);
+  EXPECT_NE(status, 0) << output;
+  EXPECT_NE(output.find("~num_hypotheses"), std::string::npos) << output;
+}
+
+int main(int argc, char** argv) {
+  testing::InitGoogleTest(&argc, argv);
+  ros::init(argc, argv, "test_relocalizer_ros");
+  ros::AsyncSpinner spinner(2);
+  spinner.start();
+  ros::NodeHandle nh;  // keeps the node up while the tests run
+  const int result = RUN_ALL_TESTS();
+  ros::shutdown();
+  return result;
+}

@@ -1,0 +1,209 @@
+// The ROS wrapper's pieces that need no master: message conversions, the covariance for ROS, the latest-frame
+// hand-over and the statistics.
+#include <cmath>
+#include <cstring>
+#include <limits>
+#include <thread>
+
+#include <gtest/gtest.h>
+#include <Eigen/Geometry>
+
+#include "btrf/error.h"
+#include "btrf/ros/conversions.h"
+#include "btrf/ros/latest_frame_slot.h"
+#include "btrf/ros/statistics.h"
+
+using namespace btrf;
+using namespace btrf::ros;
+
+namespace {
+
+sensor_msgs::Image image(int w, int h, const std::string& encoding, int bytes_per_pixel, int padding = 0) {
+  sensor_msgs::Image m;
+  m.width = w;
+  m.height = h;
+  m.encoding = encoding;
+  m.step = w * bytes_per_pixel + padding;
+  m.data.assign(static_cast<size_t>(m.step) * h, 0);
+  return m;
+}
+
+sensor_msgs::CameraInfo info(int w, int h) {
+  sensor_msgs::CameraInfo c;
+  c.width = w;
+  c.height = h;
+  c.K = {500.0, 0, w / 2.0, 0, 500.0, h / 2.0, 0, 0, 1};
+  return c;
+}
+
+template <typename F>
+std::string errorOf(F f) {
+  try {
+    f();
+  } catch (const Error& e) {
+    return e.what();
+  }
+  return "";
+}
+
+}  // namespace
+
+TEST(Conversions, ColourEncodingsAndPaddedRows) {
+  sensor_msgs::Image bgr = image(4, 3, "bgr8", 3, 5);
+  bgr.data[bgr.step * 2 + 3 * 1 + 0] = 10;  // (row 2, col 1) B
+  bgr.data[bgr.step * 2 + 3 * 1 + 2] = 30;  // R
+  cv::Mat m = colorToBgr(bgr);
+  EXPECT_EQ(m.type(), CV_8UC3);
+  EXPECT_EQ(m.data, bgr.data.data()) << "bgr8 is wrapped without a copy";
+  EXPECT_EQ(m.at<cv::Vec3b>(2, 1), cv::Vec3b(10, 0, 30));
+
+  sensor_msgs::Image rgb = image(4, 3, "rgb8", 3, 1);
+  rgb.data[rgb.step * 1 + 3 * 2 + 0] = 30;  // R
+  rgb.data[rgb.step * 1 + 3 * 2 + 2] = 10;  // B
+  EXPECT_EQ(colorToBgr(rgb).at<cv::Vec3b>(1, 2), cv::Vec3b(10, 0, 30));
+
+  sensor_msgs::Image mono = image(4, 3, "mono8", 1, 3);
+  mono.data[mono.step * 2 + 3] = 77;
+  EXPECT_EQ(colorToBgr(mono).at<cv::Vec3b>(2, 3), cv::Vec3b(77, 77, 77));
+
+  EXPECT_NE(errorOf([] { colorToBgr(image(4, 3, "bgra8", 4)); }).find("encoding 'bgra8'"), std::string::npos);
+  sensor_msgs::Image short_step = image(4, 3, "bgr8", 3);
+  short_step.step = 8;
+  EXPECT_NE(errorOf([&] { colorToBgr(short_step); }).find("step 8"), std::string::npos);
+  sensor_msgs::Image short_data = image(4, 3, "bgr8", 3);
+  short_data.data.resize(20);
+  EXPECT_NE(errorOf([&] { colorToBgr(short_data); }).find("bytes of data"), std::string::npos);
+}
+
+TEST(Conversions, DepthConventionsOfRep118) {
+  sensor_msgs::Image mm = image(3, 2, "16UC1", 2, 2);
+  const uint16_t v = 1234, big = 0x0102;
+  std::memcpy(&mm.data[mm.step + 2], &v, 2);  // (1, 1)
+  cv::Mat d = depthToMetres(mm);
+  EXPECT_FLOAT_EQ(d.at<float>(1, 1), 1.234f);
+  EXPECT_TRUE(std::isnan(d.at<float>(0, 0))) << "0 mm is invalid";
+  mm.is_bigendian = 1;
+  std::memcpy(&mm.data[mm.step + 2], &big, 2);  // bytes 02 01 read big-endian: 0x0201 = 513 mm
+  EXPECT_FLOAT_EQ(depthToMetres(mm).at<float>(1, 1), 0.513f);
+
+  sensor_msgs::Image m = image(3, 2, "32FC1", 4, 4);
+  const float a = 2.5f, inf = std::numeric_limits<float>::infinity();
+  std::memcpy(&m.data[m.step + 8], &a, 4);  // (1, 2)
+  std::memcpy(&m.data[0], &inf, 4);
+  d = depthToMetres(m);
+  EXPECT_FLOAT_EQ(d.at<float>(1, 2), 2.5f);
+  EXPECT_TRUE(std::isnan(d.at<float>(0, 0))) << "non-finite is invalid";
+  EXPECT_NE(errorOf([] { depthToMetres(image(3, 2, "8UC1", 1)); }).find("16UC1"), std::string::npos);
+}
+
+TEST(Conversions, FrameChecksSizesAndIntrinsics) {
+  const sensor_msgs::Image color = image(8, 6, "bgr8", 3);
+  const sensor_msgs::Image depth = image(8, 6, "32FC1", 4);
+  const RgbdFrame f = frameFromMessages(color, info(8, 6), &depth);
+  EXPECT_EQ(f.camera.fx, 500.0);
+  EXPECT_EQ(f.camera.cx, 4.0);
+  EXPECT_EQ(f.depth.type(), CV_32FC1);
+  EXPECT_TRUE(frameFromMessages(color, info(8, 6), nullptr).depth.empty());
+  EXPECT_EQ(frameFromMessages(color, info(0, 0), &depth).camera.width, 8) << "0x0 camera_info takes the image size";
+
+  const sensor_msgs::Image small = image(4, 3, "16UC1", 2);
+  EXPECT_NE(errorOf([&] { frameFromMessages(color, info(8, 6), &small); }).find("but depth is 4x3"), std::string::npos);
+  EXPECT_NE(errorOf([&] { frameFromMessages(color, info(16, 12), &depth); }).find("camera_info is 16x12"),
+            std::string::npos);
+  sensor_msgs::CameraInfo nan = info(8, 6);
+  nan.K[0] = std::nan("");
+  EXPECT_NE(errorOf([&] { frameFromMessages(color, nan, &depth); }).find("invalid intrinsics"), std::string::npos);
+  sensor_msgs::CameraInfo zero = info(8, 6);
+  zero.K[4] = 0.0;
+  EXPECT_NE(errorOf([&] { frameFromMessages(color, zero, &depth); }).find("invalid intrinsics"), std::string::npos);
+  sensor_msgs::CameraInfo distorted = info(8, 6);
+  EXPECT_FALSE(hasDistortion(distorted));
+  distorted.D = {0.1, 0, 0, 0, 0};
+  EXPECT_TRUE(hasDistortion(distorted));
+}
+
+TEST(Conversions, PoseAndTransformRoundTrip) {
+  Pose p = Pose::Identity();
+  p.linear() = Eigen::AngleAxisd(0.7, Eigen::Vector3d(1, -2, 0.5).normalized()).toRotationMatrix();
+  p.translation() = Eigen::Vector3d(1.5, -0.25, 2.0);
+  EXPECT_TRUE(poseFromMsg(poseToMsg(p)).isApprox(p, 1e-12));
+  EXPECT_TRUE(transformFromMsg(transformToMsg(p)).isApprox(p, 1e-12));
+  const geometry_msgs::Pose m = poseToMsg(p);
+  EXPECT_DOUBLE_EQ(m.position.x, 1.5);
+}
+
+TEST(Conversions, CovarianceIsThatOfThePosePosition) {
+  // A pure rotation uncertainty about the world origin moves a pose at c by dtheta x c.
+  Covariance6d world = Covariance6d::Zero();
+  world(5, 5) = 1e-4;  // yaw only
+  const Eigen::Vector3d c(2.0, 0.0, 1.0);
+  const Covariance6d ros = covarianceForPosition(world, c);
+  // dc = dtheta_z * (z x c) = dtheta_z * (0, 2, 0): y variance 4e-4, x and z none, yaw unchanged.
+  EXPECT_NEAR(ros(1, 1), 4e-4, 1e-15);
+  EXPECT_NEAR(ros(0, 0), 0.0, 1e-15);
+  EXPECT_NEAR(ros(2, 2), 0.0, 1e-15);
+  EXPECT_NEAR(ros(5, 5), 1e-4, 1e-15);
+  EXPECT_NEAR(ros(1, 5), 2e-4, 1e-15);
+  EXPECT_TRUE(covarianceForPosition(world, Eigen::Vector3d::Zero()).isApprox(world));
+  boost::array<double, 36> msg{};
+  covarianceToMsg(ros, &msg);
+  EXPECT_EQ(msg[1 * 6 + 5], ros(1, 5));
+  EXPECT_EQ(msg[5 * 6 + 1], ros(5, 1));
+}
+
+TEST(Conversions, PointsToCloud) {
+  std_msgs::Header header;
+  header.frame_id = "map";
+  const sensor_msgs::PointCloud2 cloud = pointsToCloud({{1.f, 2.f, 3.f}, {-4.f, 5.f, 0.5f}}, header);
+  EXPECT_EQ(cloud.header.frame_id, "map");
+  EXPECT_EQ(cloud.width, 2u);
+  EXPECT_EQ(cloud.height, 1u);
+  ASSERT_EQ(cloud.fields.size(), 3u);
+  EXPECT_EQ(cloud.fields[0].name, "x");
+  float p[3];
+  std::memcpy(p, &cloud.data[cloud.point_step], sizeof p);
+  EXPECT_EQ(p[0], -4.f);
+  EXPECT_EQ(p[1], 5.f);
+  EXPECT_EQ(p[2], 0.5f);
+}
+
+TEST(LatestFrameSlot, KeepsOnlyTheNewestPendingFrameAndCountsDrops) {
+  LatestFrameSlot<int> slot;
+  slot.offer(1, true);
+  slot.offer(2, true);   // replaces 1: dropped
+  slot.offer(3, false);  // latest, not for processing
+  LatestFrameSlot<int>::Entry e;
+  ASSERT_TRUE(slot.takePending(&e));
+  EXPECT_EQ(e.job, 2);
+  EXPECT_EQ(slot.dropped(), 1u);
+  EXPECT_EQ(slot.latest()->job, 3);
+  slot.requestNext();
+  slot.offer(4, false);  // processed because it was requested
+  ASSERT_TRUE(slot.takePending(&e));
+  EXPECT_EQ(e.job, 4);
+  slot.offer(5, false);
+  EXPECT_FALSE(slot.waitNewer(5, std::chrono::milliseconds(20)));
+  std::thread later([&] {
+    std::this_thread::sleep_for(std::chrono::milliseconds(30));
+    slot.offer(6, false);
+  });
+  const auto next = slot.waitNewer(5, std::chrono::seconds(5));
+  later.join();
+  ASSERT_TRUE(next);
+  EXPECT_EQ(next->job, 6);
+  slot.stop();
+  EXPECT_FALSE(slot.takePending(&e)) << "stop() releases the worker";
+}
+
+TEST(ProcessingStatistics, SummarizesTheWindow) {
+  ProcessingStatistics s(10.0);
+  s.add(true, 100.0, 80.0);
+  s.add(false, 300.0, 90.0);
+  s.add(true, 200.0, 85.0);
+  const ProcessingStatistics::Summary sum = s.summary();
+  EXPECT_EQ(sum.frames, 3);
+  EXPECT_NEAR(sum.success_ratio, 2.0 / 3.0, 1e-12);
+  EXPECT_EQ(sum.latency_ms_median, 200.0);
+  EXPECT_EQ(sum.latency_ms_max, 300.0);
+  EXPECT_NEAR(sum.rate_hz, 0.3, 1e-12);
+}
