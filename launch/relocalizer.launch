@@ -25,8 +25,12 @@
   <arg name="manager_name" value="$(arg name)_manager" if="$(arg own_manager)"/>
   <arg name="manager_name" value="$(arg manager)" unless="$(arg own_manager)"/>
 
+  <!-- OpenMP threads sleep at barriers instead of spinning: beside other busy processes (a SLAM stack),
+       spinning barriers slow RANSAC down up to 10x. Applies to the manager started here. -->
   <node if="$(arg own_manager)" pkg="nodelet" type="nodelet" name="$(arg name)_manager" args="manager"
-        output="screen"/>
+        output="screen">
+    <env name="OMP_WAIT_POLICY" value="PASSIVE"/>
+  </node>
 
   <node pkg="nodelet" type="nodelet" name="$(arg name)" output="screen"
         args="load btrf_relocalization/RelocalizerNodelet $(arg manager_name)">
