@@ -138,8 +138,20 @@ if(CATKIN_ENABLE_TESTING)
   add_dependencies(test_relocalizer_ros btrf_ros_test_fixture relocalizer_node)
   foreach(_test continuous on_demand bad_input no_model odom base_frame max_rate)
     configure_file(test/ros/${_test}.test.in ${CMAKE_CURRENT_BINARY_DIR}/test/ros/${_test}.test @ONLY)
-    add_rostest(${CMAKE_CURRENT_BINARY_DIR}/test/ros/${_test}.test DEPENDENCIES test_relocalizer_ros)
-    set_tests_properties(_ctest_${PROJECT_NAME}_rostest_test_ros_${_test}.test PROPERTIES TIMEOUT 300
+    set(_file ${CMAKE_CURRENT_BINARY_DIR}/test/ros/${_test}.test)
+    add_rostest(${_file} DEPENDENCIES test_relocalizer_ros)
+    # add_rostest names the test after the file path less the source (or else the binary) folder prefix,
+    # so the name depends on where the build folder is: derive it the same way.
+    set(_name ${_file})
+    foreach(_prefix "${PROJECT_SOURCE_DIR}/" "${PROJECT_BINARY_DIR}/")
+      string(FIND "${_name}" "${_prefix}" _at)
+      if(_at EQUAL 0)
+        string(LENGTH "${_prefix}" _len)
+        string(SUBSTRING "${_name}" ${_len} -1 _name)
+      endif()
+    endforeach()
+    string(REPLACE "/" "_" _name "${_name}")
+    set_tests_properties(_ctest_${PROJECT_NAME}_rostest_${_name} PROPERTIES TIMEOUT 300
       ENVIRONMENT "ROS_HOME=${CMAKE_CURRENT_BINARY_DIR}/ros_home")
   endforeach()
 endif()
