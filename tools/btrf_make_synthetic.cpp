@@ -7,6 +7,7 @@
 #include <string>
 
 #include "btrf/dataset/synthetic.h"
+#include "common/cli.h"
 
 namespace {
 
@@ -27,105 +28,35 @@ const char kUsage[] =
     "  --force              write into a non-empty DIR (existing frames are replaced)\n"
     "  --help               print this and exit\n";
 
-struct Flags {
+struct Settings {
   std::string out;
   bool force = false;
-  bool focal_given = false;
   btrf::SyntheticSceneOptions scene;
 };
 
-// Parses a whole-string integer; throws std::runtime_error naming the flag otherwise.
-long long parseInteger(const std::string& flag, const std::string& text) {
-  size_t used = 0;
-  long long value = 0;
-  try {
-    value = std::stoll(text, &used);
-  } catch (const std::exception&) {
-    used = 0;
-  }
-  if (used == 0 || used != text.size()) {
-    throw std::runtime_error(flag + " expects an integer, got '" + text + "'");
-  }
-  return value;
-}
-
-// Parses a whole-string floating-point number; throws std::runtime_error naming the flag otherwise.
-double parseNumber(const std::string& flag, const std::string& text) {
-  size_t used = 0;
-  double value = 0.0;
-  try {
-    value = std::stod(text, &used);
-  } catch (const std::exception&) {
-    used = 0;
-  }
-  if (used == 0 || used != text.size()) {
-    throw std::runtime_error(flag + " expects a number, got '" + text + "'");
-  }
-  return value;
-}
-
-// Parses an int flag value within [lo, hi]; throws std::runtime_error otherwise.
-int parseInt(const std::string& flag, const std::string& text, long long lo, long long hi) {
-  const long long v = parseInteger(flag, text);
-  if (v < lo || v > hi) {
-    throw std::runtime_error(flag + " must be within " + std::to_string(lo) + ".." + std::to_string(hi));
-  }
-  return static_cast<int>(v);
-}
-
-// Applies one flag that takes a value; returns false when the flag is unknown.
-bool applyValueFlag(const std::string& flag, const std::string& value, Flags& flags) {
-  btrf::SyntheticSceneOptions& s = flags.scene;
-  if (flag == "--out") {
-    flags.out = value;
-  } else if (flag == "--seed") {
-    const long long seed = parseInteger(flag, value);
-    if (seed < 0) throw std::runtime_error("--seed must be non-negative");
-    s.seed = static_cast<uint64_t>(seed);
-  } else if (flag == "--frames") {
-    s.frames = parseInt(flag, value, 1, 1000000);
-  } else if (flag == "--width") {
-    s.width = parseInt(flag, value, 1, 4096);
-  } else if (flag == "--height") {
-    s.height = parseInt(flag, value, 1, 4096);
-  } else if (flag == "--block") {
-    s.block = parseInt(flag, value, 1, 1000000);
-  } else if (flag == "--focal") {
-    s.focal_px = parseNumber(flag, value);
-    flags.focal_given = true;
-  } else if (flag == "--depth-noise") {
-    s.depth_noise_m = parseNumber(flag, value);
-  } else if (flag == "--hole-fraction") {
-    s.hole_fraction = parseNumber(flag, value);
-  } else if (flag == "--image-noise") {
-    s.image_noise = parseNumber(flag, value);
-  } else {
-    return false;
-  }
-  return true;
-}
-
-// Parses argv into flags; returns false when --help was asked. Throws std::runtime_error on bad flags.
-bool parseFlags(int argc, char** argv, Flags& flags) {
-  for (int k = 1; k < argc; ++k) {
-    const std::string flag = argv[k];
-    if (flag == "--help" || flag == "-h") return false;
-    if (flag == "--force") {
-      flags.force = true;
-      continue;
-    }
-    if (flag.rfind("--", 0) != 0) throw std::runtime_error("unexpected argument '" + flag + "'");
-    if (k + 1 >= argc) throw std::runtime_error(flag + " needs a value");
-    if (!applyValueFlag(flag, argv[++k], flags)) throw std::runtime_error("unknown flag " + flag);
-  }
-  if (flags.out.empty()) throw std::runtime_error("--out DIR is required (see --help)");
-  if (!flags.focal_given) flags.scene.focal_px = 585.0 * flags.scene.width / 640.0;
-  flags.scene.validate();
-  return true;
+// Reads the flags (btrf::cli::Flags: --name value); throws std::invalid_argument / btrf::Error on bad ones.
+Settings parseSettings(const btrf::cli::Flags& flags) {
+  Settings s;
+  btrf::SyntheticSceneOptions& o = s.scene;
+  s.out = flags.required("out");
+  s.force = flags.has("force");
+  const int seed = flags.integer("seed", static_cast<int>(o.seed));
+  if (seed < 0) throw std::invalid_argument("--seed must be non-negative");
+  o.seed = static_cast<uint64_t>(seed);
+  o.frames = flags.integer("frames", o.frames);
+  o.width = flags.integer("width", o.width);
+  o.height = flags.integer("height", o.height);
+  o.block = flags.integer("block", o.block);
+  o.focal_px = flags.number("focal", 585.0 * o.width / 640.0);
+  o.depth_noise_m = flags.number("depth-noise", o.depth_noise_m);
+  o.hole_fraction = flags.number("hole-fraction", o.hole_fraction);
+  o.image_noise = flags.number("image-noise", o.image_noise);
+  o.validate();
+  return s;
 }
 
 // Refuses an output path that is a file, or a non-empty folder without --force.
-void checkOutputFolder(const Flags& flags) {
+void checkOutputFolder(const Settings& flags) {
   namespace fs = std::filesystem;
   std::error_code ec;
   if (!fs::exists(flags.out, ec)) return;
@@ -136,7 +67,7 @@ void checkOutputFolder(const Flags& flags) {
 }
 
 // Writes the folder with progress on stderr and a summary line on stdout.
-void run(const Flags& flags) {
+void writeScene(const Settings& flags) {
   checkOutputFolder(flags);
   const auto start = std::chrono::steady_clock::now();
   const btrf::SyntheticScene scene(flags.scene);
@@ -154,20 +85,22 @@ void run(const Flags& flags) {
               static_cast<unsigned long long>(flags.scene.seed), seconds);
 }
 
+int run(int argc, char** argv) {
+  const btrf::cli::Flags flags(argc, argv,
+                               {"out", "seed", "frames", "width", "height", "focal", "block", "depth-noise",
+                                "hole-fraction", "image-noise", "force", "help"},
+                               {"force", "help"});
+  if (flags.has("help")) {
+    std::fputs(kUsage, stdout);
+    return 0;
+  }
+  writeScene(parseSettings(flags));
+  return 0;
+}
+
 }  // namespace
 
 // Exit 0 on success or --help, 1 with a one-line message on bad flags or errors.
 int main(int argc, char** argv) {
-  try {
-    Flags flags;
-    if (!parseFlags(argc, argv, flags)) {
-      std::fputs(kUsage, stdout);
-      return 0;
-    }
-    run(flags);
-    return 0;
-  } catch (const std::exception& e) {
-    std::fprintf(stderr, "btrf_make_synthetic: error: %s\n", e.what());
-    return 1;
-  }
+  return btrf::cli::guardedMain("btrf_make_synthetic", run, argc, argv);
 }
