@@ -32,6 +32,7 @@ const char* kUsage =
     "  --hypotheses N         RANSAC hypotheses (default 1024)\n"
     "  --inlier-threshold M   RANSAC inlier threshold, metres (default 0.1)\n"
     "  --refine-thresholds L  extra refinement stages, metres, e.g. 0.05,0.03 (default: the library's)\n"
+    "  --max-margin G         adaptive backtracking: stop when the next branch is G grey levels from its threshold\n"
     "  --dc-weight W          weight of the DC (mean intensity) values in the descriptor distance (default 0)\n"
     "  --threads N            threads (default: all cores)\n"
     "  --sweep LIST           also evaluate these N_max values, e.g. 1,2,4,8,16,32\n"
@@ -150,7 +151,7 @@ void writePlots(const std::string& dir, const Run& main_run, const std::vector<R
 int run(int argc, char** argv) {
   std::set<std::string> known = cli::datasetFlagNames();
   for (const char* f : {"model", "max-leaves", "pixels", "hypotheses", "inlier-threshold", "refine-thresholds",
-                        "dc-weight", "threads", "sweep", "csv", "json", "plots", "quiet", "help"})
+                        "dc-weight", "max-margin", "threads", "sweep", "csv", "json", "plots", "quiet", "help"})
     known.insert(f);
   const cli::Flags flags(argc, argv, known, {"quiet", "help"});
   if (flags.has("help")) {
@@ -171,6 +172,7 @@ int run(int argc, char** argv) {
   const int max_leaves = flags.integer("max-leaves", 16);
   options.prediction.max_leaves = max_leaves;
   options.prediction.descriptor_dc_weight = static_cast<float>(flags.number("dc-weight", 0.0));
+  if (flags.has("max-margin")) options.prediction.max_margin = static_cast<float>(flags.number("max-margin", 0.0));
   options.validate();
   std::vector<int> sweep_values = flags.integers("sweep", {});
   for (int v : sweep_values)

@@ -44,6 +44,7 @@ void PredictionOptions::validate() const {
   if (max_leaves < 1) throw Error("max_leaves must be at least 1");
   if (!(offset_scale > 0.f) || !std::isfinite(offset_scale)) throw Error("offset_scale must be positive");
   if (threads < 0) throw Error("threads must be >= 0");
+  if (!(max_margin >= 0.f)) throw Error("max_margin must be >= 0");
   if (!(descriptor_dc_weight >= 0.f) || !std::isfinite(descriptor_dc_weight))
     throw Error("descriptor_dc_weight must be >= 0");
 }
@@ -62,8 +63,12 @@ int Tree::maxDepth() const {
   return deepest;
 }
 
-int Forest::predictTree(const Tree& tree, const cv::Mat& color, const PixelSample& p, float inv_depth,
-                        const float* query, int max_leaves, TreePrediction* out, float dc_weight) const {
+int Forest::predictTree(const Tree& tree, const cv::Mat& color, const Query& q, const PredictionOptions& options,
+                        TreePrediction* out) const {
+  const PixelSample& p = q.pixel;
+  const float inv_depth = q.inv_depth;
+  const float* query = q.descriptor;
+  const int max_leaves = options.max_leaves;
   // Min-heap of unexplored branches. A small reused buffer: at most depth * max_leaves entries.
   thread_local std::vector<Branch> heap;
   heap.clear();
@@ -85,12 +90,12 @@ int Forest::predictTree(const Tree& tree, const cv::Mat& color, const PixelSampl
     }
     const int32_t leaf = tree.nodes[n].leafIndex();
     ++examined;
-    const float d = query ? squaredDistance(tree.descriptor(leaf), query, dc_weight) : 0.f;
+    const float d = query ? squaredDistance(tree.descriptor(leaf), query, options.descriptor_dc_weight) : 0.f;
     if (examined == 1 || d < best) {
       best = d;
       out->leaf = leaf;
     }
-    if (examined >= max_leaves || heap.empty()) break;
+    if (examined >= max_leaves || heap.empty() || heap.front().margin > options.max_margin) break;
     std::pop_heap(heap.begin(), heap.end(), cmp);
     start = heap.back().node;
     heap.pop_back();
@@ -132,8 +137,7 @@ void Forest::predict(const cv::Mat& color, const std::vector<PixelSample>& pixel
     const float inv_depth = options.offset_scale / p.depth;
     const float* query = descriptors.empty() ? nullptr : descriptors.data() + i * kDescriptorSize;
     for (size_t t = 0; t < t_count; ++t)
-      examined += predictTree(trees_[t], color, p, inv_depth, query, options.max_leaves, &(*out)[i * t_count + t],
-                              options.descriptor_dc_weight);
+      examined += predictTree(trees_[t], color, {p, inv_depth, query}, options, &(*out)[i * t_count + t]);
   }
   if (stats) {
     stats->descriptor_ms = descriptor_ms;

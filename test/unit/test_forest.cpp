@@ -52,6 +52,16 @@ Tree fullTree(int depth, uint64_t seed) {
   return t;
 }
 
+// Algorithm 1 for one pixel with N_max = n (and the DC weight of the descriptor distance).
+int predictOne(const Forest& forest, const Tree& tree, const cv::Mat& img, PixelSample p, const float* q, int n,
+               TreePrediction* out, float dc_weight = 0.f, float max_margin = std::numeric_limits<float>::infinity()) {
+  PredictionOptions o;
+  o.max_leaves = n;
+  o.descriptor_dc_weight = dc_weight;
+  o.max_margin = max_margin;
+  return forest.predictTree(tree, img, {p, 1.f / p.depth, q}, o, out);
+}
+
 }  // namespace
 
 class Backtracking : public ::testing::TestWithParam<uint64_t> {};
@@ -63,7 +73,7 @@ TEST_P(Backtracking, OneLeafEqualsGreedyDescent) {
   Descriptor q;
   q.fill(0.5f);
   TreePrediction p;
-  EXPECT_EQ(forest.predictTree(tree, img, {5, 5, 1.f}, 1.f, q.data(), 1, &p), 1);
+  EXPECT_EQ(predictOne(forest, tree, img, {5, 5, 1.f}, q.data(), 1, &p), 1);
   EXPECT_EQ(p.leaf, tree.descend(img, {5, 5, 1.f}, 1.f));
 }
 
@@ -85,12 +95,12 @@ TEST_P(Backtracking, AllLeavesEqualsBruteForce) {
   TreePrediction p;
   const int n = static_cast<int>(tree.leaves.size());
   // Every leaf is reached: branches met in later traversals are queued too, not only the first path's.
-  EXPECT_EQ(forest.predictTree(tree, img, {5, 5, 1.f}, 1.f, q.data(), n, &p, /*dc_weight=*/1.f), n);
+  EXPECT_EQ(predictOne(forest, tree, img, {5, 5, 1.f}, q.data(), n, &p, 1.f), n);
   EXPECT_EQ(p.leaf, best);
   EXPECT_NEAR(p.distance, std::sqrt(best_d), 1e-5);
   EXPECT_FLOAT_EQ(p.point.x(), float(best));
   // Asking for more leaves than exist stops when the queue is empty.
-  EXPECT_EQ(forest.predictTree(tree, img, {5, 5, 1.f}, 1.f, q.data(), 10 * n, &p), n);
+  EXPECT_EQ(predictOne(forest, tree, img, {5, 5, 1.f}, q.data(), 10 * n, &p), n);
 }
 
 TEST_P(Backtracking, DcWeightZeroIgnoresMeanIntensity) {
@@ -100,11 +110,25 @@ TEST_P(Backtracking, DcWeightZeroIgnoresMeanIntensity) {
   Descriptor q;
   q.fill(0.5f);
   TreePrediction a, b;
-  forest.predictTree(tree, img, {5, 5, 1.f}, 1.f, q.data(), 16, &a, 0.f);
+  predictOne(forest, tree, img, {5, 5, 1.f}, q.data(), 16, &a, 0.f);
   for (int c = 0; c < 3; ++c) q[c * kWhtPerChannel] += 7.f;  // a large change of the DC values only
-  forest.predictTree(tree, img, {5, 5, 1.f}, 1.f, q.data(), 16, &b, 0.f);
+  predictOne(forest, tree, img, {5, 5, 1.f}, q.data(), 16, &b, 0.f);
   EXPECT_EQ(a.leaf, b.leaf);
   EXPECT_FLOAT_EQ(a.distance, b.distance);
+}
+
+TEST_P(Backtracking, MaxMarginStopsAtTheFirstLargeMargin) {
+  const Tree tree = fullTree(6, GetParam());  // margins |0 - threshold| lie in [0, 1]
+  const Forest forest({tree}, TrainingOptions{}, CameraModel{});
+  cv::Mat img(10, 10, CV_8UC3, cv::Scalar(9, 9, 9));
+  Descriptor q;
+  q.fill(0.5f);
+  TreePrediction p;
+  EXPECT_EQ(predictOne(forest, tree, img, {5, 5, 1.f}, q.data(), 64, &p, 0.f, 0.f), 1);   // margin 0: descent only
+  EXPECT_EQ(predictOne(forest, tree, img, {5, 5, 1.f}, q.data(), 64, &p, 0.f, 2.f), 64);  // never exceeded
+  const int some = predictOne(forest, tree, img, {5, 5, 1.f}, q.data(), 64, &p, 0.f, 0.5f);
+  EXPECT_GE(some, 1);
+  EXPECT_LE(some, 64);
 }
 
 TEST_P(Backtracking, MoreLeavesNeverIncreaseTheDistance) {
@@ -116,7 +140,7 @@ TEST_P(Backtracking, MoreLeavesNeverIncreaseTheDistance) {
   float last = 1e30f;
   for (int n = 1; n <= 32; ++n) {
     TreePrediction p;
-    forest.predictTree(tree, img, {5, 5, 1.f}, 1.f, q.data(), n, &p);
+    predictOne(forest, tree, img, {5, 5, 1.f}, q.data(), n, &p);
     if (n > 1) EXPECT_LE(p.distance, last);
     last = p.distance;
   }
@@ -140,9 +164,9 @@ TEST(Backtracking, SecondLeafIsTheSmallestMarginBranch) {
   Descriptor q;
   q.fill(0.f);
   TreePrediction p;
-  forest.predictTree(t, img, {1, 1, 1.f}, 1.f, q.data(), 1, &p);
+  predictOne(forest, t, img, {1, 1, 1.f}, q.data(), 1, &p);
   EXPECT_EQ(p.leaf, 1);
-  forest.predictTree(t, img, {1, 1, 1.f}, 1.f, q.data(), 2, &p);
+  predictOne(forest, t, img, {1, 1, 1.f}, q.data(), 2, &p);
   EXPECT_EQ(p.leaf, 0);  // leaf 2 is as near but lies behind the larger margin
 }
 

@@ -1,6 +1,7 @@
 #pragma once
 // The regression forest and its prediction with backtracking (Meng et al. 2017, Algorithm 1).
 #include <cstdint>
+#include <limits>
 #include <vector>
 
 #include <Eigen/Core>
@@ -21,6 +22,9 @@ struct PredictionOptions {
   // intensity changes with exposure and lighting between frames; on 7-Scenes redkitchen comparing the 57
   // AC values alone (weight 0) makes backtracking pay off (see README, Results).
   float descriptor_dc_weight = 0.f;
+  // Adaptive backtracking: stop when the nearest unexplored branch is more than this many grey levels from
+  // its threshold (infinity: the paper's fixed N_max).
+  float max_margin = std::numeric_limits<float>::infinity();
   void validate() const;
 };
 
@@ -53,11 +57,17 @@ class Forest {
   void predict(const cv::Mat& color, const std::vector<PixelSample>& pixels, const PredictionOptions& options,
                std::vector<TreePrediction>* out, PredictionStats* stats = nullptr) const;
 
-  // One tree, one pixel: Algorithm 1. query may be null when max_leaves == 1. Returns the number of
-  // leaves examined. Unexplored branches met in every traversal (not only the first path) are queued
-  // by |f(p) - threshold|.
-  int predictTree(const Tree& tree, const cv::Mat& color, const PixelSample& p, float inv_depth, const float* query,
-                  int max_leaves, TreePrediction* out, float dc_weight = 0.f) const;
+  // One tree, one pixel: Algorithm 1. query.descriptor may be null when max_leaves == 1. Returns the number
+  // of leaves examined. Unexplored branches met in every traversal (not only the first path) are queued
+  // by |f(p) - threshold|; backtracking stops after max_leaves leaves, or when the smallest queued margin
+  // exceeds max_margin.
+  struct Query {
+    PixelSample pixel;
+    float inv_depth = 1.f;              // offset_scale / D(p)
+    const float* descriptor = nullptr;  // kDescriptorSize values
+  };
+  int predictTree(const Tree& tree, const cv::Mat& color, const Query& query, const PredictionOptions& options,
+                  TreePrediction* out) const;
 
  private:
   std::vector<Tree> trees_;
