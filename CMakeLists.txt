@@ -48,7 +48,8 @@ set_target_properties(btrf_core PROPERTIES POSITION_INDEPENDENT_CODE ON)
 
 # ---------------------------------------------------------------- ROS wrapper (src/ros, include/btrf/ros)
 file(GLOB BTRF_ROS_SOURCES CONFIGURE_DEPENDS src/ros/*.cpp)
-list(REMOVE_ITEM BTRF_ROS_SOURCES ${CMAKE_CURRENT_SOURCE_DIR}/src/ros/relocalizer_node.cpp)
+list(REMOVE_ITEM BTRF_ROS_SOURCES ${CMAKE_CURRENT_SOURCE_DIR}/src/ros/relocalizer_node.cpp
+     ${CMAKE_CURRENT_SOURCE_DIR}/src/ros/dataset_to_bag.cpp ${CMAKE_CURRENT_SOURCE_DIR}/src/ros/evaluate_bag.cpp)
 add_library(btrf_ros ${BTRF_ROS_SOURCES})
 target_include_directories(btrf_ros PUBLIC
   $<BUILD_INTERFACE:${CATKIN_DEVEL_PREFIX}/${CATKIN_GLOBAL_INCLUDE_DESTINATION}>)
@@ -85,7 +86,21 @@ foreach(_src ${BTRF_TOOL_SOURCES})
   list(APPEND BTRF_TOOLS ${_name})
 endforeach()
 
-install(TARGETS btrf_core btrf_ros relocalizer_node ${BTRF_TOOLS}
+# ---------------------------------------------------------------- rosbag tools (ROS: src/ros)
+# btrf_dataset_to_bag writes a dataset into a bag; btrf_evaluate_bag evaluates the relocalizer on a replay.
+find_package(rosbag REQUIRED)
+find_package(tf2_msgs REQUIRED)
+set(BTRF_BAG_TOOLS btrf_dataset_to_bag btrf_evaluate_bag)
+add_executable(btrf_dataset_to_bag src/ros/dataset_to_bag.cpp)
+add_executable(btrf_evaluate_bag src/ros/evaluate_bag.cpp)
+foreach(_tool ${BTRF_BAG_TOOLS})
+  target_include_directories(${_tool} SYSTEM PRIVATE ${rosbag_INCLUDE_DIRS} ${tf2_msgs_INCLUDE_DIRS})
+  target_link_libraries(${_tool} btrf_ros btrf_tool_common ${rosbag_LIBRARIES})
+  target_compile_options(${_tool} PRIVATE -Wall -Wextra)
+  set_target_properties(${_tool} PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${BTRF_TOOL_DIR})
+endforeach()
+
+install(TARGETS btrf_core btrf_ros relocalizer_node ${BTRF_TOOLS} ${BTRF_BAG_TOOLS}
   ARCHIVE DESTINATION ${CATKIN_PACKAGE_LIB_DESTINATION}
   LIBRARY DESTINATION ${CATKIN_PACKAGE_LIB_DESTINATION}
   RUNTIME DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION})
@@ -136,7 +151,40 @@ if(CATKIN_ENABLE_TESTING)
   target_link_libraries(test_relocalizer_ros btrf_ros GTest::gtest)
   set_target_properties(test_relocalizer_ros PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${BTRF_TOOL_DIR})
   add_dependencies(test_relocalizer_ros btrf_ros_test_fixture relocalizer_node)
-  foreach(_test continuous on_demand bad_input no_model odom base_frame max_rate)
+  # rosbag tools: btrf_dataset_to_bag and btrf_evaluate_bag (offline) without a master.
+  add_executable(btrf_bag_tools_tests test/ros/test_bag_tools.cpp)
+  target_include_directories(btrf_bag_tools_tests SYSTEM PRIVATE ${rosbag_INCLUDE_DIRS} ${tf2_msgs_INCLUDE_DIRS})
+  target_link_libraries(btrf_bag_tools_tests btrf_ros ${rosbag_LIBRARIES} GTest::gtest_main)
+  target_compile_definitions(btrf_bag_tools_tests PRIVATE BTRF_TOOL_DIR="${BTRF_TOOL_DIR}")
+  add_dependencies(btrf_bag_tools_tests ${BTRF_BAG_TOOLS})
+  gtest_discover_tests(btrf_bag_tools_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 120)
+
+  # evaluate_bag.test: the fixture scene's test frames (blocks 10-19, 30-39, 50-59: 30 frames) as a 5 Hz bag,
+  # replayed through launch/evaluate_bag.launch, against btrf_evaluate on the same frames (both made here).
+  set(BTRF_BAG_FRAMES 30)
+  set(BTRF_BAG_FIXTURE ${BTRF_ROS_FIXTURE_DIR}/scene_test_5hz.bag)
+  set(BTRF_BAG_BASELINE_JSON ${BTRF_ROS_FIXTURE_DIR}/scene_test_btrf_evaluate.json)
+  set(BTRF_BAG_RESULT_DIR ${CMAKE_CURRENT_BINARY_DIR}/test/ros)
+  set(BTRF_BAG_RESULT_JSON ${BTRF_BAG_RESULT_DIR}/evaluate_bag_result.json)
+  add_custom_command(OUTPUT ${BTRF_BAG_FIXTURE} ${BTRF_BAG_BASELINE_JSON}
+    COMMAND btrf_dataset_to_bag --dataset ${BTRF_ROS_FIXTURE_DIR}/scene --split ${BTRF_ROS_FIXTURE_DIR}/scene/test.txt
+            --out ${BTRF_BAG_FIXTURE} --rate 5 --force
+    COMMAND btrf_evaluate --model ${BTRF_ROS_FIXTURE_MODEL} --dataset ${BTRF_ROS_FIXTURE_DIR}/scene
+            --split ${BTRF_ROS_FIXTURE_DIR}/scene/test.txt --json ${BTRF_BAG_BASELINE_JSON} --quiet
+    # Not the model file itself (that would run its command here too): what retrains it, retriggers this.
+    DEPENDS btrf_dataset_to_bag btrf_evaluate btrf_make_synthetic btrf_train
+    COMMENT "Writing the bag of the rostest fixture scene and its btrf_evaluate baseline"
+    VERBATIM)
+  add_custom_target(btrf_bag_test_fixture ALL DEPENDS ${BTRF_BAG_FIXTURE} ${BTRF_BAG_BASELINE_JSON})
+  add_dependencies(btrf_bag_test_fixture btrf_ros_test_fixture)
+  add_executable(test_evaluate_bag test/ros/test_evaluate_bag.cpp)
+  target_link_libraries(test_evaluate_bag GTest::gtest_main)
+  target_compile_definitions(test_evaluate_bag PRIVATE BTRF_BAG_RESULT_JSON="${BTRF_BAG_RESULT_JSON}"
+    BTRF_BAG_BASELINE_JSON="${BTRF_BAG_BASELINE_JSON}" BTRF_BAG_FRAMES=${BTRF_BAG_FRAMES})
+  set_target_properties(test_evaluate_bag PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${BTRF_TOOL_DIR})
+  add_dependencies(test_evaluate_bag btrf_bag_test_fixture btrf_evaluate_bag btrf_ros)
+
+  foreach(_test continuous on_demand bad_input no_model odom base_frame max_rate evaluate_bag)
     configure_file(test/ros/${_test}.test.in ${CMAKE_CURRENT_BINARY_DIR}/test/ros/${_test}.test @ONLY)
     set(_file ${CMAKE_CURRENT_BINARY_DIR}/test/ros/${_test}.test)
     add_rostest(${_file} DEPENDENCIES test_relocalizer_ros)

@@ -1,0 +1,164 @@
+// btrf_dataset_to_bag: writes a dataset sequence (any layout btrf::openDataset reads) into a rosbag, as an
+// RGB-D driver would publish it, with the ground-truth camera pose as tf map_gt -> camera_gt:
+//   /camera/rgb/image_rect_color       sensor_msgs/Image bgr8
+//   /camera/depth_registered/image_raw sensor_msgs/Image 16UC1 millimetres, 0 invalid
+//   /camera/rgb/camera_info            sensor_msgs/CameraInfo (K of the dataset camera, no distortion)
+//   /tf                                tf2_msgs/TFMessage map_gt -> camera_gt (frames with a pose only)
+// Frame i is stamped start + i / rate; every message is recorded at its stamp.
+#include <cmath>
+#include <cstdio>
+#include <cstring>
+#include <filesystem>
+#include <string>
+
+#include <rosbag/bag.h>
+#include <sensor_msgs/CameraInfo.h>
+#include <sensor_msgs/Image.h>
+#include <tf2_msgs/TFMessage.h>
+
+#include "btrf/dataset/dataset.h"
+#include "btrf/error.h"
+#include "btrf/geometry/pose.h"
+#include "common/cli.h"
+#include "common/dataset_flags.h"
+
+namespace {
+
+using namespace btrf;
+
+const char* kUsage =
+    "usage: btrf_dataset_to_bag --dataset DIR [--split FILE] --out BAG [options]\n"
+    "%s"
+    "  --out BAG            bag to write\n"
+    "  --rate HZ            frame rate of the stamps (default 30)\n"
+    "  --start SECONDS      stamp of the first frame (default 1600000000)\n"
+    "  --frame-id NAME      frame_id of the images (default camera_rgb_optical_frame)\n"
+    "  --force              overwrite BAG\n";
+
+constexpr char kColorTopic[] = "/camera/rgb/image_rect_color";
+constexpr char kDepthTopic[] = "/camera/depth_registered/image_raw";
+constexpr char kInfoTopic[] = "/camera/rgb/camera_info";
+constexpr char kGroundTruthParent[] = "map_gt";
+constexpr char kGroundTruthChild[] = "camera_gt";
+
+sensor_msgs::Image colorMessage(const cv::Mat& bgr, const std_msgs::Header& header) {
+  sensor_msgs::Image m;
+  m.header = header;
+  m.width = bgr.cols;
+  m.height = bgr.rows;
+  m.encoding = "bgr8";
+  m.is_bigendian = 0;
+  m.step = bgr.cols * 3;
+  m.data.resize(size_t(m.step) * m.height);
+  for (int r = 0; r < bgr.rows; ++r) std::memcpy(&m.data[size_t(r) * m.step], bgr.ptr(r), m.step);
+  return m;
+}
+
+// Metres (NaN invalid) to 16UC1 millimetres, 0 invalid (and for depths beyond 65.535 m).
+sensor_msgs::Image depthMessage(const cv::Mat& metres, const std_msgs::Header& header) {
+  sensor_msgs::Image m;
+  m.header = header;
+  m.width = metres.cols;
+  m.height = metres.rows;
+  m.encoding = "16UC1";
+  m.is_bigendian = 0;
+  m.step = metres.cols * 2;
+  m.data.resize(size_t(m.step) * m.height);
+  for (int r = 0; r < metres.rows; ++r) {
+    const float* in = metres.ptr<float>(r);
+    uint16_t* out = reinterpret_cast<uint16_t*>(&m.data[size_t(r) * m.step]);
+    for (int c = 0; c < metres.cols; ++c) {
+      const double mm = std::round(double(in[c]) * 1000.0);
+      out[c] = (std::isfinite(mm) && mm > 0 && mm <= 65535) ? uint16_t(mm) : 0;
+    }
+  }
+  return m;
+}
+
+sensor_msgs::CameraInfo infoMessage(const CameraModel& camera, const std_msgs::Header& header) {
+  sensor_msgs::CameraInfo m;
+  m.header = header;
+  m.width = camera.width;
+  m.height = camera.height;
+  m.distortion_model = "plumb_bob";
+  m.D.assign(5, 0.0);
+  m.K = {camera.fx, 0, camera.cx, 0, camera.fy, camera.cy, 0, 0, 1};
+  m.R = {1, 0, 0, 0, 1, 0, 0, 0, 1};
+  m.P = {camera.fx, 0, camera.cx, 0, 0, camera.fy, camera.cy, 0, 0, 0, 1, 0};
+  return m;
+}
+
+tf2_msgs::TFMessage groundTruthMessage(const Eigen::Matrix4d& world_from_camera, const ros::Time& stamp) {
+  const Pose pose = poseFromMatrix(world_from_camera);
+  const Eigen::Quaterniond q(pose.rotation());
+  geometry_msgs::TransformStamped t;
+  t.header.stamp = stamp;
+  t.header.frame_id = kGroundTruthParent;
+  t.child_frame_id = kGroundTruthChild;
+  t.transform.translation.x = pose.translation().x();
+  t.transform.translation.y = pose.translation().y();
+  t.transform.translation.z = pose.translation().z();
+  t.transform.rotation.x = q.x();
+  t.transform.rotation.y = q.y();
+  t.transform.rotation.z = q.z();
+  t.transform.rotation.w = q.w();
+  tf2_msgs::TFMessage m;
+  m.transforms.push_back(t);
+  return m;
+}
+
+void writeBag(const Dataset& dataset, const std::string& path, double rate, double start, const std::string& frame_id) {
+  const std::string partial = path + ".partial";
+  try {
+    rosbag::Bag bag(partial, rosbag::bagmode::Write);
+    for (size_t i = 0; i < dataset.frames.size(); ++i) {
+      const RgbdFrame frame = dataset.load(i);
+      if (frame.depth.empty()) throw Error(dataset.frames[i].name + ": the frame has no depth image");
+      std_msgs::Header header;
+      header.seq = uint32_t(i);
+      header.stamp = ros::Time(start) + ros::Duration(double(i) / rate);  // no rounding error of start + i/rate
+      header.frame_id = frame_id;
+      bag.write(kColorTopic, header.stamp, colorMessage(frame.color, header));
+      bag.write(kDepthTopic, header.stamp, depthMessage(frame.depth, header));
+      bag.write(kInfoTopic, header.stamp, infoMessage(frame.camera, header));
+      if (frame.has_pose) bag.write("/tf", header.stamp, groundTruthMessage(frame.world_from_camera, header.stamp));
+    }
+    bag.close();
+  } catch (...) {
+    std::filesystem::remove(partial);
+    throw;
+  }
+  std::filesystem::rename(partial, path);
+}
+
+int run(int argc, char** argv) {
+  std::set<std::string> known = cli::datasetFlagNames();
+  for (const char* f : {"out", "rate", "start", "frame-id", "force", "help"}) known.insert(f);
+  const cli::Flags flags(argc, argv, known, {"force", "help"});
+  if (flags.has("help")) {
+    std::printf(kUsage, cli::datasetFlagsHelp());
+    return 0;
+  }
+  const std::string out = flags.required("out");
+  const double rate = flags.number("rate", 30.0);
+  const double start = flags.number("start", 1600000000.0);
+  const std::string frame_id = flags.str("frame-id", "camera_rgb_optical_frame");
+  if (!(rate > 0) || !std::isfinite(rate)) throw Error("--rate must be > 0");
+  if (!(start > 0) || start > 4e9) throw Error("--start must be in (0, 4e9] seconds");
+  if (frame_id.empty()) throw Error("--frame-id must not be empty");
+  if (std::filesystem::exists(out) && !flags.has("force"))
+    throw Error(out + " exists (use --force to overwrite)");
+  const std::string dir = flags.required("dataset");
+  const Dataset dataset = openDataset(dir, cli::datasetOptions(flags));
+  if (dataset.frames.empty()) throw Error(dir + ": no frames");
+  writeBag(dataset, out, rate, start, frame_id);
+  std::printf("btrf_dataset_to_bag: %zu frames of %s (%s) at %g Hz -> %s\n", dataset.frames.size(), dir.c_str(),
+              toString(dataset.format).c_str(), rate, out.c_str());
+  return 0;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  return btrf::cli::guardedMain("btrf_dataset_to_bag", run, argc, argv);
+}

@@ -1,0 +1,346 @@
+// btrf_evaluate_bag: accuracy and latency of the relocalizer during a bag replay. Matches each
+// btrf_relocalization/RelocalizationResult to the ground-truth tf map_gt -> camera_gt at the same stamp (the
+// relocalizer stamps its outputs with the image stamp; btrf_dataset_to_bag writes the ground truth at it), and
+// reports what btrf_evaluate reports plus latency and frames dropped (ground-truth frames with no result).
+//  - offline: --bag REC.bag, a recording holding the results and /tf (ground truth from it, or --ground-truth);
+//  - live (--live, a ROS node): subscribes to the results and takes the ground truth from --ground-truth (the
+//    bag being played); ends when every frame has a result, or when the clock reached the last frame and no
+//    result came for --idle-timeout seconds, or after --timeout seconds; then writes the outputs.
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <fstream>
+#include <limits>
+#include <map>
+#include <string>
+#include <vector>
+
+#include <ros/ros.h>
+#include <rosbag/bag.h>
+#include <rosbag/view.h>
+#include <tf2_msgs/TFMessage.h>
+
+#include <btrf_relocalization/RelocalizationResult.h>
+
+#include "btrf/error.h"
+#include "btrf/evaluation.h"
+#include "btrf/geometry/pose.h"
+#include "btrf/ros/conversions.h"
+#include "common/cli.h"
+#include "common/plot.h"
+
+namespace {
+
+using btrf::FrameEvaluation;
+using btrf_relocalization::RelocalizationResult;
+
+const char* kUsage =
+    "usage: btrf_evaluate_bag --bag REC.bag [options]            (offline: results and ground truth recorded)\n"
+    "       btrf_evaluate_bag --live --ground-truth BAG [options] (ROS node, during rosbag play)\n"
+    "  --bag BAG              recording with the results and the ground-truth /tf\n"
+    "  --ground-truth BAG     take the ground truth from this bag instead (the one written by btrf_dataset_to_bag)\n"
+    "  --result-topic TOPIC   RelocalizationResult topic (default /relocalizer/result)\n"
+    "  --gt-parent FRAME      ground-truth parent frame (default map_gt)\n"
+    "  --gt-child FRAME       ground-truth camera frame (default camera_gt)\n"
+    "  --max-leaves N         N_max of the run, recorded in the JSON (default: the relocalizer's ~max_leaves\n"
+    "                         parameter when live, else 16)\n"
+    "  --idle-timeout S       live: end S wall seconds after the last frame without a new result (default 3)\n"
+    "  --timeout S            live: end after S wall seconds in any case (default 600)\n"
+    "  --json FILE            summary as one JSON object (btrf_evaluate's keys + latency_ms_median,\n"
+    "                         latency_ms_p95, frames_dropped, frames_ground_truth)\n"
+    "  --csv FILE             per frame (dropped frames included)\n"
+    "  --plot FILE.png        trajectory top view (FILE.png) and error over time (FILE_error.png)\n";
+
+using Stamp = uint64_t;  // nanoseconds
+
+struct Inputs {
+  std::map<Stamp, Eigen::Matrix4d> ground_truth;
+  std::map<Stamp, RelocalizationResult> results;
+};
+
+struct Report {
+  std::vector<FrameEvaluation> frames;  // frames with a result, successful or not
+  std::vector<double> times_s;          // per frame, from the first ground-truth stamp
+  std::vector<double> latencies_ms;
+  btrf::EvaluationSummary summary;
+  int ground_truth_frames = 0;
+  int frames_dropped = 0;
+  int results_without_ground_truth = 0;
+  int max_leaves = 16;
+  std::vector<double> gt_x, gt_y, est_x, est_y;  // top view, every ground-truth frame / every estimate
+  std::vector<std::string> csv_rows;
+};
+
+void readGroundTruth(const rosbag::Bag& bag, const std::string& parent, const std::string& child, Inputs* in) {
+  rosbag::View view(bag, rosbag::TopicQuery(std::vector<std::string>{"/tf"}));
+  for (const rosbag::MessageInstance& m : view) {
+    tf2_msgs::TFMessage::ConstPtr tf = m.instantiate<tf2_msgs::TFMessage>();
+    if (!tf) continue;
+    for (const geometry_msgs::TransformStamped& t : tf->transforms)
+      if (t.header.frame_id == parent && t.child_frame_id == child)
+        in->ground_truth[t.header.stamp.toNSec()] = btrf::ros::transformFromMsg(t.transform).matrix();
+  }
+}
+
+void readResults(const rosbag::Bag& bag, const std::string& topic, Inputs* in) {
+  rosbag::View view(bag, rosbag::TopicQuery(std::vector<std::string>{topic}));
+  for (const rosbag::MessageInstance& m : view) {
+    RelocalizationResult::ConstPtr r = m.instantiate<RelocalizationResult>();
+    if (r) in->results[r->header.stamp.toNSec()] = *r;
+  }
+}
+
+FrameEvaluation evaluateResult(const RelocalizationResult& r, const Eigen::Matrix4d& truth, const std::string& name) {
+  FrameEvaluation e;
+  e.name = name;
+  e.success = r.success;
+  e.failure_reason = r.failure_reason;
+  e.inliers = r.inliers;
+  e.inlier_ratio = r.inlier_ratio;
+  e.timings = {r.prepare_ms, r.descriptor_ms, r.forest_ms, r.ransac_ms, r.refine_ms, r.total_ms};
+  e.translation_cm = e.rotation_deg = std::numeric_limits<double>::infinity();
+  if (r.success) {
+    const btrf::PoseError err = btrf::poseError(btrf::ros::poseFromMsg(r.pose.pose).matrix(), truth);
+    e.translation_cm = err.translation_m * 100.0;
+    e.rotation_deg = err.rotation_deg;
+  }
+  return e;
+}
+
+std::string csvRow(const std::string& name, double t, const char* status, const FrameEvaluation* e, double latency) {
+  char buf[512];
+  if (!e) {
+    std::snprintf(buf, sizeof(buf), "%s,%.6f,%s,,,,,,,\"no result\"", name.c_str(), t, status);
+    return buf;
+  }
+  std::snprintf(buf, sizeof(buf), "%s,%.6f,%s,%g,%g,%d,%g,%g,%g,\"%s\"", name.c_str(), t, status, e->translation_cm,
+                e->rotation_deg, e->inliers, e->inlier_ratio, e->timings.total_ms, latency, e->failure_reason.c_str());
+  return buf;
+}
+
+Report evaluate(const Inputs& in) {
+  Report rep;
+  rep.ground_truth_frames = int(in.ground_truth.size());
+  const Stamp t0 = in.ground_truth.empty() ? 0 : in.ground_truth.begin()->first;
+  for (const auto& [stamp, truth] : in.ground_truth) {
+    const std::string name =
+        std::to_string(stamp / 1000000000) + "." + std::to_string(1000000000 + stamp % 1000000000).substr(1);
+    const double t = double(stamp - t0) * 1e-9;
+    rep.gt_x.push_back(truth(0, 3));
+    rep.gt_y.push_back(truth(1, 3));
+    const auto it = in.results.find(stamp);
+    if (it == in.results.end()) {
+      ++rep.frames_dropped;
+      rep.csv_rows.push_back(csvRow(name, t, "dropped", nullptr, 0));
+      continue;
+    }
+    const RelocalizationResult& r = it->second;
+    rep.frames.push_back(evaluateResult(r, truth, name));
+    rep.times_s.push_back(t);
+    rep.latencies_ms.push_back(r.latency_ms);
+    if (r.success) {
+      rep.est_x.push_back(r.pose.pose.position.x);
+      rep.est_y.push_back(r.pose.pose.position.y);
+    }
+    rep.csv_rows.push_back(csvRow(name, t, r.success ? "ok" : "failed", &rep.frames.back(), r.latency_ms));
+  }
+  for (const auto& entry : in.results)
+    if (!in.ground_truth.count(entry.first)) ++rep.results_without_ground_truth;
+  rep.summary = btrf::summarize(rep.frames);
+  return rep;
+}
+
+// Nearest-rank percentile (0 for no values).
+double percentile(std::vector<double> values, double p) {
+  if (values.empty()) return 0.0;
+  std::sort(values.begin(), values.end());
+  const size_t rank = size_t(std::ceil(p / 100.0 * double(values.size())));
+  return values[std::min(values.size() - 1, rank == 0 ? 0 : rank - 1)];
+}
+
+void printTable(const Report& rep) {
+  const btrf::EvaluationSummary& s = rep.summary;
+  const btrf::StageTimings& t = s.median_timings;
+  std::printf("N_max=%d, %d frames with a result, %d ground-truth frames\n", rep.max_leaves, s.frames,
+              rep.ground_truth_frames);
+  std::printf("  within 5 cm / 5 deg     %6.1f %%\n", s.pct_5cm_5deg);
+  std::printf("  within 2 cm / 2 deg     %6.1f %%\n", s.pct_2cm_2deg);
+  std::printf("  within 10 cm / 10 deg   %6.1f %%\n", s.pct_10cm_10deg);
+  std::printf("  median translation      %6.2f cm\n", s.median_translation_cm);
+  std::printf("  median rotation         %6.2f deg\n", s.median_rotation_deg);
+  std::printf("  frames without pose     %6d\n", s.frames_without_pose);
+  std::printf("  median ms per frame     %6.1f  (prepare %.1f, descriptors %.1f, forest %.1f, ransac %.1f, "
+              "refine %.1f)\n", t.total_ms, t.prepare_ms, t.descriptor_ms, t.forest_ms, t.ransac_ms, t.refine_ms);
+  std::printf("  latency median          %6.1f ms\n", btrf::median(rep.latencies_ms));
+  std::printf("  latency 95th percentile %6.1f ms\n", percentile(rep.latencies_ms, 95));
+  std::printf("  frames dropped          %6d\n", rep.frames_dropped);
+  if (rep.results_without_ground_truth > 0)
+    std::printf("  results without ground truth at their stamp: %d (not evaluated)\n",
+                rep.results_without_ground_truth);
+}
+
+std::string jsonSummary(const Report& rep) {
+  const btrf::EvaluationSummary& s = rep.summary;
+  const btrf::StageTimings& t = s.median_timings;
+  char buf[1536];
+  auto finite = [](double v) { return std::isfinite(v) ? v : -1.0; };
+  std::snprintf(buf, sizeof(buf),
+                "{\"max_leaves\": %d, \"frames\": %d, \"pct_5cm_5deg\": %.3f, \"pct_2cm_2deg\": %.3f, "
+                "\"pct_10cm_10deg\": %.3f, \"median_translation_cm\": %.4f, \"median_rotation_deg\": %.4f, "
+                "\"frames_without_pose\": %d, \"ms_per_frame_median\": %.3f, \"ms_prepare_median\": %.3f, "
+                "\"ms_descriptor_median\": %.3f, \"ms_forest_median\": %.3f, \"ms_ransac_median\": %.3f, "
+                "\"ms_refine_median\": %.3f, \"latency_ms_median\": %.3f, \"latency_ms_p95\": %.3f, "
+                "\"frames_dropped\": %d, \"frames_ground_truth\": %d, \"results_without_ground_truth\": %d}",
+                rep.max_leaves, s.frames, s.pct_5cm_5deg, s.pct_2cm_2deg, s.pct_10cm_10deg,
+                finite(s.median_translation_cm), finite(s.median_rotation_deg), s.frames_without_pose, t.total_ms,
+                t.prepare_ms, t.descriptor_ms, t.forest_ms, t.ransac_ms, t.refine_ms, btrf::median(rep.latencies_ms),
+                percentile(rep.latencies_ms, 95), rep.frames_dropped, rep.ground_truth_frames,
+                rep.results_without_ground_truth);
+  return buf;
+}
+
+void writeText(const std::string& path, const std::string& text) {
+  const std::string partial = path + ".partial";
+  {
+    std::ofstream out(partial);
+    out << text;
+    if (!out) throw btrf::Error("cannot write " + path);
+  }
+  if (std::rename(partial.c_str(), path.c_str()) != 0) throw btrf::Error("cannot write " + path);
+}
+
+std::string csvText(const Report& rep) {
+  std::string text = "frame,time_s,status,translation_cm,rotation_deg,inliers,inlier_ratio,ms_total,latency_ms,"
+                     "failure_reason\n";
+  for (const std::string& row : rep.csv_rows) text += row + "\n";
+  return text;
+}
+
+void bounds(const std::vector<double>& a, const std::vector<double>& b, double* lo, double* hi) {
+  *lo = std::numeric_limits<double>::infinity();
+  *hi = -*lo;
+  for (const auto* v : {&a, &b})
+    for (double x : *v)
+      if (std::isfinite(x)) *lo = std::min(*lo, x), *hi = std::max(*hi, x);
+  if (!(*hi > *lo)) *lo -= 1, *hi += 1;
+  const double pad = 0.05 * (*hi - *lo);
+  *lo -= pad;
+  *hi += pad;
+}
+
+void writePlots(const std::string& path, const Report& rep) {
+  namespace plot = btrf::plot;
+  plot::Axes top{"Trajectory, top view (map x, y)", "x (m)", "y (m)"};
+  bounds(rep.gt_x, rep.est_x, &top.x_min, &top.x_max);
+  bounds(rep.gt_y, rep.est_y, &top.y_min, &top.y_max);
+  plot::writeLinePlot(path, top,
+                      {plot::Series{"ground truth", rep.gt_x, rep.gt_y, {40, 160, 40}, false},
+                       plot::Series{"estimate", rep.est_x, rep.est_y, {30, 30, 220}, true}});
+  std::vector<double> t_cm, r_deg;
+  double hi = 1.0;
+  for (const FrameEvaluation& f : rep.frames) {
+    t_cm.push_back(f.translation_cm);
+    r_deg.push_back(f.rotation_deg);
+    if (std::isfinite(f.translation_cm)) hi = std::max(hi, f.translation_cm);
+    if (std::isfinite(f.rotation_deg)) hi = std::max(hi, f.rotation_deg);
+  }
+  const double t_max = rep.times_s.empty() ? 1.0 : std::max(1e-3, rep.times_s.back());
+  plot::Axes err{"Error over time (frames without pose left out; clamped to the axis)",
+                 "time (s)", "error", 0, t_max, 0, std::min(hi * 1.1, 100.0)};
+  std::string error_path = path;
+  const size_t dot = error_path.rfind(".png");
+  error_path.insert(dot == std::string::npos ? error_path.size() : dot, "_error");
+  if (dot == std::string::npos) error_path += ".png";
+  plot::writeLinePlot(error_path, err,
+                      {plot::Series{"translation (cm)", rep.times_s, t_cm, {200, 80, 20}, true},
+                       plot::Series{"rotation (deg)", rep.times_s, r_deg, {30, 30, 220}, true}});
+}
+
+void readBagFile(const std::string& path, const std::string& result_topic, const std::string& parent,
+                 const std::string& child, bool ground_truth, bool results, Inputs* in) {
+  rosbag::Bag bag(path, rosbag::bagmode::Read);
+  if (ground_truth) readGroundTruth(bag, parent, child, in);
+  if (results) readResults(bag, result_topic, in);
+}
+
+// Live: results from the topic until every frame has one, or the clock passed the last frame and none came for
+// idle_timeout seconds, or timeout seconds passed.
+void collectLive(const std::string& topic, double idle_timeout, double timeout, Inputs* in) {
+  ::ros::NodeHandle nh;
+  ::ros::WallTime last_result = ::ros::WallTime::now();
+  const ::ros::WallTime start = last_result;
+  const Stamp last_stamp = in->ground_truth.empty() ? 0 : in->ground_truth.rbegin()->first;
+  ::ros::Subscriber sub = nh.subscribe<RelocalizationResult>(
+      topic, 100, [&](const RelocalizationResult::ConstPtr& r) {
+        in->results[r->header.stamp.toNSec()] = *r;
+        last_result = ::ros::WallTime::now();
+      });
+  ::ros::WallTime end_reached;
+  ::ros::WallRate rate(100);
+  while (::ros::ok()) {
+    ::ros::spinOnce();
+    const ::ros::WallTime now = ::ros::WallTime::now();
+    if ((now - start).toSec() > timeout) {
+      ROS_WARN("btrf_evaluate_bag: --timeout %.0f s reached", timeout);
+      break;
+    }
+    if (!in->results.empty() && in->results.rbegin()->first >= last_stamp) break;  // the last frame has a result
+    if (end_reached.isZero() && !::ros::Time::now().isZero() && ::ros::Time::now().toNSec() >= last_stamp)
+      end_reached = now;
+    if (!end_reached.isZero() && (now - std::max(end_reached, last_result)).toSec() > idle_timeout) break;
+    rate.sleep();
+  }
+  ::ros::spinOnce();
+}
+
+int run(int argc, char** argv) {
+  std::vector<std::string> args;
+  ::ros::removeROSArgs(argc, argv, args);  // roslaunch adds __name:= and __log:=
+  std::vector<char*> clean;
+  for (std::string& a : args) clean.push_back(a.data());
+  const btrf::cli::Flags flags(int(clean.size()), clean.data(),
+                               {"bag", "live", "ground-truth", "result-topic", "gt-parent", "gt-child", "max-leaves",
+                                "idle-timeout", "timeout", "json", "csv", "plot", "help"},
+                               {"live", "help"});
+  if (flags.has("help")) {
+    std::printf("%s", kUsage);
+    return 0;
+  }
+  const std::string topic = flags.str("result-topic", "/relocalizer/result");
+  const std::string parent = flags.str("gt-parent", "map_gt"), child = flags.str("gt-child", "camera_gt");
+  const bool live = flags.has("live");
+  Inputs in;
+  Report rep;
+  rep.max_leaves = flags.integer("max-leaves", 16);
+  if (live) {
+    if (flags.has("bag")) throw btrf::Error("--live takes the results from the topic, not --bag");
+    readBagFile(flags.required("ground-truth"), topic, parent, child, true, false, &in);
+    if (in.ground_truth.empty())
+      throw btrf::Error(flags.str("ground-truth") + ": no ground truth " + parent + " -> " + child);
+    ::ros::init(argc, argv, "evaluate_bag", ::ros::init_options::AnonymousName);
+    if (!flags.has("max-leaves"))
+      ::ros::param::param<int>(topic.substr(0, topic.rfind('/')) + "/max_leaves", rep.max_leaves, 16);
+    collectLive(topic, flags.number("idle-timeout", 3.0), flags.number("timeout", 600.0), &in);
+  } else {
+    const std::string bag = flags.required("bag");
+    const bool own_gt = !flags.has("ground-truth");
+    readBagFile(bag, topic, parent, child, own_gt, true, &in);
+    if (!own_gt) readBagFile(flags.str("ground-truth"), topic, parent, child, true, false, &in);
+    if (in.ground_truth.empty()) throw btrf::Error("no ground truth " + parent + " -> " + child + " in /tf");
+  }
+  const int max_leaves = rep.max_leaves;
+  rep = evaluate(in);
+  rep.max_leaves = max_leaves;
+  printTable(rep);
+  std::fflush(stdout);
+  if (flags.has("csv")) writeText(flags.str("csv"), csvText(rep));
+  if (flags.has("plot")) writePlots(flags.str("plot"), rep);
+  if (flags.has("json")) writeText(flags.str("json"), jsonSummary(rep) + "\n");
+  return 0;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  return btrf::cli::guardedMain("btrf_evaluate_bag", run, argc, argv);
+}
