@@ -18,7 +18,7 @@ endforeach()
 # ROS packages of the wrapper only (btrf_ros, relocalizer_node); the core never uses catkin_INCLUDE_DIRS or
 # catkin_LIBRARIES.
 set(BTRF_ROS_DEPENDS roscpp nodelet pluginlib message_filters image_transport tf2 tf2_ros diagnostic_updater
-    diagnostic_msgs std_msgs geometry_msgs sensor_msgs)
+    diagnostic_msgs std_msgs geometry_msgs sensor_msgs dynamic_reconfigure)
 find_package(catkin REQUIRED COMPONENTS ${BTRF_ROS_DEPENDS} message_generation)
 find_package(Eigen3 REQUIRED NO_MODULE)
 find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs)
@@ -27,6 +27,8 @@ find_package(OpenMP REQUIRED)
 add_message_files(DIRECTORY msg FILES RelocalizationResult.msg)
 add_service_files(DIRECTORY srv FILES Relocalize.srv LoadModel.srv)
 generate_messages(DEPENDENCIES std_msgs geometry_msgs)
+# cfg/Relocalizer.cfg -> btrf_relocalization/RelocalizerConfig.h (the runtime knobs of the nodelet).
+generate_dynamic_reconfigure_options(cfg/Relocalizer.cfg)
 
 catkin_package(
   INCLUDE_DIRS include
@@ -57,6 +59,7 @@ target_include_directories(btrf_ros SYSTEM PUBLIC ${catkin_INCLUDE_DIRS})
 target_link_libraries(btrf_ros PUBLIC btrf_core ${catkin_LIBRARIES})
 target_compile_options(btrf_ros PRIVATE -Wall -Wextra)
 add_dependencies(btrf_ros ${PROJECT_NAME}_generate_messages_cpp ${catkin_EXPORTED_TARGETS})
+add_dependencies(btrf_ros ${PROJECT_NAME}_gencfg)
 
 # The core stays ROS-free: fail the configure if anything makes it link a ROS library.
 get_target_property(_btrf_core_links btrf_core LINK_LIBRARIES)
@@ -128,7 +131,7 @@ if(CATKIN_ENABLE_TESTING)
 
   # -------------------------------------------------------------- ROS wrapper tests (test/ros)
   # Without a master: conversions, covariance, latest-frame hand-over, statistics.
-  add_executable(btrf_ros_unit_tests test/ros/test_ros_units.cpp)
+  add_executable(btrf_ros_unit_tests test/ros/test_ros_units.cpp test/ros/test_reconfigure_defaults.cpp)
   target_link_libraries(btrf_ros_unit_tests btrf_ros GTest::gtest_main)
   gtest_discover_tests(btrf_ros_unit_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 120)
 
@@ -151,6 +154,11 @@ if(CATKIN_ENABLE_TESTING)
   target_link_libraries(test_relocalizer_ros btrf_ros GTest::gtest)
   set_target_properties(test_relocalizer_ros PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${BTRF_TOOL_DIR})
   add_dependencies(test_relocalizer_ros btrf_ros_test_fixture relocalizer_node)
+  # slam_drift.test: a test node of its own plays a SLAM stack (odom -> camera with a growing drift).
+  add_executable(test_slam_drift test/ros/test_slam_drift.cpp)
+  target_link_libraries(test_slam_drift btrf_ros GTest::gtest)
+  set_target_properties(test_slam_drift PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${BTRF_TOOL_DIR})
+  add_dependencies(test_slam_drift btrf_ros_test_fixture relocalizer_node)
   # rosbag tools: btrf_dataset_to_bag and btrf_evaluate_bag (offline) without a master.
   add_executable(btrf_bag_tools_tests test/ros/test_bag_tools.cpp)
   target_include_directories(btrf_bag_tools_tests SYSTEM PRIVATE ${rosbag_INCLUDE_DIRS} ${tf2_msgs_INCLUDE_DIRS})
@@ -184,10 +192,10 @@ if(CATKIN_ENABLE_TESTING)
   set_target_properties(test_evaluate_bag PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${BTRF_TOOL_DIR})
   add_dependencies(test_evaluate_bag btrf_bag_test_fixture btrf_evaluate_bag btrf_ros)
 
-  foreach(_test continuous on_demand bad_input no_model odom base_frame max_rate evaluate_bag)
+  foreach(_test continuous on_demand bad_input no_model odom base_frame max_rate evaluate_bag slam_drift)
     configure_file(test/ros/${_test}.test.in ${CMAKE_CURRENT_BINARY_DIR}/test/ros/${_test}.test @ONLY)
     set(_file ${CMAKE_CURRENT_BINARY_DIR}/test/ros/${_test}.test)
-    add_rostest(${_file} DEPENDENCIES test_relocalizer_ros)
+    add_rostest(${_file} DEPENDENCIES test_relocalizer_ros test_slam_drift)
     # add_rostest names the test after the file path less the source (or else the binary) folder prefix,
     # so the name depends on where the build folder is: derive it the same way.
     set(_name ${_file})

@@ -12,6 +12,7 @@ PACKAGES=(
   catkin ros-message-generation ros-message-runtime libroscpp-dev libnodeletlib-dev libnodeletlib-tools
   pluginlib-dev libmessage-filters-dev libcv-bridge-dev libimage-transport-dev libtf2-ros-dev
   libtf2-geometry-msgs-dev libtf2-eigen-dev libdiagnostic-updater-dev
+  libdynamic-reconfigure-config-init-mutex-dev python3-dynamic-reconfigure
   ros-geometry-msgs ros-std-msgs ros-sensor-msgs ros-std-srvs librosbag-dev python3-rosbag
   # tests
   libgtest-dev googletest librostest-dev python3-rostest

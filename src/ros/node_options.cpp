@@ -214,5 +214,39 @@ void readParameters(const ::ros::NodeHandle& private_nh, NodeOptions* node, Relo
   if (unknown) *unknown = r.unknown();
 }
 
+btrf_relocalization::RelocalizerConfig toConfig(const NodeOptions& node, const RelocalizerOptions& core) {
+  btrf_relocalization::RelocalizerConfig c = btrf_relocalization::RelocalizerConfig::__getDefault__();
+  c.max_leaves = core.prediction.max_leaves;
+  c.descriptor_dc_weight = core.prediction.descriptor_dc_weight;
+  c.num_hypotheses = core.ransac.num_hypotheses;
+  c.batch_size = core.ransac.batch_size;
+  c.refine_iterations = core.ransac.refine_iterations;
+  c.inlier_threshold_m = core.kabsch.inlier_threshold_m;
+  c.rigidity_tolerance_m = core.kabsch.rigidity_tolerance_m;
+  c.min_inliers = core.min_inliers;
+  c.min_inlier_ratio = core.min_inlier_ratio;
+  c.max_rate_hz = node.max_rate_hz;
+  return c;
+}
+
+void applyConfig(const btrf_relocalization::RelocalizerConfig& c, NodeOptions* node, RelocalizerOptions* core) {
+  NodeOptions n = *node;
+  RelocalizerOptions o = *core;
+  o.prediction.max_leaves = c.max_leaves;
+  o.prediction.descriptor_dc_weight = static_cast<float>(c.descriptor_dc_weight);
+  o.ransac.num_hypotheses = c.num_hypotheses;
+  o.ransac.batch_size = c.batch_size;
+  o.ransac.refine_iterations = c.refine_iterations;
+  o.kabsch.inlier_threshold_m = c.inlier_threshold_m;
+  o.kabsch.rigidity_tolerance_m = c.rigidity_tolerance_m;
+  o.min_inliers = c.min_inliers;
+  o.min_inlier_ratio = c.min_inlier_ratio;
+  n.max_rate_hz = c.max_rate_hz;
+  n.validate();
+  o.validate();
+  *node = n;
+  *core = o;
+}
+
 }  // namespace ros
 }  // namespace btrf

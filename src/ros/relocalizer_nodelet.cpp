@@ -24,6 +24,14 @@ std::string seconds(double s) {
   return out.str();
 }
 
+bool sameKnobs(const btrf_relocalization::RelocalizerConfig& a, const btrf_relocalization::RelocalizerConfig& b) {
+  return a.max_leaves == b.max_leaves && a.descriptor_dc_weight == b.descriptor_dc_weight &&
+         a.num_hypotheses == b.num_hypotheses && a.batch_size == b.batch_size &&
+         a.refine_iterations == b.refine_iterations && a.inlier_threshold_m == b.inlier_threshold_m &&
+         a.rigidity_tolerance_m == b.rigidity_tolerance_m && a.min_inliers == b.min_inliers &&
+         a.min_inlier_ratio == b.min_inlier_ratio && a.max_rate_hz == b.max_rate_hz;
+}
+
 }  // namespace
 
 RelocalizerNodelet::~RelocalizerNodelet() {
@@ -60,6 +68,7 @@ void RelocalizerNodelet::onInit() {
   }
 
   advertise();
+  startReconfigure();
   subscribe();
   worker_ = std::thread([this] { workerLoop(); });
   ::ros::NodeHandle& nh = getMTNodeHandle();
@@ -146,8 +155,8 @@ void RelocalizerNodelet::frameCallback(const sensor_msgs::ImageConstPtr& color,
 }
 
 bool RelocalizerNodelet::rateAllows(const ::ros::Time& stamp) {
+  std::lock_guard<std::mutex> lock(rate_mutex_);  // max_rate_hz may change (dynamic_reconfigure)
   if (options_.max_rate_hz <= 0.0) return true;
-  std::lock_guard<std::mutex> lock(rate_mutex_);
   const double period = 1.0 / options_.max_rate_hz;
   // 5 % slack for stamp jitter; a stamp going backwards (bag restarted) resets the limiter.
   if (!last_accepted_stamp_.isZero() && stamp >= last_accepted_stamp_ &&
@@ -243,11 +252,18 @@ bool RelocalizerNodelet::loadModelService(btrf_relocalization::LoadModel::Reques
 }
 
 bool RelocalizerNodelet::loadModel(const std::string& path, std::string* message) {
+  std::lock_guard<std::mutex> changing(options_change_mutex_);  // not while dynamic_reconfigure swaps options
   const auto t0 = std::chrono::steady_clock::now();
   std::shared_ptr<const Relocalizer> relocalizer;
+  std::shared_ptr<const Forest> forest;
   try {
-    auto forest = std::make_shared<const Forest>(loadForest(path));
-    relocalizer = std::make_shared<const Relocalizer>(forest, core_options_);
+    forest = std::make_shared<const Forest>(loadForest(path));
+    RelocalizerOptions core;
+    {
+      std::lock_guard<std::mutex> lock(model_mutex_);
+      core = core_options_;
+    }
+    relocalizer = std::make_shared<const Relocalizer>(forest, core);
   } catch (const std::exception& e) {
     std::lock_guard<std::mutex> lock(model_mutex_);
     *message = "cannot load model '" + path + "': " + e.what() +
@@ -258,6 +274,7 @@ bool RelocalizerNodelet::loadModel(const std::string& path, std::string* message
   {
     std::lock_guard<std::mutex> lock(model_mutex_);
     relocalizer_ = relocalizer;
+    forest_ = forest;
     model_path_ = path;
     model_status_ = "model " + path + " loaded";
   }
@@ -272,6 +289,76 @@ bool RelocalizerNodelet::loadModel(const std::string& path, std::string* message
     << std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count() << " s)";
   *message = s.str();
   return true;
+}
+
+void RelocalizerNodelet::startReconfigure() {
+  btrf_relocalization::RelocalizerConfig current;
+  {
+    std::lock_guard<std::mutex> lock(rate_mutex_);
+    std::lock_guard<std::mutex> model_lock(model_mutex_);
+    current = toConfig(options_, core_options_);
+  }
+  reconfigure_server_ = std::make_unique<dynamic_reconfigure::Server<btrf_relocalization::RelocalizerConfig>>(
+      reconfigure_mutex_, getPrivateNodeHandle());
+  // The server starts from the cfg's defaults overridden by the parameter server (and clamped to the cfg's
+  // ranges): give it the values in use first, so that the first callback changes nothing.
+  reconfigure_server_->updateConfig(current);
+  reconfigure_server_->setCallback(
+      boost::bind(&RelocalizerNodelet::reconfigureCallback, this, boost::placeholders::_1, boost::placeholders::_2));
+}
+
+void RelocalizerNodelet::reconfigureCallback(btrf_relocalization::RelocalizerConfig& config, uint32_t) {
+  try {
+    std::lock_guard<std::mutex> changing(options_change_mutex_);  // not while ~load_model swaps the model
+    NodeOptions node;
+    {
+      std::lock_guard<std::mutex> lock(rate_mutex_);
+      node = options_;
+    }
+    RelocalizerOptions core;
+    std::shared_ptr<const Relocalizer> old;
+    std::shared_ptr<const Forest> forest;
+    {
+      std::lock_guard<std::mutex> lock(model_mutex_);
+      core = core_options_;
+      old = relocalizer_;
+      forest = forest_;
+    }
+    const btrf_relocalization::RelocalizerConfig before = toConfig(node, core);
+    try {
+      applyConfig(config, &node, &core);
+    } catch (const std::exception& e) {
+      NODELET_WARN("dynamic_reconfigure: rejected (%s); keeping the current values", e.what());
+      config = before;  // the server reports (and stores) what is in use
+      return;
+    }
+    if (sameKnobs(toConfig(node, core), before)) return;
+    // The model's relocalizer holds its options: a new one on the same forest (shared, not copied) is swapped
+    // in as ~load_model does; a frame being processed finishes with the old one.
+    std::shared_ptr<const Relocalizer> next;
+    if (old && forest) next = std::make_shared<const Relocalizer>(forest, core);
+    {
+      std::lock_guard<std::mutex> lock(rate_mutex_);
+      options_.max_rate_hz = node.max_rate_hz;
+    }
+    {
+      std::lock_guard<std::mutex> lock(model_mutex_);
+      core_options_ = core;
+      if (old) relocalizer_ = next;
+    }
+    {
+      std::lock_guard<std::mutex> lock(cache_mutex_);
+      last_outcome_.reset();  // a frame relocalized with the old knobs is no answer for the new ones
+    }
+    NODELET_INFO("dynamic_reconfigure: max_leaves %d, descriptor_dc_weight %g, num_hypotheses %d, batch_size %d, "
+                 "refine_iterations %d, inlier_threshold_m %g, rigidity_tolerance_m %g, min_inliers %d, "
+                 "min_inlier_ratio %g, max_rate_hz %g (from the next frame)",
+                 config.max_leaves, config.descriptor_dc_weight, config.num_hypotheses, config.batch_size,
+                 config.refine_iterations, config.inlier_threshold_m, config.rigidity_tolerance_m, config.min_inliers,
+                 config.min_inlier_ratio, config.max_rate_hz);
+  } catch (const std::exception& e) {
+    NODELET_WARN("dynamic_reconfigure: %s", e.what());
+  }
 }
 
 std::shared_ptr<const Relocalizer> RelocalizerNodelet::relocalizer() const {

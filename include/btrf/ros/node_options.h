@@ -7,6 +7,8 @@
 
 #include <ros/node_handle.h>
 
+#include <btrf_relocalization/RelocalizerConfig.h>
+
 #include "btrf/relocalizer.h"
 
 namespace btrf {
@@ -42,6 +44,12 @@ const char* modeName(Mode mode);
 // unknown, when given, receives the private parameters that are not the relocalizer's (typos), for a warning.
 void readParameters(const ::ros::NodeHandle& private_nh, NodeOptions* node, RelocalizerOptions* core,
                     std::vector<std::string>* unknown = nullptr);
+
+// dynamic_reconfigure (cfg/Relocalizer.cfg): the runtime knobs, a subset of the parameters above under the same
+// names. toConfig() fills a config from the options; applyConfig() writes the config's knobs into copies of the
+// options and validates them (throws btrf::Error naming the problem; *node and *core are then unchanged).
+btrf_relocalization::RelocalizerConfig toConfig(const NodeOptions& node, const RelocalizerOptions& core);
+void applyConfig(const btrf_relocalization::RelocalizerConfig& config, NodeOptions* node, RelocalizerOptions* core);
 
 }  // namespace ros
 }  // namespace btrf

@@ -10,7 +10,9 @@
 #include <thread>
 #include <vector>
 
+#include <boost/thread/recursive_mutex.hpp>
 #include <diagnostic_updater/diagnostic_updater.h>
+#include <dynamic_reconfigure/server.h>
 #include <geometry_msgs/PoseWithCovarianceStamped.h>
 #include <image_transport/image_transport.h>
 #include <image_transport/subscriber_filter.h>
@@ -31,6 +33,7 @@
 
 #include <btrf_relocalization/LoadModel.h>
 #include <btrf_relocalization/RelocalizationResult.h>
+#include <btrf_relocalization/RelocalizerConfig.h>
 #include <btrf_relocalization/Relocalize.h>
 
 #include "btrf/relocalizer.h"
@@ -80,6 +83,9 @@ class RelocalizerNodelet : public nodelet::Nodelet {
   void tfTimerCallback(const ::ros::TimerEvent& event);
   void watchdogCallback(const ::ros::WallTimerEvent& event);
   void diagnose(diagnostic_updater::DiagnosticStatusWrapper& status);
+  // dynamic_reconfigure: validates the new knobs and swaps them in for the next frame (or keeps the old ones).
+  void startReconfigure();
+  void reconfigureCallback(btrf_relocalization::RelocalizerConfig& config, uint32_t level);
 
   // Processing: one frame at a time (worker and service share it); publishes and caches the outcome.
   void workerLoop();
@@ -97,11 +103,13 @@ class RelocalizerNodelet : public nodelet::Nodelet {
   bool isFresh(const Slot::Entry& entry) const;
   std::string inputDiagnosis() const;
 
-  NodeOptions options_;
-  RelocalizerOptions core_options_;
+  NodeOptions options_;  // max_rate_hz changes at run time: read and written under rate_mutex_
+  RelocalizerOptions core_options_;  // changes at run time: read and written under model_mutex_
 
+  std::mutex options_change_mutex_;  // ~load_model and dynamic_reconfigure, one at a time
   mutable std::mutex model_mutex_;
   std::shared_ptr<const Relocalizer> relocalizer_;
+  std::shared_ptr<const Forest> forest_;  // relocalizer_'s, for a new relocalizer on dynamic_reconfigure
   std::string model_path_, model_status_;
   std::atomic<bool> camera_checked_{false};
 
@@ -143,6 +151,9 @@ class RelocalizerNodelet : public nodelet::Nodelet {
   std::unique_ptr<diagnostic_updater::Updater> diagnostics_;
   ::ros::Timer tf_timer_;  // ROS time: re-sent stamps advance with the (possibly simulated) clock
   ::ros::WallTimer watchdog_timer_, diagnostics_timer_;
+
+  boost::recursive_mutex reconfigure_mutex_;  // the server's own
+  std::unique_ptr<dynamic_reconfigure::Server<btrf_relocalization::RelocalizerConfig>> reconfigure_server_;
 };
 
 }  // namespace ros
