@@ -77,7 +77,7 @@ set_target_properties(relocalizer_node PROPERTIES RUNTIME_OUTPUT_DIRECTORY
 # ---------------------------------------------------------------- command-line tools (no ROS)
 set(BTRF_TOOL_DIR ${CATKIN_DEVEL_PREFIX}/${CATKIN_PACKAGE_BIN_DESTINATION})
 file(GLOB BTRF_TOOL_SOURCES CONFIGURE_DEPENDS tools/btrf_*.cpp)
-add_library(btrf_tool_common STATIC tools/common/cli.cpp tools/common/plot.cpp)
+add_library(btrf_tool_common STATIC tools/common/cli.cpp tools/common/plot.cpp tools/common/report.cpp)
 target_link_libraries(btrf_tool_common PUBLIC btrf_core)
 target_include_directories(btrf_tool_common PUBLIC tools)
 set(BTRF_TOOLS "")

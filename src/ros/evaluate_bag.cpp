@@ -28,6 +28,7 @@
 #include "btrf/ros/conversions.h"
 #include "common/cli.h"
 #include "common/plot.h"
+#include "common/report.h"
 
 namespace {
 
@@ -159,18 +160,9 @@ double percentile(std::vector<double> values, double p) {
 }
 
 void printTable(const Report& rep) {
-  const btrf::EvaluationSummary& s = rep.summary;
-  const btrf::StageTimings& t = s.median_timings;
-  std::printf("N_max=%d, %d frames with a result, %d ground-truth frames\n", rep.max_leaves, s.frames,
+  std::printf("N_max=%d, %d frames with a result, %d ground-truth frames\n", rep.max_leaves, rep.summary.frames,
               rep.ground_truth_frames);
-  std::printf("  within 5 cm / 5 deg     %6.1f %%\n", s.pct_5cm_5deg);
-  std::printf("  within 2 cm / 2 deg     %6.1f %%\n", s.pct_2cm_2deg);
-  std::printf("  within 10 cm / 10 deg   %6.1f %%\n", s.pct_10cm_10deg);
-  std::printf("  median translation      %6.2f cm\n", s.median_translation_cm);
-  std::printf("  median rotation         %6.2f deg\n", s.median_rotation_deg);
-  std::printf("  frames without pose     %6d\n", s.frames_without_pose);
-  std::printf("  median ms per frame     %6.1f  (prepare %.1f, descriptors %.1f, forest %.1f, ransac %.1f, "
-              "refine %.1f)\n", t.total_ms, t.prepare_ms, t.descriptor_ms, t.forest_ms, t.ransac_ms, t.refine_ms);
+  btrf::report::printSummaryRows(rep.summary);
   std::printf("  latency median          %6.1f ms\n", btrf::median(rep.latencies_ms));
   std::printf("  latency 95th percentile %6.1f ms\n", percentile(rep.latencies_ms, 95));
   std::printf("  frames dropped          %6d\n", rep.frames_dropped);
@@ -180,23 +172,13 @@ void printTable(const Report& rep) {
 }
 
 std::string jsonSummary(const Report& rep) {
-  const btrf::EvaluationSummary& s = rep.summary;
-  const btrf::StageTimings& t = s.median_timings;
-  char buf[1536];
-  auto finite = [](double v) { return std::isfinite(v) ? v : -1.0; };
-  std::snprintf(buf, sizeof(buf),
-                "{\"max_leaves\": %d, \"frames\": %d, \"pct_5cm_5deg\": %.3f, \"pct_2cm_2deg\": %.3f, "
-                "\"pct_10cm_10deg\": %.3f, \"median_translation_cm\": %.4f, \"median_rotation_deg\": %.4f, "
-                "\"frames_without_pose\": %d, \"ms_per_frame_median\": %.3f, \"ms_prepare_median\": %.3f, "
-                "\"ms_descriptor_median\": %.3f, \"ms_forest_median\": %.3f, \"ms_ransac_median\": %.3f, "
-                "\"ms_refine_median\": %.3f, \"latency_ms_median\": %.3f, \"latency_ms_p95\": %.3f, "
-                "\"frames_dropped\": %d, \"frames_ground_truth\": %d, \"results_without_ground_truth\": %d}",
-                rep.max_leaves, s.frames, s.pct_5cm_5deg, s.pct_2cm_2deg, s.pct_10cm_10deg,
-                finite(s.median_translation_cm), finite(s.median_rotation_deg), s.frames_without_pose, t.total_ms,
-                t.prepare_ms, t.descriptor_ms, t.forest_ms, t.ransac_ms, t.refine_ms, btrf::median(rep.latencies_ms),
-                percentile(rep.latencies_ms, 95), rep.frames_dropped, rep.ground_truth_frames,
-                rep.results_without_ground_truth);
-  return buf;
+  char extra[256];
+  std::snprintf(extra, sizeof(extra),
+                ", \"latency_ms_median\": %.3f, \"latency_ms_p95\": %.3f, \"frames_dropped\": %d, "
+                "\"frames_ground_truth\": %d, \"results_without_ground_truth\": %d}",
+                btrf::median(rep.latencies_ms), percentile(rep.latencies_ms, 95), rep.frames_dropped,
+                rep.ground_truth_frames, rep.results_without_ground_truth);
+  return "{" + btrf::report::summaryJsonFields(rep.summary, rep.max_leaves) + extra;
 }
 
 void writeText(const std::string& path, const std::string& text) {
