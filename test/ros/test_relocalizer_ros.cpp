@@ -31,6 +31,7 @@
 #include <btrf_relocalization/Relocalize.h>
 
 #include "btrf/dataset/synthetic.h"
+#include "fixture_scene.h"
 #include "btrf/geometry/pose.h"
 #include "btrf/ros/conversions.h"
 #include "btrf/ros/node_options.h"
@@ -43,20 +44,8 @@ using geometry_msgs::PoseWithCovarianceStamped;
 constexpr char kCameraFrame[] = "camera_rgb_optical_frame";
 constexpr int kTestFrames[] = {10, 11, 12, 13, 14, 15, 16, 17, 18, 19};  // the first test block, unseen in training
 
-// The scene of the fixture model (CMakeLists.txt: btrf_make_synthetic --frames 60 --width 320 --height 240
-// --block 10; the tool's focal length is 585 * width / 640).
-const btrf::SyntheticScene& scene() {
-  static const btrf::SyntheticScene s([] {
-    btrf::SyntheticSceneOptions o;
-    o.width = 320;
-    o.height = 240;
-    o.focal_px = 292.5;
-    o.frames = 60;
-    o.block = 10;
-    return o;
-  }());
-  return s;
-}
+// The scene of the fixture model (test/ros/fixture_scene.h).
+const btrf::SyntheticScene& scene() { return btrf_test::fixtureScene(); }
 
 const btrf::RgbdFrame& frame(int i) {
   static std::mutex mutex;

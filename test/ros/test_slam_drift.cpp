@@ -25,6 +25,7 @@
 #include <btrf_relocalization/RelocalizationResult.h>
 
 #include "btrf/dataset/synthetic.h"
+#include "fixture_scene.h"
 #include "btrf/geometry/pose.h"
 #include "btrf/ros/conversions.h"
 
@@ -39,20 +40,8 @@ constexpr double kRateHz = 10.0;
 constexpr double kDriftPerFrameM = 0.01;    // 1 cm per frame ...
 constexpr double kDriftPerFrameDeg = 0.3;   // ... and 0.3 deg per frame about z: 0.29 m / 8.7 deg at the end
 
-// The scene of the fixture model (CMakeLists.txt: btrf_make_synthetic --frames 60 --width 320 --height 240
-// --block 10; focal length 585 * width / 640), as in test_relocalizer_ros.cpp.
-const btrf::SyntheticScene& scene() {
-  static const btrf::SyntheticScene s([] {
-    btrf::SyntheticSceneOptions o;
-    o.width = 320;
-    o.height = 240;
-    o.focal_px = 292.5;
-    o.frames = 60;
-    o.block = 10;
-    return o;
-  }());
-  return s;
-}
+// The scene of the fixture model (test/ros/fixture_scene.h).
+const btrf::SyntheticScene& scene() { return btrf_test::fixtureScene(); }
 
 // The SLAM stack's error at frame k: odom_from_map, growing with k.
 btrf::Pose drift(int k) {
