@@ -192,7 +192,7 @@ if(CATKIN_ENABLE_TESTING)
   set_target_properties(test_evaluate_bag PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${BTRF_TOOL_DIR})
   add_dependencies(test_evaluate_bag btrf_bag_test_fixture btrf_evaluate_bag btrf_ros)
 
-  foreach(_test continuous on_demand bad_input no_model odom base_frame max_rate evaluate_bag slam_drift)
+  foreach(_test continuous on_demand bad_input no_model odom base_frame max_rate reconfigure evaluate_bag slam_drift)
     configure_file(test/ros/${_test}.test.in ${CMAKE_CURRENT_BINARY_DIR}/test/ros/${_test}.test @ONLY)
     set(_file ${CMAKE_CURRENT_BINARY_DIR}/test/ros/${_test}.test)
     add_rostest(${_file} DEPENDENCIES test_relocalizer_ros test_slam_drift)

@@ -15,6 +15,7 @@ int32 inliers                  # RANSAC inliers of the final pose
 float64 inlier_ratio           # inliers / correspondences
 int32 correspondences          # query pixels with valid depth used
 float64 mean_inlier_error_m    # mean 3-D distance of the inliers to their scene coordinates, metres
+int64 leaves_examined          # forest leaves examined, all pixels and trees (pixels x trees when N_max is 1)
 
 # Stage timings of the core, milliseconds.
 float64 prepare_ms

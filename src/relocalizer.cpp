@@ -91,8 +91,13 @@ RelocalizationResult Relocalizer::relocalize(const RgbdFrame& frame) const {
   }
   auto t0 = std::chrono::steady_clock::now();
   const std::vector<PixelSample> pixels = samplePixels(frame.depth, options_.num_pixels, options_.seed);
-  if (pixels.size() < static_cast<size_t>(std::max(options_.min_inliers, 3))) {
+  if (pixels.size() < 3) {
     r.failure_reason = "too few pixels with valid depth (" + std::to_string(pixels.size()) + ")";
+    return r;
+  }
+  if (pixels.size() < static_cast<size_t>(options_.min_inliers)) {
+    r.failure_reason = std::to_string(pixels.size()) + " pixels with valid depth cannot give min_inliers " +
+                       std::to_string(options_.min_inliers);
     return r;
   }
   std::vector<Eigen::Vector3f> camera_points(pixels.size());

@@ -71,6 +71,7 @@ RelocalizerNodelet::Outcome RelocalizerNodelet::relocalizeFrame(const Slot::Entr
   msg.inlier_ratio = r.inlier_ratio;
   msg.correspondences = r.correspondences;
   msg.mean_inlier_error_m = r.mean_inlier_error_m;
+  msg.leaves_examined = r.leaves_examined;
   msg.prepare_ms = r.timings.prepare_ms;
   msg.descriptor_ms = r.timings.descriptor_ms;
   msg.forest_ms = r.timings.forest_ms;

@@ -1,9 +1,12 @@
 #pragma once
 // The synthetic scene of the rostest fixture model. Must match the fixture command in CMakeLists.txt:
-// btrf_make_synthetic --frames 60 --width 320 --height 240 --block 10 (focal length 585 * width / 640).
+// btrf_make_synthetic --frames 60 --width 320 --height 240 --block 10 (focal length 585 * width / 640), and
+// btrf_train --trees 3.
 #include "btrf/dataset/synthetic.h"
 
 namespace btrf_test {
+
+constexpr int kFixtureTrees = 3;
 
 inline const btrf::SyntheticScene& fixtureScene() {
   static const btrf::SyntheticScene s([] {

@@ -17,6 +17,7 @@
 #include <vector>
 
 #include <diagnostic_msgs/DiagnosticArray.h>
+#include <dynamic_reconfigure/client.h>
 #include <gtest/gtest.h>
 #include <ros/ros.h>
 #include <sensor_msgs/PointCloud2.h>
@@ -27,6 +28,7 @@
 #include <boost/make_shared.hpp>
 
 #include <btrf_relocalization/LoadModel.h>
+#include <btrf_relocalization/RelocalizerConfig.h>
 #include <btrf_relocalization/RelocalizationResult.h>
 #include <btrf_relocalization/Relocalize.h>
 
@@ -242,6 +244,7 @@ using NoModel = RelocalizerTest;
 using Odom = RelocalizerTest;
 using BaseFrame = RelocalizerTest;
 using MaxRate = RelocalizerTest;
+using Reconfigure = RelocalizerTest;
 
 }  // namespace
 
@@ -499,6 +502,50 @@ TEST_F(MaxRate, FramesBeyondTheRateAreSkippedNotCountedAsDropped) {
   EXPECT_LE(processed.size(), 4u);
   for (size_t k = 1; k < processed.size(); ++k)
     EXPECT_GE((processed[k].header.stamp - processed[k - 1].header.stamp).toSec(), 0.95 * 0.5);
+}
+
+TEST_F(Reconfigure, RuntimeChangesTakeEffectOnTheNextFrame) {
+  // A C++ dynamic_reconfigure client, as rqt_reconfigure or `rosrun dynamic_reconfigure dynparam` would be.
+  dynamic_reconfigure::Client<btrf_relocalization::RelocalizerConfig> client("/relocalizer");
+  btrf_relocalization::RelocalizerConfig config;
+  ASSERT_TRUE(client.getCurrentConfiguration(config, ros::Duration(10.0))) << "no dynamic_reconfigure server";
+  EXPECT_EQ(config.max_leaves, btrf::PredictionOptions{}.max_leaves) << "the server must start from the values in use";
+  EXPECT_EQ(config.min_inliers, btrf::RelocalizerOptions{}.min_inliers);
+
+  auto relocalizeFrame = [this](int i) {
+    const ros::Time stamp = publishFrame(i);
+    const auto r = waitResult(stamp);
+    EXPECT_TRUE(r) << "no result for frame " << i;
+    return r ? *r : RelocalizationResult{};
+  };
+  const RelocalizationResult before = relocalizeFrame(10);
+  expectAccurate(before, 10);
+  const int64_t per_pixel_descent = static_cast<int64_t>(before.correspondences) * btrf_test::kFixtureTrees;
+  EXPECT_GT(before.leaves_examined, per_pixel_descent) << "N_max 16 must backtrack beyond the first leaf";
+
+  // min_inliers above any possible inlier count: the next frame fails, naming the threshold.
+  config.min_inliers = 100000;
+  ASSERT_TRUE(client.setConfiguration(config));
+  EXPECT_EQ(config.min_inliers, 100000) << "the server answers with the configuration in use";
+  const RelocalizationResult strict = relocalizeFrame(11);
+  EXPECT_FALSE(strict.success);
+  EXPECT_NE(strict.failure_reason.find("min_inliers 100000"), std::string::npos) << strict.failure_reason;
+
+  // Back to 30, and N_max 1: plain descent, exactly one leaf per pixel and tree.
+  config.min_inliers = 30;
+  config.max_leaves = 1;
+  ASSERT_TRUE(client.setConfiguration(config));
+  const RelocalizationResult descent = relocalizeFrame(12);
+  expectAccurate(descent, 12);
+  EXPECT_EQ(descent.leaves_examined, static_cast<int64_t>(descent.correspondences) * btrf_test::kFixtureTrees);
+
+  // A value outside the cfg's range is clamped by the server, never applied as is.
+  config.max_leaves = 100000;
+  ASSERT_TRUE(client.setConfiguration(config));
+  EXPECT_LE(config.max_leaves, 256);
+  const RelocalizationResult clamped = relocalizeFrame(13);
+  expectAccurate(clamped, 13);
+  EXPECT_LE(clamped.leaves_examined, static_cast<int64_t>(clamped.correspondences) * btrf_test::kFixtureTrees * 256);
 }
 
 TEST_F(OnDemand, NothingUntilTriggeredThenExactlyOneResult) {
