@@ -1,6 +1,7 @@
 #include "btrf/forest/trainer.h"
 
 #include <algorithm>
+#include <array>
 #include <chrono>
 #include <cmath>
 #include <limits>
@@ -71,7 +72,7 @@ class TreeTrainer {
     return evaluateFeature(frames_[s.frame].color, s.pixel, 1.f / s.pixel.depth, f);
   }
   Split findSplit(const NodeTask& task, bool parallel_candidates) const;
-  void scoreCandidate(const NodeTask& task, const Candidate& c, Split* best) const;
+  void scoreCandidate(const NodeTask& task, const Candidate& c, const int16_t* values, Split* best) const;
   uint32_t partition(const NodeTask& task, const Split& split);
   void makeLeaves(Tree* tree, const std::vector<NodeTask>& leaf_tasks) const;
   Eigen::Vector3f leafMode(const NodeTask& leaf, const Eigen::Vector3f& mean) const;
@@ -115,27 +116,39 @@ void TreeTrainer::drawSamples() {
       s.label = (pose.topLeftCorner<3, 3>() * pc + pose.topRightCorner<3, 1>()).cast<float>();
       out.push_back(s);
     }
+    // Morton order inside each frame: every node keeps it (stable partitions), so a node's samples of one frame
+    // probe its image in a cache-friendly sweep instead of at random.
+    std::stable_sort(out.begin(), out.end(), [](const Sample& a, const Sample& b) {
+      return mortonCode(a.pixel.u, a.pixel.v) < mortonCode(b.pixel.u, b.pixel.v);
+    });
   }
   for (auto& v : per_frame) samples_.insert(samples_.end(), v.begin(), v.end());
 }
 
-void TreeTrainer::scoreCandidate(const NodeTask& task, const Candidate& c, Split* best) const {
+void TreeTrainer::scoreCandidate(const NodeTask& task, const Candidate& c, const int16_t* values, Split* best) const {
+  // values[i - task.begin]: the candidate's feature (an integer in [-255, 255]) for sample i.
   std::vector<float> thresholds;
   thresholds.reserve(c.threshold_positions.size());
-  for (uint32_t pos : c.threshold_positions) thresholds.push_back(feature(samples_[pos], c.feature));
+  for (uint32_t pos : c.threshold_positions) thresholds.push_back(values[pos - task.begin]);
   std::sort(thresholds.begin(), thresholds.end());
   thresholds.erase(std::unique(thresholds.begin(), thresholds.end()), thresholds.end());
   // bins[k]: samples with thresholds[k-1] < f <= thresholds[k]; the last bin holds f > every threshold.
+  // bin_of[f + 255] = k: the bin of every possible feature value, looked up instead of searched.
+  std::array<uint8_t, 511> bin_of;
+  for (int f = -255, k = 0; f <= 255; ++f) {
+    while (k < static_cast<int>(thresholds.size()) && thresholds[k] < static_cast<float>(f)) ++k;
+    bin_of[f + 255] = static_cast<uint8_t>(k);
+  }
+  const bool balance = task.depth < options_.balance_depth;
   std::vector<Stats> bins(thresholds.size() + 1);
-  for (uint32_t i = task.begin; i < task.end; ++i) {
-    const float f = feature(samples_[i], c.feature);
-    const size_t k = std::lower_bound(thresholds.begin(), thresholds.end(), f) - thresholds.begin();
-    bins[k].add(samples_[i].label);
+  if (balance) {  // the balance objective needs the counts only
+    for (uint32_t i = task.begin; i < task.end; ++i) ++bins[bin_of[values[i - task.begin] + 255]].n;
+  } else {
+    for (uint32_t i = task.begin; i < task.end; ++i) bins[bin_of[values[i - task.begin] + 255]].add(samples_[i].label);
   }
   Stats total;
   for (const Stats& b : bins) total.add(b);
   Stats left;
-  const bool balance = task.depth < options_.balance_depth;
   for (size_t k = 0; k < thresholds.size(); ++k) {
     left.add(bins[k]);
     const int64_t nr = total.n - left.n;
@@ -172,9 +185,24 @@ Split TreeTrainer::findSplit(const NodeTask& task, bool parallel_candidates) con
     c.threshold_positions.resize(options_.num_thresholds);
     for (uint32_t& p : c.threshold_positions) p = position(rng);
   }
-  std::vector<Split> best(candidates.size());
+  // Every candidate's feature for every sample, computed sample by sample: the candidates' probes of one sample
+  // lie around it, and the next sample (Morton order within a frame) reuses the same cache lines. Stored
+  // candidate-major (values[k * n + i]) for the scoring passes.
+  const size_t num_candidates = candidates.size();
+  std::vector<int16_t> values(num_candidates * n);
+#pragma omp parallel for schedule(static) num_threads(threads_) if (parallel_candidates)
+  for (long i = 0; i < static_cast<long>(n); ++i) {
+    const Sample& s = samples_[task.begin + i];
+    const cv::Mat& color = frames_[s.frame].color;
+    const float inv_depth = 1.f / s.pixel.depth;
+    for (size_t k = 0; k < num_candidates; ++k)
+      values[k * n + i] = static_cast<int16_t>(evaluateFeature(color, s.pixel, inv_depth, candidates[k].feature));
+  }
+  std::vector<Split> best(num_candidates);
 #pragma omp parallel for schedule(dynamic) num_threads(threads_) if (parallel_candidates)
-  for (long k = 0; k < static_cast<long>(candidates.size()); ++k) scoreCandidate(task, candidates[k], &best[k]);
+  for (long k = 0; k < static_cast<long>(num_candidates); ++k)
+    scoreCandidate(task, candidates[k], values.data() + k * n, &best[k]);
+
   Split winner;
   for (const Split& s : best)
     if (s.valid && s.objective < winner.objective) winner = s;  // first best wins: deterministic
@@ -190,7 +218,7 @@ uint32_t TreeTrainer::partition(const NodeTask& task, const Split& split) {
 
 void TreeTrainer::makeLeaves(Tree* tree, const std::vector<NodeTask>& leaf_tasks) const {
   tree->leaves.resize(leaf_tasks.size());
-  tree->descriptors.assign(leaf_tasks.size() * kDescriptorSize, 0.f);
+  tree->resetDescriptors();
 #pragma omp parallel for schedule(dynamic, 16) num_threads(threads_)
   for (long l = 0; l < static_cast<long>(leaf_tasks.size()); ++l) {
     const NodeTask& t = leaf_tasks[l];
@@ -208,8 +236,9 @@ void TreeTrainer::makeLeaves(Tree* tree, const std::vector<NodeTask>& leaf_tasks
     leaf.position = (st.sum / std::max<int64_t>(st.n, 1)).cast<float>();
     if (options_.leaf_mode_radius_m > 0.0 && st.n > 2) leaf.position = leafMode(t, leaf.position);
     leaf.spread = static_cast<float>(std::sqrt(st.variance()));
-    float* out = tree->descriptors.data() + l * kDescriptorSize;
-    for (int k = 0; k < kDescriptorSize; ++k) out[k] = static_cast<float>(desc[k] / std::max<int64_t>(st.n, 1));
+    float mean[kDescriptorSize];
+    for (int k = 0; k < kDescriptorSize; ++k) mean[k] = static_cast<float>(desc[k] / std::max<int64_t>(st.n, 1));
+    tree->setDescriptor(static_cast<int32_t>(l), mean);
   }
 }
 
