@@ -2,6 +2,7 @@
 // one thread and with all threads, next to the accuracy of the same runs; model loading, model size, depth
 // conversion, optionally training; and a second configuration as a ratio against the first.
 #include <sys/resource.h>
+#include <time.h>
 #include <unistd.h>
 
 #include <algorithm>
@@ -62,8 +63,17 @@ Spread spread(std::vector<double> v) {
   return s;
 }
 
+// CPU time of the whole process (all threads), ms: what a stage costs whatever else runs on the machine. With
+// one thread it is the work itself, and stays comparable between runs on a loaded machine; the wall times
+// above it include the time the process waited for a core.
+double processCpuMs() {
+  timespec ts{};
+  ::clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &ts);
+  return ts.tv_sec * 1e3 + ts.tv_nsec * 1e-6;
+}
+
 struct StageSamples {
-  std::vector<double> prepare, descriptor, forest, ransac, refine, total;
+  std::vector<double> prepare, descriptor, forest, ransac, refine, total, cpu;
   void add(const StageTimings& t) {
     prepare.push_back(t.prepare_ms);
     descriptor.push_back(t.descriptor_ms);
@@ -91,7 +101,11 @@ Measurement measure(const std::string& label, const std::shared_ptr<const Forest
   std::vector<FrameEvaluation> evals;
   for (const RgbdFrame& f : frames) {
     evals.push_back(evaluateFrame(f, relocalizer.relocalize(f)));  // warm-up, and the accuracy
-    for (int r = 0; r < repetitions; ++r) m.stages.add(relocalizer.relocalize(f).timings);
+    for (int r = 0; r < repetitions; ++r) {
+      const double cpu0 = processCpuMs();
+      m.stages.add(relocalizer.relocalize(f).timings);
+      m.stages.cpu.push_back(processCpuMs() - cpu0);
+    }
   }
   m.accuracy = summarize(evals);
   return m;
@@ -111,6 +125,7 @@ void printMeasurement(const Measurement& m) {
   row("preemptive RANSAC", m.stages.ransac);
   row("refinement", m.stages.refine);
   row("end to end", m.stages.total);
+  row("end to end, CPU time", m.stages.cpu);
 }
 
 std::vector<RgbdFrame> pickFrames(const Dataset& dataset, int count) {
@@ -161,10 +176,12 @@ void timeTraining(const std::string& dir, const cli::Flags& flags, const Trainin
 
 void printRatios(const Measurement& base, const Measurement& other) {
   const double a = spread(base.stages.total).median, b = spread(other.stages.total).median;
-  std::printf("  ratio %s / %s (%d threads): end to end %.2fx, forest %.2fx; 5 cm / 5 deg %.1f vs %.1f %%\n",
-              other.label.c_str(), base.label.c_str(), base.threads, b / a,
-              spread(other.stages.forest).median / spread(base.stages.forest).median, other.accuracy.pct_5cm_5deg,
-              base.accuracy.pct_5cm_5deg);
+  std::printf(
+      "  ratio %s / %s (%d threads): end to end %.2fx (CPU time %.2fx), forest %.2fx; 5 cm / 5 deg %.1f vs %.1f %%\n",
+      other.label.c_str(), base.label.c_str(), base.threads, b / a,
+      spread(other.stages.cpu).median / spread(base.stages.cpu).median,
+      spread(other.stages.forest).median / spread(base.stages.forest).median, other.accuracy.pct_5cm_5deg,
+      base.accuracy.pct_5cm_5deg);
 }
 
 int run(int argc, char** argv) {

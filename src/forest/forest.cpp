@@ -3,9 +3,12 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
-#include <queue>
+#include <utility>
 
 #include <omp.h>
+#ifdef __SSE2__
+#include <emmintrin.h>
+#endif
 
 #include "btrf/error.h"
 
@@ -16,22 +19,6 @@ double msSince(std::chrono::steady_clock::time_point t0) {
   return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
 }
 
-// Squared L2 distance; the first (DC, mean intensity) value of each channel is weighted by dc_weight.
-float squaredDistance(const float* a, const float* b, float dc_weight) {
-  float s = 0.f;
-  for (int c = 0; c < 3; ++c) {
-    const float* x = a + c * kWhtPerChannel;
-    const float* y = b + c * kWhtPerChannel;
-    const float dc = x[0] - y[0];
-    s += dc_weight * dc * dc;
-    for (int i = 1; i < kWhtPerChannel; ++i) {
-      const float d = x[i] - y[i];
-      s += d * d;
-    }
-  }
-  return s;
-}
-
 struct Branch {
   float margin;  // |f(p) - threshold| at the node where the branch was left unexplored
   int32_t node;
@@ -39,6 +26,58 @@ struct Branch {
 };
 
 }  // namespace
+
+void quantizeQuery(const float* values, QueryDescriptor* out) {
+  for (int k = 0; k < kDescriptorSize; ++k) {
+    // WHT values lie in [-1, 1], so |q| <= 800; the clamp (a value of +-5) keeps every difference with a leaf
+    // within int16 and the sum of 64 squared differences within int32 whatever the input.
+    const float x = std::clamp(values[k] * descriptorScale(k), -4000.f, 4000.f);
+    out->v[k] = static_cast<int16_t>(std::lrint(x));
+  }
+  for (int k = kDescriptorSize; k < kLeafDescriptorStride; ++k) out->v[k] = 0;
+}
+
+void Tree::setDescriptor(int32_t leaf, const float* values) {
+  int8_t* out = descriptors.data() + size_t(leaf) * kLeafDescriptorStride;
+  for (int k = 0; k < kDescriptorSize; ++k)
+    out[k] = static_cast<int8_t>(std::lrint(std::clamp(values[k] * descriptorScale(k), -127.f, 127.f)));
+  for (int k = kDescriptorSize; k < kLeafDescriptorStride; ++k) out[k] = 0;
+}
+
+DescriptorDistance descriptorDistance(const QueryDescriptor& q, const int8_t* leaf) {
+  int32_t all = 0;
+#ifdef __SSE2__
+  // 64 int8 leaf values widened to int16, differences squared and summed pairwise (pmaddwd): 4 x 16 values.
+  __m128i acc = _mm_setzero_si128();
+  for (int k = 0; k < kLeafDescriptorStride; k += 16) {
+    const __m128i l8 = _mm_load_si128(reinterpret_cast<const __m128i*>(leaf + k));
+    const __m128i sign = _mm_cmpgt_epi8(_mm_setzero_si128(), l8);
+    const __m128i lo = _mm_unpacklo_epi8(l8, sign);
+    const __m128i hi = _mm_unpackhi_epi8(l8, sign);
+    const __m128i d_lo = _mm_sub_epi16(_mm_load_si128(reinterpret_cast<const __m128i*>(q.v + k)), lo);
+    const __m128i d_hi = _mm_sub_epi16(_mm_load_si128(reinterpret_cast<const __m128i*>(q.v + k + 8)), hi);
+    acc = _mm_add_epi32(acc, _mm_madd_epi16(d_lo, d_lo));
+    acc = _mm_add_epi32(acc, _mm_madd_epi16(d_hi, d_hi));
+  }
+  acc = _mm_add_epi32(acc, _mm_shuffle_epi32(acc, _MM_SHUFFLE(1, 0, 3, 2)));
+  acc = _mm_add_epi32(acc, _mm_shuffle_epi32(acc, _MM_SHUFFLE(2, 3, 0, 1)));
+  all = _mm_cvtsi128_si32(acc);
+#else
+  for (int k = 0; k < kLeafDescriptorStride; ++k) {
+    const int32_t d = int32_t(q.v[k]) - int32_t(leaf[k]);
+    all += d * d;
+  }
+#endif
+  int32_t dc = 0;
+  for (int c = 0; c < 3; ++c) {
+    const int32_t d = int32_t(q.v[c * kWhtPerChannel]) - int32_t(leaf[c * kWhtPerChannel]);
+    dc += d * d;
+  }
+  DescriptorDistance r;
+  r.dc2 = static_cast<float>(dc) / (kDcScale * kDcScale);
+  r.ac2 = static_cast<float>(all - dc) / (kAcScale * kAcScale);
+  return r;
+}
 
 void PredictionOptions::validate() const {
   if (max_leaves < 1) throw Error("max_leaves must be at least 1");
@@ -63,42 +102,78 @@ int Tree::maxDepth() const {
   return deepest;
 }
 
+namespace {
+
+// The unexplored branches that backtracking may still visit, ascending by (margin, node): a bounded sorted array.
+// Only the `capacity` smallest can ever be popped (capacity = leaves still to examine), so larger ones are
+// dropped on insertion; the pops are exactly those of a priority queue holding every branch (Algorithm 1).
+class BranchQueue {
+ public:
+  void reset(int capacity) {
+    items_.resize(static_cast<size_t>(std::max(capacity, 0)) + 1);
+    head_ = size_ = 0;
+    capacity_ = capacity;
+  }
+  bool empty() const { return head_ == size_; }
+  const Branch& front() const { return items_[head_]; }
+  Branch pop() {
+    --capacity_;
+    return items_[head_++];
+  }
+  void push(const Branch& b) {
+    if (capacity_ <= 0) return;
+    const int limit = head_ + capacity_;  // entries at or beyond this index can never be popped
+    if (size_ >= limit && !(items_[limit - 1] > b)) return;
+    int at = std::min(size_, limit - 1);  // the slot the last entry moves to (dropping it when full)
+    while (at > head_ && items_[at - 1] > b) {
+      items_[at] = items_[at - 1];
+      --at;
+    }
+    items_[at] = b;
+    size_ = std::min(size_ + 1, limit);
+  }
+
+ private:
+  std::vector<Branch> items_;
+  int head_ = 0;
+  int size_ = 0;
+  int capacity_ = 0;
+};
+
+}  // namespace
+
 int Forest::predictTree(const Tree& tree, const cv::Mat& color, const Query& q, const PredictionOptions& options,
                         TreePrediction* out) const {
   const PixelSample& p = q.pixel;
   const float inv_depth = q.inv_depth;
-  const float* query = q.descriptor;
+  const QueryDescriptor* query = q.descriptor;
   const int max_leaves = options.max_leaves;
-  // Min-heap of unexplored branches. A small reused buffer: at most depth * max_leaves entries.
-  thread_local std::vector<Branch> heap;
-  heap.clear();
-  const auto cmp = std::greater<Branch>();
+  thread_local BranchQueue queue;
+  queue.reset(max_leaves - 1);
+  const TreeNode* nodes = tree.nodes.data();
   float best = std::numeric_limits<float>::infinity();
   int examined = 0;
   int32_t start = 0;
   while (true) {
     int32_t n = start;
-    while (!tree.nodes[n].isLeaf()) {  // TraverseTree: greedy descent, queueing the other child
-      const TreeNode& node = tree.nodes[n];
+    while (!nodes[n].isLeaf()) {  // TraverseTree: greedy descent, queueing the other child
+      const TreeNode& node = nodes[n];
       const float f = evaluateFeature(color, p, inv_depth, node.feature);
       const bool right = f > node.threshold;
-      if (max_leaves > 1) {
-        heap.push_back({std::fabs(f - node.threshold), node.child + (right ? 0 : 1)});
-        std::push_heap(heap.begin(), heap.end(), cmp);
-      }
+      const float margin = std::fabs(f - node.threshold);
+      if (margin <= options.max_margin) queue.push({margin, node.child + (right ? 0 : 1)});
       n = node.child + (right ? 1 : 0);
     }
-    const int32_t leaf = tree.nodes[n].leafIndex();
+    const int32_t leaf = nodes[n].leafIndex();
     ++examined;
-    const float d = query ? squaredDistance(tree.descriptor(leaf), query, options.descriptor_dc_weight) : 0.f;
+    const float d =
+        query ? descriptorDistance(*query, tree.descriptor(leaf)).combined(options.descriptor_dc_weight) : 0.f;
     if (examined == 1 || d < best) {
       best = d;
       out->leaf = leaf;
     }
-    if (examined >= max_leaves || heap.empty() || heap.front().margin > options.max_margin) break;
-    std::pop_heap(heap.begin(), heap.end(), cmp);
-    start = heap.back().node;
-    heap.pop_back();
+    if (examined >= max_leaves || queue.empty()) break;
+    start = queue.pop().node;
   }
   out->point = tree.leaves[out->leaf].position;
   out->distance = std::sqrt(best);
@@ -120,24 +195,37 @@ void Forest::predict(const cv::Mat& color, const std::vector<PixelSample>& pixel
   out->assign(n * t_count, TreePrediction{});
 
   auto t0 = std::chrono::steady_clock::now();
-  std::vector<float> descriptors;
+  std::vector<QueryDescriptor> descriptors;
   if (options.max_leaves > 1) {
-    descriptors.resize(n * kDescriptorSize);
+    descriptors.resize(n);
 #pragma omp parallel for schedule(static) num_threads(threads)
-    for (long i = 0; i < static_cast<long>(n); ++i)
-      computeWhtDescriptor(color, pixels[i], options_.wht, descriptors.data() + i * kDescriptorSize);
+    for (long i = 0; i < static_cast<long>(n); ++i) {
+      float values[kDescriptorSize];
+      computeWhtDescriptor(color, pixels[i], options_.wht, values);
+      quantizeQuery(values, &descriptors[i]);
+    }
   }
   const double descriptor_ms = msSince(t0);
 
   t0 = std::chrono::steady_clock::now();
+  // Pixels visited in Morton (Z-curve) order of (u, v): neighbours in the visit order probe neighbouring image
+  // locations with the same node features, so the probes hit the cache far more often than in random order.
+  std::vector<std::pair<uint32_t, uint32_t>> keyed(n);
+  for (size_t i = 0; i < n; ++i) keyed[i] = {mortonCode(pixels[i].u, pixels[i].v), static_cast<uint32_t>(i)};
+  std::sort(keyed.begin(), keyed.end());
   int64_t examined = 0;
-#pragma omp parallel for schedule(dynamic, 64) num_threads(threads) reduction(+ : examined)
-  for (long i = 0; i < static_cast<long>(n); ++i) {
-    const PixelSample& p = pixels[i];
-    const float inv_depth = options.offset_scale / p.depth;
-    const float* query = descriptors.empty() ? nullptr : descriptors.data() + i * kDescriptorSize;
-    for (size_t t = 0; t < t_count; ++t)
-      examined += predictTree(trees_[t], color, {p, inv_depth, query}, options, &(*out)[i * t_count + t]);
+  // Tree-major: every pixel goes through one tree before the next tree, so that one tree's nodes and leaves
+  // stay in cache instead of the whole forest's.
+#pragma omp parallel num_threads(threads) reduction(+ : examined)
+  for (size_t t = 0; t < t_count; ++t) {
+#pragma omp for schedule(dynamic, 64) nowait
+    for (long k = 0; k < static_cast<long>(n); ++k) {
+      const size_t i = keyed[k].second;
+      const PixelSample& p = pixels[i];
+      const QueryDescriptor* query = descriptors.empty() ? nullptr : &descriptors[i];
+      examined +=
+          predictTree(trees_[t], color, {p, options.offset_scale / p.depth, query}, options, &(*out)[i * t_count + t]);
+    }
   }
   if (stats) {
     stats->descriptor_ms = descriptor_ms;

@@ -49,6 +49,11 @@ class Reader {
     if (n > size_ - pos_) fail(std::string("truncated: ") + what + " needs more bytes than the file has");
   }
   size_t left() const { return size_ - pos_; }
+  void getBytes(void* out, size_t n) {
+    need(n, "byte array");
+    std::memcpy(out, data_ + pos_, n);
+    pos_ += n;
+  }
   // Bulk read of n finite floats (little-endian, as written).
   void getFiniteFloats(float* out, size_t n) {
     need(n * sizeof(float), "float array");
@@ -125,16 +130,20 @@ void writeTree(Writer& w, const Tree& t) {
     w.put<float>(l.spread);
     w.put<uint32_t>(l.count);
   }
-  for (float d : t.descriptors) w.put<float>(d);
+  for (size_t l = 0; l < t.leaves.size(); ++l) {  // version 2: 60 quantized values per leaf
+    const int8_t* d = t.descriptor(static_cast<int32_t>(l));
+    for (int k = 0; k < kDescriptorSize; ++k) w.put<int8_t>(d[k]);
+  }
 }
 
-Tree readTree(Reader& r) {
+Tree readTree(Reader& r, uint32_t version) {
   const uint64_t num_nodes = r.get<uint32_t>();
   const uint64_t num_leaves = r.get<uint32_t>();
   if (num_nodes == 0) r.fail("tree without nodes");
   // Checked before allocation: the counts must fit in what is left of the file.
+  const size_t descriptor_bytes = version == 1 ? 4 * kDescriptorSize : kDescriptorSize;
   const long double need = static_cast<long double>(num_nodes) * kNodeBytes +
-                           static_cast<long double>(num_leaves) * (kLeafBytes + 4 * kDescriptorSize);
+                           static_cast<long double>(num_leaves) * (kLeafBytes + descriptor_bytes);
   if (need > static_cast<long double>(r.left())) r.fail("node and leaf counts exceed the file size");
   Tree t;
   t.nodes.resize(num_nodes);
@@ -162,8 +171,16 @@ Tree readTree(Reader& r) {
     l.spread = r.getFinite();
     l.count = r.get<uint32_t>();
   }
-  t.descriptors.resize(num_leaves * kDescriptorSize);
-  r.getFiniteFloats(t.descriptors.data(), t.descriptors.size());
+  t.resetDescriptors();
+  if (version == 1) {  // float descriptors: quantized as version 2 stores them
+    std::vector<float> values(num_leaves * kDescriptorSize);
+    r.getFiniteFloats(values.data(), values.size());
+    for (uint64_t l = 0; l < num_leaves; ++l)
+      t.setDescriptor(static_cast<int32_t>(l), values.data() + l * kDescriptorSize);
+  } else {
+    for (uint64_t l = 0; l < num_leaves; ++l)
+      r.getBytes(t.descriptors.data() + l * kLeafDescriptorStride, kDescriptorSize);
+  }
   for (uint8_t seen : leaf_seen)
     if (!seen) r.fail("leaf not referenced by any node");
   return t;
@@ -229,7 +246,7 @@ Forest deserializeForest(const std::vector<uint8_t>& bytes, const std::string& s
   const uint32_t num_trees = r.get<uint32_t>();
   if (num_trees == 0 || num_trees > kMaxTrees) r.fail("tree count out of range");
   std::vector<Tree> trees;
-  for (uint32_t t = 0; t < num_trees; ++t) trees.push_back(readTree(r));
+  for (uint32_t t = 0; t < num_trees; ++t) trees.push_back(readTree(r, version));
   if (r.left() != 0) r.fail("trailing bytes after the last tree");
   return Forest(std::move(trees), options, camera);
 }

@@ -116,11 +116,6 @@ void TreeTrainer::drawSamples() {
       s.label = (pose.topLeftCorner<3, 3>() * pc + pose.topRightCorner<3, 1>()).cast<float>();
       out.push_back(s);
     }
-    // Morton order inside each frame: every node keeps it (stable partitions), so a node's samples of one frame
-    // probe its image in a cache-friendly sweep instead of at random.
-    std::stable_sort(out.begin(), out.end(), [](const Sample& a, const Sample& b) {
-      return mortonCode(a.pixel.u, a.pixel.v) < mortonCode(b.pixel.u, b.pixel.v);
-    });
   }
   for (auto& v : per_frame) samples_.insert(samples_.end(), v.begin(), v.end());
 }
@@ -186,7 +181,7 @@ Split TreeTrainer::findSplit(const NodeTask& task, bool parallel_candidates) con
     for (uint32_t& p : c.threshold_positions) p = position(rng);
   }
   // Every candidate's feature for every sample, computed sample by sample: the candidates' probes of one sample
-  // lie around it, and the next sample (Morton order within a frame) reuses the same cache lines. Stored
+  // lie around it and hit the same cache lines, instead of one pass over every image per candidate. Stored
   // candidate-major (values[k * n + i]) for the scoring passes.
   const size_t num_candidates = candidates.size();
   std::vector<int16_t> values(num_candidates * n);

@@ -1,6 +1,7 @@
 #include "btrf/ransac/kabsch_estimator.h"
 
 #include <cmath>
+#include <limits>
 
 #include "btrf/error.h"
 #include "btrf/ransac/kabsch.h"
@@ -56,18 +57,93 @@ float KabschEstimator::residual2(const Model& model, size_t i, int* which) const
   return best;
 }
 
+void KabschEstimator::makeBatch(const size_t* data, size_t count, Batch* b) const {
+  b->data.assign(data, data + count);
+  b->camera.resize(3 * count);
+  b->world.resize(3 * count * per_pixel_);
+  for (size_t j = 0; j < count; ++j) {
+    const Eigen::Vector3f& c = camera_[data[j]];
+    for (int a = 0; a < 3; ++a) b->camera[a * count + j] = c[a];
+    const Eigen::Vector3f* w = world_.data() + data[j] * per_pixel_;
+    for (int k = 0; k < per_pixel_; ++k)
+      for (int a = 0; a < 3; ++a) b->world[(k * 3 + a) * count + j] = w[k][a];
+  }
+}
+
+namespace {
+
+// The hot loop of preemptive RANSAC: nearest prediction of each transformed camera point, for a batch.
+// Compiled for AVX2 as well as the baseline; the loader picks what the CPU has.
+__attribute__((target_clones("avx2", "default"))) void nearestSquaredDistances(const float* rt, const float* camera,
+                                                                               const float* world, size_t n,
+                                                                               int per_pixel, float* best, float* px,
+                                                                               float* py, float* pz) {
+  for (size_t j = 0; j < n; ++j) {
+    const float x = camera[j], y = camera[n + j], z = camera[2 * n + j];
+    px[j] = rt[0] * x + rt[1] * y + rt[2] * z + rt[3];
+    py[j] = rt[4] * x + rt[5] * y + rt[6] * z + rt[7];
+    pz[j] = rt[8] * x + rt[9] * y + rt[10] * z + rt[11];
+    best[j] = std::numeric_limits<float>::infinity();
+  }
+  for (int k = 0; k < per_pixel; ++k) {
+    const float* wx = world + (k * 3) * n;
+    const float* wy = wx + n;
+    const float* wz = wy + n;
+    for (size_t j = 0; j < n; ++j) {
+      const float dx = px[j] - wx[j], dy = py[j] - wy[j], dz = pz[j] - wz[j];
+      const float d = dx * dx + dy * dy + dz * dz;
+      best[j] = d < best[j] ? d : best[j];
+    }
+  }
+}
+
+}  // namespace
+
+void KabschEstimator::batchInliers(const Model& model, const Batch& b, std::vector<size_t>* inliers) const {
+  const size_t n = b.data.size();
+  thread_local std::vector<float> buffer;
+  buffer.resize(4 * n);
+  float rt[12];
+  for (int r = 0; r < 3; ++r) {
+    for (int c = 0; c < 3; ++c) rt[r * 4 + c] = static_cast<float>(model.linear()(r, c));
+    rt[r * 4 + 3] = static_cast<float>(model.translation()(r));
+  }
+  float* best = buffer.data();
+  nearestSquaredDistances(rt, b.camera.data(), b.world.data(), n, per_pixel_, best, best + n, best + 2 * n,
+                          best + 3 * n);
+  for (size_t j = 0; j < n; ++j)
+    if (best[j] < threshold2_) inliers->push_back(b.data[j]);
+}
+
 bool KabschEstimator::refit(const std::vector<size_t>& inliers, Model* model) const {
   if (inliers.size() < 3) return false;
-  Eigen::Matrix3Xd c(3, inliers.size()), w(3, inliers.size());
+  const Eigen::Matrix3f r = model->linear().cast<float>();
+  const Eigen::Vector3f t = model->translation().cast<float>();
+  // Moments about the first inlier's points (small second moments, so no cancellation in the centring).
+  const Eigen::Vector3f oc = camera_[inliers.front()];
+  Eigen::Vector3f ow = Eigen::Vector3f::Zero();
+  KabschMoments m;
   for (size_t k = 0; k < inliers.size(); ++k) {
+    const size_t i = inliers[k];
+    const Eigen::Vector3f p = r * camera_[i] + t;
+    const Eigen::Vector3f* w = world_.data() + i * per_pixel_;
     int which = 0;
-    residual2(*model, inliers[k], &which);
-    c.col(k) = camera_[inliers[k]].cast<double>();
-    w.col(k) = world_[inliers[k] * per_pixel_ + which].cast<double>();
+    float best = (p - w[0]).squaredNorm();
+    for (int c = 1; c < per_pixel_; ++c) {
+      const float d = (p - w[c]).squaredNorm();
+      if (d < best) {
+        best = d;
+        which = c;
+      }
+    }
+    if (k == 0) ow = w[which];
+    m.add((camera_[i] - oc).cast<double>(), (w[which] - ow).cast<double>());
   }
-  Pose refined;
-  if (solveKabsch(c, w, &refined) != 1) return false;
-  *model = refined;
+  Pose centred;
+  if (solveKabsch(m, &centred) != 1) return false;
+  model->setIdentity();
+  model->linear() = centred.linear();
+  model->translation() = centred.translation() + ow.cast<double>() - centred.linear() * oc.cast<double>();
   return true;
 }
 

@@ -70,7 +70,8 @@ TEST(EndToEnd, SyntheticSceneIsRelocalized) {
   const Outcome o = trainAndEvaluate(train, test, t);
   report("synthetic, N_max=16", o.backtracking);
   report("synthetic, N_max=1", o.descent);
-  // Measured 56.7 % (N_max = 16; 65.0 % within 10 cm / 10 deg) and 55.0 % (N_max = 1), median 3.7 cm: the
+  // Measured 55.0 % (N_max = 16; 61.7 % within 10 cm / 10 deg; 56.7 % before the leaf descriptors were quantized to
+  // 8 bits) and 55.0 % (N_max = 1), median 4.1 cm: the
   // scene's plain wall, door and ceiling and its repeated tiles and posters are hard on purpose. A forest that
   // learnt nothing scores 0.
   EXPECT_GE(o.backtracking.pct_5cm_5deg, 45.0);
@@ -97,7 +98,8 @@ TEST(EndToEnd, RedkitchenSubsetBeatsTheFloor) {
   const Outcome o = trainAndEvaluate(train, test, t);
   report("redkitchen subset, N_max=16", o.backtracking);
   report("redkitchen subset, N_max=1", o.descent);
-  // Measured 93.5 % (N_max = 16) and 90.3 % (N_max = 1), median 1.8 cm, on 63 training and 31 test frames.
+  // Measured 90.3 % (N_max = 16; 93.5 % with float leaf descriptors: one frame) and 90.3 % (N_max = 1), median
+  // 1.8 cm, on 63 training and 31 test frames.
   EXPECT_GE(o.backtracking.pct_5cm_5deg, 80.0);
   EXPECT_LT(o.backtracking.median_translation_cm, 3.0);
 }

@@ -47,8 +47,14 @@ Tree fullTree(int depth, uint64_t seed) {
       t.leaves.push_back(l);
     }
   }
-  t.descriptors.resize(t.leaves.size() * kDescriptorSize);
-  for (float& d : t.descriptors) d = desc(rng);
+  // Random descriptors inside the quantizer's range (DC in [0, 1], AC in [-0.15, 0.15]).
+  std::uniform_real_distribution<float> ac(-0.15f, 0.15f);
+  t.resetDescriptors();
+  for (size_t l = 0; l < t.leaves.size(); ++l) {
+    Descriptor d;
+    for (int k = 0; k < kDescriptorSize; ++k) d[k] = isDcIndex(k) ? desc(rng) : ac(rng);
+    t.setDescriptor(static_cast<int32_t>(l), d.data());
+  }
   return t;
 }
 
@@ -59,7 +65,9 @@ int predictOne(const Forest& forest, const Tree& tree, const cv::Mat& img, Pixel
   o.max_leaves = n;
   o.descriptor_dc_weight = dc_weight;
   o.max_margin = max_margin;
-  return forest.predictTree(tree, img, {p, 1.f / p.depth, q}, o, out);
+  QueryDescriptor qd;
+  quantizeQuery(q, &qd);
+  return forest.predictTree(tree, img, {p, 1.f / p.depth, &qd}, o, out);
 }
 
 }  // namespace
@@ -82,14 +90,17 @@ TEST_P(Backtracking, AllLeavesEqualsBruteForce) {
   const Forest forest({tree}, TrainingOptions{}, CameraModel{});
   cv::Mat img(10, 10, CV_8UC3, cv::Scalar(9, 9, 9));
   std::mt19937_64 rng(GetParam() + 100);
-  std::uniform_real_distribution<float> u(0.f, 1.f);
+  std::uniform_real_distribution<float> u(0.f, 1.f), ac(-0.2f, 0.2f);
   Descriptor q;
-  for (float& v : q) v = u(rng);
+  for (int k = 0; k < kDescriptorSize; ++k) q[k] = isDcIndex(k) ? u(rng) : ac(rng);
+  QueryDescriptor qd;
+  quantizeQuery(q.data(), &qd);
   int best = -1;
-  float best_d = 1e30f;
-  for (size_t l = 0; l < tree.leaves.size(); ++l) {
-    float d = 0.f;
-    for (int k = 0; k < kDescriptorSize; ++k) d += std::pow(tree.descriptor(l)[k] - q[k], 2.f);
+  double best_d = 1e30;
+  for (size_t l = 0; l < tree.leaves.size(); ++l) {  // in double, from the stored (quantized) values
+    double d = 0.0;
+    for (int k = 0; k < kDescriptorSize; ++k)
+      d += std::pow(double(tree.descriptorValue(l, k)) - qd.v[k] / double(descriptorScale(k)), 2.0);
     if (d < best_d) best_d = d, best = static_cast<int>(l);
   }
   TreePrediction p;
@@ -156,9 +167,12 @@ TEST(Backtracking, SecondLeafIsTheSmallestMarginBranch) {
   t.nodes[0].threshold = 0.9f;
   t.nodes[1].threshold = -0.1f;
   t.nodes[2].threshold = 0.5f;
-  std::fill(t.descriptors.begin(), t.descriptors.end(), 1.f);
-  std::fill(t.descriptors.begin(), t.descriptors.begin() + kDescriptorSize, 0.f);  // leaf 0 is nearest
-  std::fill(t.descriptors.begin() + 2 * kDescriptorSize, t.descriptors.begin() + 3 * kDescriptorSize, 0.f);
+  Descriptor far, near;
+  far.fill(0.1f);
+  near.fill(0.f);
+  for (int32_t l = 0; l < 4; ++l) t.setDescriptor(l, far.data());
+  t.setDescriptor(0, near.data());  // leaf 0 is nearest
+  t.setDescriptor(2, near.data());
   const Forest forest({t}, TrainingOptions{}, CameraModel{});
   cv::Mat img(4, 4, CV_8UC3, cv::Scalar(0, 0, 0));
   Descriptor q;
@@ -191,4 +205,41 @@ TEST(TrainingOptions, ValidateNamesTheBadField) {
   } catch (const std::exception& e) {
     EXPECT_NE(std::string(e.what()).find("num_trees"), std::string::npos);
   }
+}
+
+TEST(LeafDescriptors, QuantizedDistanceMatchesTheFloatDistance) {
+  // The integer distance of quantizeQuery() and Tree::setDescriptor() equals the float distance of the stored
+  // values, and differs from the unquantized distance by no more than the rounding allows.
+  std::mt19937_64 rng(7);
+  std::uniform_real_distribution<float> dc(0.f, 1.f), ac(-0.15f, 0.15f);
+  Tree t;
+  t.leaves.resize(1);
+  t.resetDescriptors();
+  for (int trial = 0; trial < 200; ++trial) {
+    Descriptor leaf, query;
+    for (int k = 0; k < kDescriptorSize; ++k) {
+      leaf[k] = isDcIndex(k) ? dc(rng) : ac(rng);
+      query[k] = isDcIndex(k) ? dc(rng) : ac(rng) * 3.f;  // queries are single pixels: larger AC values
+    }
+    t.setDescriptor(0, leaf.data());
+    QueryDescriptor q;
+    quantizeQuery(query.data(), &q);
+    const DescriptorDistance d = descriptorDistance(q, t.descriptor(0));
+    double exact_dc = 0, exact_ac = 0, stored_ac = 0;
+    for (int k = 0; k < kDescriptorSize; ++k) {
+      const double e = std::pow(double(leaf[k]) - query[k], 2.0);
+      (isDcIndex(k) ? exact_dc : exact_ac) += e;
+      if (!isDcIndex(k)) stored_ac += std::pow(double(t.descriptorValue(0, k)) - q.v[k] / double(kAcScale), 2.0);
+    }
+    EXPECT_NEAR(d.ac2, stored_ac, 1e-6 * std::max(1.0, stored_ac));
+    EXPECT_NEAR(d.dc2, exact_dc, 3 * 0.5 / kDcScale * 2.0 + 1e-4);
+    EXPECT_NEAR(std::sqrt(d.ac2), std::sqrt(exact_ac), std::sqrt(57.0) * 0.5 / kAcScale * 2.0);
+  }
+  // Saturation: a leaf value beyond +-127 / kAcScale is stored as +-127.
+  Descriptor big;
+  big.fill(1.f);
+  t.setDescriptor(0, big.data());
+  EXPECT_EQ(t.descriptor(0)[1], 127);
+  EXPECT_EQ(t.descriptor(0)[0], 127);  // DC 1.0 * 127
+  EXPECT_EQ(t.descriptor(0)[kDescriptorSize], 0) << "the padding stays zero";
 }

@@ -1,8 +1,10 @@
 // Model file: round trip, same seed same bytes, and rejection of bad files.
 #include <unistd.h>
+#include <algorithm>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <limits>
 #include <random>
 
 #include <gtest/gtest.h>
@@ -162,4 +164,53 @@ TEST(ModelFile, RejectsAbsurdCameraSize) {
   std::memcpy(bytes.data() + width_at, &huge, 4);
   reseal(&bytes);
   expectRejected(bytes, "invalid camera model");
+}
+
+TEST(ModelFile, VersionOneFloatDescriptorsAreQuantizedOnLoad) {
+  // A one-tree forest with known float descriptors, written in the version 1 layout (the version 2 bytes with
+  // the int8 descriptor block, the payload's tail, replaced by floats), loads as version 2 stores it.
+  TrainingOptions o = smallOptions(1);
+  o.num_trees = 1;
+  Forest trained = trainForest(planeFrames(4), o);
+  Tree tree = trained.trees().front();
+  const size_t leaves = tree.leaves.size();
+  std::vector<float> values(leaves * kDescriptorSize);
+  std::mt19937_64 rng(3);
+  std::uniform_real_distribution<float> dc(0.f, 1.f), ac(-0.2f, 0.2f);
+  for (size_t l = 0; l < leaves; ++l)
+    for (int k = 0; k < kDescriptorSize; ++k) values[l * kDescriptorSize + k] = isDcIndex(k) ? dc(rng) : ac(rng);
+  for (size_t l = 0; l < leaves; ++l) tree.setDescriptor(static_cast<int32_t>(l), values.data() + l * kDescriptorSize);
+  const Forest forest({tree}, trained.trainingOptions(), trained.camera());
+  const std::vector<uint8_t> v2 = serializeForest(forest);
+  uint64_t payload_size;
+  std::memcpy(&payload_size, v2.data() + 16, 8);
+  const size_t int8_block = leaves * kDescriptorSize;
+  std::vector<uint8_t> payload(v2.begin() + 24, v2.begin() + 24 + (payload_size - int8_block));
+  const size_t at = payload.size();
+  payload.resize(at + values.size() * sizeof(float));
+  std::memcpy(payload.data() + at, values.data(), values.size() * sizeof(float));
+  std::vector<uint8_t> v1(v2.begin(), v2.begin() + 24);
+  const uint32_t one = 1;
+  const uint64_t size = payload.size();
+  std::memcpy(v1.data() + 8, &one, 4);
+  std::memcpy(v1.data() + 16, &size, 8);
+  v1.resize(24 + payload.size());
+  std::memcpy(v1.data() + 24, payload.data(), payload.size());
+  const uint64_t checksum = payloadChecksum(payload.data(), payload.size());
+  v1.resize(v1.size() + 8);
+  std::memcpy(v1.data() + v1.size() - 8, &checksum, 8);
+
+  const Forest loaded = deserializeForest(v1, "v1");
+  ASSERT_EQ(loaded.numTrees(), 1u);
+  const Tree& t = loaded.trees().front();
+  ASSERT_EQ(t.descriptors.size(), tree.descriptors.size());
+  EXPECT_TRUE(std::equal(t.descriptors.begin(), t.descriptors.end(), tree.descriptors.begin()));
+  EXPECT_EQ(serializeForest(loaded), v2) << "a version 1 file re-saved is the version 2 file of the same forest";
+  // A NaN among the floats is still rejected.
+  std::vector<uint8_t> bad = v1;
+  const float nan = std::numeric_limits<float>::quiet_NaN();
+  std::memcpy(bad.data() + 24 + at, &nan, 4);
+  const uint64_t bad_checksum = payloadChecksum(bad.data() + 24, payload.size());
+  std::memcpy(bad.data() + bad.size() - 8, &bad_checksum, 8);
+  expectRejected(bad, "non-finite");
 }

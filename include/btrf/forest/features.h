@@ -16,6 +16,20 @@ struct PixelSample {
   float depth = 1.f;
 };
 
+// Morton (Z-curve) code of a pixel: the bits of u and v interleaved. Pixels visited in this order probe
+// neighbouring image locations one after the other, which keeps the probes in cache.
+inline uint32_t mortonCode(uint32_t u, uint32_t v) {
+  auto spread = [](uint32_t x) {
+    x &= 0xffff;
+    x = (x | (x << 8)) & 0x00ff00ff;
+    x = (x | (x << 4)) & 0x0f0f0f0f;
+    x = (x | (x << 2)) & 0x33333333;
+    x = (x | (x << 1)) & 0x55555555;
+    return x;
+  };
+  return spread(u) | (spread(v) << 1);
+}
+
 // f(p) = I(p, c1) - I(p + delta / D(p), c2), delta in pixel-metres (dx, dy), channels 0..2 of BGR.
 // The probe position is rounded to the nearest pixel (halves up); a probe outside the image reads the nearest border
 // pixel (replicated border), so every feature is defined for every pixel with valid depth. The depth at the

@@ -63,8 +63,8 @@ class Forest {
   // exceeds max_margin.
   struct Query {
     PixelSample pixel;
-    float inv_depth = 1.f;              // offset_scale / D(p)
-    const float* descriptor = nullptr;  // kDescriptorSize values
+    float inv_depth = 1.f;                        // offset_scale / D(p)
+    const QueryDescriptor* descriptor = nullptr;  // quantizeQuery() of the pixel's WHT descriptor
   };
   int predictTree(const Tree& tree, const cv::Mat& color, const Query& query, const PredictionOptions& options,
                   TreePrediction* out) const;

@@ -32,6 +32,18 @@ class KabschEstimator {
   bool isInlier(const Model& model, size_t i) const { return residual2(model, i) < threshold2_; }
   bool refit(const std::vector<size_t>& inliers, Model* model) const;
 
+  // Batch scoring (optional in the estimator concept; the preemptive driver uses it when present): the data of
+  // one preemptive round gathered once, structure of arrays, then scored against each hypothesis in loops that
+  // the compiler vectorizes.
+  struct Batch {
+    std::vector<size_t> data;
+    std::vector<float> camera;  // 3 rows of data.size(): x..., y..., z...
+    std::vector<float> world;   // per_pixel blocks of 3 rows of data.size()
+  };
+  void makeBatch(const size_t* data, size_t count, Batch* batch) const;
+  // Appends to *inliers the data items of the batch that are inliers of the model.
+  void batchInliers(const Model& model, const Batch& batch, std::vector<size_t>* inliers) const;
+
   // Squared distance from the transformed camera point to its nearest prediction; `which` gets its index.
   float residual2(const Model& model, size_t i, int* which = nullptr) const;
 

@@ -11,12 +11,16 @@
 //   bool solveMinimal(const size_t* sample, Model* model) const;  // false: degenerate sample
 //   bool isInlier(const Model& model, size_t data) const;
 //   bool refit(const std::vector<size_t>& inlier_data, Model* model) const;  // false: keep the model
+// Optional, for speed (the same test as isInlier, up to float rounding):
+//   struct Batch;  void makeBatch(const size_t* data, size_t count, Batch*) const;
+//   void batchInliers(const Model&, const Batch&, std::vector<size_t>* inliers) const;  // appends inlier data
 #include <algorithm>
 #include <chrono>
 #include <cstdint>
 #include <numeric>
 #include <random>
 #include <string>
+#include <type_traits>
 #include <vector>
 
 #include <omp.h>
@@ -28,6 +32,11 @@ namespace btrf {
 // Loops over fewer data-hypothesis pairs than this run on one thread: a parallel region costs a barrier,
 // and barriers are what slows down most when other processes compete for the cores.
 constexpr size_t kMinParallelWork = 32768;
+
+template <typename E, typename = void>
+struct HasBatchScoring : std::false_type {};
+template <typename E>
+struct HasBatchScoring<E, std::void_t<typename E::Batch>> : std::true_type {};
 
 struct PreemptiveRansacOptions {
   int num_hypotheses = 1024;     // K
@@ -135,13 +144,25 @@ PreemptiveRansacResult<typename Estimator::Model> preemptiveRansac(const Estimat
   while (active.size() > 1 && pos < n_data) {
     const size_t end = std::min(n_data, pos + static_cast<size_t>(options.batch_size));
     const bool parallel_scoring = active.size() * (end - pos) >= kMinParallelWork;
+    if constexpr (HasBatchScoring<Estimator>::value) {
+      typename Estimator::Batch batch;
+      est.makeBatch(order.data() + pos, end - pos, &batch);
 #pragma omp parallel for schedule(dynamic, 4) num_threads(threads) if (parallel_scoring)
-    for (long a = 0; a < static_cast<long>(active.size()); ++a) {
-      const int h = active[a];
-      for (size_t i = pos; i < end; ++i) {
-        if (est.isInlier(hyps[h], order[i])) {
-          ++score[h];
-          inliers[h].push_back(order[i]);
+      for (long a = 0; a < static_cast<long>(active.size()); ++a) {
+        const int h = active[a];
+        const size_t before = inliers[h].size();
+        est.batchInliers(hyps[h], batch, &inliers[h]);
+        score[h] += static_cast<int>(inliers[h].size() - before);
+      }
+    } else {
+#pragma omp parallel for schedule(dynamic, 4) num_threads(threads) if (parallel_scoring)
+      for (long a = 0; a < static_cast<long>(active.size()); ++a) {
+        const int h = active[a];
+        for (size_t i = pos; i < end; ++i) {
+          if (est.isInlier(hyps[h], order[i])) {
+            ++score[h];
+            inliers[h].push_back(order[i]);
+          }
         }
       }
     }
