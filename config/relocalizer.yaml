@@ -44,7 +44,7 @@ diagnostics_window: 10.0   # double, s: processing rate, latency and success rat
 
 # ---------------------------------------------------------------- relocalization (btrf::RelocalizerOptions)
 num_pixels: 5000           # int: query pixels with valid depth per frame
-max_leaves: 16             # int: N_max, leaves examined per tree with backtracking (1: plain descent)
+max_leaves: 4              # int: N_max, leaves examined per tree with backtracking (1: plain descent; paper 16)
 descriptor_dc_weight: 0.0  # double: weight of the patch mean intensities in the leaf descriptor distance
 num_hypotheses: 1024       # int: K, preemptive RANSAC hypotheses
 batch_size: 500            # int: correspondences added to the score per preemptive round

@@ -14,7 +14,7 @@ mkdir -p "$OUT"
 train() {  # name, extra flags
   local name=$1; shift
   /usr/bin/time -f "peak memory %M KB, wall %e s" "$BIN/btrf_train" --dataset "$DATA" --split "$DATA/train.txt" \
-    --out "$OUT/$name.btrf" --force --seed 1 "$@" 2>&1 | grep -v "^  tree" | tee "$OUT/train_$name.txt"
+    --out "$OUT/$name.btrf" --force --seed 1 --pixels 5000 "$@" 2>&1 | grep -v "^  tree" | tee "$OUT/train_$name.txt"
 }
 evaluate() {  # name, model, extra flags
   local name=$1 model=$2; shift 2

@@ -37,10 +37,12 @@ const char* kUsage =
     "  --frames N             test frames used, evenly spread over the split (default 20)\n"
     "  --repetitions R        timed repetitions per frame after one warm-up (default 5)\n"
     "  --threads LIST         thread counts to time (default 1,0; 0 = all cores)\n"
-    "  --max-leaves N         N_max of the configuration (default 16)\n"
+    "  --max-leaves N         N_max of the configuration (default 4, the package's)\n"
     "  --pixels N             query pixels (default 5000)\n"
     "  --hypotheses K         RANSAC hypotheses (default 1024)\n"
+    "  --max-margin G         adaptive backtracking: stop when the next branch is G grey levels from its threshold\n"
     "  --compare-max-leaves N time a second configuration with this N_max and print ratios\n"
+    "  --compare-max-margin G time a second configuration with this --max-margin and print ratios\n"
     "  --compare-model MODEL  time a second model with the same settings and print ratios\n"
     "  --train-split FILE     also time training a forest (model's options) on these frames, once\n";
 
@@ -74,6 +76,7 @@ double processCpuMs() {
 
 struct StageSamples {
   std::vector<double> prepare, descriptor, forest, ransac, refine, total, cpu;
+  std::vector<double> leaves_per_query;  // leaves examined per pixel and tree
   void add(const StageTimings& t) {
     prepare.push_back(t.prepare_ms);
     descriptor.push_back(t.descriptor_ms);
@@ -101,10 +104,14 @@ Measurement measure(const std::string& label, const std::shared_ptr<const Forest
   std::vector<FrameEvaluation> evals;
   for (const RgbdFrame& f : frames) {
     evals.push_back(evaluateFrame(f, relocalizer.relocalize(f)));  // warm-up, and the accuracy
-    for (int r = 0; r < repetitions; ++r) {
+    for (int rep = 0; rep < repetitions; ++rep) {
       const double cpu0 = processCpuMs();
-      m.stages.add(relocalizer.relocalize(f).timings);
+      const RelocalizationResult r = relocalizer.relocalize(f);
       m.stages.cpu.push_back(processCpuMs() - cpu0);
+      m.stages.add(r.timings);
+      if (r.correspondences > 0)
+        m.stages.leaves_per_query.push_back(static_cast<double>(r.leaves_examined) /
+                                            (static_cast<double>(r.correspondences) * forest->numTrees()));
     }
   }
   m.accuracy = summarize(evals);
@@ -126,6 +133,7 @@ void printMeasurement(const Measurement& m) {
   row("refinement", m.stages.refine);
   row("end to end", m.stages.total);
   row("end to end, CPU time", m.stages.cpu);
+  std::printf("    %-28s %8.2f\n", "leaves examined per tree", spread(m.stages.leaves_per_query).median);
 }
 
 std::vector<RgbdFrame> pickFrames(const Dataset& dataset, int count) {
@@ -186,8 +194,8 @@ void printRatios(const Measurement& base, const Measurement& other) {
 
 int run(int argc, char** argv) {
   std::set<std::string> known = cli::datasetFlagNames();
-  for (const char* f : {"model", "frames", "repetitions", "threads", "max-leaves", "pixels", "hypotheses",
-                        "compare-max-leaves", "compare-model", "train-split", "help"})
+  for (const char* f : {"model", "frames", "repetitions", "threads", "max-leaves", "max-margin", "pixels", "hypotheses",
+                        "compare-max-leaves", "compare-max-margin", "compare-model", "train-split", "help"})
     known.insert(f);
   const cli::Flags flags(argc, argv, known, {"help"});
   if (flags.has("help")) {
@@ -197,7 +205,8 @@ int run(int argc, char** argv) {
   const int repetitions = flags.integer("repetitions", 5);
   if (repetitions < 1) throw Error("--repetitions must be >= 1");
   RelocalizerOptions options;
-  options.prediction.max_leaves = flags.integer("max-leaves", 16);
+  options.prediction.max_leaves = flags.integer("max-leaves", options.prediction.max_leaves);
+  if (flags.has("max-margin")) options.prediction.max_margin = static_cast<float>(flags.number("max-margin", 0.0));
   options.num_pixels = flags.integer("pixels", options.num_pixels);
   options.ransac.num_hypotheses = flags.integer("hypotheses", options.ransac.num_hypotheses);
   options.validate();
@@ -220,10 +229,14 @@ int run(int argc, char** argv) {
   if (flags.has("compare-model")) {
     other_forest = std::make_shared<const Forest>(loadForest(flags.str("compare-model")));
     other_label = "model " + flags.str("compare-model");
-  } else if (flags.has("compare-max-leaves")) {
-    other_options.prediction.max_leaves = flags.integer("compare-max-leaves", 1);
-    other_options.validate();
+  } else if (flags.has("compare-max-leaves") || flags.has("compare-max-margin")) {
+    other_options.prediction.max_leaves = flags.integer("compare-max-leaves", options.prediction.max_leaves);
     other_label = "N_max=" + std::to_string(other_options.prediction.max_leaves);
+    if (flags.has("compare-max-margin")) {
+      other_options.prediction.max_margin = static_cast<float>(flags.number("compare-max-margin", 0.0));
+      other_label += " max_margin=" + flags.str("compare-max-margin");
+    }
+    other_options.validate();
   }
   for (int threads : thread_counts) {
     const Measurement base = measure("baseline", forest, frames, options, threads, repetitions);

@@ -28,7 +28,7 @@ const char* kUsage =
     "usage: btrf_evaluate --model MODEL --dataset DIR [--split FILE] [options]\n"
     "%s"
     "  --model MODEL          model file written by btrf_train\n"
-    "  --max-leaves N         N_max, leaves examined per tree (default 16; 1 = no backtracking)\n"
+    "  --max-leaves N         N_max, leaves examined per tree (default 4; the paper: 16; 1 = no backtracking)\n"
     "  --pixels N             query pixels per frame (default 5000)\n"
     "  --hypotheses N         RANSAC hypotheses (default 1024)\n"
     "  --inlier-threshold M   RANSAC inlier threshold, metres (default 0.1)\n"
@@ -43,7 +43,7 @@ const char* kUsage =
     "  --quiet                no progress output\n";
 
 struct Run {
-  int max_leaves = 16;
+  int max_leaves = PredictionOptions{}.max_leaves;
   std::vector<FrameEvaluation> frames;
   EvaluationSummary summary;
 };
@@ -144,7 +144,7 @@ int run(int argc, char** argv) {
     std::stringstream list(flags.str("refine-thresholds"));
     for (std::string item; std::getline(list, item, ',');) options.refine_thresholds_m.push_back(std::stod(item));
   }
-  const int max_leaves = flags.integer("max-leaves", 16);
+  const int max_leaves = flags.integer("max-leaves", PredictionOptions{}.max_leaves);
   options.prediction.max_leaves = max_leaves;
   options.prediction.descriptor_dc_weight = static_cast<float>(flags.number("dc-weight", 0.0));
   if (flags.has("max-margin")) options.prediction.max_margin = static_cast<float>(flags.number("max-margin", 0.0));

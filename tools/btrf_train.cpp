@@ -22,7 +22,7 @@ const char* kUsage =
     "  --out MODEL          model file to write (refuses to replace an existing file without --force)\n"
     "  --trees N            number of trees T (default 5)\n"
     "  --frames-per-tree N  training frames per tree, capped by the dataset (default 500)\n"
-    "  --pixels N           training pixels per frame (default 5000)\n"
+    "  --pixels N           training pixels per frame (default 1000; the paper: 5000)\n"
     "  --max-depth N        maximum tree depth (default 25)\n"
     "  --lmax N             L_max: depth above which the sample-balance objective is used; 0 = UBRF (default 8)\n"
     "  --features N         candidate features per node (default 32)\n"

@@ -24,6 +24,7 @@
 
 #include "btrf/error.h"
 #include "btrf/evaluation.h"
+#include "btrf/forest/forest.h"
 #include "btrf/geometry/pose.h"
 #include "btrf/ros/conversions.h"
 #include "common/cli.h"
@@ -44,7 +45,7 @@ const char* kUsage =
     "  --gt-parent FRAME      ground-truth parent frame (default map_gt)\n"
     "  --gt-child FRAME       ground-truth camera frame (default camera_gt)\n"
     "  --max-leaves N         N_max of the run, recorded in the JSON (default: the relocalizer's ~max_leaves\n"
-    "                         parameter when live, else 16)\n"
+    "                         parameter when live, else the default, 4)\n"
     "  --idle-timeout S       live: end S wall seconds after the last frame without a new result (default 3)\n"
     "  --timeout S            live: end after S wall seconds in any case (default 600)\n"
     "  --json FILE            summary as one JSON object (btrf_evaluate's keys + latency_ms_median,\n"
@@ -67,7 +68,7 @@ struct Report {
   int ground_truth_frames = 0;
   int frames_dropped = 0;
   int results_without_ground_truth = 0;
-  int max_leaves = 16;
+  int max_leaves = btrf::PredictionOptions{}.max_leaves;
   std::vector<double> gt_x, gt_y, est_x, est_y;  // top view, every ground-truth frame / every estimate
   std::vector<std::string> csv_rows;
 };
@@ -293,7 +294,7 @@ int run(int argc, char** argv) {
   const bool live = flags.has("live");
   Inputs in;
   Report rep;
-  rep.max_leaves = flags.integer("max-leaves", 16);
+  rep.max_leaves = flags.integer("max-leaves", btrf::PredictionOptions{}.max_leaves);
   if (live) {
     if (flags.has("bag")) throw btrf::Error("--live takes the results from the topic, not --bag");
     readBagFile(flags.required("ground-truth"), topic, parent, child, true, false, &in);
@@ -301,7 +302,8 @@ int run(int argc, char** argv) {
       throw btrf::Error(flags.str("ground-truth") + ": no ground truth " + parent + " -> " + child);
     ::ros::init(argc, argv, "evaluate_bag", ::ros::init_options::AnonymousName);
     if (!flags.has("max-leaves"))
-      ::ros::param::param<int>(topic.substr(0, topic.rfind('/')) + "/max_leaves", rep.max_leaves, 16);
+      ::ros::param::param<int>(topic.substr(0, topic.rfind('/')) + "/max_leaves", rep.max_leaves,
+                                btrf::PredictionOptions{}.max_leaves);
     collectLive(topic, flags.number("idle-timeout", 3.0), flags.number("timeout", 600.0), &in);
   } else {
     const std::string bag = flags.required("bag");

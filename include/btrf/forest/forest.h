@@ -15,7 +15,9 @@
 namespace btrf {
 
 struct PredictionOptions {
-  int max_leaves = 16;       // N_max: leaves examined per tree (1 = plain greedy descent)
+  // N_max: leaves examined per tree (1 = plain greedy descent). The paper uses 16; on 7-Scenes redkitchen 4 is as
+  // accurate (97.6 vs 97.2 % within 5 cm / 5 deg, 68.4 vs 67.2 % within 2 cm / 2 deg) at 2.6x less forest time.
+  int max_leaves = 4;
   float offset_scale = 1.f;  // multiplies the feature offsets: f_query / f_train when the focal lengths differ
   int threads = 0;           // 0: all (OpenMP default)
   // Weight of the three DC values (patch mean intensity per channel) in the descriptor distance. Mean

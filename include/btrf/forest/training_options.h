@@ -5,12 +5,13 @@
 
 namespace btrf {
 
-// Training parameters; defaults are the paper's (T = 5, 500 frames per tree, 5000 pixels per frame,
-// depth 25) where it gives them.
+// Training parameters; defaults are the paper's (T = 5, 500 frames per tree, depth 25) where it gives them, except
+// for the pixels per frame: 1000 instead of 5000, as accurate on 7-Scenes redkitchen (97.2 % within 5 cm / 5 deg
+// either way at N_max 16) with a model 12x smaller and training 7x faster (README, Performance).
 struct TrainingOptions {
   int num_trees = 5;
   int frames_per_tree = 500;    // capped by the number of training frames
-  int pixels_per_frame = 5000;  // with valid depth
+  int pixels_per_frame = 1000;  // with valid depth (the paper: 5000)
   int max_depth = 25;           // root has depth 0
   int balance_depth = 8;        // L_max: nodes at depth < L_max use the sample-balance objective (0: UBRF)
   int num_features = 32;        // candidate features per node
