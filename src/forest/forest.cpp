@@ -44,7 +44,8 @@ void Tree::setDescriptor(int32_t leaf, const float* values) {
   for (int k = kDescriptorSize; k < kLeafDescriptorStride; ++k) out[k] = 0;
 }
 
-DescriptorDistance descriptorDistance(const QueryDescriptor& q, const int8_t* leaf) {
+// Inlined into the backtracking loop (the public descriptorDistance() wraps it).
+inline __attribute__((always_inline)) DescriptorDistance distanceInline(const QueryDescriptor& q, const int8_t* leaf) {
   int32_t all = 0;
 #ifdef __SSE2__
   // 64 int8 leaf values widened to int16, differences squared and summed pairwise (pmaddwd): 4 x 16 values.
@@ -77,6 +78,10 @@ DescriptorDistance descriptorDistance(const QueryDescriptor& q, const int8_t* le
   r.dc2 = static_cast<float>(dc) / (kDcScale * kDcScale);
   r.ac2 = static_cast<float>(all - dc) / (kAcScale * kAcScale);
   return r;
+}
+
+DescriptorDistance descriptorDistance(const QueryDescriptor& q, const int8_t* leaf) {
+  return distanceInline(q, leaf);
 }
 
 void PredictionOptions::validate() const {
@@ -166,8 +171,7 @@ int Forest::predictTree(const Tree& tree, const cv::Mat& color, const Query& q, 
     }
     const int32_t leaf = nodes[n].leafIndex();
     ++examined;
-    const float d =
-        query ? descriptorDistance(*query, tree.descriptor(leaf)).combined(options.descriptor_dc_weight) : 0.f;
+    const float d = query ? distanceInline(*query, tree.descriptor(leaf)).combined(options.descriptor_dc_weight) : 0.f;
     if (examined == 1 || d < best) {
       best = d;
       out->leaf = leaf;
