@@ -44,7 +44,9 @@ diagnostics_window: 10.0   # double, s: processing rate, latency and success rat
 
 # ---------------------------------------------------------------- relocalization (btrf::RelocalizerOptions)
 num_pixels: 5000           # int: query pixels with valid depth per frame
-max_leaves: 4              # int: N_max, leaves examined per tree with backtracking (1: plain descent; paper 16)
+max_leaves: 16             # int: N_max, leaves examined per tree at most with backtracking (1: plain descent)
+max_margin: 4.0            # double, grey levels: adaptive backtracking stops when the next branch lies farther than
+                           #   this from its threshold (above 510, e.g. 1000: the paper's fixed N_max)
 descriptor_dc_weight: 0.0  # double: weight of the patch mean intensities in the leaf descriptor distance
 num_hypotheses: 1024       # int: K, preemptive RANSAC hypotheses
 batch_size: 500            # int: correspondences added to the score per preemptive round

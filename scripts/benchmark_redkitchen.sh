@@ -1,8 +1,8 @@
 #!/usr/bin/env bash
 # The README's Performance figures on ../shared/data/7scenes-redkitchen: trains the default forest (timed, peak
 # memory, model size), then btrf_benchmark (stage medians and IQR over frames x repetitions, 1 thread and all
-# threads, accuracy of the same runs) of the defaults against the paper's N_max = 16 and against adaptive
-# backtracking, as ratios in the same run. About 10 minutes on 2 cores; run it on a quiet machine.
+# threads, accuracy of the same runs) of the defaults (adaptive backtracking) against the paper's fixed N_max = 16
+# and a fixed N_max = 4, as ratios in the same run. About 10 minutes on 2 cores; run it on a quiet machine.
 # Outputs in out/perf/.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -18,6 +18,8 @@ export OMP_WAIT_POLICY=${OMP_WAIT_POLICY:-PASSIVE}  # as launch/relocalizer.laun
 /usr/bin/time -f "training: peak memory %M KB, wall %e s, CPU %U s user" "$BIN/btrf_train" --dataset "$DATA" \
   --split "$DATA/train.txt" --out "$OUT/default.btrf" --force --quiet 2>&1 | tee "$OUT/train.txt"
 common=(--model "$OUT/default.btrf" --dataset "$DATA" --split "$DATA/test.txt" --frames "$FRAMES" --repetitions "$REPS")
-"$BIN/btrf_benchmark" "${common[@]}" --compare-max-leaves 16 | tee "$OUT/benchmark_nmax.txt"
-"$BIN/btrf_benchmark" "${common[@]}" --max-leaves 16 --compare-max-margin 4 --threads 1 | tee "$OUT/benchmark_margin.txt"
+# The defaults (N_max 16, adaptive max_margin 4) against the paper's fixed N_max = 16 and a fixed N_max = 4.
+"$BIN/btrf_benchmark" "${common[@]}" --compare-max-margin 1000 | tee "$OUT/benchmark_fixed16.txt"
+"$BIN/btrf_benchmark" "${common[@]}" --compare-max-leaves 4 --compare-max-margin 1000 --threads 1 |
+  tee "$OUT/benchmark_fixed4.txt"
 echo "benchmark_redkitchen: results in $OUT"

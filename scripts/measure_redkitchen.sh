@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Reproduces the README's Results on ../shared/data/7scenes-redkitchen (train.txt / test.txt) with the
-# paper's defaults (T = 5, 5000 pixels per frame, depth 25, N_max = 16): UBRF, BRF and BTBRF, accuracy
+# paper's defaults (T = 5, 5000 pixels per frame, depth 25, N_max = 16 fixed: --max-margin 1000): UBRF, BRF and BTBRF, accuracy
 # against N_max, the variants of this package (leaf mean vs mode, DC in the descriptor distance), training
 # time, model size and peak memory. About 25 minutes on 2 cores. Outputs in out/redkitchen/.
 set -euo pipefail
@@ -19,7 +19,7 @@ train() {  # name, extra flags
 evaluate() {  # name, model, extra flags
   local name=$1 model=$2; shift 2
   /usr/bin/time -f "peak memory %M KB, wall %e s" "$BIN/btrf_evaluate" --model "$OUT/$model.btrf" --dataset "$DATA" \
-    --split "$DATA/test.txt" --quiet --json "$OUT/$name.json" --csv "$OUT/$name.csv" "$@" 2>&1 | tee "$OUT/eval_$name.txt"
+    --split "$DATA/test.txt" --quiet --max-margin 1000 --json "$OUT/$name.json" --csv "$OUT/$name.csv" "$@" 2>&1 | tee "$OUT/eval_$name.txt"
 }
 train brf --lmax 8
 train ubrf --lmax 0

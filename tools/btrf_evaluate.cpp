@@ -28,12 +28,13 @@ const char* kUsage =
     "usage: btrf_evaluate --model MODEL --dataset DIR [--split FILE] [options]\n"
     "%s"
     "  --model MODEL          model file written by btrf_train\n"
-    "  --max-leaves N         N_max, leaves examined per tree (default 4; the paper: 16; 1 = no backtracking)\n"
+    "  --max-leaves N         N_max, leaves examined per tree (default 16; 1 = no backtracking)\n"
     "  --pixels N             query pixels per frame (default 5000)\n"
     "  --hypotheses N         RANSAC hypotheses (default 1024)\n"
     "  --inlier-threshold M   RANSAC inlier threshold, metres (default 0.1)\n"
     "  --refine-thresholds L  extra refinement stages, metres, e.g. 0.05,0.03 (default: the library's)\n"
     "  --max-margin G         adaptive backtracking: stop when the next branch is G grey levels from its threshold\n"
+    "                         (default 4; 1000: the paper's fixed N_max)\n"
     "  --dc-weight W          weight of the DC (mean intensity) values in the descriptor distance (default 0)\n"
     "  --threads N            threads (default: all cores)\n"
     "  --sweep LIST           also evaluate these N_max values, e.g. 1,2,4,8,16,32\n"
@@ -69,7 +70,9 @@ void printTable(const Run& run, size_t pixels) {
   report::printSummaryRows(run.summary);
 }
 
-std::string jsonSummary(const Run& run) { return "{" + report::summaryJsonFields(run.summary, run.max_leaves) + "}"; }
+std::string jsonSummary(const Run& run) {
+  return "{" + report::summaryJsonFields(run.summary, run.max_leaves) + "}";
+}
 
 void writeCsv(const std::string& path, const Run& run) {
   std::ofstream out(path);

@@ -45,7 +45,7 @@ const char* kUsage =
     "  --gt-parent FRAME      ground-truth parent frame (default map_gt)\n"
     "  --gt-child FRAME       ground-truth camera frame (default camera_gt)\n"
     "  --max-leaves N         N_max of the run, recorded in the JSON (default: the relocalizer's ~max_leaves\n"
-    "                         parameter when live, else the default, 4)\n"
+    "                         parameter when live, else the default, 16)\n"
     "  --idle-timeout S       live: end S wall seconds after the last frame without a new result (default 3)\n"
     "  --timeout S            live: end after S wall seconds in any case (default 600)\n"
     "  --json FILE            summary as one JSON object (btrf_evaluate's keys + latency_ms_median,\n"

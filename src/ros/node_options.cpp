@@ -143,6 +143,7 @@ void readCore(Reader& r, RelocalizerOptions* o) {
   r.read("num_pixels", &o->num_pixels, check);
   r.read("max_leaves", &o->prediction.max_leaves, check);
   r.read("descriptor_dc_weight", &o->prediction.descriptor_dc_weight, check);
+  r.read("max_margin", &o->prediction.max_margin, check);
   r.read("num_hypotheses", &o->ransac.num_hypotheses, check);
   r.read("batch_size", &o->ransac.batch_size, check);
   r.read("max_attempts_factor", &o->ransac.max_attempts_factor, check);
@@ -218,6 +219,7 @@ btrf_relocalization::RelocalizerConfig toConfig(const NodeOptions& node, const R
   btrf_relocalization::RelocalizerConfig c = btrf_relocalization::RelocalizerConfig::__getDefault__();
   c.max_leaves = core.prediction.max_leaves;
   c.descriptor_dc_weight = core.prediction.descriptor_dc_weight;
+  c.max_margin = std::min(1000.0, static_cast<double>(core.prediction.max_margin));  // the cfg's range
   c.num_hypotheses = core.ransac.num_hypotheses;
   c.batch_size = core.ransac.batch_size;
   c.refine_iterations = core.ransac.refine_iterations;
@@ -234,6 +236,7 @@ void applyConfig(const btrf_relocalization::RelocalizerConfig& c, NodeOptions* n
   RelocalizerOptions o = *core;
   o.prediction.max_leaves = c.max_leaves;
   o.prediction.descriptor_dc_weight = static_cast<float>(c.descriptor_dc_weight);
+  o.prediction.max_margin = static_cast<float>(c.max_margin);
   o.ransac.num_hypotheses = c.num_hypotheses;
   o.ransac.batch_size = c.batch_size;
   o.ransac.refine_iterations = c.refine_iterations;

@@ -25,11 +25,11 @@ std::string seconds(double s) {
 }
 
 bool sameKnobs(const btrf_relocalization::RelocalizerConfig& a, const btrf_relocalization::RelocalizerConfig& b) {
-  return a.max_leaves == b.max_leaves && a.descriptor_dc_weight == b.descriptor_dc_weight &&
-         a.num_hypotheses == b.num_hypotheses && a.batch_size == b.batch_size &&
-         a.refine_iterations == b.refine_iterations && a.inlier_threshold_m == b.inlier_threshold_m &&
-         a.rigidity_tolerance_m == b.rigidity_tolerance_m && a.min_inliers == b.min_inliers &&
-         a.min_inlier_ratio == b.min_inlier_ratio && a.max_rate_hz == b.max_rate_hz;
+  return a.max_leaves == b.max_leaves && a.max_margin == b.max_margin &&
+         a.descriptor_dc_weight == b.descriptor_dc_weight && a.num_hypotheses == b.num_hypotheses &&
+         a.batch_size == b.batch_size && a.refine_iterations == b.refine_iterations &&
+         a.inlier_threshold_m == b.inlier_threshold_m && a.rigidity_tolerance_m == b.rigidity_tolerance_m &&
+         a.min_inliers == b.min_inliers && a.min_inlier_ratio == b.min_inlier_ratio && a.max_rate_hz == b.max_rate_hz;
 }
 
 }  // namespace
@@ -350,12 +350,13 @@ void RelocalizerNodelet::reconfigureCallback(btrf_relocalization::RelocalizerCon
       std::lock_guard<std::mutex> lock(cache_mutex_);
       last_outcome_.reset();  // a frame relocalized with the old knobs is no answer for the new ones
     }
-    NODELET_INFO("dynamic_reconfigure: max_leaves %d, descriptor_dc_weight %g, num_hypotheses %d, batch_size %d, "
-                 "refine_iterations %d, inlier_threshold_m %g, rigidity_tolerance_m %g, min_inliers %d, "
-                 "min_inlier_ratio %g, max_rate_hz %g (from the next frame)",
-                 config.max_leaves, config.descriptor_dc_weight, config.num_hypotheses, config.batch_size,
-                 config.refine_iterations, config.inlier_threshold_m, config.rigidity_tolerance_m, config.min_inliers,
-                 config.min_inlier_ratio, config.max_rate_hz);
+    NODELET_INFO(
+        "dynamic_reconfigure: max_leaves %d, max_margin %g, descriptor_dc_weight %g, num_hypotheses %d, batch_size %d, "
+        "refine_iterations %d, inlier_threshold_m %g, rigidity_tolerance_m %g, min_inliers %d, "
+        "min_inlier_ratio %g, max_rate_hz %g (from the next frame)",
+        config.max_leaves, config.max_margin, config.descriptor_dc_weight, config.num_hypotheses, config.batch_size,
+        config.refine_iterations, config.inlier_threshold_m, config.rigidity_tolerance_m, config.min_inliers,
+        config.min_inlier_ratio, config.max_rate_hz);
   } catch (const std::exception& e) {
     NODELET_WARN("dynamic_reconfigure: %s", e.what());
   }

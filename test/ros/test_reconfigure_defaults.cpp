@@ -24,6 +24,7 @@ TEST(ReconfigureDefaults, EqualTheCoreDefaults) {
   EXPECT_EQ(d.max_leaves, prediction.max_leaves);
   EXPECT_EQ(d.max_leaves, core.prediction.max_leaves);
   EXPECT_EQ(static_cast<float>(d.descriptor_dc_weight), prediction.descriptor_dc_weight);
+  EXPECT_EQ(static_cast<float>(d.max_margin), prediction.max_margin);
   EXPECT_EQ(d.num_hypotheses, ransac.num_hypotheses);
   EXPECT_EQ(d.batch_size, ransac.batch_size);
   EXPECT_EQ(d.refine_iterations, ransac.refine_iterations);
@@ -39,6 +40,7 @@ TEST(ReconfigureDefaults, ToConfigOfTheDefaultsIsTheDefault) {
   const Config c = toConfig(NodeOptions(), RelocalizerOptions());
   EXPECT_EQ(c.max_leaves, d.max_leaves);
   EXPECT_EQ(c.descriptor_dc_weight, d.descriptor_dc_weight);
+  EXPECT_EQ(c.max_margin, d.max_margin);
   EXPECT_EQ(c.num_hypotheses, d.num_hypotheses);
   EXPECT_EQ(c.batch_size, d.batch_size);
   EXPECT_EQ(c.refine_iterations, d.refine_iterations);

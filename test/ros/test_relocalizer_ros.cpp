@@ -28,15 +28,15 @@
 #include <boost/make_shared.hpp>
 
 #include <btrf_relocalization/LoadModel.h>
-#include <btrf_relocalization/RelocalizerConfig.h>
 #include <btrf_relocalization/RelocalizationResult.h>
 #include <btrf_relocalization/Relocalize.h>
+#include <btrf_relocalization/RelocalizerConfig.h>
 
 #include "btrf/dataset/synthetic.h"
-#include "fixture_scene.h"
 #include "btrf/geometry/pose.h"
 #include "btrf/ros/conversions.h"
 #include "btrf/ros/node_options.h"
+#include "fixture_scene.h"
 
 namespace {
 
@@ -47,7 +47,9 @@ constexpr char kCameraFrame[] = "camera_rgb_optical_frame";
 constexpr int kTestFrames[] = {10, 11, 12, 13, 14, 15, 16, 17, 18, 19};  // the first test block, unseen in training
 
 // The scene of the fixture model (test/ros/fixture_scene.h).
-const btrf::SyntheticScene& scene() { return btrf_test::fixtureScene(); }
+const btrf::SyntheticScene& scene() {
+  return btrf_test::fixtureScene();
+}
 
 const btrf::RgbdFrame& frame(int i) {
   static std::mutex mutex;
@@ -539,6 +541,14 @@ TEST_F(Reconfigure, RuntimeChangesTakeEffectOnTheNextFrame) {
   expectAccurate(descent, 12);
   EXPECT_EQ(descent.leaves_examined, static_cast<int64_t>(descent.correspondences) * btrf_test::kFixtureTrees);
 
+  // max_margin above any feature margin: the paper's fixed N_max, more leaves than with the default margin.
+  config.max_leaves = 16;
+  config.max_margin = 1000.0;
+  ASSERT_TRUE(client.setConfiguration(config));
+  const RelocalizationResult fixed = relocalizeFrame(14);
+  expectAccurate(fixed, 14);
+  EXPECT_GT(fixed.leaves_examined, before.leaves_examined) << "max_margin 1000 must examine more than max_margin 4";
+
   // A value outside the cfg's range is clamped by the server, never applied as is.
   config.max_leaves = 100000;
   ASSERT_TRUE(client.setConfiguration(config));
@@ -719,6 +729,7 @@ TEST(Parameters, ConfigFileEqualsTheCompiledDefaults) {
   EXPECT_EQ(core.num_pixels, c0.num_pixels);
   EXPECT_EQ(core.prediction.max_leaves, c0.prediction.max_leaves);
   EXPECT_EQ(core.prediction.descriptor_dc_weight, c0.prediction.descriptor_dc_weight);
+  EXPECT_EQ(core.prediction.max_margin, c0.prediction.max_margin);
   EXPECT_EQ(core.ransac.num_hypotheses, c0.ransac.num_hypotheses);
   EXPECT_EQ(core.ransac.batch_size, c0.ransac.batch_size);
   EXPECT_EQ(core.ransac.max_attempts_factor, c0.ransac.max_attempts_factor);

@@ -15,9 +15,7 @@
 namespace btrf {
 
 struct PredictionOptions {
-  // N_max: leaves examined per tree (1 = plain greedy descent). The paper uses 16; on 7-Scenes redkitchen 4 is as
-  // accurate (97.6 vs 97.2 % within 5 cm / 5 deg, 68.4 vs 67.2 % within 2 cm / 2 deg) at 2.6x less forest time.
-  int max_leaves = 4;
+  int max_leaves = 16;       // N_max: leaves examined per tree at most (1 = plain greedy descent); the paper's 16
   float offset_scale = 1.f;  // multiplies the feature offsets: f_query / f_train when the focal lengths differ
   int threads = 0;           // 0: all (OpenMP default)
   // Weight of the three DC values (patch mean intensity per channel) in the descriptor distance. Mean
@@ -25,8 +23,10 @@ struct PredictionOptions {
   // AC values alone (weight 0) makes backtracking pay off (see README, Results).
   float descriptor_dc_weight = 0.f;
   // Adaptive backtracking: stop when the nearest unexplored branch is more than this many grey levels from
-  // its threshold (infinity: the paper's fixed N_max).
-  float max_margin = std::numeric_limits<float>::infinity();
+  // its threshold (infinity, or anything above 510: the paper's fixed N_max). With 4, on 7-Scenes redkitchen,
+  // 4.0 leaves per tree are examined instead of 16 (forest 2.9x faster) and 98.8 % of the frames are within
+  // 5 cm / 5 deg instead of 97.2 % (README, Performance).
+  float max_margin = 4.f;
   void validate() const;
 };
 
