@@ -21,7 +21,7 @@ set(BTRF_ROS_DEPENDS roscpp nodelet pluginlib message_filters image_transport tf
     diagnostic_msgs std_msgs geometry_msgs sensor_msgs dynamic_reconfigure)
 find_package(catkin REQUIRED COMPONENTS ${BTRF_ROS_DEPENDS} message_generation)
 find_package(Eigen3 REQUIRED NO_MODULE)
-find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs)
+find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs features2d calib3d)
 find_package(OpenMP REQUIRED)
 
 add_message_files(DIRECTORY msg FILES RelocalizationResult.msg)

@@ -4,6 +4,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <functional>
 #include <iostream>
 #include <memory>
 #include <sstream>
@@ -15,6 +16,8 @@
 #include "btrf/evaluation.h"
 #include "btrf/forest/model_file.h"
 #include "btrf/relocalizer.h"
+#include "btrf/rgb/rgb_model_file.h"
+#include "btrf/rgb/rgb_relocalizer.h"
 #include "common/cli.h"
 #include "common/dataset_flags.h"
 #include "common/plot.h"
@@ -40,7 +43,13 @@ const char* kUsage =
     "  --csv FILE             per-frame results (for the --max-leaves run)\n"
     "  --json FILE            summary as one JSON object\n"
     "  --plots DIR            PNG plots: error_cdf.png, and accuracy_vs_nmax.png with --sweep\n"
-    "  --quiet                no progress output\n";
+    "  --quiet                no progress output\n"
+    "An RGB model (btrf_train --mode rgb) is detected from the file; no depth is read then, and --pixels,\n"
+    "--inlier-threshold, --refine-thresholds, --max-margin, --dc-weight do not apply. Instead:\n"
+    "  --reprojection-threshold PX  PnP RANSAC inlier threshold, pixels (default 8)\n"
+    "  --max-distance D       drop predictions whose leaf descriptor is farther than D (default 0.5)\n"
+    "  --max-keypoints N      strongest SIFT keypoints per query image (default: the model's, 0 = all)\n"
+    "  (--hypotheses defaults to 256 for an RGB model)\n";
 
 struct Run {
   int max_leaves = 16;
@@ -48,14 +57,16 @@ struct Run {
   EvaluationSummary summary;
 };
 
-Run evaluate(const std::shared_ptr<const Forest>& forest, const std::vector<RgbdFrame>& frames,
-             RelocalizerOptions options, int max_leaves, bool quiet) {
-  options.prediction.max_leaves = max_leaves;
-  const Relocalizer relocalizer(forest, options);
+// make(max_leaves) gives the relocalizer of one run.
+using RelocalizeFn = std::function<RelocalizationResult(const RgbdFrame&)>;
+
+Run evaluate(const std::function<RelocalizeFn(int)>& make, const std::vector<RgbdFrame>& frames, int max_leaves,
+             bool quiet) {
+  const RelocalizeFn relocalize = make(max_leaves);
   Run run;
   run.max_leaves = max_leaves;
   for (size_t i = 0; i < frames.size(); ++i) {
-    run.frames.push_back(evaluateFrame(frames[i], relocalizer.relocalize(frames[i])));
+    run.frames.push_back(evaluateFrame(frames[i], relocalize(frames[i])));
     if (!quiet && ::isatty(2) && (i + 1) % 10 == 0)
       std::fprintf(stderr, "\r  N_max=%d: %zu/%zu frames   ", max_leaves, i + 1, frames.size());
   }
@@ -64,12 +75,14 @@ Run evaluate(const std::shared_ptr<const Forest>& forest, const std::vector<Rgbd
   return run;
 }
 
-void printTable(const Run& run, size_t pixels) {
-  std::printf("N_max=%d, %zu pixels, %d frames\n", run.max_leaves, pixels, run.summary.frames);
+void printTable(const Run& run, const std::string& what) {
+  std::printf("N_max=%d, %s, %d frames\n", run.max_leaves, what.c_str(), run.summary.frames);
   report::printSummaryRows(run.summary);
 }
 
-std::string jsonSummary(const Run& run) { return "{" + report::summaryJsonFields(run.summary, run.max_leaves) + "}"; }
+std::string jsonSummary(const Run& run) {
+  return "{" + report::summaryJsonFields(run.summary, run.max_leaves) + "}";
+}
 
 void writeCsv(const std::string& path, const Run& run) {
   std::ofstream out(path);
@@ -126,7 +139,8 @@ void writePlots(const std::string& dir, const Run& main_run, const std::vector<R
 int run(int argc, char** argv) {
   std::set<std::string> known = cli::datasetFlagNames();
   for (const char* f : {"model", "max-leaves", "pixels", "hypotheses", "inlier-threshold", "refine-thresholds",
-                        "dc-weight", "max-margin", "threads", "sweep", "csv", "json", "plots", "quiet", "help"})
+                        "dc-weight", "max-margin", "threads", "sweep", "csv", "json", "plots", "quiet", "help",
+                        "reprojection-threshold", "max-distance", "max-keypoints"})
     known.insert(f);
   const cli::Flags flags(argc, argv, known, {"quiet", "help"});
   if (flags.has("help")) {
@@ -134,40 +148,78 @@ int run(int argc, char** argv) {
     return 0;
   }
   const bool quiet = flags.has("quiet");
-  RelocalizerOptions options;
-  options.num_pixels = flags.integer("pixels", options.num_pixels);
-  options.ransac.num_hypotheses = flags.integer("hypotheses", options.ransac.num_hypotheses);
-  options.kabsch.inlier_threshold_m = flags.number("inlier-threshold", options.kabsch.inlier_threshold_m);
-  options.threads = flags.integer("threads", 0);
-  if (flags.has("refine-thresholds")) {
-    options.refine_thresholds_m.clear();
-    std::stringstream list(flags.str("refine-thresholds"));
-    for (std::string item; std::getline(list, item, ',');) options.refine_thresholds_m.push_back(std::stod(item));
-  }
+  const std::string model_path = flags.required("model");
+  const bool rgb = isRgbModelFile(model_path);
   const int max_leaves = flags.integer("max-leaves", 16);
-  options.prediction.max_leaves = max_leaves;
-  options.prediction.descriptor_dc_weight = static_cast<float>(flags.number("dc-weight", 0.0));
-  if (flags.has("max-margin")) options.prediction.max_margin = static_cast<float>(flags.number("max-margin", 0.0));
-  options.validate();
+  const int threads = flags.integer("threads", 0);
+  if (threads < 0) throw Error("--threads must be >= 0");
   std::vector<int> sweep_values = flags.integers("sweep", {});
   for (int v : sweep_values)
     if (v < 1) throw Error("--sweep values must be >= 1");
-  if (options.threads > 0) omp_set_num_threads(options.threads);
-
-  const std::string model_path = flags.required("model");
-  auto forest = std::make_shared<const Forest>(loadForest(model_path));
+  if (threads > 0) omp_set_num_threads(threads);
+  std::function<RelocalizeFn(int)> make;
+  std::string what;
+  if (rgb) {
+    for (const char* f : {"pixels", "inlier-threshold", "refine-thresholds", "max-margin", "dc-weight"})
+      if (flags.has(f)) throw Error(std::string("--") + f + " does not apply to an RGB model");
+    RgbRelocalizerOptions options;
+    options.ransac.num_hypotheses = flags.integer("hypotheses", options.ransac.num_hypotheses);
+    options.pnp.reprojection_threshold_px =
+        flags.number("reprojection-threshold", options.pnp.reprojection_threshold_px);
+    options.prediction.max_descriptor_distance =
+        static_cast<float>(flags.number("max-distance", options.prediction.max_descriptor_distance));
+    options.max_keypoints = flags.integer("max-keypoints", options.max_keypoints);
+    options.prediction.max_leaves = max_leaves;
+    options.threads = threads;
+    options.validate();
+    auto forest = std::make_shared<const RgbForest>(loadRgbForest(model_path));
+    make = [forest, options](int n_max) -> RelocalizeFn {
+      RgbRelocalizerOptions o = options;
+      o.prediction.max_leaves = n_max;
+      auto relocalizer = std::make_shared<const RgbRelocalizer>(forest, o);
+      return [relocalizer](const RgbdFrame& f) { return relocalizer->relocalize(f); };
+    };
+    what = "RGB only, " + std::to_string(forest->dims()) + "-d SIFT, " +
+           (options.max_keypoints > 0 ? std::to_string(options.max_keypoints) : std::string("all")) + " keypoints";
+  } else {
+    for (const char* f : {"reprojection-threshold", "max-distance", "max-keypoints"})
+      if (flags.has(f)) throw Error(std::string("--") + f + " applies to an RGB model only");
+    RelocalizerOptions options;
+    options.num_pixels = flags.integer("pixels", options.num_pixels);
+    options.ransac.num_hypotheses = flags.integer("hypotheses", options.ransac.num_hypotheses);
+    options.kabsch.inlier_threshold_m = flags.number("inlier-threshold", options.kabsch.inlier_threshold_m);
+    options.threads = threads;
+    if (flags.has("refine-thresholds")) {
+      options.refine_thresholds_m.clear();
+      std::stringstream list(flags.str("refine-thresholds"));
+      for (std::string item; std::getline(list, item, ',');) options.refine_thresholds_m.push_back(std::stod(item));
+    }
+    options.prediction.max_leaves = max_leaves;
+    options.prediction.descriptor_dc_weight = static_cast<float>(flags.number("dc-weight", 0.0));
+    if (flags.has("max-margin")) options.prediction.max_margin = static_cast<float>(flags.number("max-margin", 0.0));
+    options.validate();
+    auto forest = std::make_shared<const Forest>(loadForest(model_path));
+    make = [forest, options](int n_max) -> RelocalizeFn {
+      RelocalizerOptions o = options;
+      o.prediction.max_leaves = n_max;
+      auto relocalizer = std::make_shared<const Relocalizer>(forest, o);
+      return [relocalizer](const RgbdFrame& f) { return relocalizer->relocalize(f); };
+    };
+    what = std::to_string(options.num_pixels) + " pixels";
+  }
   const std::string dir = flags.required("dataset");
-  const Dataset dataset = openDataset(dir, cli::datasetOptions(flags));
+  Dataset dataset = openDataset(dir, cli::datasetOptions(flags));
+  if (rgb)  // RGB only at test time: the depth images are not even read
+    for (FrameRecord& f : dataset.frames) f.depth_path.clear();
   std::vector<RgbdFrame> with_pose = loadFramesWithPose(dataset);
   if (with_pose.empty()) throw Error(dir + ": no frame with a ground-truth pose to evaluate");
-  std::printf("btrf_evaluate: %s on %s (%s), %zu frames\n", model_path.c_str(), dir.c_str(),
-              toString(dataset.format).c_str(), with_pose.size());
+  std::printf("btrf_evaluate: %s (%s model) on %s (%s), %zu frames\n", model_path.c_str(), rgb ? "RGB" : "RGB-D",
+              dir.c_str(), toString(dataset.format).c_str(), with_pose.size());
 
-  const Run main_run = evaluate(forest, with_pose, options, max_leaves, quiet);
-  printTable(main_run, options.num_pixels);
+  const Run main_run = evaluate(make, with_pose, max_leaves, quiet);
+  printTable(main_run, what);
   std::vector<Run> sweep;
-  for (int v : sweep_values)
-    sweep.push_back(v == max_leaves ? main_run : evaluate(forest, with_pose, options, v, quiet));
+  for (int v : sweep_values) sweep.push_back(v == max_leaves ? main_run : evaluate(make, with_pose, v, quiet));
   if (!sweep.empty()) {
     std::printf("\n  N_max   5cm/5deg   2cm/2deg  10cm/10deg  median cm  median deg  ms/frame\n");
     for (const Run& r : sweep)

@@ -11,6 +11,8 @@
 #include "btrf/error.h"
 #include "btrf/forest/model_file.h"
 #include "btrf/forest/trainer.h"
+#include "btrf/rgb/rgb_forest.h"
+#include "btrf/rgb/rgb_model_file.h"
 #include "common/cli.h"
 #include "common/dataset_flags.h"
 
@@ -20,6 +22,8 @@ const char* kUsage =
     "usage: btrf_train --dataset DIR [--split FILE] --out MODEL [options]\n"
     "%s"
     "  --out MODEL          model file to write (refuses to replace an existing file without --force)\n"
+    "  --mode MODE          rgbd (default): the RGB-D forest; rgb: the RGB-only SIFT forest (labels from the\n"
+    "                       depth of the training frames; test frames need no depth), see below\n"
     "  --trees N            number of trees T (default 5)\n"
     "  --frames-per-tree N  training frames per tree, capped by the dataset (default 500)\n"
     "  --pixels N           training pixels per frame (default 5000)\n"
@@ -34,13 +38,26 @@ const char* kUsage =
     "  --seed S             master seed (default 1); same seed, same model bytes\n"
     "  --threads N          threads (default: all cores)\n"
     "  --force              replace an existing model file\n"
-    "  --quiet              no progress output\n";
+    "  --quiet              no progress output\n"
+    "RGB-only mode (--mode rgb): --trees, --max-depth, --lmax, --features, --min-samples, --seed, --threads as\n"
+    "above (defaults 5, 32, 12, 16, 1), and\n"
+    "  --dims N             descriptor size: PCA of RootSIFT to N dimensions, 128 = RootSIFT as is (default 64)\n"
+    "  --min-spread M       below L_max, nodes whose samples lie within M metres become leaves (default 0.03)\n"
+    "  --max-samples N      training samples per tree, a random subset (default 0: all)\n"
+    "  --max-keypoints N    SIFT keypoints per frame, the strongest (default 0: all)\n"
+    "  --depth-fx --depth-fy --depth-cx --depth-cy  intrinsics of the depth image, when they differ from the\n"
+    "                       colour camera (--fx ... or the dataset's); e.g. 7-Scenes depth is 585/585/320/240\n";
+
+int runRgb(const btrf::cli::Flags& flags);
 
 int run(int argc, char** argv) {
   using namespace btrf;
   std::set<std::string> known = cli::datasetFlagNames();
-  for (const char* f : {"out", "trees", "frames-per-tree", "pixels", "max-depth", "lmax", "features", "thresholds",
-                        "min-samples", "max-offset", "leaf-mode", "seed", "threads", "force", "quiet", "help"})
+  for (const char* f : {"out",        "trees",       "frames-per-tree", "pixels",     "max-depth", "lmax",
+                        "features",   "thresholds",  "min-samples",     "max-offset", "leaf-mode", "seed",
+                        "threads",    "force",       "quiet",           "help",       "mode",      "dims",
+                        "min-spread", "max-samples", "max-keypoints",   "depth-fx",   "depth-fy",  "depth-cx",
+                        "depth-cy"})
     known.insert(f);
   const cli::Flags flags(argc, argv, known, {"force", "quiet", "help"});
   if (flags.has("help")) {
@@ -50,6 +67,12 @@ int run(int argc, char** argv) {
   const std::string dir = flags.required("dataset");
   const std::string out = flags.required("out");
   if (std::filesystem::exists(out) && !flags.has("force")) throw Error(out + " exists; pass --force to replace it");
+  const std::string mode = flags.str("mode", "rgbd");
+  if (mode == "rgb") return runRgb(flags);
+  if (mode != "rgbd") throw Error("--mode must be rgbd or rgb (got " + mode + ")");
+  for (const char* f :
+       {"dims", "min-spread", "max-samples", "max-keypoints", "depth-fx", "depth-fy", "depth-cx", "depth-cy"})
+    if (flags.has(f)) throw Error(std::string("--") + f + " applies to --mode rgb only");
 
   TrainingOptions o;
   o.num_trees = flags.integer("trees", o.num_trees);
@@ -99,6 +122,78 @@ int run(int argc, char** argv) {
       "%.1f MB\n",
       out.c_str(), o.num_trees, static_cast<long long>(summary.nodes), static_cast<long long>(summary.leaves),
       summary.max_depth, static_cast<long long>(summary.samples), summary.seconds, size / 1e6);
+  return 0;
+}
+
+// --mode rgb: SIFT samples with depth labels from every training frame, then the RGB forest.
+int runRgb(const btrf::cli::Flags& flags) {
+  using namespace btrf;
+  for (const char* f : {"frames-per-tree", "pixels", "thresholds", "max-offset", "leaf-mode"})
+    if (flags.has(f)) throw Error(std::string("--") + f + " applies to the RGB-D forest only");
+  const std::string dir = flags.required("dataset");
+  const std::string out = flags.required("out");
+  RgbTrainingOptions o;
+  o.num_trees = flags.integer("trees", o.num_trees);
+  o.max_depth = flags.integer("max-depth", o.max_depth);
+  o.balance_depth = flags.integer("lmax", o.balance_depth);
+  o.num_features = flags.integer("features", o.num_features);
+  o.min_samples_leaf = flags.integer("min-samples", o.min_samples_leaf);
+  o.descriptor_dims = flags.integer("dims", o.descriptor_dims);
+  o.min_spread_m = flags.number("min-spread", o.min_spread_m);
+  o.max_samples_per_tree = flags.integer("max-samples", o.max_samples_per_tree);
+  o.sift.max_keypoints = flags.integer("max-keypoints", o.sift.max_keypoints);
+  o.seed = static_cast<uint64_t>(flags.integer("seed", static_cast<int>(o.seed)));
+  o.threads = flags.integer("threads", 0);
+  o.validate();
+  if (o.threads > 0) omp_set_num_threads(o.threads);
+  const bool quiet = flags.has("quiet");
+
+  const auto t0 = std::chrono::steady_clock::now();
+  const Dataset dataset = openDataset(dir, cli::datasetOptions(flags));
+  CameraModel depth_camera = dataset.camera;
+  depth_camera.fx = flags.number("depth-fx", depth_camera.fx);
+  depth_camera.fy = flags.number("depth-fy", depth_camera.fy);
+  depth_camera.cx = flags.number("depth-cx", depth_camera.cx);
+  depth_camera.cy = flags.number("depth-cy", depth_camera.cy);
+  depth_camera.validate();
+  std::vector<size_t> usable;
+  for (size_t i = 0; i < dataset.frames.size(); ++i)
+    if (dataset.frames[i].has_pose) usable.push_back(i);
+  if (usable.empty()) throw Error(dir + ": no frame with a ground-truth pose to train on");
+  std::vector<RgbSampleSet> per_frame(usable.size());
+  std::vector<std::string> errors(usable.size());
+#pragma omp parallel for schedule(dynamic, 1)
+  for (long k = 0; k < static_cast<long>(usable.size()); ++k) {
+    try {
+      const RgbdFrame frame = dataset.load(usable[k]);
+      if (frame.depth.empty()) throw Error(frame.name + ": RGB training from RGB-D frames needs depth");
+      per_frame[k] =
+          rgbSamplesFromRgbd(frame.color, frame.depth, frame.camera, depth_camera, frame.world_from_camera, o);
+    } catch (const std::exception& e) {
+      errors[k] = e.what();
+    }
+  }
+  for (const std::string& e : errors)
+    if (!e.empty()) throw Error(e);
+  RgbSampleSet samples;
+  for (const RgbSampleSet& s : per_frame) samples.append(s);
+  per_frame.clear();
+  const double load_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  if (!quiet)
+    std::fprintf(stderr,
+                 "btrf_train: %zu frames with pose from %s (%s): %lld keypoints, %zu with valid depth, %.1f s\n",
+                 usable.size(), dir.c_str(), toString(dataset.format).c_str(),
+                 static_cast<long long>(samples.keypoints), samples.world.size(), load_s);
+  RgbTrainingSummary summary;
+  const RgbForest forest = trainRgbForest(samples, dataset.camera, o, &summary);
+  saveRgbForest(forest, out);
+  const auto size = std::filesystem::file_size(out);
+  std::printf(
+      "btrf_train: %s: RGB model, %d trees, %d-d descriptors, %lld nodes, %lld leaves, max depth %d, %lld samples, "
+      "%.1f s training, %.1f MB\n",
+      out.c_str(), o.num_trees, forest.dims(), static_cast<long long>(summary.nodes),
+      static_cast<long long>(summary.leaves), summary.max_depth, static_cast<long long>(summary.samples),
+      summary.seconds, size / 1e6);
   return 0;
 }
 

@@ -1,0 +1,124 @@
+#pragma once
+// The RGB-only regression forest (Meng et al. 2017, Outdoor Camera Relocalization): split nodes threshold
+// one dimension of the (projected) SIFT descriptor; leaves hold the mean scene coordinate and the mean
+// descriptor; prediction descends greedily and backtracks through the unexplored branches in order of
+// |x_d - threshold| (Algorithm 1), the examined leaf with the nearest descriptor winning.
+#include <cstdint>
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "btrf/geometry/camera.h"
+#include "btrf/rgb/sift_features.h"
+
+namespace btrf {
+
+struct RgbTrainingOptions {
+  int num_trees = 5;
+  int max_depth = 32;            // root has depth 0
+  int balance_depth = 12;        // L_max: depth < L_max splits by the sample-balance objective
+  int num_features = 16;         // candidate descriptor dimensions per node
+  int min_samples_leaf = 1;      // a split leaves at least this many samples on each side
+  double min_spread_m = 0.03;    // below L_max a node whose samples lie within this (sqrt V(S)) becomes a leaf
+  int descriptor_dims = 64;      // 128: RootSIFT as is; fewer: PCA of RootSIFT learned from the training samples
+  int max_samples_per_tree = 0;  // 0: every sample; else a random subset (without replacement) per tree
+  // Training labels from RGB-D frames: keypoints whose 3x3 depth neighbourhood varies by more than this
+  // fraction of the depth (an occlusion edge) are skipped.
+  double max_depth_step = 0.05;
+  SiftOptions sift;
+  uint64_t seed = 1;
+  int threads = 0;        // 0: all; the model does not depend on it
+  void validate() const;  // throws btrf::Error naming the bad field
+};
+
+struct RgbNode {
+  uint16_t dim = 0;
+  float threshold = 0.f;  // go left when x[dim] <= threshold
+  int32_t child = -1;     // >= 0: left child index (right = child + 1); < 0: leaf -child - 1
+  bool isLeaf() const { return child < 0; }
+  int32_t leafIndex() const { return -child - 1; }
+};
+
+struct RgbLeaf {
+  Eigen::Vector3f position = Eigen::Vector3f::Zero();  // mean scene coordinate, metres
+  float spread = 0.f;                                  // sqrt of the mean squared distance to it
+  uint32_t count = 0;
+};
+
+// Leaf descriptors are stored as int8 (value * 127, rounded): the mean descriptor, re-normalised to unit norm.
+constexpr float kLeafDescriptorScale = 127.f;
+
+struct RgbTree {
+  std::vector<RgbNode> nodes;  // nodes[0] is the root
+  std::vector<RgbLeaf> leaves;
+  std::vector<int8_t> descriptors;  // leaves.size() * dims
+};
+
+struct RgbPredictionOptions {
+  int max_leaves = 16;                   // N_max leaves examined per tree (1: greedy descent)
+  float max_descriptor_distance = 0.5f;  // predictions whose nearest leaf descriptor is farther are dropped
+  int threads = 0;
+  void validate() const;
+};
+
+struct RgbPrediction {
+  Eigen::Vector3f point = Eigen::Vector3f::Zero();
+  float distance = 0.f;  // L2 distance between the query descriptor and the winning leaf's
+  int32_t leaf = -1;
+};
+
+class RgbForest {
+ public:
+  RgbForest() = default;
+  RgbForest(std::vector<RgbTree> trees, RgbTrainingOptions options, CameraModel camera,
+            DescriptorProjection projection);
+  const std::vector<RgbTree>& trees() const { return trees_; }
+  const RgbTrainingOptions& trainingOptions() const { return options_; }
+  const CameraModel& camera() const { return camera_; }  // colour camera of the training frames
+  const DescriptorProjection& projection() const { return projection_; }
+  int dims() const { return projection_.dims(); }
+  size_t numTrees() const { return trees_.size(); }
+
+  // One tree, one descriptor (dims() values): Algorithm 1. Returns the number of leaves examined.
+  int predictTree(const RgbTree& tree, const float* descriptor, int max_leaves, RgbPrediction* out) const;
+  // Every descriptor (n * dims() values) through every tree: out[i * numTrees() + t]. Returns leaves examined.
+  int64_t predict(const std::vector<float>& descriptors, const RgbPredictionOptions& options,
+                  std::vector<RgbPrediction>* out) const;
+
+ private:
+  std::vector<RgbTree> trees_;
+  RgbTrainingOptions options_;
+  CameraModel camera_;
+  DescriptorProjection projection_;
+};
+
+// Training samples: RootSIFT of each keypoint and its scene coordinate.
+struct RgbSampleSet {
+  cv::Mat root_sift;                   // N x 128 CV_32F
+  std::vector<Eigen::Vector3f> world;  // N
+  int frames = 0;                      // frames that contributed
+  int64_t keypoints = 0;               // keypoints detected (before the depth checks)
+  void append(const RgbSampleSet& other);
+};
+
+// Samples of one RGB-D frame with pose: the SIFT keypoints with a valid depth. The depth image is looked up
+// through depth_camera (the colour ray of the keypoint mapped to the depth image, both cameras at the same
+// centre, the usual 7-Scenes assumption); the 3D point is the colour ray at that depth, mapped by the pose.
+RgbSampleSet rgbSamplesFromRgbd(const cv::Mat& color, const cv::Mat& depth_m, const CameraModel& color_camera,
+                                const CameraModel& depth_camera, const Eigen::Matrix4d& world_from_camera,
+                                const RgbTrainingOptions& options);
+
+struct RgbTrainingSummary {
+  double seconds = 0.0;
+  int64_t samples = 0;  // training samples (over all trees, after subsampling)
+  int64_t nodes = 0;
+  int64_t leaves = 0;
+  int max_depth = 0;
+};
+
+// Learns the descriptor projection and trains the trees. Throws btrf::Error when there are fewer than
+// 2 * min_samples_leaf samples. The same samples, options and seed give the same forest whatever the threads.
+RgbForest trainRgbForest(const RgbSampleSet& samples, const CameraModel& camera, const RgbTrainingOptions& options,
+                         RgbTrainingSummary* summary = nullptr);
+
+}  // namespace btrf

@@ -1,0 +1,32 @@
+#pragma once
+// The RGB model file: binary, little-endian, laid out like the RGB-D model file with its own magic.
+//   bytes 0-7   magic "BTRFRGBM"
+//   bytes 8-11  format version (uint32, currently 1)
+//   bytes 12-15 reserved (0)
+//   bytes 16-23 payload size in bytes (uint64)
+//   payload     training options (with the SIFT options), colour camera, descriptor projection (dims, then
+//               128 means and dims x 128 basis values, or nothing for the 128-d identity), trees
+//               (nodes: dim u16, threshold f32, child i32; leaves: position 3 x f32, spread f32, count u32;
+//               leaf descriptors: leaves x dims int8)
+//   last 8      checksum of the payload (btrf::payloadChecksum)
+// Every count is checked against the bytes left before anything is allocated; a truncated, corrupted or
+// future-version file is rejected with a btrf::Error that says which.
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "btrf/rgb/rgb_forest.h"
+
+namespace btrf {
+
+constexpr uint32_t kRgbModelFormatVersion = 1;
+
+std::vector<uint8_t> serializeRgbForest(const RgbForest& forest);
+RgbForest deserializeRgbForest(const std::vector<uint8_t>& bytes, const std::string& source = "model");
+void saveRgbForest(const RgbForest& forest, const std::string& path);  // atomic (temporary file, rename)
+RgbForest loadRgbForest(const std::string& path);
+
+// True when the file starts with the RGB model magic (false for an RGB-D model or an unreadable file).
+bool isRgbModelFile(const std::string& path);
+
+}  // namespace btrf

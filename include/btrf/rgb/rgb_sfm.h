@@ -1,0 +1,22 @@
+#pragma once
+// Training samples of the RGB-only forest from an SfM model (COLMAP text or VisualSfM .nvm), as the paper
+// does for Cambridge Landmarks: the model's 3D points observed in an image are projected with its pose;
+// each detected SIFT keypoint (undistorted) takes the scene coordinate of the nearest projection within
+// max_distance_px (1 pixel in the paper).
+#include <string>
+
+#include "btrf/dataset/colmap.h"
+#include "btrf/rgb/rgb_forest.h"
+
+namespace btrf {
+
+RgbSampleSet rgbSamplesFromSfm(const cv::Mat& color, const SfmModel& model, const SfmImage& image,
+                               const RgbTrainingOptions& options, double max_distance_px = 1.0);
+
+// Every image of the model, read from image_dir/NAME (in parallel). Throws btrf::Error naming an image that
+// cannot be read or whose size disagrees with its camera. *camera gets the first image's pinhole camera.
+RgbSampleSet rgbSamplesFromSfmModel(const SfmModel& model, const std::string& image_dir,
+                                    const RgbTrainingOptions& options, CameraModel* camera,
+                                    double max_distance_px = 1.0);
+
+}  // namespace btrf

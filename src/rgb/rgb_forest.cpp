@@ -1,0 +1,170 @@
+#include "btrf/rgb/rgb_forest.h"
+
+#include <algorithm>
+#include <cmath>
+#include <functional>
+#include <limits>
+
+#include <omp.h>
+
+#include "btrf/error.h"
+
+namespace btrf {
+namespace {
+
+struct Branch {
+  float margin;
+  int32_t node;
+  bool operator>(const Branch& o) const { return margin > o.margin || (margin == o.margin && node > o.node); }
+};
+
+float leafDistance2(const float* q, const int8_t* leaf, int dims) {
+  constexpr float inv = 1.f / kLeafDescriptorScale;
+  float s = 0.f;
+  for (int k = 0; k < dims; ++k) {
+    const float d = q[k] - inv * static_cast<float>(leaf[k]);
+    s += d * d;
+  }
+  return s;
+}
+
+}  // namespace
+
+void RgbTrainingOptions::validate() const {
+  if (num_trees < 1 || num_trees > 64) throw Error("num_trees must be in [1, 64]");
+  if (max_depth < 1 || max_depth > 64) throw Error("max_depth must be in [1, 64]");
+  if (balance_depth < 0) throw Error("balance_depth must be >= 0");
+  if (num_features < 1) throw Error("num_features must be >= 1");
+  if (min_samples_leaf < 1) throw Error("min_samples_leaf must be >= 1");
+  if (!(min_spread_m >= 0.0) || !std::isfinite(min_spread_m)) throw Error("min_spread_m must be >= 0");
+  if (descriptor_dims < 1 || descriptor_dims > kSiftSize) throw Error("descriptor_dims must be in [1, 128]");
+  if (max_samples_per_tree < 0) throw Error("max_samples_per_tree must be >= 0");
+  if (!(max_depth_step > 0.0) || !std::isfinite(max_depth_step)) throw Error("max_depth_step must be positive");
+  if (threads < 0) throw Error("threads must be >= 0");
+  sift.validate();
+}
+
+void RgbPredictionOptions::validate() const {
+  if (max_leaves < 1) throw Error("max_leaves must be at least 1");
+  if (!(max_descriptor_distance > 0.f)) throw Error("max_descriptor_distance must be positive");
+  if (threads < 0) throw Error("threads must be >= 0");
+}
+
+RgbForest::RgbForest(std::vector<RgbTree> trees, RgbTrainingOptions options, CameraModel camera,
+                     DescriptorProjection projection)
+    : trees_(std::move(trees)), options_(std::move(options)), camera_(camera), projection_(std::move(projection)) {
+  for (const RgbTree& t : trees_) {
+    if (t.nodes.empty() || t.descriptors.size() != t.leaves.size() * static_cast<size_t>(dims()))
+      throw Error("RgbForest: a tree without nodes or with leaf descriptors of the wrong size");
+  }
+}
+
+int RgbForest::predictTree(const RgbTree& tree, const float* q, int max_leaves, RgbPrediction* out) const {
+  thread_local std::vector<Branch> heap;
+  heap.clear();
+  const auto cmp = std::greater<Branch>();
+  const int dims = this->dims();
+  float best = std::numeric_limits<float>::infinity();
+  int examined = 0;
+  int32_t start = 0;
+  while (true) {
+    int32_t n = start;
+    while (!tree.nodes[n].isLeaf()) {
+      const RgbNode& node = tree.nodes[n];
+      const float x = q[node.dim];
+      const bool right = x > node.threshold;
+      if (max_leaves > 1) {
+        heap.push_back({std::fabs(x - node.threshold), node.child + (right ? 0 : 1)});
+        std::push_heap(heap.begin(), heap.end(), cmp);
+      }
+      n = node.child + (right ? 1 : 0);
+    }
+    const int32_t leaf = tree.nodes[n].leafIndex();
+    ++examined;
+    const float d = leafDistance2(q, tree.descriptors.data() + static_cast<size_t>(leaf) * dims, dims);
+    if (examined == 1 || d < best) {
+      best = d;
+      out->leaf = leaf;
+    }
+    if (examined >= max_leaves || heap.empty()) break;
+    std::pop_heap(heap.begin(), heap.end(), cmp);
+    start = heap.back().node;
+    heap.pop_back();
+  }
+  out->point = tree.leaves[out->leaf].position;
+  out->distance = std::sqrt(best);
+  return examined;
+}
+
+int64_t RgbForest::predict(const std::vector<float>& descriptors, const RgbPredictionOptions& options,
+                           std::vector<RgbPrediction>* out) const {
+  options.validate();
+  if (trees_.empty()) throw Error("the RGB forest has no trees");
+  if (descriptors.size() % static_cast<size_t>(dims()) != 0)
+    throw Error("descriptors must hold a multiple of the model's descriptor size");
+  const size_t n = descriptors.size() / dims();
+  const size_t t_count = trees_.size();
+  out->assign(n * t_count, RgbPrediction{});
+  const int threads = options.threads > 0 ? options.threads : omp_get_max_threads();
+  int64_t examined = 0;
+#pragma omp parallel for schedule(dynamic, 32) num_threads(threads) reduction(+ : examined) if (n >= 64)
+  for (long i = 0; i < static_cast<long>(n); ++i) {
+    for (size_t t = 0; t < t_count; ++t)
+      examined += predictTree(trees_[t], descriptors.data() + static_cast<size_t>(i) * dims(), options.max_leaves,
+                              &(*out)[i * t_count + t]);
+  }
+  return examined;
+}
+
+void RgbSampleSet::append(const RgbSampleSet& other) {
+  if (!other.root_sift.empty()) {
+    if (root_sift.empty())
+      root_sift = other.root_sift.clone();
+    else
+      cv::vconcat(root_sift, other.root_sift, root_sift);
+  }
+  world.insert(world.end(), other.world.begin(), other.world.end());
+  frames += other.frames;
+  keypoints += other.keypoints;
+}
+
+RgbSampleSet rgbSamplesFromRgbd(const cv::Mat& color, const cv::Mat& depth_m, const CameraModel& color_camera,
+                                const CameraModel& depth_camera, const Eigen::Matrix4d& world_from_camera,
+                                const RgbTrainingOptions& options) {
+  if (depth_m.empty() || depth_m.type() != CV_32FC1) throw Error("RGB training labels need a CV_32FC1 depth image");
+  const SiftKeypoints kp = detectRootSift(color, options.sift);
+  RgbSampleSet out;
+  out.frames = 1;
+  out.keypoints = static_cast<int64_t>(kp.pixels.size());
+  out.root_sift.create(static_cast<int>(kp.pixels.size()), kSiftSize, CV_32F);
+  const Eigen::Matrix3d r = world_from_camera.topLeftCorner<3, 3>();
+  const Eigen::Vector3d t = world_from_camera.topRightCorner<3, 1>();
+  int kept = 0;
+  for (size_t i = 0; i < kp.pixels.size(); ++i) {
+    const double xn = (kp.pixels[i].x() - color_camera.cx) / color_camera.fx;
+    const double yn = (kp.pixels[i].y() - color_camera.cy) / color_camera.fy;
+    const int ud = static_cast<int>(std::lround(depth_camera.fx * xn + depth_camera.cx));
+    const int vd = static_cast<int>(std::lround(depth_camera.fy * yn + depth_camera.cy));
+    if (ud < 1 || vd < 1 || ud >= depth_m.cols - 1 || vd >= depth_m.rows - 1) continue;
+    const float d = depth_m.at<float>(vd, ud);
+    if (!(d > 0.f) || !std::isfinite(d)) continue;
+    bool smooth = true;
+    for (int dv = -1; dv <= 1 && smooth; ++dv)
+      for (int du = -1; du <= 1; ++du) {
+        const float e = depth_m.at<float>(vd + dv, ud + du);
+        if (!(e > 0.f) || !std::isfinite(e) || std::fabs(e - d) > options.max_depth_step * d) {
+          smooth = false;
+          break;
+        }
+      }
+    if (!smooth) continue;
+    const Eigen::Vector3d p_camera(xn * d, yn * d, d);
+    out.world.push_back((r * p_camera + t).cast<float>());
+    kp.root_sift.row(static_cast<int>(i)).copyTo(out.root_sift.row(kept));
+    ++kept;
+  }
+  out.root_sift = out.root_sift.rowRange(0, kept).clone();
+  return out;
+}
+
+}  // namespace btrf

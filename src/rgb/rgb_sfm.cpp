@@ -1,0 +1,82 @@
+#include "btrf/rgb/rgb_sfm.h"
+
+#include <cmath>
+#include <unordered_map>
+
+#include <opencv2/imgcodecs.hpp>
+
+#include "btrf/error.h"
+
+namespace btrf {
+
+RgbSampleSet rgbSamplesFromSfm(const cv::Mat& color, const SfmModel& model, const SfmImage& image,
+                               const RgbTrainingOptions& options, double max_distance_px) {
+  if (!(max_distance_px > 0.0)) throw Error("max_distance_px must be positive");
+  const SfmCamera& cam = model.camera(image);
+  if (color.cols != cam.pinhole.width || color.rows != cam.pinhole.height)
+    throw Error("SfM image " + image.name + " is " + std::to_string(color.cols) + "x" + std::to_string(color.rows) +
+                ", its camera " + std::to_string(cam.pinhole.width) + "x" + std::to_string(cam.pinhole.height));
+  const std::vector<SfmObservation> obs = projectObservations(model, image);
+  // A grid of cells of max_distance_px: the nearest projection is in the keypoint's cell or a neighbour.
+  const double cell = max_distance_px;
+  auto key = [&](double u, double v) {
+    return (static_cast<int64_t>(std::floor(u / cell)) << 32) ^ static_cast<int64_t>(std::floor(v / cell) + 1e6);
+  };
+  std::unordered_multimap<int64_t, size_t> grid;
+  for (size_t k = 0; k < obs.size(); ++k) grid.emplace(key(obs[k].pixel.x(), obs[k].pixel.y()), k);
+  const SiftKeypoints kp = detectRootSift(color, options.sift);
+  RgbSampleSet out;
+  out.frames = 1;
+  out.keypoints = static_cast<int64_t>(kp.pixels.size());
+  out.root_sift.create(static_cast<int>(kp.pixels.size()), kSiftSize, CV_32F);
+  int kept = 0;
+  for (size_t i = 0; i < kp.pixels.size(); ++i) {
+    const Eigen::Vector2d u = cam.undistort(kp.pixels[i].cast<double>());
+    double best = max_distance_px * max_distance_px;
+    long which = -1;
+    for (int du = -1; du <= 1; ++du)
+      for (int dv = -1; dv <= 1; ++dv) {
+        const auto range = grid.equal_range(key(u.x() + du * cell, u.y() + dv * cell));
+        for (auto it = range.first; it != range.second; ++it) {
+          const double d = (obs[it->second].pixel - u).squaredNorm();
+          if (d <= best) {
+            best = d;
+            which = static_cast<long>(it->second);
+          }
+        }
+      }
+    if (which < 0) continue;
+    out.world.push_back(obs[which].world.cast<float>());
+    kp.root_sift.row(static_cast<int>(i)).copyTo(out.root_sift.row(kept));
+    ++kept;
+  }
+  out.root_sift = out.root_sift.rowRange(0, kept).clone();
+  return out;
+}
+
+RgbSampleSet rgbSamplesFromSfmModel(const SfmModel& model, const std::string& image_dir,
+                                    const RgbTrainingOptions& options, CameraModel* camera, double max_distance_px) {
+  if (model.images.empty()) throw Error("the SfM model has no image");
+  std::vector<RgbSampleSet> per_image(model.images.size());
+  std::vector<std::string> errors(model.images.size());
+#pragma omp parallel for schedule(dynamic, 1)
+  for (long i = 0; i < static_cast<long>(model.images.size()); ++i) {
+    const SfmImage& im = model.images[i];
+    try {
+      const std::string path = image_dir + "/" + im.name;
+      const cv::Mat color = cv::imread(path, cv::IMREAD_COLOR);
+      if (color.empty()) throw Error("cannot read SfM image " + path);
+      per_image[i] = rgbSamplesFromSfm(color, model, im, options, max_distance_px);
+    } catch (const std::exception& e) {
+      errors[i] = e.what();
+    }
+  }
+  for (const std::string& e : errors)
+    if (!e.empty()) throw Error(e);
+  RgbSampleSet all;
+  for (const RgbSampleSet& s : per_image) all.append(s);
+  if (camera) *camera = model.camera(model.images.front()).pinhole;
+  return all;
+}
+
+}  // namespace btrf

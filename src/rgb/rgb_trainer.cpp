@@ -1,0 +1,292 @@
+// Training of the RGB-only forest: the sample-balance objective |L - R| / (L + R) at depth < L_max (the
+// median of a candidate dimension balances exactly; among the candidates, the dimension whose values spread
+// most wins ties, as in a kd-tree), the spatial-variance objective sum_d |S_d| / |S| V(S_d) below it (every
+// split position of every candidate dimension, on the sorted values). Nodes in breadth-first order, one
+// in-place partitioned index array, one std::mt19937_64 per tree derived from the master seed.
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <deque>
+#include <numeric>
+#include <random>
+
+#include <omp.h>
+
+#include "btrf/error.h"
+#include "btrf/rgb/rgb_forest.h"
+
+namespace btrf {
+namespace {
+
+uint64_t splitmix(uint64_t x) {
+  x += 0x9E3779B97F4A7C15ULL;
+  x = (x ^ (x >> 30)) * 0xBF58476D1CE4E5B9ULL;
+  x = (x ^ (x >> 27)) * 0x94D049BB133111EBULL;
+  return x ^ (x >> 31);
+}
+
+struct Work {
+  int32_t node;
+  size_t begin, end;
+  int depth;
+};
+
+class TreeBuilder {
+ public:
+  TreeBuilder(const std::vector<float>& desc, const std::vector<Eigen::Vector3f>& world, int dims,
+              const RgbTrainingOptions& o, uint64_t seed)
+      : desc_(desc), world_(world), dims_(dims), o_(o), rng_(seed) {}
+
+  RgbTree build(std::vector<uint32_t> idx) {
+    idx_ = std::move(idx);
+    RgbTree tree;
+    tree.nodes.emplace_back();
+    std::deque<Work> queue{{0, 0, idx_.size(), 0}};
+    while (!queue.empty()) {
+      const Work w = queue.front();
+      queue.pop_front();
+      uint16_t dim = 0;
+      float threshold = 0.f;
+      size_t mid = 0;
+      if (split(w, &dim, &threshold, &mid)) {
+        const int32_t child = static_cast<int32_t>(tree.nodes.size());
+        tree.nodes[w.node].dim = dim;
+        tree.nodes[w.node].threshold = threshold;
+        tree.nodes[w.node].child = child;
+        tree.nodes.emplace_back();
+        tree.nodes.emplace_back();
+        queue.push_back({child, w.begin, mid, w.depth + 1});
+        queue.push_back({child + 1, mid, w.end, w.depth + 1});
+      } else {
+        makeLeaf(w, &tree);
+      }
+    }
+    return tree;
+  }
+
+ private:
+  float value(uint32_t sample, int dim) const { return desc_[static_cast<size_t>(sample) * dims_ + dim]; }
+
+  double spread2(const Work& w) const {
+    Eigen::Vector3d sum = Eigen::Vector3d::Zero();
+    double sq = 0.0;
+    for (size_t i = w.begin; i < w.end; ++i) {
+      const Eigen::Vector3d p = world_[idx_[i]].cast<double>();
+      sum += p;
+      sq += p.squaredNorm();
+    }
+    const double n = static_cast<double>(w.end - w.begin);
+    return std::max(0.0, sq / n - (sum / n).squaredNorm());
+  }
+
+  std::vector<int> candidateDims() {
+    std::vector<int> all(dims_);
+    std::iota(all.begin(), all.end(), 0);
+    const int k = std::min(o_.num_features, dims_);
+    for (int i = 0; i < k; ++i) {
+      std::uniform_int_distribution<int> pick(i, dims_ - 1);
+      std::swap(all[i], all[pick(rng_)]);
+    }
+    all.resize(k);
+    return all;
+  }
+
+  // Partitions [begin, end) by x[dim] <= threshold; returns the first index of the right side.
+  size_t partition(const Work& w, int dim, float threshold) {
+    return static_cast<size_t>(std::partition(idx_.begin() + w.begin, idx_.begin() + w.end,
+                                              [&](uint32_t s) { return value(s, dim) <= threshold; }) -
+                               idx_.begin());
+  }
+
+  bool split(const Work& w, uint16_t* dim_out, float* threshold_out, size_t* mid_out) {
+    const size_t n = w.end - w.begin;
+    const size_t min_leaf = static_cast<size_t>(o_.min_samples_leaf);
+    if (w.depth >= o_.max_depth || n < 2 * min_leaf || n < 2) return false;
+    const std::vector<int> dims = candidateDims();
+    std::vector<float> values(n);
+    if (w.depth < o_.balance_depth) {
+      double best_q = 2.0, best_var = -1.0;
+      int best_dim = -1;
+      float best_t = 0.f;
+      for (int d : dims) {
+        double s = 0.0, s2 = 0.0;
+        for (size_t i = 0; i < n; ++i) {
+          values[i] = value(idx_[w.begin + i], d);
+          s += values[i];
+          s2 += static_cast<double>(values[i]) * values[i];
+        }
+        const double var = s2 / n - (s / n) * (s / n);
+        std::nth_element(values.begin(), values.begin() + n / 2, values.end());
+        const float median = values[n / 2];
+        // Left: values <= threshold. The median itself may sit in a run of ties: pick the side that balances.
+        size_t left = 0, equal = 0;
+        for (size_t i = 0; i < n; ++i) {
+          const float v = value(idx_[w.begin + i], d);
+          left += v < median;
+          equal += v == median;
+        }
+        float t = median;
+        size_t l = left + equal;
+        if (left > 0 && std::llabs(static_cast<long long>(2 * left) - static_cast<long long>(n)) <
+                            std::llabs(static_cast<long long>(2 * l) - static_cast<long long>(n))) {
+          // Put the ties on the right: the threshold just below the median.
+          t = std::nextafter(median, -std::numeric_limits<float>::infinity());
+          l = left;
+        }
+        if (l < min_leaf || n - l < min_leaf) continue;
+        const double q = std::fabs(2.0 * l - static_cast<double>(n)) / n;
+        const bool better = q < best_q - 1e-3 || (std::fabs(q - best_q) <= 1e-3 && var > best_var);
+        if (better) {
+          best_q = q;
+          best_var = var;
+          best_dim = d;
+          best_t = t;
+        }
+      }
+      if (best_dim < 0) return false;
+      *dim_out = static_cast<uint16_t>(best_dim);
+      *threshold_out = best_t;
+      *mid_out = partition(w, best_dim, best_t);
+      return *mid_out > w.begin && *mid_out < w.end;
+    }
+    // Spatial variance below L_max.
+    if (spread2(w) < o_.min_spread_m * o_.min_spread_m) return false;
+    std::vector<std::pair<float, uint32_t>> sorted(n);
+    double best_q = std::numeric_limits<double>::infinity();
+    int best_dim = -1;
+    float best_t = 0.f;
+    std::vector<Eigen::Vector3d> prefix(n + 1);
+    std::vector<double> prefix_sq(n + 1);
+    for (int d : dims) {
+      for (size_t i = 0; i < n; ++i) sorted[i] = {value(idx_[w.begin + i], d), idx_[w.begin + i]};
+      std::sort(sorted.begin(), sorted.end());
+      prefix[0].setZero();
+      prefix_sq[0] = 0.0;
+      for (size_t i = 0; i < n; ++i) {
+        const Eigen::Vector3d p = world_[sorted[i].second].cast<double>();
+        prefix[i + 1] = prefix[i] + p;
+        prefix_sq[i + 1] = prefix_sq[i] + p.squaredNorm();
+      }
+      for (size_t k = min_leaf; k + min_leaf <= n; ++k) {
+        if (!(sorted[k - 1].first < sorted[k].first)) continue;
+        const double nl = static_cast<double>(k), nr = static_cast<double>(n - k);
+        const Eigen::Vector3d rs = prefix[n] - prefix[k];
+        const double sse_l = prefix_sq[k] - prefix[k].squaredNorm() / nl;
+        const double sse_r = (prefix_sq[n] - prefix_sq[k]) - rs.squaredNorm() / nr;
+        const double q = (sse_l + sse_r) / static_cast<double>(n);  // sum_d |S_d| / |S| V(S_d)
+        if (q < best_q) {
+          best_q = q;
+          best_dim = d;
+          best_t = 0.5f * (sorted[k - 1].first + sorted[k].first);
+          if (!(best_t > sorted[k - 1].first)) best_t = sorted[k - 1].first;  // float midpoint rounding
+        }
+      }
+    }
+    if (best_dim < 0) return false;
+    *dim_out = static_cast<uint16_t>(best_dim);
+    *threshold_out = best_t;
+    *mid_out = partition(w, best_dim, best_t);
+    return *mid_out > w.begin && *mid_out < w.end;
+  }
+
+  void makeLeaf(const Work& w, RgbTree* tree) {
+    const int32_t leaf = static_cast<int32_t>(tree->leaves.size());
+    tree->nodes[w.node].child = -leaf - 1;
+    const size_t n = w.end - w.begin;
+    Eigen::Vector3d mean = Eigen::Vector3d::Zero();
+    std::vector<double> d(dims_, 0.0);
+    for (size_t i = w.begin; i < w.end; ++i) {
+      mean += world_[idx_[i]].cast<double>();
+      for (int k = 0; k < dims_; ++k) d[k] += value(idx_[i], k);
+    }
+    mean /= static_cast<double>(n);
+    double sq = 0.0;
+    for (size_t i = w.begin; i < w.end; ++i) sq += (world_[idx_[i]].cast<double>() - mean).squaredNorm();
+    RgbLeaf l;
+    l.position = mean.cast<float>();
+    l.spread = static_cast<float>(std::sqrt(sq / n));
+    l.count = static_cast<uint32_t>(n);
+    tree->leaves.push_back(l);
+    double norm = 0.0;
+    for (double v : d) norm += v * v;
+    norm = norm > 0.0 ? std::sqrt(norm) : 1.0;
+    for (int k = 0; k < dims_; ++k) {
+      const long q = std::lround(d[k] / norm * kLeafDescriptorScale);
+      tree->descriptors.push_back(static_cast<int8_t>(std::clamp<long>(q, -127, 127)));
+    }
+  }
+
+  const std::vector<float>& desc_;
+  const std::vector<Eigen::Vector3f>& world_;
+  int dims_;
+  const RgbTrainingOptions& o_;
+  std::mt19937_64 rng_;
+  std::vector<uint32_t> idx_;
+};
+
+}  // namespace
+
+RgbForest trainRgbForest(const RgbSampleSet& samples, const CameraModel& camera, const RgbTrainingOptions& options,
+                         RgbTrainingSummary* summary) {
+  options.validate();
+  camera.validate();
+  const auto t0 = std::chrono::steady_clock::now();
+  const size_t n = samples.world.size();
+  if (samples.root_sift.rows != static_cast<int>(n) || (n > 0 && samples.root_sift.cols != kSiftSize))
+    throw Error("RGB training: descriptors and scene coordinates differ in number");
+  if (n < 2 * static_cast<size_t>(options.min_samples_leaf) || n < 8)
+    throw Error("RGB training: too few samples (" + std::to_string(n) + "); are there keypoints with valid depth?");
+  if (n > std::numeric_limits<uint32_t>::max()) throw Error("RGB training: too many samples");
+
+  // PCA on at most 100000 evenly strided samples (deterministic).
+  DescriptorProjection projection;
+  if (options.descriptor_dims < kSiftSize) {
+    const size_t step = std::max<size_t>(1, n / 100000);
+    cv::Mat subset;
+    for (size_t i = 0; i < n; i += step) subset.push_back(samples.root_sift.row(static_cast<int>(i)));
+    projection = learnPcaProjection(subset, options.descriptor_dims);
+  }
+  const std::vector<float> desc = projection.projectAll(samples.root_sift);
+  const int dims = projection.dims();
+
+  std::vector<RgbTree> trees(options.num_trees);
+  const int threads = options.threads > 0 ? options.threads : omp_get_max_threads();
+#pragma omp parallel for schedule(dynamic, 1) num_threads(threads)
+  for (int t = 0; t < options.num_trees; ++t) {
+    const uint64_t seed = splitmix(options.seed * 0x100000001B3ULL + static_cast<uint64_t>(t) + 1);
+    std::mt19937_64 rng(seed);
+    std::vector<uint32_t> idx(n);
+    std::iota(idx.begin(), idx.end(), 0u);
+    if (options.max_samples_per_tree > 0 && static_cast<size_t>(options.max_samples_per_tree) < n) {
+      const size_t k = static_cast<size_t>(options.max_samples_per_tree);
+      for (size_t i = 0; i < k; ++i) {
+        std::uniform_int_distribution<size_t> pick(i, n - 1);
+        std::swap(idx[i], idx[pick(rng)]);
+      }
+      idx.resize(k);
+    }
+    TreeBuilder builder(desc, samples.world, dims, options, rng());
+    trees[t] = builder.build(std::move(idx));
+  }
+  if (summary) {
+    *summary = RgbTrainingSummary{};
+    for (const RgbTree& t : trees) {
+      summary->nodes += static_cast<int64_t>(t.nodes.size());
+      summary->leaves += static_cast<int64_t>(t.leaves.size());
+      int64_t count = 0;
+      for (const RgbLeaf& l : t.leaves) count += l.count;
+      summary->samples += count;
+      std::vector<int> depth(t.nodes.size(), 0);
+      for (size_t k = 0; k < t.nodes.size(); ++k) {
+        if (t.nodes[k].isLeaf())
+          summary->max_depth = std::max(summary->max_depth, depth[k]);
+        else
+          depth[t.nodes[k].child] = depth[t.nodes[k].child + 1] = depth[k] + 1;
+      }
+    }
+    summary->seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  }
+  return RgbForest(std::move(trees), options, camera, std::move(projection));
+}
+
+}  // namespace btrf

@@ -1,0 +1,262 @@
+// The RGB-only pipeline: RootSIFT and its PCA projection, the descriptor-split forest (determinism,
+// backtracking), the RGB model file, and end-to-end relocalization without depth at test time on the
+// synthetic scene and on a subset of the real 7-Scenes redkitchen frames.
+#include <filesystem>
+#include <memory>
+#include <random>
+
+#include <gtest/gtest.h>
+
+#include "btrf/dataset/dataset.h"
+#include "btrf/dataset/synthetic.h"
+#include "btrf/evaluation.h"
+#include "btrf/forest/model_file.h"
+#include "btrf/rgb/rgb_model_file.h"
+#include "btrf/rgb/rgb_relocalizer.h"
+
+using namespace btrf;
+
+namespace {
+
+struct SyntheticFixture {
+  std::vector<RgbdFrame> train, test;
+  RgbSampleSet samples;
+  CameraModel camera;
+};
+
+const SyntheticFixture& synthetic() {
+  static const SyntheticFixture fixture = [] {
+    SyntheticSceneOptions so;
+    so.width = 320;
+    so.height = 240;
+    so.focal_px = 292.5;
+    so.frames = 80;
+    so.block = 10;
+    const SyntheticScene scene(so);
+    SyntheticFixture f;
+    f.camera = scene.camera();
+    for (int i = 0; i < scene.frameCount(); ++i) (scene.isTraining(i) ? f.train : f.test).push_back(scene.render(i));
+    RgbTrainingOptions o;
+    for (const RgbdFrame& frame : f.train)
+      f.samples.append(
+          rgbSamplesFromRgbd(frame.color, frame.depth, frame.camera, frame.camera, frame.world_from_camera, o));
+    return f;
+  }();
+  return fixture;
+}
+
+RgbTrainingOptions smallOptions() {
+  RgbTrainingOptions o;
+  o.num_trees = 2;
+  o.descriptor_dims = 32;
+  return o;
+}
+
+const RgbForest& syntheticForest() {
+  static const RgbForest forest = trainRgbForest(synthetic().samples, synthetic().camera, smallOptions());
+  return forest;
+}
+
+std::string sharedData(const std::string& sub) {
+  const std::string dir = std::string(BTRF_SHARED_DATA_DIR) + "/" + sub;
+  if (!std::filesystem::is_directory(dir))
+    ADD_FAILURE() << "shared test data is missing: " << dir << " (the tests need ../shared/data beside the repo)";
+  return dir;
+}
+
+EvaluationSummary evaluateRgb(std::shared_ptr<const RgbForest> forest, const std::vector<RgbdFrame>& test,
+                              const RgbRelocalizerOptions& o) {
+  const RgbRelocalizer relocalizer(std::move(forest), o);
+  std::vector<FrameEvaluation> evals;
+  for (const RgbdFrame& f : test) {
+    RgbdFrame colour_only = f;
+    colour_only.depth = cv::Mat();  // no depth at test time
+    evals.push_back(evaluateFrame(f, relocalizer.relocalize(colour_only)));
+  }
+  return summarize(evals);
+}
+
+}  // namespace
+
+TEST(RootSift, DetectsUnitDescriptorsAndRejectsBadImages) {
+  const RgbdFrame& f = synthetic().train.front();
+  const SiftKeypoints kp = detectRootSift(f.color, {});
+  ASSERT_GT(kp.pixels.size(), 50u);
+  ASSERT_EQ(kp.root_sift.rows, static_cast<int>(kp.pixels.size()));
+  for (int i = 0; i < kp.root_sift.rows; ++i) {
+    EXPECT_NEAR(cv::norm(kp.root_sift.row(i)), 1.0, 1e-4);
+    double min_v;
+    cv::minMaxLoc(kp.root_sift.row(i), &min_v);
+    EXPECT_GE(min_v, 0.0);
+  }
+  SiftOptions few;
+  few.max_keypoints = 20;
+  EXPECT_LE(detectRootSift(f.color, few).pixels.size(), 25u);  // ties at the cut may add a few
+  EXPECT_THROW(detectRootSift(cv::Mat(), {}), Error);
+  EXPECT_THROW(detectRootSift(cv::Mat(10, 10, CV_32FC1, cv::Scalar(0)), {}), Error);
+  // A flat image has no keypoints, and that is not an error.
+  EXPECT_EQ(detectRootSift(cv::Mat(120, 160, CV_8UC3, cv::Scalar(90, 90, 90)), {}).pixels.size(), 0u);
+}
+
+TEST(RootSift, PcaProjectionIsOrthonormalAndNormalised) {
+  const cv::Mat& d = synthetic().samples.root_sift;
+  const DescriptorProjection p = learnPcaProjection(d, 16);
+  ASSERT_EQ(p.dims(), 16);
+  for (int a = 0; a < 16; ++a)
+    for (int b = 0; b < 16; ++b) {
+      double dot = 0;
+      for (int k = 0; k < kSiftSize; ++k) dot += p.basis()[a * kSiftSize + k] * p.basis()[b * kSiftSize + k];
+      EXPECT_NEAR(dot, a == b ? 1.0 : 0.0, 1e-4);
+    }
+  const std::vector<float> out = p.projectAll(d.rowRange(0, 10));
+  ASSERT_EQ(out.size(), 160u);
+  for (int i = 0; i < 10; ++i) {
+    double n2 = 0;
+    for (int k = 0; k < 16; ++k) n2 += out[i * 16 + k] * out[i * 16 + k];
+    EXPECT_NEAR(n2, 1.0, 1e-4);
+  }
+  EXPECT_TRUE(learnPcaProjection(d, 128).isIdentity());
+  EXPECT_THROW(learnPcaProjection(d, 0), Error);
+  EXPECT_THROW(learnPcaProjection(d.rowRange(0, 1), 8), Error);
+}
+
+TEST(RgbForest, TrainingLabelsComeFromValidDepthOnly) {
+  const RgbdFrame& f = synthetic().train.front();
+  const RgbSampleSet s = rgbSamplesFromRgbd(f.color, f.depth, f.camera, f.camera, f.world_from_camera, {});
+  ASSERT_GT(s.world.size(), 30u);
+  EXPECT_LE(static_cast<int64_t>(s.world.size()), s.keypoints);
+  // Every label reprojects onto a keypoint's pixel: check through the pose that it lies in front of the camera.
+  const Eigen::Matrix4d c_from_w = f.world_from_camera.inverse();
+  for (const Eigen::Vector3f& w : s.world) EXPECT_GT((c_from_w * w.cast<double>().homogeneous()).z(), 0.0);
+  // No valid depth at all: no sample.
+  const cv::Mat invalid(f.depth.size(), CV_32FC1, cv::Scalar(std::numeric_limits<float>::quiet_NaN()));
+  EXPECT_EQ(rgbSamplesFromRgbd(f.color, invalid, f.camera, f.camera, f.world_from_camera, {}).world.size(), 0u);
+  EXPECT_THROW(rgbSamplesFromRgbd(f.color, cv::Mat(), f.camera, f.camera, f.world_from_camera, {}), Error);
+}
+
+TEST(RgbForest, BacktrackingWithOneLeafIsDescentAndWithAllLeavesIsBruteForce) {
+  const RgbForest& forest = syntheticForest();
+  const RgbTree& tree = forest.trees().front();
+  const int dims = forest.dims();
+  const std::vector<float> q = forest.projection().projectAll(synthetic().samples.root_sift.rowRange(0, 40));
+  for (int i = 0; i < 40; ++i) {
+    const float* x = q.data() + i * dims;
+    int32_t n = 0;
+    while (!tree.nodes[n].isLeaf()) n = tree.nodes[n].child + (x[tree.nodes[n].dim] > tree.nodes[n].threshold);
+    RgbPrediction one;
+    EXPECT_EQ(forest.predictTree(tree, x, 1, &one), 1);
+    EXPECT_EQ(one.leaf, tree.nodes[n].leafIndex());
+    // Brute force over every leaf.
+    float best = std::numeric_limits<float>::infinity();
+    int32_t best_leaf = -1;
+    for (size_t l = 0; l < tree.leaves.size(); ++l) {
+      float s = 0;
+      for (int k = 0; k < dims; ++k) {
+        const float d = x[k] - tree.descriptors[l * dims + k] / kLeafDescriptorScale;
+        s += d * d;
+      }
+      if (s < best) {
+        best = s;
+        best_leaf = static_cast<int32_t>(l);
+      }
+    }
+    RgbPrediction all;
+    EXPECT_EQ(forest.predictTree(tree, x, static_cast<int>(tree.leaves.size()) + 5, &all),
+              static_cast<int>(tree.leaves.size()));
+    EXPECT_EQ(all.leaf, best_leaf);
+    EXPECT_NEAR(all.distance, std::sqrt(best), 1e-5);
+    RgbPrediction some;
+    forest.predictTree(tree, x, 16, &some);
+    EXPECT_LE(some.distance, one.distance + 1e-6);  // backtracking never loses the greedy leaf
+  }
+}
+
+TEST(RgbForest, SameSeedSameBytesWhateverTheThreadCountAndAnotherSeedDiffers) {
+  RgbTrainingOptions o = smallOptions();
+  o.threads = 1;
+  const std::vector<uint8_t> a = serializeRgbForest(trainRgbForest(synthetic().samples, synthetic().camera, o));
+  o.threads = 2;
+  const std::vector<uint8_t> b = serializeRgbForest(trainRgbForest(synthetic().samples, synthetic().camera, o));
+  EXPECT_EQ(a, b);
+  o.seed = 2;
+  EXPECT_NE(a, serializeRgbForest(trainRgbForest(synthetic().samples, synthetic().camera, o)));
+  RgbSampleSet none;
+  EXPECT_THROW(trainRgbForest(none, synthetic().camera, o), Error);
+}
+
+TEST(RgbModelFile, RoundTripKeepsEveryByteAndPrediction) {
+  const RgbForest& forest = syntheticForest();
+  const std::vector<uint8_t> bytes = serializeRgbForest(forest);
+  const RgbForest back = deserializeRgbForest(bytes);
+  EXPECT_EQ(serializeRgbForest(back), bytes);
+  const std::string path = testing::TempDir() + "/rgb_round_trip.btrf";
+  saveRgbForest(forest, path);
+  EXPECT_TRUE(isRgbModelFile(path));
+  EXPECT_EQ(serializeRgbForest(loadRgbForest(path)), bytes);
+  // The RGB-D loader refuses an RGB model with a clear message, and the other way round.
+  try {
+    loadForest(path);
+    ADD_FAILURE() << "the RGB-D loader accepted an RGB model";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("bad magic"), std::string::npos) << e.what();
+  }
+  std::filesystem::remove(path);
+  EXPECT_FALSE(isRgbModelFile(path));
+}
+
+TEST(RgbModelFile, RejectsTruncatedCorruptedFutureAndForeignFiles) {
+  const std::vector<uint8_t> bytes = serializeRgbForest(syntheticForest());
+  auto expectError = [](const std::vector<uint8_t>& b, const std::string& fragment) {
+    try {
+      deserializeRgbForest(b, "test.btrf");
+      ADD_FAILURE() << "accepted a bad file, expected: " << fragment;
+    } catch (const Error& e) {
+      EXPECT_NE(std::string(e.what()).find(fragment), std::string::npos) << e.what();
+      EXPECT_NE(std::string(e.what()).find("test.btrf"), std::string::npos) << e.what();
+    }
+  };
+  for (size_t len : {size_t{0}, size_t{7}, size_t{30}, bytes.size() / 2, bytes.size() - 1})
+    expectError(std::vector<uint8_t>(bytes.begin(), bytes.begin() + len), len < 32 ? "bad magic" : "truncated");
+  std::vector<uint8_t> flipped = bytes;
+  flipped[bytes.size() / 2] ^= 0x10;
+  expectError(flipped, "checksum");
+  std::vector<uint8_t> magic = bytes;
+  magic[3] = 'X';
+  expectError(magic, "bad magic");
+  std::vector<uint8_t> future = bytes;
+  future[8] = 99;
+  expectError(future, "newer");
+  // A consistent checksum over a payload with an absurd tree count: rejected before allocating.
+  std::vector<uint8_t> padded = bytes;
+  padded.insert(padded.end() - 8, 4, 0);
+  expectError(padded, "");
+}
+
+TEST(RgbRelocalizer, BadFramesAreFailuresWithAReason) {
+  auto forest = std::make_shared<const RgbForest>(syntheticForest());
+  const RgbRelocalizer relocalizer(forest, {});
+  RgbdFrame empty;
+  EXPECT_FALSE(relocalizer.relocalize(empty).success);
+  RgbdFrame flat = synthetic().test.front();
+  flat.color.setTo(cv::Scalar(80, 80, 80));
+  const RelocalizationResult r = relocalizer.relocalize(flat);
+  EXPECT_FALSE(r.success);
+  EXPECT_NE(r.failure_reason.find("keypoints"), std::string::npos) << r.failure_reason;
+  RgbdFrame wrong_size = synthetic().test.front();
+  wrong_size.camera.width = 640;
+  EXPECT_FALSE(relocalizer.relocalize(wrong_size).success);
+  RgbRelocalizerOptions bad;
+  bad.pnp.reprojection_threshold_px = -1;
+  EXPECT_THROW(RgbRelocalizer(forest, bad), Error);
+}
+
+TEST(RgbEndToEnd, SyntheticSceneIsRelocalizedWithoutDepth) {
+  auto forest = std::make_shared<const RgbForest>(syntheticForest());
+  const EvaluationSummary s = evaluateRgb(forest, synthetic().test, {});
+  std::printf("synthetic RGB only: %.1f %% within 5 cm / 5 deg, median %.2f cm %.2f deg, %d without pose, %.1f ms\n",
+              s.pct_5cm_5deg, s.median_translation_cm, s.median_rotation_deg, s.frames_without_pose,
+              s.median_timings.total_ms);
+  EXPECT_GE(s.pct_5cm_5deg, 80.0);
+  EXPECT_LT(s.median_translation_cm, 5.0);
+  EXPECT_LT(s.median_rotation_deg, 5.0);
+}
