@@ -45,6 +45,7 @@ const char* kUsage =
     "  --min-spread M       below L_max, nodes whose samples lie within M metres become leaves (default 0.03)\n"
     "  --max-samples N      training samples per tree, a random subset (default 0: all)\n"
     "  --max-keypoints N    SIFT keypoints per frame, the strongest (default 0: all)\n"
+    "  --sift-scale S       resize images by S before SIFT, training and query alike (default 1)\n"
     "  --depth-fx --depth-fy --depth-cx --depth-cy  intrinsics of the depth image, when they differ from the\n"
     "                       colour camera (--fx ... or the dataset's); e.g. 7-Scenes depth is 585/585/320/240\n";
 
@@ -57,7 +58,7 @@ int run(int argc, char** argv) {
                         "features",   "thresholds",  "min-samples",     "max-offset", "leaf-mode", "seed",
                         "threads",    "force",       "quiet",           "help",       "mode",      "dims",
                         "min-spread", "max-samples", "max-keypoints",   "depth-fx",   "depth-fy",  "depth-cx",
-                        "depth-cy"})
+                        "depth-cy",   "sift-scale",  "colmap",          "images"})
     known.insert(f);
   const cli::Flags flags(argc, argv, known, {"force", "quiet", "help"});
   if (flags.has("help")) {
@@ -70,8 +71,8 @@ int run(int argc, char** argv) {
   const std::string mode = flags.str("mode", "rgbd");
   if (mode == "rgb") return runRgb(flags);
   if (mode != "rgbd") throw Error("--mode must be rgbd or rgb (got " + mode + ")");
-  for (const char* f :
-       {"dims", "min-spread", "max-samples", "max-keypoints", "depth-fx", "depth-fy", "depth-cx", "depth-cy"})
+  for (const char* f : {"dims", "min-spread", "max-samples", "max-keypoints", "depth-fx", "depth-fy", "depth-cx",
+                        "depth-cy", "sift-scale", "colmap", "images"})
     if (flags.has(f)) throw Error(std::string("--") + f + " applies to --mode rgb only");
 
   TrainingOptions o;
@@ -142,6 +143,7 @@ int runRgb(const btrf::cli::Flags& flags) {
   o.min_spread_m = flags.number("min-spread", o.min_spread_m);
   o.max_samples_per_tree = flags.integer("max-samples", o.max_samples_per_tree);
   o.sift.max_keypoints = flags.integer("max-keypoints", o.sift.max_keypoints);
+  o.sift.image_scale = flags.number("sift-scale", o.sift.image_scale);
   o.seed = static_cast<uint64_t>(flags.integer("seed", static_cast<int>(o.seed)));
   o.threads = flags.integer("threads", 0);
   o.validate();

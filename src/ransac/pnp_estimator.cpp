@@ -33,6 +33,8 @@ void PnpEstimatorOptions::validate() const {
     throw Error("reprojection_threshold_px must be positive");
   if (!(min_sample_spread_px >= 0.0)) throw Error("min_sample_spread_px must be >= 0");
   if (refine_max_iterations < 1) throw Error("refine_max_iterations must be >= 1");
+  if (max_refit_points < 0 || (max_refit_points > 0 && max_refit_points < 6))
+    throw Error("max_refit_points must be 0 or >= 6");
 }
 
 PnpEstimator::PnpEstimator(const std::vector<Eigen::Vector2f>& pixels, const std::vector<Eigen::Vector3f>& world_points,
@@ -100,9 +102,12 @@ bool PnpEstimator::refit(const std::vector<size_t>& inliers, Model* model) const
   if (inliers.size() < 6) return false;
   std::vector<Eigen::Vector3d> world;
   std::vector<Eigen::Vector2d> pixel;
-  world.reserve(inliers.size());
-  pixel.reserve(inliers.size());
-  for (size_t i : inliers) {
+  const size_t cap = options_.max_refit_points > 0 ? static_cast<size_t>(options_.max_refit_points) : inliers.size();
+  const double step = inliers.size() > cap ? static_cast<double>(inliers.size()) / cap : 1.0;
+  world.reserve(std::min(cap, inliers.size()));
+  pixel.reserve(std::min(cap, inliers.size()));
+  for (double at = 0.0; at < static_cast<double>(inliers.size()); at += step) {
+    const size_t i = inliers[static_cast<size_t>(at)];
     int which = -1;
     if (!std::isfinite(residual2(*model, i, &which)) || which < 0) continue;
     world.push_back(world_[which].cast<double>());

@@ -77,7 +77,8 @@ void writeOptions(Writer& w, const RgbTrainingOptions& o, const CameraModel& c) 
   for (int v : {o.num_trees, o.max_depth, o.balance_depth, o.num_features, o.min_samples_leaf, o.descriptor_dims,
                 o.max_samples_per_tree, o.sift.max_keypoints, o.sift.octave_layers})
     w.put<int32_t>(v);
-  for (double v : {o.min_spread_m, o.max_depth_step, o.sift.contrast_threshold, o.sift.edge_threshold, o.sift.sigma})
+  for (double v : {o.min_spread_m, o.max_depth_step, o.sift.contrast_threshold, o.sift.edge_threshold, o.sift.sigma,
+                   o.sift.image_scale})
     w.put<double>(v);
   w.put<uint64_t>(o.seed);
   for (double v : {c.fx, c.fy, c.cx, c.cy}) w.put<double>(v);
@@ -89,8 +90,8 @@ void readOptions(Reader& r, RgbTrainingOptions* o, CameraModel* c) {
   for (int* v : {&o->num_trees, &o->max_depth, &o->balance_depth, &o->num_features, &o->min_samples_leaf,
                  &o->descriptor_dims, &o->max_samples_per_tree, &o->sift.max_keypoints, &o->sift.octave_layers})
     *v = r.get<int32_t>();
-  for (double* v :
-       {&o->min_spread_m, &o->max_depth_step, &o->sift.contrast_threshold, &o->sift.edge_threshold, &o->sift.sigma})
+  for (double* v : {&o->min_spread_m, &o->max_depth_step, &o->sift.contrast_threshold, &o->sift.edge_threshold,
+                    &o->sift.sigma, &o->sift.image_scale})
     *v = r.getFiniteDouble();
   o->seed = r.get<uint64_t>();
   for (double* v : {&c->fx, &c->fy, &c->cx, &c->cy}) *v = r.getFiniteDouble();

@@ -24,6 +24,7 @@ void RgbRelocalizerOptions::validate() const {
   if (min_inliers < 4) throw Error("min_inliers must be >= 4");
   if (!(min_inlier_ratio >= 0.0 && min_inlier_ratio <= 1.0)) throw Error("min_inlier_ratio must be in [0, 1]");
   if (threads < 0) throw Error("threads must be >= 0");
+  if (ransac_threads < 0) throw Error("ransac_threads must be >= 0");
 }
 
 RgbRelocalizer::RgbRelocalizer(std::shared_ptr<const RgbForest> forest, const RgbRelocalizerOptions& options)
@@ -96,7 +97,7 @@ RelocalizationResult RgbRelocalizer::relocalize(const RgbdFrame& frame) const {
 
   const PnpEstimator estimator(pixels, world, first, frame.camera, options_.pnp);
   PreemptiveRansacOptions ransac = options_.ransac;
-  ransac.threads = options_.threads;
+  ransac.threads = options_.ransac_threads;
   const auto result = preemptiveRansac(estimator, ransac);
   r.timings.ransac_ms = result.hypothesis_ms;
   r.timings.refine_ms = result.refine_ms;
@@ -106,14 +107,39 @@ RelocalizationResult RgbRelocalizer::relocalize(const RgbdFrame& frame) const {
     r.timings.total_ms = msSince(t_start);
     return r;
   }
-  const Pose camera_from_world = result.model;
+  // Final Levenberg-Marquardt on every inlier (the RANSAC refits used a subset), then the inliers again.
+  Pose camera_from_world = result.model;
+  std::vector<size_t> inliers = result.inliers;
+  const auto t_refine = std::chrono::steady_clock::now();
+  {
+    std::vector<Eigen::Vector3d> w;
+    std::vector<Eigen::Vector2d> px;
+    for (size_t i : inliers) {
+      int which = -1;
+      estimator.residual2(camera_from_world, i, &which);
+      if (which < 0) continue;
+      w.push_back(world[which].cast<double>());
+      px.push_back(pixels[i].cast<double>());
+    }
+    Pose refined = camera_from_world;
+    if (refinePnp(w, px, frame.camera, 2 * options_.pnp.refine_max_iterations, &refined)) {
+      std::vector<size_t> now;
+      for (size_t i = 0; i < pixels.size(); ++i)
+        if (estimator.isInlier(refined, i)) now.push_back(i);
+      if (now.size() >= inliers.size()) {
+        camera_from_world = refined;
+        inliers.swap(now);
+      }
+    }
+  }
+  r.timings.refine_ms += msSince(t_refine);
   r.world_from_camera = camera_from_world.inverse();
-  r.inliers = static_cast<int>(result.inliers.size());
+  r.inliers = static_cast<int>(inliers.size());
   r.inlier_ratio = static_cast<double>(r.inliers) / static_cast<double>(pixels.size());
   std::vector<Eigen::Vector3d> w;
   std::vector<Eigen::Vector2d> px;
   double err = 0.0;
-  for (size_t i : result.inliers) {
+  for (size_t i : inliers) {
     int which = -1;
     const double e2 = estimator.residual2(camera_from_world, i, &which);
     if (which < 0) continue;

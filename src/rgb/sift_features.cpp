@@ -17,6 +17,7 @@ void SiftOptions::validate() const {
     throw Error("contrast_threshold must be positive");
   if (!(edge_threshold > 0.0) || !std::isfinite(edge_threshold)) throw Error("edge_threshold must be positive");
   if (!(sigma > 0.0) || !std::isfinite(sigma)) throw Error("sigma must be positive");
+  if (!(image_scale > 0.05 && image_scale <= 4.0)) throw Error("image_scale must be in (0.05, 4]");
 }
 
 SiftKeypoints detectRootSift(const cv::Mat& image, const SiftOptions& options) {
@@ -29,6 +30,8 @@ SiftKeypoints detectRootSift(const cv::Mat& image, const SiftOptions& options) {
     cv::cvtColor(image, grey, cv::COLOR_BGR2GRAY);
   else
     grey = image;
+  if (options.image_scale != 1.0)
+    cv::resize(grey, grey, cv::Size(), options.image_scale, options.image_scale, cv::INTER_AREA);
   cv::Ptr<cv::SIFT> sift = cv::SIFT::create(options.max_keypoints, options.octave_layers, options.contrast_threshold,
                                             options.edge_threshold, options.sigma);
   std::vector<cv::KeyPoint> keypoints;
@@ -44,8 +47,10 @@ SiftKeypoints detectRootSift(const cv::Mat& image, const SiftOptions& options) {
     if (!(l1 > 0.0)) continue;
     float* r = out.root_sift.ptr<float>(kept);
     for (int k = 0; k < kSiftSize; ++k) r[k] = static_cast<float>(std::sqrt(std::fabs(d[k]) / l1));
-    out.pixels.emplace_back(keypoints[i].pt.x, keypoints[i].pt.y);
-    out.sizes.push_back(keypoints[i].size);
+    // Pixel centres: x_original + 0.5 = (x_scaled + 0.5) / scale.
+    const float inv = static_cast<float>(1.0 / options.image_scale);
+    out.pixels.emplace_back((keypoints[i].pt.x + 0.5f) * inv - 0.5f, (keypoints[i].pt.y + 0.5f) * inv - 0.5f);
+    out.sizes.push_back(keypoints[i].size * inv);
     ++kept;
   }
   out.root_sift = out.root_sift.rowRange(0, kept).clone();

@@ -16,7 +16,10 @@ namespace btrf {
 struct PnpEstimatorOptions {
   double reprojection_threshold_px = 8.0;
   double min_sample_spread_px = 5.0;  // sampled keypoints closer than this in the image are degenerate
-  int refine_max_iterations = 20;     // Levenberg-Marquardt iterations per refit
+  int refine_max_iterations = 10;     // Levenberg-Marquardt iterations per refit
+  // A refit uses at most this many inliers (evenly strided): the preemptive rounds refit many hypotheses,
+  // and LM's cost grows with the points. 0: all. The facade refines the winner once more on all inliers.
+  int max_refit_points = 100;
   void validate() const;
 };
 

@@ -19,12 +19,15 @@ struct RgbRelocalizerOptions {
   int max_keypoints = 0;  // strongest query keypoints (0: the model's SIFT setting)
   int min_inliers = 20;   // fewer final inliers is a failure
   double min_inlier_ratio = 0.0;
-  int threads = 0;
+  int threads = 0;  // SIFT (OpenCV's threads aside) and forest prediction; 0: all
+  // RANSAC's loops are small (tens of hypotheses): one thread avoids OpenMP barriers, which cost more than
+  // the work when other processes compete for the cores (measured 30 ms against 250 ms on 2 busy cores).
+  int ransac_threads = 1;
   void validate() const;
   static PreemptiveRansacOptions defaultRansac() {
     PreemptiveRansacOptions o;
-    o.num_hypotheses = 256;
-    o.batch_size = 200;
+    o.num_hypotheses = 64;
+    o.batch_size = 1000;
     return o;
   }
 };

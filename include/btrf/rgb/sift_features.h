@@ -19,6 +19,9 @@ struct SiftOptions {
   double contrast_threshold = 0.04;
   double edge_threshold = 10.0;
   double sigma = 1.6;
+  // The image is resized by this factor before detection (keypoints are reported in the original pixels).
+  // cv::SIFT always doubles the image first; 0.5 undoes that and costs about a quarter of the time.
+  double image_scale = 1.0;
   void validate() const;  // throws btrf::Error
 };
 
