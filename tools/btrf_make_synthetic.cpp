@@ -6,7 +6,9 @@
 #include <stdexcept>
 #include <string>
 
+#include "btrf/dataset/colmap.h"
 #include "btrf/dataset/synthetic.h"
+#include "btrf/rgb/synthetic_sfm.h"
 #include "common/cli.h"
 
 namespace {
@@ -25,12 +27,16 @@ const char kUsage[] =
     "  --depth-noise M      depth noise std. dev. at 1 m, metres (default 0.004)\n"
     "  --hole-fraction F    fraction of pixels with depth holes (default 0.03)\n"
     "  --image-noise G      colour noise std. dev., grey levels (default 3)\n"
+    "  --colmap             also write DIR/colmap/{cameras,images,points3D}.txt: the training frames as a COLMAP\n"
+    "                       text model (3D points at their SIFT keypoints, observations by projection), for\n"
+    "                       btrf_train --mode rgb --colmap DIR/colmap --images DIR\n"
     "  --force              write into a non-empty DIR (existing frames are replaced)\n"
     "  --help               print this and exit\n";
 
 struct Settings {
   std::string out;
   bool force = false;
+  bool colmap = false;
   btrf::SyntheticSceneOptions scene;
 };
 
@@ -40,6 +46,7 @@ Settings parseSettings(const btrf::cli::Flags& flags) {
   btrf::SyntheticSceneOptions& o = s.scene;
   s.out = flags.required("out");
   s.force = flags.has("force");
+  s.colmap = flags.has("colmap");
   const int seed = flags.integer("seed", static_cast<int>(o.seed));
   if (seed < 0) throw std::invalid_argument("--seed must be non-negative");
   o.seed = static_cast<uint64_t>(seed);
@@ -79,6 +86,12 @@ void writeScene(const Settings& flags) {
   });
   int train = 0;
   for (int i = 0; i < total; ++i) train += scene.isTraining(i) ? 1 : 0;
+  if (flags.colmap) {
+    const btrf::SfmModel model = btrf::syntheticSfmModel(scene);
+    btrf::writeColmapText(model, flags.out + "/colmap");
+    std::printf("btrf_make_synthetic: wrote %s/colmap: %zu images, %zu points\n", flags.out.c_str(),
+                model.images.size(), model.points.size());
+  }
   const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   std::printf("btrf_make_synthetic: wrote %s: %d frames (%d train, %d test), %dx%d, seed %llu, %.1f s\n",
               flags.out.c_str(), total, train, total - train, flags.scene.width, flags.scene.height,
@@ -88,8 +101,8 @@ void writeScene(const Settings& flags) {
 int run(int argc, char** argv) {
   const btrf::cli::Flags flags(argc, argv,
                                {"out", "seed", "frames", "width", "height", "focal", "block", "depth-noise",
-                                "hole-fraction", "image-noise", "force", "help"},
-                               {"force", "help"});
+                                "hole-fraction", "image-noise", "force", "colmap", "help"},
+                               {"force", "colmap", "help"});
   if (flags.has("help")) {
     std::fputs(kUsage, stdout);
     return 0;

@@ -13,6 +13,7 @@
 #include "btrf/forest/trainer.h"
 #include "btrf/rgb/rgb_forest.h"
 #include "btrf/rgb/rgb_model_file.h"
+#include "btrf/rgb/rgb_sfm.h"
 #include "common/cli.h"
 #include "common/dataset_flags.h"
 
@@ -46,10 +47,15 @@ const char* kUsage =
     "  --max-samples N      training samples per tree, a random subset (default 0: all)\n"
     "  --max-keypoints N    SIFT keypoints per frame, the strongest (default 0: all)\n"
     "  --sift-scale S       resize images by S before SIFT, training and query alike (default 1)\n"
+    "  --colmap DIR         train from a COLMAP text model (cameras.txt, images.txt, points3D.txt) instead of\n"
+    "                       RGB-D frames: keypoints take the 3D point projected within 1 px (needs --images)\n"
+    "  --images DIR         folder the COLMAP image names are relative to\n"
     "  --depth-fx --depth-fy --depth-cx --depth-cy  intrinsics of the depth image, when they differ from the\n"
     "                       colour camera (--fx ... or the dataset's); e.g. 7-Scenes depth is 585/585/320/240\n";
 
 int runRgb(const btrf::cli::Flags& flags);
+int trainAndSaveRgb(const btrf::RgbSampleSet& samples, const btrf::CameraModel& camera,
+                    const btrf::RgbTrainingOptions& o, const std::string& out);
 
 int run(int argc, char** argv) {
   using namespace btrf;
@@ -65,12 +71,12 @@ int run(int argc, char** argv) {
     std::printf(kUsage, cli::datasetFlagsHelp());
     return 0;
   }
-  const std::string dir = flags.required("dataset");
   const std::string out = flags.required("out");
   if (std::filesystem::exists(out) && !flags.has("force")) throw Error(out + " exists; pass --force to replace it");
   const std::string mode = flags.str("mode", "rgbd");
   if (mode == "rgb") return runRgb(flags);
   if (mode != "rgbd") throw Error("--mode must be rgbd or rgb (got " + mode + ")");
+  const std::string dir = flags.required("dataset");
   for (const char* f : {"dims", "min-spread", "max-samples", "max-keypoints", "depth-fx", "depth-fy", "depth-cx",
                         "depth-cy", "sift-scale", "colmap", "images"})
     if (flags.has(f)) throw Error(std::string("--") + f + " applies to --mode rgb only");
@@ -131,7 +137,6 @@ int runRgb(const btrf::cli::Flags& flags) {
   using namespace btrf;
   for (const char* f : {"frames-per-tree", "pixels", "thresholds", "max-offset", "leaf-mode"})
     if (flags.has(f)) throw Error(std::string("--") + f + " applies to the RGB-D forest only");
-  const std::string dir = flags.required("dataset");
   const std::string out = flags.required("out");
   RgbTrainingOptions o;
   o.num_trees = flags.integer("trees", o.num_trees);
@@ -151,6 +156,19 @@ int runRgb(const btrf::cli::Flags& flags) {
   const bool quiet = flags.has("quiet");
 
   const auto t0 = std::chrono::steady_clock::now();
+  if (flags.has("colmap")) {
+    if (flags.has("dataset")) throw Error("--colmap and --dataset exclude each other");
+    const std::string model_dir = flags.required("colmap");
+    const SfmModel model = readColmapText(model_dir);
+    CameraModel camera;
+    const RgbSampleSet samples = rgbSamplesFromSfmModel(model, flags.required("images"), o, &camera);
+    if (!quiet)
+      std::fprintf(stderr, "btrf_train: COLMAP model %s: %zu images, %zu points: %lld keypoints, %zu within 1 px\n",
+                   model_dir.c_str(), model.images.size(), model.points.size(),
+                   static_cast<long long>(samples.keypoints), samples.world.size());
+    return trainAndSaveRgb(samples, camera, o, out);
+  }
+  const std::string dir = flags.required("dataset");
   const Dataset dataset = openDataset(dir, cli::datasetOptions(flags));
   CameraModel depth_camera = dataset.camera;
   depth_camera.fx = flags.number("depth-fx", depth_camera.fx);
@@ -186,8 +204,14 @@ int runRgb(const btrf::cli::Flags& flags) {
                  "btrf_train: %zu frames with pose from %s (%s): %lld keypoints, %zu with valid depth, %.1f s\n",
                  usable.size(), dir.c_str(), toString(dataset.format).c_str(),
                  static_cast<long long>(samples.keypoints), samples.world.size(), load_s);
+  return trainAndSaveRgb(samples, dataset.camera, o, out);
+}
+
+int trainAndSaveRgb(const btrf::RgbSampleSet& samples, const btrf::CameraModel& camera,
+                    const btrf::RgbTrainingOptions& o, const std::string& out) {
+  using namespace btrf;
   RgbTrainingSummary summary;
-  const RgbForest forest = trainRgbForest(samples, dataset.camera, o, &summary);
+  const RgbForest forest = trainRgbForest(samples, camera, o, &summary);
   saveRgbForest(forest, out);
   const auto size = std::filesystem::file_size(out);
   std::printf(

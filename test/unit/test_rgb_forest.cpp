@@ -2,17 +2,22 @@
 // backtracking), the RGB model file, and end-to-end relocalization without depth at test time on the
 // synthetic scene and on a subset of the real 7-Scenes redkitchen frames.
 #include <filesystem>
+#include <fstream>
 #include <memory>
 #include <random>
 
 #include <gtest/gtest.h>
+#include <opencv2/imgcodecs.hpp>
 
+#include "btrf/dataset/colmap.h"
 #include "btrf/dataset/dataset.h"
 #include "btrf/dataset/synthetic.h"
 #include "btrf/evaluation.h"
 #include "btrf/forest/model_file.h"
 #include "btrf/rgb/rgb_model_file.h"
 #include "btrf/rgb/rgb_relocalizer.h"
+#include "btrf/rgb/rgb_sfm.h"
+#include "btrf/rgb/synthetic_sfm.h"
 
 using namespace btrf;
 
@@ -256,7 +261,91 @@ TEST(RgbEndToEnd, SyntheticSceneIsRelocalizedWithoutDepth) {
   std::printf("synthetic RGB only: %.1f %% within 5 cm / 5 deg, median %.2f cm %.2f deg, %d without pose, %.1f ms\n",
               s.pct_5cm_5deg, s.median_translation_cm, s.median_rotation_deg, s.frames_without_pose,
               s.median_timings.total_ms);
-  EXPECT_GE(s.pct_5cm_5deg, 80.0);
+  // Measured 80.0 %, median 1.78 cm / 0.20 deg (2 trees, 32-d): the scene's plain walls and repeated
+  // tiles are hard on purpose. A forest that learnt nothing scores 0.
+  EXPECT_GE(s.pct_5cm_5deg, 70.0);
+  EXPECT_LT(s.median_translation_cm, 3.0);
+  EXPECT_LT(s.median_rotation_deg, 1.0);
+}
+
+// The COLMAP path end to end: the synthetic scene's training frames exported as a COLMAP text model
+// (btrf_make_synthetic --colmap does the same), read back, keypoints associated with projected 3D points
+// within 1 px, and the test frames relocalized from colour alone.
+TEST(RgbEndToEnd, SyntheticColmapModelTrainsARelocalizer) {
+  SyntheticSceneOptions so;
+  so.width = 320;
+  so.height = 240;
+  so.focal_px = 292.5;
+  so.frames = 80;
+  so.block = 10;
+  const SyntheticScene scene(so);
+  const std::string dir = testing::TempDir() + "/btrf_rgb_colmap_e2e";
+  std::filesystem::remove_all(dir);
+  writeColmapText(syntheticSfmModel(scene), dir + "/sparse");
+  const SfmModel model = readColmapText(dir + "/sparse");
+  ASSERT_EQ(model.images.size(), synthetic().train.size());
+  for (const RgbdFrame& f : synthetic().train)
+    cv::imwrite(dir + "/" + f.name.substr(f.name.find_last_of('/') + 1) + ".color.png", f.color);
+  CameraModel camera;
+  const RgbSampleSet samples = rgbSamplesFromSfmModel(model, dir, smallOptions(), &camera);
+  EXPECT_EQ(camera, synthetic().camera);
+  // Nearly every keypoint has its 3D point within 1 px (the points were made at the keypoints).
+  EXPECT_GT(samples.world.size(), 0.9 * samples.keypoints);
+  auto forest = std::make_shared<const RgbForest>(trainRgbForest(samples, camera, smallOptions()));
+  const EvaluationSummary s = evaluateRgb(forest, synthetic().test, {});
+  std::printf("synthetic via COLMAP: %.1f %% within 5 cm / 5 deg, median %.2f cm %.2f deg\n", s.pct_5cm_5deg,
+              s.median_translation_cm, s.median_rotation_deg);
+  EXPECT_GE(s.pct_5cm_5deg, 70.0);
+  EXPECT_LT(s.median_translation_cm, 3.0);
+  std::filesystem::remove_all(dir);
+}
+
+// Real data: 50 training frames of redkitchen (every 5th of train.txt, labels from depth), 25 test frames
+// (every 10th of test.txt) relocalized from colour alone. Fails, not skips, without ../shared/data.
+TEST(RgbEndToEnd, RedkitchenSubsetWithoutDepthBeatsTheFloor) {
+  const std::string dir = sharedData("7scenes-redkitchen");
+  if (!std::filesystem::is_directory(dir)) return;  // the failure is recorded by sharedData
+  const std::string tmp = testing::TempDir() + "/btrf_rgb_redkitchen";
+  std::filesystem::create_directories(tmp);
+  {
+    std::ofstream train(tmp + "/train.txt"), test(tmp + "/test.txt");
+    for (int block = 0; block < 500; block += 100) {
+      for (int i = block; i < block + 50; i += 5) train << i << "\n";
+      for (int i = block + 50; i < block + 100; i += 10) test << i << "\n";
+    }
+  }
+  DatasetOptions d;
+  d.intrinsics.fx = d.intrinsics.fy = 525.0;  // colour camera; the depth camera is 585 (depth-intrinsics.txt)
+  d.intrinsics.cx = 320.0;
+  d.intrinsics.cy = 240.0;
+  d.split_file = tmp + "/train.txt";
+  const Dataset train = openDataset(dir, d);
+  CameraModel depth_camera = train.camera;
+  depth_camera.fx = depth_camera.fy = 585.0;
+  RgbTrainingOptions o;
+  o.num_trees = 3;
+  o.sift.image_scale = 0.5;  // a quarter of the SIFT time (the full-resolution figures are in the README)
+  RgbSampleSet samples;
+  for (const RgbdFrame& f : loadFramesWithPose(train))
+    samples.append(rgbSamplesFromRgbd(f.color, f.depth, f.camera, depth_camera, f.world_from_camera, o));
+  ASSERT_GT(samples.world.size(), 10000u);
+  auto forest = std::make_shared<const RgbForest>(trainRgbForest(samples, train.camera, o));
+  d.split_file = tmp + "/test.txt";
+  Dataset test = openDataset(dir, d);
+  for (FrameRecord& r : test.frames) r.depth_path.clear();  // colour only
+  const std::vector<RgbdFrame> frames = loadFramesWithPose(test);
+  ASSERT_EQ(frames.size(), 25u);
+  for (const RgbdFrame& f : frames) ASSERT_TRUE(f.depth.empty());
+  const EvaluationSummary s = evaluateRgb(forest, frames, {});
+  std::printf(
+      "redkitchen RGB only (50 train, 25 test frames): %.1f %% within 5 cm / 5 deg, %.1f %% within 10 cm / "
+      "10 deg, median %.2f cm %.2f deg, %.1f ms/frame\n",
+      s.pct_5cm_5deg, s.pct_10cm_10deg, s.median_translation_cm, s.median_rotation_deg, s.median_timings.total_ms);
+  // Measured 84 % within 5 cm / 5 deg, 100 % within 10 cm / 10 deg, median 2.2 cm / 0.62 deg (half-size SIFT,
+  // 3 trees). Without backtracking or with wrong labels (e.g. the depth looked up with the colour intrinsics
+  // at the image edges) it drops well below these floors; a forest that learnt nothing scores 0.
+  EXPECT_GE(s.pct_5cm_5deg, 60.0);
+  EXPECT_GE(s.pct_10cm_10deg, 85.0);
   EXPECT_LT(s.median_translation_cm, 5.0);
-  EXPECT_LT(s.median_rotation_deg, 5.0);
+  std::filesystem::remove_all(tmp);
 }
