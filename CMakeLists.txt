@@ -148,7 +148,16 @@ if(CATKIN_ENABLE_TESTING)
     DEPENDS btrf_make_synthetic btrf_train
     COMMENT "Training the rostest fixture model on the synthetic scene"
     VERBATIM)
-  add_custom_target(btrf_ros_test_fixture ALL DEPENDS ${BTRF_ROS_FIXTURE_MODEL})
+  # The RGB-only model of the same scene (btrf_train --mode rgb: labels from the depth, no depth at test time).
+  set(BTRF_ROS_FIXTURE_RGB_MODEL ${BTRF_ROS_FIXTURE_DIR}/synthetic_320x240_rgb.btrf)
+  add_custom_command(OUTPUT ${BTRF_ROS_FIXTURE_RGB_MODEL}
+    COMMAND btrf_train --mode rgb --dataset ${BTRF_ROS_FIXTURE_DIR}/scene
+            --split ${BTRF_ROS_FIXTURE_DIR}/scene/train.txt --out ${BTRF_ROS_FIXTURE_RGB_MODEL} --trees 3 --dims 32
+            --force --quiet
+    DEPENDS btrf_train ${BTRF_ROS_FIXTURE_MODEL}
+    COMMENT "Training the RGB-only rostest fixture model on the synthetic scene"
+    VERBATIM)
+  add_custom_target(btrf_ros_test_fixture ALL DEPENDS ${BTRF_ROS_FIXTURE_MODEL} ${BTRF_ROS_FIXTURE_RGB_MODEL})
 
   add_executable(test_relocalizer_ros test/ros/test_relocalizer_ros.cpp)
   target_link_libraries(test_relocalizer_ros btrf_ros GTest::gtest)
@@ -192,7 +201,8 @@ if(CATKIN_ENABLE_TESTING)
   set_target_properties(test_evaluate_bag PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${BTRF_TOOL_DIR})
   add_dependencies(test_evaluate_bag btrf_bag_test_fixture btrf_evaluate_bag btrf_ros)
 
-  foreach(_test continuous on_demand bad_input no_model odom base_frame max_rate reconfigure evaluate_bag slam_drift)
+  foreach(_test continuous on_demand bad_input no_model odom base_frame max_rate reconfigure evaluate_bag slam_drift
+          rgb_only)
     configure_file(test/ros/${_test}.test.in ${CMAKE_CURRENT_BINARY_DIR}/test/ros/${_test}.test @ONLY)
     set(_file ${CMAKE_CURRENT_BINARY_DIR}/test/ros/${_test}.test)
     add_rostest(${_file} DEPENDENCIES test_relocalizer_ros test_slam_drift)

@@ -14,6 +14,9 @@ max_rate_hz: 0.0           # double, Hz: continuous mode processes at most this 
 
 # ---------------------------------------------------------------- inputs
 exact_sync: false          # bool: ExactTime synchronization of rgb/image, rgb/camera_info, depth/image
+use_depth: true            # bool: false subscribes to rgb/image and rgb/camera_info only (RGB-only pipeline,
+                           # needs an RGB model: btrf_train --mode rgb); an RGB ~model never subscribes to depth
+reprojection_threshold_px: 8.0  # double, px: RGB model only, PnP RANSAC inlier threshold
                            # (false: ApproximateTime)
 queue_size: 5              # int: message_filters queue length per input topic
 max_sync_interval: 0.1     # double, s: approximate sync never pairs colour, camera_info and depth whose stamps

@@ -178,6 +178,7 @@ void NodeOptions::validate() const {
   requireNonNegative(max_frame_age, "max_frame_age");
   requirePositive(relocalize_timeout, "relocalize_timeout");
   requirePositive(diagnostics_window, "diagnostics_window");
+  requirePositive(reprojection_threshold_px, "reprojection_threshold_px");
 }
 
 void readParameters(const ::ros::NodeHandle& private_nh, NodeOptions* node, RelocalizerOptions* core,
@@ -196,6 +197,8 @@ void readParameters(const ::ros::NodeHandle& private_nh, NodeOptions* node, Relo
   });
   r.read("max_rate_hz", &node->max_rate_hz, check);
   r.read("exact_sync", &node->exact_sync, check);
+  r.read("use_depth", &node->use_depth, check);
+  r.read("reprojection_threshold_px", &node->reprojection_threshold_px, check);
   r.read("queue_size", &node->queue_size, check);
   r.read("max_sync_interval", &node->max_sync_interval, check);
   r.read("map_frame", &node->map_frame, check);

@@ -2,6 +2,8 @@
 // relocalizer_output.cpp.
 #include "btrf/ros/relocalizer_nodelet.h"
 
+#include "btrf/rgb/rgb_model_file.h"
+
 #include <chrono>
 #include <iomanip>
 #include <sstream>
@@ -89,7 +91,8 @@ void RelocalizerNodelet::onInit() {
                          : options_.odom_frame.empty() ? options_.map_frame + " -> camera"
                                                        : options_.map_frame + " -> " + options_.odom_frame;
   NODELET_INFO("relocalizer ready: mode %s, colour %s, depth %s, camera_info %s, %s sync, tf %s",
-               modeName(options_.mode), color_sub_.getTopic().c_str(), depth_sub_.getTopic().c_str(),
+               modeName(options_.mode), color_sub_.getTopic().c_str(),
+               depth_subscribed_ ? depth_sub_.getTopic().c_str() : "not subscribed (RGB only)",
                info_sub_.getTopic().c_str(), options_.exact_sync ? "exact" : "approximate", tf.c_str());
 }
 
@@ -113,8 +116,12 @@ void RelocalizerNodelet::subscribe() {
   image_transport_ = std::make_unique<image_transport::ImageTransport>(nh);
   color_sub_.subscribe(*image_transport_, "rgb/image", queue,
                        image_transport::TransportHints("raw", ::ros::TransportHints(), pnh));
-  depth_sub_.subscribe(*image_transport_, "depth/image", queue,
-                       image_transport::TransportHints("raw", ::ros::TransportHints(), pnh, "depth_image_transport"));
+  // The RGB-only pipeline needs no depth: with ~use_depth false or an RGB model at start, depth is not
+  // subscribed to and colour + camera_info are synchronized alone.
+  depth_subscribed_ = options_.use_depth && !rgbRelocalizer();
+  if (depth_subscribed_)
+    depth_sub_.subscribe(*image_transport_, "depth/image", queue,
+                         image_transport::TransportHints("raw", ::ros::TransportHints(), pnh, "depth_image_transport"));
   info_sub_.subscribe(nh, "rgb/camera_info", queue);
   // Arrival times per topic, to say which input is missing when frames do not synchronize.
   color_sub_.registerCallback(boost::function<void(const sensor_msgs::ImageConstPtr&)>(
@@ -123,7 +130,19 @@ void RelocalizerNodelet::subscribe() {
       [this](const sensor_msgs::ImageConstPtr&) { last_depth_s_ = steadySeconds(); }));
   info_sub_.registerCallback(boost::function<void(const sensor_msgs::CameraInfoConstPtr&)>(
       [this](const sensor_msgs::CameraInfoConstPtr&) { last_info_s_ = steadySeconds(); }));
-  if (options_.exact_sync) {
+  if (!depth_subscribed_) {
+    if (options_.exact_sync) {
+      exact_sync_rgb_ =
+          std::make_unique<message_filters::Synchronizer<ExactPolicyRgb>>(ExactPolicyRgb(queue), color_sub_, info_sub_);
+      exact_sync_rgb_->registerCallback(&RelocalizerNodelet::colorFrameCallback, this);
+    } else {
+      approx_sync_rgb_ = std::make_unique<message_filters::Synchronizer<ApproxPolicyRgb>>(ApproxPolicyRgb(queue),
+                                                                                          color_sub_, info_sub_);
+      if (options_.max_sync_interval > 0.0)
+        approx_sync_rgb_->setMaxIntervalDuration(::ros::Duration(options_.max_sync_interval));
+      approx_sync_rgb_->registerCallback(&RelocalizerNodelet::colorFrameCallback, this);
+    }
+  } else if (options_.exact_sync) {
     exact_sync_ = std::make_unique<message_filters::Synchronizer<ExactPolicy>>(ExactPolicy(queue), color_sub_,
                                                                                info_sub_, depth_sub_);
     exact_sync_->registerCallback(&RelocalizerNodelet::frameCallback, this);
@@ -143,7 +162,7 @@ void RelocalizerNodelet::frameCallback(const sensor_msgs::ImageConstPtr& color,
   try {
     last_sync_s_ = steadySeconds();
     const bool continuous = options_.mode == Mode::kContinuous;
-    const bool have_model = relocalizer() != nullptr;
+    const bool have_model = hasModel();
     if (continuous && !have_model) {
       std::lock_guard<std::mutex> lock(model_mutex_);
       NODELET_WARN_THROTTLE(10.0, "frames arrive but no model is loaded: %s", model_status_.c_str());
@@ -152,6 +171,11 @@ void RelocalizerNodelet::frameCallback(const sensor_msgs::ImageConstPtr& color,
   } catch (const std::exception& e) {
     NODELET_WARN_THROTTLE(5.0, "frame callback: %s", e.what());
   }
+}
+
+void RelocalizerNodelet::colorFrameCallback(const sensor_msgs::ImageConstPtr& color,
+                                            const sensor_msgs::CameraInfoConstPtr& info) {
+  frameCallback(color, info, sensor_msgs::ImageConstPtr());
 }
 
 bool RelocalizerNodelet::rateAllows(const ::ros::Time& stamp) {
@@ -201,7 +225,7 @@ bool RelocalizerNodelet::relocalizeService(btrf_relocalization::Relocalize::Requ
   res.success = false;
   res.pose.header.frame_id = options_.map_frame;
   try {
-    if (!relocalizer()) {
+    if (!hasModel()) {
       std::lock_guard<std::mutex> lock(model_mutex_);
       res.message = "no model loaded: " + model_status_;
       return true;
@@ -254,6 +278,47 @@ bool RelocalizerNodelet::loadModelService(btrf_relocalization::LoadModel::Reques
 bool RelocalizerNodelet::loadModel(const std::string& path, std::string* message) {
   std::lock_guard<std::mutex> changing(options_change_mutex_);  // not while dynamic_reconfigure swaps options
   const auto t0 = std::chrono::steady_clock::now();
+  if (isRgbModelFile(path)) {
+    std::shared_ptr<const RgbForest> rgb_forest;
+    std::shared_ptr<const RgbRelocalizer> rgb;
+    try {
+      rgb_forest = std::make_shared<const RgbForest>(loadRgbForest(path));
+      RelocalizerOptions core;
+      {
+        std::lock_guard<std::mutex> lock(model_mutex_);
+        core = core_options_;
+      }
+      rgb = std::make_shared<const RgbRelocalizer>(rgb_forest, rgbOptions(core));
+    } catch (const std::exception& e) {
+      std::lock_guard<std::mutex> lock(model_mutex_);
+      *message =
+          "cannot load model '" + path + "': " + e.what() +
+          ((relocalizer_ || rgb_relocalizer_) ? "; still using " + model_path_ : std::string("; no model loaded"));
+      return false;
+    }
+    {
+      std::lock_guard<std::mutex> lock(model_mutex_);
+      rgb_relocalizer_ = rgb;
+      rgb_forest_ = rgb_forest;
+      relocalizer_.reset();
+      forest_.reset();
+      model_path_ = path;
+      model_status_ = "RGB model " + path + " loaded";
+    }
+    camera_checked_ = false;
+    {
+      std::lock_guard<std::mutex> lock(cache_mutex_);
+      last_outcome_.reset();
+    }
+    const CameraModel& camera = rgb_forest->camera();
+    std::ostringstream s;
+    s << "loaded RGB model " << path << ": " << rgb_forest->numTrees() << " trees, " << rgb_forest->dims()
+      << "-d SIFT descriptors, trained with fx " << camera.fx << " at " << camera.width << "x" << camera.height
+      << (depth_subscribed_ ? " (depth is subscribed to but not used)" : "") << " ("
+      << std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count() << " s)";
+    *message = s.str();
+    return true;
+  }
   std::shared_ptr<const Relocalizer> relocalizer;
   std::shared_ptr<const Forest> forest;
   try {
@@ -267,7 +332,7 @@ bool RelocalizerNodelet::loadModel(const std::string& path, std::string* message
   } catch (const std::exception& e) {
     std::lock_guard<std::mutex> lock(model_mutex_);
     *message = "cannot load model '" + path + "': " + e.what() +
-               (relocalizer_ ? "; still using " + model_path_ : std::string("; no model loaded"));
+               ((relocalizer_ || rgb_relocalizer_) ? "; still using " + model_path_ : std::string("; no model loaded"));
     return false;
   }
   const CameraModel& camera = relocalizer->forest().camera();
@@ -275,6 +340,8 @@ bool RelocalizerNodelet::loadModel(const std::string& path, std::string* message
     std::lock_guard<std::mutex> lock(model_mutex_);
     relocalizer_ = relocalizer;
     forest_ = forest;
+    rgb_relocalizer_.reset();
+    rgb_forest_.reset();
     model_path_ = path;
     model_status_ = "model " + path + " loaded";
   }
@@ -318,11 +385,15 @@ void RelocalizerNodelet::reconfigureCallback(btrf_relocalization::RelocalizerCon
     RelocalizerOptions core;
     std::shared_ptr<const Relocalizer> old;
     std::shared_ptr<const Forest> forest;
+    std::shared_ptr<const RgbRelocalizer> old_rgb;
+    std::shared_ptr<const RgbForest> rgb_forest;
     {
       std::lock_guard<std::mutex> lock(model_mutex_);
       core = core_options_;
       old = relocalizer_;
       forest = forest_;
+      old_rgb = rgb_relocalizer_;
+      rgb_forest = rgb_forest_;
     }
     const btrf_relocalization::RelocalizerConfig before = toConfig(node, core);
     try {
@@ -337,6 +408,8 @@ void RelocalizerNodelet::reconfigureCallback(btrf_relocalization::RelocalizerCon
     // in as ~load_model does; a frame being processed finishes with the old one.
     std::shared_ptr<const Relocalizer> next;
     if (old && forest) next = std::make_shared<const Relocalizer>(forest, core);
+    std::shared_ptr<const RgbRelocalizer> next_rgb;
+    if (old_rgb && rgb_forest) next_rgb = std::make_shared<const RgbRelocalizer>(rgb_forest, rgbOptions(core));
     {
       std::lock_guard<std::mutex> lock(rate_mutex_);
       options_.max_rate_hz = node.max_rate_hz;
@@ -345,17 +418,19 @@ void RelocalizerNodelet::reconfigureCallback(btrf_relocalization::RelocalizerCon
       std::lock_guard<std::mutex> lock(model_mutex_);
       core_options_ = core;
       if (old) relocalizer_ = next;
+      if (old_rgb) rgb_relocalizer_ = next_rgb;
     }
     {
       std::lock_guard<std::mutex> lock(cache_mutex_);
       last_outcome_.reset();  // a frame relocalized with the old knobs is no answer for the new ones
     }
-    NODELET_INFO("dynamic_reconfigure: max_leaves %d, descriptor_dc_weight %g, num_hypotheses %d, batch_size %d, "
-                 "refine_iterations %d, inlier_threshold_m %g, rigidity_tolerance_m %g, min_inliers %d, "
-                 "min_inlier_ratio %g, max_rate_hz %g (from the next frame)",
-                 config.max_leaves, config.descriptor_dc_weight, config.num_hypotheses, config.batch_size,
-                 config.refine_iterations, config.inlier_threshold_m, config.rigidity_tolerance_m, config.min_inliers,
-                 config.min_inlier_ratio, config.max_rate_hz);
+    NODELET_INFO(
+        "dynamic_reconfigure: max_leaves %d, descriptor_dc_weight %g, num_hypotheses %d, batch_size %d, "
+        "refine_iterations %d, inlier_threshold_m %g, rigidity_tolerance_m %g, min_inliers %d, "
+        "min_inlier_ratio %g, max_rate_hz %g (from the next frame)",
+        config.max_leaves, config.descriptor_dc_weight, config.num_hypotheses, config.batch_size,
+        config.refine_iterations, config.inlier_threshold_m, config.rigidity_tolerance_m, config.min_inliers,
+        config.min_inlier_ratio, config.max_rate_hz);
   } catch (const std::exception& e) {
     NODELET_WARN("dynamic_reconfigure: %s", e.what());
   }
@@ -366,11 +441,28 @@ std::shared_ptr<const Relocalizer> RelocalizerNodelet::relocalizer() const {
   return relocalizer_;
 }
 
+std::shared_ptr<const RgbRelocalizer> RelocalizerNodelet::rgbRelocalizer() const {
+  std::lock_guard<std::mutex> lock(model_mutex_);
+  return rgb_relocalizer_;
+}
+
+RgbRelocalizerOptions RelocalizerNodelet::rgbOptions(const RelocalizerOptions& core) const {
+  RgbRelocalizerOptions o;
+  o.prediction.max_leaves = core.prediction.max_leaves;
+  o.min_inliers = std::max(4, core.min_inliers);
+  o.min_inlier_ratio = core.min_inlier_ratio;
+  o.ransac.seed = core.ransac.seed;
+  o.threads = core.threads;
+  o.pnp.reprojection_threshold_px = options_.reprojection_threshold_px;
+  o.validate();
+  return o;
+}
+
 std::string RelocalizerNodelet::inputDiagnosis() const {
   const double now = steadySeconds();
   const auto seen = [now](const std::atomic<double>& t) { return t.load() > 0.0 && now - t.load() < 2.0; };
   if (!seen(last_color_s_)) return "no colour image on " + color_sub_.getTopic() + " in the last 2 s";
-  if (!seen(last_depth_s_))
+  if (depth_subscribed_ && !seen(last_depth_s_))
     return "colour images arrive on " + color_sub_.getTopic() + " but no depth image on " + depth_sub_.getTopic() +
            ": the RGB-D model needs depth (registered to the colour camera)";
   if (!seen(last_info_s_)) return "no camera_info on " + info_sub_.getTopic() + " in the last 2 s";
@@ -385,10 +477,11 @@ void RelocalizerNodelet::watchdogCallback(const ::ros::WallTimerEvent&) {
     const double now = steadySeconds();
     if (now - start_s_ < 3.0 || now - last_sync_s_.load() < 3.0 || last_color_s_.load() == 0.0) return;
     const std::string diagnosis = inputDiagnosis();
-    const bool no_depth = now - last_color_s_.load() < 2.0 && now - last_depth_s_.load() >= 2.0;
+    const bool no_depth = depth_subscribed_ && now - last_color_s_.load() < 2.0 && now - last_depth_s_.load() >= 2.0;
     if (no_depth && !depth_missing_reported_) {
       depth_missing_reported_ = true;
-      NODELET_ERROR("%s. There is no RGB-only pipeline: no pose until depth arrives.", diagnosis.c_str());
+      NODELET_ERROR("%s. No pose until depth arrives (or use an RGB model: btrf_train --mode rgb, ~use_depth false).",
+                    diagnosis.c_str());
     } else if (!no_depth) {
       NODELET_WARN_THROTTLE(30.0, "no synchronized frame: %s", diagnosis.c_str());
     }
@@ -404,7 +497,7 @@ void RelocalizerNodelet::diagnose(diagnostic_updater::DiagnosticStatusWrapper& s
   std::string model;
   {
     std::lock_guard<std::mutex> lock(model_mutex_);
-    loaded = relocalizer_ != nullptr;
+    loaded = relocalizer_ != nullptr || rgb_relocalizer_ != nullptr;
     model = loaded ? model_path_ : model_status_;
   }
   const std::string input = inputDiagnosis();

@@ -29,9 +29,14 @@ RelocalizerNodelet::Outcome RelocalizerNodelet::process(const Slot::Entry& entry
     if (last_outcome_ && last_outcome_->seq == entry.seq) return *last_outcome_;  // already answered
   }
   const std::shared_ptr<const Relocalizer> relocalizer = this->relocalizer();
+  const std::shared_ptr<const RgbRelocalizer> rgb = rgbRelocalizer();
   Outcome outcome;
   if (relocalizer) {
-    outcome = relocalizeFrame(entry, *relocalizer);
+    outcome = relocalizeFrame(
+        entry, [&](const RgbdFrame& f) { return relocalizer->relocalize(f); }, relocalizer->forest().camera());
+  } else if (rgb) {
+    outcome = relocalizeFrame(
+        entry, [&](const RgbdFrame& f) { return rgb->relocalize(f); }, rgb->forest().camera());
   } else {
     outcome.seq = entry.seq;
     outcome.result.header.stamp = entry.job.color->header.stamp;
@@ -45,8 +50,9 @@ RelocalizerNodelet::Outcome RelocalizerNodelet::process(const Slot::Entry& entry
   return outcome;
 }
 
-RelocalizerNodelet::Outcome RelocalizerNodelet::relocalizeFrame(const Slot::Entry& entry,
-                                                                const Relocalizer& relocalizer) {
+RelocalizerNodelet::Outcome RelocalizerNodelet::relocalizeFrame(
+    const Slot::Entry& entry, const std::function<RelocalizationResult(const RgbdFrame&)>& relocalize,
+    const CameraModel& model_camera) {
   const Frame& in = entry.job;
   Outcome out;
   out.seq = entry.seq;
@@ -63,8 +69,8 @@ RelocalizerNodelet::Outcome RelocalizerNodelet::relocalizeFrame(const Slot::Entr
     msg.failure_reason = e.what();
     return out;
   }
-  checkCameraOnce(*in.info, frame.camera, relocalizer.forest().camera());
-  RelocalizationResult r = relocalizer.relocalize(frame);
+  checkCameraOnce(*in.info, frame.camera, model_camera);
+  RelocalizationResult r = relocalize(frame);
   msg.success = r.success;
   msg.failure_reason = r.failure_reason;
   msg.inliers = r.inliers;

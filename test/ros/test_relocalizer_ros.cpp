@@ -28,15 +28,17 @@
 #include <boost/make_shared.hpp>
 
 #include <btrf_relocalization/LoadModel.h>
-#include <btrf_relocalization/RelocalizerConfig.h>
 #include <btrf_relocalization/RelocalizationResult.h>
 #include <btrf_relocalization/Relocalize.h>
+#include <btrf_relocalization/RelocalizerConfig.h>
 
 #include "btrf/dataset/synthetic.h"
-#include "fixture_scene.h"
 #include "btrf/geometry/pose.h"
+#include "btrf/rgb/rgb_model_file.h"
+#include "btrf/rgb/rgb_relocalizer.h"
 #include "btrf/ros/conversions.h"
 #include "btrf/ros/node_options.h"
+#include "fixture_scene.h"
 
 namespace {
 
@@ -47,7 +49,9 @@ constexpr char kCameraFrame[] = "camera_rgb_optical_frame";
 constexpr int kTestFrames[] = {10, 11, 12, 13, 14, 15, 16, 17, 18, 19};  // the first test block, unseen in training
 
 // The scene of the fixture model (test/ros/fixture_scene.h).
-const btrf::SyntheticScene& scene() { return btrf_test::fixtureScene(); }
+const btrf::SyntheticScene& scene() {
+  return btrf_test::fixtureScene();
+}
 
 const btrf::RgbdFrame& frame(int i) {
   static std::mutex mutex;
@@ -245,6 +249,7 @@ using Odom = RelocalizerTest;
 using BaseFrame = RelocalizerTest;
 using MaxRate = RelocalizerTest;
 using Reconfigure = RelocalizerTest;
+using RgbOnly = RelocalizerTest;
 
 }  // namespace
 
@@ -285,6 +290,41 @@ TEST_F(Continuous, PosesTfAndServiceMatchTheTruth) {
   EXPECT_EQ(res.pose.pose.pose.position.x, r->pose.pose.position.x);
   EXPECT_EQ(res.pose.pose.pose.orientation.w, r->pose.pose.orientation.w);
   EXPECT_EQ(res.pose.pose.covariance, r->pose.covariance);
+}
+
+// An RGB model: no depth subscription, and every ~result equals what the core's RgbRelocalizer (with the
+// node's default knobs) gives for the same colour image, within 5 cm / 5 deg on most frames.
+TEST_F(RgbOnly, ColourAloneGivesTheCorePoseAndNoDepthIsSubscribed) {
+  const std::string model = ros::param::param<std::string>("~rgb_model", "");
+  ASSERT_FALSE(model.empty());
+  EXPECT_EQ(depth_pub_.getNumSubscribers(), 0u) << "an RGB model must not subscribe to depth";
+  auto forest = std::make_shared<const btrf::RgbForest>(btrf::loadRgbForest(model));
+  btrf::RgbRelocalizerOptions o;
+  const btrf::RelocalizerOptions node_core;  // the node's defaults (config/relocalizer.yaml equals them)
+  o.prediction.max_leaves = node_core.prediction.max_leaves;
+  o.min_inliers = node_core.min_inliers;
+  o.ransac.seed = node_core.ransac.seed;
+  const btrf::RgbRelocalizer core(forest, o);
+  int accurate = 0;
+  for (int i : kTestFrames) {
+    const ros::Time stamp = ros::Time::now();
+    publish(makeInput(i, stamp), true, true, false);  // no depth at all
+    const std::optional<RelocalizationResult> r = waitResult(stamp);
+    ASSERT_TRUE(r) << "no ~result for frame " << i;
+    btrf::RgbdFrame colour_only = frame(i);
+    colour_only.depth = cv::Mat();
+    const btrf::RelocalizationResult c = core.relocalize(colour_only);
+    EXPECT_EQ(r->success, c.success) << "frame " << i << ": " << r->failure_reason << " / " << c.failure_reason;
+    EXPECT_EQ(r->inliers, c.inliers) << "frame " << i;
+    if (!r->success) continue;
+    const btrf::Pose node_pose = btrf::ros::poseFromMsg(r->pose.pose);
+    EXPECT_LT((node_pose.matrix() - c.world_from_camera.matrix()).norm(), 1e-6) << "frame " << i;
+    for (int k = 0; k < 6; ++k) EXPECT_GT(r->pose.covariance[k * 7], 0.0) << "covariance diagonal " << k;
+    const btrf::PoseError e = errorToTruth(r->pose.pose, i);
+    accurate += e.translation_m < 0.05 && e.rotation_deg < 5.0;
+  }
+  // Measured with btrf_evaluate on these frames: 6 of 10 (the synthetic room's repeated tiles are hard).
+  EXPECT_GE(accurate, 5);
 }
 
 TEST_F(Continuous, FramesArrivingWhileBusyAreDroppedNotQueued) {
@@ -704,6 +744,8 @@ TEST(Parameters, ConfigFileEqualsTheCompiledDefaults) {
   EXPECT_EQ(node.mode, n0.mode);
   EXPECT_EQ(node.max_rate_hz, n0.max_rate_hz);
   EXPECT_EQ(node.exact_sync, n0.exact_sync);
+  EXPECT_EQ(node.use_depth, n0.use_depth);
+  EXPECT_EQ(node.reprojection_threshold_px, n0.reprojection_threshold_px);
   EXPECT_EQ(node.queue_size, n0.queue_size);
   EXPECT_EQ(node.max_sync_interval, n0.max_sync_interval);
   EXPECT_EQ(node.map_frame, n0.map_frame);

@@ -9,6 +9,7 @@
 
 #include <btrf_relocalization/RelocalizerConfig.h>
 
+#include "btrf/ransac/pnp_estimator.h"
 #include "btrf/relocalizer.h"
 
 namespace btrf {
@@ -17,10 +18,15 @@ namespace ros {
 enum class Mode { kContinuous, kOnDemand };
 
 struct NodeOptions {
-  std::string model;               // model file; empty or unreadable: start without one (~load_model)
-  Mode mode = Mode::kContinuous;   // param "continuous" | "on_demand"
-  double max_rate_hz = 0.0;        // continuous mode: at most this many frames per second; 0: every frame
-  bool exact_sync = false;         // ExactTime instead of ApproximateTime for image, camera_info, depth
+  std::string model;              // model file; empty or unreadable: start without one (~load_model)
+  Mode mode = Mode::kContinuous;  // param "continuous" | "on_demand"
+  double max_rate_hz = 0.0;       // continuous mode: at most this many frames per second; 0: every frame
+  bool exact_sync = false;        // ExactTime instead of ApproximateTime for image, camera_info, depth
+  // false: subscribe to rgb/image and rgb/camera_info only (the RGB-only pipeline; needs an RGB model). With
+  // an RGB model given in ~model, depth is never subscribed to.
+  bool use_depth = true;
+  // RGB model: PnP RANSAC inlier threshold, pixels.
+  double reprojection_threshold_px = PnpEstimatorOptions{}.reprojection_threshold_px;
   int queue_size = 5;              // message_filters queue per topic
   double max_sync_interval = 0.1;  // s: approximate sync never pairs messages further apart; 0: no limit
   std::string map_frame = "map";

@@ -3,6 +3,7 @@
 // camera_info and depth, relocalizes the latest synchronized frame in a worker thread, and publishes the
 // pose, a result message and tf (map -> odom, or map -> camera without odometry). See README, "ROS".
 #include <atomic>
+#include <functional>
 #include <memory>
 #include <mutex>
 #include <optional>
@@ -10,7 +11,6 @@
 #include <thread>
 #include <vector>
 
-#include <boost/thread/recursive_mutex.hpp>
 #include <diagnostic_updater/diagnostic_updater.h>
 #include <dynamic_reconfigure/server.h>
 #include <geometry_msgs/PoseWithCovarianceStamped.h>
@@ -30,13 +30,15 @@
 #include <tf2_ros/buffer.h>
 #include <tf2_ros/transform_broadcaster.h>
 #include <tf2_ros/transform_listener.h>
+#include <boost/thread/recursive_mutex.hpp>
 
 #include <btrf_relocalization/LoadModel.h>
 #include <btrf_relocalization/RelocalizationResult.h>
-#include <btrf_relocalization/RelocalizerConfig.h>
 #include <btrf_relocalization/Relocalize.h>
+#include <btrf_relocalization/RelocalizerConfig.h>
 
 #include "btrf/relocalizer.h"
+#include "btrf/rgb/rgb_relocalizer.h"
 #include "btrf/ros/latest_frame_slot.h"
 #include "btrf/ros/node_options.h"
 #include "btrf/ros/statistics.h"
@@ -69,6 +71,9 @@ class RelocalizerNodelet : public nodelet::Nodelet {
       message_filters::sync_policies::ApproximateTime<sensor_msgs::Image, sensor_msgs::CameraInfo, sensor_msgs::Image>;
   using ExactPolicy =
       message_filters::sync_policies::ExactTime<sensor_msgs::Image, sensor_msgs::CameraInfo, sensor_msgs::Image>;
+  // Without depth (RGB-only pipeline): colour and camera_info.
+  using ApproxPolicyRgb = message_filters::sync_policies::ApproximateTime<sensor_msgs::Image, sensor_msgs::CameraInfo>;
+  using ExactPolicyRgb = message_filters::sync_policies::ExactTime<sensor_msgs::Image, sensor_msgs::CameraInfo>;
 
   void onInit() override;
   void subscribe();
@@ -77,6 +82,8 @@ class RelocalizerNodelet : public nodelet::Nodelet {
   // Inputs (callbacks catch everything).
   void frameCallback(const sensor_msgs::ImageConstPtr& color, const sensor_msgs::CameraInfoConstPtr& info,
                      const sensor_msgs::ImageConstPtr& depth);
+  // Colour and camera_info only (depth not subscribed): frameCallback without depth.
+  void colorFrameCallback(const sensor_msgs::ImageConstPtr& color, const sensor_msgs::CameraInfoConstPtr& info);
   void trackingLostCallback(const std_msgs::BoolConstPtr& msg);
   bool relocalizeService(btrf_relocalization::Relocalize::Request& req, btrf_relocalization::Relocalize::Response& res);
   bool loadModelService(btrf_relocalization::LoadModel::Request& req, btrf_relocalization::LoadModel::Response& res);
@@ -90,7 +97,10 @@ class RelocalizerNodelet : public nodelet::Nodelet {
   // Processing: one frame at a time (worker and service share it); publishes and caches the outcome.
   void workerLoop();
   Outcome process(const Slot::Entry& entry);
-  Outcome relocalizeFrame(const Slot::Entry& entry, const Relocalizer& relocalizer);
+  // relocalize: the RGB-D or the RGB-only core; model_camera: the camera the model was trained with.
+  Outcome relocalizeFrame(const Slot::Entry& entry,
+                          const std::function<RelocalizationResult(const RgbdFrame&)>& relocalize,
+                          const CameraModel& model_camera);
   void publishOutcome(Outcome* outcome);
   void updateTf(const Outcome& outcome);
   bool parentIsFree(const std::string& child, std::string* parent) const;
@@ -99,17 +109,26 @@ class RelocalizerNodelet : public nodelet::Nodelet {
 
   bool loadModel(const std::string& path, std::string* message);
   std::shared_ptr<const Relocalizer> relocalizer() const;
+  std::shared_ptr<const RgbRelocalizer> rgbRelocalizer() const;
+  bool hasModel() const { return relocalizer() || rgbRelocalizer(); }
+  // The RGB-only core's options from the node's and the shared core knobs (max_leaves, min_inliers, ...).
+  RgbRelocalizerOptions rgbOptions(const RelocalizerOptions& core) const;
+  bool depthSubscribed() const { return depth_subscribed_; }
   bool rateAllows(const ::ros::Time& stamp);
   bool isFresh(const Slot::Entry& entry) const;
   std::string inputDiagnosis() const;
 
-  NodeOptions options_;  // max_rate_hz changes at run time: read and written under rate_mutex_
+  NodeOptions options_;              // max_rate_hz changes at run time: read and written under rate_mutex_
   RelocalizerOptions core_options_;  // changes at run time: read and written under model_mutex_
 
   std::mutex options_change_mutex_;  // ~load_model and dynamic_reconfigure, one at a time
   mutable std::mutex model_mutex_;
   std::shared_ptr<const Relocalizer> relocalizer_;
   std::shared_ptr<const Forest> forest_;  // relocalizer_'s, for a new relocalizer on dynamic_reconfigure
+  // An RGB model (btrf_train --mode rgb) instead: then relocalizer_ and forest_ are null, and the other way round.
+  std::shared_ptr<const RgbRelocalizer> rgb_relocalizer_;
+  std::shared_ptr<const RgbForest> rgb_forest_;
+  bool depth_subscribed_ = true;  // set once in subscribe()
   std::string model_path_, model_status_;
   std::atomic<bool> camera_checked_{false};
 
@@ -133,6 +152,8 @@ class RelocalizerNodelet : public nodelet::Nodelet {
   message_filters::Subscriber<sensor_msgs::CameraInfo> info_sub_;
   std::unique_ptr<message_filters::Synchronizer<ApproxPolicy>> approx_sync_;
   std::unique_ptr<message_filters::Synchronizer<ExactPolicy>> exact_sync_;
+  std::unique_ptr<message_filters::Synchronizer<ApproxPolicyRgb>> approx_sync_rgb_;
+  std::unique_ptr<message_filters::Synchronizer<ExactPolicyRgb>> exact_sync_rgb_;
   ::ros::Subscriber tracking_lost_sub_;
   ::ros::Publisher pose_pub_, result_pub_, inliers_pub_;
   // The services wait for frames: they run on a queue and thread of their own, so that a waiting call never
