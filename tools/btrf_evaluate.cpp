@@ -12,6 +12,8 @@
 #include <omp.h>
 #include <unistd.h>
 
+#include <opencv2/imgcodecs.hpp>
+#include "btrf/dataset/cambridge.h"
 #include "btrf/dataset/dataset.h"
 #include "btrf/evaluation.h"
 #include "btrf/forest/model_file.h"
@@ -49,7 +51,9 @@ const char* kUsage =
     "  --reprojection-threshold PX  PnP RANSAC inlier threshold, pixels (default 8)\n"
     "  --max-distance D       drop predictions whose leaf descriptor is farther than D (default 0.5)\n"
     "  --max-keypoints N      strongest SIFT keypoints per query image (default: the model's, 0 = all)\n"
-    "  (--hypotheses defaults to 256 for an RGB model)\n";
+    "  (--hypotheses defaults to 64 for an RGB model)\n"
+    "  --cambridge DIR        Cambridge Landmarks scene instead of --dataset (dataset_test.txt, colour only;\n"
+    "                         needs --fx, cx and cy default to the image centre); --cambridge-split train|test\n";
 
 struct Run {
   int max_leaves = 16;
@@ -138,9 +142,26 @@ void writePlots(const std::string& dir, const Run& main_run, const std::vector<R
 
 int run(int argc, char** argv) {
   std::set<std::string> known = cli::datasetFlagNames();
-  for (const char* f : {"model", "max-leaves", "pixels", "hypotheses", "inlier-threshold", "refine-thresholds",
-                        "dc-weight", "max-margin", "threads", "sweep", "csv", "json", "plots", "quiet", "help",
-                        "reprojection-threshold", "max-distance", "max-keypoints"})
+  for (const char* f : {"model",
+                        "max-leaves",
+                        "pixels",
+                        "hypotheses",
+                        "inlier-threshold",
+                        "refine-thresholds",
+                        "dc-weight",
+                        "max-margin",
+                        "threads",
+                        "sweep",
+                        "csv",
+                        "json",
+                        "plots",
+                        "quiet",
+                        "help",
+                        "reprojection-threshold",
+                        "max-distance",
+                        "max-keypoints",
+                        "cambridge",
+                        "cambridge-split"})
     known.insert(f);
   const cli::Flags flags(argc, argv, known, {"quiet", "help"});
   if (flags.has("help")) {
@@ -207,8 +228,29 @@ int run(int argc, char** argv) {
     };
     what = std::to_string(options.num_pixels) + " pixels";
   }
-  const std::string dir = flags.required("dataset");
-  Dataset dataset = openDataset(dir, cli::datasetOptions(flags));
+  Dataset dataset;
+  std::string dir;
+  if (flags.has("cambridge")) {  // Cambridge Landmarks: colour only, intrinsics from the flags
+    if (flags.has("dataset")) throw Error("--cambridge and --dataset exclude each other");
+    dir = flags.required("cambridge");
+    const std::vector<CambridgeFrame> frames =
+        readCambridgeSplit(dir + "/dataset_" + flags.str("cambridge-split", "test") + ".txt");
+    if (frames.empty()) throw Error(dir + ": the split lists no frame");
+    const cv::Mat first = cv::imread(dir + "/" + frames.front().name, cv::IMREAD_COLOR);
+    if (first.empty()) throw Error("cannot read " + dir + "/" + frames.front().name);
+    CameraModel camera;
+    camera.width = first.cols;
+    camera.height = first.rows;
+    camera.fx = flags.number("fx", 0.0);
+    camera.fy = flags.number("fy", camera.fx);
+    camera.cx = flags.number("cx", first.cols / 2.0);
+    camera.cy = flags.number("cy", first.rows / 2.0);
+    if (!flags.has("fx")) throw Error("--cambridge needs --fx (the split files carry no intrinsics)");
+    dataset = openCambridge(dir, flags.str("cambridge-split", "test"), camera);
+  } else {
+    dir = flags.required("dataset");
+    dataset = openDataset(dir, cli::datasetOptions(flags));
+  }
   if (rgb)  // RGB only at test time: the depth images are not even read
     for (FrameRecord& f : dataset.frames) f.depth_path.clear();
   std::vector<RgbdFrame> with_pose = loadFramesWithPose(dataset);

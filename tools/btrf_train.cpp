@@ -7,6 +7,8 @@
 #include <omp.h>
 #include <unistd.h>
 
+#include <opencv2/imgcodecs.hpp>
+#include "btrf/dataset/cambridge.h"
 #include "btrf/dataset/dataset.h"
 #include "btrf/error.h"
 #include "btrf/forest/model_file.h"
@@ -49,7 +51,9 @@ const char* kUsage =
     "  --sift-scale S       resize images by S before SIFT, training and query alike (default 1)\n"
     "  --colmap DIR         train from a COLMAP text model (cameras.txt, images.txt, points3D.txt) instead of\n"
     "                       RGB-D frames: keypoints take the 3D point projected within 1 px (needs --images)\n"
-    "  --images DIR         folder the COLMAP image names are relative to\n"
+    "  --images DIR         folder the COLMAP (or NVM) image names are relative to\n"
+    "  --nvm FILE           train from a VisualSfM model (Cambridge Landmarks reconstruction.nvm) the same way;\n"
+    "                       --images defaults to its folder; a .jpg name that is missing is read as .png\n"
     "  --depth-fx --depth-fy --depth-cx --depth-cy  intrinsics of the depth image, when they differ from the\n"
     "                       colour camera (--fx ... or the dataset's); e.g. 7-Scenes depth is 585/585/320/240\n";
 
@@ -64,7 +68,7 @@ int run(int argc, char** argv) {
                         "features",   "thresholds",  "min-samples",     "max-offset", "leaf-mode", "seed",
                         "threads",    "force",       "quiet",           "help",       "mode",      "dims",
                         "min-spread", "max-samples", "max-keypoints",   "depth-fx",   "depth-fy",  "depth-cx",
-                        "depth-cy",   "sift-scale",  "colmap",          "images"})
+                        "depth-cy",   "sift-scale",  "colmap",          "images",     "nvm"})
     known.insert(f);
   const cli::Flags flags(argc, argv, known, {"force", "quiet", "help"});
   if (flags.has("help")) {
@@ -78,7 +82,7 @@ int run(int argc, char** argv) {
   if (mode != "rgbd") throw Error("--mode must be rgbd or rgb (got " + mode + ")");
   const std::string dir = flags.required("dataset");
   for (const char* f : {"dims", "min-spread", "max-samples", "max-keypoints", "depth-fx", "depth-fy", "depth-cx",
-                        "depth-cy", "sift-scale", "colmap", "images"})
+                        "depth-cy", "sift-scale", "colmap", "images", "nvm"})
     if (flags.has(f)) throw Error(std::string("--") + f + " applies to --mode rgb only");
 
   TrainingOptions o;
@@ -156,16 +160,42 @@ int runRgb(const btrf::cli::Flags& flags) {
   const bool quiet = flags.has("quiet");
 
   const auto t0 = std::chrono::steady_clock::now();
-  if (flags.has("colmap")) {
-    if (flags.has("dataset")) throw Error("--colmap and --dataset exclude each other");
-    const std::string model_dir = flags.required("colmap");
-    const SfmModel model = readColmapText(model_dir);
+  if (flags.has("colmap") || flags.has("nvm")) {
+    if (flags.has("dataset") || (flags.has("colmap") && flags.has("nvm")))
+      throw Error("--colmap, --nvm and --dataset exclude each other");
+    SfmModel model;
+    std::string source, images;
+    if (flags.has("colmap")) {
+      source = flags.required("colmap");
+      model = readColmapText(source);
+      images = flags.required("images");
+    } else {
+      source = flags.required("nvm");
+      images = flags.str("images", std::filesystem::path(source).parent_path().string());
+      // The image size is not in the NVM file: the first image's.
+      const std::vector<std::string> first = [&] {
+        SfmModel m = readNvm(source, 1, 1);
+        std::vector<std::string> names;
+        for (const SfmImage& im : m.images) names.push_back(im.name);
+        return names;
+      }();
+      if (first.empty()) throw Error(source + ": no camera");
+      auto resolve = [&](const std::string& name) {
+        std::filesystem::path p = std::filesystem::path(images) / name;
+        if (!std::filesystem::exists(p) && p.extension() == ".jpg") p.replace_extension(".png");
+        return p;
+      };
+      const cv::Mat image = cv::imread(resolve(first.front()).string(), cv::IMREAD_COLOR);
+      if (image.empty()) throw Error("cannot read the first NVM image " + resolve(first.front()).string());
+      model = readNvm(source, image.cols, image.rows);
+      for (SfmImage& im : model.images) im.name = std::filesystem::relative(resolve(im.name), images).string();
+    }
     CameraModel camera;
-    const RgbSampleSet samples = rgbSamplesFromSfmModel(model, flags.required("images"), o, &camera);
+    const RgbSampleSet samples = rgbSamplesFromSfmModel(model, images, o, &camera);
     if (!quiet)
-      std::fprintf(stderr, "btrf_train: COLMAP model %s: %zu images, %zu points: %lld keypoints, %zu within 1 px\n",
-                   model_dir.c_str(), model.images.size(), model.points.size(),
-                   static_cast<long long>(samples.keypoints), samples.world.size());
+      std::fprintf(stderr, "btrf_train: SfM model %s: %zu images, %zu points: %lld keypoints, %zu within 1 px\n",
+                   source.c_str(), model.images.size(), model.points.size(), static_cast<long long>(samples.keypoints),
+                   samples.world.size());
     return trainAndSaveRgb(samples, camera, o, out);
   }
   const std::string dir = flags.required("dataset");

@@ -315,13 +315,14 @@ TEST(RgbEndToEnd, RedkitchenSubsetWithoutDepthBeatsTheFloor) {
     }
   }
   DatasetOptions d;
-  d.intrinsics.fx = d.intrinsics.fy = 525.0;  // colour camera; the depth camera is 585 (depth-intrinsics.txt)
+  d.intrinsics.fx = d.intrinsics.fy = 525.0;  // colour camera
   d.intrinsics.cx = 320.0;
   d.intrinsics.cy = 240.0;
   d.split_file = tmp + "/train.txt";
   const Dataset train = openDataset(dir, d);
-  CameraModel depth_camera = train.camera;
-  depth_camera.fx = depth_camera.fy = 585.0;
+  // Depth looked up at the keypoint's own pixel (as registered to colour, the usual 7-Scenes assumption): on
+  // the full split this measured 91.6 % against 87.6 % with the depth camera's 585 px mapping (README).
+  const CameraModel depth_camera = train.camera;
   RgbTrainingOptions o;
   o.num_trees = 3;
   o.sift.image_scale = 0.5;  // a quarter of the SIFT time (the full-resolution figures are in the README)
@@ -341,9 +342,9 @@ TEST(RgbEndToEnd, RedkitchenSubsetWithoutDepthBeatsTheFloor) {
       "redkitchen RGB only (50 train, 25 test frames): %.1f %% within 5 cm / 5 deg, %.1f %% within 10 cm / "
       "10 deg, median %.2f cm %.2f deg, %.1f ms/frame\n",
       s.pct_5cm_5deg, s.pct_10cm_10deg, s.median_translation_cm, s.median_rotation_deg, s.median_timings.total_ms);
-  // Measured 84 % within 5 cm / 5 deg, 100 % within 10 cm / 10 deg, median 2.2 cm / 0.62 deg (half-size SIFT,
-  // 3 trees). Without backtracking or with wrong labels (e.g. the depth looked up with the colour intrinsics
-  // at the image edges) it drops well below these floors; a forest that learnt nothing scores 0.
+  // Measured 88 % within 5 cm / 5 deg, 100 % within 10 cm / 10 deg, median 2.0 cm / 0.56 deg (half-size SIFT,
+  // 3 trees). With wrong labels (e.g. depth looked up through the depth camera's 585 px mapping: 84 %) or
+  // without learning it drops; a forest that learnt nothing scores 0.
   EXPECT_GE(s.pct_5cm_5deg, 60.0);
   EXPECT_GE(s.pct_10cm_10deg, 85.0);
   EXPECT_LT(s.median_translation_cm, 5.0);
