@@ -54,8 +54,9 @@ const char* kUsage =
     "  --images DIR         folder the COLMAP (or NVM) image names are relative to\n"
     "  --nvm FILE           train from a VisualSfM model (Cambridge Landmarks reconstruction.nvm) the same way;\n"
     "                       --images defaults to its folder; a .jpg name that is missing is read as .png\n"
-    "  --depth-fx --depth-fy --depth-cx --depth-cy  intrinsics of the depth image, when they differ from the\n"
-    "                       colour camera (--fx ... or the dataset's); e.g. 7-Scenes depth is 585/585/320/240\n";
+    "  --depth-fx --depth-fy --depth-cx --depth-cy  look the depth up through this projection of the depth\n"
+    "                       image (default: the colour camera's, i.e. at the keypoint's own pixel, as if registered;\n"
+    "                       on 7-Scenes redkitchen that measured better than the depth camera's 585 px)\n";
 
 int runRgb(const btrf::cli::Flags& flags);
 int trainAndSaveRgb(const btrf::RgbSampleSet& samples, const btrf::CameraModel& camera,

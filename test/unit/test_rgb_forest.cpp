@@ -50,6 +50,29 @@ const SyntheticFixture& synthetic() {
   return fixture;
 }
 
+// A few frames of the same scene for the unit tests (each ctest process builds its own fixture).
+const SyntheticFixture& small() {
+  static const SyntheticFixture fixture = [] {
+    SyntheticSceneOptions so;
+    so.width = 320;
+    so.height = 240;
+    so.focal_px = 292.5;
+    so.frames = 80;
+    so.block = 10;
+    const SyntheticScene scene(so);
+    SyntheticFixture f;
+    f.camera = scene.camera();
+    for (int i : {0, 2, 4, 6, 8}) f.train.push_back(scene.render(i));
+    f.test.push_back(scene.render(10));
+    RgbTrainingOptions o;
+    for (const RgbdFrame& frame : f.train)
+      f.samples.append(
+          rgbSamplesFromRgbd(frame.color, frame.depth, frame.camera, frame.camera, frame.world_from_camera, o));
+    return f;
+  }();
+  return fixture;
+}
+
 RgbTrainingOptions smallOptions() {
   RgbTrainingOptions o;
   o.num_trees = 2;
@@ -59,6 +82,11 @@ RgbTrainingOptions smallOptions() {
 
 const RgbForest& syntheticForest() {
   static const RgbForest forest = trainRgbForest(synthetic().samples, synthetic().camera, smallOptions());
+  return forest;
+}
+
+const RgbForest& smallForest() {
+  static const RgbForest forest = trainRgbForest(small().samples, small().camera, smallOptions());
   return forest;
 }
 
@@ -84,7 +112,7 @@ EvaluationSummary evaluateRgb(std::shared_ptr<const RgbForest> forest, const std
 }  // namespace
 
 TEST(RootSift, DetectsUnitDescriptorsAndRejectsBadImages) {
-  const RgbdFrame& f = synthetic().train.front();
+  const RgbdFrame& f = small().train.front();
   const SiftKeypoints kp = detectRootSift(f.color, {});
   ASSERT_GT(kp.pixels.size(), 50u);
   ASSERT_EQ(kp.root_sift.rows, static_cast<int>(kp.pixels.size()));
@@ -104,7 +132,7 @@ TEST(RootSift, DetectsUnitDescriptorsAndRejectsBadImages) {
 }
 
 TEST(RootSift, PcaProjectionIsOrthonormalAndNormalised) {
-  const cv::Mat& d = synthetic().samples.root_sift;
+  const cv::Mat& d = small().samples.root_sift;
   const DescriptorProjection p = learnPcaProjection(d, 16);
   ASSERT_EQ(p.dims(), 16);
   for (int a = 0; a < 16; ++a)
@@ -126,7 +154,7 @@ TEST(RootSift, PcaProjectionIsOrthonormalAndNormalised) {
 }
 
 TEST(RgbForest, TrainingLabelsComeFromValidDepthOnly) {
-  const RgbdFrame& f = synthetic().train.front();
+  const RgbdFrame& f = small().train.front();
   const RgbSampleSet s = rgbSamplesFromRgbd(f.color, f.depth, f.camera, f.camera, f.world_from_camera, {});
   ASSERT_GT(s.world.size(), 30u);
   EXPECT_LE(static_cast<int64_t>(s.world.size()), s.keypoints);
@@ -140,10 +168,10 @@ TEST(RgbForest, TrainingLabelsComeFromValidDepthOnly) {
 }
 
 TEST(RgbForest, BacktrackingWithOneLeafIsDescentAndWithAllLeavesIsBruteForce) {
-  const RgbForest& forest = syntheticForest();
+  const RgbForest& forest = smallForest();
   const RgbTree& tree = forest.trees().front();
   const int dims = forest.dims();
-  const std::vector<float> q = forest.projection().projectAll(synthetic().samples.root_sift.rowRange(0, 40));
+  const std::vector<float> q = forest.projection().projectAll(small().samples.root_sift.rowRange(0, 40));
   for (int i = 0; i < 40; ++i) {
     const float* x = q.data() + i * dims;
     int32_t n = 0;
@@ -179,18 +207,18 @@ TEST(RgbForest, BacktrackingWithOneLeafIsDescentAndWithAllLeavesIsBruteForce) {
 TEST(RgbForest, SameSeedSameBytesWhateverTheThreadCountAndAnotherSeedDiffers) {
   RgbTrainingOptions o = smallOptions();
   o.threads = 1;
-  const std::vector<uint8_t> a = serializeRgbForest(trainRgbForest(synthetic().samples, synthetic().camera, o));
+  const std::vector<uint8_t> a = serializeRgbForest(trainRgbForest(small().samples, small().camera, o));
   o.threads = 2;
-  const std::vector<uint8_t> b = serializeRgbForest(trainRgbForest(synthetic().samples, synthetic().camera, o));
+  const std::vector<uint8_t> b = serializeRgbForest(trainRgbForest(small().samples, small().camera, o));
   EXPECT_EQ(a, b);
   o.seed = 2;
-  EXPECT_NE(a, serializeRgbForest(trainRgbForest(synthetic().samples, synthetic().camera, o)));
+  EXPECT_NE(a, serializeRgbForest(trainRgbForest(small().samples, small().camera, o)));
   RgbSampleSet none;
-  EXPECT_THROW(trainRgbForest(none, synthetic().camera, o), Error);
+  EXPECT_THROW(trainRgbForest(none, small().camera, o), Error);
 }
 
 TEST(RgbModelFile, RoundTripKeepsEveryByteAndPrediction) {
-  const RgbForest& forest = syntheticForest();
+  const RgbForest& forest = smallForest();
   const std::vector<uint8_t> bytes = serializeRgbForest(forest);
   const RgbForest back = deserializeRgbForest(bytes);
   EXPECT_EQ(serializeRgbForest(back), bytes);
@@ -210,7 +238,7 @@ TEST(RgbModelFile, RoundTripKeepsEveryByteAndPrediction) {
 }
 
 TEST(RgbModelFile, RejectsTruncatedCorruptedFutureAndForeignFiles) {
-  const std::vector<uint8_t> bytes = serializeRgbForest(syntheticForest());
+  const std::vector<uint8_t> bytes = serializeRgbForest(smallForest());
   auto expectError = [](const std::vector<uint8_t>& b, const std::string& fragment) {
     try {
       deserializeRgbForest(b, "test.btrf");
@@ -238,16 +266,16 @@ TEST(RgbModelFile, RejectsTruncatedCorruptedFutureAndForeignFiles) {
 }
 
 TEST(RgbRelocalizer, BadFramesAreFailuresWithAReason) {
-  auto forest = std::make_shared<const RgbForest>(syntheticForest());
+  auto forest = std::make_shared<const RgbForest>(smallForest());
   const RgbRelocalizer relocalizer(forest, {});
   RgbdFrame empty;
   EXPECT_FALSE(relocalizer.relocalize(empty).success);
-  RgbdFrame flat = synthetic().test.front();
+  RgbdFrame flat = small().test.front();
   flat.color.setTo(cv::Scalar(80, 80, 80));
   const RelocalizationResult r = relocalizer.relocalize(flat);
   EXPECT_FALSE(r.success);
   EXPECT_NE(r.failure_reason.find("keypoints"), std::string::npos) << r.failure_reason;
-  RgbdFrame wrong_size = synthetic().test.front();
+  RgbdFrame wrong_size = small().test.front();
   wrong_size.camera.width = 640;
   EXPECT_FALSE(relocalizer.relocalize(wrong_size).success);
   RgbRelocalizerOptions bad;
