@@ -1,5 +1,6 @@
 #pragma once
-// btrf_relocalization/RelocalizerNodelet: the ROS wrapper of btrf::Relocalizer. Subscribes to colour,
+// btrf_relocalization/RelocalizerNodelet: the ROS wrapper of btrf::Relocalizer (or, with an RGB model, of
+// btrf::RgbRelocalizer, then without depth). Subscribes to colour,
 // camera_info and depth, relocalizes the latest synchronized frame in a worker thread, and publishes the
 // pose, a result message and tf (map -> odom, or map -> camera without odometry). See README, "ROS".
 #include <atomic>
@@ -55,7 +56,7 @@ class RelocalizerNodelet : public nodelet::Nodelet {
   struct Frame {  // one synchronized input, shared with the messages (no copy)
     sensor_msgs::ImageConstPtr color;
     sensor_msgs::CameraInfoConstPtr info;
-    sensor_msgs::ImageConstPtr depth;
+    sensor_msgs::ImageConstPtr depth;  // null when depth is not subscribed (RGB-only pipeline)
   };
   using Slot = LatestFrameSlot<Frame>;
   struct Outcome {
