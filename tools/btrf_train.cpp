@@ -7,10 +7,15 @@
 #include <omp.h>
 #include <unistd.h>
 
+#include <opencv2/imgcodecs.hpp>
+#include "btrf/dataset/cambridge.h"
 #include "btrf/dataset/dataset.h"
 #include "btrf/error.h"
 #include "btrf/forest/model_file.h"
 #include "btrf/forest/trainer.h"
+#include "btrf/rgb/rgb_forest.h"
+#include "btrf/rgb/rgb_model_file.h"
+#include "btrf/rgb/rgb_sfm.h"
 #include "common/cli.h"
 #include "common/dataset_flags.h"
 
@@ -20,6 +25,8 @@ const char* kUsage =
     "usage: btrf_train --dataset DIR [--split FILE] --out MODEL [options]\n"
     "%s"
     "  --out MODEL          model file to write (refuses to replace an existing file without --force)\n"
+    "  --mode MODE          rgbd (default): the RGB-D forest; rgb: the RGB-only SIFT forest (labels from the\n"
+    "                       depth of the training frames; test frames need no depth), see below\n"
     "  --trees N            number of trees T (default 5)\n"
     "  --frames-per-tree N  training frames per tree, capped by the dataset (default 500)\n"
     "  --pixels N           training pixels per frame (default 1000; the paper: 5000)\n"
@@ -34,22 +41,50 @@ const char* kUsage =
     "  --seed S             master seed (default 1); same seed, same model bytes\n"
     "  --threads N          threads (default: all cores)\n"
     "  --force              replace an existing model file\n"
-    "  --quiet              no progress output\n";
+    "  --quiet              no progress output\n"
+    "RGB-only mode (--mode rgb): --trees, --max-depth, --lmax, --features, --min-samples, --seed, --threads as\n"
+    "above (defaults 5, 32, 12, 16, 1), and\n"
+    "  --dims N             descriptor size: PCA of RootSIFT to N dimensions, 128 = RootSIFT as is (default 64)\n"
+    "  --min-spread M       below L_max, nodes whose samples lie within M metres become leaves (default 0.03)\n"
+    "  --max-samples N      training samples per tree, a random subset (default 0: all)\n"
+    "  --max-keypoints N    SIFT keypoints per frame, the strongest (default 0: all)\n"
+    "  --sift-scale S       resize images by S before SIFT, training and query alike (default 1)\n"
+    "  --colmap DIR         train from a COLMAP text model (cameras.txt, images.txt, points3D.txt) instead of\n"
+    "                       RGB-D frames: keypoints take the 3D point projected within 1 px (needs --images)\n"
+    "  --images DIR         folder the COLMAP (or NVM) image names are relative to\n"
+    "  --nvm FILE           train from a VisualSfM model (Cambridge Landmarks reconstruction.nvm) the same way;\n"
+    "                       --images defaults to its folder; a .jpg name that is missing is read as .png\n"
+    "  --depth-fx --depth-fy --depth-cx --depth-cy  look the depth up through this projection of the depth\n"
+    "                       image (default: the colour camera's, i.e. at the keypoint's own pixel, as if registered;\n"
+    "                       on 7-Scenes redkitchen that measured better than the depth camera's 585 px)\n";
+
+int runRgb(const btrf::cli::Flags& flags);
+int trainAndSaveRgb(const btrf::RgbSampleSet& samples, const btrf::CameraModel& camera,
+                    const btrf::RgbTrainingOptions& o, const std::string& out);
 
 int run(int argc, char** argv) {
   using namespace btrf;
   std::set<std::string> known = cli::datasetFlagNames();
-  for (const char* f : {"out", "trees", "frames-per-tree", "pixels", "max-depth", "lmax", "features", "thresholds",
-                        "min-samples", "max-offset", "leaf-mode", "seed", "threads", "force", "quiet", "help"})
+  for (const char* f : {"out",        "trees",       "frames-per-tree", "pixels",     "max-depth", "lmax",
+                        "features",   "thresholds",  "min-samples",     "max-offset", "leaf-mode", "seed",
+                        "threads",    "force",       "quiet",           "help",       "mode",      "dims",
+                        "min-spread", "max-samples", "max-keypoints",   "depth-fx",   "depth-fy",  "depth-cx",
+                        "depth-cy",   "sift-scale",  "colmap",          "images",     "nvm"})
     known.insert(f);
   const cli::Flags flags(argc, argv, known, {"force", "quiet", "help"});
   if (flags.has("help")) {
     std::printf(kUsage, cli::datasetFlagsHelp());
     return 0;
   }
-  const std::string dir = flags.required("dataset");
   const std::string out = flags.required("out");
   if (std::filesystem::exists(out) && !flags.has("force")) throw Error(out + " exists; pass --force to replace it");
+  const std::string mode = flags.str("mode", "rgbd");
+  if (mode == "rgb") return runRgb(flags);
+  if (mode != "rgbd") throw Error("--mode must be rgbd or rgb (got " + mode + ")");
+  const std::string dir = flags.required("dataset");
+  for (const char* f : {"dims", "min-spread", "max-samples", "max-keypoints", "depth-fx", "depth-fy", "depth-cx",
+                        "depth-cy", "sift-scale", "colmap", "images", "nvm"})
+    if (flags.has(f)) throw Error(std::string("--") + f + " applies to --mode rgb only");
 
   TrainingOptions o;
   o.num_trees = flags.integer("trees", o.num_trees);
@@ -99,6 +134,123 @@ int run(int argc, char** argv) {
       "%.1f MB\n",
       out.c_str(), o.num_trees, static_cast<long long>(summary.nodes), static_cast<long long>(summary.leaves),
       summary.max_depth, static_cast<long long>(summary.samples), summary.seconds, size / 1e6);
+  return 0;
+}
+
+// --mode rgb: SIFT samples with depth labels from every training frame, then the RGB forest.
+int runRgb(const btrf::cli::Flags& flags) {
+  using namespace btrf;
+  for (const char* f : {"frames-per-tree", "pixels", "thresholds", "max-offset", "leaf-mode"})
+    if (flags.has(f)) throw Error(std::string("--") + f + " applies to the RGB-D forest only");
+  const std::string out = flags.required("out");
+  RgbTrainingOptions o;
+  o.num_trees = flags.integer("trees", o.num_trees);
+  o.max_depth = flags.integer("max-depth", o.max_depth);
+  o.balance_depth = flags.integer("lmax", o.balance_depth);
+  o.num_features = flags.integer("features", o.num_features);
+  o.min_samples_leaf = flags.integer("min-samples", o.min_samples_leaf);
+  o.descriptor_dims = flags.integer("dims", o.descriptor_dims);
+  o.min_spread_m = flags.number("min-spread", o.min_spread_m);
+  o.max_samples_per_tree = flags.integer("max-samples", o.max_samples_per_tree);
+  o.sift.max_keypoints = flags.integer("max-keypoints", o.sift.max_keypoints);
+  o.sift.image_scale = flags.number("sift-scale", o.sift.image_scale);
+  o.seed = static_cast<uint64_t>(flags.integer("seed", static_cast<int>(o.seed)));
+  o.threads = flags.integer("threads", 0);
+  o.validate();
+  if (o.threads > 0) omp_set_num_threads(o.threads);
+  const bool quiet = flags.has("quiet");
+
+  const auto t0 = std::chrono::steady_clock::now();
+  if (flags.has("colmap") || flags.has("nvm")) {
+    if (flags.has("dataset") || (flags.has("colmap") && flags.has("nvm")))
+      throw Error("--colmap, --nvm and --dataset exclude each other");
+    SfmModel model;
+    std::string source, images;
+    if (flags.has("colmap")) {
+      source = flags.required("colmap");
+      model = readColmapText(source);
+      images = flags.required("images");
+    } else {
+      source = flags.required("nvm");
+      images = flags.str("images", std::filesystem::path(source).parent_path().string());
+      // The image size is not in the NVM file: the first image's.
+      const std::vector<std::string> first = [&] {
+        SfmModel m = readNvm(source, 1, 1);
+        std::vector<std::string> names;
+        for (const SfmImage& im : m.images) names.push_back(im.name);
+        return names;
+      }();
+      if (first.empty()) throw Error(source + ": no camera");
+      auto resolve = [&](const std::string& name) {
+        std::filesystem::path p = std::filesystem::path(images) / name;
+        if (!std::filesystem::exists(p) && p.extension() == ".jpg") p.replace_extension(".png");
+        return p;
+      };
+      const cv::Mat image = cv::imread(resolve(first.front()).string(), cv::IMREAD_COLOR);
+      if (image.empty()) throw Error("cannot read the first NVM image " + resolve(first.front()).string());
+      model = readNvm(source, image.cols, image.rows);
+      for (SfmImage& im : model.images) im.name = std::filesystem::relative(resolve(im.name), images).string();
+    }
+    CameraModel camera;
+    const RgbSampleSet samples = rgbSamplesFromSfmModel(model, images, o, &camera);
+    if (!quiet)
+      std::fprintf(stderr, "btrf_train: SfM model %s: %zu images, %zu points: %lld keypoints, %zu within 1 px\n",
+                   source.c_str(), model.images.size(), model.points.size(), static_cast<long long>(samples.keypoints),
+                   samples.world.size());
+    return trainAndSaveRgb(samples, camera, o, out);
+  }
+  const std::string dir = flags.required("dataset");
+  const Dataset dataset = openDataset(dir, cli::datasetOptions(flags));
+  CameraModel depth_camera = dataset.camera;
+  depth_camera.fx = flags.number("depth-fx", depth_camera.fx);
+  depth_camera.fy = flags.number("depth-fy", depth_camera.fy);
+  depth_camera.cx = flags.number("depth-cx", depth_camera.cx);
+  depth_camera.cy = flags.number("depth-cy", depth_camera.cy);
+  depth_camera.validate();
+  std::vector<size_t> usable;
+  for (size_t i = 0; i < dataset.frames.size(); ++i)
+    if (dataset.frames[i].has_pose) usable.push_back(i);
+  if (usable.empty()) throw Error(dir + ": no frame with a ground-truth pose to train on");
+  std::vector<RgbSampleSet> per_frame(usable.size());
+  std::vector<std::string> errors(usable.size());
+#pragma omp parallel for schedule(dynamic, 1)
+  for (long k = 0; k < static_cast<long>(usable.size()); ++k) {
+    try {
+      const RgbdFrame frame = dataset.load(usable[k]);
+      if (frame.depth.empty()) throw Error(frame.name + ": RGB training from RGB-D frames needs depth");
+      per_frame[k] =
+          rgbSamplesFromRgbd(frame.color, frame.depth, frame.camera, depth_camera, frame.world_from_camera, o);
+    } catch (const std::exception& e) {
+      errors[k] = e.what();
+    }
+  }
+  for (const std::string& e : errors)
+    if (!e.empty()) throw Error(e);
+  RgbSampleSet samples;
+  for (const RgbSampleSet& s : per_frame) samples.append(s);
+  per_frame.clear();
+  const double load_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  if (!quiet)
+    std::fprintf(stderr,
+                 "btrf_train: %zu frames with pose from %s (%s): %lld keypoints, %zu with valid depth, %.1f s\n",
+                 usable.size(), dir.c_str(), toString(dataset.format).c_str(),
+                 static_cast<long long>(samples.keypoints), samples.world.size(), load_s);
+  return trainAndSaveRgb(samples, dataset.camera, o, out);
+}
+
+int trainAndSaveRgb(const btrf::RgbSampleSet& samples, const btrf::CameraModel& camera,
+                    const btrf::RgbTrainingOptions& o, const std::string& out) {
+  using namespace btrf;
+  RgbTrainingSummary summary;
+  const RgbForest forest = trainRgbForest(samples, camera, o, &summary);
+  saveRgbForest(forest, out);
+  const auto size = std::filesystem::file_size(out);
+  std::printf(
+      "btrf_train: %s: RGB model, %d trees, %d-d descriptors, %lld nodes, %lld leaves, max depth %d, %lld samples, "
+      "%.1f s training, %.1f MB\n",
+      out.c_str(), o.num_trees, forest.dims(), static_cast<long long>(summary.nodes),
+      static_cast<long long>(summary.leaves), summary.max_depth, static_cast<long long>(summary.samples),
+      summary.seconds, size / 1e6);
   return 0;
 }
 

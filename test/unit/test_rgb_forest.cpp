@@ -1,0 +1,380 @@
+// The RGB-only pipeline: RootSIFT and its PCA projection, the descriptor-split forest (determinism,
+// backtracking), the RGB model file, and end-to-end relocalization without depth at test time on the
+// synthetic scene and on a subset of the real 7-Scenes redkitchen frames.
+#include <filesystem>
+#include <fstream>
+#include <memory>
+#include <random>
+
+#include <gtest/gtest.h>
+#include <opencv2/imgcodecs.hpp>
+
+#include "btrf/dataset/colmap.h"
+#include "btrf/dataset/dataset.h"
+#include "btrf/dataset/synthetic.h"
+#include "btrf/evaluation.h"
+#include "btrf/forest/model_file.h"
+#include "btrf/rgb/rgb_model_file.h"
+#include "btrf/rgb/rgb_relocalizer.h"
+#include "btrf/rgb/rgb_sfm.h"
+#include "btrf/rgb/synthetic_sfm.h"
+
+using namespace btrf;
+
+namespace {
+
+struct SyntheticFixture {
+  std::vector<RgbdFrame> train, test;
+  RgbSampleSet samples;
+  CameraModel camera;
+};
+
+const SyntheticFixture& synthetic() {
+  static const SyntheticFixture fixture = [] {
+    SyntheticSceneOptions so;
+    so.width = 320;
+    so.height = 240;
+    so.focal_px = 292.5;
+    so.frames = 80;
+    so.block = 10;
+    const SyntheticScene scene(so);
+    SyntheticFixture f;
+    f.camera = scene.camera();
+    for (int i = 0; i < scene.frameCount(); ++i) (scene.isTraining(i) ? f.train : f.test).push_back(scene.render(i));
+    RgbTrainingOptions o;
+    for (const RgbdFrame& frame : f.train)
+      f.samples.append(
+          rgbSamplesFromRgbd(frame.color, frame.depth, frame.camera, frame.camera, frame.world_from_camera, o));
+    return f;
+  }();
+  return fixture;
+}
+
+// A few frames of the same scene for the unit tests (each ctest process builds its own fixture).
+const SyntheticFixture& small() {
+  static const SyntheticFixture fixture = [] {
+    SyntheticSceneOptions so;
+    so.width = 320;
+    so.height = 240;
+    so.focal_px = 292.5;
+    so.frames = 80;
+    so.block = 10;
+    const SyntheticScene scene(so);
+    SyntheticFixture f;
+    f.camera = scene.camera();
+    for (int i : {0, 2, 4, 6, 8}) f.train.push_back(scene.render(i));
+    f.test.push_back(scene.render(10));
+    RgbTrainingOptions o;
+    for (const RgbdFrame& frame : f.train)
+      f.samples.append(
+          rgbSamplesFromRgbd(frame.color, frame.depth, frame.camera, frame.camera, frame.world_from_camera, o));
+    return f;
+  }();
+  return fixture;
+}
+
+RgbTrainingOptions smallOptions() {
+  RgbTrainingOptions o;
+  o.num_trees = 2;
+  o.descriptor_dims = 32;
+  return o;
+}
+
+const RgbForest& syntheticForest() {
+  static const RgbForest forest = trainRgbForest(synthetic().samples, synthetic().camera, smallOptions());
+  return forest;
+}
+
+const RgbForest& smallForest() {
+  static const RgbForest forest = trainRgbForest(small().samples, small().camera, smallOptions());
+  return forest;
+}
+
+std::string sharedData(const std::string& sub) {
+  const std::string dir = std::string(BTRF_SHARED_DATA_DIR) + "/" + sub;
+  if (!std::filesystem::is_directory(dir))
+    ADD_FAILURE() << "shared test data is missing: " << dir << " (the tests need ../shared/data beside the repo)";
+  return dir;
+}
+
+EvaluationSummary evaluateRgb(std::shared_ptr<const RgbForest> forest, const std::vector<RgbdFrame>& test,
+                              const RgbRelocalizerOptions& o) {
+  const RgbRelocalizer relocalizer(std::move(forest), o);
+  std::vector<FrameEvaluation> evals;
+  for (const RgbdFrame& f : test) {
+    RgbdFrame colour_only = f;
+    colour_only.depth = cv::Mat();  // no depth at test time
+    evals.push_back(evaluateFrame(f, relocalizer.relocalize(colour_only)));
+  }
+  return summarize(evals);
+}
+
+}  // namespace
+
+TEST(RootSift, DetectsUnitDescriptorsAndRejectsBadImages) {
+  const RgbdFrame& f = small().train.front();
+  const SiftKeypoints kp = detectRootSift(f.color, {});
+  ASSERT_GT(kp.pixels.size(), 50u);
+  ASSERT_EQ(kp.root_sift.rows, static_cast<int>(kp.pixels.size()));
+  for (int i = 0; i < kp.root_sift.rows; ++i) {
+    EXPECT_NEAR(cv::norm(kp.root_sift.row(i)), 1.0, 1e-4);
+    double min_v;
+    cv::minMaxLoc(kp.root_sift.row(i), &min_v);
+    EXPECT_GE(min_v, 0.0);
+  }
+  SiftOptions few;
+  few.max_keypoints = 20;
+  EXPECT_LE(detectRootSift(f.color, few).pixels.size(), 25u);  // ties at the cut may add a few
+  EXPECT_THROW(detectRootSift(cv::Mat(), {}), Error);
+  EXPECT_THROW(detectRootSift(cv::Mat(10, 10, CV_32FC1, cv::Scalar(0)), {}), Error);
+  // A flat image has no keypoints, and that is not an error.
+  EXPECT_EQ(detectRootSift(cv::Mat(120, 160, CV_8UC3, cv::Scalar(90, 90, 90)), {}).pixels.size(), 0u);
+}
+
+TEST(RootSift, PcaProjectionIsOrthonormalAndNormalised) {
+  const cv::Mat& d = small().samples.root_sift;
+  const DescriptorProjection p = learnPcaProjection(d, 16);
+  ASSERT_EQ(p.dims(), 16);
+  for (int a = 0; a < 16; ++a)
+    for (int b = 0; b < 16; ++b) {
+      double dot = 0;
+      for (int k = 0; k < kSiftSize; ++k) dot += p.basis()[a * kSiftSize + k] * p.basis()[b * kSiftSize + k];
+      EXPECT_NEAR(dot, a == b ? 1.0 : 0.0, 1e-4);
+    }
+  const std::vector<float> out = p.projectAll(d.rowRange(0, 10));
+  ASSERT_EQ(out.size(), 160u);
+  for (int i = 0; i < 10; ++i) {
+    double n2 = 0;
+    for (int k = 0; k < 16; ++k) n2 += out[i * 16 + k] * out[i * 16 + k];
+    EXPECT_NEAR(n2, 1.0, 1e-4);
+  }
+  EXPECT_TRUE(learnPcaProjection(d, 128).isIdentity());
+  EXPECT_THROW(learnPcaProjection(d, 0), Error);
+  EXPECT_THROW(learnPcaProjection(d.rowRange(0, 1), 8), Error);
+}
+
+TEST(RgbForest, TrainingLabelsComeFromValidDepthOnly) {
+  const RgbdFrame& f = small().train.front();
+  const RgbSampleSet s = rgbSamplesFromRgbd(f.color, f.depth, f.camera, f.camera, f.world_from_camera, {});
+  ASSERT_GT(s.world.size(), 30u);
+  EXPECT_LE(static_cast<int64_t>(s.world.size()), s.keypoints);
+  // Every label reprojects onto a keypoint's pixel: check through the pose that it lies in front of the camera.
+  const Eigen::Matrix4d c_from_w = f.world_from_camera.inverse();
+  for (const Eigen::Vector3f& w : s.world) EXPECT_GT((c_from_w * w.cast<double>().homogeneous()).z(), 0.0);
+  // No valid depth at all: no sample.
+  const cv::Mat invalid(f.depth.size(), CV_32FC1, cv::Scalar(std::numeric_limits<float>::quiet_NaN()));
+  EXPECT_EQ(rgbSamplesFromRgbd(f.color, invalid, f.camera, f.camera, f.world_from_camera, {}).world.size(), 0u);
+  EXPECT_THROW(rgbSamplesFromRgbd(f.color, cv::Mat(), f.camera, f.camera, f.world_from_camera, {}), Error);
+}
+
+TEST(RgbForest, BacktrackingWithOneLeafIsDescentAndWithAllLeavesIsBruteForce) {
+  const RgbForest& forest = smallForest();
+  const RgbTree& tree = forest.trees().front();
+  const int dims = forest.dims();
+  const std::vector<float> q = forest.projection().projectAll(small().samples.root_sift.rowRange(0, 40));
+  for (int i = 0; i < 40; ++i) {
+    const float* x = q.data() + i * dims;
+    int32_t n = 0;
+    while (!tree.nodes[n].isLeaf()) n = tree.nodes[n].child + (x[tree.nodes[n].dim] > tree.nodes[n].threshold);
+    RgbPrediction one;
+    EXPECT_EQ(forest.predictTree(tree, x, 1, &one), 1);
+    EXPECT_EQ(one.leaf, tree.nodes[n].leafIndex());
+    // Brute force over every leaf.
+    float best = std::numeric_limits<float>::infinity();
+    int32_t best_leaf = -1;
+    for (size_t l = 0; l < tree.leaves.size(); ++l) {
+      float s = 0;
+      for (int k = 0; k < dims; ++k) {
+        const float d = x[k] - tree.descriptors[l * dims + k] / kLeafDescriptorScale;
+        s += d * d;
+      }
+      if (s < best) {
+        best = s;
+        best_leaf = static_cast<int32_t>(l);
+      }
+    }
+    RgbPrediction all;
+    EXPECT_EQ(forest.predictTree(tree, x, static_cast<int>(tree.leaves.size()) + 5, &all),
+              static_cast<int>(tree.leaves.size()));
+    EXPECT_EQ(all.leaf, best_leaf);
+    EXPECT_NEAR(all.distance, std::sqrt(best), 1e-5);
+    RgbPrediction some;
+    forest.predictTree(tree, x, 16, &some);
+    EXPECT_LE(some.distance, one.distance + 1e-6);  // backtracking never loses the greedy leaf
+  }
+}
+
+TEST(RgbForest, SameSeedSameBytesWhateverTheThreadCountAndAnotherSeedDiffers) {
+  RgbTrainingOptions o = smallOptions();
+  o.threads = 1;
+  const std::vector<uint8_t> a = serializeRgbForest(trainRgbForest(small().samples, small().camera, o));
+  o.threads = 2;
+  const std::vector<uint8_t> b = serializeRgbForest(trainRgbForest(small().samples, small().camera, o));
+  EXPECT_EQ(a, b);
+  o.seed = 2;
+  EXPECT_NE(a, serializeRgbForest(trainRgbForest(small().samples, small().camera, o)));
+  RgbSampleSet none;
+  EXPECT_THROW(trainRgbForest(none, small().camera, o), Error);
+}
+
+TEST(RgbModelFile, RoundTripKeepsEveryByteAndPrediction) {
+  const RgbForest& forest = smallForest();
+  const std::vector<uint8_t> bytes = serializeRgbForest(forest);
+  const RgbForest back = deserializeRgbForest(bytes);
+  EXPECT_EQ(serializeRgbForest(back), bytes);
+  const std::string path = testing::TempDir() + "/rgb_round_trip.btrf";
+  saveRgbForest(forest, path);
+  EXPECT_TRUE(isRgbModelFile(path));
+  EXPECT_EQ(serializeRgbForest(loadRgbForest(path)), bytes);
+  // The RGB-D loader refuses an RGB model with a clear message, and the other way round.
+  try {
+    loadForest(path);
+    ADD_FAILURE() << "the RGB-D loader accepted an RGB model";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("bad magic"), std::string::npos) << e.what();
+  }
+  std::filesystem::remove(path);
+  EXPECT_FALSE(isRgbModelFile(path));
+}
+
+TEST(RgbModelFile, RejectsTruncatedCorruptedFutureAndForeignFiles) {
+  const std::vector<uint8_t> bytes = serializeRgbForest(smallForest());
+  auto expectError = [](const std::vector<uint8_t>& b, const std::string& fragment) {
+    try {
+      deserializeRgbForest(b, "test.btrf");
+      ADD_FAILURE() << "accepted a bad file, expected: " << fragment;
+    } catch (const Error& e) {
+      EXPECT_NE(std::string(e.what()).find(fragment), std::string::npos) << e.what();
+      EXPECT_NE(std::string(e.what()).find("test.btrf"), std::string::npos) << e.what();
+    }
+  };
+  for (size_t len : {size_t{0}, size_t{7}, size_t{30}, bytes.size() / 2, bytes.size() - 1})
+    expectError(std::vector<uint8_t>(bytes.begin(), bytes.begin() + len), len < 32 ? "bad magic" : "truncated");
+  std::vector<uint8_t> flipped = bytes;
+  flipped[bytes.size() / 2] ^= 0x10;
+  expectError(flipped, "checksum");
+  std::vector<uint8_t> magic = bytes;
+  magic[3] = 'X';
+  expectError(magic, "bad magic");
+  std::vector<uint8_t> future = bytes;
+  future[8] = 99;
+  expectError(future, "newer");
+  // A consistent checksum over a payload with an absurd tree count: rejected before allocating.
+  std::vector<uint8_t> padded = bytes;
+  padded.insert(padded.end() - 8, 4, 0);
+  expectError(padded, "");
+}
+
+TEST(RgbRelocalizer, BadFramesAreFailuresWithAReason) {
+  auto forest = std::make_shared<const RgbForest>(smallForest());
+  const RgbRelocalizer relocalizer(forest, {});
+  RgbdFrame empty;
+  EXPECT_FALSE(relocalizer.relocalize(empty).success);
+  RgbdFrame flat = small().test.front();
+  flat.color.setTo(cv::Scalar(80, 80, 80));
+  const RelocalizationResult r = relocalizer.relocalize(flat);
+  EXPECT_FALSE(r.success);
+  EXPECT_NE(r.failure_reason.find("keypoints"), std::string::npos) << r.failure_reason;
+  RgbdFrame wrong_size = small().test.front();
+  wrong_size.camera.width = 640;
+  EXPECT_FALSE(relocalizer.relocalize(wrong_size).success);
+  RgbRelocalizerOptions bad;
+  bad.pnp.reprojection_threshold_px = -1;
+  EXPECT_THROW(RgbRelocalizer(forest, bad), Error);
+}
+
+TEST(RgbEndToEnd, SyntheticSceneIsRelocalizedWithoutDepth) {
+  auto forest = std::make_shared<const RgbForest>(syntheticForest());
+  const EvaluationSummary s = evaluateRgb(forest, synthetic().test, {});
+  std::printf("synthetic RGB only: %.1f %% within 5 cm / 5 deg, median %.2f cm %.2f deg, %d without pose, %.1f ms\n",
+              s.pct_5cm_5deg, s.median_translation_cm, s.median_rotation_deg, s.frames_without_pose,
+              s.median_timings.total_ms);
+  // Measured 80.0 %, median 1.78 cm / 0.20 deg (2 trees, 32-d): the scene's plain walls and repeated
+  // tiles are hard on purpose. A forest that learnt nothing scores 0.
+  EXPECT_GE(s.pct_5cm_5deg, 70.0);
+  EXPECT_LT(s.median_translation_cm, 3.0);
+  EXPECT_LT(s.median_rotation_deg, 1.0);
+}
+
+// The COLMAP path end to end: the synthetic scene's training frames exported as a COLMAP text model
+// (btrf_make_synthetic --colmap does the same), read back, keypoints associated with projected 3D points
+// within 1 px, and the test frames relocalized from colour alone.
+TEST(RgbEndToEnd, SyntheticColmapModelTrainsARelocalizer) {
+  SyntheticSceneOptions so;
+  so.width = 320;
+  so.height = 240;
+  so.focal_px = 292.5;
+  so.frames = 80;
+  so.block = 10;
+  const SyntheticScene scene(so);
+  const std::string dir = testing::TempDir() + "/btrf_rgb_colmap_e2e";
+  std::filesystem::remove_all(dir);
+  writeColmapText(syntheticSfmModel(scene), dir + "/sparse");
+  const SfmModel model = readColmapText(dir + "/sparse");
+  ASSERT_EQ(model.images.size(), synthetic().train.size());
+  for (const RgbdFrame& f : synthetic().train)
+    cv::imwrite(dir + "/" + f.name.substr(f.name.find_last_of('/') + 1) + ".color.png", f.color);
+  CameraModel camera;
+  const RgbSampleSet samples = rgbSamplesFromSfmModel(model, dir, smallOptions(), &camera);
+  EXPECT_EQ(camera, synthetic().camera);
+  // Nearly every keypoint has its 3D point within 1 px (the points were made at the keypoints).
+  EXPECT_GT(samples.world.size(), 0.9 * samples.keypoints);
+  auto forest = std::make_shared<const RgbForest>(trainRgbForest(samples, camera, smallOptions()));
+  const EvaluationSummary s = evaluateRgb(forest, synthetic().test, {});
+  std::printf("synthetic via COLMAP: %.1f %% within 5 cm / 5 deg, median %.2f cm %.2f deg\n", s.pct_5cm_5deg,
+              s.median_translation_cm, s.median_rotation_deg);
+  EXPECT_GE(s.pct_5cm_5deg, 70.0);
+  EXPECT_LT(s.median_translation_cm, 3.0);
+  std::filesystem::remove_all(dir);
+}
+
+// Real data: 50 training frames of redkitchen (every 5th of train.txt, labels from depth), 25 test frames
+// (every 10th of test.txt) relocalized from colour alone. Fails, not skips, without ../shared/data.
+TEST(RgbEndToEnd, RedkitchenSubsetWithoutDepthBeatsTheFloor) {
+  const std::string dir = sharedData("7scenes-redkitchen");
+  if (!std::filesystem::is_directory(dir)) return;  // the failure is recorded by sharedData
+  const std::string tmp = testing::TempDir() + "/btrf_rgb_redkitchen";
+  std::filesystem::create_directories(tmp);
+  {
+    std::ofstream train(tmp + "/train.txt"), test(tmp + "/test.txt");
+    for (int block = 0; block < 500; block += 100) {
+      for (int i = block; i < block + 50; i += 5) train << i << "\n";
+      for (int i = block + 50; i < block + 100; i += 10) test << i << "\n";
+    }
+  }
+  DatasetOptions d;
+  d.intrinsics.fx = d.intrinsics.fy = 525.0;  // colour camera
+  d.intrinsics.cx = 320.0;
+  d.intrinsics.cy = 240.0;
+  d.split_file = tmp + "/train.txt";
+  const Dataset train = openDataset(dir, d);
+  // Depth looked up at the keypoint's own pixel (as registered to colour, the usual 7-Scenes assumption): on
+  // the full split this measured 91.6 % against 87.6 % with the depth camera's 585 px mapping (README).
+  const CameraModel depth_camera = train.camera;
+  RgbTrainingOptions o;
+  o.num_trees = 3;
+  o.sift.image_scale = 0.5;  // a quarter of the SIFT time (the full-resolution figures are in the README)
+  RgbSampleSet samples;
+  for (const RgbdFrame& f : loadFramesWithPose(train))
+    samples.append(rgbSamplesFromRgbd(f.color, f.depth, f.camera, depth_camera, f.world_from_camera, o));
+  ASSERT_GT(samples.world.size(), 10000u);
+  auto forest = std::make_shared<const RgbForest>(trainRgbForest(samples, train.camera, o));
+  d.split_file = tmp + "/test.txt";
+  Dataset test = openDataset(dir, d);
+  for (FrameRecord& r : test.frames) r.depth_path.clear();  // colour only
+  const std::vector<RgbdFrame> frames = loadFramesWithPose(test);
+  ASSERT_EQ(frames.size(), 25u);
+  for (const RgbdFrame& f : frames) ASSERT_TRUE(f.depth.empty());
+  const EvaluationSummary s = evaluateRgb(forest, frames, {});
+  std::printf(
+      "redkitchen RGB only (50 train, 25 test frames): %.1f %% within 5 cm / 5 deg, %.1f %% within 10 cm / "
+      "10 deg, median %.2f cm %.2f deg, %.1f ms/frame\n",
+      s.pct_5cm_5deg, s.pct_10cm_10deg, s.median_translation_cm, s.median_rotation_deg, s.median_timings.total_ms);
+  // Measured 88 % within 5 cm / 5 deg, 100 % within 10 cm / 10 deg, median 2.0 cm / 0.56 deg (half-size SIFT,
+  // 3 trees). With wrong labels (e.g. depth looked up through the depth camera's 585 px mapping: 84 %) or
+  // without learning it drops; a forest that learnt nothing scores 0.
+  EXPECT_GE(s.pct_5cm_5deg, 60.0);
+  EXPECT_GE(s.pct_10cm_10deg, 85.0);
+  EXPECT_LT(s.median_translation_cm, 5.0);
+  std::filesystem::remove_all(tmp);
+}
