@@ -8,6 +8,31 @@ if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
 endif()
 set(CMAKE_CXX_FLAGS_RELEASE "-O3 -DNDEBUG")
 
+# Hardening builds (README, Reliability), each in a build folder of its own:
+#  BTRF_SANITIZE=address  AddressSanitizer + UndefinedBehaviorSanitizer on every target (gcc: build_asan)
+#  BTRF_SANITIZE=thread   ThreadSanitizer on every target (clang with libomp, whose OpenMP barriers TSan
+#                         understands through libarcher: build_tsan)
+#  BTRF_FUZZ=ON           the libFuzzer targets of fuzz/ (clang; ASan + UBSan): build_fuzz
+set(BTRF_SANITIZE "" CACHE STRING "Sanitizers on every target: empty, address (ASan+UBSan) or thread (TSan)")
+option(BTRF_FUZZ "Build the libFuzzer targets of fuzz/ (needs clang)" OFF)
+if(BTRF_SANITIZE STREQUAL "address")
+  add_compile_options(-fsanitize=address,undefined -fno-sanitize-recover=undefined -fno-omit-frame-pointer -g1)
+  add_link_options(-fsanitize=address,undefined)
+elseif(BTRF_SANITIZE STREQUAL "thread")
+  add_compile_options(-fsanitize=thread -fno-omit-frame-pointer -g1)
+  add_link_options(-fsanitize=thread)
+elseif(NOT BTRF_SANITIZE STREQUAL "")
+  message(FATAL_ERROR "BTRF_SANITIZE must be empty, address or thread (got '${BTRF_SANITIZE}')")
+endif()
+if(BTRF_FUZZ)
+  if(NOT CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
+    message(FATAL_ERROR "BTRF_FUZZ needs clang: CXX=clang++ cmake -DBTRF_FUZZ=ON ...")
+  endif()
+  add_compile_options(-fsanitize=fuzzer-no-link,address,undefined -fno-sanitize-recover=undefined
+                      -fno-omit-frame-pointer -g1)
+  add_link_options(-fsanitize=address,undefined)
+endif()
+
 # Debian's python3 carries the ROS modules; a pyenv python3 on PATH does not.
 foreach(_py PYTHON_EXECUTABLE Python3_EXECUTABLE)
   if(NOT DEFINED ${_py} AND EXISTS /usr/bin/python3)
@@ -111,6 +136,11 @@ install(DIRECTORY include/btrf/ DESTINATION ${CATKIN_GLOBAL_INCLUDE_DESTINATION}
 install(DIRECTORY launch config DESTINATION ${CATKIN_PACKAGE_SHARE_DESTINATION})
 install(FILES nodelet_plugins.xml DESTINATION ${CATKIN_PACKAGE_SHARE_DESTINATION})
 
+# ---------------------------------------------------------------- fuzz targets (fuzz/, BTRF_FUZZ)
+if(BTRF_FUZZ)
+  add_subdirectory(fuzz)
+endif()
+
 # ---------------------------------------------------------------- tests
 if(CATKIN_ENABLE_TESTING)
   find_package(GTest REQUIRED)
@@ -138,6 +168,15 @@ if(CATKIN_ENABLE_TESTING)
   # rostests. Fixture: a small model trained at build time by the package's own tools on the synthetic scene
   # (the test node renders the same scene with btrf::SyntheticScene).
   find_package(rostest REQUIRED)
+  # Sanitizer builds: the nodelet is loaded into Debian's (uninstrumented) nodelet manager, so the ASan runtime
+  # must be preloaded into the processes that rostest starts; the Python of roslaunch/rostest leaks by design
+  # (interpreter arenas), so leak detection is off there (the unit tests keep it).
+  set(BTRF_ROSTEST_SANITIZER_ENV "")
+  if(BTRF_SANITIZE STREQUAL "address")
+    execute_process(COMMAND ${CMAKE_CXX_COMPILER} -print-file-name=libasan.so OUTPUT_VARIABLE _asan_runtime
+                    OUTPUT_STRIP_TRAILING_WHITESPACE)
+    set(BTRF_ROSTEST_SANITIZER_ENV "LD_PRELOAD=${_asan_runtime};ASAN_OPTIONS=detect_leaks=0")
+  endif()
   set(BTRF_ROS_FIXTURE_DIR ${CMAKE_CURRENT_BINARY_DIR}/test_fixture)
   set(BTRF_ROS_FIXTURE_MODEL ${BTRF_ROS_FIXTURE_DIR}/synthetic_320x240.btrf)
   add_custom_command(OUTPUT ${BTRF_ROS_FIXTURE_MODEL}
@@ -159,6 +198,13 @@ if(CATKIN_ENABLE_TESTING)
   target_link_libraries(test_slam_drift btrf_ros GTest::gtest)
   set_target_properties(test_slam_drift PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${BTRF_TOOL_DIR})
   add_dependencies(test_slam_drift btrf_ros_test_fixture relocalizer_node)
+  # Soak harness (scripts/soak.sh, test/soak/soak.launch): not a ctest test; CI runs a 30 s soak.
+  add_executable(btrf_soak_harness test/soak/soak_harness.cpp)
+  target_include_directories(btrf_soak_harness PRIVATE test/ros)
+  target_include_directories(btrf_soak_harness SYSTEM PRIVATE ${tf2_msgs_INCLUDE_DIRS})
+  target_link_libraries(btrf_soak_harness btrf_ros)
+  set_target_properties(btrf_soak_harness PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${BTRF_TOOL_DIR})
+  add_dependencies(btrf_soak_harness btrf_ros_test_fixture relocalizer_node)
   # rosbag tools: btrf_dataset_to_bag and btrf_evaluate_bag (offline) without a master.
   add_executable(btrf_bag_tools_tests test/ros/test_bag_tools.cpp)
   target_include_directories(btrf_bag_tools_tests SYSTEM PRIVATE ${rosbag_INCLUDE_DIRS} ${tf2_msgs_INCLUDE_DIRS})
@@ -207,7 +253,7 @@ if(CATKIN_ENABLE_TESTING)
       endif()
     endforeach()
     string(REPLACE "/" "_" _name "${_name}")
-    set_tests_properties(_ctest_${PROJECT_NAME}_rostest_${_name} PROPERTIES TIMEOUT 300
-      ENVIRONMENT "ROS_HOME=${CMAKE_CURRENT_BINARY_DIR}/ros_home")
+    set(_env "ROS_HOME=${CMAKE_CURRENT_BINARY_DIR}/ros_home" ${BTRF_ROSTEST_SANITIZER_ENV})
+    set_tests_properties(_ctest_${PROJECT_NAME}_rostest_${_name} PROPERTIES TIMEOUT 300 ENVIRONMENT "${_env}")
   endforeach()
 endif()

@@ -37,6 +37,9 @@
 
   <test_depend>gtest</test_depend>
   <test_depend>rostest</test_depend>
+  <!-- hardening: libFuzzer targets, ThreadSanitizer with libomp (README, Reliability) -->
+  <test_depend>clang</test_depend>
+  <test_depend>libomp-dev</test_depend>
 
   <export>
     <nodelet plugin="${prefix}/nodelet_plugins.xml"/>

@@ -16,6 +16,9 @@ PACKAGES=(
   ros-geometry-msgs ros-std-msgs ros-sensor-msgs ros-std-srvs librosbag-dev python3-rosbag
   # tests
   libgtest-dev googletest librostest-dev python3-rostest
+  # hardening (scripts/run_hardening.sh, scripts/fuzz.sh): clang with libFuzzer and the sanitizer runtimes,
+  # libomp with libarcher (OpenMP under ThreadSanitizer), llvm-symbolizer for the reports
+  clang libclang-rt-14-dev libomp-14-dev llvm-14
 )
 
 missing=()

@@ -1,0 +1,16 @@
+# libFuzzer targets (BTRF_FUZZ=ON, clang). `cmake --build DIR --target btrf_fuzz_targets` builds them into
+# DIR/fuzz/; scripts/fuzz.sh runs them on fuzz/corpus/<target>/.
+set(BTRF_FUZZ_CORE_TARGETS fuzz_model_file fuzz_pose_text fuzz_flat_dataset fuzz_split fuzz_tum fuzz_twelve_scenes)
+foreach(_target ${BTRF_FUZZ_CORE_TARGETS})
+  add_executable(${_target} ${_target}.cpp)
+  target_link_libraries(${_target} btrf_core)
+  target_link_options(${_target} PRIVATE -fsanitize=fuzzer)
+endforeach()
+# The ROS conversions: src/ros/conversions.cpp compiled in, against the ROS message headers only.
+add_executable(fuzz_ros_frame fuzz_ros_frame.cpp ${PROJECT_SOURCE_DIR}/src/ros/conversions.cpp)
+target_include_directories(fuzz_ros_frame SYSTEM PRIVATE ${catkin_INCLUDE_DIRS})
+target_link_libraries(fuzz_ros_frame btrf_core)
+target_link_options(fuzz_ros_frame PRIVATE -fsanitize=fuzzer)
+add_custom_target(btrf_fuzz_targets DEPENDS ${BTRF_FUZZ_CORE_TARGETS} fuzz_ros_frame)
+set_target_properties(${BTRF_FUZZ_CORE_TARGETS} fuzz_ros_frame PROPERTIES RUNTIME_OUTPUT_DIRECTORY
+  ${CMAKE_CURRENT_BINARY_DIR})

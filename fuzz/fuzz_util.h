@@ -1,0 +1,54 @@
+#pragma once
+// Helpers of the libFuzzer targets: a private scratch folder per process (the dataset readers read files),
+// and input splitting. Not part of the library.
+#include <unistd.h>
+#include <cstdint>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <string>
+#include <vector>
+
+namespace btrf_fuzz {
+
+namespace fs = std::filesystem;
+
+// A folder of this process under $TMPDIR (or /tmp), removed at exit.
+inline const fs::path& scratchDir() {
+  static const fs::path dir = [] {
+    const char* tmp = std::getenv("TMPDIR");
+    fs::path d = fs::path(tmp && *tmp ? tmp : "/tmp") / ("btrf_fuzz_" + std::to_string(::getpid()));
+    fs::remove_all(d);
+    fs::create_directories(d);
+    std::atexit([] { std::error_code ec; fs::remove_all(scratchDir(), ec); });
+    return d;
+  }();
+  return dir;
+}
+
+inline void writeFile(const fs::path& path, const uint8_t* data, size_t size) {
+  fs::create_directories(path.parent_path());
+  std::ofstream out(path, std::ios::binary | std::ios::trunc);
+  out.write(reinterpret_cast<const char*>(data), static_cast<std::streamsize>(size));
+}
+
+inline void writeFile(const fs::path& path, const std::string& text) {
+  writeFile(path, reinterpret_cast<const uint8_t*>(text.data()), text.size());
+}
+
+// Splits the input at NUL bytes into at most `parts` pieces (the last piece keeps any further NULs): one
+// fuzz input carries several text files. Missing pieces are empty.
+inline std::vector<std::string> splitAtNul(const uint8_t* data, size_t size, size_t parts) {
+  std::vector<std::string> out(parts);
+  size_t k = 0;
+  for (size_t i = 0; i < size; ++i) {
+    if (data[i] == 0 && k + 1 < parts) {
+      ++k;
+      continue;
+    }
+    out[k].push_back(static_cast<char>(data[i]));
+  }
+  return out;
+}
+
+}  // namespace btrf_fuzz
