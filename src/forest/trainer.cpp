@@ -278,11 +278,13 @@ Tree TreeTrainer::train(const std::function<void(int, int64_t, const std::string
       }
       node.feature = splits[k].feature;
       node.threshold = splits[k].threshold;
-      node.child = static_cast<int32_t>(tree.nodes.size());
+      const int32_t child = static_cast<int32_t>(tree.nodes.size());
+      node.child = child;
+      // emplace_back may reallocate: `node` dangles after it (ASan: heap-use-after-free), so use `child`.
       tree.nodes.emplace_back();
       tree.nodes.emplace_back();
-      next.push_back({node.child, t.begin, mids[k], t.depth + 1});
-      next.push_back({node.child + 1, mids[k], t.end, t.depth + 1});
+      next.push_back({child, t.begin, mids[k], t.depth + 1});
+      next.push_back({child + 1, mids[k], t.end, t.depth + 1});
     }
     on_level(level.front().depth, static_cast<int64_t>(tree.nodes.size()), "level");
     level.swap(next);
