@@ -60,13 +60,16 @@ for t in "${TARGETS[@]}"; do
     echo "$t: replayed $replayed corpus files: ok" | tee -a "$BUILD/fuzz_summary.txt"
     continue
   fi
+  t0=$(date +%s)
   if "$bin" "${flags[@]}" -max_total_time="$SECONDS_PER_TARGET" "$work" "$seeds" >"$log" 2>&1; then
     result=ok
   else
     result="FAILED (artifacts in $artifacts, log $log)"; status=1; tail -40 "$log"
   fi
+  elapsed=$(( $(date +%s) - t0 ))
   execs=$(sed -n 's/^stat::number_of_executed_units: *//p' "$log" | tail -1)
-  echo "$t: replayed $replayed corpus files, ${SECONDS_PER_TARGET} s, ${execs:-?} executions," \
+  rss=$(sed -n 's/^stat::peak_rss_mb: *//p' "$log" | tail -1)
+  echo "$t: replayed $replayed corpus files, fuzzed $elapsed s, ${execs:-?} executions, peak ${rss:-?} MB," \
        "$(find "$work" -type f | wc -l) inputs in the working corpus: $result" | tee -a "$BUILD/fuzz_summary.txt"
 done
 exit $status

@@ -15,7 +15,7 @@ struct TreeNode {
   float threshold = 0.f;  // go left when f(p) <= threshold (the paper's eq. 2)
   int32_t child = -1;     // >= 0: index of the left child (right = child + 1); < 0: leaf index -child - 1
   bool isLeaf() const { return child < 0; }
-  int32_t leafIndex() const { return -child - 1; }
+  int32_t leafIndex() const { return -(child + 1); }  // no overflow for any child < 0 (INT32_MIN: fuzzing)
   static int32_t leafChild(int32_t leaf) { return -leaf - 1; }
 };
 
