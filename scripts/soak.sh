@@ -63,7 +63,9 @@ if st:
     print(f"soak: RSS start {st['rss_kb_start']} kB, end {st['rss_kb_end']} kB ({st['rss_growth_pct']:+.2f} %), peak {st['rss_kb_peak']} kB;"
           f" per minute {st['rss_kb_per_minute']}")
     print(f"soak: longest gap between results {st['max_result_gap_s']:.2f} s; map->odom published {st['tf_map_odom']} times,"
-          f" {st['tf_map_odom_bad']} wrong; odom withheld for {st['odom_withheld']} frames, late for {st['odom_late']};"
+          f" {st['tf_map_odom_bad']} wrong, {st['tf_map_odom_across_odom_gap']} from odometry interpolated across a gap (worst"
+          f" {st['tf_map_odom_across_odom_gap_worst_m']:.3f} m / {st['tf_map_odom_across_odom_gap_worst_deg']:.1f} deg),"
+          f" {st['poses_off_by_over_25cm_10deg']} poses over 25 cm / 10 deg off; odom withheld for {st['odom_withheld']} frames, late for {st['odom_late']};"
           f" restart at {st['restart_at_s']:.0f} s, results again after {st['recovered_after_s']:.1f} s")
 if sv:
     print(f"soak: ~relocalize calls {sv['relocalize_calls']} ({sv['relocalize_with_pose']} with a pose, {sv['relocalize_unavailable']} unavailable,"
