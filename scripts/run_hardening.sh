@@ -42,7 +42,7 @@ stage_asan() {
 # Left out of the TSan run: the tests on the real redkitchen frames and of the tools (they repeat the
 # trainings and relocalizations of the other tests on more data: minutes under TSan), the bag tools (not
 # built) and the rostests that load the nodelet into Debian's uninstrumented nodelet manager.
-TSAN_EXCLUDE="DatasetRedKitchen|^Tools\\.|SyntheticTool|NOT_BUILT|rostest_test_ros_(continuous|on_demand|bad_input|odom|base_frame|max_rate|reconfigure|evaluate_bag|slam_drift)"
+TSAN_EXCLUDE="DatasetRedKitchen|^Tools\\.|SyntheticTool|NOT_BUILT|rostest_.*test_ros_(continuous|on_demand|bad_input|odom|base_frame|max_rate|reconfigure|evaluate_bag|slam_drift)"
 
 stage_tsan() {
   CC=clang CXX=clang++ configure build_tsan -DCATKIN_ENABLE_TESTING=ON -DBTRF_SANITIZE=thread \
