@@ -172,6 +172,12 @@ if(CATKIN_ENABLE_TESTING)
   # must be preloaded into the processes that rostest starts; the Python of roslaunch/rostest leaks by design
   # (interpreter arenas), so leak detection is off there (the unit tests keep it).
   set(BTRF_ROSTEST_SANITIZER_ENV "")
+  # ~max_frame_age of the rostests that call ~relocalize on "the last frame": the default (0.5 s) in normal
+  # builds; sanitizer builds process a frame in more than that on a busy machine, so they get 3 s.
+  set(BTRF_ROSTEST_MAX_FRAME_AGE 0.5)
+  if(NOT BTRF_SANITIZE STREQUAL "")
+    set(BTRF_ROSTEST_MAX_FRAME_AGE 3.0)
+  endif()
   if(BTRF_SANITIZE STREQUAL "address")
     execute_process(COMMAND ${CMAKE_CXX_COMPILER} -print-file-name=libasan.so OUTPUT_VARIABLE _asan_runtime
                     OUTPUT_STRIP_TRAILING_WHITESPACE)

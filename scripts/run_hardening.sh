@@ -26,6 +26,8 @@ configure() {  # folder, then cmake arguments; CC/CXX from the environment
   if ! cmake -S . -B "$dir" "$@" >"$dir/cmake.log" 2>&1; then cat "$dir/cmake.log"; return 1; fi
 }
 
+# Left out of the ASan run: evaluate_bag.test, whose pass criterion is throughput (at most 3 of 30 frames
+# dropped at 5 Hz); the ASan build takes about 1 s per frame. The same nodelet code runs in the other rostests.
 stage_asan() {
   CC=gcc CXX=g++ configure build_asan -DCATKIN_ENABLE_TESTING=ON -DBTRF_SANITIZE=address -DCMAKE_BUILD_TYPE=None \
     -DCMAKE_CXX_FLAGS=-O1 || return 1
@@ -34,7 +36,7 @@ stage_asan() {
   ASAN_OPTIONS=detect_leaks=1:strict_string_checks=1:detect_stack_use_after_return=1 \
   LSAN_OPTIONS=suppressions=$ROOT/test/sanitizers/lsan.supp \
   UBSAN_OPTIONS=print_stacktrace=1 \
-    ctest --test-dir build_asan --output-on-failure --timeout 900 -j"$JOBS" || return 1
+    ctest --test-dir build_asan --output-on-failure --timeout 900 -j"$JOBS" -E "rostest_.*evaluate_bag" || return 1
   ! grep -rlE "ERROR: AddressSanitizer|runtime error:|ERROR: LeakSanitizer" build_asan/ros_home/log 2>/dev/null ||
     { echo "asan: sanitizer reports in the rostest logs above"; return 1; }
 }
