@@ -46,19 +46,20 @@ stage_asan() {
 # built) and the rostests that load the nodelet into Debian's uninstrumented nodelet manager.
 TSAN_EXCLUDE="DatasetRedKitchen|^Tools\\.|SyntheticTool|NOT_BUILT|rostest_.*test_ros_(continuous|on_demand|bad_input|odom|base_frame|max_rate|reconfigure|evaluate_bag|slam_drift)"
 
-stage_tsan() {
+stage_tsan() (  # a subshell: the exports below stay in this stage
+  # The build runs TSan binaries too (btrf_make_synthetic and btrf_train make the fixture model): the same
+  # environment for the build and the tests. libarcher makes libomp's barriers and tasks visible to TSan (no
+  # OpenMP false positives); test/sanitizers/tsan.supp lists the documented reports in other libraries.
+  export OMP_TOOL_LIBRARIES=/usr/lib/llvm-14/lib/libarcher.so  # libomp-14-dev
+  export ARCHER_OPTIONS=verbose=0 OMP_NUM_THREADS=2
+  export TSAN_OPTIONS="halt_on_error=1 second_deadlock_stack=1 suppressions=$ROOT/test/sanitizers/tsan.supp"
   CC=clang CXX=clang++ configure build_tsan -DCATKIN_ENABLE_TESTING=ON -DBTRF_SANITIZE=thread \
     -DCMAKE_BUILD_TYPE=None -DCMAKE_CXX_FLAGS=-O1 || return 1
   cmake --build build_tsan -j"$JOBS" --target btrf_unit_tests btrf_ros_unit_tests test_relocalizer_ros \
     relocalizer_node btrf_ros_test_fixture >build_tsan/build.log 2>&1 || { tail -40 build_tsan/build.log; return 1; }
-  # libarcher makes libomp's barriers and tasks visible to TSan (no OpenMP false positives);
-  # test/sanitizers/tsan.supp lists the documented reports in ROS's own libraries.
-  OMP_TOOL_LIBRARIES=$(clang -print-file-name=libarcher.so) ARCHER_OPTIONS=verbose=0 \
-  TSAN_OPTIONS="halt_on_error=1 second_deadlock_stack=1 suppressions=$ROOT/test/sanitizers/tsan.supp" \
-  OMP_NUM_THREADS=2 \
-    ctest --test-dir build_tsan --output-on-failure --timeout 1200 -j"$JOBS" \
+  ctest --test-dir build_tsan --output-on-failure --timeout 1200 -j"$JOBS" \
       -E "$TSAN_EXCLUDE" || return 1
-}
+)
 
 stage_fuzz() {
   bash scripts/fuzz.sh --seconds "${FUZZ_SECONDS:-30}"
