@@ -1,4 +1,5 @@
-// btrf_benchmark: times every stage of RGB-D relocalization (warm-up, repetitions, median and spread), with
+// btrf_benchmark: times every stage of RGB-D relocalization (warm-up, repetitions, median and spread; the forest
+// split into greedy descent, timed at N_max = 1 on the same frames, and backtracking), with
 // one thread and with all threads, next to the accuracy of the same runs; model loading, model size, depth
 // conversion, optionally training; and a second configuration as a ratio against the first.
 #include <sys/resource.h>
@@ -78,6 +79,7 @@ double processCpuMs() {
 struct StageSamples {
   std::vector<double> prepare, descriptor, forest, ransac, refine, total, cpu;
   std::vector<double> leaves_per_query;  // leaves examined per pixel and tree
+  std::vector<double> descent;           // forest time of the same frame at N_max = 1: the greedy descent alone
   void add(const StageTimings& t) {
     prepare.push_back(t.prepare_ms);
     descriptor.push_back(t.descriptor_ms);
@@ -99,6 +101,9 @@ Measurement measure(const std::string& label, const std::shared_ptr<const Forest
                     const std::vector<RgbdFrame>& frames, RelocalizerOptions options, int threads, int repetitions) {
   options.threads = threads;
   const Relocalizer relocalizer(forest, options);
+  RelocalizerOptions descent_options = options;
+  descent_options.prediction.max_leaves = 1;
+  const Relocalizer descent(forest, descent_options);
   Measurement m;
   m.label = label;
   m.threads = threads > 0 ? threads : omp_get_max_threads();
@@ -110,6 +115,7 @@ Measurement measure(const std::string& label, const std::shared_ptr<const Forest
       const RelocalizationResult r = relocalizer.relocalize(f);
       m.stages.cpu.push_back(processCpuMs() - cpu0);
       m.stages.add(r.timings);
+      m.stages.descent.push_back(descent.relocalize(f).timings.forest_ms);
       if (r.correspondences > 0)
         m.stages.leaves_per_query.push_back(static_cast<double>(r.leaves_examined) /
                                             (static_cast<double>(r.correspondences) * forest->numTrees()));
@@ -130,6 +136,9 @@ void printMeasurement(const Measurement& m) {
   row("pixel sampling + points", m.stages.prepare);
   row("descriptors (WHT)", m.stages.descriptor);
   row("forest (descent+backtrack)", m.stages.forest);
+  row("  of which descent (N_max 1)", m.stages.descent);
+  std::printf("    %-28s %8.2f ms\n", "  of which backtracking",
+              spread(m.stages.forest).median - spread(m.stages.descent).median);
   row("preemptive RANSAC", m.stages.ransac);
   row("refinement", m.stages.refine);
   row("end to end", m.stages.total);
