@@ -20,6 +20,18 @@ namespace enc = sensor_msgs::image_encodings;
 // Wraps the message buffer (no copy) after checking that step and data size fit the image.
 cv::Mat wrap(const sensor_msgs::Image& image, int cv_type, int bytes_per_pixel, const std::string& what) {
   if (image.width == 0 || image.height == 0) throw Error(what + " image is empty (" + image.encoding + ")");
+  if (image.width > 65535 || image.height > 65535) {  // the core's limit, and far inside cv::Mat's int sizes
+    std::ostringstream s;
+    s << what << " image is " << image.width << "x" << image.height << ": more than 65535 pixels a side";
+    throw Error(s.str());
+  }
+  const size_t channel_bytes = CV_ELEM_SIZE1(cv_type);
+  if (image.step % channel_bytes != 0) {
+    std::ostringstream s;
+    s << what << " image: step " << image.step << " is not a multiple of " << channel_bytes << " bytes ("
+      << image.encoding << ")";
+    throw Error(s.str());
+  }
   const size_t row_bytes = static_cast<size_t>(image.width) * bytes_per_pixel;
   if (image.step < row_bytes) {
     std::ostringstream s;

@@ -122,6 +122,23 @@ TEST(Conversions, FrameChecksSizesAndIntrinsics) {
   EXPECT_TRUE(hasDistortion(distorted));
 }
 
+TEST(Conversions, HugeSizesAndMisalignedStepsAreErrorsNotOpenCvExceptions) {
+  // Found by fuzz_ros_frame: sizes beyond int (or whose byte count wraps) and a 16-bit depth row step of an odd
+  // number of bytes reached cv::Mat's constructor, which throws cv::Exception instead of btrf::Error.
+  const sensor_msgs::Image color = image(8, 6, "bgr8", 3);
+  sensor_msgs::Image odd = image(8, 6, "16UC1", 2, 1);  // step 17
+  EXPECT_NE(errorOf([&] { frameFromMessages(color, info(8, 6), &odd); }).find("not a multiple of 2"),
+            std::string::npos);
+  sensor_msgs::Image huge = image(8, 6, "mono8", 1);
+  huge.width = 0xffffffffu;
+  huge.height = 0xffffffffu;
+  huge.step = 0xffffffffu;  // step * (height - 1) + width wraps around in 64 bits: the data check alone passes
+  EXPECT_NE(errorOf([&] { frameFromMessages(huge, info(0, 0), nullptr); }).find("more than 65535"), std::string::npos);
+  sensor_msgs::Image wide = image(8, 6, "bgr8", 3);
+  wide.width = 70000;
+  EXPECT_NE(errorOf([&] { frameFromMessages(wide, info(0, 0), nullptr); }).find("more than 65535"), std::string::npos);
+}
+
 TEST(Conversions, PoseAndTransformRoundTrip) {
   Pose p = Pose::Identity();
   p.linear() = Eigen::AngleAxisd(0.7, Eigen::Vector3d(1, -2, 0.5).normalized()).toRotationMatrix();
