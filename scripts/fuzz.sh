@@ -50,6 +50,11 @@ for t in "${TARGETS[@]}"; do
   max_len=4096
   [ "$t" = fuzz_model_file ] && max_len=65536
   flags=(-rss_limit_mb=2048 -timeout=10 -max_len=$max_len -artifact_prefix="$artifacts/" -print_final_stats=1)
+  # FUZZ_SEED and FUZZ_RUNS (CI): a fixed seed and a fixed number of executions instead of a time budget make the
+  # run reproducible: the same inputs are tried on every machine, so CI fails only on a change of the code.
+  [ -n "${FUZZ_SEED:-}" ] && flags+=(-seed="$FUZZ_SEED")
+  budget=(-max_total_time="$SECONDS_PER_TARGET")
+  [ -n "${FUZZ_RUNS:-}" ] && budget=(-runs="$FUZZ_RUNS")
   # Replay: every seed (the regression inputs included) runs once and must not crash.
   if ! "$bin" "${flags[@]}" -runs=0 "$seeds" >"$log.replay" 2>&1; then
     echo "$t: corpus replay FAILED (see $log.replay)" | tee -a "$BUILD/fuzz_summary.txt"
@@ -61,7 +66,7 @@ for t in "${TARGETS[@]}"; do
     continue
   fi
   t0=$(date +%s)
-  if "$bin" "${flags[@]}" -max_total_time="$SECONDS_PER_TARGET" "$work" "$seeds" >"$log" 2>&1; then
+  if "$bin" "${flags[@]}" "${budget[@]}" "$work" "$seeds" >"$log" 2>&1; then
     result=ok
   else
     result="FAILED (artifacts in $artifacts, log $log)"; status=1; tail -40 "$log"
