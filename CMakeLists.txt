@@ -42,7 +42,7 @@ endforeach()
 
 # ROS packages of the wrapper only (btrf_ros, relocalizer_node); the core never uses catkin_INCLUDE_DIRS or
 # catkin_LIBRARIES.
-set(BTRF_ROS_DEPENDS roscpp nodelet pluginlib message_filters image_transport tf2 tf2_ros diagnostic_updater
+set(BTRF_ROS_DEPENDS roscpp nodelet pluginlib message_filters image_transport tf2 tf2_ros tf2_msgs diagnostic_updater
     diagnostic_msgs std_msgs geometry_msgs sensor_msgs dynamic_reconfigure)
 find_package(catkin REQUIRED COMPONENTS ${BTRF_ROS_DEPENDS} message_generation)
 find_package(Eigen3 REQUIRED NO_MODULE)

@@ -22,6 +22,7 @@
   <depend>cv_bridge</depend>
   <depend>tf2</depend>
   <depend>tf2_ros</depend>
+  <depend>tf2_msgs</depend>
   <depend>tf2_geometry_msgs</depend>
   <depend>tf2_eigen</depend>
   <depend>diagnostic_updater</depend>

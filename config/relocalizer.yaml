@@ -36,6 +36,7 @@ transform_tolerance: 0.1   # double, s: map -> odom is stamped image stamp + thi
 tf_rate_hz: 20.0           # double, Hz: re-send the last map -> odom at this rate so that it stays valid;
                            # 0: only when a new pose arrives
 tf_lookup_timeout: 0.1     # double, s: how long to wait for odom -> camera (or camera -> base) at the stamp
+max_odom_gap: 0.2          # double, s: no tf from odometry samples further apart than this around the stamp; 0: off
 
 # ---------------------------------------------------------------- ~relocalize service
 max_frame_age: 0.5         # double, s: the service uses the last frame when it arrived at most this long ago,

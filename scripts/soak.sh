@@ -55,7 +55,8 @@ if st:
     print(f"soak: frames sent {st['frames_sent']}, processed {st['frames_processed']}, without result {st['frames_without_result']}"
           f" (node's frames_dropped {st['frames_dropped_node']}); corrupted sent {st['corrupted_sent']}, rejected with a reason {st['corrupted_rejected']}")
     for k, v in st["per_kind"].items():
-        print(f"soak:   {k:18s} sent {v['sent']:6d} processed {v['processed']:6d} with pose {v['with_pose']:6d}")
+        print(f"soak:   {k:18s} sent {v['sent']:6d} processed {v['processed']:6d} with pose {v['with_pose']:6d}"
+              f" over 25 cm / 10 deg {v.get('over_25cm_10deg', 0):4d}")
     for r, n in st["rejection_reasons"].items():
         print(f"soak:   rejected {n:5d}  {r}")
     print(f"soak: latency median {st['latency_ms_median']:.1f} ms, p99 {st['latency_ms_p99']:.1f} ms, max {st['latency_ms_max']:.1f} ms;"

@@ -176,6 +176,7 @@ void NodeOptions::validate() const {
   requireNonNegative(transform_tolerance, "transform_tolerance");
   requireNonNegative(tf_rate_hz, "tf_rate_hz");
   requireNonNegative(tf_lookup_timeout, "tf_lookup_timeout");
+  requireNonNegative(max_odom_gap, "max_odom_gap");
   requireNonNegative(max_frame_age, "max_frame_age");
   requirePositive(relocalize_timeout, "relocalize_timeout");
   requirePositive(diagnostics_window, "diagnostics_window");
@@ -209,6 +210,7 @@ void readParameters(const ::ros::NodeHandle& private_nh, NodeOptions* node, Relo
   r.read("transform_tolerance", &node->transform_tolerance, check);
   r.read("tf_rate_hz", &node->tf_rate_hz, check);
   r.read("tf_lookup_timeout", &node->tf_lookup_timeout, check);
+  r.read("max_odom_gap", &node->max_odom_gap, check);
   r.read("max_frame_age", &node->max_frame_age, check);
   r.read("relocalize_timeout", &node->relocalize_timeout, check);
   r.read("diagnostics_window", &node->diagnostics_window, check);

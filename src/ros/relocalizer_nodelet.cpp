@@ -54,7 +54,7 @@ void RelocalizerNodelet::onInit() {
   statistics_.setWindow(options_.diagnostics_window);
   start_s_ = steadySeconds();
   tf_buffer_ = std::make_unique<tf2_ros::Buffer>();
-  tf_listener_ = std::make_unique<tf2_ros::TransformListener>(*tf_buffer_, getMTNodeHandle(), true);
+  tf_listener_ = std::make_unique<SampledTfListener>(tf_buffer_.get(), getMTNodeHandle());
   tf_broadcaster_ = std::make_unique<tf2_ros::TransformBroadcaster>();
 
   std::string message;

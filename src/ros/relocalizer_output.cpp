@@ -1,6 +1,7 @@
 // RelocalizerNodelet: processing of one frame and its outputs (~result, ~pose, tf).
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 
 #include <tf2/exceptions.h>
 
@@ -89,8 +90,8 @@ RelocalizerNodelet::Outcome RelocalizerNodelet::relocalizeFrame(
   out.map_from_child = out.map_from_camera;
   if (!options_.base_frame.empty()) {
     try {
-      const geometry_msgs::TransformStamped camera_from_base = tf_buffer_->lookupTransform(
-          out.camera_frame, options_.base_frame, msg.header.stamp, ::ros::Duration(options_.tf_lookup_timeout));
+      const geometry_msgs::TransformStamped camera_from_base =
+          lookupAtStamp(out.camera_frame, options_.base_frame, msg.header.stamp);
       out.map_from_child = out.map_from_camera * transformFromMsg(camera_from_base.transform);
     } catch (const tf2::TransformException& e) {
       msg.success = false;
@@ -168,10 +169,7 @@ void RelocalizerNodelet::updateTf(const Outcome& outcome) {
   }
   Pose odom_from_camera;
   try {
-    odom_from_camera = transformFromMsg(tf_buffer_
-                                            ->lookupTransform(options_.odom_frame, outcome.camera_frame, stamp,
-                                                              ::ros::Duration(options_.tf_lookup_timeout))
-                                            .transform);
+    odom_from_camera = transformFromMsg(lookupAtStamp(options_.odom_frame, outcome.camera_frame, stamp).transform);
   } catch (const tf2::TransformException& e) {
     NODELET_WARN_THROTTLE(5.0, "%s -> %s not updated: no tf %s -> %s at the image stamp: %s",
                           options_.map_frame.c_str(), options_.odom_frame.c_str(), options_.odom_frame.c_str(),
@@ -193,6 +191,22 @@ void RelocalizerNodelet::updateTf(const Outcome& outcome) {
   if (t.header.stamp == last_tf_stamp_) return;  // tf would reject a repeated stamp
   last_tf_stamp_ = std::max(last_tf_stamp_, t.header.stamp);
   tf_broadcaster_->sendTransform(t);
+}
+
+geometry_msgs::TransformStamped RelocalizerNodelet::lookupAtStamp(const std::string& target, const std::string& source,
+                                                                  const ::ros::Time& stamp) {
+  double gap = 0.0;
+  geometry_msgs::TransformStamped t =
+      tf_listener_->lookupWithGap(target, source, stamp, ::ros::Duration(options_.tf_lookup_timeout), &gap);
+  if (options_.max_odom_gap > 0.0 && gap > options_.max_odom_gap) {
+    char why[200];
+    std::snprintf(why, sizeof why,
+                  "tf interpolates across a gap of %.3f s between its samples at the image stamp (max_odom_gap "
+                  "%.3f s: odometry dropped out or came late)",
+                  gap, options_.max_odom_gap);
+    throw tf2::LookupException(why);
+  }
+  return t;
 }
 
 bool RelocalizerNodelet::parentIsFree(const std::string& child, std::string* parent) const {

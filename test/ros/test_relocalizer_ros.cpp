@@ -20,8 +20,10 @@
 #include <dynamic_reconfigure/client.h>
 #include <gtest/gtest.h>
 #include <ros/ros.h>
+#include <rosgraph_msgs/Log.h>
 #include <sensor_msgs/PointCloud2.h>
 #include <std_msgs/Bool.h>
+#include <tf2_msgs/TFMessage.h>
 #include <tf2_ros/buffer.h>
 #include <tf2_ros/transform_broadcaster.h>
 #include <tf2_ros/transform_listener.h>
@@ -485,6 +487,91 @@ TEST_F(Odom, MapToOdomCorrectsTheDriftWithOneParentPerFrame) {
   EXPECT_TRUE(tf.canTransform("map", "odom", ros::Time::now(), ros::Duration(0.5), &error)) << error;
 }
 
+TEST_F(Odom, OdometryGapOrLateGivesAWarningAndNoTransform) {
+  // tf2 interpolates odom -> camera between the samples around a stamp however far apart they are. A frame
+  // whose stamp falls in a hole of the odometry, or whose odometry comes after the frame was processed, must
+  // give its pose but no map -> odom; on-time odometry gives one again.
+  std::mutex mutex;
+  std::map<ros::Time, btrf::Pose> map_odom;  // by stamp, as published on /tf
+  std::vector<std::string> warnings;
+  ros::Subscriber tf_sub = nh_.subscribe<tf2_msgs::TFMessage>("/tf", 100, [&](const tf2_msgs::TFMessage::ConstPtr& m) {
+    std::lock_guard<std::mutex> lock(mutex);
+    for (const geometry_msgs::TransformStamped& t : m->transforms)
+      if (t.header.frame_id == "map" && t.child_frame_id == "odom")
+        map_odom[t.header.stamp] = btrf::ros::transformFromMsg(t.transform);
+  });
+  ros::Subscriber log_sub =
+      nh_.subscribe<rosgraph_msgs::Log>("/rosout", 100, [&](const rosgraph_msgs::Log::ConstPtr& m) {
+        std::lock_guard<std::mutex> lock(mutex);
+        if (m->level >= rosgraph_msgs::Log::WARN) warnings.push_back(m->msg);
+      });
+  const auto published = [&](const ros::Time& stamp) -> std::optional<btrf::Pose> {
+    std::lock_guard<std::mutex> lock(mutex);
+    const auto found = map_odom.find(stamp + ros::Duration(0.1));  // stamped image stamp + transform_tolerance
+    if (found == map_odom.end()) return std::nullopt;
+    return found->second;
+  };
+  tf2_ros::TransformBroadcaster broadcaster;
+  ros::WallDuration(1.0).sleep();
+  btrf::Pose drift = btrf::Pose::Identity();
+  drift.translation() = Eigen::Vector3d(0.4, -0.3, 0.05);
+  const auto sendOdom = [&](int i, const ros::Time& stamp) {
+    geometry_msgs::TransformStamped t;
+    t.header.stamp = stamp;
+    t.header.frame_id = "odom";
+    t.child_frame_id = kCameraFrame;
+    t.transform = btrf::ros::transformToMsg(drift * btrf::poseFromMatrix(frame(i).world_from_camera));
+    broadcaster.sendTransform(t);
+  };
+
+  // A hole: odometry 0.8 s apart (frames 10 and 18, far apart) around the image stamp of frame 14.
+  const ros::Time before = ros::Time::now();
+  sendOdom(10, before);
+  ros::WallDuration(0.8).sleep();
+  const ros::Time in_hole = before + ros::Duration(0.4);
+  sendOdom(18, ros::Time::now());
+  ros::WallDuration(0.1).sleep();
+  publish(makeInput(14, in_hole));
+  std::optional<RelocalizationResult> r = waitResult(in_hole);
+  ASSERT_TRUE(r);
+  expectAccurate(*r, 14);  // the pose itself is published
+  ros::WallDuration(0.5).sleep();
+  EXPECT_FALSE(published(in_hole)) << "map -> odom built from odometry interpolated across a 0.8 s hole";
+  {
+    std::lock_guard<std::mutex> lock(mutex);
+    EXPECT_TRUE(std::any_of(warnings.begin(), warnings.end(), [](const std::string& w) {
+      return w.find("max_odom_gap") != std::string::npos;
+    })) << "no warning naming max_odom_gap";
+  }
+
+  // Late: the odometry of the frame's stamp comes 0.5 s after its result.
+  const ros::Time late = ros::Time::now();
+  publish(makeInput(16, late));
+  r = waitResult(late);
+  ASSERT_TRUE(r);
+  expectAccurate(*r, 16);
+  ros::WallDuration(0.5).sleep();
+  sendOdom(16, late);
+  ros::WallDuration(0.5).sleep();
+  EXPECT_FALSE(published(late)) << "map -> odom without odometry at the image stamp";
+
+  // On time again: map -> odom for the frame, equal to drift^-1.
+  const ros::Time on_time = ros::Time::now();
+  sendOdom(12, on_time);
+  ros::WallDuration(0.05).sleep();
+  publish(makeInput(12, on_time));
+  r = waitResult(on_time);
+  ASSERT_TRUE(r);
+  expectAccurate(*r, 12);
+  const ros::WallTime deadline = ros::WallTime::now() + ros::WallDuration(2.0);
+  while (!published(on_time) && ros::WallTime::now() < deadline) ros::WallDuration(0.02).sleep();
+  const std::optional<btrf::Pose> map_from_odom = published(on_time);
+  ASSERT_TRUE(map_from_odom) << "no map -> odom once odometry is on time";
+  const btrf::PoseError e = btrf::poseError(map_from_odom->matrix(), drift.inverse().matrix());
+  EXPECT_LT(e.translation_m, 0.05);
+  EXPECT_LT(e.rotation_deg, 5.0);
+}
+
 TEST_F(BaseFrame, PoseOfTheBaseFrameAndOneParentPerFrame) {
   // A driver-like tree camera_link -> optical frame, no odometry, base_frame camera_link: the relocalizer
   // reports and publishes map -> camera_link, never map -> optical frame (it has a parent already).
@@ -763,6 +850,7 @@ TEST(Parameters, ConfigFileEqualsTheCompiledDefaults) {
   EXPECT_EQ(node.transform_tolerance, n0.transform_tolerance);
   EXPECT_EQ(node.tf_rate_hz, n0.tf_rate_hz);
   EXPECT_EQ(node.tf_lookup_timeout, n0.tf_lookup_timeout);
+  EXPECT_EQ(node.max_odom_gap, n0.max_odom_gap);
   EXPECT_EQ(node.max_frame_age, n0.max_frame_age);
   EXPECT_EQ(node.relocalize_timeout, n0.relocalize_timeout);
   EXPECT_EQ(node.diagnostics_window, n0.diagnostics_window);

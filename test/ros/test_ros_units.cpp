@@ -1,5 +1,5 @@
 // The ROS wrapper's pieces that need no master: message conversions, the covariance for ROS, the latest-frame
-// hand-over and the statistics.
+// hand-over, the statistics and the tf sample record.
 #include <cmath>
 #include <cstring>
 #include <limits>
@@ -11,6 +11,7 @@
 #include "btrf/error.h"
 #include "btrf/ros/conversions.h"
 #include "btrf/ros/latest_frame_slot.h"
+#include "btrf/ros/sampled_tf_listener.h"
 #include "btrf/ros/statistics.h"
 
 using namespace btrf;
@@ -223,4 +224,51 @@ TEST(ProcessingStatistics, SummarizesTheWindow) {
   EXPECT_EQ(sum.latency_ms_median, 200.0);
   EXPECT_EQ(sum.latency_ms_max, 300.0);
   EXPECT_NEAR(sum.rate_hz, 0.3, 1e-12);
+}
+
+TEST(SampleTimes, GapIsTheSpacingOfTheSamplesAroundTheStamp) {
+  SampleTimes s;
+  const ::ros::Duration keep(10.0);
+  EXPECT_TRUE(std::isinf(s.gapAt(::ros::Time(5.0))));
+  for (double t : {1.0, 1.1, 1.2, 3.2, 3.3}) s.add(::ros::Time(t), keep);
+  s.add(::ros::Time(2.0), keep);              // late: into its place
+  s.add(::ros::Time(1.1), keep);              // repeated: once
+  EXPECT_EQ(s.gapAt(::ros::Time(1.1)), 0.0);  // a sample at the stamp
+  EXPECT_NEAR(s.gapAt(::ros::Time(1.15)), 0.1, 1e-9);
+  EXPECT_NEAR(s.gapAt(::ros::Time(1.5)), 0.8, 1e-9);
+  EXPECT_NEAR(s.gapAt(::ros::Time(2.5)), 1.2, 1e-9);
+  EXPECT_TRUE(std::isinf(s.gapAt(::ros::Time(0.5)))) << "before the first sample";
+  EXPECT_TRUE(std::isinf(s.gapAt(::ros::Time(3.4)))) << "after the last sample";
+  s.add(::ros::Time(12.0), keep);  // the samples before 2.0 leave, as from tf2's cache
+  EXPECT_TRUE(std::isinf(s.gapAt(::ros::Time(1.5))));
+  EXPECT_NEAR(s.gapAt(::ros::Time(2.5)), 1.2, 1e-9);
+}
+
+TEST(SampleTimes, InterpolationGapOverTheMovingLinksOfTheChain) {
+  // odom -> base (moving, samples at 1, 2, 4 s), base -> camera (static), map -> odom (moving, one sample),
+  // odom -> wheel (moving, elsewhere in the tree).
+  tf2::BufferCore buffer;
+  SampleRecord samples;
+  const auto set = [&](const std::string& parent, const std::string& child, double t, bool is_static) {
+    geometry_msgs::TransformStamped m;
+    m.header.frame_id = parent;
+    m.header.stamp = ::ros::Time(t);
+    m.child_frame_id = child;
+    m.transform.rotation.w = 1.0;
+    m.transform.translation.x = t;
+    ASSERT_TRUE(buffer.setTransform(m, "test", is_static));
+    if (!is_static) samples[child].add(m.header.stamp, buffer.getCacheLength());
+  };
+  for (double t : {1.0, 2.0, 4.0}) set("odom", "base", t, false);
+  set("base", "camera", 0.0, true);
+  for (double t : {0.5, 1.5, 2.5, 3.5, 4.5}) set("odom", "wheel", t, false);
+  EXPECT_EQ(interpolationGap(buffer, samples, "odom", "camera", ::ros::Time(2.0)), 0.0);
+  EXPECT_NEAR(interpolationGap(buffer, samples, "odom", "camera", ::ros::Time(1.5)), 1.0, 1e-9);
+  EXPECT_NEAR(interpolationGap(buffer, samples, "odom", "camera", ::ros::Time(3.0)), 2.0, 1e-9);
+  EXPECT_NEAR(interpolationGap(buffer, samples, "camera", "odom", ::ros::Time(3.0)), 2.0, 1e-9) << "either way";
+  EXPECT_EQ(interpolationGap(buffer, samples, "base", "camera", ::ros::Time(3.0)), 0.0) << "static link only";
+  // camera -> wheel crosses base (2 s apart at 3 s) and wheel (1 s apart): the widest counts.
+  EXPECT_NEAR(interpolationGap(buffer, samples, "wheel", "camera", ::ros::Time(3.0)), 2.0, 1e-9);
+  EXPECT_NEAR(interpolationGap(buffer, samples, "odom", "wheel", ::ros::Time(3.0)), 1.0, 1e-9);
+  EXPECT_EQ(interpolationGap(buffer, samples, "odom", "camera", ::ros::Time()), 0.0) << "time 0: the latest";
 }

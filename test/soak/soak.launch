@@ -21,6 +21,7 @@
           args="load btrf_relocalization/RelocalizerNodelet soak_manager">
       <param name="model" value="$(arg model)"/>
       <param name="odom_frame" value="odom"/>
+      <param name="max_odom_gap" value="0.05"/>  <!-- odometry at 30 Hz: samples 33 ms apart -->
       <remap from="rgb/image" to="/camera/rgb/image_raw"/>
       <remap from="rgb/camera_info" to="/camera/rgb/camera_info"/>
       <remap from="depth/image" to="/camera/depth_registered/image_raw"/>
@@ -32,6 +33,7 @@
       <env name="OMP_WAIT_POLICY" value="PASSIVE"/>
       <param name="model" value="$(arg model)"/>
       <param name="odom_frame" value="odom"/>
+      <param name="max_odom_gap" value="0.05"/>  <!-- odometry at 30 Hz: samples 33 ms apart -->
       <remap from="rgb/image" to="/camera/rgb/image_raw"/>
       <remap from="rgb/camera_info" to="/camera/rgb/camera_info"/>
       <remap from="depth/image" to="/camera/depth_registered/image_raw"/>

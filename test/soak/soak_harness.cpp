@@ -389,7 +389,10 @@ class Stream {
           btrf::poseError(btrf::ros::poseFromMsg(r->pose.pose).matrix(), poses_[s.frame].matrix());
       if (s.kind == kGood && e.translation_m <= 0.05 && e.rotation_deg <= 5.0) ++good_within_5cm_;
       if (s.kind == kGood) translation_errors_.push_back(e.translation_m);
-      if (e.translation_m > 0.25 || e.rotation_deg > 10.0) ++pose_outliers_;
+      if (e.translation_m > 0.25 || e.rotation_deg > 10.0) {
+        ++pose_outliers_;
+        ++outliers_[s.kind];
+      }
     } else {
       if (r->failure_reason.empty()) fail(std::string("a failed ") + kKindNames[s.kind] + " frame without a reason");
       std::string reason = r->failure_reason.substr(0, 70);
@@ -441,8 +444,8 @@ class Stream {
       const btrf::PoseError e = btrf::poseError(published.matrix(), expected.matrix());
       // tf2 interpolates odom -> camera between the samples around the stamp, however far apart: a frame of
       // an odometry hole's end processed once odometry is back, a frame whose odometry is late (or, looped,
-      // lay in a hole) gets that. A known limitation (README, Reliability: the node does not check the
-      // odometry's sample spacing): counted and reported with its error, not a failure of this run.
+      // lay in a hole) would get that. The node refuses lookups across samples further apart than its
+      // max_odom_gap (0.05 s in soak.launch, odometry at 30 Hz): any such transform fails the run.
       const uint64_t image_stamp = frame->first;
       if (e.translation_m > 0.002 || e.rotation_deg > 0.05 ? f.odom_withheld || odomGapAt(image_stamp, received)
                                                            : f.odom_withheld) {
@@ -535,6 +538,9 @@ class Stream {
     if (processed_[kGood] > 0 && succeeded_[kGood] < processed_[kGood] / 2)
       fail("fewer than half of the processed good frames gave a pose");
     if (tf_bad_ > 0) fail(std::to_string(tf_bad_) + " map -> odom transforms disagree with their frame's pose and odometry");
+    if (tf_interpolated_ > 0)
+      fail(std::to_string(tf_interpolated_) +
+           " map -> odom transforms were built from odometry interpolated across a gap or withheld (max_odom_gap)");
     if (odom_ && tf_map_odom_ == 0) fail("no map -> odom transform was published");
     if (restart_at_s_ > 0.0 && recovered_s_ < 0.0) fail("the relocalizer did not come back after the restart");
     double growth = 0.0;
@@ -555,7 +561,8 @@ class Stream {
       << ",\n  \"results_repeated_by_service\": " << results_repeated_ << ",\n  \"per_kind\": {";
     for (int k = 0; k < kKindCount; ++k)
       j << (k ? ", " : "") << "\n    \"" << kKindNames[k] << "\": {\"sent\": " << sent_count_[k]
-        << ", \"processed\": " << processed_[k] << ", \"with_pose\": " << succeeded_[k] << "}";
+        << ", \"processed\": " << processed_[k] << ", \"with_pose\": " << succeeded_[k]
+        << ", \"over_25cm_10deg\": " << outliers_[k] << "}";
     j << "\n  },\n  \"good_within_5cm_5deg\": " << good_within_5cm_
       << ",\n  \"poses_off_by_over_25cm_10deg\": " << pose_outliers_
       << ",\n  \"good_translation_error_m_median\": " << percentile(translation_errors_, 50)
@@ -602,7 +609,8 @@ class Stream {
   std::atomic<bool> done_{false}, restarting_{false};
   std::map<uint64_t, Sent> sent_;
   std::set<uint64_t> answered_;
-  long sent_count_[kKindCount] = {}, processed_[kKindCount] = {}, succeeded_[kKindCount] = {};
+  long sent_count_[kKindCount] = {}, processed_[kKindCount] = {}, succeeded_[kKindCount] = {},
+       outliers_[kKindCount] = {};
   long results_ = 0, results_unmatched_ = 0, results_repeated_ = 0, good_within_5cm_ = 0;
   uint64_t frames_dropped_node_ = 0;
   std::map<std::string, long> reasons_;

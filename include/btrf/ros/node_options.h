@@ -36,6 +36,9 @@ struct NodeOptions {
   double transform_tolerance = 0.1;  // s: map -> odom is future-dated by this much
   double tf_rate_hz = 20.0;          // map -> odom re-sent at this rate; 0: only on new poses
   double tf_lookup_timeout = 0.1;    // s: wait for odom -> camera at the image stamp
+  // s: no map -> odom (nor base_frame pose) from a tf lookup that interpolated between samples of a moving
+  // link further apart than this (odometry that dropped out or came late); 0: no check
+  double max_odom_gap = 0.2;
   double max_frame_age = 0.5;        // s: ~relocalize uses the last frame when it is at most this old
   double relocalize_timeout = 1.0;   // s: ~relocalize waits this long for a frame when the request says 0
   double diagnostics_window = 10.0;  // s: rate, latency and success ratio over this window

@@ -30,7 +30,6 @@
 #include <std_msgs/Bool.h>
 #include <tf2_ros/buffer.h>
 #include <tf2_ros/transform_broadcaster.h>
-#include <tf2_ros/transform_listener.h>
 #include <boost/thread/recursive_mutex.hpp>
 
 #include <btrf_relocalization/LoadModel.h>
@@ -42,6 +41,7 @@
 #include "btrf/rgb/rgb_relocalizer.h"
 #include "btrf/ros/latest_frame_slot.h"
 #include "btrf/ros/node_options.h"
+#include "btrf/ros/sampled_tf_listener.h"
 #include "btrf/ros/statistics.h"
 
 namespace btrf {
@@ -105,6 +105,10 @@ class RelocalizerNodelet : public nodelet::Nodelet {
   void publishOutcome(Outcome* outcome);
   void updateTf(const Outcome& outcome);
   bool parentIsFree(const std::string& child, std::string* parent) const;
+  // target <- source at the image stamp (waiting up to tf_lookup_timeout). Throws tf2::TransformException, also
+  // when the lookup interpolated across samples further apart than max_odom_gap (odometry dropped out or late).
+  geometry_msgs::TransformStamped lookupAtStamp(const std::string& target, const std::string& source,
+                                                const ::ros::Time& stamp);
   void checkCameraOnce(const sensor_msgs::CameraInfo& info, const CameraModel& frame_camera,
                        const CameraModel& model_camera);
 
@@ -164,7 +168,7 @@ class RelocalizerNodelet : public nodelet::Nodelet {
   ::ros::ServiceServer relocalize_srv_, load_model_srv_;
 
   std::unique_ptr<tf2_ros::Buffer> tf_buffer_;
-  std::unique_ptr<tf2_ros::TransformListener> tf_listener_;
+  std::unique_ptr<SampledTfListener> tf_listener_;
   std::unique_ptr<tf2_ros::TransformBroadcaster> tf_broadcaster_;
   std::mutex tf_mutex_;
   std::optional<geometry_msgs::TransformStamped> map_from_odom_;  // last map -> odom, re-sent by the timer
