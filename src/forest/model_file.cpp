@@ -1,82 +1,20 @@
 #include "btrf/forest/model_file.h"
 
-#include <unistd.h>
 #include <cmath>
 #include <cstring>
-#include <filesystem>
-#include <fstream>
-#include <sstream>
 
 #include "btrf/error.h"
+#include "btrf/io/sealed_file.h"
 
 namespace btrf {
 namespace {
 
 constexpr char kMagic[8] = {'B', 'T', 'R', 'F', 'M', 'O', 'D', 'L'};
-constexpr size_t kHeaderSize = 24;
 constexpr size_t kNodeBytes = 4 * 3 + 2 + 4;
 constexpr size_t kLeafBytes = 4 * 4 + 4;
 constexpr size_t kMaxTrees = 64;
 
-class Writer {
- public:
-  template <typename T>
-  void put(T v) {
-    const size_t at = bytes.size();
-    bytes.resize(at + sizeof(T));
-    std::memcpy(bytes.data() + at, &v, sizeof(T));
-  }
-  std::vector<uint8_t> bytes;
-};
-
-class Reader {
- public:
-  Reader(const uint8_t* data, size_t size, std::string source) : data_(data), size_(size), source_(std::move(source)) {}
-  template <typename T>
-  T get() {
-    need(sizeof(T), "value");
-    T v;
-    std::memcpy(&v, data_ + pos_, sizeof(T));
-    pos_ += sizeof(T);
-    return v;
-  }
-  float getFinite() {
-    const float v = get<float>();
-    if (!std::isfinite(v)) fail("non-finite value");
-    return v;
-  }
-  void need(size_t n, const char* what) const {
-    if (n > size_ - pos_) fail(std::string("truncated: ") + what + " needs more bytes than the file has");
-  }
-  size_t left() const { return size_ - pos_; }
-  void getBytes(void* out, size_t n) {
-    need(n, "byte array");
-    std::memcpy(out, data_ + pos_, n);
-    pos_ += n;
-  }
-  // Bulk read of n finite floats (little-endian, as written).
-  void getFiniteFloats(float* out, size_t n) {
-    need(n * sizeof(float), "float array");
-    std::memcpy(out, data_ + pos_, n * sizeof(float));
-    pos_ += n * sizeof(float);
-    bool finite = true;
-    for (size_t i = 0; i < n; ++i) finite &= std::isfinite(out[i]);
-    if (!finite) fail("non-finite value in a float array");
-  }
-  [[noreturn]] void fail(const std::string& what) const {
-    std::ostringstream s;
-    s << source_ << ": corrupt model file (" << what << " at byte " << pos_ + kHeaderSize << ")";
-    throw Error(s.str());
-  }
-
- private:
-  const uint8_t* data_;
-  size_t size_;
-  size_t pos_ = 0;
-  std::string source_;
-};
-
-void writeOptions(Writer& w, const TrainingOptions& o, const CameraModel& c) {
+void writeOptions(ByteWriter& w, const TrainingOptions& o, const CameraModel& c) {
   for (int v : {o.num_trees, o.frames_per_tree, o.pixels_per_frame, o.max_depth, o.balance_depth, o.num_features,
                 o.num_thresholds, o.min_samples_leaf})
     w.put<int32_t>(v);
@@ -92,7 +30,7 @@ void writeOptions(Writer& w, const TrainingOptions& o, const CameraModel& c) {
   w.put<int32_t>(c.height);
 }
 
-void readOptions(Reader& r, TrainingOptions* o, CameraModel* c) {
+void readOptions(ByteReader& r, TrainingOptions* o, CameraModel* c) {
   for (int* v : {&o->num_trees, &o->frames_per_tree, &o->pixels_per_frame, &o->max_depth, &o->balance_depth,
                  &o->num_features, &o->num_thresholds, &o->min_samples_leaf})
     *v = r.get<int32_t>();
@@ -114,7 +52,7 @@ void readOptions(Reader& r, TrainingOptions* o, CameraModel* c) {
   }
 }
 
-void writeTree(Writer& w, const Tree& t) {
+void writeTree(ByteWriter& w, const Tree& t) {
   w.put<uint32_t>(static_cast<uint32_t>(t.nodes.size()));
   w.put<uint32_t>(static_cast<uint32_t>(t.leaves.size()));
   for (const TreeNode& n : t.nodes) {
@@ -136,7 +74,7 @@ void writeTree(Writer& w, const Tree& t) {
   }
 }
 
-Tree readTree(Reader& r, uint32_t version) {
+Tree readTree(ByteReader& r, uint32_t version) {
   const uint64_t num_nodes = r.get<uint32_t>();
   const uint64_t num_leaves = r.get<uint32_t>();
   if (num_nodes == 0) r.fail("tree without nodes");
@@ -188,101 +126,34 @@ Tree readTree(Reader& r, uint32_t version) {
 
 }  // namespace
 
-uint64_t payloadChecksum(const uint8_t* data, size_t size) {
-  // FNV-1a over little-endian 64-bit words (then the tail bytes): one multiply per 8 bytes.
-  uint64_t h = 1469598103934665603ULL;
-  size_t i = 0;
-  for (; i + 8 <= size; i += 8) {
-    uint64_t w;
-    std::memcpy(&w, data + i, 8);
-    h = (h ^ w) * 1099511628211ULL;
-  }
-  for (; i < size; ++i) h = (h ^ data[i]) * 1099511628211ULL;
-  return h;
-}
-
 std::vector<uint8_t> serializeForest(const Forest& forest) {
-  Writer payload;
+  ByteWriter payload;
   writeOptions(payload, forest.trainingOptions(), forest.camera());
   payload.put<uint32_t>(static_cast<uint32_t>(forest.numTrees()));
   for (const Tree& t : forest.trees()) writeTree(payload, t);
-
-  Writer w;
-  for (char c : kMagic) w.put<char>(c);
-  w.put<uint32_t>(kModelFormatVersion);
-  w.put<uint32_t>(0);
-  w.put<uint64_t>(payload.bytes.size());
-  w.bytes.insert(w.bytes.end(), payload.bytes.begin(), payload.bytes.end());
-  w.put<uint64_t>(payloadChecksum(payload.bytes.data(), payload.bytes.size()));
-  return w.bytes;
+  return sealPayload(kMagic, kModelFormatVersion, payload.bytes);
 }
 
 Forest deserializeForest(const std::vector<uint8_t>& bytes, const std::string& source) {
-  if (bytes.size() < kHeaderSize + 8 || std::memcmp(bytes.data(), kMagic, 8) != 0)
-    throw Error(source + ": not a btrf model file (bad magic number)");
-  uint32_t version;
-  std::memcpy(&version, bytes.data() + 8, 4);
-  if (version > kModelFormatVersion) {
-    throw Error(source + ": model format version " + std::to_string(version) + " is newer than this build reads (" +
-                std::to_string(kModelFormatVersion) + ")");
-  }
-  if (version == 0) throw Error(source + ": corrupt model file (format version 0)");
-  uint64_t payload_size;
-  std::memcpy(&payload_size, bytes.data() + 16, 8);
-  if (payload_size != bytes.size() - kHeaderSize - 8) {
-    throw Error(source + ": truncated or padded model file (header says " + std::to_string(payload_size) +
-                " payload bytes, file has " + std::to_string(bytes.size() - kHeaderSize - 8) + ")");
-  }
-  const uint8_t* payload = bytes.data() + kHeaderSize;
-  uint64_t checksum;
-  std::memcpy(&checksum, payload + payload_size, 8);
-  if (checksum != payloadChecksum(payload, payload_size))
-    throw Error(source + ": corrupt model file (checksum mismatch)");
-
-  Reader r(payload, payload_size, source);
+  const Unsealed u = unsealPayload(bytes, kMagic, kModelFormatVersion, source, "model");
+  ByteReader r(u.payload, u.size, source, "model");
   TrainingOptions options;
   CameraModel camera;
   readOptions(r, &options, &camera);
   const uint32_t num_trees = r.get<uint32_t>();
   if (num_trees == 0 || num_trees > kMaxTrees) r.fail("tree count out of range");
   std::vector<Tree> trees;
-  for (uint32_t t = 0; t < num_trees; ++t) trees.push_back(readTree(r, version));
+  for (uint32_t t = 0; t < num_trees; ++t) trees.push_back(readTree(r, u.version));
   if (r.left() != 0) r.fail("trailing bytes after the last tree");
   return Forest(std::move(trees), options, camera);
 }
 
 void saveForest(const Forest& forest, const std::string& path) {
-  const std::vector<uint8_t> bytes = serializeForest(forest);
-  const std::string tmp = path + ".tmp." + std::to_string(::getpid());
-  {
-    std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
-    if (!out) throw Error("cannot write " + tmp);
-    out.write(reinterpret_cast<const char*>(bytes.data()), static_cast<std::streamsize>(bytes.size()));
-    out.close();
-    if (!out) {
-      std::filesystem::remove(tmp);
-      throw Error("cannot write " + tmp + " (disk full?)");
-    }
-  }
-  std::error_code ec;
-  std::filesystem::rename(tmp, path, ec);
-  if (ec) {
-    std::filesystem::remove(tmp);
-    throw Error("cannot move model into place at " + path + ": " + ec.message());
-  }
+  writeFileAtomically(serializeForest(forest), path);
 }
 
 Forest loadForest(const std::string& path) {
-  std::error_code ec;
-  if (!std::filesystem::is_regular_file(path, ec)) throw Error(path + ": model file not found");
-  std::ifstream in(path, std::ios::binary);
-  if (!in) throw Error(path + ": cannot open model file");
-  const auto size = std::filesystem::file_size(path, ec);
-  if (ec) throw Error(path + ": cannot read model file size");
-  std::vector<uint8_t> bytes(size);
-  in.read(reinterpret_cast<char*>(bytes.data()), static_cast<std::streamsize>(size));
-  if (!in) throw Error(path + ": cannot read model file");
-  return deserializeForest(bytes, path);
+  return deserializeForest(readModelBytes(path), path);
 }
 
 }  // namespace btrf

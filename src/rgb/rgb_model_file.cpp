@@ -1,79 +1,20 @@
 #include "btrf/rgb/rgb_model_file.h"
 
-#include <unistd.h>
 #include <cmath>
 #include <cstring>
-#include <filesystem>
-#include <fstream>
-#include <sstream>
 
 #include "btrf/error.h"
-#include "btrf/forest/model_file.h"
+#include "btrf/io/sealed_file.h"
 
 namespace btrf {
 namespace {
 
 constexpr char kMagic[8] = {'B', 'T', 'R', 'F', 'R', 'G', 'B', 'M'};
-constexpr size_t kHeaderSize = 24;
 constexpr size_t kNodeBytes = 2 + 4 + 4;
 constexpr size_t kLeafBytes = 4 * 4 + 4;
 constexpr size_t kMaxTrees = 64;
 
-class Writer {
- public:
-  template <typename T>
-  void put(T v) {
-    const size_t at = bytes.size();
-    bytes.resize(at + sizeof(T));
-    std::memcpy(bytes.data() + at, &v, sizeof(T));
-  }
-  std::vector<uint8_t> bytes;
-};
-
-class Reader {
- public:
-  Reader(const uint8_t* data, size_t size, std::string source) : data_(data), size_(size), source_(std::move(source)) {}
-  template <typename T>
-  T get() {
-    need(sizeof(T), "value");
-    T v;
-    std::memcpy(&v, data_ + pos_, sizeof(T));
-    pos_ += sizeof(T);
-    return v;
-  }
-  float getFinite() {
-    const float v = get<float>();
-    if (!std::isfinite(v)) fail("non-finite value");
-    return v;
-  }
-  double getFiniteDouble() {
-    const double v = get<double>();
-    if (!std::isfinite(v)) fail("non-finite value");
-    return v;
-  }
-  void need(size_t n, const char* what) const {
-    if (n > size_ - pos_) fail(std::string("truncated: ") + what + " needs more bytes than the file has");
-  }
-  void bytes(void* out, size_t n) {
-    need(n, "array");
-    std::memcpy(out, data_ + pos_, n);
-    pos_ += n;
-  }
-  size_t left() const { return size_ - pos_; }
-  [[noreturn]] void fail(const std::string& what) const {
-    std::ostringstream s;
-    s << source_ << ": corrupt RGB model file (" << what << " at byte " << pos_ + kHeaderSize << ")";
-    throw Error(s.str());
-  }
-
- private:
-  const uint8_t* data_;
-  size_t size_;
-  size_t pos_ = 0;
-  std::string source_;
-};
-
-void writeOptions(Writer& w, const RgbTrainingOptions& o, const CameraModel& c) {
+void writeOptions(ByteWriter& w, const RgbTrainingOptions& o, const CameraModel& c) {
   for (int v : {o.num_trees, o.max_depth, o.balance_depth, o.num_features, o.min_samples_leaf, o.descriptor_dims,
                 o.max_samples_per_tree, o.sift.max_keypoints, o.sift.octave_layers})
     w.put<int32_t>(v);
@@ -86,7 +27,7 @@ void writeOptions(Writer& w, const RgbTrainingOptions& o, const CameraModel& c) 
   w.put<int32_t>(c.height);
 }
 
-void readOptions(Reader& r, RgbTrainingOptions* o, CameraModel* c) {
+void readOptions(ByteReader& r, RgbTrainingOptions* o, CameraModel* c) {
   for (int* v : {&o->num_trees, &o->max_depth, &o->balance_depth, &o->num_features, &o->min_samples_leaf,
                  &o->descriptor_dims, &o->max_samples_per_tree, &o->sift.max_keypoints, &o->sift.octave_layers})
     *v = r.get<int32_t>();
@@ -105,7 +46,7 @@ void readOptions(Reader& r, RgbTrainingOptions* o, CameraModel* c) {
   }
 }
 
-void writeTree(Writer& w, const RgbTree& t) {
+void writeTree(ByteWriter& w, const RgbTree& t) {
   w.put<uint32_t>(static_cast<uint32_t>(t.nodes.size()));
   w.put<uint32_t>(static_cast<uint32_t>(t.leaves.size()));
   for (const RgbNode& n : t.nodes) {
@@ -118,11 +59,10 @@ void writeTree(Writer& w, const RgbTree& t) {
     w.put<float>(l.spread);
     w.put<uint32_t>(l.count);
   }
-  w.bytes.insert(w.bytes.end(), reinterpret_cast<const uint8_t*>(t.descriptors.data()),
-                 reinterpret_cast<const uint8_t*>(t.descriptors.data()) + t.descriptors.size());
+  w.putBytes(t.descriptors.data(), t.descriptors.size());
 }
 
-RgbTree readTree(Reader& r, int dims) {
+RgbTree readTree(ByteReader& r, int dims) {
   const uint64_t num_nodes = r.get<uint32_t>();
   const uint64_t num_leaves = r.get<uint32_t>();
   if (num_nodes == 0) r.fail("tree without nodes");
@@ -154,7 +94,7 @@ RgbTree readTree(Reader& r, int dims) {
     l.count = r.get<uint32_t>();
   }
   t.descriptors.resize(num_leaves * dims);
-  r.bytes(t.descriptors.data(), t.descriptors.size());
+  r.getBytes(t.descriptors.data(), t.descriptors.size());
   for (uint8_t seen : leaf_seen)
     if (!seen) r.fail("leaf not referenced by any node");
   return t;
@@ -163,7 +103,7 @@ RgbTree readTree(Reader& r, int dims) {
 }  // namespace
 
 std::vector<uint8_t> serializeRgbForest(const RgbForest& forest) {
-  Writer payload;
+  ByteWriter payload;
   writeOptions(payload, forest.trainingOptions(), forest.camera());
   const DescriptorProjection& p = forest.projection();
   payload.put<int32_t>(p.dims());
@@ -174,40 +114,12 @@ std::vector<uint8_t> serializeRgbForest(const RgbForest& forest) {
   }
   payload.put<uint32_t>(static_cast<uint32_t>(forest.numTrees()));
   for (const RgbTree& t : forest.trees()) writeTree(payload, t);
-
-  Writer w;
-  for (char c : kMagic) w.put<char>(c);
-  w.put<uint32_t>(kRgbModelFormatVersion);
-  w.put<uint32_t>(0);
-  w.put<uint64_t>(payload.bytes.size());
-  w.bytes.insert(w.bytes.end(), payload.bytes.begin(), payload.bytes.end());
-  w.put<uint64_t>(payloadChecksum(payload.bytes.data(), payload.bytes.size()));
-  return w.bytes;
+  return sealPayload(kMagic, kRgbModelFormatVersion, payload.bytes);
 }
 
 RgbForest deserializeRgbForest(const std::vector<uint8_t>& bytes, const std::string& source) {
-  if (bytes.size() < kHeaderSize + 8 || std::memcmp(bytes.data(), kMagic, 8) != 0)
-    throw Error(source + ": not a btrf RGB model file (bad magic number)");
-  uint32_t version;
-  std::memcpy(&version, bytes.data() + 8, 4);
-  if (version > kRgbModelFormatVersion) {
-    throw Error(source + ": RGB model format version " + std::to_string(version) + " is newer than this build reads (" +
-                std::to_string(kRgbModelFormatVersion) + ")");
-  }
-  if (version == 0) throw Error(source + ": corrupt RGB model file (format version 0)");
-  uint64_t payload_size;
-  std::memcpy(&payload_size, bytes.data() + 16, 8);
-  if (payload_size != bytes.size() - kHeaderSize - 8) {
-    throw Error(source + ": truncated or padded RGB model file (header says " + std::to_string(payload_size) +
-                " payload bytes, file has " + std::to_string(bytes.size() - kHeaderSize - 8) + ")");
-  }
-  const uint8_t* payload = bytes.data() + kHeaderSize;
-  uint64_t checksum;
-  std::memcpy(&checksum, payload + payload_size, 8);
-  if (checksum != payloadChecksum(payload, payload_size))
-    throw Error(source + ": corrupt RGB model file (checksum mismatch)");
-
-  Reader r(payload, payload_size, source);
+  const Unsealed u = unsealPayload(bytes, kMagic, kRgbModelFormatVersion, source, "RGB model");
+  ByteReader r(u.payload, u.size, source, "RGB model");
   RgbTrainingOptions options;
   CameraModel camera;
   readOptions(r, &options, &camera);
@@ -234,44 +146,15 @@ RgbForest deserializeRgbForest(const std::vector<uint8_t>& bytes, const std::str
 }
 
 void saveRgbForest(const RgbForest& forest, const std::string& path) {
-  const std::vector<uint8_t> bytes = serializeRgbForest(forest);
-  const std::string tmp = path + ".tmp." + std::to_string(::getpid());
-  {
-    std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
-    if (!out) throw Error("cannot write " + tmp);
-    out.write(reinterpret_cast<const char*>(bytes.data()), static_cast<std::streamsize>(bytes.size()));
-    out.close();
-    if (!out) {
-      std::filesystem::remove(tmp);
-      throw Error("cannot write " + tmp + " (disk full?)");
-    }
-  }
-  std::error_code ec;
-  std::filesystem::rename(tmp, path, ec);
-  if (ec) {
-    std::filesystem::remove(tmp);
-    throw Error("cannot move model into place at " + path + ": " + ec.message());
-  }
+  writeFileAtomically(serializeRgbForest(forest), path);
 }
 
 RgbForest loadRgbForest(const std::string& path) {
-  std::error_code ec;
-  if (!std::filesystem::is_regular_file(path, ec)) throw Error(path + ": model file not found");
-  std::ifstream in(path, std::ios::binary);
-  if (!in) throw Error(path + ": cannot open model file");
-  const auto size = std::filesystem::file_size(path, ec);
-  if (ec) throw Error(path + ": cannot read model file size");
-  std::vector<uint8_t> bytes(size);
-  in.read(reinterpret_cast<char*>(bytes.data()), static_cast<std::streamsize>(size));
-  if (!in) throw Error(path + ": cannot read model file");
-  return deserializeRgbForest(bytes, path);
+  return deserializeRgbForest(readModelBytes(path), path);
 }
 
 bool isRgbModelFile(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  char magic[8] = {};
-  if (!in.read(magic, 8)) return false;
-  return std::memcmp(magic, kMagic, 8) == 0;
+  return fileHasMagic(path, kMagic);
 }
 
 }  // namespace btrf

@@ -1,5 +1,5 @@
 #pragma once
-// The model file: binary, little-endian.
+// The model file: binary, little-endian, in the container of btrf/io/sealed_file.h.
 //   bytes 0-7   magic "BTRFMODL"
 //   bytes 8-11  format version (uint32, currently 2; 1 is still read)
 //   bytes 12-15 reserved (0)
@@ -14,6 +14,7 @@
 #include <vector>
 
 #include "btrf/forest/forest.h"
+#include "btrf/io/sealed_file.h"  // payloadChecksum
 
 namespace btrf {
 
@@ -26,7 +27,5 @@ Forest deserializeForest(const std::vector<uint8_t>& bytes, const std::string& s
 // file untouched. Throws btrf::Error.
 void saveForest(const Forest& forest, const std::string& path);
 Forest loadForest(const std::string& path);
-
-uint64_t payloadChecksum(const uint8_t* data, size_t size);
 
 }  // namespace btrf

@@ -1,5 +1,5 @@
 #pragma once
-// The RGB model file: binary, little-endian, laid out like the RGB-D model file with its own magic.
+// The RGB model file: binary, little-endian, in the container of btrf/io/sealed_file.h (its own magic).
 //   bytes 0-7   magic "BTRFRGBM"
 //   bytes 8-11  format version (uint32, currently 1)
 //   bytes 12-15 reserved (0)
