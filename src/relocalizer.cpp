@@ -123,14 +123,7 @@ RelocalizationResult Relocalizer::relocalize(const RgbdFrame& frame) const {
   PreemptiveRansacOptions ransac = options_.ransac;
   ransac.threads = options_.threads;
   const auto result = preemptiveRansac(estimator, ransac);
-  r.timings.ransac_ms = result.hypothesis_ms;
-  r.timings.refine_ms = result.refine_ms;
-  r.hypotheses = result.hypotheses;
-  if (!result.success) {
-    r.failure_reason = result.failure_reason;
-    r.timings.total_ms = msSince(t_start);
-    return r;
-  }
+  if (!takeRansacOutcome(result, t_start, &r)) return r;
   Pose pose = result.model;
   std::vector<size_t> inliers = result.inliers;
   const auto t_refine = std::chrono::steady_clock::now();
@@ -162,17 +155,21 @@ RelocalizationResult Relocalizer::relocalize(const RgbdFrame& frame) const {
   for (int k = 0; k < r.inliers; ++k) r.inlier_world_points[k] = w.col(k).cast<float>();
   if (r.inliers >= 3) r.covariance = rigidPoseCovariance(pose, c, w);
   r.timings.total_ms = msSince(t_start);
-  if (r.inliers < options_.min_inliers) {
-    r.failure_reason = "too few inliers (" + std::to_string(r.inliers) + " < min_inliers " +
-                       std::to_string(options_.min_inliers) + ")";
-    return r;
-  }
-  if (r.inlier_ratio < options_.min_inlier_ratio) {
-    r.failure_reason = "inlier ratio " + std::to_string(r.inlier_ratio) + " below min_inlier_ratio";
-    return r;
-  }
-  r.success = true;
+  acceptByInliers(options_.min_inliers, options_.min_inlier_ratio, &r);
   return r;
+}
+
+void acceptByInliers(int min_inliers, double min_inlier_ratio, RelocalizationResult* r) {
+  if (r->inliers < min_inliers) {
+    r->failure_reason =
+        "too few inliers (" + std::to_string(r->inliers) + " < min_inliers " + std::to_string(min_inliers) + ")";
+    return;
+  }
+  if (r->inlier_ratio < min_inlier_ratio) {
+    r->failure_reason = "inlier ratio " + std::to_string(r->inlier_ratio) + " below min_inlier_ratio";
+    return;
+  }
+  r->success = true;
 }
 
 }  // namespace btrf

@@ -1,5 +1,6 @@
 #pragma once
 // The facade: an RGB-D frame in, a camera pose with its quality out.
+#include <chrono>
 #include <memory>
 #include <string>
 #include <vector>
@@ -70,6 +71,24 @@ class Relocalizer {
   std::shared_ptr<const Forest> forest_;
   RelocalizerOptions options_;
 };
+
+// Steps both pipelines (Relocalizer, RgbRelocalizer) end with.
+// Copies RANSAC's timings and hypothesis count into *r; false, with RANSAC's failure reason and the total time
+// since t_start, when it found no pose.
+template <typename Model>
+bool takeRansacOutcome(const PreemptiveRansacResult<Model>& ransac, std::chrono::steady_clock::time_point t_start,
+                       RelocalizationResult* r) {
+  r->timings.ransac_ms = ransac.hypothesis_ms;
+  r->timings.refine_ms = ransac.refine_ms;
+  r->hypotheses = ransac.hypotheses;
+  if (ransac.success) return true;
+  r->failure_reason = ransac.failure_reason;
+  r->timings.total_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t_start).count();
+  return false;
+}
+// The last check: r->inliers at least min_inliers, then r->inlier_ratio at least min_inlier_ratio; sets
+// r->success, or the failure reason naming the threshold.
+void acceptByInliers(int min_inliers, double min_inlier_ratio, RelocalizationResult* r);
 
 // Covariance of a world_from_camera pose fitted to point pairs (see RelocalizationResult::covariance).
 Eigen::Matrix<double, 6, 6> rigidPoseCovariance(const Pose& world_from_camera, const Eigen::Matrix3Xd& camera_points,

@@ -38,12 +38,17 @@ int solveKabsch(const Eigen::Matrix3Xd& camera_points, const Eigen::Matrix3Xd& w
   const Eigen::Vector3d oc = camera_points.col(0), ow = world_points.col(0);
   KabschMoments m;
   for (Eigen::Index i = 0; i < n; ++i) m.add(camera_points.col(i) - oc, world_points.col(i) - ow);
+  return solveKabsch(m, oc, ow, world_from_camera);
+}
+
+int solveKabsch(const KabschMoments& moments, const Eigen::Vector3d& origin_camera, const Eigen::Vector3d& origin_world,
+                Pose* world_from_camera) {
   Pose centred;
-  if (solveKabsch(m, &centred) != 1) return 0;
+  if (solveKabsch(moments, &centred) != 1) return 0;
   // world = R (c - oc) + t + ow  =>  translation t + ow - R oc
   world_from_camera->setIdentity();
   world_from_camera->linear() = centred.linear();
-  world_from_camera->translation() = centred.translation() + ow - centred.linear() * oc;
+  world_from_camera->translation() = centred.translation() + origin_world - centred.linear() * origin_camera;
   return 1;
 }
 

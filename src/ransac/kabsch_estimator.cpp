@@ -139,12 +139,7 @@ bool KabschEstimator::refit(const std::vector<size_t>& inliers, Model* model) co
     if (k == 0) ow = w[which];
     m.add((camera_[i] - oc).cast<double>(), (w[which] - ow).cast<double>());
   }
-  Pose centred;
-  if (solveKabsch(m, &centred) != 1) return false;
-  model->setIdentity();
-  model->linear() = centred.linear();
-  model->translation() = centred.translation() + ow.cast<double>() - centred.linear() * oc.cast<double>();
-  return true;
+  return solveKabsch(m, oc.cast<double>(), ow.cast<double>(), model) == 1;
 }
 
 }  // namespace btrf

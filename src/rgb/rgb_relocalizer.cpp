@@ -99,14 +99,7 @@ RelocalizationResult RgbRelocalizer::relocalize(const RgbdFrame& frame) const {
   PreemptiveRansacOptions ransac = options_.ransac;
   ransac.threads = options_.ransac_threads;
   const auto result = preemptiveRansac(estimator, ransac);
-  r.timings.ransac_ms = result.hypothesis_ms;
-  r.timings.refine_ms = result.refine_ms;
-  r.hypotheses = result.hypotheses;
-  if (!result.success) {
-    r.failure_reason = result.failure_reason;
-    r.timings.total_ms = msSince(t_start);
-    return r;
-  }
+  if (!takeRansacOutcome(result, t_start, &r)) return r;
   // Final Levenberg-Marquardt on every inlier (the RANSAC refits used a subset), then the inliers again.
   Pose camera_from_world = result.model;
   std::vector<size_t> inliers = result.inliers;
@@ -157,16 +150,7 @@ RelocalizationResult RgbRelocalizer::relocalize(const RgbdFrame& frame) const {
   }
   if (w.size() >= 4) r.covariance = pnpPoseCovariance(camera_from_world, w, px, frame.camera);
   r.timings.total_ms = msSince(t_start);
-  if (r.inliers < options_.min_inliers) {
-    r.failure_reason = "too few inliers (" + std::to_string(r.inliers) + " < min_inliers " +
-                       std::to_string(options_.min_inliers) + ")";
-    return r;
-  }
-  if (r.inlier_ratio < options_.min_inlier_ratio) {
-    r.failure_reason = "inlier ratio " + std::to_string(r.inlier_ratio) + " below min_inlier_ratio";
-    return r;
-  }
-  r.success = true;
+  acceptByInliers(options_.min_inliers, options_.min_inlier_ratio, &r);
   return r;
 }
 

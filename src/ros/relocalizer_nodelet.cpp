@@ -278,84 +278,64 @@ bool RelocalizerNodelet::loadModelService(btrf_relocalization::LoadModel::Reques
 bool RelocalizerNodelet::loadModel(const std::string& path, std::string* message) {
   std::lock_guard<std::mutex> changing(options_change_mutex_);  // not while dynamic_reconfigure swaps options
   const auto t0 = std::chrono::steady_clock::now();
-  if (isRgbModelFile(path)) {
-    std::shared_ptr<const RgbForest> rgb_forest;
-    std::shared_ptr<const RgbRelocalizer> rgb;
-    try {
-      rgb_forest = std::make_shared<const RgbForest>(loadRgbForest(path));
-      RelocalizerOptions core;
-      {
-        std::lock_guard<std::mutex> lock(model_mutex_);
-        core = core_options_;
-      }
-      rgb = std::make_shared<const RgbRelocalizer>(rgb_forest, rgbOptions(core));
-    } catch (const std::exception& e) {
-      std::lock_guard<std::mutex> lock(model_mutex_);
-      *message =
-          "cannot load model '" + path + "': " + e.what() +
-          ((relocalizer_ || rgb_relocalizer_) ? "; still using " + model_path_ : std::string("; no model loaded"));
-      return false;
-    }
-    {
-      std::lock_guard<std::mutex> lock(model_mutex_);
-      rgb_relocalizer_ = rgb;
-      rgb_forest_ = rgb_forest;
-      relocalizer_.reset();
-      forest_.reset();
-      model_path_ = path;
-      model_status_ = "RGB model " + path + " loaded";
-    }
-    camera_checked_ = false;
-    {
-      std::lock_guard<std::mutex> lock(cache_mutex_);
-      last_outcome_.reset();
-    }
-    const CameraModel& camera = rgb_forest->camera();
-    std::ostringstream s;
-    s << "loaded RGB model " << path << ": " << rgb_forest->numTrees() << " trees, " << rgb_forest->dims()
-      << "-d SIFT descriptors, trained with fx " << camera.fx << " at " << camera.width << "x" << camera.height
-      << (depth_subscribed_ ? " (depth is subscribed to but not used)" : "") << " ("
-      << std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count() << " s)";
-    *message = s.str();
-    return true;
-  }
+  std::shared_ptr<const Forest> forest;  // one of the two, by the file's magic
+  std::shared_ptr<const RgbForest> rgb_forest;
   std::shared_ptr<const Relocalizer> relocalizer;
-  std::shared_ptr<const Forest> forest;
+  std::shared_ptr<const RgbRelocalizer> rgb;
   try {
-    forest = std::make_shared<const Forest>(loadForest(path));
+    if (isRgbModelFile(path))
+      rgb_forest = std::make_shared<const RgbForest>(loadRgbForest(path));
+    else
+      forest = std::make_shared<const Forest>(loadForest(path));
     RelocalizerOptions core;
     {
       std::lock_guard<std::mutex> lock(model_mutex_);
       core = core_options_;
     }
-    relocalizer = std::make_shared<const Relocalizer>(forest, core);
+    makeRelocalizers(forest, rgb_forest, core, &relocalizer, &rgb);
   } catch (const std::exception& e) {
     std::lock_guard<std::mutex> lock(model_mutex_);
     *message = "cannot load model '" + path + "': " + e.what() +
                ((relocalizer_ || rgb_relocalizer_) ? "; still using " + model_path_ : std::string("; no model loaded"));
     return false;
   }
-  const CameraModel& camera = relocalizer->forest().camera();
   {
     std::lock_guard<std::mutex> lock(model_mutex_);
     relocalizer_ = relocalizer;
     forest_ = forest;
-    rgb_relocalizer_.reset();
-    rgb_forest_.reset();
+    rgb_relocalizer_ = rgb;
+    rgb_forest_ = rgb_forest;
     model_path_ = path;
-    model_status_ = "model " + path + " loaded";
+    model_status_ = (rgb_forest ? "RGB model " : "model ") + path + " loaded";
   }
   camera_checked_ = false;
   {
     std::lock_guard<std::mutex> lock(cache_mutex_);
     last_outcome_.reset();  // a frame relocalized with the old model is no answer for the new one
   }
+  const CameraModel& camera = rgb_forest ? rgb_forest->camera() : forest->camera();
   std::ostringstream s;
-  s << "loaded model " << path << ": " << relocalizer->forest().numTrees() << " trees, trained with fx " << camera.fx
-    << " at " << camera.width << "x" << camera.height << " ("
-    << std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count() << " s)";
+  if (rgb_forest)
+    s << "loaded RGB model " << path << ": " << rgb_forest->numTrees() << " trees, " << rgb_forest->dims()
+      << "-d SIFT descriptors, trained with fx " << camera.fx << " at " << camera.width << "x" << camera.height
+      << (depth_subscribed_ ? " (depth is subscribed to but not used)" : "");
+  else
+    s << "loaded model " << path << ": " << forest->numTrees() << " trees, trained with fx " << camera.fx << " at "
+      << camera.width << "x" << camera.height;
+  s << " (" << std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count() << " s)";
   *message = s.str();
   return true;
+}
+
+void RelocalizerNodelet::makeRelocalizers(const std::shared_ptr<const Forest>& forest,
+                                          const std::shared_ptr<const RgbForest>& rgb_forest,
+                                          const RelocalizerOptions& core,
+                                          std::shared_ptr<const Relocalizer>* relocalizer,
+                                          std::shared_ptr<const RgbRelocalizer>* rgb) const {
+  relocalizer->reset();
+  rgb->reset();
+  if (forest) *relocalizer = std::make_shared<const Relocalizer>(forest, core);
+  if (rgb_forest) *rgb = std::make_shared<const RgbRelocalizer>(rgb_forest, rgbOptions(core));
 }
 
 void RelocalizerNodelet::startReconfigure() {
@@ -407,9 +387,8 @@ void RelocalizerNodelet::reconfigureCallback(btrf_relocalization::RelocalizerCon
     // The model's relocalizer holds its options: a new one on the same forest (shared, not copied) is swapped
     // in as ~load_model does; a frame being processed finishes with the old one.
     std::shared_ptr<const Relocalizer> next;
-    if (old && forest) next = std::make_shared<const Relocalizer>(forest, core);
     std::shared_ptr<const RgbRelocalizer> next_rgb;
-    if (old_rgb && rgb_forest) next_rgb = std::make_shared<const RgbRelocalizer>(rgb_forest, rgbOptions(core));
+    makeRelocalizers(old ? forest : nullptr, old_rgb ? rgb_forest : nullptr, core, &next, &next_rgb);
     {
       std::lock_guard<std::mutex> lock(rate_mutex_);
       options_.max_rate_hz = node.max_rate_hz;

@@ -28,6 +28,10 @@ struct KabschMoments {
 // solutions: 0 when there are fewer than 3 pairs, the sizes differ, or the camera points are degenerate
 // (collinear or coincident: second singular value of the centred points below 1e-6 m * sqrt(n)), else 1.
 int solveKabsch(const KabschMoments& moments, Pose* world_from_camera);
+// The same for moments of the pairs taken about two origins (camera_i - origin_camera, world_i - origin_world,
+// which keeps the second moments small when the points lie far from 0): the pose of the original points.
+int solveKabsch(const KabschMoments& moments, const Eigen::Vector3d& origin_camera, const Eigen::Vector3d& origin_world,
+                Pose* world_from_camera);
 int solveKabsch(const Eigen::Matrix3Xd& camera_points, const Eigen::Matrix3Xd& world_points, Pose* world_from_camera);
 
 }  // namespace btrf

@@ -117,6 +117,10 @@ class RelocalizerNodelet : public nodelet::Nodelet {
   std::shared_ptr<const RgbRelocalizer> rgbRelocalizer() const;
   bool hasModel() const { return relocalizer() || rgbRelocalizer(); }
   // The RGB-only core's options from the node's and the shared core knobs (max_leaves, min_inliers, ...).
+  // Relocalizers with the options `core` for whichever forest is given (shared, not copied); null otherwise.
+  void makeRelocalizers(const std::shared_ptr<const Forest>& forest, const std::shared_ptr<const RgbForest>& rgb_forest,
+                        const RelocalizerOptions& core, std::shared_ptr<const Relocalizer>* relocalizer,
+                        std::shared_ptr<const RgbRelocalizer>* rgb) const;
   RgbRelocalizerOptions rgbOptions(const RelocalizerOptions& core) const;
   bool depthSubscribed() const { return depth_subscribed_; }
   bool rateAllows(const ::ros::Time& stamp);
