@@ -103,15 +103,15 @@ long residentKb(pid_t pid) {
 
 enum Kind {
   kGood,
-  kWrongEncoding,      // colour "bgra8" with bgr8 data
-  kTruncated,          // colour data cut to half
-  kZeroDepth,          // every depth pixel 0 (16UC1: invalid)
-  kNanDepth,           // every depth pixel NaN (32FC1: invalid)
-  kSizeMismatch,       // depth at half the colour size
-  kInfoMismatch,       // camera_info of another size than the images
-  kOutOfOrder,         // a stamp 50 ms older than the previous frame's
-  kStampJumpBack,      // three seconds of the frames sent 5 s earlier, with their stamps, as when a bag loops
-  kResolutionChange,   // images and camera_info at 160x120 for one second
+  kWrongEncoding,     // colour "bgra8" with bgr8 data
+  kTruncated,         // colour data cut to half
+  kZeroDepth,         // every depth pixel 0 (16UC1: invalid)
+  kNanDepth,          // every depth pixel NaN (32FC1: invalid)
+  kSizeMismatch,      // depth at half the colour size
+  kInfoMismatch,      // camera_info of another size than the images
+  kOutOfOrder,        // the good frame of two ticks back again, stamped 1 us after it: older than its predecessor
+  kStampJumpBack,     // three seconds of the frames sent 5 s earlier, with their stamps, as when a bag loops
+  kResolutionChange,  // images and camera_info at 160x120 for one second
   kKindCount
 };
 const char* const kKindNames[kKindCount] = {"good",         "wrong_encoding", "truncated",   "zero_depth",
@@ -231,7 +231,6 @@ class Stream {
     int corruption = 0;
     Kind burst = kGood;
     int burst_left = 0;
-    ros::Time previous_stamp;
     bool restarted = false;
     for (long tick = 0; ros::ok(); ++tick) {
       const double t = secondsSince(t0_);
@@ -264,7 +263,13 @@ class Stream {
       const long phase = tick % (2 * n - 2);
       int i = static_cast<int>(phase < n ? phase : 2 * n - 2 - phase);
       ros::Time stamp = ros::Time::now();
-      if (kind == kOutOfOrder && !previous_stamp.isZero()) stamp = previous_stamp - ros::Duration(0.05);
+      if (kind == kOutOfOrder && history_.size() >= 2) {
+        // A frame that comes late, as a camera's frame delayed in transit: its content and odometry are those
+        // of its stamp (odometry already in tf, so none is sent again; a new pose at an old stamp would
+        // contradict the samples around it).
+        stamp = history_[history_.size() - 2].first + ros::Duration(0, 1000);
+        i = history_[history_.size() - 2].second;
+      }
       if (kind == kStampJumpBack && replay_from_ < history_.size()) {
         // The frame sent 5 s earlier, 1 us after its stamp then (its odom -> camera is still in tf's 10 s
         // buffer, so the node can use it; a new stamp keeps the results apart from the first time's).
@@ -272,7 +277,6 @@ class Stream {
         i = history_[replay_from_].second;
         ++replay_from_;
       }
-      previous_stamp = stamp;
       if (kind == kGood) history_.emplace_back(stamp, i);
       publishFrame(i, kind, stamp);
       std::this_thread::sleep_until(t0_ + std::chrono::duration_cast<Clock::duration>(
@@ -312,7 +316,7 @@ class Stream {
       case kInfoMismatch: info->width *= 2; info->height *= 2; break;
       default: break;
     }
-    const bool withheld = odom_ && kind != kStampJumpBack && !publishOdom(i, stamp);
+    const bool withheld = odom_ && kind != kStampJumpBack && kind != kOutOfOrder && !publishOdom(i, stamp);
     {
       std::lock_guard<std::mutex> lock(mutex_);
       Sent& entry = sent_[stamp.toNSec()];
