@@ -21,7 +21,8 @@ while [ $# -gt 0 ]; do
     *) TARGETS+=("$1"); shift ;;
   esac
 done
-ALL_TARGETS=(fuzz_model_file fuzz_pose_text fuzz_flat_dataset fuzz_split fuzz_tum fuzz_twelve_scenes fuzz_ros_frame)
+ALL_TARGETS=(fuzz_model_file fuzz_pose_text fuzz_flat_dataset fuzz_split fuzz_tum fuzz_twelve_scenes fuzz_colmap fuzz_nvm
+  fuzz_cambridge fuzz_ros_frame)
 [ ${#TARGETS[@]} -eq 0 ] && TARGETS=("${ALL_TARGETS[@]}")
 
 BUILD=${BTRF_FUZZ_BUILD:-build_fuzz}
