@@ -3,6 +3,7 @@
 #include <cmath>
 #include <fstream>
 #include <iomanip>
+#include <limits>
 
 #include <Eigen/Geometry>
 
@@ -14,9 +15,13 @@ using namespace dataset_detail;
 
 namespace {
 
+// Camera ids, sizes and image camera ids: integers within int (a cast beyond it is undefined behaviour).
 int parseInt(const std::string& token, const std::string& path, int line) {
   const double v = parseNumber(token, path, line);
-  if (!(std::fabs(v) < 9.0e15) || v != std::floor(v)) throw lineError(path, line, "not an integer: " + token);
+  if (!(v >= std::numeric_limits<int>::min() && v <= std::numeric_limits<int>::max()) || v != std::floor(v))
+    throw lineError(path, line,
+                    "not an integer from " + std::to_string(std::numeric_limits<int>::min()) + " to " +
+                        std::to_string(std::numeric_limits<int>::max()) + ": " + token);
   return static_cast<int>(v);
 }
 

@@ -2,11 +2,15 @@
 // fuzz/corpus/<target>/regression_*, replayed by scripts/fuzz.sh; these tests keep the guard in the quick run
 // and build the bad input through the API, so that they do not depend on the byte layout of the model file.
 #include <cstdint>
+#include <filesystem>
+#include <fstream>
 #include <limits>
+#include <string>
 #include <vector>
 
 #include <gtest/gtest.h>
 
+#include "btrf/dataset/colmap.h"
 #include "btrf/error.h"
 #include "btrf/forest/model_file.h"
 
@@ -42,4 +46,49 @@ TEST(FuzzRegression, ModelFileWithLeafChildInt32MinIsRejected) {
   EXPECT_THROW(deserializeForest(bytes, "int32_min"), Error);
   // The same tree with a valid leaf reference loads: the rejection is the bad child, nothing else.
   EXPECT_NO_THROW(deserializeForest(serializeForest(twoLeafForest(TreeNode::leafChild(0))), "valid"));
+}
+
+namespace {
+
+// DIR/cameras.txt, DIR/images.txt, DIR/points3D.txt under the test's temporary folder.
+std::string writeColmapModel(const std::string& name, const std::string& cameras, const std::string& images,
+                             const std::string& points) {
+  const std::string dir = testing::TempDir() + "/btrf_fuzz_regression_" + name;
+  std::filesystem::remove_all(dir);
+  std::filesystem::create_directories(dir);
+  std::ofstream(dir + "/cameras.txt") << cameras;
+  std::ofstream(dir + "/images.txt") << images;
+  std::ofstream(dir + "/points3D.txt") << points;
+  return dir;
+}
+
+std::string colmapError(const std::string& dir) {
+  try {
+    readColmapText(dir);
+  } catch (const Error& e) {
+    return e.what();
+  }
+  return "no error";
+}
+
+}  // namespace
+
+TEST(FuzzRegression, ColmapIntegersBeyondIntAreLineErrors) {
+  // fuzz_colmap found a camera width of 10678118654757 cast to int (UBSan, float-cast-overflow) in
+  // readColmapText: camera ids, sizes and the camera id of an image must fit an int.
+  const std::string image = "1 1 0 0 0 0 0 0 1 a.png\n\n";
+  std::string what =
+      colmapError(writeColmapModel("width", "1 PINHOLE 10678118654757 480 525 525 320 240\n", image, ""));
+  EXPECT_NE(what.find("cameras.txt line 1: not an integer"), std::string::npos) << what;
+  EXPECT_NE(what.find("10678118654757"), std::string::npos) << what;
+  what = colmapError(writeColmapModel("id", "# c\n2147483648 PINHOLE 640 480 525 525 320 240\n", image, ""));
+  EXPECT_NE(what.find("cameras.txt line 2: not an integer"), std::string::npos) << what;
+  what = colmapError(
+      writeColmapModel("image_camera", "1 PINHOLE 640 480 525 525 320 240\n", "1 1 0 0 0 0 0 0 -3e9 a.png\n\n", ""));
+  EXPECT_NE(what.find("images.txt line 1: not an integer"), std::string::npos) << what;
+  // The limits themselves are integers of int: INT_MAX as a camera id reads.
+  const SfmModel m = readColmapText(writeColmapModel("int_max", "2147483647 PINHOLE 640 480 525 525 320 240\n",
+                                                     "1 1 0 0 0 0 0 0 2147483647 a.png\n\n", ""));
+  ASSERT_EQ(m.images.size(), 1u);
+  EXPECT_EQ(m.images[0].camera, std::numeric_limits<int>::max());
 }
