@@ -13,17 +13,19 @@ namespace btrf_fuzz {
 
 namespace fs = std::filesystem;
 
-// A folder of this process under $TMPDIR (or /tmp), removed at exit.
+// A folder of this process under $TMPDIR (or /tmp), removed at exit. The path is never destroyed: a static
+// object would be destroyed before the atexit handler (registered during its construction) runs, and the
+// folder would stay behind.
 inline const fs::path& scratchDir() {
-  static const fs::path dir = [] {
+  static const fs::path* const dir = [] {
     const char* tmp = std::getenv("TMPDIR");
-    fs::path d = fs::path(tmp && *tmp ? tmp : "/tmp") / ("btrf_fuzz_" + std::to_string(::getpid()));
-    fs::remove_all(d);
-    fs::create_directories(d);
+    auto* d = new fs::path(fs::path(tmp && *tmp ? tmp : "/tmp") / ("btrf_fuzz_" + std::to_string(::getpid())));
+    fs::remove_all(*d);
+    fs::create_directories(*d);
     std::atexit([] { std::error_code ec; fs::remove_all(scratchDir(), ec); });
     return d;
   }();
-  return dir;
+  return *dir;
 }
 
 inline void writeFile(const fs::path& path, const uint8_t* data, size_t size) {
