@@ -1,6 +1,7 @@
 #include "btrf/rgb/rgb_sfm.h"
 
 #include <cmath>
+#include <cstdint>
 #include <unordered_map>
 
 #include <opencv2/imgcodecs.hpp>
@@ -11,19 +12,27 @@ namespace btrf {
 
 RgbSampleSet rgbSamplesFromSfm(const cv::Mat& color, const SfmModel& model, const SfmImage& image,
                                const RgbTrainingOptions& options, double max_distance_px) {
-  if (!(max_distance_px > 0.0)) throw Error("max_distance_px must be positive");
+  if (!(max_distance_px >= 1e-3)) throw Error("max_distance_px must be at least 0.001");
   const SfmCamera& cam = model.camera(image);
   if (color.cols != cam.pinhole.width || color.rows != cam.pinhole.height)
     throw Error("SfM image " + image.name + " is " + std::to_string(color.cols) + "x" + std::to_string(color.rows) +
                 ", its camera " + std::to_string(cam.pinhole.width) + "x" + std::to_string(cam.pinhole.height));
   const std::vector<SfmObservation> obs = projectObservations(model, image);
   // A grid of cells of max_distance_px: the nearest projection is in the keypoint's cell or a neighbour.
+  // Only projections in the image or near it take part (one far outside, or not finite, matches no keypoint),
+  // so the cell indices are small: unsigned keys, no overflow.
   const double cell = max_distance_px;
-  auto key = [&](double u, double v) {
-    return (static_cast<int64_t>(std::floor(u / cell)) << 32) ^ static_cast<int64_t>(std::floor(v / cell) + 1e6);
+  const auto near = [&](double u, double v, double margin) {  // false for NaN
+    return u >= -margin && v >= -margin && u < cam.pinhole.width + margin && v < cam.pinhole.height + margin;
   };
-  std::unordered_multimap<int64_t, size_t> grid;
-  for (size_t k = 0; k < obs.size(); ++k) grid.emplace(key(obs[k].pixel.x(), obs[k].pixel.y()), k);
+  auto key = [&](double u, double v) {
+    const auto cu = static_cast<uint64_t>(static_cast<int64_t>(std::floor(u / cell)) + (int64_t{1} << 20));
+    const auto cv = static_cast<uint64_t>(static_cast<int64_t>(std::floor(v / cell)) + (int64_t{1} << 20));
+    return (cu << 32) | cv;
+  };
+  std::unordered_multimap<uint64_t, size_t> grid;
+  for (size_t k = 0; k < obs.size(); ++k)
+    if (near(obs[k].pixel.x(), obs[k].pixel.y(), 2 * cell)) grid.emplace(key(obs[k].pixel.x(), obs[k].pixel.y()), k);
   const SiftKeypoints kp = detectRootSift(color, options.sift);
   RgbSampleSet out;
   out.frames = 1;
@@ -32,6 +41,7 @@ RgbSampleSet rgbSamplesFromSfm(const cv::Mat& color, const SfmModel& model, cons
   int kept = 0;
   for (size_t i = 0; i < kp.pixels.size(); ++i) {
     const Eigen::Vector2d u = cam.undistort(kp.pixels[i].cast<double>());
+    if (!near(u.x(), u.y(), 3 * cell)) continue;  // nothing within max_distance_px in the grid
     double best = max_distance_px * max_distance_px;
     long which = -1;
     for (int du = -1; du <= 1; ++du)
