@@ -59,6 +59,10 @@ if st:
               f" over 25 cm / 10 deg {v.get('over_25cm_10deg', 0):4d}")
     for r, n in st["rejection_reasons"].items():
         print(f"soak:   rejected {n:5d}  {r}")
+    if "outlier_inlier_pct_median" in st:
+        print(f"soak: inlier ratio of the poses over 25 cm / 10 deg off: median {st['outlier_inlier_pct_median']:.2f} %,"
+              f" max {st['outlier_inlier_pct_max']:.2f} %; of the good frames within 5 cm / 5 deg: 1st percentile"
+              f" {st['good_inlier_pct_p1']:.2f} %, min {st['good_inlier_pct_min']:.2f} %")
     print(f"soak: latency median {st['latency_ms_median']:.1f} ms, p99 {st['latency_ms_p99']:.1f} ms, max {st['latency_ms_max']:.1f} ms;"
           f" good frames within 5 cm / 5 deg {st['good_within_5cm_5deg']}")
     print(f"soak: RSS start {st['rss_kb_start']} kB, end {st['rss_kb_end']} kB ({st['rss_growth_pct']:+.2f} %), peak {st['rss_kb_peak']} kB;"

@@ -391,11 +391,15 @@ class Stream {
       if (mustFail(s.kind)) fail(std::string("a ") + kKindNames[s.kind] + " frame gave a pose");
       const btrf::PoseError e =
           btrf::poseError(btrf::ros::poseFromMsg(r->pose.pose).matrix(), poses_[s.frame].matrix());
-      if (s.kind == kGood && e.translation_m <= 0.05 && e.rotation_deg <= 5.0) ++good_within_5cm_;
+      if (s.kind == kGood && e.translation_m <= 0.05 && e.rotation_deg <= 5.0) {
+        ++good_within_5cm_;
+        good_ratios_.push_back(100.0 * r->inlier_ratio);
+      }
       if (s.kind == kGood) translation_errors_.push_back(e.translation_m);
       if (e.translation_m > 0.25 || e.rotation_deg > 10.0) {
         ++pose_outliers_;
         ++outliers_[s.kind];
+        outlier_ratios_.push_back(100.0 * r->inlier_ratio);
       }
     } else {
       if (r->failure_reason.empty()) fail(std::string("a failed ") + kKindNames[s.kind] + " frame without a reason");
@@ -569,6 +573,10 @@ class Stream {
         << ", \"over_25cm_10deg\": " << outliers_[k] << "}";
     j << "\n  },\n  \"good_within_5cm_5deg\": " << good_within_5cm_
       << ",\n  \"poses_off_by_over_25cm_10deg\": " << pose_outliers_
+      << ",\n  \"outlier_inlier_pct_median\": " << percentile(outlier_ratios_, 50)
+      << ",\n  \"outlier_inlier_pct_max\": " << percentile(outlier_ratios_, 100)
+      << ",\n  \"good_inlier_pct_p1\": " << percentile(good_ratios_, 1)
+      << ",\n  \"good_inlier_pct_min\": " << percentile(good_ratios_, 0)
       << ",\n  \"good_translation_error_m_median\": " << percentile(translation_errors_, 50)
       << ",\n  \"latency_ms_median\": " << percentile(latencies_, 50)
       << ",\n  \"latency_ms_p99\": " << percentile(latencies_, 99)
@@ -618,7 +626,7 @@ class Stream {
   long results_ = 0, results_unmatched_ = 0, results_repeated_ = 0, good_within_5cm_ = 0;
   uint64_t frames_dropped_node_ = 0;
   std::map<std::string, long> reasons_;
-  std::vector<double> latencies_, translation_errors_;
+  std::vector<double> latencies_, translation_errors_, good_ratios_, outlier_ratios_;
   long rss_start_kb_ = -1, rss_end_kb_ = -1, rss_peak_kb_ = -1, rss_last_kb_ = -1, rss_before_restart_kb_ = -1;
   std::vector<long> rss_trace_;
   double max_gap_s_ = 0, restart_t_ = 0, recovered_s_ = -1;
