@@ -63,6 +63,6 @@ min_sample_spread_m: 0.02  # double, m: sampled camera points closer than this m
 refine_thresholds_m: []    # list of double, m: extra refinement stages on the inliers within each of these
                            # tighter thresholds in turn, e.g. [0.05, 0.03]
 min_inliers: 30            # int: fewer final inliers is a failure (on ~result only: no ~pose, no tf)
-min_inlier_ratio: 0.0      # double in [0, 1]: a lower inliers / correspondences is a failure
+min_inlier_ratio: 0.08     # double in [0, 1]: a lower inliers / correspondences is a failure
 seed: 7                    # int: pixel sampling seed
 threads: 0                 # int: threads for prediction and RANSAC; 0: all cores

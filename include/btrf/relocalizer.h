@@ -24,7 +24,9 @@ struct RelocalizerOptions {
   // each of these tighter thresholds in turn (metres; empty: no extra stage).
   std::vector<double> refine_thresholds_m;
   int min_inliers = 30;  // fewer final inliers is a failure
-  double min_inlier_ratio = 0.0;
+  // Inliers / query pixels below this is a failure. Correct poses had at least 30 % on redkitchen and 12 % on
+  // the synthetic fixture scene; the fixture model's only wrong pose over 25 cm, 4.4 % (README, Reliability).
+  double min_inlier_ratio = 0.08;
   uint64_t seed = 7;  // pixel sampling (the same frame gives the same pose)
   int threads = 0;    // 0: all; applies to prediction and RANSAC
   void validate() const;
