@@ -156,7 +156,12 @@ if(CATKIN_ENABLE_TESTING)
     BTRF_SHARED_DATA_DIR="${BTRF_SHARED_DATA_DIR}"
     BTRF_TOOL_DIR="${BTRF_TOOL_DIR}"
     BTRF_SOURCE_DIR="${CMAKE_CURRENT_SOURCE_DIR}")
-  add_dependencies(btrf_unit_tests ${BTRF_TOOLS})
+  # The Tools.* and SyntheticTool.* tests run the command-line tools; CI's sanitizer stages leave those tests out
+  # and build only the targets they run (BTRF_UNIT_TESTS_BUILD_TOOLS=OFF).
+  option(BTRF_UNIT_TESTS_BUILD_TOOLS "btrf_unit_tests depends on the command-line tools its tool tests run" ON)
+  if(BTRF_UNIT_TESTS_BUILD_TOOLS)
+    add_dependencies(btrf_unit_tests ${BTRF_TOOLS})
+  endif()
   gtest_discover_tests(btrf_unit_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
 
   # -------------------------------------------------------------- ROS wrapper tests (test/ros)
@@ -183,26 +188,46 @@ if(CATKIN_ENABLE_TESTING)
                     OUTPUT_STRIP_TRAILING_WHITESPACE)
     set(BTRF_ROSTEST_SANITIZER_ENV "LD_PRELOAD=${_asan_runtime};ASAN_OPTIONS=detect_leaks=0")
   endif()
-  set(BTRF_ROS_FIXTURE_DIR ${CMAKE_CURRENT_BINARY_DIR}/test_fixture)
+  # BTRF_TEST_FIXTURE_DIR: the test_fixture folder of another build of this source (CI's sanitizer builds use
+  # build/test_fixture, made by scripts/run_tests.sh) instead of training the fixture models and writing the bag
+  # here: the rostests then use those files, and the build runs none of its own tools.
+  set(BTRF_TEST_FIXTURE_DIR "" CACHE PATH
+      "Use the fixture models and bag of another build's test_fixture folder instead of making them here")
+  if(BTRF_TEST_FIXTURE_DIR STREQUAL "")
+    set(BTRF_ROS_FIXTURE_DIR ${CMAKE_CURRENT_BINARY_DIR}/test_fixture)
+  else()
+    get_filename_component(BTRF_ROS_FIXTURE_DIR ${BTRF_TEST_FIXTURE_DIR} ABSOLUTE)
+  endif()
   set(BTRF_ROS_FIXTURE_MODEL ${BTRF_ROS_FIXTURE_DIR}/synthetic_320x240.btrf)
-  add_custom_command(OUTPUT ${BTRF_ROS_FIXTURE_MODEL}
-    COMMAND btrf_make_synthetic --out ${BTRF_ROS_FIXTURE_DIR}/scene --frames 60 --width 320 --height 240
-            --block 10 --force
-    COMMAND btrf_train --dataset ${BTRF_ROS_FIXTURE_DIR}/scene --split ${BTRF_ROS_FIXTURE_DIR}/scene/train.txt
-            --out ${BTRF_ROS_FIXTURE_MODEL} --trees 3 --pixels 1500 --force --quiet
-    DEPENDS btrf_make_synthetic btrf_train
-    COMMENT "Training the rostest fixture model on the synthetic scene"
-    VERBATIM)
-  # The RGB-only model of the same scene (btrf_train --mode rgb: labels from the depth, no depth at test time).
   set(BTRF_ROS_FIXTURE_RGB_MODEL ${BTRF_ROS_FIXTURE_DIR}/synthetic_320x240_rgb.btrf)
-  add_custom_command(OUTPUT ${BTRF_ROS_FIXTURE_RGB_MODEL}
-    COMMAND btrf_train --mode rgb --dataset ${BTRF_ROS_FIXTURE_DIR}/scene
-            --split ${BTRF_ROS_FIXTURE_DIR}/scene/train.txt --out ${BTRF_ROS_FIXTURE_RGB_MODEL} --trees 3 --dims 32
-            --force --quiet
-    DEPENDS btrf_train ${BTRF_ROS_FIXTURE_MODEL}
-    COMMENT "Training the RGB-only rostest fixture model on the synthetic scene"
-    VERBATIM)
-  add_custom_target(btrf_ros_test_fixture ALL DEPENDS ${BTRF_ROS_FIXTURE_MODEL} ${BTRF_ROS_FIXTURE_RGB_MODEL})
+  set(BTRF_BAG_FIXTURE ${BTRF_ROS_FIXTURE_DIR}/scene_test_5hz.bag)
+  set(BTRF_BAG_BASELINE_JSON ${BTRF_ROS_FIXTURE_DIR}/scene_test_btrf_evaluate.json)
+  if(NOT BTRF_TEST_FIXTURE_DIR STREQUAL "")
+    foreach(_f ${BTRF_ROS_FIXTURE_MODEL} ${BTRF_ROS_FIXTURE_RGB_MODEL} ${BTRF_BAG_FIXTURE} ${BTRF_BAG_BASELINE_JSON})
+      if(NOT EXISTS ${_f})
+        message(FATAL_ERROR "BTRF_TEST_FIXTURE_DIR: ${_f} does not exist (build btrf_bag_test_fixture there first)")
+      endif()
+    endforeach()
+    add_custom_target(btrf_ros_test_fixture)
+  else()
+    add_custom_command(OUTPUT ${BTRF_ROS_FIXTURE_MODEL}
+      COMMAND btrf_make_synthetic --out ${BTRF_ROS_FIXTURE_DIR}/scene --frames 60 --width 320 --height 240
+              --block 10 --force
+      COMMAND btrf_train --dataset ${BTRF_ROS_FIXTURE_DIR}/scene --split ${BTRF_ROS_FIXTURE_DIR}/scene/train.txt
+              --out ${BTRF_ROS_FIXTURE_MODEL} --trees 3 --pixels 1500 --force --quiet
+      DEPENDS btrf_make_synthetic btrf_train
+      COMMENT "Training the rostest fixture model on the synthetic scene"
+      VERBATIM)
+    # The RGB-only model of the same scene (btrf_train --mode rgb: labels from the depth, no depth at test time).
+    add_custom_command(OUTPUT ${BTRF_ROS_FIXTURE_RGB_MODEL}
+      COMMAND btrf_train --mode rgb --dataset ${BTRF_ROS_FIXTURE_DIR}/scene
+              --split ${BTRF_ROS_FIXTURE_DIR}/scene/train.txt --out ${BTRF_ROS_FIXTURE_RGB_MODEL} --trees 3 --dims 32
+              --force --quiet
+      DEPENDS btrf_train ${BTRF_ROS_FIXTURE_MODEL}
+      COMMENT "Training the RGB-only rostest fixture model on the synthetic scene"
+      VERBATIM)
+    add_custom_target(btrf_ros_test_fixture ALL DEPENDS ${BTRF_ROS_FIXTURE_MODEL} ${BTRF_ROS_FIXTURE_RGB_MODEL})
+  endif()
 
   add_executable(test_relocalizer_ros test/ros/test_relocalizer_ros.cpp)
   target_link_libraries(test_relocalizer_ros btrf_ros GTest::gtest)
@@ -231,20 +256,22 @@ if(CATKIN_ENABLE_TESTING)
   # evaluate_bag.test: the fixture scene's test frames (blocks 10-19, 30-39, 50-59: 30 frames) as a 5 Hz bag,
   # replayed through launch/evaluate_bag.launch, against btrf_evaluate on the same frames (both made here).
   set(BTRF_BAG_FRAMES 30)
-  set(BTRF_BAG_FIXTURE ${BTRF_ROS_FIXTURE_DIR}/scene_test_5hz.bag)
-  set(BTRF_BAG_BASELINE_JSON ${BTRF_ROS_FIXTURE_DIR}/scene_test_btrf_evaluate.json)
   set(BTRF_BAG_RESULT_DIR ${CMAKE_CURRENT_BINARY_DIR}/test/ros)
   set(BTRF_BAG_RESULT_JSON ${BTRF_BAG_RESULT_DIR}/evaluate_bag_result.json)
-  add_custom_command(OUTPUT ${BTRF_BAG_FIXTURE} ${BTRF_BAG_BASELINE_JSON}
-    COMMAND btrf_dataset_to_bag --dataset ${BTRF_ROS_FIXTURE_DIR}/scene --split ${BTRF_ROS_FIXTURE_DIR}/scene/test.txt
-            --out ${BTRF_BAG_FIXTURE} --rate 5 --force
-    COMMAND btrf_evaluate --model ${BTRF_ROS_FIXTURE_MODEL} --dataset ${BTRF_ROS_FIXTURE_DIR}/scene
-            --split ${BTRF_ROS_FIXTURE_DIR}/scene/test.txt --json ${BTRF_BAG_BASELINE_JSON} --quiet
-    # Not the model file itself (that would run its command here too): what retrains it, retriggers this.
-    DEPENDS btrf_dataset_to_bag btrf_evaluate btrf_make_synthetic btrf_train
-    COMMENT "Writing the bag of the rostest fixture scene and its btrf_evaluate baseline"
-    VERBATIM)
-  add_custom_target(btrf_bag_test_fixture ALL DEPENDS ${BTRF_BAG_FIXTURE} ${BTRF_BAG_BASELINE_JSON})
+  if(NOT BTRF_TEST_FIXTURE_DIR STREQUAL "")
+    add_custom_target(btrf_bag_test_fixture)
+  else()
+    add_custom_command(OUTPUT ${BTRF_BAG_FIXTURE} ${BTRF_BAG_BASELINE_JSON}
+      COMMAND btrf_dataset_to_bag --dataset ${BTRF_ROS_FIXTURE_DIR}/scene --split ${BTRF_ROS_FIXTURE_DIR}/scene/test.txt
+              --out ${BTRF_BAG_FIXTURE} --rate 5 --force
+      COMMAND btrf_evaluate --model ${BTRF_ROS_FIXTURE_MODEL} --dataset ${BTRF_ROS_FIXTURE_DIR}/scene
+              --split ${BTRF_ROS_FIXTURE_DIR}/scene/test.txt --json ${BTRF_BAG_BASELINE_JSON} --quiet
+      # Not the model file itself (that would run its command here too): what retrains it, retriggers this.
+      DEPENDS btrf_dataset_to_bag btrf_evaluate btrf_make_synthetic btrf_train
+      COMMENT "Writing the bag of the rostest fixture scene and its btrf_evaluate baseline"
+      VERBATIM)
+    add_custom_target(btrf_bag_test_fixture ALL DEPENDS ${BTRF_BAG_FIXTURE} ${BTRF_BAG_BASELINE_JSON})
+  endif()
   add_dependencies(btrf_bag_test_fixture btrf_ros_test_fixture)
   add_executable(test_evaluate_bag test/ros/test_evaluate_bag.cpp)
   target_link_libraries(test_evaluate_bag GTest::gtest_main)
