@@ -280,6 +280,12 @@ if(CATKIN_ENABLE_TESTING)
   set_target_properties(test_evaluate_bag PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${BTRF_TOOL_DIR})
   add_dependencies(test_evaluate_bag btrf_bag_test_fixture btrf_evaluate_bag btrf_ros)
 
+  # What CI's sanitizer stages run (scripts/run_hardening.sh asan-ci, tsan-ci), as one goal: `cmake --build
+  # --target a b c` builds a, b and c one after the other (the top-level Makefile is .NOTPARALLEL), this in parallel.
+  add_custom_target(btrf_sanitizer_ci_targets)
+  add_dependencies(btrf_sanitizer_ci_targets btrf_unit_tests btrf_ros_unit_tests test_relocalizer_ros relocalizer_node
+                   btrf_ros)
+
   foreach(_test continuous on_demand bad_input no_model odom base_frame max_rate reconfigure evaluate_bag slam_drift
           rgb_only)
     configure_file(test/ros/${_test}.test.in ${CMAKE_CURRENT_BINARY_DIR}/test/ros/${_test}.test @ONLY)
