@@ -70,11 +70,27 @@ void KabschEstimator::makeBatch(const size_t* data, size_t count, Batch* b) cons
   }
 }
 
+// ThreadSanitizer instruments the resolver of target_clones (a call of __tsan_func_entry), and the dynamic loader
+// runs that resolver while it relocates libbtrf_core.so, before the TSan runtime is initialised: every TSan
+// binary then died with SIGSEGV before main. TSan builds keep the baseline version only.
+#if defined(__SANITIZE_THREAD__)
+#define BTRF_THREAD_SANITIZER 1
+#elif defined(__has_feature)
+#if __has_feature(thread_sanitizer)
+#define BTRF_THREAD_SANITIZER 1
+#endif
+#endif
+#ifdef BTRF_THREAD_SANITIZER
+#define BTRF_AVX2_CLONES
+#else
+#define BTRF_AVX2_CLONES __attribute__((target_clones("avx2", "default")))
+#endif
+
 namespace {
 
 // The hot loop of preemptive RANSAC: nearest prediction of each transformed camera point, for a batch.
 // Compiled for AVX2 as well as the baseline; the loader picks what the CPU has.
-__attribute__((target_clones("avx2", "default"))) void nearestSquaredDistances(const float* rt, const float* camera,
+BTRF_AVX2_CLONES void nearestSquaredDistances(const float* rt, const float* camera,
                                                                                const float* world, size_t n,
                                                                                int per_pixel, float* best, float* px,
                                                                                float* py, float* pz) {
