@@ -123,7 +123,8 @@ stage_tsan() (  # a subshell: the exports below stay in this stage
   # OpenMP false positives); test/sanitizers/tsan.supp lists the documented reports in other libraries.
   export OMP_TOOL_LIBRARIES=/usr/lib/llvm-14/lib/libarcher.so  # libomp-14-dev
   export ARCHER_OPTIONS=verbose=0 OMP_NUM_THREADS=2
-  export TSAN_OPTIONS="halt_on_error=1 second_deadlock_stack=1 suppressions=$ROOT/test/sanitizers/tsan.supp"
+  # ignore_noninstrumented_modules=1: see stage_tsan-ci.
+  export TSAN_OPTIONS="halt_on_error=1 second_deadlock_stack=1 ignore_noninstrumented_modules=1 suppressions=$ROOT/test/sanitizers/tsan.supp"
   CC=clang CXX=clang++ configure build_tsan -DCATKIN_ENABLE_TESTING=ON -DBTRF_SANITIZE=thread \
     -DCMAKE_BUILD_TYPE=None -DCMAKE_CXX_FLAGS=-O1 "${OWN_FIXTURE[@]}" || return 1
   cmake --build build_tsan -j"$JOBS" --target btrf_unit_tests btrf_ros_unit_tests test_relocalizer_ros \
