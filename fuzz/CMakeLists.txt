@@ -1,6 +1,6 @@
 # libFuzzer targets (BTRF_FUZZ=ON, clang). `cmake --build DIR --target btrf_fuzz_targets` builds them into
 # DIR/fuzz/; scripts/fuzz.sh runs them on fuzz/corpus/<target>/.
-set(BTRF_FUZZ_CORE_TARGETS fuzz_model_file fuzz_pose_text fuzz_flat_dataset fuzz_split fuzz_tum fuzz_twelve_scenes
+set(BTRF_FUZZ_CORE_TARGETS fuzz_model_file fuzz_rgb_model_file fuzz_pose_text fuzz_flat_dataset fuzz_split fuzz_tum fuzz_twelve_scenes
   fuzz_colmap fuzz_nvm fuzz_cambridge)
 foreach(_target ${BTRF_FUZZ_CORE_TARGETS})
   add_executable(${_target} ${_target}.cpp)

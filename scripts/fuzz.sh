@@ -21,7 +21,7 @@ while [ $# -gt 0 ]; do
     *) TARGETS+=("$1"); shift ;;
   esac
 done
-ALL_TARGETS=(fuzz_model_file fuzz_pose_text fuzz_flat_dataset fuzz_split fuzz_tum fuzz_twelve_scenes fuzz_colmap fuzz_nvm
+ALL_TARGETS=(fuzz_model_file fuzz_rgb_model_file fuzz_pose_text fuzz_flat_dataset fuzz_split fuzz_tum fuzz_twelve_scenes fuzz_colmap fuzz_nvm
   fuzz_cambridge fuzz_ros_frame)
 [ ${#TARGETS[@]} -eq 0 ] && TARGETS=("${ALL_TARGETS[@]}")
 
@@ -49,7 +49,7 @@ for t in "${TARGETS[@]}"; do
   mkdir -p "$work" "$artifacts"
   log="$BUILD/$t.log"
   max_len=4096
-  [ "$t" = fuzz_model_file ] && max_len=65536
+  case "$t" in fuzz_model_file | fuzz_rgb_model_file) max_len=65536 ;; esac  # a model with a few leaves
   flags=(-rss_limit_mb=2048 -timeout=10 -max_len=$max_len -artifact_prefix="$artifacts/" -print_final_stats=1)
   # FUZZ_SEED and FUZZ_RUNS (CI): a fixed seed and a fixed number of executions instead of a time budget make the
   # run reproducible: the same inputs are tried on every machine, so CI fails only on a change of the code.

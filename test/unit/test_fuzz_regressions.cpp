@@ -2,8 +2,10 @@
 // fuzz/corpus/<target>/regression_*, replayed by scripts/fuzz.sh; these tests keep the guard in the quick run
 // and build the bad input through the API, so that they do not depend on the byte layout of the model file.
 #include <cstdint>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <iterator>
 #include <limits>
 #include <string>
 #include <vector>
@@ -13,6 +15,7 @@
 #include "btrf/dataset/colmap.h"
 #include "btrf/error.h"
 #include "btrf/forest/model_file.h"
+#include "btrf/rgb/rgb_model_file.h"
 
 using namespace btrf;
 
@@ -46,6 +49,32 @@ TEST(FuzzRegression, ModelFileWithLeafChildInt32MinIsRejected) {
   EXPECT_THROW(deserializeForest(bytes, "int32_min"), Error);
   // The same tree with a valid leaf reference loads: the rejection is the bad child, nothing else.
   EXPECT_NO_THROW(deserializeForest(serializeForest(twoLeafForest(TreeNode::leafChild(0))), "valid"));
+}
+
+TEST(FuzzRegression, RgbModelFileWithLeafChildInt32MinIsRejected) {
+  // fuzz_rgb_model_file found the same overflow in RgbNode::leafIndex (UBSan, child = INT32_MIN).
+  const RgbNode node{0, 0.f, std::numeric_limits<int32_t>::min()};
+  EXPECT_TRUE(node.isLeaf());
+  EXPECT_EQ(node.leafIndex(), std::numeric_limits<int32_t>::max());
+  // The fuzzer's input, resealed as the harness does (flag byte 1: payload size and checksum recomputed).
+  std::ifstream in(std::string(BTRF_SOURCE_DIR) + "/fuzz/corpus/fuzz_rgb_model_file/regression_child_int32_min.bin",
+                   std::ios::binary);
+  ASSERT_TRUE(in) << "fuzz corpus file missing";
+  std::vector<uint8_t> input((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  ASSERT_GT(input.size(), 25u);
+  ASSERT_EQ(input[0] & 1, 1);
+  std::vector<uint8_t> bytes(input.begin() + 1, input.end());
+  const uint64_t payload_size = bytes.size() - kSealedHeaderSize;
+  std::memcpy(bytes.data() + 16, &payload_size, 8);
+  const uint64_t checksum = payloadChecksum(bytes.data() + kSealedHeaderSize, payload_size);
+  bytes.resize(bytes.size() + 8);
+  std::memcpy(bytes.data() + bytes.size() - 8, &checksum, 8);
+  try {
+    deserializeRgbForest(bytes, "int32_min");
+    FAIL() << "accepted";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("bad leaf reference"), std::string::npos) << e.what();
+  }
 }
 
 namespace {

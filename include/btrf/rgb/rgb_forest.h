@@ -36,7 +36,7 @@ struct RgbNode {
   float threshold = 0.f;  // go left when x[dim] <= threshold
   int32_t child = -1;     // >= 0: left child index (right = child + 1); < 0: leaf -child - 1
   bool isLeaf() const { return child < 0; }
-  int32_t leafIndex() const { return -child - 1; }
+  int32_t leafIndex() const { return -(child + 1); }  // no overflow for any child < 0 (INT32_MIN: fuzzing)
 };
 
 struct RgbLeaf {
