@@ -86,9 +86,9 @@ stage_asan-unit() {
 
 # CI's ASan + UBSan stage: what asan-unit runs, btrf_ros_unit_tests, and the rostests of the nodelet in Debian's
 # nodelet manager (ASan runtime preloaded, CMakeLists.txt) that cover its worker thread, the latest-frame
-# hand-over, bad input, the services and odometry. Not here: base_frame, max_rate, reconfigure, rgb_only,
-# slam_drift (the same worker and callbacks with other parameters) and evaluate_bag (throughput; see stage_asan).
-ASAN_ROSTESTS=${ASAN_ROSTESTS:-continuous|bad_input|no_model|odom|on_demand}
+# hand-over, bad input, the services, odometry, base_frame, max_rate, dynamic_reconfigure and the RGB-only model.
+# Not here: slam_drift (its own test node, one more ASan build) and evaluate_bag (throughput; see stage_asan).
+ASAN_ROSTESTS=${ASAN_ROSTESTS:-continuous|bad_input|no_model|odom|on_demand|base_frame|max_rate|reconfigure|rgb_only}
 stage_asan-ci() {
   CC=gcc CXX=g++ configure build_asan -DCATKIN_ENABLE_TESTING=ON -DBTRF_SANITIZE=address -DCMAKE_BUILD_TYPE=None \
     -DCMAKE_CXX_FLAGS=-O1 "${CI_FIXTURE[@]}" || return 1
