@@ -4,27 +4,17 @@
 // reach the payload parser instead of stopping at the checksum. A model that loads is then used: every
 // tree is walked for a few pixels (plain descent and backtracking), which must not read out of bounds.
 #include <cstdint>
-#include <cstring>
 #include <vector>
 
 #include <opencv2/core.hpp>
 
 #include "btrf/error.h"
 #include "btrf/forest/model_file.h"
+#include "fuzz_util.h"
 
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   if (size < 1) return 0;
-  const bool reseal = data[0] & 1;
-  std::vector<uint8_t> bytes(data + 1, data + size);
-  constexpr size_t kHeader = 24;
-  if (reseal && bytes.size() >= kHeader) {
-    const uint64_t payload_size = bytes.size() - kHeader;
-    std::memcpy(bytes.data() + 16, &payload_size, 8);
-    const uint64_t checksum = btrf::payloadChecksum(bytes.data() + kHeader, payload_size);
-    const size_t at = bytes.size();
-    bytes.resize(at + 8);
-    std::memcpy(bytes.data() + at, &checksum, 8);
-  }
+  const std::vector<uint8_t> bytes = btrf_fuzz::modelFileInput(data, size);
   btrf::Forest forest;
   try {
     forest = btrf::deserializeForest(bytes, "fuzz");

@@ -3,26 +3,15 @@
 // reseals the file, so that mutations reach the payload parser), then the file. A model that loads is used:
 // descriptors of its size are predicted on every tree (plain descent and backtracking).
 #include <cstdint>
-#include <cstring>
 #include <vector>
 
 #include "btrf/error.h"
-#include "btrf/io/sealed_file.h"
 #include "btrf/rgb/rgb_model_file.h"
+#include "fuzz_util.h"
 
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   if (size < 1) return 0;
-  const bool reseal = data[0] & 1;
-  std::vector<uint8_t> bytes(data + 1, data + size);
-  constexpr size_t kHeader = 24;
-  if (reseal && bytes.size() >= kHeader) {
-    const uint64_t payload_size = bytes.size() - kHeader;
-    std::memcpy(bytes.data() + 16, &payload_size, 8);
-    const uint64_t checksum = btrf::payloadChecksum(bytes.data() + kHeader, payload_size);
-    const size_t at = bytes.size();
-    bytes.resize(at + 8);
-    std::memcpy(bytes.data() + at, &checksum, 8);
-  }
+  const std::vector<uint8_t> bytes = btrf_fuzz::modelFileInput(data, size);
   btrf::RgbForest forest;
   try {
     forest = btrf::deserializeRgbForest(bytes, "fuzz");

@@ -4,10 +4,13 @@
 #include <unistd.h>
 #include <cstdint>
 #include <cstdlib>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <string>
 #include <vector>
+
+#include "btrf/io/sealed_file.h"
 
 namespace btrf_fuzz {
 
@@ -26,6 +29,23 @@ inline const fs::path& scratchDir() {
     return d;
   }();
   return *dir;
+}
+
+// The model-file targets' input: one flag byte, then the file. Flag bit 0 set: the file is resealed (the
+// payload size in the header and the checksum recomputed; the input then carries no checksum of its own), so
+// that mutations reach the payload parser instead of stopping at the checksum.
+inline std::vector<uint8_t> modelFileInput(const uint8_t* data, size_t size) {
+  if (size < 1) return {};
+  std::vector<uint8_t> bytes(data + 1, data + size);
+  if ((data[0] & 1) && bytes.size() >= btrf::kSealedHeaderSize) {
+    const uint64_t payload_size = bytes.size() - btrf::kSealedHeaderSize;
+    std::memcpy(bytes.data() + 16, &payload_size, 8);
+    const uint64_t checksum = btrf::payloadChecksum(bytes.data() + btrf::kSealedHeaderSize, payload_size);
+    const size_t at = bytes.size();
+    bytes.resize(at + 8);
+    std::memcpy(bytes.data() + at, &checksum, 8);
+  }
+  return bytes;
 }
 
 inline void writeFile(const fs::path& path, const uint8_t* data, size_t size) {
