@@ -40,69 +40,78 @@ foreach(_py PYTHON_EXECUTABLE Python3_EXECUTABLE)
   endif()
 endforeach()
 
-# ROS packages of the wrapper only (btrf_ros, relocalizer_node); the core never uses catkin_INCLUDE_DIRS or
-# catkin_LIBRARIES.
-set(BTRF_ROS_DEPENDS roscpp nodelet pluginlib message_filters image_transport tf2 tf2_ros tf2_msgs diagnostic_updater
-    diagnostic_msgs std_msgs geometry_msgs sensor_msgs dynamic_reconfigure)
-find_package(catkin REQUIRED COMPONENTS ${BTRF_ROS_DEPENDS} message_generation)
+# BTRF_WITH_ROS=OFF: the core modules and the non-ROS tools (and their unit tests) without catkin or any ROS
+# package: the prerequisite of a ROS 2 wrapper. Default ON (the catkin package).
+option(BTRF_WITH_ROS "Build the ROS 1 wrapper (nodelet, node, messages, bag tools, rostests)" ON)
+
 find_package(Eigen3 REQUIRED NO_MODULE)
 find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs features2d calib3d)
 find_package(OpenMP REQUIRED)
 
-add_message_files(DIRECTORY msg FILES RelocalizationResult.msg)
-add_service_files(DIRECTORY srv FILES Relocalize.srv LoadModel.srv)
-generate_messages(DEPENDENCIES std_msgs geometry_msgs)
-# cfg/Relocalizer.cfg -> btrf_relocalization/RelocalizerConfig.h (the runtime knobs of the nodelet).
-generate_dynamic_reconfigure_options(cfg/Relocalizer.cfg)
+# ROS packages of the wrapper only (btrf_ros, relocalizer_node); the core never uses catkin_INCLUDE_DIRS or
+# catkin_LIBRARIES.
+set(BTRF_CORE_MODULES btrf_geometry btrf_io btrf_forest btrf_ransac btrf_dataset btrf_rgb btrf_pipeline)
+if(BTRF_WITH_ROS)
+  set(BTRF_ROS_DEPENDS roscpp nodelet pluginlib message_filters image_transport tf2 tf2_ros tf2_msgs
+      diagnostic_updater diagnostic_msgs std_msgs geometry_msgs sensor_msgs dynamic_reconfigure)
+  find_package(catkin REQUIRED COMPONENTS ${BTRF_ROS_DEPENDS} message_generation)
+  add_message_files(DIRECTORY msg FILES RelocalizationResult.msg)
+  add_service_files(DIRECTORY srv FILES Relocalize.srv LoadModel.srv)
+  generate_messages(DEPENDENCIES std_msgs geometry_msgs)
+  # cfg/Relocalizer.cfg -> btrf_relocalization/RelocalizerConfig.h (the runtime knobs of the nodelet).
+  generate_dynamic_reconfigure_options(cfg/Relocalizer.cfg)
+  catkin_package(
+    INCLUDE_DIRS include
+    LIBRARIES ${BTRF_CORE_MODULES} btrf_ros
+    CATKIN_DEPENDS message_runtime ${BTRF_ROS_DEPENDS}
+  )
+  set(BTRF_TOOL_DIR ${CATKIN_DEVEL_PREFIX}/${CATKIN_PACKAGE_BIN_DESTINATION})
+  set(BTRF_LIB_DESTINATION ${CATKIN_PACKAGE_LIB_DESTINATION})
+  set(BTRF_BIN_DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION})
+  set(BTRF_INCLUDE_DESTINATION ${CATKIN_GLOBAL_INCLUDE_DESTINATION})
+else()
+  set(BTRF_TOOL_DIR ${CMAKE_CURRENT_BINARY_DIR}/bin)
+  set(BTRF_LIB_DESTINATION lib)
+  set(BTRF_BIN_DESTINATION bin)
+  set(BTRF_INCLUDE_DESTINATION include)
+  option(CATKIN_ENABLE_TESTING "Build the unit tests" ON)
+endif()
 
-catkin_package(
-  INCLUDE_DIRS include
-  LIBRARIES btrf_core btrf_ros
-  CATKIN_DEPENDS message_runtime ${BTRF_ROS_DEPENDS}
-)
-
-# ---------------------------------------------------------------- core library (no ROS)
-file(GLOB_RECURSE BTRF_CORE_SOURCES CONFIGURE_DEPENDS
-  src/*.cpp)
-list(FILTER BTRF_CORE_SOURCES EXCLUDE REGEX ".*/src/ros/.*")
-add_library(btrf_core ${BTRF_CORE_SOURCES})
-target_include_directories(btrf_core PUBLIC
-  $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
-  $<INSTALL_INTERFACE:include>)
-target_link_libraries(btrf_core PUBLIC Eigen3::Eigen ${OpenCV_LIBS} OpenMP::OpenMP_CXX)
-target_compile_options(btrf_core PRIVATE -Wall -Wextra)
-set_target_properties(btrf_core PROPERTIES POSITION_INDEPENDENT_CODE ON)
-
-# ---------------------------------------------------------------- ROS wrapper (src/ros, include/btrf/ros)
-file(GLOB BTRF_ROS_SOURCES CONFIGURE_DEPENDS src/ros/*.cpp)
-list(REMOVE_ITEM BTRF_ROS_SOURCES ${CMAKE_CURRENT_SOURCE_DIR}/src/ros/relocalizer_node.cpp
-     ${CMAKE_CURRENT_SOURCE_DIR}/src/ros/dataset_to_bag.cpp ${CMAKE_CURRENT_SOURCE_DIR}/src/ros/evaluate_bag.cpp)
-add_library(btrf_ros ${BTRF_ROS_SOURCES})
-target_include_directories(btrf_ros PUBLIC
-  $<BUILD_INTERFACE:${CATKIN_DEVEL_PREFIX}/${CATKIN_GLOBAL_INCLUDE_DESTINATION}>)
-target_include_directories(btrf_ros SYSTEM PUBLIC ${catkin_INCLUDE_DIRS})
-target_link_libraries(btrf_ros PUBLIC btrf_core ${catkin_LIBRARIES})
-target_compile_options(btrf_ros PRIVATE -Wall -Wextra)
-add_dependencies(btrf_ros ${PROJECT_NAME}_generate_messages_cpp ${catkin_EXPORTED_TARGETS})
-add_dependencies(btrf_ros ${PROJECT_NAME}_gencfg)
-
-# The core stays ROS-free: fail the configure if anything makes it link a ROS library.
-get_target_property(_btrf_core_links btrf_core LINK_LIBRARIES)
-foreach(_lib ${catkin_LIBRARIES})
-  if(_lib IN_LIST _btrf_core_links)
-    message(FATAL_ERROR "btrf_core must not link ROS (${_lib}); ROS code belongs in btrf_ros")
-  endif()
-endforeach()
-
-add_executable(relocalizer_node src/ros/relocalizer_node.cpp)
-target_link_libraries(relocalizer_node btrf_ros)
-set_target_properties(relocalizer_node PROPERTIES RUNTIME_OUTPUT_DIRECTORY
-  ${CATKIN_DEVEL_PREFIX}/${CATKIN_PACKAGE_BIN_DESTINATION})
+# ---------------------------------------------------------------- core modules (no ROS)
+# One library per folder of src/, each with its PUBLIC dependencies declared: in a normal build every module is
+# a shared library linked with --no-undefined, so a module that uses one it does not declare ("ransac never
+# uses the forest") fails to link. The synthetic scene is a module of its own that the ROS wrapper never links.
+set(BTRF_NO_UNDEFINED "")
+if(BTRF_SANITIZE STREQUAL "" AND NOT BTRF_FUZZ)
+  set(BTRF_NO_UNDEFINED "-Wl,--no-undefined")
+endif()
+function(btrf_module name folder)
+  file(GLOB _sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/${folder}/*.cpp)
+  add_library(${name} ${_sources})
+  target_include_directories(${name} PUBLIC
+    $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
+    $<INSTALL_INTERFACE:include>)
+  target_link_libraries(${name} PUBLIC ${ARGN})
+  target_compile_options(${name} PRIVATE -Wall -Wextra)
+  target_link_options(${name} PRIVATE ${BTRF_NO_UNDEFINED})
+  set_target_properties(${name} PROPERTIES POSITION_INDEPENDENT_CODE ON)
+endfunction()
+btrf_module(btrf_geometry geometry Eigen3::Eigen opencv_core)
+btrf_module(btrf_io io)
+btrf_module(btrf_forest forest btrf_geometry btrf_io OpenMP::OpenMP_CXX)
+btrf_module(btrf_ransac ransac btrf_geometry opencv_calib3d OpenMP::OpenMP_CXX)
+btrf_module(btrf_dataset dataset btrf_geometry opencv_imgcodecs opencv_imgproc)
+btrf_module(btrf_rgb rgb btrf_forest btrf_dataset opencv_features2d OpenMP::OpenMP_CXX)
+btrf_module(btrf_pipeline pipeline btrf_forest btrf_rgb btrf_ransac)
+btrf_module(btrf_synthetic synthetic btrf_dataset btrf_rgb)
+# Everything of the core, for the tools and tests.
+add_library(btrf_core INTERFACE)
+target_link_libraries(btrf_core INTERFACE ${BTRF_CORE_MODULES})
 
 # ---------------------------------------------------------------- command-line tools (no ROS)
-set(BTRF_TOOL_DIR ${CATKIN_DEVEL_PREFIX}/${CATKIN_PACKAGE_BIN_DESTINATION})
 file(GLOB BTRF_TOOL_SOURCES CONFIGURE_DEPENDS tools/btrf_*.cpp)
-add_library(btrf_tool_common STATIC tools/common/cli.cpp tools/common/plot.cpp tools/common/report.cpp)
+add_library(btrf_tool_common STATIC tools/common/cli.cpp tools/common/option_flags.cpp tools/common/plot.cpp
+            tools/common/report.cpp)
 target_link_libraries(btrf_tool_common PUBLIC btrf_core)
 target_include_directories(btrf_tool_common PUBLIC tools)
 set(BTRF_TOOLS "")
@@ -113,28 +122,61 @@ foreach(_src ${BTRF_TOOL_SOURCES})
   set_target_properties(${_name} PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${BTRF_TOOL_DIR})
   list(APPEND BTRF_TOOLS ${_name})
 endforeach()
+target_link_libraries(btrf_make_synthetic btrf_synthetic)
 
-# ---------------------------------------------------------------- rosbag tools (ROS: src/ros)
-# btrf_dataset_to_bag writes a dataset into a bag; btrf_evaluate_bag evaluates the relocalizer on a replay.
-find_package(rosbag REQUIRED)
-find_package(tf2_msgs REQUIRED)
-set(BTRF_BAG_TOOLS btrf_dataset_to_bag btrf_evaluate_bag)
-add_executable(btrf_dataset_to_bag src/ros/dataset_to_bag.cpp)
-add_executable(btrf_evaluate_bag src/ros/evaluate_bag.cpp)
-foreach(_tool ${BTRF_BAG_TOOLS})
-  target_include_directories(${_tool} SYSTEM PRIVATE ${rosbag_INCLUDE_DIRS} ${tf2_msgs_INCLUDE_DIRS})
-  target_link_libraries(${_tool} btrf_ros btrf_tool_common ${rosbag_LIBRARIES})
-  target_compile_options(${_tool} PRIVATE -Wall -Wextra)
-  set_target_properties(${_tool} PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${BTRF_TOOL_DIR})
-endforeach()
+install(TARGETS ${BTRF_CORE_MODULES} btrf_synthetic ${BTRF_TOOLS}
+  ARCHIVE DESTINATION ${BTRF_LIB_DESTINATION}
+  LIBRARY DESTINATION ${BTRF_LIB_DESTINATION}
+  RUNTIME DESTINATION ${BTRF_BIN_DESTINATION})
+install(DIRECTORY include/btrf/ DESTINATION ${BTRF_INCLUDE_DESTINATION}/btrf)
 
-install(TARGETS btrf_core btrf_ros relocalizer_node ${BTRF_TOOLS} ${BTRF_BAG_TOOLS}
-  ARCHIVE DESTINATION ${CATKIN_PACKAGE_LIB_DESTINATION}
-  LIBRARY DESTINATION ${CATKIN_PACKAGE_LIB_DESTINATION}
-  RUNTIME DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION})
-install(DIRECTORY include/btrf/ DESTINATION ${CATKIN_GLOBAL_INCLUDE_DESTINATION}/btrf)
-install(DIRECTORY launch config DESTINATION ${CATKIN_PACKAGE_SHARE_DESTINATION})
-install(FILES nodelet_plugins.xml DESTINATION ${CATKIN_PACKAGE_SHARE_DESTINATION})
+if(BTRF_WITH_ROS)
+  # -------------------------------------------------------------- ROS wrapper (src/ros, include/btrf/ros)
+  file(GLOB BTRF_ROS_SOURCES CONFIGURE_DEPENDS src/ros/*.cpp)
+  list(REMOVE_ITEM BTRF_ROS_SOURCES ${CMAKE_CURRENT_SOURCE_DIR}/src/ros/relocalizer_node.cpp)
+  add_library(btrf_ros ${BTRF_ROS_SOURCES})
+  target_include_directories(btrf_ros PUBLIC
+    $<BUILD_INTERFACE:${CATKIN_DEVEL_PREFIX}/${CATKIN_GLOBAL_INCLUDE_DESTINATION}>)
+  target_include_directories(btrf_ros SYSTEM PUBLIC ${catkin_INCLUDE_DIRS})
+  target_link_libraries(btrf_ros PUBLIC btrf_pipeline ${catkin_LIBRARIES})
+  target_compile_options(btrf_ros PRIVATE -Wall -Wextra)
+  add_dependencies(btrf_ros ${PROJECT_NAME}_generate_messages_cpp ${catkin_EXPORTED_TARGETS})
+  add_dependencies(btrf_ros ${PROJECT_NAME}_gencfg)
+
+  # The core stays ROS-free: fail the configure if anything makes a core module link a ROS library.
+  foreach(_module ${BTRF_CORE_MODULES} btrf_synthetic)
+    get_target_property(_links ${_module} LINK_LIBRARIES)
+    foreach(_lib ${catkin_LIBRARIES})
+      if(_lib IN_LIST _links)
+        message(FATAL_ERROR "${_module} must not link ROS (${_lib}); ROS code belongs in btrf_ros")
+      endif()
+    endforeach()
+  endforeach()
+
+  add_executable(relocalizer_node src/ros/relocalizer_node.cpp)
+  target_link_libraries(relocalizer_node btrf_ros)
+  set_target_properties(relocalizer_node PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${BTRF_TOOL_DIR})
+
+  # ------------------------------------------------------------ rosbag tools (tools/ros)
+  # btrf_dataset_to_bag writes a dataset into a bag; btrf_evaluate_bag evaluates the relocalizer on a replay.
+  find_package(rosbag REQUIRED)
+  find_package(tf2_msgs REQUIRED)
+  set(BTRF_BAG_TOOLS btrf_dataset_to_bag btrf_evaluate_bag)
+  foreach(_tool ${BTRF_BAG_TOOLS})
+    add_executable(${_tool} tools/ros/${_tool}.cpp)
+    target_include_directories(${_tool} SYSTEM PRIVATE ${rosbag_INCLUDE_DIRS} ${tf2_msgs_INCLUDE_DIRS})
+    target_link_libraries(${_tool} btrf_ros btrf_tool_common ${rosbag_LIBRARIES})
+    target_compile_options(${_tool} PRIVATE -Wall -Wextra)
+    set_target_properties(${_tool} PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${BTRF_TOOL_DIR})
+  endforeach()
+
+  install(TARGETS btrf_ros relocalizer_node ${BTRF_BAG_TOOLS}
+    ARCHIVE DESTINATION ${BTRF_LIB_DESTINATION}
+    LIBRARY DESTINATION ${BTRF_LIB_DESTINATION}
+    RUNTIME DESTINATION ${BTRF_BIN_DESTINATION})
+  install(DIRECTORY launch config DESTINATION ${CATKIN_PACKAGE_SHARE_DESTINATION})
+  install(FILES nodelet_plugins.xml DESTINATION ${CATKIN_PACKAGE_SHARE_DESTINATION})
+endif()
 
 # ---------------------------------------------------------------- fuzz targets (fuzz/, BTRF_FUZZ)
 if(BTRF_FUZZ)
@@ -151,7 +193,7 @@ if(CATKIN_ENABLE_TESTING)
   get_filename_component(BTRF_SHARED_DATA_DIR ${CMAKE_CURRENT_SOURCE_DIR}/../shared/data ABSOLUTE)
   file(GLOB BTRF_UNIT_TEST_SOURCES CONFIGURE_DEPENDS test/unit/*.cpp)
   add_executable(btrf_unit_tests ${BTRF_UNIT_TEST_SOURCES})
-  target_link_libraries(btrf_unit_tests btrf_core GTest::gtest_main)
+  target_link_libraries(btrf_unit_tests btrf_core btrf_synthetic GTest::gtest_main)
   target_compile_definitions(btrf_unit_tests PRIVATE
     BTRF_SHARED_DATA_DIR="${BTRF_SHARED_DATA_DIR}"
     BTRF_TOOL_DIR="${BTRF_TOOL_DIR}"
@@ -163,6 +205,9 @@ if(CATKIN_ENABLE_TESTING)
     add_dependencies(btrf_unit_tests ${BTRF_TOOLS})
   endif()
   gtest_discover_tests(btrf_unit_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
+endif()
+
+if(CATKIN_ENABLE_TESTING AND BTRF_WITH_ROS)
 
   # -------------------------------------------------------------- ROS wrapper tests (test/ros)
   # Without a master: conversions, covariance, latest-frame hand-over, statistics.
@@ -230,25 +275,25 @@ if(CATKIN_ENABLE_TESTING)
   endif()
 
   add_executable(test_relocalizer_ros test/ros/test_relocalizer_ros.cpp)
-  target_link_libraries(test_relocalizer_ros btrf_ros GTest::gtest)
+  target_link_libraries(test_relocalizer_ros btrf_ros btrf_synthetic GTest::gtest)
   set_target_properties(test_relocalizer_ros PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${BTRF_TOOL_DIR})
   add_dependencies(test_relocalizer_ros btrf_ros_test_fixture relocalizer_node)
   # slam_drift.test: a test node of its own plays a SLAM stack (odom -> camera with a growing drift).
   add_executable(test_slam_drift test/ros/test_slam_drift.cpp)
-  target_link_libraries(test_slam_drift btrf_ros GTest::gtest)
+  target_link_libraries(test_slam_drift btrf_ros btrf_synthetic GTest::gtest)
   set_target_properties(test_slam_drift PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${BTRF_TOOL_DIR})
   add_dependencies(test_slam_drift btrf_ros_test_fixture relocalizer_node)
   # Soak harness (scripts/soak.sh, test/soak/soak.launch): not a ctest test; CI runs a 30 s soak.
   add_executable(btrf_soak_harness test/soak/soak_harness.cpp)
   target_include_directories(btrf_soak_harness PRIVATE test/ros)
   target_include_directories(btrf_soak_harness SYSTEM PRIVATE ${tf2_msgs_INCLUDE_DIRS})
-  target_link_libraries(btrf_soak_harness btrf_ros)
+  target_link_libraries(btrf_soak_harness btrf_ros btrf_synthetic)
   set_target_properties(btrf_soak_harness PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${BTRF_TOOL_DIR})
   add_dependencies(btrf_soak_harness btrf_ros_test_fixture relocalizer_node)
   # rosbag tools: btrf_dataset_to_bag and btrf_evaluate_bag (offline) without a master.
   add_executable(btrf_bag_tools_tests test/ros/test_bag_tools.cpp)
   target_include_directories(btrf_bag_tools_tests SYSTEM PRIVATE ${rosbag_INCLUDE_DIRS} ${tf2_msgs_INCLUDE_DIRS})
-  target_link_libraries(btrf_bag_tools_tests btrf_ros ${rosbag_LIBRARIES} GTest::gtest_main)
+  target_link_libraries(btrf_bag_tools_tests btrf_ros btrf_synthetic ${rosbag_LIBRARIES} GTest::gtest_main)
   target_compile_definitions(btrf_bag_tools_tests PRIVATE BTRF_TOOL_DIR="${BTRF_TOOL_DIR}")
   add_dependencies(btrf_bag_tools_tests ${BTRF_BAG_TOOLS})
   gtest_discover_tests(btrf_bag_tools_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 120)

@@ -14,10 +14,9 @@ max_rate_hz: 0.0           # double, Hz: continuous mode processes at most this 
 
 # ---------------------------------------------------------------- inputs
 exact_sync: false          # bool: ExactTime synchronization of rgb/image, rgb/camera_info, depth/image
+                           # (false: ApproximateTime)
 use_depth: true            # bool: false subscribes to rgb/image and rgb/camera_info only (RGB-only pipeline,
                            # needs an RGB model: btrf_train --mode rgb); an RGB ~model never subscribes to depth
-reprojection_threshold_px: 8.0  # double, px: RGB model only, PnP RANSAC inlier threshold
-                           # (false: ApproximateTime)
 queue_size: 5              # int: message_filters queue length per input topic
 max_sync_interval: 0.1     # double, s: approximate sync never pairs colour, camera_info and depth whose stamps
                            # lie further apart than this; 0: no limit
@@ -46,7 +45,8 @@ relocalize_timeout: 1.0    # double, s: how long the service waits for a frame w
 # ---------------------------------------------------------------- diagnostics
 diagnostics_window: 10.0   # double, s: processing rate, latency and success ratio over this window
 
-# ---------------------------------------------------------------- relocalization (btrf::RelocalizerOptions)
+# ---------------------------------------------------------------- RGB-D pipeline (the options table:
+# src/pipeline/options_table.cpp; the same names are the tools' flags, e.g. --num-pixels)
 num_pixels: 5000           # int: query pixels with valid depth per frame
 max_leaves: 16             # int: N_max, leaves examined per tree at most with backtracking (1: plain descent)
 max_margin: 4.0            # double, grey levels: adaptive backtracking stops when the next branch lies farther than
@@ -65,4 +65,21 @@ refine_thresholds_m: []    # list of double, m: extra refinement stages on the i
 min_inliers: 30            # int: fewer final inliers is a failure (on ~result only: no ~pose, no tf)
 min_inlier_ratio: 0.08     # double in [0, 1]: a lower inliers / correspondences is a failure
 seed: 7                    # int: pixel sampling seed
-threads: 0                 # int: threads for prediction and RANSAC; 0: all cores
+threads: 0                 # int: threads for prediction and RANSAC (both pipelines); 0: all cores
+
+# ---------------------------------------------------------------- RGB-only pipeline (an RGB model: btrf_train --mode rgb)
+rgb_max_leaves: 16         # int: N_max, leaves examined per tree at most
+max_descriptor_distance: 0.5  # double: predictions whose nearest leaf descriptor is farther are dropped
+max_keypoints: 0           # int: strongest query keypoints; 0: the model's SIFT setting
+rgb_num_hypotheses: 64     # int: preemptive RANSAC hypotheses
+rgb_batch_size: 1000       # int: correspondences added to the score per round
+rgb_max_attempts_factor: 20  # int: at most K * this minimal samples are drawn
+rgb_refine_iterations: 5   # int: final refinement rounds in RANSAC
+rgb_ransac_seed: 42        # int: RANSAC seed
+reprojection_threshold_px: 8.0  # double, px: PnP RANSAC inlier threshold
+min_sample_spread_px: 5.0  # double, px: sampled keypoints closer than this in the image are degenerate
+refine_max_iterations: 10  # int: Levenberg-Marquardt iterations per refit
+max_refit_points: 100      # int: inliers a refit uses at most; 0: all
+rgb_min_inliers: 20        # int: fewer final inliers is a failure
+rgb_min_inlier_ratio: 0.0  # double in [0, 1]: a lower inliers / correspondences is a failure
+ransac_threads: 1          # int: RANSAC threads (1: no OpenMP barriers, faster on busy cores); 0: all

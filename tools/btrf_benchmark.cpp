@@ -19,13 +19,15 @@
 
 #include "btrf/dataset/dataset.h"
 #include "btrf/error.h"
-#include "btrf/evaluation.h"
+#include "btrf/pipeline/evaluation.h"
 #include "btrf/forest/model_file.h"
 #include "btrf/forest/trainer.h"
 #include "btrf/geometry/depth.h"
-#include "btrf/relocalizer.h"
+#include "btrf/pipeline/model_loader.h"
+#include "btrf/pipeline/rgbd_relocalizer.h"
 #include "common/cli.h"
 #include "common/dataset_flags.h"
+#include "common/option_flags.h"
 
 namespace {
 
@@ -38,19 +40,14 @@ const char* kUsage =
     "  --frames N             test frames used, evenly spread over the split (default 20)\n"
     "  --repetitions R        timed repetitions per frame after one warm-up (default 5)\n"
     "  --threads LIST         thread counts to time (default 1,0; 0 = all cores)\n"
-    "  --max-leaves N         N_max of the configuration (default 16)\n"
-    "  --pixels N             query pixels (default 5000)\n"
-    "  --hypotheses K         RANSAC hypotheses (default 1024)\n"
-    "  --max-margin G         adaptive backtracking: stop when the next branch is G grey levels from its threshold\n"
-    "                         (default 4; 1000: the paper's fixed N_max)\n"
+    "  --max-leaves N, --pixels N, --hypotheses K, --max-margin G: the configuration (any pipeline option below)\n"
     "  --compare-max-leaves N time a second configuration with this N_max and print ratios\n"
     "  --compare-max-margin G time a second configuration with this --max-margin and print ratios\n"
     "  --compare-model MODEL  time a second model with the same settings and print ratios\n"
-    "  --train-split FILE     also time training a forest (model's options) on these frames, once\n";
+    "  --train-split FILE     also time training a forest (model's options) on these frames, once\n"
+    "Pipeline options (the ROS parameters of the same names; default in brackets; --threads is the list above):\n"
+    "%s";
 
-double msSince(Clock::time_point t0) {
-  return std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
-}
 
 struct Spread {
   double median = 0, p25 = 0, p75 = 0;
@@ -97,13 +94,14 @@ struct Measurement {
   EvaluationSummary accuracy;
 };
 
-Measurement measure(const std::string& label, const std::shared_ptr<const Forest>& forest,
-                    const std::vector<RgbdFrame>& frames, RelocalizerOptions options, int threads, int repetitions) {
-  options.threads = threads;
-  const Relocalizer relocalizer(forest, options);
-  RelocalizerOptions descent_options = options;
-  descent_options.prediction.max_leaves = 1;
-  const Relocalizer descent(forest, descent_options);
+Measurement measure(const std::string& label, const Relocalizer& model, const std::vector<RgbdFrame>& frames,
+                    PipelineOptions options, int threads, int repetitions) {
+  options.rgbd.threads = options.rgb.threads = threads;
+  const std::shared_ptr<const Relocalizer> timed = model.withOptions(options);
+  const Relocalizer& relocalizer = *timed;
+  PipelineOptions descent_options = options;
+  descent_options.rgbd.prediction.max_leaves = descent_options.rgb.prediction.max_leaves = 1;
+  const std::shared_ptr<const Relocalizer> descent = model.withOptions(descent_options);
   Measurement m;
   m.label = label;
   m.threads = threads > 0 ? threads : omp_get_max_threads();
@@ -115,10 +113,10 @@ Measurement measure(const std::string& label, const std::shared_ptr<const Forest
       const RelocalizationResult r = relocalizer.relocalize(f);
       m.stages.cpu.push_back(processCpuMs() - cpu0);
       m.stages.add(r.timings);
-      m.stages.descent.push_back(descent.relocalize(f).timings.forest_ms);
+      m.stages.descent.push_back(descent->relocalize(f).timings.forest_ms);
       if (r.correspondences > 0)
         m.stages.leaves_per_query.push_back(static_cast<double>(r.leaves_examined) /
-                                            (static_cast<double>(r.correspondences) * forest->numTrees()));
+                                            (static_cast<double>(r.correspondences) * model.numTrees()));
     }
   }
   m.accuracy = summarize(evals);
@@ -159,7 +157,7 @@ void timeLoading(const std::string& path, int repetitions) {
   std::vector<double> ms;
   for (int r = 0; r <= repetitions; ++r) {
     const auto t0 = Clock::now();
-    const Forest f = loadForest(path);
+    const std::shared_ptr<const Relocalizer> m = openRelocalizer(path, PipelineOptions{});
     if (r > 0) ms.push_back(msSince(t0));  // the first load warms the page cache
   }
   const Spread s = spread(ms);
@@ -204,59 +202,62 @@ void printRatios(const Measurement& base, const Measurement& other) {
 
 int run(int argc, char** argv) {
   std::set<std::string> known = cli::datasetFlagNames();
-  for (const char* f : {"model", "frames", "repetitions", "threads", "max-leaves", "max-margin", "pixels", "hypotheses",
-                        "compare-max-leaves", "compare-max-margin", "compare-model", "train-split", "help"})
+  for (const std::string& f : cli::optionFlagNames()) known.insert(f);
+  for (const char* f : {"model", "frames", "repetitions", "compare-max-leaves", "compare-max-margin", "compare-model",
+                        "train-split", "help"})
     known.insert(f);
   const cli::Flags flags(argc, argv, known, {"help"});
   if (flags.has("help")) {
-    std::printf(kUsage, cli::datasetFlagsHelp());
+    std::printf(kUsage, cli::datasetFlagsHelp(), cli::optionFlagsHelp().c_str());
     return 0;
   }
   const int repetitions = flags.integer("repetitions", 5);
   if (repetitions < 1) throw Error("--repetitions must be >= 1");
-  RelocalizerOptions options;
-  options.prediction.max_leaves = flags.integer("max-leaves", options.prediction.max_leaves);
-  if (flags.has("max-margin")) options.prediction.max_margin = static_cast<float>(flags.number("max-margin", 0.0));
-  options.num_pixels = flags.integer("pixels", options.num_pixels);
-  options.ransac.num_hypotheses = flags.integer("hypotheses", options.ransac.num_hypotheses);
-  options.validate();
   const std::vector<int> thread_counts = flags.integers("threads", {1, 0});
-
   const std::string model_path = flags.required("model");
   const std::string dir = flags.required("dataset");
   timeLoading(model_path, repetitions);
-  auto forest = std::make_shared<const Forest>(loadForest(model_path));
+  const std::shared_ptr<const Relocalizer> model = openRelocalizer(model_path, PipelineOptions{});
+  PipelineOptions options;
+  cli::applyOptionFlags(flags, model->kind(), &options, {"threads"});
   const Dataset dataset = openDataset(dir, cli::datasetOptions(flags));
   timeDepthConversion(dataset, repetitions);
   const std::vector<RgbdFrame> frames = pickFrames(dataset, flags.integer("frames", 20));
-  std::printf("%zu frames x %d repetitions (after one warm-up each), N_max=%d, %d pixels, %d hypotheses\n",
-              frames.size(), repetitions, options.prediction.max_leaves, options.num_pixels,
-              options.ransac.num_hypotheses);
+  const bool rgb = model->kind() == ModelKind::kRgb;
+  std::printf("%zu frames x %d repetitions (after one warm-up each), %s model, N_max=%d, %d pixels, %d hypotheses\n",
+              frames.size(), repetitions, toString(model->kind()),
+              rgb ? options.rgb.prediction.max_leaves : options.rgbd.prediction.max_leaves, options.rgbd.num_pixels,
+              rgb ? options.rgb.ransac.num_hypotheses : options.rgbd.ransac.num_hypotheses);
 
-  std::shared_ptr<const Forest> other_forest = forest;
-  RelocalizerOptions other_options = options;
+  std::shared_ptr<const Relocalizer> other_model = model;
+  PipelineOptions other_options = options;
   std::string other_label;
   if (flags.has("compare-model")) {
-    other_forest = std::make_shared<const Forest>(loadForest(flags.str("compare-model")));
+    other_model = openRelocalizer(flags.str("compare-model"), PipelineOptions{});
     other_label = "model " + flags.str("compare-model");
   } else if (flags.has("compare-max-leaves") || flags.has("compare-max-margin")) {
-    other_options.prediction.max_leaves = flags.integer("compare-max-leaves", options.prediction.max_leaves);
-    other_label = "N_max=" + std::to_string(other_options.prediction.max_leaves);
+    const int n_max = flags.integer("compare-max-leaves", options.rgbd.prediction.max_leaves);
+    other_options.rgbd.prediction.max_leaves = other_options.rgb.prediction.max_leaves = n_max;
+    other_label = "N_max=" + std::to_string(n_max);
     if (flags.has("compare-max-margin")) {
-      other_options.prediction.max_margin = static_cast<float>(flags.number("compare-max-margin", 0.0));
+      other_options.rgbd.prediction.max_margin = static_cast<float>(flags.number("compare-max-margin", 0.0));
       other_label += " max_margin=" + flags.str("compare-max-margin");
     }
     other_options.validate();
   }
   for (int threads : thread_counts) {
-    const Measurement base = measure("baseline", forest, frames, options, threads, repetitions);
+    const Measurement base = measure("baseline", *model, frames, options, threads, repetitions);
     printMeasurement(base);
     if (other_label.empty()) continue;
-    const Measurement other = measure(other_label, other_forest, frames, other_options, threads, repetitions);
+    const Measurement other = measure(other_label, *other_model, frames, other_options, threads, repetitions);
     printMeasurement(other);
     printRatios(base, other);
   }
-  if (flags.has("train-split")) timeTraining(dir, flags, forest->trainingOptions());
+  if (flags.has("train-split")) {
+    const auto* rgbd = dynamic_cast<const RgbdRelocalizer*>(model.get());
+    if (!rgbd) throw Error("--train-split times RGB-D training: give an RGB-D model");
+    timeTraining(dir, flags, rgbd->forest().trainingOptions());
+  }
   struct rusage usage;
   ::getrusage(RUSAGE_SELF, &usage);
   std::printf("peak memory: %.0f MB\n", usage.ru_maxrss / 1024.0);

@@ -15,13 +15,12 @@
 #include <opencv2/imgcodecs.hpp>
 #include "btrf/dataset/cambridge.h"
 #include "btrf/dataset/dataset.h"
-#include "btrf/evaluation.h"
-#include "btrf/forest/model_file.h"
-#include "btrf/relocalizer.h"
-#include "btrf/rgb/rgb_model_file.h"
-#include "btrf/rgb/rgb_relocalizer.h"
+#include "btrf/pipeline/evaluation.h"
+#include "btrf/pipeline/model_loader.h"
+#include "btrf/pipeline/rgb_relocalizer.h"
 #include "common/cli.h"
 #include "common/dataset_flags.h"
+#include "common/option_flags.h"
 #include "common/plot.h"
 #include "common/report.h"
 
@@ -32,29 +31,24 @@ using namespace btrf;
 const char* kUsage =
     "usage: btrf_evaluate --model MODEL --dataset DIR [--split FILE] [options]\n"
     "%s"
-    "  --model MODEL          model file written by btrf_train\n"
-    "  --max-leaves N         N_max, leaves examined per tree (default 16; 1 = no backtracking)\n"
-    "  --pixels N             query pixels per frame (default 5000)\n"
-    "  --hypotheses N         RANSAC hypotheses (default 1024)\n"
-    "  --inlier-threshold M   RANSAC inlier threshold, metres (default 0.1)\n"
-    "  --refine-thresholds L  extra refinement stages, metres, e.g. 0.05,0.03 (default: the library's)\n"
-    "  --max-margin G         adaptive backtracking: stop when the next branch is G grey levels from its threshold\n"
-    "                         (default 4; 1000: the paper's fixed N_max)\n"
-    "  --dc-weight W          weight of the DC (mean intensity) values in the descriptor distance (default 0)\n"
+    "  --model MODEL          model file written by btrf_train (RGB-D or RGB, detected from the file)\n"
+    "  --max-leaves N         N_max of either model (default 16; 1 = no backtracking)\n"
+    "  --pixels, --hypotheses, --inlier-threshold, --refine-thresholds, --dc-weight: short names of\n"
+    "                         --num-pixels, --num-hypotheses (RGB: --rgb-num-hypotheses), --inlier-threshold-m,\n"
+    "                         --refine-thresholds-m, --descriptor-dc-weight\n"
     "  --threads N            threads (default: all cores)\n"
     "  --sweep LIST           also evaluate these N_max values, e.g. 1,2,4,8,16,32\n"
     "  --csv FILE             per-frame results (for the --max-leaves run)\n"
     "  --json FILE            summary as one JSON object\n"
     "  --plots DIR            PNG plots: error_cdf.png, and accuracy_vs_nmax.png with --sweep\n"
     "  --quiet                no progress output\n"
-    "An RGB model (btrf_train --mode rgb) is detected from the file; no depth is read then, and --pixels,\n"
-    "--inlier-threshold, --refine-thresholds, --max-margin, --dc-weight do not apply. Instead:\n"
-    "  --reprojection-threshold PX  PnP RANSAC inlier threshold, pixels (default 8)\n"
-    "  --max-distance D       drop predictions whose leaf descriptor is farther than D (default 0.5)\n"
-    "  --max-keypoints N      strongest SIFT keypoints per query image (default: the model's, 0 = all)\n"
-    "  (--hypotheses defaults to 64 for an RGB model)\n"
+    "An RGB model (btrf_train --mode rgb) reads no depth; flags of the RGB-D pipeline are errors with it\n"
+    "(and the other way round). --reprojection-threshold, --max-distance: short names of\n"
+    "--reprojection-threshold-px, --max-descriptor-distance.\n"
     "  --cambridge DIR        Cambridge Landmarks scene instead of --dataset (dataset_test.txt, colour only;\n"
-    "                         needs --fx, cx and cy default to the image centre); --cambridge-split train|test\n";
+    "                         needs --fx, cx and cy default to the image centre); --cambridge-split train|test\n"
+    "Pipeline options (the ROS parameters of the same names; default in brackets):\n"
+    "%s";
 
 struct Run {
   int max_leaves = PredictionOptions{}.max_leaves;
@@ -143,92 +137,41 @@ void writePlots(const std::string& dir, const Run& main_run, const std::vector<R
 
 int run(int argc, char** argv) {
   std::set<std::string> known = cli::datasetFlagNames();
-  for (const char* f : {"model",
-                        "max-leaves",
-                        "pixels",
-                        "hypotheses",
-                        "inlier-threshold",
-                        "refine-thresholds",
-                        "dc-weight",
-                        "max-margin",
-                        "threads",
-                        "sweep",
-                        "csv",
-                        "json",
-                        "plots",
-                        "quiet",
-                        "help",
-                        "reprojection-threshold",
-                        "max-distance",
-                        "max-keypoints",
-                        "cambridge",
+  for (const std::string& f : cli::optionFlagNames()) known.insert(f);
+  for (const char* f : {"model", "sweep", "csv", "json", "plots", "quiet", "help", "max-keypoints", "cambridge",
                         "cambridge-split"})
     known.insert(f);
   const cli::Flags flags(argc, argv, known, {"quiet", "help"});
   if (flags.has("help")) {
-    std::printf(kUsage, cli::datasetFlagsHelp());
+    std::printf(kUsage, cli::datasetFlagsHelp(), cli::optionFlagsHelp().c_str());
     return 0;
   }
   const bool quiet = flags.has("quiet");
   const std::string model_path = flags.required("model");
-  const bool rgb = isRgbModelFile(model_path);
-  const int max_leaves = flags.integer("max-leaves", PredictionOptions{}.max_leaves);
-  const int threads = flags.integer("threads", 0);
-  if (threads < 0) throw Error("--threads must be >= 0");
   std::vector<int> sweep_values = flags.integers("sweep", {});
   for (int v : sweep_values)
     if (v < 1) throw Error("--sweep values must be >= 1");
+  // One relocalizer of either kind from the file, with the options table's defaults and the flags given.
+  const std::shared_ptr<const Relocalizer> model = openRelocalizer(model_path, PipelineOptions{});
+  const ModelKind kind = model->kind();
+  const bool rgb = kind == ModelKind::kRgb;
+  PipelineOptions options;
+  cli::applyOptionFlags(flags, kind, &options);
+  const int threads = options.rgbd.threads;
   if (threads > 0) omp_set_num_threads(threads);
-  std::function<RelocalizeFn(int)> make;
-  std::string what;
-  if (rgb) {
-    for (const char* f : {"pixels", "inlier-threshold", "refine-thresholds", "max-margin", "dc-weight"})
-      if (flags.has(f)) throw Error(std::string("--") + f + " does not apply to an RGB model");
-    RgbRelocalizerOptions options;
-    options.ransac.num_hypotheses = flags.integer("hypotheses", options.ransac.num_hypotheses);
-    options.pnp.reprojection_threshold_px =
-        flags.number("reprojection-threshold", options.pnp.reprojection_threshold_px);
-    options.prediction.max_descriptor_distance =
-        static_cast<float>(flags.number("max-distance", options.prediction.max_descriptor_distance));
-    options.max_keypoints = flags.integer("max-keypoints", options.max_keypoints);
-    options.prediction.max_leaves = max_leaves;
-    options.threads = threads;
-    options.validate();
-    auto forest = std::make_shared<const RgbForest>(loadRgbForest(model_path));
-    make = [forest, options](int n_max) -> RelocalizeFn {
-      RgbRelocalizerOptions o = options;
-      o.prediction.max_leaves = n_max;
-      auto relocalizer = std::make_shared<const RgbRelocalizer>(forest, o);
-      return [relocalizer](const RgbdFrame& f) { return relocalizer->relocalize(f); };
-    };
-    what = "RGB only, " + std::to_string(forest->dims()) + "-d SIFT, " +
-           (options.max_keypoints > 0 ? std::to_string(options.max_keypoints) : std::string("all")) + " keypoints";
-  } else {
-    for (const char* f : {"reprojection-threshold", "max-distance", "max-keypoints"})
-      if (flags.has(f)) throw Error(std::string("--") + f + " applies to an RGB model only");
-    RelocalizerOptions options;
-    options.num_pixels = flags.integer("pixels", options.num_pixels);
-    options.ransac.num_hypotheses = flags.integer("hypotheses", options.ransac.num_hypotheses);
-    options.kabsch.inlier_threshold_m = flags.number("inlier-threshold", options.kabsch.inlier_threshold_m);
-    options.threads = threads;
-    if (flags.has("refine-thresholds")) {
-      options.refine_thresholds_m.clear();
-      std::stringstream list(flags.str("refine-thresholds"));
-      for (std::string item; std::getline(list, item, ',');) options.refine_thresholds_m.push_back(std::stod(item));
-    }
-    options.prediction.max_leaves = max_leaves;
-    options.prediction.descriptor_dc_weight = static_cast<float>(flags.number("dc-weight", 0.0));
-    if (flags.has("max-margin")) options.prediction.max_margin = static_cast<float>(flags.number("max-margin", 0.0));
-    options.validate();
-    auto forest = std::make_shared<const Forest>(loadForest(model_path));
-    make = [forest, options](int n_max) -> RelocalizeFn {
-      RelocalizerOptions o = options;
-      o.prediction.max_leaves = n_max;
-      auto relocalizer = std::make_shared<const Relocalizer>(forest, o);
-      return [relocalizer](const RgbdFrame& f) { return relocalizer->relocalize(f); };
-    };
-    what = std::to_string(options.num_pixels) + " pixels";
-  }
+  const int max_leaves = rgb ? options.rgb.prediction.max_leaves : options.rgbd.prediction.max_leaves;
+  const auto make = [model, options](int n_max) -> RelocalizeFn {
+    PipelineOptions o = options;
+    o.rgbd.prediction.max_leaves = n_max;
+    o.rgb.prediction.max_leaves = n_max;
+    const std::shared_ptr<const Relocalizer> relocalizer = model->withOptions(o);
+    return [relocalizer](const RgbdFrame& f) { return relocalizer->relocalize(f); };
+  };
+  const std::string what =
+      rgb ? "RGB only, " + std::to_string(static_cast<const RgbRelocalizer&>(*model).forest().dims()) + "-d SIFT, " +
+                (options.rgb.max_keypoints > 0 ? std::to_string(options.rgb.max_keypoints) : std::string("all")) +
+                " keypoints"
+          : std::to_string(options.rgbd.num_pixels) + " pixels";
   Dataset dataset;
   std::string dir;
   if (flags.has("cambridge")) {  // Cambridge Landmarks: colour only, intrinsics from the flags

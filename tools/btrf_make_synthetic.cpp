@@ -7,8 +7,8 @@
 #include <string>
 
 #include "btrf/dataset/colmap.h"
-#include "btrf/dataset/synthetic.h"
-#include "btrf/rgb/synthetic_sfm.h"
+#include "btrf/synthetic/synthetic.h"
+#include "btrf/synthetic/synthetic_sfm.h"
 #include "common/cli.h"
 
 namespace {

@@ -1,5 +1,8 @@
 #include "btrf/ros/conversions.h"
 
+#include <cstdio>
+#include <cstring>
+
 #include <cmath>
 #include <sstream>
 
@@ -219,6 +222,90 @@ sensor_msgs::PointCloud2 pointsToCloud(const std::vector<Eigen::Vector3f>& point
 void covarianceToMsg(const Covariance6d& covariance, boost::array<double, 36>* out) {
   for (int r = 0; r < 6; ++r)
     for (int c = 0; c < 6; ++c) (*out)[r * 6 + c] = covariance(r, c);
+}
+
+namespace {
+
+sensor_msgs::Image colorMessage(const cv::Mat& bgr, const std_msgs::Header& header, bool rgb8, int padding) {
+  sensor_msgs::Image m;
+  m.header = header;
+  m.width = bgr.cols;
+  m.height = bgr.rows;
+  m.encoding = rgb8 ? "rgb8" : "bgr8";
+  m.step = bgr.cols * 3 + padding;
+  m.data.assign(size_t(m.step) * m.height, 0);
+  for (int r = 0; r < bgr.rows; ++r) {
+    uint8_t* out = &m.data[size_t(r) * m.step];
+    std::memcpy(out, bgr.ptr(r), size_t(bgr.cols) * 3);
+    if (rgb8)
+      for (int c = 0; c < bgr.cols; ++c) std::swap(out[c * 3], out[c * 3 + 2]);
+  }
+  return m;
+}
+
+sensor_msgs::Image depthMessage(const cv::Mat& metres, const std_msgs::Header& header, bool millimetres) {
+  sensor_msgs::Image m;
+  m.header = header;
+  m.width = metres.cols;
+  m.height = metres.rows;
+  m.encoding = millimetres ? "16UC1" : "32FC1";
+  m.step = metres.cols * (millimetres ? 2 : 4);
+  m.data.resize(size_t(m.step) * m.height);
+  for (int r = 0; r < metres.rows; ++r) {
+    const float* in = metres.ptr<float>(r);
+    uint8_t* row = &m.data[size_t(r) * m.step];
+    if (!millimetres) {
+      std::memcpy(row, in, m.step);
+      continue;
+    }
+    uint16_t* out = reinterpret_cast<uint16_t*>(row);
+    for (int c = 0; c < metres.cols; ++c) {
+      const double mm = std::round(double(in[c]) * 1000.0);
+      out[c] = (std::isfinite(mm) && mm > 0 && mm <= 65535) ? uint16_t(mm) : 0;
+    }
+  }
+  return m;
+}
+
+}  // namespace
+
+FrameMessages frameToMessages(const RgbdFrame& frame, const std_msgs::Header& header,
+                              const FrameMessageOptions& options) {
+  if (frame.color.type() != CV_8UC3) throw Error("frameToMessages: the colour image must be 8-bit BGR");
+  if (!frame.depth.empty() && frame.depth.type() != CV_32FC1)
+    throw Error("frameToMessages: the depth image must be 32-bit float metres");
+  FrameMessages m;
+  m.color = colorMessage(frame.color, header, options.rgb8, options.row_padding);
+  if (!frame.depth.empty()) m.depth = depthMessage(frame.depth, header, options.depth_millimetres);
+  const CameraModel& c = frame.camera;
+  m.info.header = header;
+  m.info.width = c.width;
+  m.info.height = c.height;
+  m.info.distortion_model = "plumb_bob";
+  m.info.D.assign(5, 0.0);
+  m.info.K = {c.fx, 0, c.cx, 0, c.fy, c.cy, 0, 0, 1};
+  m.info.R = {1, 0, 0, 0, 1, 0, 0, 0, 1};
+  m.info.P = {c.fx, 0, c.cx, 0, 0, c.fy, c.cy, 0, 0, 0, 1, 0};
+  return m;
+}
+
+CameraNotes cameraNotes(const sensor_msgs::CameraInfo& info, const CameraModel& frame_camera,
+                        const CameraModel& model_camera) {
+  CameraNotes notes;
+  const double scale = frame_camera.fx / model_camera.fx;
+  char line[200];
+  if (std::abs(scale - 1.0) > 1e-3) {
+    std::snprintf(line, sizeof line,
+                  "camera_info fx = %.2f differs from the model's training fx = %.2f: feature offsets are scaled by "
+                  "%.4f",
+                  frame_camera.fx, model_camera.fx, scale);
+    notes.info = line;
+  }
+  if (hasDistortion(info))
+    notes.warning =
+        "camera_info has non-zero distortion coefficients: the relocalizer assumes rectified images (subscribe to "
+        "image_rect topics); distortion is ignored";
+  return notes;
 }
 
 }  // namespace ros

@@ -1,12 +1,16 @@
 #include "btrf/ros/node_options.h"
 
+#include <algorithm>
 #include <cmath>
 #include <functional>
 #include <set>
 #include <sstream>
 #include <vector>
 
+#include <dynamic_reconfigure/Config.h>
+
 #include "btrf/error.h"
+#include "btrf/pipeline/options_table.h"
 
 namespace btrf {
 namespace ros {
@@ -137,26 +141,36 @@ void requireNonNegative(double v, const char* what) {
   if (!(v >= 0.0) || !std::isfinite(v)) throw Error(std::string(what) + " must be >= 0");
 }
 
-void readCore(Reader& r, RelocalizerOptions* o) {
-  // The core's validate() after each parameter: the defaults are valid, so a throw names this parameter.
+// Every row of the options table, validating the whole after each: the defaults are valid, so a throw names
+// this parameter.
+void readPipeline(Reader& r, PipelineOptions* o) {
   const std::function<void()> check = [o] { o->validate(); };
-  r.read("num_pixels", &o->num_pixels, check);
-  r.read("max_leaves", &o->prediction.max_leaves, check);
-  r.read("descriptor_dc_weight", &o->prediction.descriptor_dc_weight, check);
-  r.read("max_margin", &o->prediction.max_margin, check);
-  r.read("num_hypotheses", &o->ransac.num_hypotheses, check);
-  r.read("batch_size", &o->ransac.batch_size, check);
-  r.read("max_attempts_factor", &o->ransac.max_attempts_factor, check);
-  r.read("refine_iterations", &o->ransac.refine_iterations, check);
-  r.read("ransac_seed", &o->ransac.seed, check);
-  r.read("inlier_threshold_m", &o->kabsch.inlier_threshold_m, check);
-  r.read("rigidity_tolerance_m", &o->kabsch.rigidity_tolerance_m, check);
-  r.read("min_sample_spread_m", &o->kabsch.min_sample_spread_m, check);
-  r.read("refine_thresholds_m", &o->refine_thresholds_m, check);
-  r.read("min_inliers", &o->min_inliers, check);
-  r.read("min_inlier_ratio", &o->min_inlier_ratio, check);
-  r.read("seed", &o->seed, check);
-  r.read("threads", &o->threads, check);
+  for (const OptionSpec& spec : optionsTable()) {
+    if (spec.type == OptionType::kDoubleList) {
+      std::vector<double> v = listValue(spec, *o);
+      r.read(spec.name, &v, [&] {
+        setList(spec, v, o);
+        check();
+      });
+    } else {
+      double v = numericValue(spec, *o);
+      r.read(spec.name, &v, [&] {
+        setNumeric(spec, v, o);
+        check();
+      });
+    }
+  }
+}
+
+// The cfg's numeric knobs, by name, through a dynamic_reconfigure message.
+template <typename Visit>
+void forEachKnob(dynamic_reconfigure::Config* msg, const Visit& visit) {
+  for (auto& p : msg->ints) {
+    double v = p.value;
+    visit(p.name, &v);
+    p.value = static_cast<int>(v);
+  }
+  for (auto& p : msg->doubles) visit(p.name, &p.value);
 }
 
 }  // namespace
@@ -180,10 +194,9 @@ void NodeOptions::validate() const {
   requireNonNegative(max_frame_age, "max_frame_age");
   requirePositive(relocalize_timeout, "relocalize_timeout");
   requirePositive(diagnostics_window, "diagnostics_window");
-  requirePositive(reprojection_threshold_px, "reprojection_threshold_px");
 }
 
-void readParameters(const ::ros::NodeHandle& private_nh, NodeOptions* node, RelocalizerOptions* core,
+void readParameters(const ::ros::NodeHandle& private_nh, NodeOptions* node, PipelineOptions* pipeline,
                     std::vector<std::string>* unknown) {
   Reader r(private_nh);
   const std::function<void()> check = [node] { node->validate(); };
@@ -200,7 +213,6 @@ void readParameters(const ::ros::NodeHandle& private_nh, NodeOptions* node, Relo
   r.read("max_rate_hz", &node->max_rate_hz, check);
   r.read("exact_sync", &node->exact_sync, check);
   r.read("use_depth", &node->use_depth, check);
-  r.read("reprojection_threshold_px", &node->reprojection_threshold_px, check);
   r.read("queue_size", &node->queue_size, check);
   r.read("max_sync_interval", &node->max_sync_interval, check);
   r.read("map_frame", &node->map_frame, check);
@@ -214,46 +226,52 @@ void readParameters(const ::ros::NodeHandle& private_nh, NodeOptions* node, Relo
   r.read("max_frame_age", &node->max_frame_age, check);
   r.read("relocalize_timeout", &node->relocalize_timeout, check);
   r.read("diagnostics_window", &node->diagnostics_window, check);
-  readCore(r, core);
+  readPipeline(r, pipeline);
   node->validate();
-  core->validate();
+  pipeline->validate();
   if (unknown) *unknown = r.unknown();
 }
 
-btrf_relocalization::RelocalizerConfig toConfig(const NodeOptions& node, const RelocalizerOptions& core) {
+btrf_relocalization::RelocalizerConfig toConfig(const NodeOptions& node, const PipelineOptions& pipeline) {
   btrf_relocalization::RelocalizerConfig c = btrf_relocalization::RelocalizerConfig::__getDefault__();
-  c.max_leaves = core.prediction.max_leaves;
-  c.descriptor_dc_weight = core.prediction.descriptor_dc_weight;
-  c.max_margin = std::min(1000.0, static_cast<double>(core.prediction.max_margin));  // the cfg's range
-  c.num_hypotheses = core.ransac.num_hypotheses;
-  c.batch_size = core.ransac.batch_size;
-  c.refine_iterations = core.ransac.refine_iterations;
-  c.inlier_threshold_m = core.kabsch.inlier_threshold_m;
-  c.rigidity_tolerance_m = core.kabsch.rigidity_tolerance_m;
-  c.min_inliers = core.min_inliers;
-  c.min_inlier_ratio = core.min_inlier_ratio;
-  c.max_rate_hz = node.max_rate_hz;
+  const btrf_relocalization::RelocalizerConfig hi = btrf_relocalization::RelocalizerConfig::__getMax__();
+  dynamic_reconfigure::Config msg;
+  c.__toMessage__(msg);
+  forEachKnob(&msg, [&](const std::string& name, double* value) {
+    if (name == "max_rate_hz") {
+      *value = node.max_rate_hz;
+    } else if (const OptionSpec* spec = findOption(name)) {
+      *value = numericValue(*spec, pipeline);
+    }
+  });
+  c.__fromMessage__(msg);
+  c.max_margin = std::min(c.max_margin, hi.max_margin);  // "above 510: fixed N_max" may be set higher than the cfg
   return c;
 }
 
-void applyConfig(const btrf_relocalization::RelocalizerConfig& c, NodeOptions* node, RelocalizerOptions* core) {
+void applyConfig(const btrf_relocalization::RelocalizerConfig& c, NodeOptions* node, PipelineOptions* pipeline) {
   NodeOptions n = *node;
-  RelocalizerOptions o = *core;
-  o.prediction.max_leaves = c.max_leaves;
-  o.prediction.descriptor_dc_weight = static_cast<float>(c.descriptor_dc_weight);
-  o.prediction.max_margin = static_cast<float>(c.max_margin);
-  o.ransac.num_hypotheses = c.num_hypotheses;
-  o.ransac.batch_size = c.batch_size;
-  o.ransac.refine_iterations = c.refine_iterations;
-  o.kabsch.inlier_threshold_m = c.inlier_threshold_m;
-  o.kabsch.rigidity_tolerance_m = c.rigidity_tolerance_m;
-  o.min_inliers = c.min_inliers;
-  o.min_inlier_ratio = c.min_inlier_ratio;
-  n.max_rate_hz = c.max_rate_hz;
+  PipelineOptions o = *pipeline;
+  dynamic_reconfigure::Config msg;
+  c.__toMessage__(msg);
+  forEachKnob(&msg, [&](const std::string& name, double* value) {
+    if (name == "max_rate_hz") {
+      n.max_rate_hz = *value;
+      return;
+    }
+    const OptionSpec* spec = findOption(name);
+    if (!spec || !spec->runtime) throw Error("dynamic_reconfigure knob " + name + " is not a runtime option");
+    setNumeric(*spec, *value, &o);
+  });
   n.validate();
   o.validate();
   *node = n;
-  *core = o;
+  *pipeline = o;
+}
+
+bool sameKnobs(const NodeOptions& node_a, const PipelineOptions& a, const NodeOptions& node_b,
+               const PipelineOptions& b) {
+  return node_a.max_rate_hz == node_b.max_rate_hz && sameOptions(a, b, true);
 }
 
 }  // namespace ros

@@ -10,7 +10,7 @@ int main(int argc, char** argv) {
   ros::init(argc, argv, "relocalizer");
   // The class is linked in: no pluginlib look-up, so the node also runs without ROS_PACKAGE_PATH.
   const boost::function<boost::shared_ptr<nodelet::Nodelet>(const std::string&)> create = [](const std::string&) {
-    return boost::shared_ptr<nodelet::Nodelet>(boost::make_shared<btrf::ros::RelocalizerNodelet>());
+    return btrf::ros::makeRelocalizerNodelet();
   };
   nodelet::Loader loader(create);
   const nodelet::V_string args(argv + 1, argv + argc);

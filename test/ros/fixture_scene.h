@@ -2,7 +2,7 @@
 // The synthetic scene of the rostest fixture model. Must match the fixture command in CMakeLists.txt:
 // btrf_make_synthetic --frames 60 --width 320 --height 240 --block 10 (focal length 585 * width / 640), and
 // btrf_train --trees 3.
-#include "btrf/dataset/synthetic.h"
+#include "btrf/synthetic/synthetic.h"
 
 namespace btrf_test {
 

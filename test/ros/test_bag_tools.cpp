@@ -25,7 +25,7 @@
 
 #include <Eigen/Geometry>
 
-#include "btrf/dataset/synthetic.h"
+#include "btrf/synthetic/synthetic.h"
 
 namespace {
 

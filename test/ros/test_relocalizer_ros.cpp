@@ -34,10 +34,12 @@
 #include <btrf_relocalization/Relocalize.h>
 #include <btrf_relocalization/RelocalizerConfig.h>
 
-#include "btrf/dataset/synthetic.h"
+#include "btrf/synthetic/synthetic.h"
 #include "btrf/geometry/pose.h"
 #include "btrf/rgb/rgb_model_file.h"
-#include "btrf/rgb/rgb_relocalizer.h"
+#include "btrf/pipeline/model_loader.h"
+#include "btrf/pipeline/options_table.h"
+#include "btrf/pipeline/rgb_relocalizer.h"
 #include "btrf/ros/conversions.h"
 #include "btrf/ros/node_options.h"
 #include "fixture_scene.h"
@@ -72,46 +74,18 @@ struct Input {
 
 // Colour as bgr8 (or rgb8), rows padded by `padding` bytes; depth as 32FC1 metres or 16UC1 millimetres.
 Input makeInput(int i, const ros::Time& stamp, bool millimetres = false, bool rgb = false, int padding = 0) {
-  const btrf::RgbdFrame& f = frame(i);
+  std_msgs::Header header;
+  header.stamp = stamp;
+  header.frame_id = kCameraFrame;
+  btrf::ros::FrameMessageOptions o;
+  o.depth_millimetres = millimetres;
+  o.rgb8 = rgb;
+  o.row_padding = padding;
+  btrf::ros::FrameMessages m = btrf::ros::frameToMessages(frame(i), header, o);
   Input in;
-  in.color = boost::make_shared<sensor_msgs::Image>();
-  in.color->header.stamp = stamp;
-  in.color->header.frame_id = kCameraFrame;
-  in.color->width = f.color.cols;
-  in.color->height = f.color.rows;
-  in.color->encoding = rgb ? "rgb8" : "bgr8";
-  in.color->step = f.color.cols * 3 + padding;
-  in.color->data.assign(static_cast<size_t>(in.color->step) * f.color.rows, 0);
-  for (int r = 0; r < f.color.rows; ++r)
-    for (int c = 0; c < f.color.cols; ++c)
-      for (int k = 0; k < 3; ++k)
-        in.color->data[r * in.color->step + c * 3 + k] = f.color.at<cv::Vec3b>(r, c)[rgb ? 2 - k : k];
-  in.depth = boost::make_shared<sensor_msgs::Image>();
-  in.depth->header = in.color->header;
-  in.depth->width = f.depth.cols;
-  in.depth->height = f.depth.rows;
-  in.depth->encoding = millimetres ? "16UC1" : "32FC1";
-  in.depth->step = f.depth.cols * (millimetres ? 2 : 4);
-  in.depth->data.resize(static_cast<size_t>(in.depth->step) * f.depth.rows);
-  for (int r = 0; r < f.depth.rows; ++r)
-    for (int c = 0; c < f.depth.cols; ++c) {
-      const float d = f.depth.at<float>(r, c);
-      uint8_t* out = &in.depth->data[r * in.depth->step];
-      if (millimetres) {
-        const uint16_t mm = std::isfinite(d) ? static_cast<uint16_t>(std::lround(d * 1000.0)) : 0;
-        std::memcpy(out + c * 2, &mm, 2);
-      } else {
-        std::memcpy(out + c * 4, &d, 4);
-      }
-    }
-  in.info = boost::make_shared<sensor_msgs::CameraInfo>();
-  in.info->header = in.color->header;
-  in.info->width = f.camera.width;
-  in.info->height = f.camera.height;
-  in.info->distortion_model = "plumb_bob";
-  in.info->D.assign(5, 0.0);
-  in.info->K = {f.camera.fx, 0, f.camera.cx, 0, f.camera.fy, f.camera.cy, 0, 0, 1};
-  in.info->P = {f.camera.fx, 0, f.camera.cx, 0, 0, f.camera.fy, f.camera.cy, 0, 0, 0, 1, 0};
+  in.color = boost::make_shared<sensor_msgs::Image>(std::move(m.color));
+  in.depth = boost::make_shared<sensor_msgs::Image>(std::move(m.depth));
+  in.info = boost::make_shared<sensor_msgs::CameraInfo>(std::move(m.info));
   return in;
 }
 
@@ -300,13 +274,11 @@ TEST_F(RgbOnly, ColourAloneGivesTheCorePoseAndNoDepthIsSubscribed) {
   const std::string model = ros::param::param<std::string>("~rgb_model", "");
   ASSERT_FALSE(model.empty());
   EXPECT_EQ(depth_pub_.getNumSubscribers(), 0u) << "an RGB model must not subscribe to depth";
-  auto forest = std::make_shared<const btrf::RgbForest>(btrf::loadRgbForest(model));
-  btrf::RgbRelocalizerOptions o;
-  const btrf::RelocalizerOptions node_core;  // the node's defaults (config/relocalizer.yaml equals them)
-  o.prediction.max_leaves = node_core.prediction.max_leaves;
-  o.min_inliers = node_core.min_inliers;
-  o.ransac.seed = node_core.ransac.seed;
-  const btrf::RgbRelocalizer core(forest, o);
+  // The node and btrf_evaluate run an RGB model with the same values: the options table's defaults
+  // (config/relocalizer.yaml equals them), through the same loader.
+  const std::shared_ptr<const btrf::Relocalizer> loaded = btrf::openRelocalizer(model, btrf::PipelineOptions{});
+  ASSERT_EQ(loaded->kind(), btrf::ModelKind::kRgb);
+  const btrf::Relocalizer& core = *loaded;
   int accurate = 0;
   for (int i : kTestFrames) {
     const ros::Time stamp = ros::Time::now();
@@ -637,7 +609,7 @@ TEST_F(Reconfigure, RuntimeChangesTakeEffectOnTheNextFrame) {
   btrf_relocalization::RelocalizerConfig config;
   ASSERT_TRUE(client.getCurrentConfiguration(config, ros::Duration(10.0))) << "no dynamic_reconfigure server";
   EXPECT_EQ(config.max_leaves, btrf::PredictionOptions{}.max_leaves) << "the server must start from the values in use";
-  EXPECT_EQ(config.min_inliers, btrf::RelocalizerOptions{}.min_inliers);
+  EXPECT_EQ(config.min_inliers, btrf::RgbdRelocalizerOptions{}.min_inliers);
 
   auto relocalizeFrame = [this](int i) {
     const ros::Time stamp = publishFrame(i);
@@ -829,18 +801,16 @@ TEST(Parameters, ConfigFileEqualsTheCompiledDefaults) {
   // The .test file loads config/relocalizer.yaml into /yaml_check.
   ASSERT_TRUE(ros::param::has("/yaml_check/num_pixels")) << "config/relocalizer.yaml was not loaded";
   btrf::ros::NodeOptions node;
-  btrf::RelocalizerOptions core;
+  btrf::PipelineOptions pipeline;
   std::vector<std::string> unknown;
-  btrf::ros::readParameters(ros::NodeHandle("/yaml_check"), &node, &core, &unknown);
+  btrf::ros::readParameters(ros::NodeHandle("/yaml_check"), &node, &pipeline, &unknown);
   EXPECT_TRUE(unknown.empty()) << unknown.front();
   const btrf::ros::NodeOptions n0;
-  const btrf::RelocalizerOptions c0;
   EXPECT_EQ(node.model, n0.model);
   EXPECT_EQ(node.mode, n0.mode);
   EXPECT_EQ(node.max_rate_hz, n0.max_rate_hz);
   EXPECT_EQ(node.exact_sync, n0.exact_sync);
   EXPECT_EQ(node.use_depth, n0.use_depth);
-  EXPECT_EQ(node.reprojection_threshold_px, n0.reprojection_threshold_px);
   EXPECT_EQ(node.queue_size, n0.queue_size);
   EXPECT_EQ(node.max_sync_interval, n0.max_sync_interval);
   EXPECT_EQ(node.map_frame, n0.map_frame);
@@ -854,23 +824,13 @@ TEST(Parameters, ConfigFileEqualsTheCompiledDefaults) {
   EXPECT_EQ(node.max_frame_age, n0.max_frame_age);
   EXPECT_EQ(node.relocalize_timeout, n0.relocalize_timeout);
   EXPECT_EQ(node.diagnostics_window, n0.diagnostics_window);
-  EXPECT_EQ(core.num_pixels, c0.num_pixels);
-  EXPECT_EQ(core.prediction.max_leaves, c0.prediction.max_leaves);
-  EXPECT_EQ(core.prediction.descriptor_dc_weight, c0.prediction.descriptor_dc_weight);
-  EXPECT_EQ(core.prediction.max_margin, c0.prediction.max_margin);
-  EXPECT_EQ(core.ransac.num_hypotheses, c0.ransac.num_hypotheses);
-  EXPECT_EQ(core.ransac.batch_size, c0.ransac.batch_size);
-  EXPECT_EQ(core.ransac.max_attempts_factor, c0.ransac.max_attempts_factor);
-  EXPECT_EQ(core.ransac.refine_iterations, c0.ransac.refine_iterations);
-  EXPECT_EQ(core.ransac.seed, c0.ransac.seed);
-  EXPECT_EQ(core.kabsch.inlier_threshold_m, c0.kabsch.inlier_threshold_m);
-  EXPECT_EQ(core.kabsch.rigidity_tolerance_m, c0.kabsch.rigidity_tolerance_m);
-  EXPECT_EQ(core.kabsch.min_sample_spread_m, c0.kabsch.min_sample_spread_m);
-  EXPECT_EQ(core.refine_thresholds_m, c0.refine_thresholds_m);
-  EXPECT_EQ(core.min_inliers, c0.min_inliers);
-  EXPECT_EQ(core.min_inlier_ratio, c0.min_inlier_ratio);
-  EXPECT_EQ(core.seed, c0.seed);
-  EXPECT_EQ(core.threads, c0.threads);
+  // Every row of the options table is in the file, with the struct's default.
+  const btrf::PipelineOptions defaults;
+  for (const btrf::OptionSpec& spec : btrf::optionsTable()) {
+    EXPECT_TRUE(ros::param::has(std::string("/yaml_check/") + spec.name)) << spec.name << " missing from the yaml";
+    EXPECT_EQ(btrf::formatValue(spec, pipeline), btrf::formatValue(spec, defaults)) << spec.name;
+  }
+  EXPECT_TRUE(btrf::sameOptions(pipeline, defaults, false));
 }
 
 TEST(Parameters, BadValuesNameTheParameter) {
@@ -884,9 +844,9 @@ TEST(Parameters, BadValuesNameTheParameter) {
     const std::string ns = "/bad_parameters/" + c.first;
     ros::param::set(ns + "/" + c.first, c.second);
     btrf::ros::NodeOptions node;
-    btrf::RelocalizerOptions core;
+    btrf::PipelineOptions pipeline;
     try {
-      btrf::ros::readParameters(ros::NodeHandle(ns), &node, &core);
+      btrf::ros::readParameters(ros::NodeHandle(ns), &node, &pipeline);
       ADD_FAILURE() << c.first << ": accepted";
     } catch (const std::exception& e) {
       EXPECT_EQ(std::string(e.what()).rfind("~" + c.first + ":", 0), 0u) << e.what();

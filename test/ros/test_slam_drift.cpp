@@ -24,7 +24,7 @@
 
 #include <btrf_relocalization/RelocalizationResult.h>
 
-#include "btrf/dataset/synthetic.h"
+#include "btrf/synthetic/synthetic.h"
 #include "fixture_scene.h"
 #include "btrf/geometry/pose.h"
 #include "btrf/ros/conversions.h"
@@ -61,32 +61,14 @@ Frame makeFrame(int i) {
   const btrf::RgbdFrame f = scene().render(i);
   Frame out;
   out.truth = btrf::poseFromMatrix(f.world_from_camera);
-  out.color = boost::make_shared<sensor_msgs::Image>();
-  out.color->header.frame_id = kCameraFrame;
-  out.color->width = f.color.cols;
-  out.color->height = f.color.rows;
-  out.color->encoding = "bgr8";
-  out.color->step = f.color.cols * 3;
-  out.color->data.resize(static_cast<size_t>(out.color->step) * f.color.rows);
-  for (int r = 0; r < f.color.rows; ++r)
-    std::memcpy(&out.color->data[r * out.color->step], f.color.ptr<uint8_t>(r), out.color->step);
-  out.depth = boost::make_shared<sensor_msgs::Image>();
-  out.depth->header = out.color->header;
-  out.depth->width = f.depth.cols;
-  out.depth->height = f.depth.rows;
-  out.depth->encoding = "32FC1";
-  out.depth->step = f.depth.cols * 4;
-  out.depth->data.resize(static_cast<size_t>(out.depth->step) * f.depth.rows);
-  for (int r = 0; r < f.depth.rows; ++r)
-    std::memcpy(&out.depth->data[r * out.depth->step], f.depth.ptr<float>(r), out.depth->step);
-  out.info = boost::make_shared<sensor_msgs::CameraInfo>();
-  out.info->header = out.color->header;
-  out.info->width = f.camera.width;
-  out.info->height = f.camera.height;
-  out.info->distortion_model = "plumb_bob";
-  out.info->D.assign(5, 0.0);
-  out.info->K = {f.camera.fx, 0, f.camera.cx, 0, f.camera.fy, f.camera.cy, 0, 0, 1};
-  out.info->P = {f.camera.fx, 0, f.camera.cx, 0, 0, f.camera.fy, f.camera.cy, 0, 0, 0, 1, 0};
+  std_msgs::Header header;
+  header.frame_id = kCameraFrame;
+  btrf::ros::FrameMessageOptions o;
+  o.depth_millimetres = false;
+  btrf::ros::FrameMessages m = btrf::ros::frameToMessages(f, header, o);
+  out.color = boost::make_shared<sensor_msgs::Image>(std::move(m.color));
+  out.depth = boost::make_shared<sensor_msgs::Image>(std::move(m.depth));
+  out.info = boost::make_shared<sensor_msgs::CameraInfo>(std::move(m.info));
   return out;
 }
 

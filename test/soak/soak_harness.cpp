@@ -120,44 +120,14 @@ const char* const kKindNames[kKindCount] = {"good",         "wrong_encoding", "t
 // Kinds whose frames the node cannot use: each must give a failure with a reason, never a pose.
 bool mustFail(Kind k) { return k >= kWrongEncoding && k <= kInfoMismatch; }
 
-struct Messages {
-  sensor_msgs::Image color, depth;
-  sensor_msgs::CameraInfo info;
-};
+using Messages = btrf::ros::FrameMessages;
 
 Messages toMessages(const btrf::RgbdFrame& f, bool millimetres) {
-  Messages m;
-  m.color.header.frame_id = kCameraFrame;
-  m.color.width = f.color.cols;
-  m.color.height = f.color.rows;
-  m.color.encoding = "bgr8";
-  m.color.step = f.color.cols * 3;
-  m.color.data.assign(f.color.data, f.color.data + f.color.total() * 3);
-  m.depth.header = m.color.header;
-  m.depth.width = f.depth.cols;
-  m.depth.height = f.depth.rows;
-  m.depth.encoding = millimetres ? "16UC1" : "32FC1";
-  m.depth.step = f.depth.cols * (millimetres ? 2 : 4);
-  m.depth.data.resize(static_cast<size_t>(m.depth.step) * f.depth.rows);
-  for (int r = 0; r < f.depth.rows; ++r)
-    for (int c = 0; c < f.depth.cols; ++c) {
-      const float d = f.depth.at<float>(r, c);
-      uint8_t* out = &m.depth.data[r * m.depth.step];
-      if (millimetres) {
-        const uint16_t mm = std::isfinite(d) ? static_cast<uint16_t>(std::lround(d * 1000.0)) : 0;
-        std::memcpy(out + c * 2, &mm, 2);
-      } else {
-        std::memcpy(out + c * 4, &d, 4);
-      }
-    }
-  m.info.header = m.color.header;
-  m.info.width = f.camera.width;
-  m.info.height = f.camera.height;
-  m.info.distortion_model = "plumb_bob";
-  m.info.D.assign(5, 0.0);
-  m.info.K = {f.camera.fx, 0, f.camera.cx, 0, f.camera.fy, f.camera.cy, 0, 0, 1};
-  m.info.P = {f.camera.fx, 0, f.camera.cx, 0, 0, f.camera.fy, f.camera.cy, 0, 0, 0, 1, 0};
-  return m;
+  std_msgs::Header header;
+  header.frame_id = kCameraFrame;
+  btrf::ros::FrameMessageOptions o;
+  o.depth_millimetres = millimetres;
+  return btrf::ros::frameToMessages(f, header, o);
 }
 
 btrf::RgbdFrame halfSize(const btrf::RgbdFrame& f) {

@@ -6,10 +6,10 @@
 #include <gtest/gtest.h>
 
 #include "btrf/dataset/dataset.h"
-#include "btrf/dataset/synthetic.h"
-#include "btrf/evaluation.h"
+#include "btrf/synthetic/synthetic.h"
+#include "btrf/pipeline/evaluation.h"
 #include "btrf/forest/trainer.h"
-#include "btrf/relocalizer.h"
+#include "btrf/pipeline/rgbd_relocalizer.h"
 
 using namespace btrf;
 
@@ -25,9 +25,9 @@ Outcome trainAndEvaluate(const std::vector<RgbdFrame>& train, const std::vector<
   auto forest = std::make_shared<const Forest>(trainForest(train, training));
   Outcome out;
   for (int n_max : {16, 1}) {
-    RelocalizerOptions o;
+    RgbdRelocalizerOptions o;
     o.prediction.max_leaves = n_max;
-    const Relocalizer relocalizer(forest, o);
+    const RgbdRelocalizer relocalizer(forest, o);
     std::vector<FrameEvaluation> evals;
     for (const RgbdFrame& f : test) evals.push_back(evaluateFrame(f, relocalizer.relocalize(f)));
     (n_max == 16 ? out.backtracking : out.descent) = summarize(evals);

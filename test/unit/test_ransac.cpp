@@ -6,7 +6,7 @@
 #include "btrf/ransac/kabsch.h"
 #include "btrf/ransac/kabsch_estimator.h"
 #include "btrf/ransac/preemptive_ransac.h"
-#include "btrf/relocalizer.h"
+#include "btrf/pipeline/rgbd_relocalizer.h"
 
 using namespace btrf;
 

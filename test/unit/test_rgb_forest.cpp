@@ -11,13 +11,13 @@
 
 #include "btrf/dataset/colmap.h"
 #include "btrf/dataset/dataset.h"
-#include "btrf/dataset/synthetic.h"
-#include "btrf/evaluation.h"
+#include "btrf/synthetic/synthetic.h"
+#include "btrf/pipeline/evaluation.h"
 #include "btrf/forest/model_file.h"
 #include "btrf/rgb/rgb_model_file.h"
-#include "btrf/rgb/rgb_relocalizer.h"
+#include "btrf/pipeline/rgb_relocalizer.h"
 #include "btrf/rgb/rgb_sfm.h"
-#include "btrf/rgb/synthetic_sfm.h"
+#include "btrf/synthetic/synthetic_sfm.h"
 
 using namespace btrf;
 

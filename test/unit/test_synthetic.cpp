@@ -21,7 +21,7 @@
 #include <omp.h>
 #endif
 
-#include "btrf/dataset/synthetic.h"
+#include "btrf/synthetic/synthetic.h"
 #include "btrf/error.h"
 #include "btrf/geometry/depth.h"
 #include "btrf/geometry/pose.h"

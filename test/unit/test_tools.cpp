@@ -11,7 +11,7 @@
 
 #include <gtest/gtest.h>
 
-#include "btrf/dataset/synthetic.h"
+#include "btrf/synthetic/synthetic.h"
 
 namespace fs = std::filesystem;
 

@@ -2,7 +2,7 @@
 // The accuracy table and JSON fields shared by btrf_evaluate and btrf_evaluate_bag.
 #include <string>
 
-#include "btrf/evaluation.h"
+#include "btrf/pipeline/evaluation.h"
 
 namespace btrf {
 namespace report {

@@ -21,7 +21,7 @@
 
 #include <Eigen/Core>
 
-#include "btrf/frame.h"
+#include "btrf/geometry/frame.h"
 #include "btrf/geometry/camera.h"
 #include "btrf/geometry/depth.h"
 

@@ -9,7 +9,7 @@
 
 #include "btrf/forest/forest.h"
 #include "btrf/forest/training_options.h"
-#include "btrf/frame.h"
+#include "btrf/geometry/frame.h"
 
 namespace btrf {
 

@@ -12,7 +12,7 @@
 #include <Eigen/Core>
 #include <opencv2/core.hpp>
 
-#include "btrf/frame.h"
+#include "btrf/geometry/frame.h"
 #include "btrf/geometry/camera.h"
 #include "btrf/geometry/pose.h"
 
@@ -29,6 +29,14 @@ CameraModel cameraModelFromInfo(const sensor_msgs::CameraInfo& info, int image_w
 // True when D holds a non-zero coefficient (the core's model is distortion-free).
 bool hasDistortion(const sensor_msgs::CameraInfo& info);
 
+// What a user should know once about a camera_info against the model's camera (empty strings: nothing): a focal
+// length that differs from the training one (offsets are scaled), distortion (ignored: rectified images expected).
+struct CameraNotes {
+  std::string info, warning;
+};
+CameraNotes cameraNotes(const sensor_msgs::CameraInfo& info, const CameraModel& frame_camera,
+                        const CameraModel& model_camera);
+
 // Colour image as 8-bit BGR: bgr8 is wrapped without a copy (the result shares the message's buffer and is
 // valid while the message lives); rgb8 and mono8 are converted. Any row step >= width * channels.
 // Throws on any other encoding, on a step too small or data shorter than step * height.
@@ -42,6 +50,20 @@ cv::Mat depthToMetres(const sensor_msgs::Image& image);
 // when the colour and depth sizes differ or on any error above.
 RgbdFrame frameFromMessages(const sensor_msgs::Image& color, const sensor_msgs::CameraInfo& info,
                             const sensor_msgs::Image* depth);
+
+// The other way: the messages a driver would publish for a frame (bag writers, test publishers, the soak).
+struct FrameMessages {
+  sensor_msgs::Image color;     // bgr8 (rgb8 with options.rgb8), rows padded by options.row_padding bytes
+  sensor_msgs::Image depth;     // empty (no encoding) when the frame has no depth
+  sensor_msgs::CameraInfo info;  // K, R = I, P of frame.camera; plumb_bob with zero D
+};
+struct FrameMessageOptions {
+  bool depth_millimetres = true;  // 16UC1 millimetres (0 invalid, and beyond 65.535 m); false: 32FC1 metres
+  bool rgb8 = false;
+  int row_padding = 0;  // bytes after each colour row
+};
+FrameMessages frameToMessages(const RgbdFrame& frame, const std_msgs::Header& header,
+                              const FrameMessageOptions& options = {});
 
 geometry_msgs::Pose poseToMsg(const Pose& pose);
 Pose poseFromMsg(const geometry_msgs::Pose& msg);

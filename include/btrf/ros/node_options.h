@@ -1,7 +1,7 @@
 #pragma once
-// Options of the ROS relocalizer beyond the core's RelocalizerOptions, with their defaults (the only place
-// they are written; config/relocalizer.yaml repeats them for users), and the reading of both from the
-// private node handle.
+// Options of the ROS relocalizer beyond the pipelines' (PipelineOptions, whose knobs the options table lists),
+// with their defaults (the only place they are written; config/relocalizer.yaml repeats them for users), and
+// the reading of both from the private node handle.
 #include <string>
 #include <vector>
 
@@ -9,8 +9,7 @@
 
 #include <btrf_relocalization/RelocalizerConfig.h>
 
-#include "btrf/ransac/pnp_estimator.h"
-#include "btrf/relocalizer.h"
+#include "btrf/pipeline/options.h"
 
 namespace btrf {
 namespace ros {
@@ -25,8 +24,6 @@ struct NodeOptions {
   // false: subscribe to rgb/image and rgb/camera_info only (the RGB-only pipeline; needs an RGB model). With
   // an RGB model given in ~model, depth is never subscribed to.
   bool use_depth = true;
-  // RGB model: PnP RANSAC inlier threshold, pixels.
-  double reprojection_threshold_px = PnpEstimatorOptions{}.reprojection_threshold_px;
   int queue_size = 5;              // message_filters queue per topic
   double max_sync_interval = 0.1;  // s: approximate sync never pairs messages further apart; 0: no limit
   std::string map_frame = "map";
@@ -51,14 +48,19 @@ const char* modeName(Mode mode);
 // Reads every parameter once from the private handle. A parameter that is absent keeps the struct's value;
 // one of the wrong type or out of range throws btrf::Error naming it ("~num_pixels: ...").
 // unknown, when given, receives the private parameters that are not the relocalizer's (typos), for a warning.
-void readParameters(const ::ros::NodeHandle& private_nh, NodeOptions* node, RelocalizerOptions* core,
+// The pipelines' parameters are the rows of the options table (btrf/pipeline/options_table.h).
+void readParameters(const ::ros::NodeHandle& private_nh, NodeOptions* node, PipelineOptions* pipeline,
                     std::vector<std::string>* unknown = nullptr);
 
-// dynamic_reconfigure (cfg/Relocalizer.cfg): the runtime knobs, a subset of the parameters above under the same
-// names. toConfig() fills a config from the options; applyConfig() writes the config's knobs into copies of the
-// options and validates them (throws btrf::Error naming the problem; *node and *core are then unchanged).
-btrf_relocalization::RelocalizerConfig toConfig(const NodeOptions& node, const RelocalizerOptions& core);
-void applyConfig(const btrf_relocalization::RelocalizerConfig& config, NodeOptions* node, RelocalizerOptions* core);
+// dynamic_reconfigure (cfg/Relocalizer.cfg): the runtime rows of the options table and max_rate_hz, under the
+// parameters' names. toConfig() fills a config from the options; applyConfig() writes the config's knobs into
+// copies of the options and validates them (throws btrf::Error naming the problem; *node and *pipeline are then
+// unchanged; a cfg knob that is neither in the table nor max_rate_hz is an error). sameKnobs(): whether two sets
+// of options agree on every runtime knob.
+btrf_relocalization::RelocalizerConfig toConfig(const NodeOptions& node, const PipelineOptions& pipeline);
+void applyConfig(const btrf_relocalization::RelocalizerConfig& config, NodeOptions* node, PipelineOptions* pipeline);
+bool sameKnobs(const NodeOptions& node_a, const PipelineOptions& a, const NodeOptions& node_b,
+               const PipelineOptions& b);
 
 }  // namespace ros
 }  // namespace btrf

@@ -5,7 +5,10 @@
 #include <chrono>
 #include <deque>
 #include <mutex>
+#include <string>
 #include <vector>
+
+#include <diagnostic_updater/DiagnosticStatusWrapper.h>
 
 namespace btrf {
 namespace ros {
@@ -74,6 +77,30 @@ class ProcessingStatistics {
   std::chrono::duration<double> window_;
   std::deque<Sample> samples_;
 };
+
+// The summary's fields as /diagnostics key-values.
+inline void addToStatus(const ProcessingStatistics::Summary& s, diagnostic_updater::DiagnosticStatusWrapper* status) {
+  status->add("frames processed in window", s.frames);
+  status->addf("processing rate (Hz)", "%.2f", s.rate_hz);
+  status->addf("latency median (ms)", "%.1f", s.latency_ms_median);
+  status->addf("latency max (ms)", "%.1f", s.latency_ms_max);
+  status->addf("processing median (ms)", "%.1f", s.processing_ms_median);
+  status->addf("success ratio", "%.2f", s.success_ratio);
+}
+
+// The status line: ERROR without a model, WARN when continuous mode processes nothing or most frames fail.
+inline void summarize(bool model_loaded, bool continuous, const ProcessingStatistics::Summary& s,
+                      const std::string& input, diagnostic_updater::DiagnosticStatusWrapper* status) {
+  using diagnostic_msgs::DiagnosticStatus;
+  if (!model_loaded)
+    status->summary(DiagnosticStatus::ERROR, "no model loaded");
+  else if (continuous && s.frames == 0)
+    status->summary(DiagnosticStatus::WARN, "no frame processed: " + input);
+  else if (s.frames > 0 && s.success_ratio < 0.5)
+    status->summary(DiagnosticStatus::WARN, "most frames give no pose");
+  else
+    status->summary(DiagnosticStatus::OK, continuous ? "relocalizing" : "waiting for a trigger");
+}
 
 }  // namespace ros
 }  // namespace btrf

@@ -16,7 +16,7 @@
 // Camera: loops around the room centre (0.75-1.25 m from the walls at the loop's ends, more in between),
 // at height 1.25-1.75 m, looking roughly at the centre. A loop lasts an odd number of split blocks, so the
 // test blocks of one loop lie beside the training blocks of the next one, a few cm and degrees away.
-#include "btrf/dataset/synthetic.h"
+#include "btrf/synthetic/synthetic.h"
 
 #include <algorithm>
 #include <array>

@@ -19,6 +19,7 @@
 #include "btrf/dataset/dataset.h"
 #include "btrf/error.h"
 #include "btrf/geometry/pose.h"
+#include "btrf/ros/conversions.h"
 #include "common/cli.h"
 #include "common/dataset_flags.h"
 
@@ -41,54 +42,7 @@ constexpr char kInfoTopic[] = "/camera/rgb/camera_info";
 constexpr char kGroundTruthParent[] = "map_gt";
 constexpr char kGroundTruthChild[] = "camera_gt";
 
-sensor_msgs::Image colorMessage(const cv::Mat& bgr, const std_msgs::Header& header) {
-  sensor_msgs::Image m;
-  m.header = header;
-  m.width = bgr.cols;
-  m.height = bgr.rows;
-  m.encoding = "bgr8";
-  m.is_bigendian = 0;
-  m.step = bgr.cols * 3;
-  m.data.resize(size_t(m.step) * m.height);
-  for (int r = 0; r < bgr.rows; ++r) std::memcpy(&m.data[size_t(r) * m.step], bgr.ptr(r), m.step);
-  return m;
-}
-
-// Metres (NaN invalid) to 16UC1 millimetres, 0 invalid (and for depths beyond 65.535 m).
-sensor_msgs::Image depthMessage(const cv::Mat& metres, const std_msgs::Header& header) {
-  sensor_msgs::Image m;
-  m.header = header;
-  m.width = metres.cols;
-  m.height = metres.rows;
-  m.encoding = "16UC1";
-  m.is_bigendian = 0;
-  m.step = metres.cols * 2;
-  m.data.resize(size_t(m.step) * m.height);
-  for (int r = 0; r < metres.rows; ++r) {
-    const float* in = metres.ptr<float>(r);
-    uint16_t* out = reinterpret_cast<uint16_t*>(&m.data[size_t(r) * m.step]);
-    for (int c = 0; c < metres.cols; ++c) {
-      const double mm = std::round(double(in[c]) * 1000.0);
-      out[c] = (std::isfinite(mm) && mm > 0 && mm <= 65535) ? uint16_t(mm) : 0;
-    }
-  }
-  return m;
-}
-
-sensor_msgs::CameraInfo infoMessage(const CameraModel& camera, const std_msgs::Header& header) {
-  sensor_msgs::CameraInfo m;
-  m.header = header;
-  m.width = camera.width;
-  m.height = camera.height;
-  m.distortion_model = "plumb_bob";
-  m.D.assign(5, 0.0);
-  m.K = {camera.fx, 0, camera.cx, 0, camera.fy, camera.cy, 0, 0, 1};
-  m.R = {1, 0, 0, 0, 1, 0, 0, 0, 1};
-  m.P = {camera.fx, 0, camera.cx, 0, 0, camera.fy, camera.cy, 0, 0, 0, 1, 0};
-  return m;
-}
-
-tf2_msgs::TFMessage groundTruthMessage(const Eigen::Matrix4d& world_from_camera, const ros::Time& stamp) {
+tf2_msgs::TFMessage groundTruthMessage(const Eigen::Matrix4d& world_from_camera, const ::ros::Time& stamp) {
   const Pose pose = poseFromMatrix(world_from_camera);
   const Eigen::Quaterniond q(pose.rotation());
   geometry_msgs::TransformStamped t;
@@ -116,11 +70,12 @@ void writeBag(const Dataset& dataset, const std::string& path, double rate, doub
       if (frame.depth.empty()) throw Error(dataset.frames[i].name + ": the frame has no depth image");
       std_msgs::Header header;
       header.seq = uint32_t(i);
-      header.stamp = ros::Time(start) + ros::Duration(double(i) / rate);  // no rounding error of start + i/rate
+      header.stamp = ::ros::Time(start) + ::ros::Duration(double(i) / rate);  // no rounding error of start + i/rate
       header.frame_id = frame_id;
-      bag.write(kColorTopic, header.stamp, colorMessage(frame.color, header));
-      bag.write(kDepthTopic, header.stamp, depthMessage(frame.depth, header));
-      bag.write(kInfoTopic, header.stamp, infoMessage(frame.camera, header));
+      const btrf::ros::FrameMessages m = btrf::ros::frameToMessages(frame, header);
+      bag.write(kColorTopic, header.stamp, m.color);
+      bag.write(kDepthTopic, header.stamp, m.depth);
+      bag.write(kInfoTopic, header.stamp, m.info);
       if (frame.has_pose) bag.write("/tf", header.stamp, groundTruthMessage(frame.world_from_camera, header.stamp));
     }
     bag.close();

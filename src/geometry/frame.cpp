@@ -1,4 +1,4 @@
-#include "btrf/frame.h"
+#include "btrf/geometry/frame.h"
 
 #include <sstream>
 

@@ -4,7 +4,7 @@
 #include <string>
 #include <vector>
 
-#include "btrf/relocalizer.h"
+#include "btrf/pipeline/rgbd_relocalizer.h"
 
 namespace btrf {
 

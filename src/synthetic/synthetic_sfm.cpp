@@ -1,4 +1,4 @@
-#include "btrf/rgb/synthetic_sfm.h"
+#include "btrf/synthetic/synthetic_sfm.h"
 
 #include <cmath>
 #include <cstdio>

@@ -1,13 +1,8 @@
 #pragma once
-// The RGB-only facade: a colour image with its intrinsics in, a camera pose with its quality out (the same
-// RelocalizationResult as the RGB-D Relocalizer). SIFT keypoints -> forest with backtracking -> descriptor
-// distance filter -> P3P in preemptive RANSAC -> Levenberg-Marquardt refinement on the inliers.
-#include <memory>
-
-#include "btrf/frame.h"
+// Options of the RGB-only pipeline (RgbRelocalizer): first-class knobs with their own defaults, not derived
+// from the RGB-D ones. Names, ranges and documentation: the options table (btrf/pipeline/options_table.h).
 #include "btrf/ransac/pnp_estimator.h"
 #include "btrf/ransac/preemptive_ransac.h"
-#include "btrf/relocalizer.h"
 #include "btrf/rgb/rgb_forest.h"
 
 namespace btrf {
@@ -30,20 +25,6 @@ struct RgbRelocalizerOptions {
     o.batch_size = 1000;
     return o;
   }
-};
-
-class RgbRelocalizer {
- public:
-  RgbRelocalizer(std::shared_ptr<const RgbForest> forest, const RgbRelocalizerOptions& options);
-  // Uses frame.color and frame.camera only (any depth is ignored). Never throws on bad data: an invalid
-  // frame or too few keypoints/correspondences is a failure with its reason.
-  RelocalizationResult relocalize(const RgbdFrame& frame) const;
-  const RgbRelocalizerOptions& options() const { return options_; }
-  const RgbForest& forest() const { return *forest_; }
-
- private:
-  std::shared_ptr<const RgbForest> forest_;
-  RgbRelocalizerOptions options_;
 };
 
 }  // namespace btrf

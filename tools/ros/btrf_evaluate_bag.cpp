@@ -23,7 +23,7 @@
 #include <btrf_relocalization/RelocalizationResult.h>
 
 #include "btrf/error.h"
-#include "btrf/evaluation.h"
+#include "btrf/pipeline/evaluation.h"
 #include "btrf/forest/forest.h"
 #include "btrf/geometry/pose.h"
 #include "btrf/ros/conversions.h"

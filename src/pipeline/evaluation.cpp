@@ -1,4 +1,4 @@
-#include "btrf/evaluation.h"
+#include "btrf/pipeline/evaluation.h"
 
 #include <algorithm>
 #include <limits>

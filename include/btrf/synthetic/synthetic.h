@@ -10,7 +10,7 @@
 #include <string>
 #include <vector>
 
-#include "btrf/frame.h"
+#include "btrf/geometry/frame.h"
 
 namespace btrf {
 

@@ -5,7 +5,7 @@
 // image, depth within 2 % of the rendered depth there). One PINHOLE camera; images named
 // frame-%06d.color.png as in SyntheticScene::writeFlatFolder.
 #include "btrf/dataset/colmap.h"
-#include "btrf/dataset/synthetic.h"
+#include "btrf/synthetic/synthetic.h"
 #include "btrf/rgb/sift_features.h"
 
 namespace btrf {

@@ -1,0 +1,62 @@
+#pragma once
+// What every pipeline returns for a frame (RGB-D and RGB-only alike), and the steps they all end with: the
+// RANSAC outcome and the inlier acceptance.
+#include <chrono>
+#include <string>
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "btrf/geometry/pose.h"
+#include "btrf/ransac/preemptive_ransac.h"
+#include "btrf/util/timing.h"
+
+namespace btrf {
+
+struct StageTimings {
+  double prepare_ms = 0.0;     // depth checks, pixel sampling, camera points
+  double descriptor_ms = 0.0;  // WHT descriptors of the query pixels (RGB: SIFT)
+  double forest_ms = 0.0;      // descent + backtracking
+  double ransac_ms = 0.0;      // hypotheses + preemptive rounds
+  double refine_ms = 0.0;      // final refinement on all inliers
+  double total_ms = 0.0;
+};
+
+struct RelocalizationResult {
+  bool success = false;
+  std::string failure_reason;
+  Pose world_from_camera = Pose::Identity();
+  // 6x6 covariance of the pose, order x, y, z, rot x, rot y, rot z (REP-103), a perturbation on the world
+  // side: sigma^2 (J^T J)^-1 from the final refinement, sigma^2 the residual variance of the inliers.
+  Eigen::Matrix<double, 6, 6> covariance = Eigen::Matrix<double, 6, 6>::Identity();
+  // Scene coordinates (world frame) of the final inliers: for each, the tree prediction nearest the transformed
+  // camera point. For display (e.g. a point cloud); empty on failure before RANSAC.
+  std::vector<Eigen::Vector3f> inlier_world_points;
+  int correspondences = 0;  // query pixels (RGB: keypoints) used
+  int inliers = 0;
+  double inlier_ratio = 0.0;
+  double mean_inlier_error_m = 0.0;
+  int hypotheses = 0;
+  int64_t leaves_examined = 0;
+  StageTimings timings;
+};
+
+// Copies RANSAC's timings and hypothesis count into *r; false, with RANSAC's failure reason and the total time
+// since t_start, when it found no pose.
+template <typename Model>
+bool takeRansacOutcome(const PreemptiveRansacResult<Model>& ransac, std::chrono::steady_clock::time_point t_start,
+                       RelocalizationResult* r) {
+  r->timings.ransac_ms = ransac.hypothesis_ms;
+  r->timings.refine_ms = ransac.refine_ms;
+  r->hypotheses = ransac.hypotheses;
+  if (ransac.success) return true;
+  r->failure_reason = ransac.failure_reason;
+  r->timings.total_ms = msSince(t_start);
+  return false;
+}
+
+// The last check: r->inliers at least min_inliers, then r->inlier_ratio at least min_inlier_ratio; sets
+// r->success, or the failure reason naming the threshold.
+void acceptByInliers(int min_inliers, double min_inlier_ratio, RelocalizationResult* r);
+
+}  // namespace btrf

@@ -1,0 +1,30 @@
+#pragma once
+// Options of the RGB-D pipeline (RgbdRelocalizer). Their ROS parameter / CLI flag names, ranges and
+// documentation are in the options table (btrf/pipeline/options_table.h).
+#include <cstdint>
+#include <vector>
+
+#include "btrf/forest/forest.h"
+#include "btrf/ransac/kabsch_estimator.h"
+#include "btrf/ransac/preemptive_ransac.h"
+
+namespace btrf {
+
+struct RgbdRelocalizerOptions {
+  int num_pixels = 5000;         // query pixels with valid depth per frame
+  PredictionOptions prediction;  // N_max etc.; offset_scale is set from the frame's focal length
+  PreemptiveRansacOptions ransac;
+  KabschEstimatorOptions kabsch;
+  // After RANSAC (inlier threshold kabsch.inlier_threshold_m), the pose is refined again on the inliers within
+  // each of these tighter thresholds in turn (metres; empty: no extra stage).
+  std::vector<double> refine_thresholds_m;
+  int min_inliers = 30;  // fewer final inliers is a failure
+  // Inliers / query pixels below this is a failure. Correct poses had at least 30 % on redkitchen and 12 % on
+  // the synthetic fixture scene; the fixture model's only wrong pose over 25 cm, 4.4 % (docs/reliability.md).
+  double min_inlier_ratio = 0.08;
+  uint64_t seed = 7;  // pixel sampling (the same frame gives the same pose)
+  int threads = 0;    // 0: all; applies to prediction and RANSAC
+  void validate() const;
+};
+
+}  // namespace btrf

@@ -1,0 +1,236 @@
+#include "btrf/pipeline/options_table.h"
+
+#include <cmath>
+#include <limits>
+#include <sstream>
+
+#include "btrf/error.h"
+
+namespace btrf {
+namespace {
+
+// A member of PipelineOptions as an OptionField (a captureless lambda converted to a function pointer).
+#define BTRF_FIELD(T, member) OptionField(+[](PipelineOptions& o) -> T& { return o.member; })
+
+constexpr double kBig = 1e9;
+constexpr OptionType I = OptionType::kInt, U = OptionType::kUint, D = OptionType::kDouble, F = OptionType::kFloat,
+                     L = OptionType::kDoubleList;
+constexpr OptionScope RGBD = OptionScope::kRgbd, RGB = OptionScope::kRgb, BOTH = OptionScope::kBoth;
+const OptionField kNone{};
+
+std::vector<OptionSpec> makeTable() {
+  return {
+      // ---- RGB-D pipeline
+      {"num_pixels", I, RGBD, false, 3, kBig, "pixels", "query pixels with valid depth per frame",
+       BTRF_FIELD(int, rgbd.num_pixels), kNone},
+      {"max_leaves", I, RGBD, true, 1, 256, "leaves",
+       "N_max, leaves examined per tree at most (1: plain descent, no backtracking)",
+       BTRF_FIELD(int, rgbd.prediction.max_leaves), kNone},
+      {"max_margin", F, RGBD, true, 0, 1000, "grey levels",
+       "adaptive backtracking: stop when the next branch lies farther from its threshold (above 510, e.g. 1000: "
+       "fixed N_max, the paper)",
+       BTRF_FIELD(float, rgbd.prediction.max_margin), kNone},
+      {"descriptor_dc_weight", F, RGBD, true, 0, 100, "",
+       "weight of the patch mean intensities in the leaf descriptor distance",
+       BTRF_FIELD(float, rgbd.prediction.descriptor_dc_weight), kNone},
+      {"num_hypotheses", I, RGBD, true, 1, 65536, "", "K, preemptive RANSAC hypotheses",
+       BTRF_FIELD(int, rgbd.ransac.num_hypotheses), kNone},
+      {"batch_size", I, RGBD, true, 1, 100000, "correspondences", "added to the score per preemptive round",
+       BTRF_FIELD(int, rgbd.ransac.batch_size), kNone},
+      {"max_attempts_factor", I, RGBD, false, 1, kBig, "", "at most K times this many minimal samples",
+       BTRF_FIELD(int, rgbd.ransac.max_attempts_factor), kNone},
+      {"refine_iterations", I, RGBD, true, 0, 100, "",
+       "final refinement: re-collect inliers and refit at most this often",
+       BTRF_FIELD(int, rgbd.ransac.refine_iterations), kNone},
+      {"ransac_seed", U, RGBD, false, 0, kBig, "", "RANSAC seed (the same frame gives the same pose)",
+       BTRF_FIELD(uint64_t, rgbd.ransac.seed), kNone},
+      {"inlier_threshold_m", D, RGBD, true, 0.001, 10, "m", "a correspondence within this 3-D distance is an inlier",
+       BTRF_FIELD(double, rgbd.kabsch.inlier_threshold_m), kNone},
+      {"rigidity_tolerance_m", D, RGBD, true, 0.001, 10, "m",
+       "allowed difference of pairwise distances in a minimal sample",
+       BTRF_FIELD(double, rgbd.kabsch.rigidity_tolerance_m), kNone},
+      {"min_sample_spread_m", D, RGBD, false, 0, kBig, "m", "sampled camera points closer than this are degenerate",
+       BTRF_FIELD(double, rgbd.kabsch.min_sample_spread_m), kNone},
+      {"refine_thresholds_m", L, RGBD, false, 0, kBig, "m",
+       "extra refinement stages on the inliers within each tighter threshold in turn",
+       BTRF_FIELD(std::vector<double>, rgbd.refine_thresholds_m), kNone},
+      {"min_inliers", I, RGBD, true, 3, 100000, "", "fewer final inliers is a failure",
+       BTRF_FIELD(int, rgbd.min_inliers), kNone},
+      {"min_inlier_ratio", D, RGBD, true, 0, 1, "",
+       "lower inliers / correspondences is a failure (correct poses: at least 30 % on redkitchen, 12 % on the "
+       "synthetic fixture; its wrong pose 4.4 %)",
+       BTRF_FIELD(double, rgbd.min_inlier_ratio), kNone},
+      {"seed", U, RGBD, false, 0, kBig, "", "pixel sampling seed", BTRF_FIELD(uint64_t, rgbd.seed), kNone},
+      // ---- both
+      {"threads", I, BOTH, false, 0, 1024, "", "threads for prediction and RANSAC (RGB: SIFT and prediction); 0: all",
+       BTRF_FIELD(int, rgbd.threads), BTRF_FIELD(int, rgb.threads)},
+      // ---- RGB-only pipeline
+      {"rgb_max_leaves", I, RGB, true, 1, 256, "leaves", "RGB model: N_max, leaves examined per tree at most",
+       kNone, BTRF_FIELD(int, rgb.prediction.max_leaves)},
+      {"max_descriptor_distance", F, RGB, true, 0.01, 10, "",
+       "RGB model: predictions whose nearest leaf descriptor is farther are dropped", kNone,
+       BTRF_FIELD(float, rgb.prediction.max_descriptor_distance)},
+      {"max_keypoints", I, RGB, false, 0, kBig, "keypoints",
+       "RGB model: strongest query keypoints; 0: the model's SIFT setting", kNone, BTRF_FIELD(int, rgb.max_keypoints)},
+      {"rgb_num_hypotheses", I, RGB, true, 1, 65536, "", "RGB model: preemptive RANSAC hypotheses", kNone,
+       BTRF_FIELD(int, rgb.ransac.num_hypotheses)},
+      {"rgb_batch_size", I, RGB, true, 1, 100000, "correspondences", "RGB model: added to the score per round",
+       kNone, BTRF_FIELD(int, rgb.ransac.batch_size)},
+      {"rgb_max_attempts_factor", I, RGB, false, 1, kBig, "", "RGB model: at most K times this many minimal samples",
+       kNone, BTRF_FIELD(int, rgb.ransac.max_attempts_factor)},
+      {"rgb_refine_iterations", I, RGB, true, 0, 100, "", "RGB model: final refinement rounds in RANSAC", kNone,
+       BTRF_FIELD(int, rgb.ransac.refine_iterations)},
+      {"rgb_ransac_seed", U, RGB, false, 0, kBig, "", "RGB model: RANSAC seed", kNone,
+       BTRF_FIELD(uint64_t, rgb.ransac.seed)},
+      {"reprojection_threshold_px", D, RGB, true, 0.1, 1000, "px", "RGB model: PnP RANSAC inlier threshold", kNone,
+       BTRF_FIELD(double, rgb.pnp.reprojection_threshold_px)},
+      {"min_sample_spread_px", D, RGB, false, 0, kBig, "px",
+       "RGB model: sampled keypoints closer than this in the image are degenerate", kNone,
+       BTRF_FIELD(double, rgb.pnp.min_sample_spread_px)},
+      {"refine_max_iterations", I, RGB, false, 1, 1000, "", "RGB model: Levenberg-Marquardt iterations per refit",
+       kNone, BTRF_FIELD(int, rgb.pnp.refine_max_iterations)},
+      {"max_refit_points", I, RGB, false, 0, kBig, "points", "RGB model: inliers a refit uses at most; 0: all", kNone,
+       BTRF_FIELD(int, rgb.pnp.max_refit_points)},
+      {"rgb_min_inliers", I, RGB, true, 4, 100000, "", "RGB model: fewer final inliers is a failure", kNone,
+       BTRF_FIELD(int, rgb.min_inliers)},
+      {"rgb_min_inlier_ratio", D, RGB, true, 0, 1, "", "RGB model: lower inliers / correspondences is a failure",
+       kNone, BTRF_FIELD(double, rgb.min_inlier_ratio)},
+      {"ransac_threads", I, RGB, false, 0, 1024, "",
+       "RGB model: RANSAC threads (1: no OpenMP barriers, faster on busy cores); 0: all", kNone,
+       BTRF_FIELD(int, rgb.ransac_threads)},
+  };
+}
+
+#undef BTRF_FIELD
+
+const OptionField& primary(const OptionSpec& spec) {
+  return std::holds_alternative<std::monostate>(spec.rgbd) ? spec.rgb : spec.rgbd;
+}
+
+template <typename T>
+T& member(const OptionField& field, PipelineOptions& options) {
+  return std::get<T& (*)(PipelineOptions&)>(field)(options);
+}
+
+template <typename T>
+void assign(const OptionSpec& spec, const T& value, PipelineOptions* options) {
+  for (const OptionField* f : {&spec.rgbd, &spec.rgb})
+    if (!std::holds_alternative<std::monostate>(*f)) member<T>(*f, *options) = value;
+}
+
+}  // namespace
+
+bool OptionSpec::appliesTo(ModelKind kind) const {
+  return scope == OptionScope::kBoth || (kind == ModelKind::kRgbd) == (scope == OptionScope::kRgbd);
+}
+
+std::string OptionSpec::flag() const {
+  std::string f = std::string("--") + name;
+  for (char& c : f)
+    if (c == '_') c = '-';
+  return f;
+}
+
+const char* OptionSpec::typeName() const {
+  switch (type) {
+    case OptionType::kInt:
+    case OptionType::kUint:
+      return "int";
+    case OptionType::kDoubleList:
+      return "double[]";
+    default:
+      return "double";
+  }
+}
+
+const std::vector<OptionSpec>& optionsTable() {
+  static const std::vector<OptionSpec> table = makeTable();
+  return table;
+}
+
+const OptionSpec* findOption(const std::string& name) {
+  for (const OptionSpec& s : optionsTable())
+    if (name == s.name) return &s;
+  return nullptr;
+}
+
+double numericValue(const OptionSpec& spec, const PipelineOptions& options) {
+  PipelineOptions& o = const_cast<PipelineOptions&>(options);  // read only: the fields are reached by reference
+  switch (spec.type) {
+    case OptionType::kInt:
+      return member<int>(primary(spec), o);
+    case OptionType::kUint:
+      return static_cast<double>(member<uint64_t>(primary(spec), o));
+    case OptionType::kDouble:
+      return member<double>(primary(spec), o);
+    case OptionType::kFloat:
+      return member<float>(primary(spec), o);
+    default:
+      throw Error(std::string(spec.name) + " is a list, not a number");
+  }
+}
+
+void setNumeric(const OptionSpec& spec, double value, PipelineOptions* options) {
+  const bool integral = spec.type == OptionType::kInt || spec.type == OptionType::kUint;
+  if (!std::isfinite(value)) throw Error(std::string(spec.name) + " must be a finite number");
+  if (integral && value != std::floor(value)) throw Error(std::string(spec.name) + " must be an integer");
+  if (spec.type == OptionType::kInt && std::fabs(value) > std::numeric_limits<int>::max())
+    throw Error(std::string(spec.name) + " is out of range");
+  if (spec.type == OptionType::kUint && value < 0) throw Error(std::string(spec.name) + " must be >= 0");
+  switch (spec.type) {
+    case OptionType::kInt:
+      return assign<int>(spec, static_cast<int>(value), options);
+    case OptionType::kUint:
+      return assign<uint64_t>(spec, static_cast<uint64_t>(value), options);
+    case OptionType::kDouble:
+      return assign<double>(spec, value, options);
+    case OptionType::kFloat:
+      return assign<float>(spec, static_cast<float>(value), options);
+    default:
+      throw Error(std::string(spec.name) + " is a list, not a number");
+  }
+}
+
+std::vector<double> listValue(const OptionSpec& spec, const PipelineOptions& options) {
+  if (spec.type != OptionType::kDoubleList) throw Error(std::string(spec.name) + " is not a list");
+  return member<std::vector<double>>(primary(spec), const_cast<PipelineOptions&>(options));
+}
+
+void setList(const OptionSpec& spec, const std::vector<double>& value, PipelineOptions* options) {
+  if (spec.type != OptionType::kDoubleList) throw Error(std::string(spec.name) + " is not a list");
+  assign<std::vector<double>>(spec, value, options);
+}
+
+std::string formatValue(const OptionSpec& spec, const PipelineOptions& options) {
+  std::ostringstream s;
+  if (spec.type == OptionType::kDoubleList) {
+    const std::vector<double> v = listValue(spec, options);
+    s << "[";
+    for (size_t i = 0; i < v.size(); ++i) s << (i ? ", " : "") << v[i];
+    s << "]";
+  } else {
+    s << numericValue(spec, options);
+  }
+  return s.str();
+}
+
+bool sameOptions(const PipelineOptions& a, const PipelineOptions& b, bool runtime_only) {
+  for (const OptionSpec& s : optionsTable()) {
+    if (runtime_only && !s.runtime) continue;
+    const bool same = s.type == OptionType::kDoubleList ? listValue(s, a) == listValue(s, b)
+                                                        : numericValue(s, a) == numericValue(s, b);
+    if (!same) return false;
+  }
+  return true;
+}
+
+std::string describeOptions(const PipelineOptions& options, ModelKind kind) {
+  std::string out;
+  for (const OptionSpec& s : optionsTable()) {
+    if (!s.appliesTo(kind)) continue;
+    out += (out.empty() ? "" : ", ") + std::string(s.name) + " " + formatValue(s, options);
+  }
+  return out;
+}
+
+}  // namespace btrf

@@ -1,0 +1,201 @@
+#include "btrf/pipeline/rgbd_relocalizer.h"
+
+#include <chrono>
+#include <cmath>
+#include <random>
+#include <sstream>
+
+#include "btrf/error.h"
+#include "btrf/geometry/depth.h"
+
+namespace btrf {
+namespace {
+
+Eigen::Matrix3d skew(const Eigen::Vector3d& v) {
+  Eigen::Matrix3d m;
+  m << 0, -v.z(), v.y(), v.z(), 0, -v.x(), -v.y(), v.x(), 0;
+  return m;
+}
+
+// Up to n distinct pixels with valid depth, uniformly at random (deterministic for the seed).
+std::vector<PixelSample> samplePixels(const cv::Mat& depth, int n, uint64_t seed) {
+  std::vector<PixelSample> out;
+  std::mt19937_64 rng(seed);
+  std::uniform_int_distribution<int> du(0, depth.cols - 1), dv(0, depth.rows - 1);
+  std::vector<uint8_t> taken(static_cast<size_t>(depth.rows) * depth.cols, 0);
+  const long attempts = 20L * n;
+  for (long a = 0; a < attempts && static_cast<int>(out.size()) < n; ++a) {
+    const int u = du(rng), v = dv(rng);
+    const float d = depth.at<float>(v, u);
+    uint8_t& t = taken[static_cast<size_t>(v) * depth.cols + u];
+    if (t || !isValidDepth(d)) continue;
+    t = 1;
+    out.push_back({static_cast<uint16_t>(u), static_cast<uint16_t>(v), d});
+  }
+  return out;
+}
+
+}  // namespace
+
+void RgbdRelocalizerOptions::validate() const {
+  if (num_pixels < 3) throw Error("num_pixels must be >= 3");
+  prediction.validate();
+  ransac.validate();
+  kabsch.validate();
+  if (min_inliers < 3) throw Error("min_inliers must be >= 3");
+  for (double t : refine_thresholds_m)
+    if (!(t > 0.0) || !std::isfinite(t)) throw Error("refine_thresholds_m must be positive");
+  if (!(min_inlier_ratio >= 0.0 && min_inlier_ratio <= 1.0)) throw Error("min_inlier_ratio must be in [0, 1]");
+  if (threads < 0) throw Error("threads must be >= 0");
+}
+
+Eigen::Matrix<double, 6, 6> rigidPoseCovariance(const Pose& world_from_camera, const Eigen::Matrix3Xd& camera_points,
+                                                const Eigen::Matrix3Xd& world_points) {
+  Eigen::Matrix<double, 6, 6> jtj = Eigen::Matrix<double, 6, 6>::Zero();
+  double sq = 0.0;
+  const Eigen::Index n = camera_points.cols();
+  for (Eigen::Index i = 0; i < n; ++i) {
+    const Eigen::Vector3d p = world_from_camera * camera_points.col(i).eval();
+    Eigen::Matrix<double, 3, 6> j;
+    j << Eigen::Matrix3d::Identity(), -skew(p);  // d(p + dt + dtheta x p) / d(dt, dtheta)
+    jtj += j.transpose() * j;
+    sq += (p - world_points.col(i)).squaredNorm();
+  }
+  const double dof = std::max<double>(1.0, 3.0 * n - 6.0);
+  const double sigma2 = sq / dof;
+  Eigen::Matrix<double, 6, 6> cov = sigma2 * jtj.completeOrthogonalDecomposition().pseudoInverse();
+  return 0.5 * (cov + cov.transpose());
+}
+
+RgbdRelocalizer::RgbdRelocalizer(std::shared_ptr<const Forest> forest, const RgbdRelocalizerOptions& options)
+    : forest_(std::move(forest)), options_(options) {
+  if (!forest_ || forest_->numTrees() == 0) throw Error("Relocalizer needs a trained forest");
+  options_.validate();
+}
+
+std::shared_ptr<const Relocalizer> RgbdRelocalizer::withOptions(const PipelineOptions& options) const {
+  return std::make_shared<const RgbdRelocalizer>(forest_, options.rgbd);
+}
+
+std::string RgbdRelocalizer::describe() const {
+  const CameraModel& c = forest_->camera();
+  std::ostringstream s;
+  s << "RGB-D model: " << forest_->numTrees() << " trees, trained with fx " << c.fx << " at " << c.width << "x"
+    << c.height;
+  return s.str();
+}
+
+namespace {
+
+// The query of one frame: sampled pixels with depth, their camera points and the forest's predictions
+// (numTrees() per pixel).
+struct Query {
+  std::vector<PixelSample> pixels;
+  std::vector<Eigen::Vector3f> camera_points, world_points;
+};
+
+// Validates the frame and samples its pixels; false with r->failure_reason when it cannot give a pose.
+bool sampleQuery(const RgbdFrame& frame, const RgbdRelocalizerOptions& options, Query* q, RelocalizationResult* r) {
+  try {
+    frame.validate();
+  } catch (const Error& e) {
+    r->failure_reason = e.what();
+    return false;
+  }
+  if (frame.depth.empty()) {
+    r->failure_reason = "the frame has no depth image (the RGB-D forest needs depth)";
+    return false;
+  }
+  const auto t0 = std::chrono::steady_clock::now();
+  q->pixels = samplePixels(frame.depth, options.num_pixels, options.seed);
+  if (q->pixels.size() < 3) {
+    r->failure_reason = "too few pixels with valid depth (" + std::to_string(q->pixels.size()) + ")";
+    return false;
+  }
+  if (q->pixels.size() < static_cast<size_t>(options.min_inliers)) {
+    r->failure_reason = std::to_string(q->pixels.size()) + " pixels with valid depth cannot give min_inliers " +
+                        std::to_string(options.min_inliers);
+    return false;
+  }
+  q->camera_points.resize(q->pixels.size());
+  for (size_t i = 0; i < q->pixels.size(); ++i)
+    q->camera_points[i] = frame.camera.unproject(q->pixels[i].u, q->pixels[i].v, q->pixels[i].depth).cast<float>();
+  r->correspondences = static_cast<int>(q->pixels.size());
+  r->timings.prepare_ms = msSince(t0);
+  return true;
+}
+
+// The extra refinement stages (refine_thresholds_m), each kept while it leaves at least min_inliers.
+void refineTighter(const Query& q, int per_pixel, const RgbdRelocalizerOptions& options,
+                   const PreemptiveRansacOptions& ransac, Pose* pose, std::vector<size_t>* inliers) {
+  for (double threshold : options.refine_thresholds_m) {
+    KabschEstimatorOptions tight = options.kabsch;
+    tight.inlier_threshold_m = threshold;
+    const KabschEstimator refiner(q.camera_points, q.world_points, per_pixel, tight);
+    Pose candidate = *pose;
+    std::vector<size_t> in =
+        refineOnInliers(refiner, ransac.refine_iterations, ransac.threads > 0 ? ransac.threads : 1, &candidate);
+    if (in.size() < static_cast<size_t>(options.min_inliers)) break;  // too tight: keep the previous stage
+    *pose = candidate;
+    inliers->swap(in);
+  }
+}
+
+// Inlier counts, mean error, inlier scene points and covariance of the final pose.
+void describeInliers(const Query& q, const KabschEstimator& estimator, int per_pixel, const Pose& pose,
+                     const std::vector<size_t>& inliers, RelocalizationResult* r) {
+  r->world_from_camera = pose;
+  r->inliers = static_cast<int>(inliers.size());
+  r->inlier_ratio = static_cast<double>(r->inliers) / static_cast<double>(q.pixels.size());
+  Eigen::Matrix3Xd c(3, r->inliers), w(3, r->inliers);
+  double err = 0.0;
+  for (int k = 0; k < r->inliers; ++k) {
+    int which = 0;
+    err += std::sqrt(estimator.residual2(pose, inliers[k], &which));
+    c.col(k) = q.camera_points[inliers[k]].cast<double>();
+    w.col(k) = q.world_points[inliers[k] * per_pixel + which].cast<double>();
+  }
+  r->mean_inlier_error_m = r->inliers > 0 ? err / r->inliers : 0.0;
+  r->inlier_world_points.resize(r->inliers);
+  for (int k = 0; k < r->inliers; ++k) r->inlier_world_points[k] = w.col(k).cast<float>();
+  if (r->inliers >= 3) r->covariance = rigidPoseCovariance(pose, c, w);
+}
+
+}  // namespace
+
+RelocalizationResult RgbdRelocalizer::relocalize(const RgbdFrame& frame) const {
+  RelocalizationResult r;
+  const auto t_start = std::chrono::steady_clock::now();
+  Query q;
+  if (!sampleQuery(frame, options_, &q, &r)) return r;
+
+  PredictionOptions prediction = options_.prediction;
+  prediction.offset_scale = static_cast<float>(frame.camera.fx / forest_->camera().fx);
+  prediction.threads = options_.threads;
+  std::vector<TreePrediction> predictions;
+  PredictionStats stats;
+  forest_->predict(frame.color, q.pixels, prediction, &predictions, &stats);
+  r.timings.descriptor_ms = stats.descriptor_ms;
+  r.timings.forest_ms = stats.forest_ms;
+  r.leaves_examined = stats.leaves_examined;
+  q.world_points.resize(predictions.size());
+  for (size_t k = 0; k < predictions.size(); ++k) q.world_points[k] = predictions[k].point;
+
+  const int per_pixel = static_cast<int>(forest_->numTrees());
+  KabschEstimator estimator(q.camera_points, q.world_points, per_pixel, options_.kabsch);
+  PreemptiveRansacOptions ransac = options_.ransac;
+  ransac.threads = options_.threads;
+  const auto result = preemptiveRansac(estimator, ransac);
+  if (!takeRansacOutcome(result, t_start, &r)) return r;
+  Pose pose = result.model;
+  std::vector<size_t> inliers = result.inliers;
+  const auto t_refine = std::chrono::steady_clock::now();
+  refineTighter(q, per_pixel, options_, ransac, &pose, &inliers);
+  r.timings.refine_ms += msSince(t_refine);
+  describeInliers(q, estimator, per_pixel, pose, inliers, &r);
+  r.timings.total_ms = msSince(t_start);
+  acceptByInliers(options_.min_inliers, options_.min_inlier_ratio, &r);
+  return r;
+}
+
+}  // namespace btrf

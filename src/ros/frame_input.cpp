@@ -1,0 +1,143 @@
+#include "frame_input.h"
+
+#include <chrono>
+
+namespace btrf {
+namespace ros {
+namespace {
+
+double steadySeconds() {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
+}
+
+}  // namespace
+
+void RateLimiter::setRate(double max_rate_hz) {
+  std::lock_guard<std::mutex> lock(mutex_);
+  max_rate_hz_ = max_rate_hz;
+}
+
+bool RateLimiter::allows(const ::ros::Time& stamp) {
+  std::lock_guard<std::mutex> lock(mutex_);
+  if (max_rate_hz_ <= 0.0) return true;
+  const double period = 1.0 / max_rate_hz_;
+  // 5 % slack for stamp jitter; a stamp going backwards (bag restarted) resets the limiter.
+  if (!last_accepted_.isZero() && stamp >= last_accepted_ && (stamp - last_accepted_).toSec() < 0.95 * period)
+    return false;
+  last_accepted_ = stamp;
+  return true;
+}
+
+FrameInput::FrameInput(::ros::NodeHandle& nh, ::ros::NodeHandle& pnh, const NodeOptions& options,
+                       bool subscribe_depth, FrameCallback on_frame, TriggerCallback on_lost)
+    : options_(options),
+      depth_subscribed_(subscribe_depth),
+      on_frame_(std::move(on_frame)),
+      on_lost_(std::move(on_lost)),
+      start_s_(steadySeconds()),
+      image_transport_(nh) {
+  const uint32_t queue = static_cast<uint32_t>(options_.queue_size);
+  color_sub_.subscribe(image_transport_, "rgb/image", queue,
+                       image_transport::TransportHints("raw", ::ros::TransportHints(), pnh));
+  if (depth_subscribed_)
+    depth_sub_.subscribe(image_transport_, "depth/image", queue,
+                         image_transport::TransportHints("raw", ::ros::TransportHints(), pnh, "depth_image_transport"));
+  info_sub_.subscribe(nh, "rgb/camera_info", queue);
+  // Arrival times per topic, to say which input is missing when frames do not synchronize.
+  color_sub_.registerCallback(boost::function<void(const sensor_msgs::ImageConstPtr&)>(
+      [this](const sensor_msgs::ImageConstPtr&) { last_color_s_ = steadySeconds(); }));
+  depth_sub_.registerCallback(boost::function<void(const sensor_msgs::ImageConstPtr&)>(
+      [this](const sensor_msgs::ImageConstPtr&) { last_depth_s_ = steadySeconds(); }));
+  info_sub_.registerCallback(boost::function<void(const sensor_msgs::CameraInfoConstPtr&)>(
+      [this](const sensor_msgs::CameraInfoConstPtr&) { last_info_s_ = steadySeconds(); }));
+  synchronize(queue);
+  tracking_lost_sub_ = nh.subscribe("tracking_lost", 1, &FrameInput::onTrackingLost, this);
+  watchdog_timer_ = nh.createWallTimer(::ros::WallDuration(1.0), &FrameInput::watchdog, this);
+}
+
+void FrameInput::synchronize(uint32_t queue) {
+  const bool limit = options_.max_sync_interval > 0.0;
+  const ::ros::Duration interval(options_.max_sync_interval);
+  if (!depth_subscribed_ && options_.exact_sync) {
+    exact_sync_rgb_ =
+        std::make_unique<message_filters::Synchronizer<ExactPolicyRgb>>(ExactPolicyRgb(queue), color_sub_, info_sub_);
+    exact_sync_rgb_->registerCallback(&FrameInput::onColorFrame, this);
+  } else if (!depth_subscribed_) {
+    approx_sync_rgb_ = std::make_unique<message_filters::Synchronizer<ApproxPolicyRgb>>(ApproxPolicyRgb(queue),
+                                                                                        color_sub_, info_sub_);
+    if (limit) approx_sync_rgb_->setMaxIntervalDuration(interval);
+    approx_sync_rgb_->registerCallback(&FrameInput::onColorFrame, this);
+  } else if (options_.exact_sync) {
+    exact_sync_ = std::make_unique<message_filters::Synchronizer<ExactPolicy>>(ExactPolicy(queue), color_sub_,
+                                                                               info_sub_, depth_sub_);
+    exact_sync_->registerCallback(&FrameInput::onFrame, this);
+  } else {
+    approx_sync_ = std::make_unique<message_filters::Synchronizer<ApproxPolicy>>(ApproxPolicy(queue), color_sub_,
+                                                                                 info_sub_, depth_sub_);
+    if (limit) approx_sync_->setMaxIntervalDuration(interval);
+    approx_sync_->registerCallback(&FrameInput::onFrame, this);
+  }
+}
+
+void FrameInput::onFrame(const sensor_msgs::ImageConstPtr& color, const sensor_msgs::CameraInfoConstPtr& info,
+                         const sensor_msgs::ImageConstPtr& depth) {
+  try {
+    last_sync_s_ = steadySeconds();
+    on_frame_(InputFrame{color, info, depth});
+  } catch (const std::exception& e) {
+    ROS_WARN_THROTTLE(5.0, "frame callback: %s", e.what());
+  }
+}
+
+void FrameInput::onColorFrame(const sensor_msgs::ImageConstPtr& color, const sensor_msgs::CameraInfoConstPtr& info) {
+  onFrame(color, info, sensor_msgs::ImageConstPtr());
+}
+
+void FrameInput::onTrackingLost(const std_msgs::BoolConstPtr& msg) {
+  try {
+    if (msg->data) on_lost_();
+  } catch (const std::exception& e) {
+    ROS_WARN_THROTTLE(5.0, "tracking_lost callback: %s", e.what());
+  }
+}
+
+std::string FrameInput::diagnosis() const {
+  const double now = steadySeconds();
+  const auto seen = [now](const std::atomic<double>& t) { return t.load() > 0.0 && now - t.load() < 2.0; };
+  if (!seen(last_color_s_)) return "no colour image on " + color_sub_.getTopic() + " in the last 2 s";
+  if (depth_subscribed_ && !seen(last_depth_s_))
+    return "colour images arrive on " + color_sub_.getTopic() + " but no depth image on " + depth_sub_.getTopic() +
+           ": the RGB-D model needs depth (registered to the colour camera)";
+  if (!seen(last_info_s_)) return "no camera_info on " + info_sub_.getTopic() + " in the last 2 s";
+  if (!seen(last_sync_s_))
+    return std::string("colour, depth and camera_info arrive but never synchronize (") +
+           (options_.exact_sync ? "exact_sync: stamps must be equal" : "their stamps are too far apart") + ")";
+  return "frames arrive";
+}
+
+std::string FrameInput::describe() const {
+  return "colour " + color_sub_.getTopic() + ", depth " +
+         (depth_subscribed_ ? depth_sub_.getTopic() : std::string("not subscribed (RGB only)")) + ", camera_info " +
+         info_sub_.getTopic() + ", " + (options_.exact_sync ? "exact" : "approximate") + " sync";
+}
+
+void FrameInput::watchdog(const ::ros::WallTimerEvent&) {
+  try {
+    const double now = steadySeconds();
+    if (now - start_s_ < 3.0 || now - last_sync_s_.load() < 3.0 || last_color_s_.load() == 0.0) return;
+    const std::string why = diagnosis();
+    const bool no_depth = depth_subscribed_ && now - last_color_s_.load() < 2.0 && now - last_depth_s_.load() >= 2.0;
+    if (no_depth && !depth_missing_reported_) {
+      depth_missing_reported_ = true;
+      ROS_ERROR("%s. No pose until depth arrives (or use an RGB model: btrf_train --mode rgb, ~use_depth false).",
+                why.c_str());
+    } else if (!no_depth) {
+      ROS_WARN_THROTTLE(30.0, "no synchronized frame: %s", why.c_str());
+    }
+  } catch (const std::exception& e) {
+    ROS_WARN_THROTTLE(30.0, "watchdog: %s", e.what());
+  }
+}
+
+}  // namespace ros
+}  // namespace btrf

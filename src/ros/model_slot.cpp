@@ -1,0 +1,71 @@
+#include "model_slot.h"
+
+#include <chrono>
+#include <sstream>
+
+#include "btrf/pipeline/model_loader.h"
+
+namespace btrf {
+namespace ros {
+
+bool ModelSlot::load(const std::string& path, std::string* message) {
+  std::lock_guard<std::mutex> changing(change_mutex_);
+  const auto t0 = std::chrono::steady_clock::now();
+  std::shared_ptr<const Relocalizer> next;
+  try {
+    next = openRelocalizer(path, options());
+  } catch (const std::exception& e) {
+    std::lock_guard<std::mutex> lock(mutex_);
+    *message = "cannot load model '" + path + "': " + e.what() +
+               (relocalizer_ ? "; still using " + path_ : std::string("; no model loaded"));
+    return false;
+  }
+  std::ostringstream s;
+  s << "loaded " << path << ": " << next->describe() << " ("
+    << std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count() << " s)";
+  *message = s.str();
+  std::lock_guard<std::mutex> lock(mutex_);
+  relocalizer_ = next;
+  path_ = path;
+  status_ = std::string(toString(next->kind())) + " model " + path + " loaded";
+  return true;
+}
+
+void ModelSlot::setOptions(const PipelineOptions& options) {
+  std::lock_guard<std::mutex> changing(change_mutex_);
+  options.validate();
+  const std::shared_ptr<const Relocalizer> current = relocalizer();
+  // A new relocalizer on the same model (shared, not copied); a frame being processed keeps the old one.
+  const std::shared_ptr<const Relocalizer> next = current ? current->withOptions(options) : nullptr;
+  std::lock_guard<std::mutex> lock(mutex_);
+  options_ = options;
+  relocalizer_ = next;
+}
+
+std::shared_ptr<const Relocalizer> ModelSlot::relocalizer() const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  return relocalizer_;
+}
+
+PipelineOptions ModelSlot::options() const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  return options_;
+}
+
+std::string ModelSlot::path() const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  return path_;
+}
+
+std::string ModelSlot::status() const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  return status_;
+}
+
+void ModelSlot::setStatus(const std::string& status) {
+  std::lock_guard<std::mutex> lock(mutex_);
+  status_ = status;
+}
+
+}  // namespace ros
+}  // namespace btrf

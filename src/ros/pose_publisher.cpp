@@ -1,0 +1,179 @@
+#include "pose_publisher.h"
+
+#include <algorithm>
+#include <cstdio>
+
+#include <nodelet/nodelet.h>
+#include <sensor_msgs/PointCloud2.h>
+#include <tf2/exceptions.h>
+
+#include "btrf/ros/conversions.h"
+
+namespace btrf {
+namespace ros {
+
+PosePublisher::PosePublisher(::ros::NodeHandle& nh, ::ros::NodeHandle& pnh, const NodeOptions& options)
+    : options_(options),
+      tf_buffer_(std::make_unique<tf2_ros::Buffer>()),
+      tf_listener_(std::make_unique<SampledTfListener>(tf_buffer_.get(), nh)) {
+  pose_pub_ = pnh.advertise<geometry_msgs::PoseWithCovarianceStamped>("pose", 10);
+  result_pub_ = pnh.advertise<btrf_relocalization::RelocalizationResult>("result", 10);
+  inliers_pub_ = pnh.advertise<sensor_msgs::PointCloud2>("inliers", 2);
+  if (options_.publish_tf && !options_.odom_frame.empty() && options_.tf_rate_hz > 0.0)
+    tf_timer_ = nh.createTimer(::ros::Duration(1.0 / options_.tf_rate_hz), &PosePublisher::resend, this);
+}
+
+Outcome PosePublisher::failed(uint64_t seq, const ::ros::Time& stamp, const std::string& camera_frame,
+                              const std::string& failure_reason) const {
+  Outcome out;
+  out.seq = seq;
+  out.camera_frame = camera_frame;
+  out.result.header.stamp = stamp;
+  out.result.header.frame_id = options_.map_frame;
+  out.result.child_frame_id = options_.base_frame.empty() ? camera_frame : options_.base_frame;
+  out.result.failure_reason = failure_reason;
+  return out;
+}
+
+void PosePublisher::fill(RelocalizationResult r, Outcome* out) const {
+  btrf_relocalization::RelocalizationResult& msg = out->result;
+  msg.success = r.success;
+  msg.failure_reason = r.failure_reason;
+  msg.inliers = r.inliers;
+  msg.inlier_ratio = r.inlier_ratio;
+  msg.correspondences = r.correspondences;
+  msg.mean_inlier_error_m = r.mean_inlier_error_m;
+  msg.leaves_examined = r.leaves_examined;
+  msg.prepare_ms = r.timings.prepare_ms;
+  msg.descriptor_ms = r.timings.descriptor_ms;
+  msg.forest_ms = r.timings.forest_ms;
+  msg.ransac_ms = r.timings.ransac_ms;
+  msg.refine_ms = r.timings.refine_ms;
+  msg.total_ms = r.timings.total_ms;
+  if (r.inliers == 0) return;
+  out->map_from_camera = r.world_from_camera;  // the model's world frame is the map frame
+  out->map_from_child = out->map_from_camera;
+  if (!options_.base_frame.empty()) {
+    try {
+      const geometry_msgs::TransformStamped camera_from_base =
+          lookupAtStamp(out->camera_frame, options_.base_frame, msg.header.stamp);
+      out->map_from_child = out->map_from_camera * transformFromMsg(camera_from_base.transform);
+    } catch (const tf2::TransformException& e) {
+      msg.success = false;
+      msg.failure_reason = "no tf from " + out->camera_frame + " to base_frame " + options_.base_frame +
+                           " at the image stamp: " + e.what();
+      return;
+    }
+  }
+  msg.pose.pose = poseToMsg(out->map_from_child);
+  covarianceToMsg(covarianceForPosition(r.covariance, out->map_from_child.translation()), &msg.pose.covariance);
+  if (!msg.success) return;
+  out->pose.header = msg.header;
+  out->pose.pose = msg.pose;
+  if (inliers_pub_.getNumSubscribers() > 0) out->inlier_points = std::move(r.inlier_world_points);
+}
+
+void PosePublisher::publish(Outcome* outcome, uint64_t frames_dropped) {
+  btrf_relocalization::RelocalizationResult& msg = outcome->result;
+  msg.frames_dropped = static_cast<uint32_t>(frames_dropped);
+  msg.latency_ms = (::ros::Time::now() - msg.header.stamp).toSec() * 1e3;
+  result_pub_.publish(msg);
+  if (!msg.success) {
+    ROS_INFO_THROTTLE(5.0, "no pose for the frame of %.3f: %s", msg.header.stamp.toSec(), msg.failure_reason.c_str());
+    return;
+  }
+  pose_pub_.publish(outcome->pose);
+  if (!outcome->inlier_points.empty() && inliers_pub_.getNumSubscribers() > 0) {
+    inliers_pub_.publish(pointsToCloud(outcome->inlier_points, msg.header));
+    outcome->inlier_points.clear();  // not kept in the cache
+  }
+  if (options_.publish_tf) updateTf(*outcome);
+}
+
+void PosePublisher::sendMapToChild(const Outcome& outcome) {
+  // No odometry: the pose itself, valid at the image stamp (not future-dated, not re-sent: the camera moves).
+  geometry_msgs::TransformStamped t;
+  t.header.frame_id = options_.map_frame;
+  t.child_frame_id = outcome.result.child_frame_id;
+  std::string parent;
+  if (!parentIsFree(t.child_frame_id, &parent)) {
+    ROS_WARN_THROTTLE(10.0,
+                      "not publishing %s -> %s: %s already has the parent %s in tf (one parent per frame); set "
+                      "~base_frame to the root of the camera's tree, or ~odom_frame",
+                      options_.map_frame.c_str(), t.child_frame_id.c_str(), t.child_frame_id.c_str(), parent.c_str());
+    return;
+  }
+  t.header.stamp = outcome.result.header.stamp;
+  t.transform = transformToMsg(outcome.map_from_child);
+  tf_broadcaster_.sendTransform(t);
+}
+
+void PosePublisher::updateTf(const Outcome& outcome) {
+  if (options_.odom_frame.empty()) return sendMapToChild(outcome);
+  const ::ros::Time stamp = outcome.result.header.stamp;
+  Pose odom_from_camera;
+  try {
+    odom_from_camera = transformFromMsg(lookupAtStamp(options_.odom_frame, outcome.camera_frame, stamp).transform);
+  } catch (const tf2::TransformException& e) {
+    ROS_WARN_THROTTLE(5.0, "%s -> %s not updated: no tf %s -> %s at the image stamp: %s", options_.map_frame.c_str(),
+                      options_.odom_frame.c_str(), options_.odom_frame.c_str(), outcome.camera_frame.c_str(),
+                      e.what());
+    return;
+  }
+  std::string parent;
+  if (!parentIsFree(options_.odom_frame, &parent)) {
+    ROS_WARN_THROTTLE(10.0, "not publishing %s -> %s: %s already has the parent %s in tf (one parent per frame)",
+                      options_.map_frame.c_str(), options_.odom_frame.c_str(), options_.odom_frame.c_str(),
+                      parent.c_str());
+    return;
+  }
+  // REP-105: map_from_odom = map_from_camera * camera_from_odom, future-dated like amcl's.
+  geometry_msgs::TransformStamped t;
+  t.header.frame_id = options_.map_frame;
+  t.child_frame_id = options_.odom_frame;
+  t.header.stamp = stamp + ::ros::Duration(options_.transform_tolerance);
+  t.transform = transformToMsg(outcome.map_from_camera * odom_from_camera.inverse());
+  std::lock_guard<std::mutex> lock(tf_mutex_);
+  map_from_odom_ = t;
+  if (t.header.stamp == last_tf_stamp_) return;  // tf would reject a repeated stamp
+  last_tf_stamp_ = std::max(last_tf_stamp_, t.header.stamp);
+  tf_broadcaster_.sendTransform(t);
+}
+
+geometry_msgs::TransformStamped PosePublisher::lookupAtStamp(const std::string& target, const std::string& source,
+                                                             const ::ros::Time& stamp) const {
+  double gap = 0.0;
+  geometry_msgs::TransformStamped t =
+      tf_listener_->lookupWithGap(target, source, stamp, ::ros::Duration(options_.tf_lookup_timeout), &gap);
+  if (options_.max_odom_gap > 0.0 && gap > options_.max_odom_gap) {
+    char why[200];
+    std::snprintf(why, sizeof why,
+                  "tf interpolates across a gap of %.3f s between its samples at the image stamp (max_odom_gap "
+                  "%.3f s: odometry dropped out or came late)",
+                  gap, options_.max_odom_gap);
+    throw tf2::LookupException(why);
+  }
+  return t;
+}
+
+bool PosePublisher::parentIsFree(const std::string& child, std::string* parent) const {
+  if (!tf_buffer_->_getParent(child, ::ros::Time(), *parent)) return true;  // not in tf yet
+  return *parent == options_.map_frame;
+}
+
+void PosePublisher::resend(const ::ros::TimerEvent&) {
+  try {
+    std::lock_guard<std::mutex> lock(tf_mutex_);
+    if (!map_from_odom_) return;
+    const ::ros::Time stamp = ::ros::Time::now() + ::ros::Duration(options_.transform_tolerance);
+    if (stamp <= last_tf_stamp_) return;
+    map_from_odom_->header.stamp = stamp;
+    last_tf_stamp_ = stamp;
+    tf_broadcaster_.sendTransform(*map_from_odom_);
+  } catch (const std::exception& e) {
+    ROS_WARN_THROTTLE(10.0, "tf timer: %s", e.what());
+  }
+}
+
+}  // namespace ros
+}  // namespace btrf

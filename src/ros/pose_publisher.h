@@ -1,0 +1,74 @@
+#pragma once
+// The nodelet's outputs: turns a core result into ~result (always), ~pose and ~inliers (on success) and tf
+// (map -> odom through odometry at the image stamp, or map -> camera / base_frame), with the base_frame
+// lookup, the odometry-gap check and the one-parent-per-frame check; re-sends the last map -> odom on a timer.
+#include <memory>
+#include <mutex>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include <geometry_msgs/PoseWithCovarianceStamped.h>
+#include <geometry_msgs/TransformStamped.h>
+#include <ros/ros.h>
+#include <tf2_ros/buffer.h>
+#include <tf2_ros/transform_broadcaster.h>
+
+#include <btrf_relocalization/RelocalizationResult.h>
+
+#include "btrf/pipeline/result.h"
+#include "btrf/ros/node_options.h"
+#include "btrf/ros/sampled_tf_listener.h"
+
+namespace btrf {
+namespace ros {
+
+// What one frame gave, as published (and cached for the service).
+struct Outcome {
+  uint64_t seq = 0;
+  btrf_relocalization::RelocalizationResult result;
+  geometry_msgs::PoseWithCovarianceStamped pose;  // valid when result.success
+  std::string camera_frame;                       // the colour image's frame_id
+  Pose map_from_camera = Pose::Identity();
+  Pose map_from_child = Pose::Identity();      // child: base_frame when set, else the camera
+  std::vector<Eigen::Vector3f> inlier_points;  // map frame; filled only while ~inliers has subscribers
+};
+
+class PosePublisher {
+ public:
+  // Advertises ~pose, ~result and ~inliers on pnh; listens to tf on nh; starts the re-send timer.
+  PosePublisher(::ros::NodeHandle& nh, ::ros::NodeHandle& pnh, const NodeOptions& options);
+  PosePublisher(const PosePublisher&) = delete;
+  PosePublisher& operator=(const PosePublisher&) = delete;
+
+  // An outcome for a frame stamped `stamp` from `camera_frame` that gave no result (failure_reason).
+  Outcome failed(uint64_t seq, const ::ros::Time& stamp, const std::string& camera_frame,
+                 const std::string& failure_reason) const;
+  // The result's fields, the pose of the child frame (camera, or base_frame through tf) with its covariance.
+  void fill(RelocalizationResult r, Outcome* out) const;
+  // Publishes ~result, and on success ~pose, ~inliers and tf. frames_dropped goes into ~result.
+  void publish(Outcome* outcome, uint64_t frames_dropped);
+
+ private:
+  void updateTf(const Outcome& outcome);
+  void sendMapToChild(const Outcome& outcome);
+  bool parentIsFree(const std::string& child, std::string* parent) const;
+  // target <- source at the image stamp (waiting up to tf_lookup_timeout). Throws tf2::TransformException, also
+  // when the lookup interpolated across samples further apart than max_odom_gap (odometry dropped out or late).
+  geometry_msgs::TransformStamped lookupAtStamp(const std::string& target, const std::string& source,
+                                                const ::ros::Time& stamp) const;
+  void resend(const ::ros::TimerEvent& event);
+
+  const NodeOptions options_;
+  ::ros::Publisher pose_pub_, result_pub_, inliers_pub_;
+  std::unique_ptr<tf2_ros::Buffer> tf_buffer_;
+  std::unique_ptr<SampledTfListener> tf_listener_;
+  tf2_ros::TransformBroadcaster tf_broadcaster_;
+  std::mutex tf_mutex_;
+  std::optional<geometry_msgs::TransformStamped> map_from_odom_;  // last map -> odom, re-sent by the timer
+  ::ros::Time last_tf_stamp_;
+  ::ros::Timer tf_timer_;  // ROS time: re-sent stamps advance with the (possibly simulated) clock
+};
+
+}  // namespace ros
+}  // namespace btrf
