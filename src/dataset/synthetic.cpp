@@ -33,6 +33,7 @@
 #include <opencv2/imgcodecs.hpp>
 
 #include "btrf/error.h"
+#include "btrf/util/seed.h"
 
 namespace btrf {
 namespace {
@@ -88,18 +89,10 @@ struct Hit {
   int material;
 };
 
-// splitmix64 finaliser: a strong 64-bit mix.
-inline uint64_t mix64(uint64_t z) {
-  z += 0x9E3779B97F4A7C15ull;
-  z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ull;
-  z = (z ^ (z >> 27)) * 0x94D049BB133111EBull;
-  return z ^ (z >> 31);
-}
-
 // Hash of the lattice point (x, y, z) under salt, uniform in [0, 1).
 inline double latticeHash(int64_t x, int64_t y, int64_t z, uint64_t salt) {
   const uint64_t h =
-      mix64(salt + static_cast<uint64_t>(x) * 0x9E3779B97F4A7C15ull + static_cast<uint64_t>(y) * 0xC2B2AE3D27D4EB4Full +
+      mixSeed(salt + static_cast<uint64_t>(x) * kGoldenGamma + static_cast<uint64_t>(y) * 0xC2B2AE3D27D4EB4Full +
             static_cast<uint64_t>(z) * 0x165667B19E3779F9ull);
   return static_cast<double>(h >> 11) * (1.0 / 9007199254740992.0);
 }
@@ -171,7 +164,7 @@ double fbm3(const Vector3d& p, int octaves, uint64_t salt) {
 // Three values in [0, 1) from one 64-bit lattice hash: the corner value of colour noise.
 inline Vector3d latticeColour(int64_t x, int64_t y, int64_t z, uint64_t salt) {
   const uint64_t h =
-      mix64(salt + static_cast<uint64_t>(x) * 0x9E3779B97F4A7C15ull + static_cast<uint64_t>(y) * 0xC2B2AE3D27D4EB4Full +
+      mixSeed(salt + static_cast<uint64_t>(x) * kGoldenGamma + static_cast<uint64_t>(y) * 0xC2B2AE3D27D4EB4Full +
             static_cast<uint64_t>(z) * 0x165667B19E3779F9ull);
   constexpr double kScale = 1.0 / 2097152.0;  // 2^-21
   return Vector3d((h & 0x1FFFFF) * kScale, ((h >> 21) & 0x1FFFFF) * kScale, (h >> 43) * kScale);
@@ -342,7 +335,7 @@ void cylinderHit(const Cylinder& cy, const Vector3d& o, const Vector3d& d, Hit& 
 
 // Per-frame random seed from the scene seed and the frame index.
 inline uint64_t frameSeed(uint64_t seed, int i) {
-  return mix64(mix64(seed) ^ mix64(0x5EEDull + i));
+  return mixSeed(mixSeed(seed) ^ mixSeed(0x5EEDull + i));
 }
 
 // Writes text to path; throws btrf::Error naming the file on failure.
@@ -437,7 +430,7 @@ struct SyntheticScene::Impl {
 
 // Draws every seed-dependent parameter of the scene.
 SyntheticScene::Impl::Impl(const SyntheticSceneOptions& options) {
-  std::mt19937_64 rng(mix64(options.seed ^ 0xB7E151628AED2A6Bull));
+  std::mt19937_64 rng(mixSeed(options.seed ^ 0xB7E151628AED2A6Bull));
   salt = rng();
   std::uniform_real_distribution<double> unit(0.0, 1.0);
   auto jitter = [&](double a, double b) { return a + (b - a) * unit(rng); };
@@ -783,7 +776,7 @@ RgbdFrame SyntheticScene::render(int i) const {
   const Impl& scene = *impl_;
 #pragma omp parallel for schedule(static)
   for (int r = 0; r < h; ++r) {
-    GaussianSource gauss(mix64(fseed ^ mix64(0xC0FFEEull + r)));  // noise per row: thread-count free
+    GaussianSource gauss(mixSeed(fseed ^ mixSeed(0xC0FFEEull + r)));  // noise per row: thread-count free
     cv::Vec3b* out_color = frame.color.ptr<cv::Vec3b>(r);
     float* out_depth = frame.depth.ptr<float>(r);
     const uint8_t* hole = holes.ptr<uint8_t>(r);

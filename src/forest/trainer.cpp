@@ -167,7 +167,7 @@ Split TreeTrainer::findSplit(const NodeTask& task, bool parallel_candidates) con
   for (uint32_t i = task.begin; i < task.end; ++i) all.add(samples_[i].label);
   if (std::sqrt(all.variance()) < options_.min_spread_m) return {};
 
-  std::mt19937_64 rng(mixSeed(seed_ + 0x9e3779b97f4a7c15ULL * (static_cast<uint64_t>(task.node) + 1)));
+  std::mt19937_64 rng(mixSeed(seed_ + kGoldenGamma * (static_cast<uint64_t>(task.node) + 1)));
   std::uniform_real_distribution<float> offset(-options_.max_offset_pm, options_.max_offset_pm);
   std::uniform_int_distribution<int> channel(0, 2);
   std::uniform_int_distribution<uint32_t> position(task.begin, task.end - 1);
@@ -319,13 +319,6 @@ Tree TreeTrainer::train(const std::function<void(int, int64_t, const std::string
 }
 
 }  // namespace
-
-uint64_t mixSeed(uint64_t x) {
-  x += 0x9e3779b97f4a7c15ULL;
-  x = (x ^ (x >> 30)) * 0xbf58476d1ce4e5b9ULL;
-  x = (x ^ (x >> 27)) * 0x94d049bb133111ebULL;
-  return x ^ (x >> 31);
-}
 
 double balanceObjective(int64_t left, int64_t right) {
   const int64_t n = left + right;

@@ -14,16 +14,10 @@
 
 #include "btrf/error.h"
 #include "btrf/rgb/rgb_forest.h"
+#include "btrf/util/seed.h"
 
 namespace btrf {
 namespace {
-
-uint64_t splitmix(uint64_t x) {
-  x += 0x9E3779B97F4A7C15ULL;
-  x = (x ^ (x >> 30)) * 0xBF58476D1CE4E5B9ULL;
-  x = (x ^ (x >> 27)) * 0x94D049BB133111EBULL;
-  return x ^ (x >> 31);
-}
 
 struct Work {
   int32_t node;
@@ -253,7 +247,7 @@ RgbForest trainRgbForest(const RgbSampleSet& samples, const CameraModel& camera,
   const int threads = options.threads > 0 ? options.threads : omp_get_max_threads();
 #pragma omp parallel for schedule(dynamic, 1) num_threads(threads)
   for (int t = 0; t < options.num_trees; ++t) {
-    const uint64_t seed = splitmix(options.seed * 0x100000001B3ULL + static_cast<uint64_t>(t) + 1);
+    const uint64_t seed = mixSeed(options.seed * 0x100000001B3ULL + static_cast<uint64_t>(t) + 1);
     std::mt19937_64 rng(seed);
     std::vector<uint32_t> idx(n);
     std::iota(idx.begin(), idx.end(), 0u);

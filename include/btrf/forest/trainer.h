@@ -10,6 +10,7 @@
 #include "btrf/forest/forest.h"
 #include "btrf/forest/training_options.h"
 #include "btrf/frame.h"
+#include "btrf/util/seed.h"  // mixSeed: per-tree and per-node seeds
 
 namespace btrf {
 
@@ -43,8 +44,5 @@ double varianceObjective(int64_t left, const Eigen::Vector3d& left_sum, double l
 // give the same forest whatever the thread count. progress, when set, is called from the calling thread.
 Forest trainForest(const std::vector<RgbdFrame>& frames, const TrainingOptions& options,
                    const ProgressCallback& progress = {}, TrainingSummary* summary = nullptr);
-
-// A deterministic 64-bit mix (splitmix64), used to derive per-tree and per-node seeds.
-uint64_t mixSeed(uint64_t x);
 
 }  // namespace btrf
