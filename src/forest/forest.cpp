@@ -93,20 +93,6 @@ void PredictionOptions::validate() const {
     throw Error("descriptor_dc_weight must be >= 0");
 }
 
-int Tree::maxDepth() const {
-  if (nodes.empty()) return 0;
-  std::vector<int> depth(nodes.size(), 0);
-  int deepest = 0;
-  for (size_t n = 0; n < nodes.size(); ++n) {
-    if (nodes[n].isLeaf()) {
-      deepest = std::max(deepest, depth[n]);
-      continue;
-    }
-    depth[nodes[n].child] = depth[nodes[n].child + 1] = depth[n] + 1;
-  }
-  return deepest;
-}
-
 namespace {
 
 // The unexplored branches that backtracking may still visit, ascending by (margin, node): a bounded sorted array.

@@ -185,7 +185,7 @@ class TreeBuilder {
 
   void makeLeaf(const Work& w, RgbTree* tree) {
     const int32_t leaf = static_cast<int32_t>(tree->leaves.size());
-    tree->nodes[w.node].child = -leaf - 1;
+    tree->nodes[w.node].child = childOfLeaf(leaf);
     const size_t n = w.end - w.begin;
     Eigen::Vector3d mean = Eigen::Vector3d::Zero();
     std::vector<double> d(dims_, 0.0);
@@ -270,13 +270,7 @@ RgbForest trainRgbForest(const RgbSampleSet& samples, const CameraModel& camera,
       int64_t count = 0;
       for (const RgbLeaf& l : t.leaves) count += l.count;
       summary->samples += count;
-      std::vector<int> depth(t.nodes.size(), 0);
-      for (size_t k = 0; k < t.nodes.size(); ++k) {
-        if (t.nodes[k].isLeaf())
-          summary->max_depth = std::max(summary->max_depth, depth[k]);
-        else
-          depth[t.nodes[k].child] = depth[t.nodes[k].child + 1] = depth[k] + 1;
-      }
+      summary->max_depth = std::max(summary->max_depth, maxLeafDepth(t.nodes));
     }
     summary->seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   }

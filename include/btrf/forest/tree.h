@@ -9,16 +9,17 @@
 #include <Eigen/Core>
 
 #include "btrf/forest/features.h"
+#include "btrf/forest/node_encoding.h"
 
 namespace btrf {
 
 struct TreeNode {
   PixelFeature feature;
   float threshold = 0.f;  // go left when f(p) <= threshold (the paper's eq. 2)
-  int32_t child = -1;     // >= 0: index of the left child (right = child + 1); < 0: leaf index -child - 1
-  bool isLeaf() const { return child < 0; }
-  int32_t leafIndex() const { return -(child + 1); }  // no overflow for any child < 0 (INT32_MIN: fuzzing)
-  static int32_t leafChild(int32_t leaf) { return -leaf - 1; }
+  int32_t child = -1;     // node_encoding.h: >= 0 the left child (right = child + 1); < 0 leaf -child - 1
+  bool isLeaf() const { return isLeafChild(child); }
+  int32_t leafIndex() const { return leafIndexOfChild(child); }
+  static int32_t leafChild(int32_t leaf) { return childOfLeaf(leaf); }
 };
 
 struct TreeLeaf {
@@ -99,7 +100,7 @@ struct Tree {
     return nodes[n].leafIndex();
   }
   // Depth (root = 0) of the deepest leaf.
-  int maxDepth() const;
+  int maxDepth() const { return maxLeafDepth(nodes); }
 };
 
 }  // namespace btrf

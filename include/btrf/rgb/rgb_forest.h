@@ -8,6 +8,7 @@
 
 #include <Eigen/Core>
 
+#include "btrf/forest/node_encoding.h"
 #include "btrf/geometry/camera.h"
 #include "btrf/rgb/sift_features.h"
 
@@ -34,9 +35,10 @@ struct RgbTrainingOptions {
 struct RgbNode {
   uint16_t dim = 0;
   float threshold = 0.f;  // go left when x[dim] <= threshold
-  int32_t child = -1;     // >= 0: left child index (right = child + 1); < 0: leaf -child - 1
-  bool isLeaf() const { return child < 0; }
-  int32_t leafIndex() const { return -(child + 1); }  // no overflow for any child < 0 (INT32_MIN: fuzzing)
+  int32_t child = -1;     // node_encoding.h: >= 0 the left child (right = child + 1); < 0 leaf -child - 1
+  bool isLeaf() const { return isLeafChild(child); }
+  int32_t leafIndex() const { return leafIndexOfChild(child); }
+  static int32_t leafChild(int32_t leaf) { return childOfLeaf(leaf); }
 };
 
 struct RgbLeaf {
