@@ -11,6 +11,7 @@
 #endif
 
 #include "btrf/error.h"
+#include "btrf/forest/backtracking.h"
 
 namespace btrf {
 namespace {
@@ -18,12 +19,6 @@ namespace {
 double msSince(std::chrono::steady_clock::time_point t0) {
   return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
 }
-
-struct Branch {
-  float margin;  // |f(p) - threshold| at the node where the branch was left unexplored
-  int32_t node;
-  bool operator>(const Branch& o) const { return margin > o.margin || (margin == o.margin && node > o.node); }
-};
 
 }  // namespace
 
@@ -93,81 +88,20 @@ void PredictionOptions::validate() const {
     throw Error("descriptor_dc_weight must be >= 0");
 }
 
-namespace {
-
-// The unexplored branches that backtracking may still visit, ascending by (margin, node): a bounded sorted array.
-// Only the `capacity` smallest can ever be popped (capacity = leaves still to examine), so larger ones are
-// dropped on insertion; the pops are exactly those of a priority queue holding every branch (Algorithm 1).
-class BranchQueue {
- public:
-  void reset(int capacity) {
-    items_.resize(static_cast<size_t>(std::max(capacity, 0)) + 1);
-    head_ = size_ = 0;
-    capacity_ = capacity;
-  }
-  bool empty() const { return head_ == size_; }
-  const Branch& front() const { return items_[head_]; }
-  Branch pop() {
-    --capacity_;
-    return items_[head_++];
-  }
-  void push(const Branch& b) {
-    if (capacity_ <= 0) return;
-    const int limit = head_ + capacity_;  // entries at or beyond this index can never be popped
-    if (size_ >= limit && !(items_[limit - 1] > b)) return;
-    int at = std::min(size_, limit - 1);  // the slot the last entry moves to (dropping it when full)
-    while (at > head_ && items_[at - 1] > b) {
-      items_[at] = items_[at - 1];
-      --at;
-    }
-    items_[at] = b;
-    size_ = std::min(size_ + 1, limit);
-  }
-
- private:
-  std::vector<Branch> items_;
-  int head_ = 0;
-  int size_ = 0;
-  int capacity_ = 0;
-};
-
-}  // namespace
-
 int Forest::predictTree(const Tree& tree, const cv::Mat& color, const Query& q, const PredictionOptions& options,
                         TreePrediction* out) const {
   const PixelSample& p = q.pixel;
   const float inv_depth = q.inv_depth;
   const QueryDescriptor* query = q.descriptor;
-  const int max_leaves = options.max_leaves;
-  thread_local BranchQueue queue;
-  queue.reset(max_leaves - 1);
-  const TreeNode* nodes = tree.nodes.data();
-  float best = std::numeric_limits<float>::infinity();
-  int examined = 0;
-  int32_t start = 0;
-  while (true) {
-    int32_t n = start;
-    while (!nodes[n].isLeaf()) {  // TraverseTree: greedy descent, queueing the other child
-      const TreeNode& node = nodes[n];
-      const float f = evaluateFeature(color, p, inv_depth, node.feature);
-      const bool right = f > node.threshold;
-      const float margin = std::fabs(f - node.threshold);
-      if (margin <= options.max_margin) queue.push({margin, node.child + (right ? 0 : 1)});
-      n = node.child + (right ? 1 : 0);
-    }
-    const int32_t leaf = nodes[n].leafIndex();
-    ++examined;
-    const float d = query ? distanceInline(*query, tree.descriptor(leaf)).combined(options.descriptor_dc_weight) : 0.f;
-    if (examined == 1 || d < best) {
-      best = d;
-      out->leaf = leaf;
-    }
-    if (examined >= max_leaves || queue.empty()) break;
-    start = queue.pop().node;
-  }
-  out->point = tree.leaves[out->leaf].position;
-  out->distance = std::sqrt(best);
-  return examined;
+  const float dc_weight = options.descriptor_dc_weight;
+  const BacktrackResult r = backtrack(
+      tree.nodes.data(), {options.max_leaves, options.max_margin},
+      [&](const TreeNode& node) { return evaluateFeature(color, p, inv_depth, node.feature); },
+      [&](int32_t leaf) { return query ? distanceInline(*query, tree.descriptor(leaf)).combined(dc_weight) : 0.f; });
+  out->leaf = r.leaf;
+  out->point = tree.leaves[r.leaf].position;
+  out->distance = std::sqrt(r.distance);
+  return r.examined;
 }
 
 void Forest::predict(const cv::Mat& color, const std::vector<PixelSample>& pixels, const PredictionOptions& options,

@@ -2,21 +2,15 @@
 
 #include <algorithm>
 #include <cmath>
-#include <functional>
 #include <limits>
 
 #include <omp.h>
 
 #include "btrf/error.h"
+#include "btrf/forest/backtracking.h"
 
 namespace btrf {
 namespace {
-
-struct Branch {
-  float margin;
-  int32_t node;
-  bool operator>(const Branch& o) const { return margin > o.margin || (margin == o.margin && node > o.node); }
-};
 
 float leafDistance2(const float* q, const int8_t* leaf, int dims) {
   constexpr float inv = 1.f / kLeafDescriptorScale;
@@ -60,40 +54,15 @@ RgbForest::RgbForest(std::vector<RgbTree> trees, RgbTrainingOptions options, Cam
 }
 
 int RgbForest::predictTree(const RgbTree& tree, const float* q, int max_leaves, RgbPrediction* out) const {
-  thread_local std::vector<Branch> heap;
-  heap.clear();
-  const auto cmp = std::greater<Branch>();
   const int dims = this->dims();
-  float best = std::numeric_limits<float>::infinity();
-  int examined = 0;
-  int32_t start = 0;
-  while (true) {
-    int32_t n = start;
-    while (!tree.nodes[n].isLeaf()) {
-      const RgbNode& node = tree.nodes[n];
-      const float x = q[node.dim];
-      const bool right = x > node.threshold;
-      if (max_leaves > 1) {
-        heap.push_back({std::fabs(x - node.threshold), node.child + (right ? 0 : 1)});
-        std::push_heap(heap.begin(), heap.end(), cmp);
-      }
-      n = node.child + (right ? 1 : 0);
-    }
-    const int32_t leaf = tree.nodes[n].leafIndex();
-    ++examined;
-    const float d = leafDistance2(q, tree.descriptors.data() + static_cast<size_t>(leaf) * dims, dims);
-    if (examined == 1 || d < best) {
-      best = d;
-      out->leaf = leaf;
-    }
-    if (examined >= max_leaves || heap.empty()) break;
-    std::pop_heap(heap.begin(), heap.end(), cmp);
-    start = heap.back().node;
-    heap.pop_back();
-  }
-  out->point = tree.leaves[out->leaf].position;
-  out->distance = std::sqrt(best);
-  return examined;
+  const BacktrackResult r = backtrack(
+      tree.nodes.data(), {max_leaves, std::numeric_limits<float>::infinity()},
+      [q](const RgbNode& node) { return q[node.dim]; },
+      [&](int32_t leaf) { return leafDistance2(q, tree.descriptors.data() + static_cast<size_t>(leaf) * dims, dims); });
+  out->leaf = r.leaf;
+  out->point = tree.leaves[r.leaf].position;
+  out->distance = std::sqrt(r.distance);
+  return r.examined;
 }
 
 int64_t RgbForest::predict(const std::vector<float>& descriptors, const RgbPredictionOptions& options,

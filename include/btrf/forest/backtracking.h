@@ -1,0 +1,105 @@
+#pragma once
+// The backtracking loop both forests predict with (Meng et al. 2017, Algorithm 1), over any node array in the
+// encoding of node_encoding.h and any feature evaluator: descend greedily, queueing the other child of every
+// split node passed by |f(p) - threshold|; then restart from the queued branch of smallest margin, until
+// max_leaves leaves are examined or no queued branch is within max_margin. The examined leaf of smallest
+// distance wins (the first one examined on ties).
+#include <algorithm>
+#include <cmath>
+#include <cstdint>
+#include <limits>
+#include <vector>
+
+#include "btrf/forest/node_encoding.h"
+
+namespace btrf {
+
+struct BacktrackOptions {
+  int max_leaves = 16;  // N_max, at least 1 (1: plain greedy descent)
+  // Branches farther than this from their threshold are never queued (infinity: the paper's fixed N_max).
+  float max_margin = std::numeric_limits<float>::infinity();
+};
+
+struct BacktrackResult {
+  int32_t leaf = -1;    // the winner
+  float distance = 0.f;  // what leaf_distance returned for it
+  int examined = 0;     // leaves examined
+};
+
+struct Branch {
+  float margin;  // |f(p) - threshold| at the node where the branch was left unexplored
+  int32_t node;
+  bool operator>(const Branch& o) const { return margin > o.margin || (margin == o.margin && node > o.node); }
+};
+
+// The unexplored branches that backtracking may still visit, ascending by (margin, node): a bounded sorted array.
+// Only the `capacity` smallest can ever be popped (capacity = leaves still to examine), so larger ones are
+// dropped on insertion; the pops are exactly those of a priority queue holding every branch (Algorithm 1).
+class BranchQueue {
+ public:
+  void reset(int capacity) {
+    items_.resize(static_cast<size_t>(std::max(capacity, 0)) + 1);
+    head_ = size_ = 0;
+    capacity_ = capacity;
+  }
+  bool empty() const { return head_ == size_; }
+  const Branch& front() const { return items_[head_]; }
+  Branch pop() {
+    --capacity_;
+    return items_[head_++];
+  }
+  void push(const Branch& b) {
+    if (capacity_ <= 0) return;
+    const int limit = head_ + capacity_;  // entries at or beyond this index can never be popped
+    if (size_ >= limit && !(items_[limit - 1] > b)) return;
+    int at = std::min(size_, limit - 1);  // the slot the last entry moves to (dropping it when full)
+    while (at > head_ && items_[at - 1] > b) {
+      items_[at] = items_[at - 1];
+      --at;
+    }
+    items_[at] = b;
+    size_ = std::min(size_ + 1, limit);
+  }
+
+ private:
+  std::vector<Branch> items_;
+  int head_ = 0;
+  int size_ = 0;
+  int capacity_ = 0;
+};
+
+// nodes: the tree's node array (root at 0); feature(node) -> float: the query's feature value at a split node;
+// leaf_distance(leaf) -> float: the query's distance to a leaf (not called before the leaf is reached).
+template <typename Node, typename FeatureFn, typename DistanceFn>
+inline BacktrackResult backtrack(const Node* nodes, const BacktrackOptions& options, FeatureFn&& feature,
+                                 DistanceFn&& leaf_distance) {
+  thread_local BranchQueue queue;
+  queue.reset(options.max_leaves - 1);
+  BacktrackResult result;
+  float best = std::numeric_limits<float>::infinity();
+  int32_t start = 0;
+  while (true) {
+    int32_t n = start;
+    while (!isLeafChild(nodes[n].child)) {  // TraverseTree: greedy descent, queueing the other child
+      const Node& node = nodes[n];
+      const float f = feature(node);
+      const bool right = f > node.threshold;
+      const float margin = std::fabs(f - node.threshold);
+      if (margin <= options.max_margin) queue.push({margin, node.child + (right ? 0 : 1)});
+      n = node.child + (right ? 1 : 0);
+    }
+    const int32_t leaf = leafIndexOfChild(nodes[n].child);
+    ++result.examined;
+    const float d = leaf_distance(leaf);
+    if (result.examined == 1 || d < best) {
+      best = d;
+      result.leaf = leaf;
+    }
+    if (result.examined >= options.max_leaves || queue.empty()) break;
+    start = queue.pop().node;
+  }
+  result.distance = best;
+  return result;
+}
+
+}  // namespace btrf
