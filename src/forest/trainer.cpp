@@ -10,6 +10,7 @@
 #include <omp.h>
 
 #include "btrf/error.h"
+#include "btrf/forest/tree_grower.h"
 #include "btrf/geometry/depth.h"
 
 namespace btrf {
@@ -21,61 +22,49 @@ struct Sample {
   Eigen::Vector3f label = Eigen::Vector3f::Zero();
 };
 
-struct NodeTask {
-  int32_t node = 0;
-  uint32_t begin = 0;
-  uint32_t end = 0;
-  int depth = 0;
-};
-
-struct Split {
-  bool valid = false;
-  double objective = std::numeric_limits<double>::infinity();
-  PixelFeature feature;
-  float threshold = 0.f;
-};
-
 struct Candidate {
   PixelFeature feature;
   std::vector<uint32_t> threshold_positions;
 };
 
-// Label statistics of one side of a split.
-struct Stats {
-  int64_t n = 0;
-  Eigen::Vector3d sum = Eigen::Vector3d::Zero();
-  double sq = 0.0;
-  void add(const Eigen::Vector3f& m) {
-    ++n;
-    sum += m.cast<double>();
-    sq += m.cast<double>().squaredNorm();
-  }
-  void add(const Stats& o) {
-    n += o.n;
-    sum += o.sum;
-    sq += o.sq;
-  }
-  double variance() const { return n > 0 ? std::max(0.0, sq / n - (sum / n).squaredNorm()) : 0.0; }
-};
+GrowerOptions toGrowerOptions(const TrainingOptions& o, int threads) {
+  GrowerOptions g;
+  g.max_depth = o.max_depth;
+  g.min_samples_leaf = o.min_samples_leaf;
+  g.balance_depth = o.balance_depth;
+  g.threads = threads;
+  return g;
+}
 
-class TreeTrainer {
+// The RGB-D forest on the grower: pixel-comparison features of a sample's frame, candidate thresholds drawn from
+// the node's feature values, leaves with the scene-coordinate mode and the mean WHT descriptor.
+class TreeTrainer : public TreeGrower<TreeNode> {
  public:
   TreeTrainer(const std::vector<RgbdFrame>& frames, const TrainingOptions& options, uint64_t seed, int threads)
-      : frames_(frames), options_(options), seed_(seed), threads_(threads) {}
+      : TreeGrower(toGrowerOptions(options, threads)), frames_(frames), options_(options), seed_(seed),
+        threads_(threads) {}
 
   Tree train(const std::function<void(int, int64_t, const std::string&)>& on_level);
   int64_t sampleCount() const { return static_cast<int64_t>(samples_.size()); }
+
+ protected:
+  Split findSplit(const NodeRange& task, SplitObjective objective, bool parallel_candidates) override;
+  uint32_t partition(const NodeRange& task, const TreeNode& split) override;
 
  private:
   void drawSamples();
   float feature(const Sample& s, const PixelFeature& f) const {
     return evaluateFeature(frames_[s.frame].color, s.pixel, 1.f / s.pixel.depth, f);
   }
-  Split findSplit(const NodeTask& task, bool parallel_candidates) const;
-  void scoreCandidate(const NodeTask& task, const Candidate& c, const int16_t* values, Split* best) const;
-  uint32_t partition(const NodeTask& task, const Split& split);
-  void makeLeaves(Tree* tree, const std::vector<NodeTask>& leaf_tasks) const;
-  Eigen::Vector3f leafMode(const NodeTask& leaf, const Eigen::Vector3f& mean) const;
+  std::vector<Candidate> drawCandidates(const NodeRange& task) const;
+  struct Scored {
+    double objective = std::numeric_limits<double>::infinity();
+    Split split;
+  };
+  void scoreCandidate(const NodeRange& task, SplitObjective objective, const Candidate& c, const int16_t* values,
+                      Scored* best) const;
+  void makeLeaves(Tree* tree, const std::vector<NodeRange>& leaf_tasks) const;
+  Eigen::Vector3f leafMode(const NodeRange& leaf, const Eigen::Vector3f& mean) const;
 
   const std::vector<RgbdFrame>& frames_;
   const TrainingOptions& options_;
@@ -120,7 +109,8 @@ void TreeTrainer::drawSamples() {
   for (auto& v : per_frame) samples_.insert(samples_.end(), v.begin(), v.end());
 }
 
-void TreeTrainer::scoreCandidate(const NodeTask& task, const Candidate& c, const int16_t* values, Split* best) const {
+void TreeTrainer::scoreCandidate(const NodeRange& task, SplitObjective objective, const Candidate& c,
+                                 const int16_t* values, Scored* best) const {
   // values[i - task.begin]: the candidate's feature (an integer in [-255, 255]) for sample i.
   std::vector<float> thresholds;
   thresholds.reserve(c.threshold_positions.size());
@@ -134,39 +124,32 @@ void TreeTrainer::scoreCandidate(const NodeTask& task, const Candidate& c, const
     while (k < static_cast<int>(thresholds.size()) && thresholds[k] < static_cast<float>(f)) ++k;
     bin_of[f + 255] = static_cast<uint8_t>(k);
   }
-  const bool balance = task.depth < options_.balance_depth;
-  std::vector<Stats> bins(thresholds.size() + 1);
+  const bool balance = objective == SplitObjective::kBalance;
+  std::vector<LabelStats> bins(thresholds.size() + 1);
   if (balance) {  // the balance objective needs the counts only
     for (uint32_t i = task.begin; i < task.end; ++i) ++bins[bin_of[values[i - task.begin] + 255]].n;
   } else {
     for (uint32_t i = task.begin; i < task.end; ++i) bins[bin_of[values[i - task.begin] + 255]].add(samples_[i].label);
   }
-  Stats total;
-  for (const Stats& b : bins) total.add(b);
-  Stats left;
+  LabelStats total;
+  for (const LabelStats& b : bins) total.add(b);
+  LabelStats left;
   for (size_t k = 0; k < thresholds.size(); ++k) {
     left.add(bins[k]);
     const int64_t nr = total.n - left.n;
     if (left.n < options_.min_samples_leaf || nr < options_.min_samples_leaf) continue;
-    double q;
-    if (balance) {
-      q = balanceObjective(left.n, nr);
-    } else {
-      q = varianceObjective(left.n, left.sum, left.sq, nr, total.sum - left.sum, total.sq - left.sq);
-    }
+    const double q = balance ? balanceObjective(left.n, nr)
+                             : varianceObjective(left.n, left.sum, left.sq, nr, total.sum - left.sum, total.sq - left.sq);
     if (q < best->objective) {
-      *best = {true, q, c.feature, thresholds[k]};
+      best->objective = q;
+      best->split.valid = true;
+      best->split.node.feature = c.feature;
+      best->split.node.threshold = thresholds[k];
     }
   }
 }
 
-Split TreeTrainer::findSplit(const NodeTask& task, bool parallel_candidates) const {
-  const uint32_t n = task.end - task.begin;
-  if (task.depth >= options_.max_depth || n < 2u * static_cast<uint32_t>(options_.min_samples_leaf)) return {};
-  Stats all;
-  for (uint32_t i = task.begin; i < task.end; ++i) all.add(samples_[i].label);
-  if (std::sqrt(all.variance()) < options_.min_spread_m) return {};
-
+std::vector<Candidate> TreeTrainer::drawCandidates(const NodeRange& task) const {
   std::mt19937_64 rng(mixSeed(seed_ + kGoldenGamma * (static_cast<uint64_t>(task.node) + 1)));
   std::uniform_real_distribution<float> offset(-options_.max_offset_pm, options_.max_offset_pm);
   std::uniform_int_distribution<int> channel(0, 2);
@@ -180,6 +163,15 @@ Split TreeTrainer::findSplit(const NodeTask& task, bool parallel_candidates) con
     c.threshold_positions.resize(options_.num_thresholds);
     for (uint32_t& p : c.threshold_positions) p = position(rng);
   }
+  return candidates;
+}
+
+TreeTrainer::Split TreeTrainer::findSplit(const NodeRange& task, SplitObjective objective, bool parallel_candidates) {
+  const uint32_t n = task.size();
+  LabelStats all;
+  for (uint32_t i = task.begin; i < task.end; ++i) all.add(samples_[i].label);
+  if (std::sqrt(all.variance()) < options_.min_spread_m) return {};
+  const std::vector<Candidate> candidates = drawCandidates(task);
   // Every candidate's feature for every sample, computed sample by sample: the candidates' probes of one sample
   // lie around it and hit the same cache lines, instead of one pass over every image per candidate. Stored
   // candidate-major (values[k * n + i]) for the scoring passes.
@@ -193,31 +185,31 @@ Split TreeTrainer::findSplit(const NodeTask& task, bool parallel_candidates) con
     for (size_t k = 0; k < num_candidates; ++k)
       values[k * n + i] = static_cast<int16_t>(evaluateFeature(color, s.pixel, inv_depth, candidates[k].feature));
   }
-  std::vector<Split> best(num_candidates);
+  std::vector<Scored> best(num_candidates);
 #pragma omp parallel for schedule(dynamic) num_threads(threads_) if (parallel_candidates)
   for (long k = 0; k < static_cast<long>(num_candidates); ++k)
-    scoreCandidate(task, candidates[k], values.data() + k * n, &best[k]);
+    scoreCandidate(task, objective, candidates[k], values.data() + k * n, &best[k]);
 
-  Split winner;
-  for (const Split& s : best)
-    if (s.valid && s.objective < winner.objective) winner = s;  // first best wins: deterministic
-  return winner;
+  Scored winner;
+  for (const Scored& s : best)
+    if (s.split.valid && s.objective < winner.objective) winner = s;  // first best wins: deterministic
+  return winner.split;
 }
 
-uint32_t TreeTrainer::partition(const NodeTask& task, const Split& split) {
+uint32_t TreeTrainer::partition(const NodeRange& task, const TreeNode& split) {
   // Stable: samples stay sorted by frame inside every node, which keeps feature lookups cache-friendly.
   auto mid = std::stable_partition(samples_.begin() + task.begin, samples_.begin() + task.end,
                                    [&](const Sample& s) { return feature(s, split.feature) <= split.threshold; });
   return static_cast<uint32_t>(mid - samples_.begin());
 }
 
-void TreeTrainer::makeLeaves(Tree* tree, const std::vector<NodeTask>& leaf_tasks) const {
+void TreeTrainer::makeLeaves(Tree* tree, const std::vector<NodeRange>& leaf_tasks) const {
   tree->leaves.resize(leaf_tasks.size());
   tree->resetDescriptors();
 #pragma omp parallel for schedule(dynamic, 16) num_threads(threads_)
   for (long l = 0; l < static_cast<long>(leaf_tasks.size()); ++l) {
-    const NodeTask& t = leaf_tasks[l];
-    Stats st;
+    const NodeRange& t = leaf_tasks[l];
+    LabelStats st;
     std::vector<double> desc(kDescriptorSize, 0.0);
     float d[kDescriptorSize];
     for (uint32_t i = t.begin; i < t.end; ++i) {
@@ -239,7 +231,7 @@ void TreeTrainer::makeLeaves(Tree* tree, const std::vector<NodeTask>& leaf_tasks
 
 // Mean shift with a flat kernel from the mean and from up to 16 evenly spaced samples (at most 1024 samples
 // considered); returns the mode with the most samples within the radius.
-Eigen::Vector3f TreeTrainer::leafMode(const NodeTask& t, const Eigen::Vector3f& mean) const {
+Eigen::Vector3f TreeTrainer::leafMode(const NodeRange& t, const Eigen::Vector3f& mean) const {
   const uint32_t n = t.end - t.begin;
   const uint32_t stride = std::max<uint32_t>(1, n / 1024);
   const float r2 = static_cast<float>(options_.leaf_mode_radius_m * options_.leaf_mode_radius_m);
@@ -278,62 +270,16 @@ Tree TreeTrainer::train(const std::function<void(int, int64_t, const std::string
   drawSamples();
   on_level(0, 0, "sampling");
   if (samples_.size() < 1) throw Error("no training pixel with valid depth");
+  Grown grown = grow(static_cast<uint32_t>(samples_.size()),
+                     [&](int depth, int64_t nodes) { on_level(depth, nodes, "level"); });
   Tree tree;
-  tree.nodes.emplace_back();
-  std::vector<NodeTask> level{{0, 0, static_cast<uint32_t>(samples_.size()), 0}};
-  std::vector<NodeTask> leaf_tasks;
-  while (!level.empty()) {
-    std::vector<Split> splits(level.size());
-    std::vector<uint32_t> mids(level.size());
-    const bool by_node = static_cast<int>(level.size()) >= 2 * threads_;
-#pragma omp parallel for schedule(dynamic) num_threads(threads_) if (by_node)
-    for (long k = 0; k < static_cast<long>(level.size()); ++k) {
-      splits[k] = findSplit(level[k], !by_node);
-      if (splits[k].valid) mids[k] = partition(level[k], splits[k]);
-    }
-    std::vector<NodeTask> next;
-    for (size_t k = 0; k < level.size(); ++k) {
-      const NodeTask& t = level[k];
-      TreeNode& node = tree.nodes[t.node];
-      if (!splits[k].valid) {
-        node.child = TreeNode::leafChild(static_cast<int32_t>(leaf_tasks.size()));
-        leaf_tasks.push_back(t);
-        continue;
-      }
-      node.feature = splits[k].feature;
-      node.threshold = splits[k].threshold;
-      const int32_t child = static_cast<int32_t>(tree.nodes.size());
-      node.child = child;
-      // emplace_back may reallocate: `node` dangles after it (ASan: heap-use-after-free), so use `child`.
-      tree.nodes.emplace_back();
-      tree.nodes.emplace_back();
-      next.push_back({child, t.begin, mids[k], t.depth + 1});
-      next.push_back({child + 1, mids[k], t.end, t.depth + 1});
-    }
-    on_level(level.front().depth, static_cast<int64_t>(tree.nodes.size()), "level");
-    level.swap(next);
-  }
-  makeLeaves(&tree, leaf_tasks);
+  tree.nodes = std::move(grown.nodes);
+  makeLeaves(&tree, grown.leaves);
   on_level(tree.maxDepth(), static_cast<int64_t>(tree.nodes.size()), "leaves");
   return tree;
 }
 
 }  // namespace
-
-double balanceObjective(int64_t left, int64_t right) {
-  const int64_t n = left + right;
-  return n > 0 ? static_cast<double>(std::llabs(left - right)) / static_cast<double>(n) : 0.0;
-}
-
-double varianceObjective(int64_t left, const Eigen::Vector3d& left_sum, double left_sq, int64_t right,
-                         const Eigen::Vector3d& right_sum, double right_sq) {
-  const double n = static_cast<double>(left + right);
-  if (n <= 0) return 0.0;
-  auto v = [](int64_t k, const Eigen::Vector3d& s, double q) {
-    return k > 0 ? std::max(0.0, q / k - (s / static_cast<double>(k)).squaredNorm()) : 0.0;
-  };
-  return left / n * v(left, left_sum, left_sq) + right / n * v(right, right_sum, right_sq);
-}
 
 void TrainingOptions::validate() const {
   auto check = [](bool ok, const char* what) {

@@ -9,6 +9,7 @@
 
 #include "btrf/forest/forest.h"
 #include "btrf/forest/training_options.h"
+#include "btrf/forest/tree_grower.h"  // balanceObjective, varianceObjective
 #include "btrf/frame.h"
 #include "btrf/util/seed.h"  // mixSeed: per-tree and per-node seeds
 
@@ -32,12 +33,6 @@ struct TrainingSummary {
   int64_t leaves = 0;
   int max_depth = 0;
 };
-
-// Objectives on label sums, exposed for tests. Both take the counts and label statistics of the two sides:
-// sum = sum of labels, sq = sum of squared norms of labels.
-double balanceObjective(int64_t left, int64_t right);
-double varianceObjective(int64_t left, const Eigen::Vector3d& left_sum, double left_sq, int64_t right,
-                         const Eigen::Vector3d& right_sum, double right_sq);
 
 // Trains a forest on frames with colour, depth and ground-truth pose (frames without pose or depth throw
 // btrf::Error). The camera of the first frame is stored in the forest. The same frames, options and seed
