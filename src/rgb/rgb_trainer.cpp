@@ -6,71 +6,66 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
-#include <deque>
 #include <numeric>
 #include <random>
 
 #include <omp.h>
 
 #include "btrf/error.h"
+#include "btrf/forest/tree_grower.h"
 #include "btrf/rgb/rgb_forest.h"
 #include "btrf/util/seed.h"
 
 namespace btrf {
 namespace {
 
-struct Work {
-  int32_t node;
-  size_t begin, end;
-  int depth;
-};
+GrowerOptions toGrowerOptions(const RgbTrainingOptions& o) {
+  GrowerOptions g;
+  g.max_depth = o.max_depth;
+  g.min_samples_leaf = o.min_samples_leaf;
+  g.balance_depth = o.balance_depth;
+  g.threads = 1;  // one tree per thread instead; nodes in breadth-first order draw from one generator
+  return g;
+}
 
-class TreeBuilder {
+// The RGB forest on the grower: a split thresholds one dimension of the projected descriptor; leaves keep the
+// mean scene coordinate and the mean descriptor re-normalised to unit length.
+class TreeBuilder : public TreeGrower<RgbNode> {
  public:
   TreeBuilder(const std::vector<float>& desc, const std::vector<Eigen::Vector3f>& world, int dims,
               const RgbTrainingOptions& o, uint64_t seed)
-      : desc_(desc), world_(world), dims_(dims), o_(o), rng_(seed) {}
+      : TreeGrower(toGrowerOptions(o)), desc_(desc), world_(world), dims_(dims), o_(o), rng_(seed) {}
 
   RgbTree build(std::vector<uint32_t> idx) {
     idx_ = std::move(idx);
+    Grown grown = grow(static_cast<uint32_t>(idx_.size()));
     RgbTree tree;
-    tree.nodes.emplace_back();
-    std::deque<Work> queue{{0, 0, idx_.size(), 0}};
-    while (!queue.empty()) {
-      const Work w = queue.front();
-      queue.pop_front();
-      uint16_t dim = 0;
-      float threshold = 0.f;
-      size_t mid = 0;
-      if (split(w, &dim, &threshold, &mid)) {
-        const int32_t child = static_cast<int32_t>(tree.nodes.size());
-        tree.nodes[w.node].dim = dim;
-        tree.nodes[w.node].threshold = threshold;
-        tree.nodes[w.node].child = child;
-        tree.nodes.emplace_back();
-        tree.nodes.emplace_back();
-        queue.push_back({child, w.begin, mid, w.depth + 1});
-        queue.push_back({child + 1, mid, w.end, w.depth + 1});
-      } else {
-        makeLeaf(w, &tree);
-      }
-    }
+    tree.nodes = std::move(grown.nodes);
+    for (const NodeRange& leaf : grown.leaves) makeLeaf(leaf, &tree);
     return tree;
+  }
+
+ protected:
+  Split findSplit(const NodeRange& w, SplitObjective objective, bool) override {
+    const std::vector<int> dims = candidateDims();
+    if (objective == SplitObjective::kBalance) return balanceSplit(w, dims);
+    if (spread2(w) < o_.min_spread_m * o_.min_spread_m) return {};
+    return varianceSplit(w, dims);
+  }
+  // Partitions [begin, end) by x[dim] <= threshold; returns the first index of the right side.
+  uint32_t partition(const NodeRange& w, const RgbNode& split) override {
+    return static_cast<uint32_t>(std::partition(idx_.begin() + w.begin, idx_.begin() + w.end,
+                                                [&](uint32_t s) { return value(s, split.dim) <= split.threshold; }) -
+                                 idx_.begin());
   }
 
  private:
   float value(uint32_t sample, int dim) const { return desc_[static_cast<size_t>(sample) * dims_ + dim]; }
 
-  double spread2(const Work& w) const {
-    Eigen::Vector3d sum = Eigen::Vector3d::Zero();
-    double sq = 0.0;
-    for (size_t i = w.begin; i < w.end; ++i) {
-      const Eigen::Vector3d p = world_[idx_[i]].cast<double>();
-      sum += p;
-      sq += p.squaredNorm();
-    }
-    const double n = static_cast<double>(w.end - w.begin);
-    return std::max(0.0, sq / n - (sum / n).squaredNorm());
+  double spread2(const NodeRange& w) const {
+    LabelStats st;
+    for (size_t i = w.begin; i < w.end; ++i) st.add(world_[idx_[i]]);
+    return st.variance();
   }
 
   std::vector<int> candidateDims() {
@@ -85,130 +80,19 @@ class TreeBuilder {
     return all;
   }
 
-  // Partitions [begin, end) by x[dim] <= threshold; returns the first index of the right side.
-  size_t partition(const Work& w, int dim, float threshold) {
-    return static_cast<size_t>(std::partition(idx_.begin() + w.begin, idx_.begin() + w.end,
-                                              [&](uint32_t s) { return value(s, dim) <= threshold; }) -
-                               idx_.begin());
+  static Split makeSplit(int dim, float threshold) {
+    Split s;
+    s.valid = dim >= 0;
+    s.node.dim = static_cast<uint16_t>(std::max(dim, 0));
+    s.node.threshold = threshold;
+    return s;
   }
-
-  bool split(const Work& w, uint16_t* dim_out, float* threshold_out, size_t* mid_out) {
-    const size_t n = w.end - w.begin;
-    const size_t min_leaf = static_cast<size_t>(o_.min_samples_leaf);
-    if (w.depth >= o_.max_depth || n < 2 * min_leaf || n < 2) return false;
-    const std::vector<int> dims = candidateDims();
-    std::vector<float> values(n);
-    if (w.depth < o_.balance_depth) {
-      double best_q = 2.0, best_var = -1.0;
-      int best_dim = -1;
-      float best_t = 0.f;
-      for (int d : dims) {
-        double s = 0.0, s2 = 0.0;
-        for (size_t i = 0; i < n; ++i) {
-          values[i] = value(idx_[w.begin + i], d);
-          s += values[i];
-          s2 += static_cast<double>(values[i]) * values[i];
-        }
-        const double var = s2 / n - (s / n) * (s / n);
-        std::nth_element(values.begin(), values.begin() + n / 2, values.end());
-        const float median = values[n / 2];
-        // Left: values <= threshold. The median itself may sit in a run of ties: pick the side that balances.
-        size_t left = 0, equal = 0;
-        for (size_t i = 0; i < n; ++i) {
-          const float v = value(idx_[w.begin + i], d);
-          left += v < median;
-          equal += v == median;
-        }
-        float t = median;
-        size_t l = left + equal;
-        if (left > 0 && std::llabs(static_cast<long long>(2 * left) - static_cast<long long>(n)) <
-                            std::llabs(static_cast<long long>(2 * l) - static_cast<long long>(n))) {
-          // Put the ties on the right: the threshold just below the median.
-          t = std::nextafter(median, -std::numeric_limits<float>::infinity());
-          l = left;
-        }
-        if (l < min_leaf || n - l < min_leaf) continue;
-        const double q = std::fabs(2.0 * l - static_cast<double>(n)) / n;
-        const bool better = q < best_q - 1e-3 || (std::fabs(q - best_q) <= 1e-3 && var > best_var);
-        if (better) {
-          best_q = q;
-          best_var = var;
-          best_dim = d;
-          best_t = t;
-        }
-      }
-      if (best_dim < 0) return false;
-      *dim_out = static_cast<uint16_t>(best_dim);
-      *threshold_out = best_t;
-      *mid_out = partition(w, best_dim, best_t);
-      return *mid_out > w.begin && *mid_out < w.end;
-    }
-    // Spatial variance below L_max.
-    if (spread2(w) < o_.min_spread_m * o_.min_spread_m) return false;
-    std::vector<std::pair<float, uint32_t>> sorted(n);
-    double best_q = std::numeric_limits<double>::infinity();
-    int best_dim = -1;
-    float best_t = 0.f;
-    std::vector<Eigen::Vector3d> prefix(n + 1);
-    std::vector<double> prefix_sq(n + 1);
-    for (int d : dims) {
-      for (size_t i = 0; i < n; ++i) sorted[i] = {value(idx_[w.begin + i], d), idx_[w.begin + i]};
-      std::sort(sorted.begin(), sorted.end());
-      prefix[0].setZero();
-      prefix_sq[0] = 0.0;
-      for (size_t i = 0; i < n; ++i) {
-        const Eigen::Vector3d p = world_[sorted[i].second].cast<double>();
-        prefix[i + 1] = prefix[i] + p;
-        prefix_sq[i + 1] = prefix_sq[i] + p.squaredNorm();
-      }
-      for (size_t k = min_leaf; k + min_leaf <= n; ++k) {
-        if (!(sorted[k - 1].first < sorted[k].first)) continue;
-        const double nl = static_cast<double>(k), nr = static_cast<double>(n - k);
-        const Eigen::Vector3d rs = prefix[n] - prefix[k];
-        const double sse_l = prefix_sq[k] - prefix[k].squaredNorm() / nl;
-        const double sse_r = (prefix_sq[n] - prefix_sq[k]) - rs.squaredNorm() / nr;
-        const double q = (sse_l + sse_r) / static_cast<double>(n);  // sum_d |S_d| / |S| V(S_d)
-        if (q < best_q) {
-          best_q = q;
-          best_dim = d;
-          best_t = 0.5f * (sorted[k - 1].first + sorted[k].first);
-          if (!(best_t > sorted[k - 1].first)) best_t = sorted[k - 1].first;  // float midpoint rounding
-        }
-      }
-    }
-    if (best_dim < 0) return false;
-    *dim_out = static_cast<uint16_t>(best_dim);
-    *threshold_out = best_t;
-    *mid_out = partition(w, best_dim, best_t);
-    return *mid_out > w.begin && *mid_out < w.end;
-  }
-
-  void makeLeaf(const Work& w, RgbTree* tree) {
-    const int32_t leaf = static_cast<int32_t>(tree->leaves.size());
-    tree->nodes[w.node].child = childOfLeaf(leaf);
-    const size_t n = w.end - w.begin;
-    Eigen::Vector3d mean = Eigen::Vector3d::Zero();
-    std::vector<double> d(dims_, 0.0);
-    for (size_t i = w.begin; i < w.end; ++i) {
-      mean += world_[idx_[i]].cast<double>();
-      for (int k = 0; k < dims_; ++k) d[k] += value(idx_[i], k);
-    }
-    mean /= static_cast<double>(n);
-    double sq = 0.0;
-    for (size_t i = w.begin; i < w.end; ++i) sq += (world_[idx_[i]].cast<double>() - mean).squaredNorm();
-    RgbLeaf l;
-    l.position = mean.cast<float>();
-    l.spread = static_cast<float>(std::sqrt(sq / n));
-    l.count = static_cast<uint32_t>(n);
-    tree->leaves.push_back(l);
-    double norm = 0.0;
-    for (double v : d) norm += v * v;
-    norm = norm > 0.0 ? std::sqrt(norm) : 1.0;
-    for (int k = 0; k < dims_; ++k) {
-      const long q = std::lround(d[k] / norm * kLeafDescriptorScale);
-      tree->descriptors.push_back(static_cast<int8_t>(std::clamp<long>(q, -127, 127)));
-    }
-  }
+  // The balance objective (|L - R| / (L + R)) of the threshold at the median of dimension d, with the median's
+  // ties on the side that balances better; q > 1 when a side would have fewer than min_samples_leaf.
+  std::pair<double, float> medianThreshold(const NodeRange& w, int d, std::vector<float>* values) const;
+  Split balanceSplit(const NodeRange& w, const std::vector<int>& dims) const;
+  Split varianceSplit(const NodeRange& w, const std::vector<int>& dims) const;
+  void makeLeaf(const NodeRange& w, RgbTree* tree) const;
 
   const std::vector<float>& desc_;
   const std::vector<Eigen::Vector3f>& world_;
@@ -217,6 +101,122 @@ class TreeBuilder {
   std::mt19937_64 rng_;
   std::vector<uint32_t> idx_;
 };
+
+std::pair<double, float> TreeBuilder::medianThreshold(const NodeRange& w, int d, std::vector<float>* values) const {
+  const size_t n = w.size();
+  std::nth_element(values->begin(), values->begin() + n / 2, values->end());
+  const float median = (*values)[n / 2];
+  // Left: values <= threshold. The median itself may sit in a run of ties: pick the side that balances.
+  size_t left = 0, equal = 0;
+  for (size_t i = 0; i < n; ++i) {
+    const float v = value(idx_[w.begin + i], d);
+    left += v < median;
+    equal += v == median;
+  }
+  float t = median;
+  size_t l = left + equal;
+  if (left > 0 && std::llabs(static_cast<long long>(2 * left) - static_cast<long long>(n)) <
+                      std::llabs(static_cast<long long>(2 * l) - static_cast<long long>(n))) {
+    // Put the ties on the right: the threshold just below the median.
+    t = std::nextafter(median, -std::numeric_limits<float>::infinity());
+    l = left;
+  }
+  const size_t min_leaf = static_cast<size_t>(o_.min_samples_leaf);
+  if (l < min_leaf || n - l < min_leaf) return {2.0, t};
+  return {balanceObjective(static_cast<int64_t>(l), static_cast<int64_t>(n - l)), t};
+}
+
+// Among the candidate dimensions, the best balance wins; within 1e-3 of it, the dimension whose values spread
+// most (as in a kd-tree).
+TreeBuilder::Split TreeBuilder::balanceSplit(const NodeRange& w, const std::vector<int>& dims) const {
+  const size_t n = w.size();
+  std::vector<float> values(n);
+  double best_q = 2.0, best_var = -1.0;
+  int best_dim = -1;
+  float best_t = 0.f;
+  for (int d : dims) {
+    double s = 0.0, s2 = 0.0;
+    for (size_t i = 0; i < n; ++i) {
+      values[i] = value(idx_[w.begin + i], d);
+      s += values[i];
+      s2 += static_cast<double>(values[i]) * values[i];
+    }
+    const double var = s2 / n - (s / n) * (s / n);
+    const auto [q, t] = medianThreshold(w, d, &values);
+    if (q > 1.0) continue;
+    const bool better = q < best_q - 1e-3 || (std::fabs(q - best_q) <= 1e-3 && var > best_var);
+    if (better) {
+      best_q = q;
+      best_var = var;
+      best_dim = d;
+      best_t = t;
+    }
+  }
+  return makeSplit(best_dim, best_t);
+}
+
+// Every split position of every candidate dimension, on the sorted values, by prefix sums of the labels.
+TreeBuilder::Split TreeBuilder::varianceSplit(const NodeRange& w, const std::vector<int>& dims) const {
+  const size_t n = w.size();
+  const size_t min_leaf = static_cast<size_t>(o_.min_samples_leaf);
+  std::vector<std::pair<float, uint32_t>> sorted(n);
+  double best_q = std::numeric_limits<double>::infinity();
+  int best_dim = -1;
+  float best_t = 0.f;
+  std::vector<Eigen::Vector3d> prefix(n + 1);
+  std::vector<double> prefix_sq(n + 1);
+  for (int d : dims) {
+    for (size_t i = 0; i < n; ++i) sorted[i] = {value(idx_[w.begin + i], d), idx_[w.begin + i]};
+    std::sort(sorted.begin(), sorted.end());
+    prefix[0].setZero();
+    prefix_sq[0] = 0.0;
+    for (size_t i = 0; i < n; ++i) {
+      const Eigen::Vector3d p = world_[sorted[i].second].cast<double>();
+      prefix[i + 1] = prefix[i] + p;
+      prefix_sq[i + 1] = prefix_sq[i] + p.squaredNorm();
+    }
+    for (size_t k = min_leaf; k + min_leaf <= n; ++k) {
+      if (!(sorted[k - 1].first < sorted[k].first)) continue;
+      const double nl = static_cast<double>(k), nr = static_cast<double>(n - k);
+      const Eigen::Vector3d rs = prefix[n] - prefix[k];
+      const double sse_l = prefix_sq[k] - prefix[k].squaredNorm() / nl;
+      const double sse_r = (prefix_sq[n] - prefix_sq[k]) - rs.squaredNorm() / nr;
+      const double q = (sse_l + sse_r) / static_cast<double>(n);  // sum_d |S_d| / |S| V(S_d)
+      if (q < best_q) {
+        best_q = q;
+        best_dim = d;
+        best_t = 0.5f * (sorted[k - 1].first + sorted[k].first);
+        if (!(best_t > sorted[k - 1].first)) best_t = sorted[k - 1].first;  // float midpoint rounding
+      }
+    }
+  }
+  return makeSplit(best_dim, best_t);
+}
+
+void TreeBuilder::makeLeaf(const NodeRange& w, RgbTree* tree) const {
+  const size_t n = w.size();
+  Eigen::Vector3d mean = Eigen::Vector3d::Zero();
+  std::vector<double> d(dims_, 0.0);
+  for (size_t i = w.begin; i < w.end; ++i) {
+    mean += world_[idx_[i]].cast<double>();
+    for (int k = 0; k < dims_; ++k) d[k] += value(idx_[i], k);
+  }
+  mean /= static_cast<double>(n);
+  double sq = 0.0;
+  for (size_t i = w.begin; i < w.end; ++i) sq += (world_[idx_[i]].cast<double>() - mean).squaredNorm();
+  RgbLeaf l;
+  l.position = mean.cast<float>();
+  l.spread = static_cast<float>(std::sqrt(sq / n));
+  l.count = static_cast<uint32_t>(n);
+  tree->leaves.push_back(l);
+  double norm = 0.0;
+  for (double v : d) norm += v * v;
+  norm = norm > 0.0 ? std::sqrt(norm) : 1.0;
+  for (int k = 0; k < dims_; ++k) {
+    const long q = std::lround(d[k] / norm * kLeafDescriptorScale);
+    tree->descriptors.push_back(static_cast<int8_t>(std::clamp<long>(q, -127, 127)));
+  }
+}
 
 }  // namespace
 
