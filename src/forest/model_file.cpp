@@ -14,7 +14,7 @@ constexpr char kMagic[8] = {'B', 'T', 'R', 'F', 'M', 'O', 'D', 'L'};
 // Node record: dx, dy, threshold (f32), c1, c2 (u8), child (i32).
 constexpr size_t kNodeBytes = 4 * 3 + 2 + 4;
 
-void writeOptions(ByteWriter& w, const TrainingOptions& o, const CameraModel& c) {
+void writeOptionFields(ByteWriter& w, const TrainingOptions& o) {
   for (int v : {o.num_trees, o.frames_per_tree, o.pixels_per_frame, o.max_depth, o.balance_depth, o.num_features,
                 o.num_thresholds, o.min_samples_leaf})
     w.put<int32_t>(v);
@@ -25,10 +25,9 @@ void writeOptions(ByteWriter& w, const TrainingOptions& o, const CameraModel& c)
   w.put<float>(o.wht.patch_size_pm);
   w.put<float>(o.wht.min_side_px);
   w.put<float>(o.wht.max_side_px);
-  writeCamera(w, c);
 }
 
-void readOptions(ByteReader& r, TrainingOptions* o, CameraModel* c) {
+void readOptionFields(ByteReader& r, TrainingOptions* o) {
   for (int* v : {&o->num_trees, &o->frames_per_tree, &o->pixels_per_frame, &o->max_depth, &o->balance_depth,
                  &o->num_features, &o->num_thresholds, &o->min_samples_leaf})
     *v = r.get<int32_t>();
@@ -39,8 +38,6 @@ void readOptions(ByteReader& r, TrainingOptions* o, CameraModel* c) {
   o->wht.patch_size_pm = r.get<float>();
   o->wht.min_side_px = r.get<float>();
   o->wht.max_side_px = r.get<float>();
-  readCamera(r, c, /*finite_only=*/false);
-  validateRead(r, *o, *c);
 }
 
 // The RGB-D forest's part of the tree codec: pixel-comparison splits, 60 quantized WHT values per leaf (version 2)
@@ -91,19 +88,16 @@ struct RgbdTreeFormat {
 
 std::vector<uint8_t> serializeForest(const Forest& forest) {
   ByteWriter payload;
-  writeOptions(payload, forest.trainingOptions(), forest.camera());
+  writeModelHeader(payload, forest.trainingOptions(), forest.camera(), writeOptionFields);
   writeTrees(payload, forest.trees(), RgbdTreeFormat{});
   return sealPayload(kMagic, kModelFormatVersion, payload.bytes);
 }
 
 Forest deserializeForest(const std::vector<uint8_t>& bytes, const std::string& source) {
-  const Unsealed u = unsealPayload(bytes, kMagic, kModelFormatVersion, source, "model");
-  ByteReader r(u.payload, u.size, source, "model");
-  TrainingOptions options;
-  CameraModel camera;
-  readOptions(r, &options, &camera);
-  std::vector<Tree> trees = readTreesToEnd(r, RgbdTreeFormat{u.version});
-  return Forest(std::move(trees), options, camera);
+  uint32_t version = 0;
+  ByteReader r = openModelPayload(bytes, kMagic, kModelFormatVersion, source, "model", &version);
+  const auto header = readModelHeader<TrainingOptions>(r, /*finite_camera=*/false, readOptionFields);
+  return Forest(readTreesToEnd(r, RgbdTreeFormat{version}), header.options, header.camera);
 }
 
 void saveForest(const Forest& forest, const std::string& path) {

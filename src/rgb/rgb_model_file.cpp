@@ -14,7 +14,7 @@ constexpr char kMagic[8] = {'B', 'T', 'R', 'F', 'R', 'G', 'B', 'M'};
 // Node record: dim (u16), threshold (f32), child (i32).
 constexpr size_t kNodeBytes = 2 + 4 + 4;
 
-void writeOptions(ByteWriter& w, const RgbTrainingOptions& o, const CameraModel& c) {
+void writeOptionFields(ByteWriter& w, const RgbTrainingOptions& o) {
   for (int v : {o.num_trees, o.max_depth, o.balance_depth, o.num_features, o.min_samples_leaf, o.descriptor_dims,
                 o.max_samples_per_tree, o.sift.max_keypoints, o.sift.octave_layers})
     w.put<int32_t>(v);
@@ -22,10 +22,9 @@ void writeOptions(ByteWriter& w, const RgbTrainingOptions& o, const CameraModel&
                    o.sift.image_scale})
     w.put<double>(v);
   w.put<uint64_t>(o.seed);
-  writeCamera(w, c);
 }
 
-void readOptions(ByteReader& r, RgbTrainingOptions* o, CameraModel* c) {
+void readOptionFields(ByteReader& r, RgbTrainingOptions* o) {
   for (int* v : {&o->num_trees, &o->max_depth, &o->balance_depth, &o->num_features, &o->min_samples_leaf,
                  &o->descriptor_dims, &o->max_samples_per_tree, &o->sift.max_keypoints, &o->sift.octave_layers})
     *v = r.get<int32_t>();
@@ -33,8 +32,6 @@ void readOptions(ByteReader& r, RgbTrainingOptions* o, CameraModel* c) {
                     &o->sift.sigma, &o->sift.image_scale})
     *v = r.getFiniteDouble();
   o->seed = r.get<uint64_t>();
-  readCamera(r, c, /*finite_only=*/true);
-  validateRead(r, *o, *c);
 }
 
 // The RGB forest's part of the tree codec: one descriptor dimension per split, dims int8 values per leaf.
@@ -66,7 +63,7 @@ struct RgbTreeFormat {
 
 std::vector<uint8_t> serializeRgbForest(const RgbForest& forest) {
   ByteWriter payload;
-  writeOptions(payload, forest.trainingOptions(), forest.camera());
+  writeModelHeader(payload, forest.trainingOptions(), forest.camera(), writeOptionFields);
   const DescriptorProjection& p = forest.projection();
   payload.put<int32_t>(p.dims());
   payload.put<uint8_t>(p.isIdentity() ? 0 : 1);
@@ -79,11 +76,9 @@ std::vector<uint8_t> serializeRgbForest(const RgbForest& forest) {
 }
 
 RgbForest deserializeRgbForest(const std::vector<uint8_t>& bytes, const std::string& source) {
-  const Unsealed u = unsealPayload(bytes, kMagic, kRgbModelFormatVersion, source, "RGB model");
-  ByteReader r(u.payload, u.size, source, "RGB model");
-  RgbTrainingOptions options;
-  CameraModel camera;
-  readOptions(r, &options, &camera);
+  ByteReader r = openModelPayload(bytes, kMagic, kRgbModelFormatVersion, source, "RGB model");
+  const auto header = readModelHeader<RgbTrainingOptions>(r, /*finite_camera=*/true, readOptionFields);
+  const RgbTrainingOptions& options = header.options;
   const int32_t dims = r.get<int32_t>();
   if (dims < 1 || dims > kSiftSize) r.fail("descriptor size out of range");
   const uint8_t has_basis = r.get<uint8_t>();
@@ -99,7 +94,7 @@ RgbForest deserializeRgbForest(const std::vector<uint8_t>& bytes, const std::str
   }
   if (dims != options.descriptor_dims) r.fail("descriptor size disagrees with the training options");
   std::vector<RgbTree> trees = readTreesToEnd(r, RgbTreeFormat{dims});
-  return RgbForest(std::move(trees), options, camera, std::move(projection));
+  return RgbForest(std::move(trees), options, header.camera, std::move(projection));
 }
 
 void saveRgbForest(const RgbForest& forest, const std::string& path) {

@@ -17,6 +17,7 @@
 // Counts are checked against the bytes left before anything is allocated; every child and leaf reference is
 // checked (children after their parent, so no cycles; each leaf referenced exactly once).
 #include <cstdint>
+#include <string>
 #include <vector>
 
 #include "btrf/error.h"
@@ -28,6 +29,21 @@ namespace btrf {
 
 constexpr uint32_t kMaxTreesInModel = 64;
 constexpr size_t kLeafRecordBytes = 4 * 4 + 4;
+
+// The payload of a sealed model file (unsealPayload's checks), ready to read; *version: the file's format version.
+inline ByteReader openModelPayload(const std::vector<uint8_t>& bytes, const char (&magic)[8], uint32_t max_version,
+                                   const std::string& source, const std::string& kind, uint32_t* version = nullptr) {
+  const Unsealed u = unsealPayload(bytes, magic, max_version, source, kind);
+  if (version) *version = u.version;
+  return ByteReader(u.payload, u.size, source, kind);
+}
+
+// What opens both payloads: the training options and the camera of the training frames.
+template <typename Options>
+struct ModelHeader {
+  Options options;
+  CameraModel camera;
+};
 
 // The camera record of both formats: fx, fy, cx, cy (f64), width, height (i32).
 inline void writeCamera(ByteWriter& w, const CameraModel& c) {
@@ -41,15 +57,27 @@ inline void readCamera(ByteReader& r, CameraModel* c, bool finite_only) {
   c->height = r.get<int32_t>();
 }
 
-// Training options and camera as read: their validate() failures become the reader's "corrupt ... file".
-template <typename Options>
-void validateRead(const ByteReader& r, const Options& options, const CameraModel& camera) {
+// The header of both payloads: the forest's training option fields (write_fields(w, options)), then the camera.
+template <typename Options, typename WriteFields>
+void writeModelHeader(ByteWriter& w, const Options& options, const CameraModel& camera, WriteFields&& write_fields) {
+  write_fields(w, options);
+  writeCamera(w, camera);
+}
+
+// Reads what writeModelHeader wrote (read_fields(r, &options)); options or camera whose validate() fails make
+// the reader's "corrupt ... file". finite_camera: a non-finite camera value fails as such (the RGB format).
+template <typename Options, typename ReadFields>
+ModelHeader<Options> readModelHeader(ByteReader& r, bool finite_camera, ReadFields&& read_fields) {
+  ModelHeader<Options> h;
+  read_fields(r, &h.options);
+  readCamera(r, &h.camera, finite_camera);
   try {
-    options.validate();
-    camera.validate();
+    h.options.validate();
+    h.camera.validate();
   } catch (const Error& e) {
     r.fail(e.what());
   }
+  return h;
 }
 
 template <typename Format>
