@@ -93,7 +93,7 @@ struct Hit {
 inline double latticeHash(int64_t x, int64_t y, int64_t z, uint64_t salt) {
   const uint64_t h =
       mixSeed(salt + static_cast<uint64_t>(x) * kGoldenGamma + static_cast<uint64_t>(y) * 0xC2B2AE3D27D4EB4Full +
-            static_cast<uint64_t>(z) * 0x165667B19E3779F9ull);
+              static_cast<uint64_t>(z) * 0x165667B19E3779F9ull);
   return static_cast<double>(h >> 11) * (1.0 / 9007199254740992.0);
 }
 
@@ -165,7 +165,7 @@ double fbm3(const Vector3d& p, int octaves, uint64_t salt) {
 inline Vector3d latticeColour(int64_t x, int64_t y, int64_t z, uint64_t salt) {
   const uint64_t h =
       mixSeed(salt + static_cast<uint64_t>(x) * kGoldenGamma + static_cast<uint64_t>(y) * 0xC2B2AE3D27D4EB4Full +
-            static_cast<uint64_t>(z) * 0x165667B19E3779F9ull);
+              static_cast<uint64_t>(z) * 0x165667B19E3779F9ull);
   constexpr double kScale = 1.0 / 2097152.0;  // 2^-21
   return Vector3d((h & 0x1FFFFF) * kScale, ((h >> 21) & 0x1FFFFF) * kScale, (h >> 43) * kScale);
 }

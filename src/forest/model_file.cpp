@@ -66,8 +66,7 @@ struct RgbdTreeFormat {
     if (n.feature.c1 > 2 || n.feature.c2 > 2) r.fail("colour channel out of range");
   }
   void writeDescriptors(ByteWriter& w, const Tree& t) const {
-    for (size_t l = 0; l < t.leaves.size(); ++l)
-      w.putBytes(t.descriptor(static_cast<int32_t>(l)), kDescriptorSize);
+    for (size_t l = 0; l < t.leaves.size(); ++l) w.putBytes(t.descriptor(static_cast<int32_t>(l)), kDescriptorSize);
   }
   void readDescriptors(ByteReader& r, Tree* t) const {
     const size_t num_leaves = t->leaves.size();

@@ -41,7 +41,10 @@ GrowerOptions toGrowerOptions(const TrainingOptions& o, int threads) {
 class TreeTrainer : public TreeGrower<TreeNode> {
  public:
   TreeTrainer(const std::vector<RgbdFrame>& frames, const TrainingOptions& options, uint64_t seed, int threads)
-      : TreeGrower(toGrowerOptions(options, threads)), frames_(frames), options_(options), seed_(seed),
+      : TreeGrower(toGrowerOptions(options, threads)),
+        frames_(frames),
+        options_(options),
+        seed_(seed),
         threads_(threads) {}
 
   Tree train(const std::function<void(int, int64_t, const std::string&)>& on_level);
@@ -138,8 +141,9 @@ void TreeTrainer::scoreCandidate(const NodeRange& task, SplitObjective objective
     left.add(bins[k]);
     const int64_t nr = total.n - left.n;
     if (left.n < options_.min_samples_leaf || nr < options_.min_samples_leaf) continue;
-    const double q = balance ? balanceObjective(left.n, nr)
-                             : varianceObjective(left.n, left.sum, left.sq, nr, total.sum - left.sum, total.sq - left.sq);
+    const double q = balance
+                         ? balanceObjective(left.n, nr)
+                         : varianceObjective(left.n, left.sum, left.sq, nr, total.sum - left.sum, total.sq - left.sq);
     if (q < best->objective) {
       best->objective = q;
       best->split.valid = true;
@@ -270,8 +274,8 @@ Tree TreeTrainer::train(const std::function<void(int, int64_t, const std::string
   drawSamples();
   on_level(0, 0, "sampling");
   if (samples_.size() < 1) throw Error("no training pixel with valid depth");
-  Grown grown = grow(static_cast<uint32_t>(samples_.size()),
-                     [&](int depth, int64_t nodes) { on_level(depth, nodes, "level"); });
+  Grown grown =
+      grow(static_cast<uint32_t>(samples_.size()), [&](int depth, int64_t nodes) { on_level(depth, nodes, "level"); });
   Tree tree;
   tree.nodes = std::move(grown.nodes);
   makeLeaves(&tree, grown.leaves);

@@ -430,9 +430,9 @@ TEST(TreeCodec, RejectsBadReferencesCountsAndTrailingBytes) {
   EXPECT_NE(with([](MockCodecTree& t) { t.nodes[0].child = 2; }).find("child index out of range"), std::string::npos);
   EXPECT_NE(with([](MockCodecTree& t) { t.nodes[2].child = childOfLeaf(1); }).find("bad leaf reference"),
             std::string::npos);
-  EXPECT_NE(with([](MockCodecTree& t) { t.nodes[2].child = std::numeric_limits<int32_t>::min(); })
-                .find("bad leaf reference"),
-            std::string::npos);
+  EXPECT_NE(
+      with([](MockCodecTree& t) { t.nodes[2].child = std::numeric_limits<int32_t>::min(); }).find("bad leaf reference"),
+      std::string::npos);
   EXPECT_NE(with([](MockCodecTree& t) {
               t.leaves.push_back(t.leaves[0]);
               t.payload.push_back(0);

@@ -21,9 +21,9 @@ struct BacktrackOptions {
 };
 
 struct BacktrackResult {
-  int32_t leaf = -1;    // the winner
+  int32_t leaf = -1;     // the winner
   float distance = 0.f;  // what leaf_distance returned for it
-  int examined = 0;     // leaves examined
+  int examined = 0;      // leaves examined
 };
 
 struct Branch {
