@@ -174,23 +174,13 @@ int run(int argc, char** argv) {
           : std::to_string(options.rgbd.num_pixels) + " pixels";
   Dataset dataset;
   std::string dir;
-  if (flags.has("cambridge")) {  // Cambridge Landmarks: colour only, intrinsics from the flags
+  if (flags.has("cambridge")) {  // Cambridge Landmarks: --dataset DIR --format cambridge --split dataset_S.txt
     if (flags.has("dataset")) throw Error("--cambridge and --dataset exclude each other");
     dir = flags.required("cambridge");
-    const std::vector<CambridgeFrame> frames =
-        readCambridgeSplit(dir + "/dataset_" + flags.str("cambridge-split", "test") + ".txt");
-    if (frames.empty()) throw Error(dir + ": the split lists no frame");
-    const cv::Mat first = cv::imread(dir + "/" + frames.front().name, cv::IMREAD_COLOR);
-    if (first.empty()) throw Error("cannot read " + dir + "/" + frames.front().name);
-    CameraModel camera;
-    camera.width = first.cols;
-    camera.height = first.rows;
-    camera.fx = flags.number("fx", 0.0);
-    camera.fy = flags.number("fy", camera.fx);
-    camera.cx = flags.number("cx", first.cols / 2.0);
-    camera.cy = flags.number("cy", first.rows / 2.0);
-    if (!flags.has("fx")) throw Error("--cambridge needs --fx (the split files carry no intrinsics)");
-    dataset = openCambridge(dir, flags.str("cambridge-split", "test"), camera);
+    DatasetOptions o = cli::datasetOptions(flags);
+    o.format = DatasetFormat::Cambridge;
+    o.split_file = "dataset_" + flags.str("cambridge-split", "test") + ".txt";
+    dataset = openDataset(dir, o);
   } else {
     dir = flags.required("dataset");
     dataset = openDataset(dir, cli::datasetOptions(flags));

@@ -173,23 +173,7 @@ int runRgb(const btrf::cli::Flags& flags) {
     } else {
       source = flags.required("nvm");
       images = flags.str("images", std::filesystem::path(source).parent_path().string());
-      // The image size is not in the NVM file: the first image's.
-      const std::vector<std::string> first = [&] {
-        SfmModel m = readNvm(source, 1, 1);
-        std::vector<std::string> names;
-        for (const SfmImage& im : m.images) names.push_back(im.name);
-        return names;
-      }();
-      if (first.empty()) throw Error(source + ": no camera");
-      auto resolve = [&](const std::string& name) {
-        std::filesystem::path p = std::filesystem::path(images) / name;
-        if (!std::filesystem::exists(p) && p.extension() == ".jpg") p.replace_extension(".png");
-        return p;
-      };
-      const cv::Mat image = cv::imread(resolve(first.front()).string(), cv::IMREAD_COLOR);
-      if (image.empty()) throw Error("cannot read the first NVM image " + resolve(first.front()).string());
-      model = readNvm(source, image.cols, image.rows);
-      for (SfmImage& im : model.images) im.name = std::filesystem::relative(resolve(im.name), images).string();
+      model = openNvm(source, images);
     }
     CameraModel camera;
     const RgbSampleSet samples = rgbSamplesFromSfmModel(model, images, o, &camera);
@@ -207,33 +191,14 @@ int runRgb(const btrf::cli::Flags& flags) {
   depth_camera.cx = flags.number("depth-cx", depth_camera.cx);
   depth_camera.cy = flags.number("depth-cy", depth_camera.cy);
   depth_camera.validate();
-  std::vector<size_t> usable;
-  for (size_t i = 0; i < dataset.frames.size(); ++i)
-    if (dataset.frames[i].has_pose) usable.push_back(i);
-  if (usable.empty()) throw Error(dir + ": no frame with a ground-truth pose to train on");
-  std::vector<RgbSampleSet> per_frame(usable.size());
-  std::vector<std::string> errors(usable.size());
-#pragma omp parallel for schedule(dynamic, 1)
-  for (long k = 0; k < static_cast<long>(usable.size()); ++k) {
-    try {
-      const RgbdFrame frame = dataset.load(usable[k]);
-      if (frame.depth.empty()) throw Error(frame.name + ": RGB training from RGB-D frames needs depth");
-      per_frame[k] =
-          rgbSamplesFromRgbd(frame.color, frame.depth, frame.camera, depth_camera, frame.world_from_camera, o);
-    } catch (const std::exception& e) {
-      errors[k] = e.what();
-    }
-  }
-  for (const std::string& e : errors)
-    if (!e.empty()) throw Error(e);
-  RgbSampleSet samples;
-  for (const RgbSampleSet& s : per_frame) samples.append(s);
-  per_frame.clear();
+  size_t usable = 0;
+  for (const FrameRecord& f : dataset.frames) usable += f.has_pose;
+  const RgbSampleSet samples = rgbSamplesFromDataset(dataset, depth_camera, o);
   const double load_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   if (!quiet)
     std::fprintf(stderr,
                  "btrf_train: %zu frames with pose from %s (%s): %lld keypoints, %zu with valid depth, %.1f s\n",
-                 usable.size(), dir.c_str(), toString(dataset.format).c_str(),
+                 usable, dir.c_str(), toString(dataset.format).c_str(),
                  static_cast<long long>(samples.keypoints), samples.world.size(), load_s);
   return trainAndSaveRgb(samples, dataset.camera, o, out);
 }

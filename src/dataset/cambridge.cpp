@@ -1,5 +1,9 @@
 #include "btrf/dataset/cambridge.h"
 
+#include <opencv2/imgcodecs.hpp>
+
+#include <filesystem>
+
 #include <cmath>
 
 #include <Eigen/Geometry>
@@ -143,6 +147,59 @@ Dataset openCambridge(const std::string& dir, const std::string& split, const Ca
     d.frames.push_back(r);
   }
   return d;
+}
+
+Dataset openCambridgeFolder(const std::string& dir, const DatasetOptions& options) {
+  std::vector<std::string> splits = {dir + "/dataset_train.txt", dir + "/dataset_test.txt"};
+  if (!options.split_file.empty()) {
+    const std::filesystem::path given(options.split_file);
+    splits = {given.is_absolute() || std::filesystem::exists(given) ? given.string() : dir + "/" + given.string()};
+  }
+  Dataset d;
+  d.root = dir;
+  d.format = DatasetFormat::Cambridge;
+  for (const std::string& split : splits)
+    for (const CambridgeFrame& f : readCambridgeSplit(split)) {
+      FrameRecord r;
+      r.name = f.name;
+      r.color_path = dir + "/" + f.name;
+      r.has_pose = true;
+      r.world_from_camera = f.world_from_camera;
+      d.frames.push_back(r);
+    }
+  if (d.frames.empty()) throw Error(dir + ": the Cambridge split lists no frame");
+  if (!options.intrinsics.fx)
+    throw Error(dir + ": Cambridge Landmarks split files carry no intrinsics: give fx (--fx)");
+  const cv::Mat first = cv::imread(d.frames.front().color_path, cv::IMREAD_COLOR);
+  if (first.empty()) throw Error("cannot read " + d.frames.front().color_path);
+  d.camera.width = first.cols;
+  d.camera.height = first.rows;
+  d.camera.fx = *options.intrinsics.fx;
+  d.camera.fy = options.intrinsics.fy.value_or(d.camera.fx);
+  d.camera.cx = options.intrinsics.cx.value_or(first.cols / 2.0);
+  d.camera.cy = options.intrinsics.cy.value_or(first.rows / 2.0);
+  try {
+    d.camera.validate();
+  } catch (const Error& e) {
+    throw Error("dataset " + dir + ": " + e.what());
+  }
+  return d;
+}
+
+SfmModel openNvm(const std::string& nvm_path, const std::string& images_dir) {
+  const auto resolve = [&](const std::string& name) {
+    std::filesystem::path p = std::filesystem::path(images_dir) / name;
+    if (!std::filesystem::exists(p) && p.extension() == ".jpg") p.replace_extension(".png");
+    return p;
+  };
+  const SfmModel names = readNvm(nvm_path, 1, 1);  // the size only shifts the keypoints: read again below
+  if (names.images.empty()) throw Error(nvm_path + ": no camera");
+  const std::string first = resolve(names.images.front().name).string();
+  const cv::Mat image = cv::imread(first, cv::IMREAD_COLOR);
+  if (image.empty()) throw Error("cannot read the first NVM image " + first);
+  SfmModel model = readNvm(nvm_path, image.cols, image.rows);
+  for (SfmImage& im : model.images) im.name = std::filesystem::relative(resolve(im.name), images_dir).string();
+  return model;
 }
 
 }  // namespace btrf

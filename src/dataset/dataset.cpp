@@ -6,6 +6,7 @@
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include "btrf/dataset/cambridge.h"
 #include "readers.h"
 
 namespace btrf {
@@ -64,12 +65,13 @@ Dataset readFormat(DatasetFormat format, const std::string& dir) {
       return readTwelveScenes(dir);
     case DatasetFormat::Tum:
       return readTum(dir);
+    case DatasetFormat::Cambridge:  // opened by openCambridgeFolder (it needs the options)
     case DatasetFormat::Auto:
       break;
   }
   throw Error("cannot detect the dataset format of " + dir +
-              ": looked for info.txt (12-Scenes), rgb.txt and depth.txt (TUM), seq-* folders (7-Scenes) and "
-              "frame-*.color.png|jpg files (flat folder)");
+              ": looked for info.txt (12-Scenes), rgb.txt and depth.txt (TUM), dataset_train.txt and dataset_test.txt "
+              "(Cambridge Landmarks), seq-* folders (7-Scenes) and frame-*.color.png|jpg files (flat folder)");
 }
 
 void applyIntrinsicsOverride(const IntrinsicsOverride& o, CameraModel& camera) {
@@ -100,7 +102,8 @@ DatasetFormat parseDatasetFormat(const std::string& name) {
   if (name == "flat") return DatasetFormat::Flat;
   if (name == "12scenes") return DatasetFormat::TwelveScenes;
   if (name == "tum") return DatasetFormat::Tum;
-  throw Error("unknown dataset format '" + name + "' (expected auto, 7scenes, flat, 12scenes or tum)");
+  if (name == "cambridge") return DatasetFormat::Cambridge;
+  throw Error("unknown dataset format '" + name + "' (expected auto, 7scenes, flat, 12scenes, tum or cambridge)");
 }
 
 std::string toString(DatasetFormat format) {
@@ -115,6 +118,8 @@ std::string toString(DatasetFormat format) {
       return "12scenes";
     case DatasetFormat::Tum:
       return "tum";
+    case DatasetFormat::Cambridge:
+      return "cambridge";
   }
   return "unknown";
 }
@@ -124,6 +129,8 @@ DatasetFormat detectDatasetFormat(const std::string& dir) {
   if (!isDirectory(root)) return DatasetFormat::Auto;
   if (isRegularFile(root / "info.txt")) return DatasetFormat::TwelveScenes;
   if (isRegularFile(root / "rgb.txt") && isRegularFile(root / "depth.txt")) return DatasetFormat::Tum;
+  if (isRegularFile(root / "dataset_train.txt") && isRegularFile(root / "dataset_test.txt"))
+    return DatasetFormat::Cambridge;
   std::vector<fs::directory_entry> entries;
   try {
     entries = listFolder(root);
@@ -140,6 +147,7 @@ Dataset openDataset(const std::string& dir, const DatasetOptions& options) {
   if (!fs::exists(dir, ec)) throw Error("dataset folder does not exist: " + dir);
   if (!isDirectory(dir)) throw Error("dataset path is not a folder: " + dir);
   const DatasetFormat format = options.format == DatasetFormat::Auto ? detectDatasetFormat(dir) : options.format;
+  if (format == DatasetFormat::Cambridge) return openCambridgeFolder(dir, options);
   Dataset dataset = readFormat(format, dir);
   dataset.root = dir;
   dataset.format = format;

@@ -20,16 +20,6 @@ void RgbRelocalizerOptions::validate() const {
   if (ransac_threads < 0) throw Error("ransac_threads must be >= 0");
 }
 
-RgbRelocalizer::RgbRelocalizer(std::shared_ptr<const RgbForest> forest, const RgbRelocalizerOptions& options)
-    : forest_(std::move(forest)), options_(options) {
-  if (!forest_ || forest_->numTrees() == 0) throw Error("RgbRelocalizer needs a trained RGB forest");
-  options_.validate();
-}
-
-std::shared_ptr<const Relocalizer> RgbRelocalizer::withOptions(const PipelineOptions& options) const {
-  return std::make_shared<const RgbRelocalizer>(forest_, options.rgb);
-}
-
 std::string RgbRelocalizer::describe() const {
   const CameraModel& c = forest_->camera();
   std::ostringstream s;

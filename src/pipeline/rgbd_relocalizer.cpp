@@ -67,16 +67,6 @@ Eigen::Matrix<double, 6, 6> rigidPoseCovariance(const Pose& world_from_camera, c
   return 0.5 * (cov + cov.transpose());
 }
 
-RgbdRelocalizer::RgbdRelocalizer(std::shared_ptr<const Forest> forest, const RgbdRelocalizerOptions& options)
-    : forest_(std::move(forest)), options_(options) {
-  if (!forest_ || forest_->numTrees() == 0) throw Error("Relocalizer needs a trained forest");
-  options_.validate();
-}
-
-std::shared_ptr<const Relocalizer> RgbdRelocalizer::withOptions(const PipelineOptions& options) const {
-  return std::make_shared<const RgbdRelocalizer>(forest_, options.rgbd);
-}
-
 std::string RgbdRelocalizer::describe() const {
   const CameraModel& c = forest_->camera();
   std::ostringstream s;

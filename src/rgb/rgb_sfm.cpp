@@ -89,4 +89,30 @@ RgbSampleSet rgbSamplesFromSfmModel(const SfmModel& model, const std::string& im
   return all;
 }
 
+RgbSampleSet rgbSamplesFromDataset(const Dataset& dataset, const CameraModel& depth_camera,
+                                   const RgbTrainingOptions& options) {
+  std::vector<size_t> usable;
+  for (size_t i = 0; i < dataset.frames.size(); ++i)
+    if (dataset.frames[i].has_pose) usable.push_back(i);
+  if (usable.empty()) throw Error(dataset.root + ": no frame with a ground-truth pose to train on");
+  std::vector<RgbSampleSet> per_frame(usable.size());
+  std::vector<std::string> errors(usable.size());
+#pragma omp parallel for schedule(dynamic, 1)
+  for (long k = 0; k < static_cast<long>(usable.size()); ++k) {
+    try {
+      const RgbdFrame frame = dataset.load(usable[k]);
+      if (frame.depth.empty()) throw Error(frame.name + ": RGB training from RGB-D frames needs depth");
+      per_frame[k] =
+          rgbSamplesFromRgbd(frame.color, frame.depth, frame.camera, depth_camera, frame.world_from_camera, options);
+    } catch (const std::exception& e) {
+      errors[k] = e.what();
+    }
+  }
+  for (const std::string& e : errors)
+    if (!e.empty()) throw Error(e);
+  RgbSampleSet samples;
+  for (const RgbSampleSet& s : per_frame) samples.append(s);
+  return samples;
+}
+
 }  // namespace btrf

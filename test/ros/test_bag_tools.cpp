@@ -25,6 +25,9 @@
 
 #include <Eigen/Geometry>
 
+#include "btrf/geometry/pose.h"
+#include "btrf/ros/conversions.h"
+
 #include "btrf/synthetic/synthetic.h"
 
 namespace {
@@ -192,14 +195,7 @@ TEST_F(BagTools, EvaluateBagMatchesResultsToGroundTruthByStamp) {
       t.header.stamp = stamp;
       t.header.frame_id = "map_gt";
       t.child_frame_id = "camera_gt";
-      t.transform.translation.x = pose(0, 3);
-      t.transform.translation.y = pose(1, 3);
-      t.transform.translation.z = pose(2, 3);
-      const Eigen::Quaterniond q(Eigen::Matrix3d(pose.topLeftCorner<3, 3>()));
-      t.transform.rotation.x = q.x();
-      t.transform.rotation.y = q.y();
-      t.transform.rotation.z = q.z();
-      t.transform.rotation.w = q.w();
+      t.transform = btrf::ros::transformToMsg(btrf::poseFromMatrix(pose));
       tf2_msgs::TFMessage tf;
       tf.transforms.push_back(t);
       bag.write("/tf", stamp, tf);

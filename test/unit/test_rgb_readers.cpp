@@ -5,6 +5,7 @@
 #include <fstream>
 
 #include <gtest/gtest.h>
+#include <opencv2/imgcodecs.hpp>
 
 #include "btrf/dataset/cambridge.h"
 #include "btrf/dataset/colmap.h"
@@ -214,6 +215,45 @@ TEST(Cambridge, ReadsTheNvmModel) {
   EXPECT_EQ(m.images[0].keypoints[0], Eigen::Vector2d(960 - 10.5, 540 + 20));
   EXPECT_EQ(m.images[1].point_ids, std::vector<int64_t>{1});
   EXPECT_EQ(m.images[1].keypoints[0], Eigen::Vector2d(960 - 4, 540 + 5));
+}
+
+TEST(Cambridge, OpenDatasetDetectsTheFolderAndNeedsTheFocalLength) {
+  const std::string dir = tempDir("cambridge_open");
+  write(dir + "/dataset_train.txt", kSplit);
+  write(dir + "/dataset_test.txt", kSplit);
+  std::filesystem::create_directories(dir + "/seq1");
+  ASSERT_TRUE(cv::imwrite(dir + "/seq1/frame00001.png", cv::Mat(24, 32, CV_8UC3, cv::Scalar(1, 2, 3))));
+  EXPECT_EQ(detectDatasetFormat(dir), DatasetFormat::Cambridge);
+  expectError([&] { openDataset(dir); }, "carry no intrinsics", "--fx");
+  DatasetOptions o;
+  o.intrinsics.fx = 30.0;
+  const Dataset both = openDataset(dir, o);
+  EXPECT_EQ(both.format, DatasetFormat::Cambridge);
+  EXPECT_EQ(both.frames.size(), 4u);  // train then test
+  EXPECT_EQ(both.camera.width, 32);
+  EXPECT_EQ(both.camera.height, 24);
+  EXPECT_EQ(both.camera.fy, 30.0);
+  EXPECT_EQ(both.camera.cx, 16.0);
+  o.split_file = "dataset_test.txt";
+  o.intrinsics.cy = 11.0;
+  const Dataset test = openDataset(dir, o);
+  EXPECT_EQ(test.frames.size(), 2u);
+  EXPECT_EQ(test.camera.cy, 11.0);
+  EXPECT_EQ(test.frames[0].color_path, dir + "/seq1/frame00001.png");
+}
+
+TEST(Cambridge, OpenNvmTakesTheImageSizeFromTheFirstImage) {
+  const std::string dir = tempDir("nvm_open");
+  write(dir + "/reconstruction.nvm", kNvm);
+  expectError([&] { openNvm(dir + "/reconstruction.nvm", dir); }, "cannot read the first NVM image", "");
+  std::filesystem::create_directories(dir + "/seq1");
+  // Listed as .jpg, present as .png (as the Cambridge images are often converted).
+  ASSERT_TRUE(cv::imwrite(dir + "/seq1/frame00001.png", cv::Mat(1080, 1920, CV_8UC3, cv::Scalar(0, 0, 0))));
+  const SfmModel m = openNvm(dir + "/reconstruction.nvm", dir);
+  ASSERT_EQ(m.images.size(), 2u);
+  EXPECT_EQ(m.images[0].name, "seq1/frame00001.png");
+  EXPECT_EQ(m.images[1].name, "seq1/frame00002.png");  // no .jpg there either: the .png name
+  EXPECT_EQ(m.images[0].keypoints[0], Eigen::Vector2d(960 - 10.5, 540 + 20));  // shifted by the image centre
 }
 
 TEST(Cambridge, MalformedLinesNameTheFileAndLine) {

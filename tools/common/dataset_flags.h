@@ -26,8 +26,8 @@ inline DatasetOptions datasetOptions(const Flags& flags) {
 }
 
 inline const char* datasetFlagsHelp() {
-  return "  --dataset DIR        dataset folder (7-Scenes, flat folder, 12-Scenes or TUM; detected)\n"
-         "  --format NAME        auto | 7scenes | flat | 12scenes | tum (default auto)\n"
+  return "  --dataset DIR        dataset folder (7-Scenes, flat folder, 12-Scenes, TUM or Cambridge; detected)\n"
+         "  --format NAME        auto | 7scenes | flat | 12scenes | tum | cambridge (default auto)\n"
          "  --split FILE         frames or sequences to use (default: every frame of DIR)\n"
          "  --fx --fy --cx --cy  override the dataset's intrinsics (pixels)\n";
 }

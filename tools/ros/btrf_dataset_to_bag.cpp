@@ -44,18 +44,11 @@ constexpr char kGroundTruthChild[] = "camera_gt";
 
 tf2_msgs::TFMessage groundTruthMessage(const Eigen::Matrix4d& world_from_camera, const ::ros::Time& stamp) {
   const Pose pose = poseFromMatrix(world_from_camera);
-  const Eigen::Quaterniond q(pose.rotation());
   geometry_msgs::TransformStamped t;
   t.header.stamp = stamp;
   t.header.frame_id = kGroundTruthParent;
   t.child_frame_id = kGroundTruthChild;
-  t.transform.translation.x = pose.translation().x();
-  t.transform.translation.y = pose.translation().y();
-  t.transform.translation.z = pose.translation().z();
-  t.transform.rotation.x = q.x();
-  t.transform.rotation.y = q.y();
-  t.transform.rotation.z = q.z();
-  t.transform.rotation.w = q.w();
+  t.transform = btrf::ros::transformToMsg(pose);
   tf2_msgs::TFMessage m;
   m.transforms.push_back(t);
   return m;

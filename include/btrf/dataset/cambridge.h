@@ -34,4 +34,14 @@ SfmModel readNvm(const std::string& path, int width, int height);
 // and without depth, seen by `camera` (the split files carry no intrinsics).
 Dataset openCambridge(const std::string& dir, const std::string& split, const CameraModel& camera);
 
+// openDataset's Cambridge format: the frames of options.split_file (a dataset_*.txt; relative paths are taken
+// from DIR; empty: dataset_train.txt then dataset_test.txt), seen by the camera of options.intrinsics (fx
+// required; fy = fx, cx and cy the centre of the first image unless given).
+Dataset openCambridgeFolder(const std::string& dir, const DatasetOptions& options);
+
+// An NVM model (btrf_train --nvm) with its images in images_dir: the image size is the first image's (NVM
+// files do not carry it); an image listed as .jpg that exists only as .png is taken as the .png. Image names
+// are relative to images_dir.
+SfmModel openNvm(const std::string& nvm_path, const std::string& images_dir);
+
 }  // namespace btrf

@@ -10,6 +10,9 @@
 //    (or the frames beside info.txt); frames whose pose holds non-finite values have no pose.
 //  - Tum: DIR/rgb.txt, DIR/depth.txt, DIR/groundtruth.txt (timestamp tx ty tz qx qy qz qw), associated by
 //    nearest timestamp (max 0.02 s); depth 16-bit at 5000 per metre; intrinsics 525/525/319.5/239.5.
+//  - Cambridge: DIR/dataset_train.txt and DIR/dataset_test.txt (Cambridge Landmarks, colour only, see
+//    cambridge.h); the split file is one of them (default: both), the intrinsics must be given (fx; fy = fx,
+//    cx, cy the image centre unless given).
 //
 // Split file (any format): one entry per line, blank lines and '#' comments ignored. An entry is a
 // sequence ("sequence3" or "seq-03": every frame of it) or a frame ("frame-000012", "12", "000012",
@@ -27,9 +30,9 @@
 
 namespace btrf {
 
-enum class DatasetFormat { Auto, SevenScenes, Flat, TwelveScenes, Tum };
+enum class DatasetFormat { Auto, SevenScenes, Flat, TwelveScenes, Tum, Cambridge };
 
-// "auto", "7scenes", "flat", "12scenes", "tum"; throws btrf::Error on anything else.
+// "auto", "7scenes", "flat", "12scenes", "tum", "cambridge"; throws btrf::Error on anything else.
 DatasetFormat parseDatasetFormat(const std::string& name);
 std::string toString(DatasetFormat format);
 

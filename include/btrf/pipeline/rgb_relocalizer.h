@@ -5,29 +5,22 @@
 #include <memory>
 #include <string>
 
-#include "btrf/pipeline/relocalizer.h"
+#include "btrf/pipeline/forest_relocalizer.h"
 #include "btrf/pipeline/rgb_options.h"
 #include "btrf/rgb/rgb_forest.h"
 
 namespace btrf {
 
-class RgbRelocalizer : public Relocalizer {
+class RgbRelocalizer : public ForestRelocalizer<RgbRelocalizer, RgbForest, RgbRelocalizerOptions> {
  public:
-  RgbRelocalizer(std::shared_ptr<const RgbForest> forest, const RgbRelocalizerOptions& options);
+  static constexpr ModelKind kKind = ModelKind::kRgb;
+  static const RgbRelocalizerOptions& ownOptions(const PipelineOptions& o) { return o.rgb; }
+  RgbRelocalizer(std::shared_ptr<const RgbForest> forest, const RgbRelocalizerOptions& options)
+      : ForestRelocalizer(std::move(forest), options) {}
   // Uses frame.color and frame.camera only (any depth is ignored).
   RelocalizationResult relocalize(const RgbdFrame& frame) const override;
-  const CameraModel& camera() const override { return forest_->camera(); }
   bool needsDepth() const override { return false; }
-  ModelKind kind() const override { return ModelKind::kRgb; }
-  size_t numTrees() const override { return forest_->numTrees(); }
-  std::shared_ptr<const Relocalizer> withOptions(const PipelineOptions& options) const override;
   std::string describe() const override;
-  const RgbRelocalizerOptions& options() const { return options_; }
-  const RgbForest& forest() const { return *forest_; }
-
- private:
-  std::shared_ptr<const RgbForest> forest_;
-  RgbRelocalizerOptions options_;
 };
 
 }  // namespace btrf

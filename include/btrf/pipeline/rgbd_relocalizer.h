@@ -7,27 +7,20 @@
 #include <Eigen/Core>
 
 #include "btrf/forest/forest.h"
-#include "btrf/pipeline/relocalizer.h"
+#include "btrf/pipeline/forest_relocalizer.h"
 #include "btrf/pipeline/rgbd_options.h"
 
 namespace btrf {
 
-class RgbdRelocalizer : public Relocalizer {
+class RgbdRelocalizer : public ForestRelocalizer<RgbdRelocalizer, Forest, RgbdRelocalizerOptions> {
  public:
-  RgbdRelocalizer(std::shared_ptr<const Forest> forest, const RgbdRelocalizerOptions& options);
+  static constexpr ModelKind kKind = ModelKind::kRgbd;
+  static const RgbdRelocalizerOptions& ownOptions(const PipelineOptions& o) { return o.rgbd; }
+  RgbdRelocalizer(std::shared_ptr<const Forest> forest, const RgbdRelocalizerOptions& options)
+      : ForestRelocalizer(std::move(forest), options) {}
   RelocalizationResult relocalize(const RgbdFrame& frame) const override;
-  const CameraModel& camera() const override { return forest_->camera(); }
   bool needsDepth() const override { return true; }
-  ModelKind kind() const override { return ModelKind::kRgbd; }
-  size_t numTrees() const override { return forest_->numTrees(); }
-  std::shared_ptr<const Relocalizer> withOptions(const PipelineOptions& options) const override;
   std::string describe() const override;
-  const RgbdRelocalizerOptions& options() const { return options_; }
-  const Forest& forest() const { return *forest_; }
-
- private:
-  std::shared_ptr<const Forest> forest_;
-  RgbdRelocalizerOptions options_;
 };
 
 // Covariance of a world_from_camera pose fitted to point pairs (see RelocalizationResult::covariance).

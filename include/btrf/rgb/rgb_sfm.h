@@ -6,6 +6,7 @@
 #include <string>
 
 #include "btrf/dataset/colmap.h"
+#include "btrf/dataset/dataset.h"
 #include "btrf/rgb/rgb_forest.h"
 
 namespace btrf {
@@ -18,5 +19,11 @@ RgbSampleSet rgbSamplesFromSfm(const cv::Mat& color, const SfmModel& model, cons
 RgbSampleSet rgbSamplesFromSfmModel(const SfmModel& model, const std::string& image_dir,
                                     const RgbTrainingOptions& options, CameraModel* camera,
                                     double max_distance_px = 1.0);
+
+// Training samples from every frame of an RGB-D dataset that has a pose (rgbSamplesFromRgbd per frame, in
+// parallel, in dataset order); depth_camera maps the depth image (see rgbSamplesFromRgbd). Throws the first
+// frame's error in dataset order (an unreadable image, a frame without depth, no frame with a pose).
+RgbSampleSet rgbSamplesFromDataset(const Dataset& dataset, const CameraModel& depth_camera,
+                                   const RgbTrainingOptions& options);
 
 }  // namespace btrf
