@@ -33,7 +33,7 @@ status=0
 # (CMakeLists.txt: BTRF_TEST_FIXTURE_DIR) and build only the targets they run.
 OWN_FIXTURE=(-DBTRF_TEST_FIXTURE_DIR= -DBTRF_UNIT_TESTS_BUILD_TOOLS=ON)
 CI_FIXTURE=(-DBTRF_TEST_FIXTURE_DIR="$ROOT/build/test_fixture" -DBTRF_UNIT_TESTS_BUILD_TOOLS=OFF)
-ASAN_UNIT_FILTER='-*EndToEnd*:Tools*:*Redkitchen*:*RedKitchen*:*Rgb*EndToEnd*:*Synthetic*Tool*'
+ASAN_UNIT_FILTER='-*EndToEnd*:Tools*:ModelCompatibility*:*Redkitchen*:*RedKitchen*:*Rgb*EndToEnd*:*Synthetic*Tool*'
 SANITIZER_REPORT='ERROR: AddressSanitizer|runtime error:|ERROR: LeakSanitizer|WARNING: ThreadSanitizer|ThreadSanitizer:'
 
 # Fails when a sanitizer reported anything in the logs of the processes that rostest started (ros_home/log) or

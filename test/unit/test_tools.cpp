@@ -135,3 +135,38 @@ TEST_F(Tools, HelpExitsZero) {
   EXPECT_EQ(runCommand(tool("btrf_train") + " --help").status, 0);
   EXPECT_EQ(runCommand(tool("btrf_evaluate") + " --help").status, 0);
 }
+
+// Model files written by main at c40fb43 (before the shared forest skeleton) by the same two commands: today's
+// code loads them, evaluates them, and trains the very same bytes from the same scene and seed.
+TEST(ModelCompatibility, FilesOfC40fb43LoadAndTrainingGivesTheSameBytes) {
+  const fs::path dir = fs::temp_directory_path() / ("btrf_compat_" + std::to_string(::getpid()));
+  fs::remove_all(dir);
+  const std::string scene = (dir / "scene").string();
+  ASSERT_EQ(runCommand(tool("btrf_make_synthetic") + " --out " + scene +
+                       " --frames 20 --width 160 --height 120 --block 5 --force")
+                .status,
+            0);
+  const std::string train = tool("btrf_train") + " --dataset " + scene + " --split " + scene + "/train.txt --seed 3 ";
+  const std::string data = std::string(BTRF_SOURCE_DIR) + "/test/data/models/";
+  const auto bytes = [](const std::string& path) {
+    std::ifstream in(path, std::ios::binary);
+    return std::string(std::istreambuf_iterator<char>(in), {});
+  };
+  struct Case {
+    std::string golden, flags;
+  };
+  for (const Case& c : {Case{"rgbd_c40fb43.btrf", "--trees 1 --pixels 150"},
+                        Case{"rgb_c40fb43.btrf", "--mode rgb --trees 1 --dims 16"}}) {
+    const std::string out = (dir / c.golden).string();
+    const CommandResult t = runCommand(train + c.flags + " --out " + out + " --quiet");
+    ASSERT_EQ(t.status, 0) << t.output;
+    const std::string golden = bytes(data + c.golden);
+    ASSERT_FALSE(golden.empty()) << data + c.golden;
+    EXPECT_TRUE(bytes(out) == golden) << c.golden << ": training with the same seed no longer gives the same bytes";
+    const CommandResult e = runCommand(tool("btrf_evaluate") + " --model " + data + c.golden + " --dataset " + scene +
+                                       " --split " + scene + "/test.txt --quiet");
+    EXPECT_EQ(e.status, 0) << e.output;
+    EXPECT_NE(e.output.find("within 5 cm / 5 deg"), std::string::npos) << e.output;
+  }
+  fs::remove_all(dir);
+}
