@@ -194,6 +194,7 @@ if(CATKIN_ENABLE_TESTING)
   file(GLOB BTRF_UNIT_TEST_SOURCES CONFIGURE_DEPENDS test/unit/*.cpp)
   add_executable(btrf_unit_tests ${BTRF_UNIT_TEST_SOURCES})
   target_link_libraries(btrf_unit_tests btrf_core btrf_synthetic GTest::gtest_main)
+  set_target_properties(btrf_unit_tests PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${BTRF_TOOL_DIR})
   target_compile_definitions(btrf_unit_tests PRIVATE
     BTRF_SHARED_DATA_DIR="${BTRF_SHARED_DATA_DIR}"
     BTRF_TOOL_DIR="${BTRF_TOOL_DIR}"

@@ -14,10 +14,12 @@
 #   fuzz  libFuzzer targets (clang, ASan + UBSan) in build_fuzz/: every seed corpus replayed, then
 #         FUZZ_SECONDS (default 30) of fuzzing per target
 #   soak  scripts/soak.sh for SOAK_SECONDS (default 30) on build/ (nodelet, with a manager restart)
+#   noros the core and the non-ROS tools built without catkin (BTRF_WITH_ROS=OFF) in build_noros/, and the
+#         unit tests of the tools and the options table run there
 #
-#   bash scripts/run_hardening.sh [asan] [asan-unit] [asan-ci] [tsan] [tsan-ci] [fuzz] [soak]
+#   bash scripts/run_hardening.sh [asan] [asan-unit] [asan-ci] [tsan] [tsan-ci] [fuzz] [soak] [noros]
 #   default: asan tsan fuzz soak
-#   (.ci/run runs asan-ci tsan-ci fuzz soak: the full asan and tsan stages do not fit CI's time on 2 cores)
+#   (.ci/run runs asan-ci tsan-ci fuzz soak noros: the full asan and tsan stages do not fit CI's time on 2 cores)
 # Exit status: 1 when any stage fails (every stage runs); a summary with the time of each stage at the end.
 set -uo pipefail
 cd "$(dirname "$0")/.."
@@ -166,6 +168,21 @@ stage_tsan-ci() (  # a subshell, as stage_tsan
   ! grep -rlE "\[relocalizer-[0-9]+\] process has died|Segmentation fault" build_tsan/ros_home/log \
       build_tsan/Testing/Temporary 2>/dev/null || { echo "tsan-ci: relocalizer_node died in the no_model rostest"; rc=1; }
   exit $rc
+)
+
+# The core modules and the non-ROS tools without catkin or any ROS package (BTRF_WITH_ROS=OFF, the prerequisite
+# of a ROS 2 wrapper): configure, build the tools and the unit tests, run the ones that exercise the tools and
+# the options table there.
+stage_noros() (
+  set -e
+  mkdir -p build_noros
+  cmake -S . -B build_noros -DBTRF_WITH_ROS=OFF -DCMAKE_BUILD_TYPE=Release >build_noros/build.log 2>&1 ||
+    { cat build_noros/build.log; exit 1; }
+  ! grep -i catkin build_noros/CMakeCache.txt | grep -v "^//" | grep -q "catkin_DIR:PATH=/" ||
+    { echo "noros: the configure found catkin"; exit 1; }
+  cmake --build build_noros -j"$JOBS" --target btrf_unit_tests >>build_noros/build.log 2>&1 ||
+    { tail -50 build_noros/build.log; exit 1; }
+  build_noros/bin/btrf_unit_tests --gtest_brief=1 --gtest_filter='OptionsTable.*:ModelCompatibility.*:Tools.*'
 )
 
 stage_fuzz() {

@@ -200,6 +200,26 @@ void printRatios(const Measurement& base, const Measurement& other) {
       base.accuracy.pct_5cm_5deg);
 }
 
+// The second configuration of --compare-model, --compare-max-leaves or --compare-max-margin (empty label: none).
+std::string otherConfiguration(const cli::Flags& flags, const PipelineOptions& options,
+                               std::shared_ptr<const Relocalizer>* other_model, PipelineOptions* other_options) {
+  std::string other_label;
+  if (flags.has("compare-model")) {
+    *other_model = openRelocalizer(flags.str("compare-model"), PipelineOptions{});
+    other_label = "model " + flags.str("compare-model");
+  } else if (flags.has("compare-max-leaves") || flags.has("compare-max-margin")) {
+    const int n_max = flags.integer("compare-max-leaves", options.rgbd.prediction.max_leaves);
+    other_options->rgbd.prediction.max_leaves = other_options->rgb.prediction.max_leaves = n_max;
+    other_label = "N_max=" + std::to_string(n_max);
+    if (flags.has("compare-max-margin")) {
+      other_options->rgbd.prediction.max_margin = static_cast<float>(flags.number("compare-max-margin", 0.0));
+      other_label += " max_margin=" + flags.str("compare-max-margin");
+    }
+    other_options->validate();
+  }
+  return other_label;
+}
+
 int run(int argc, char** argv) {
   std::set<std::string> known = cli::datasetFlagNames();
   for (const std::string& f : cli::optionFlagNames()) known.insert(f);
@@ -231,20 +251,7 @@ int run(int argc, char** argv) {
 
   std::shared_ptr<const Relocalizer> other_model = model;
   PipelineOptions other_options = options;
-  std::string other_label;
-  if (flags.has("compare-model")) {
-    other_model = openRelocalizer(flags.str("compare-model"), PipelineOptions{});
-    other_label = "model " + flags.str("compare-model");
-  } else if (flags.has("compare-max-leaves") || flags.has("compare-max-margin")) {
-    const int n_max = flags.integer("compare-max-leaves", options.rgbd.prediction.max_leaves);
-    other_options.rgbd.prediction.max_leaves = other_options.rgb.prediction.max_leaves = n_max;
-    other_label = "N_max=" + std::to_string(n_max);
-    if (flags.has("compare-max-margin")) {
-      other_options.rgbd.prediction.max_margin = static_cast<float>(flags.number("compare-max-margin", 0.0));
-      other_label += " max_margin=" + flags.str("compare-max-margin");
-    }
-    other_options.validate();
-  }
+  const std::string other_label = otherConfiguration(flags, options, &other_model, &other_options);
   for (int threads : thread_counts) {
     const Measurement base = measure("baseline", *model, frames, options, threads, repetitions);
     printMeasurement(base);

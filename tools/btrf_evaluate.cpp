@@ -135,74 +135,37 @@ void writePlots(const std::string& dir, const Run& main_run, const std::vector<R
   plot::writeLinePlot(dir + "/accuracy_vs_nmax.png", acc, {s5, s2});
 }
 
-int run(int argc, char** argv) {
-  std::set<std::string> known = cli::datasetFlagNames();
-  for (const std::string& f : cli::optionFlagNames()) known.insert(f);
-  for (const char* f : {"model", "sweep", "csv", "json", "plots", "quiet", "help", "max-keypoints", "cambridge",
-                        "cambridge-split"})
-    known.insert(f);
-  const cli::Flags flags(argc, argv, known, {"quiet", "help"});
-  if (flags.has("help")) {
-    std::printf(kUsage, cli::datasetFlagsHelp(), cli::optionFlagsHelp().c_str());
-    return 0;
-  }
-  const bool quiet = flags.has("quiet");
-  const std::string model_path = flags.required("model");
-  std::vector<int> sweep_values = flags.integers("sweep", {});
-  for (int v : sweep_values)
-    if (v < 1) throw Error("--sweep values must be >= 1");
-  // One relocalizer of either kind from the file, with the options table's defaults and the flags given.
-  const std::shared_ptr<const Relocalizer> model = openRelocalizer(model_path, PipelineOptions{});
-  const ModelKind kind = model->kind();
-  const bool rgb = kind == ModelKind::kRgb;
-  PipelineOptions options;
-  cli::applyOptionFlags(flags, kind, &options);
-  const int threads = options.rgbd.threads;
-  if (threads > 0) omp_set_num_threads(threads);
-  const int max_leaves = rgb ? options.rgb.prediction.max_leaves : options.rgbd.prediction.max_leaves;
-  const auto make = [model, options](int n_max) -> RelocalizeFn {
-    PipelineOptions o = options;
-    o.rgbd.prediction.max_leaves = n_max;
-    o.rgb.prediction.max_leaves = n_max;
-    const std::shared_ptr<const Relocalizer> relocalizer = model->withOptions(o);
-    return [relocalizer](const RgbdFrame& f) { return relocalizer->relocalize(f); };
-  };
-  const std::string what =
-      rgb ? "RGB only, " + std::to_string(static_cast<const RgbRelocalizer&>(*model).forest().dims()) + "-d SIFT, " +
-                (options.rgb.max_keypoints > 0 ? std::to_string(options.rgb.max_keypoints) : std::string("all")) +
-                " keypoints"
-          : std::to_string(options.rgbd.num_pixels) + " pixels";
-  Dataset dataset;
-  std::string dir;
+// The frames to evaluate: --dataset DIR (any format openDataset reads) or --cambridge DIR; an RGB model reads no
+// depth.
+std::vector<RgbdFrame> loadFrames(const cli::Flags& flags, bool rgb, std::string* dir, Dataset* dataset) {
   if (flags.has("cambridge")) {  // Cambridge Landmarks: --dataset DIR --format cambridge --split dataset_S.txt
     if (flags.has("dataset")) throw Error("--cambridge and --dataset exclude each other");
-    dir = flags.required("cambridge");
+    *dir = flags.required("cambridge");
     DatasetOptions o = cli::datasetOptions(flags);
     o.format = DatasetFormat::Cambridge;
     o.split_file = "dataset_" + flags.str("cambridge-split", "test") + ".txt";
-    dataset = openDataset(dir, o);
+    *dataset = openDataset(*dir, o);
   } else {
-    dir = flags.required("dataset");
-    dataset = openDataset(dir, cli::datasetOptions(flags));
+    *dir = flags.required("dataset");
+    *dataset = openDataset(*dir, cli::datasetOptions(flags));
   }
   if (rgb)  // RGB only at test time: the depth images are not even read
-    for (FrameRecord& f : dataset.frames) f.depth_path.clear();
-  std::vector<RgbdFrame> with_pose = loadFramesWithPose(dataset);
-  if (with_pose.empty()) throw Error(dir + ": no frame with a ground-truth pose to evaluate");
-  std::printf("btrf_evaluate: %s (%s model) on %s (%s), %zu frames\n", model_path.c_str(), rgb ? "RGB" : "RGB-D",
-              dir.c_str(), toString(dataset.format).c_str(), with_pose.size());
+    for (FrameRecord& f : dataset->frames) f.depth_path.clear();
+  std::vector<RgbdFrame> with_pose = loadFramesWithPose(*dataset);
+  if (with_pose.empty()) throw Error(*dir + ": no frame with a ground-truth pose to evaluate");
+  return with_pose;
+}
 
-  const Run main_run = evaluate(make, with_pose, max_leaves, quiet);
-  printTable(main_run, what);
-  std::vector<Run> sweep;
-  for (int v : sweep_values) sweep.push_back(v == max_leaves ? main_run : evaluate(make, with_pose, v, quiet));
-  if (!sweep.empty()) {
-    std::printf("\n  N_max   5cm/5deg   2cm/2deg  10cm/10deg  median cm  median deg  ms/frame\n");
-    for (const Run& r : sweep)
-      std::printf("  %5d   %7.1f %%  %7.1f %%  %8.1f %%  %9.2f  %10.2f  %8.1f\n", r.max_leaves, r.summary.pct_5cm_5deg,
-                  r.summary.pct_2cm_2deg, r.summary.pct_10cm_10deg, r.summary.median_translation_cm,
-                  r.summary.median_rotation_deg, r.summary.median_timings.total_ms);
-  }
+void printSweep(const std::vector<Run>& sweep) {
+  if (sweep.empty()) return;
+  std::printf("\n  N_max   5cm/5deg   2cm/2deg  10cm/10deg  median cm  median deg  ms/frame\n");
+  for (const Run& r : sweep)
+    std::printf("  %5d   %7.1f %%  %7.1f %%  %8.1f %%  %9.2f  %10.2f  %8.1f\n", r.max_leaves, r.summary.pct_5cm_5deg,
+                r.summary.pct_2cm_2deg, r.summary.pct_10cm_10deg, r.summary.median_translation_cm,
+                r.summary.median_rotation_deg, r.summary.median_timings.total_ms);
+}
+
+void writeOutputs(const cli::Flags& flags, const Run& main_run, const std::vector<Run>& sweep) {
   if (flags.has("csv")) writeCsv(flags.str("csv"), main_run);
   if (flags.has("json")) {
     std::ofstream out(flags.str("json"));
@@ -220,6 +183,56 @@ int run(int argc, char** argv) {
     std::filesystem::create_directories(flags.str("plots"));
     writePlots(flags.str("plots"), main_run, sweep);
   }
+}
+
+// "5000 pixels" or "RGB only, 64-d SIFT, all keypoints": the configuration line of the table.
+std::string describeRun(const Relocalizer& model, const PipelineOptions& options) {
+  if (model.kind() == ModelKind::kRgbd) return std::to_string(options.rgbd.num_pixels) + " pixels";
+  return "RGB only, " + std::to_string(static_cast<const RgbRelocalizer&>(model).forest().dims()) + "-d SIFT, " +
+         (options.rgb.max_keypoints > 0 ? std::to_string(options.rgb.max_keypoints) : std::string("all")) +
+         " keypoints";
+}
+
+int run(int argc, char** argv) {
+  std::set<std::string> known = cli::datasetFlagNames();
+  for (const std::string& f : cli::optionFlagNames()) known.insert(f);
+  for (const char* f : {"model", "sweep", "csv", "json", "plots", "quiet", "help", "cambridge", "cambridge-split"})
+    known.insert(f);
+  const cli::Flags flags(argc, argv, known, {"quiet", "help"});
+  if (flags.has("help")) {
+    std::printf(kUsage, cli::datasetFlagsHelp(), cli::optionFlagsHelp().c_str());
+    return 0;
+  }
+  const bool quiet = flags.has("quiet");
+  const std::string model_path = flags.required("model");
+  std::vector<int> sweep_values = flags.integers("sweep", {});
+  for (int v : sweep_values)
+    if (v < 1) throw Error("--sweep values must be >= 1");
+  // One relocalizer of either kind from the file, with the options table's defaults and the flags given.
+  const std::shared_ptr<const Relocalizer> model = openRelocalizer(model_path, PipelineOptions{});
+  const bool rgb = model->kind() == ModelKind::kRgb;
+  PipelineOptions options;
+  cli::applyOptionFlags(flags, model->kind(), &options);
+  if (options.rgbd.threads > 0) omp_set_num_threads(options.rgbd.threads);
+  const int max_leaves = rgb ? options.rgb.prediction.max_leaves : options.rgbd.prediction.max_leaves;
+  const auto make = [model, options](int n_max) -> RelocalizeFn {
+    PipelineOptions o = options;
+    o.rgbd.prediction.max_leaves = n_max;
+    o.rgb.prediction.max_leaves = n_max;
+    const std::shared_ptr<const Relocalizer> relocalizer = model->withOptions(o);
+    return [relocalizer](const RgbdFrame& f) { return relocalizer->relocalize(f); };
+  };
+  std::string dir;
+  Dataset dataset;
+  const std::vector<RgbdFrame> with_pose = loadFrames(flags, rgb, &dir, &dataset);
+  std::printf("btrf_evaluate: %s (%s model) on %s (%s), %zu frames\n", model_path.c_str(), rgb ? "RGB" : "RGB-D",
+              dir.c_str(), toString(dataset.format).c_str(), with_pose.size());
+  const Run main_run = evaluate(make, with_pose, max_leaves, quiet);
+  printTable(main_run, describeRun(*model, options));
+  std::vector<Run> sweep;
+  for (int v : sweep_values) sweep.push_back(v == max_leaves ? main_run : evaluate(make, with_pose, v, quiet));
+  printSweep(sweep);
+  writeOutputs(flags, main_run, sweep);
   return 0;
 }
 

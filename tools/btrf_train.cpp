@@ -62,6 +62,47 @@ int runRgb(const btrf::cli::Flags& flags);
 int trainAndSaveRgb(const btrf::RgbSampleSet& samples, const btrf::CameraModel& camera,
                     const btrf::RgbTrainingOptions& o, const std::string& out);
 
+// The RGB-D forest's training options from the flags (defaults: TrainingOptions).
+btrf::TrainingOptions rgbdTrainingOptions(const btrf::cli::Flags& flags) {
+  using namespace btrf;
+  TrainingOptions o;
+  o.num_trees = flags.integer("trees", o.num_trees);
+  o.frames_per_tree = flags.integer("frames-per-tree", o.frames_per_tree);
+  o.pixels_per_frame = flags.integer("pixels", o.pixels_per_frame);
+  o.max_depth = flags.integer("max-depth", o.max_depth);
+  o.balance_depth = flags.integer("lmax", o.balance_depth);
+  o.num_features = flags.integer("features", o.num_features);
+  o.num_thresholds = flags.integer("thresholds", o.num_thresholds);
+  o.min_samples_leaf = flags.integer("min-samples", o.min_samples_leaf);
+  o.max_offset_pm = static_cast<float>(flags.number("max-offset", o.max_offset_pm));
+  o.leaf_mode_radius_m = flags.number("leaf-mode", o.leaf_mode_radius_m);
+  o.seed = static_cast<uint64_t>(flags.integer("seed", static_cast<int>(o.seed)));
+  o.threads = flags.integer("threads", 0);
+  o.validate();
+  return o;
+}
+
+// Trains with progress on stderr: on a terminal the current level is rewritten in place; in a log, one line per
+// finished tree.
+btrf::Forest trainWithProgress(const std::vector<btrf::RgbdFrame>& frames, const btrf::TrainingOptions& o, bool quiet,
+                               btrf::TrainingSummary* summary) {
+  using namespace btrf;
+  const bool tty = ::isatty(2);
+  return trainForest(
+      frames, o,
+      [&](const TrainingProgress& p) {
+        if (quiet) return;
+        if (p.stage == "level" && tty)
+          std::fprintf(stderr, "\r  tree %d/%d: depth %2d, %8lld nodes, %.1f s   ", p.tree + 1, p.num_trees, p.depth,
+                       static_cast<long long>(p.nodes), p.seconds);
+        else if (p.stage == "leaves")
+          std::fprintf(stderr, "%s  tree %d/%d: done, %lld nodes, %lld samples, depth %d, %.1f s          \n",
+                       tty ? "\r" : "", p.tree + 1, p.num_trees, static_cast<long long>(p.nodes),
+                       static_cast<long long>(p.samples), p.depth, p.seconds);
+      },
+      summary);
+}
+
 int run(int argc, char** argv) {
   using namespace btrf;
   std::set<std::string> known = cli::datasetFlagNames();
@@ -86,20 +127,7 @@ int run(int argc, char** argv) {
                         "depth-cy", "sift-scale", "colmap", "images", "nvm"})
     if (flags.has(f)) throw Error(std::string("--") + f + " applies to --mode rgb only");
 
-  TrainingOptions o;
-  o.num_trees = flags.integer("trees", o.num_trees);
-  o.frames_per_tree = flags.integer("frames-per-tree", o.frames_per_tree);
-  o.pixels_per_frame = flags.integer("pixels", o.pixels_per_frame);
-  o.max_depth = flags.integer("max-depth", o.max_depth);
-  o.balance_depth = flags.integer("lmax", o.balance_depth);
-  o.num_features = flags.integer("features", o.num_features);
-  o.num_thresholds = flags.integer("thresholds", o.num_thresholds);
-  o.min_samples_leaf = flags.integer("min-samples", o.min_samples_leaf);
-  o.max_offset_pm = static_cast<float>(flags.number("max-offset", o.max_offset_pm));
-  o.leaf_mode_radius_m = flags.number("leaf-mode", o.leaf_mode_radius_m);
-  o.seed = static_cast<uint64_t>(flags.integer("seed", static_cast<int>(o.seed)));
-  o.threads = flags.integer("threads", 0);
-  o.validate();
+  const TrainingOptions o = rgbdTrainingOptions(flags);
   if (o.threads > 0) omp_set_num_threads(o.threads);
   const bool quiet = flags.has("quiet");
 
@@ -112,21 +140,7 @@ int run(int argc, char** argv) {
                  dir.c_str(), toString(dataset.format).c_str(), load_s);
 
   TrainingSummary summary;
-  // On a terminal the current level is rewritten in place; in a log, one line per finished tree.
-  const bool tty = ::isatty(2);
-  const Forest forest = trainForest(
-      usable, o,
-      [&](const TrainingProgress& p) {
-        if (quiet) return;
-        if (p.stage == "level" && tty)
-          std::fprintf(stderr, "\r  tree %d/%d: depth %2d, %8lld nodes, %.1f s   ", p.tree + 1, p.num_trees, p.depth,
-                       static_cast<long long>(p.nodes), p.seconds);
-        else if (p.stage == "leaves")
-          std::fprintf(stderr, "%s  tree %d/%d: done, %lld nodes, %lld samples, depth %d, %.1f s          \n",
-                       tty ? "\r" : "", p.tree + 1, p.num_trees, static_cast<long long>(p.nodes),
-                       static_cast<long long>(p.samples), p.depth, p.seconds);
-      },
-      &summary);
+  const Forest forest = trainWithProgress(usable, o, quiet, &summary);
   saveForest(forest, out);
   const auto size = std::filesystem::file_size(out);
   std::printf(
@@ -137,12 +151,9 @@ int run(int argc, char** argv) {
   return 0;
 }
 
-// --mode rgb: SIFT samples with depth labels from every training frame, then the RGB forest.
-int runRgb(const btrf::cli::Flags& flags) {
+// The RGB forest's training options from the flags (defaults: RgbTrainingOptions).
+btrf::RgbTrainingOptions rgbTrainingOptions(const btrf::cli::Flags& flags) {
   using namespace btrf;
-  for (const char* f : {"frames-per-tree", "pixels", "thresholds", "max-offset", "leaf-mode"})
-    if (flags.has(f)) throw Error(std::string("--") + f + " applies to the RGB-D forest only");
-  const std::string out = flags.required("out");
   RgbTrainingOptions o;
   o.num_trees = flags.integer("trees", o.num_trees);
   o.max_depth = flags.integer("max-depth", o.max_depth);
@@ -157,32 +168,47 @@ int runRgb(const btrf::cli::Flags& flags) {
   o.seed = static_cast<uint64_t>(flags.integer("seed", static_cast<int>(o.seed)));
   o.threads = flags.integer("threads", 0);
   o.validate();
+  return o;
+}
+
+// --colmap or --nvm: training samples from an SfM model's images and points.
+int trainRgbFromSfm(const btrf::cli::Flags& flags, const btrf::RgbTrainingOptions& o, const std::string& out) {
+  using namespace btrf;
+  const bool quiet = flags.has("quiet");
+  if (flags.has("dataset") || (flags.has("colmap") && flags.has("nvm")))
+    throw Error("--colmap, --nvm and --dataset exclude each other");
+  SfmModel model;
+  std::string source, images;
+  if (flags.has("colmap")) {
+    source = flags.required("colmap");
+    model = readColmapText(source);
+    images = flags.required("images");
+  } else {
+    source = flags.required("nvm");
+    images = flags.str("images", std::filesystem::path(source).parent_path().string());
+    model = openNvm(source, images);
+  }
+  CameraModel camera;
+  const RgbSampleSet samples = rgbSamplesFromSfmModel(model, images, o, &camera);
+  if (!quiet)
+    std::fprintf(stderr, "btrf_train: SfM model %s: %zu images, %zu points: %lld keypoints, %zu within 1 px\n",
+                 source.c_str(), model.images.size(), model.points.size(), static_cast<long long>(samples.keypoints),
+                 samples.world.size());
+  return trainAndSaveRgb(samples, camera, o, out);
+}
+
+// --mode rgb: SIFT samples with depth labels from every training frame, then the RGB forest.
+int runRgb(const btrf::cli::Flags& flags) {
+  using namespace btrf;
+  for (const char* f : {"frames-per-tree", "pixels", "thresholds", "max-offset", "leaf-mode"})
+    if (flags.has(f)) throw Error(std::string("--") + f + " applies to the RGB-D forest only");
+  const std::string out = flags.required("out");
+  const RgbTrainingOptions o = rgbTrainingOptions(flags);
   if (o.threads > 0) omp_set_num_threads(o.threads);
   const bool quiet = flags.has("quiet");
 
   const auto t0 = std::chrono::steady_clock::now();
-  if (flags.has("colmap") || flags.has("nvm")) {
-    if (flags.has("dataset") || (flags.has("colmap") && flags.has("nvm")))
-      throw Error("--colmap, --nvm and --dataset exclude each other");
-    SfmModel model;
-    std::string source, images;
-    if (flags.has("colmap")) {
-      source = flags.required("colmap");
-      model = readColmapText(source);
-      images = flags.required("images");
-    } else {
-      source = flags.required("nvm");
-      images = flags.str("images", std::filesystem::path(source).parent_path().string());
-      model = openNvm(source, images);
-    }
-    CameraModel camera;
-    const RgbSampleSet samples = rgbSamplesFromSfmModel(model, images, o, &camera);
-    if (!quiet)
-      std::fprintf(stderr, "btrf_train: SfM model %s: %zu images, %zu points: %lld keypoints, %zu within 1 px\n",
-                   source.c_str(), model.images.size(), model.points.size(), static_cast<long long>(samples.keypoints),
-                   samples.world.size());
-    return trainAndSaveRgb(samples, camera, o, out);
-  }
+  if (flags.has("colmap") || flags.has("nvm")) return trainRgbFromSfm(flags, o, out);
   const std::string dir = flags.required("dataset");
   const Dataset dataset = openDataset(dir, cli::datasetOptions(flags));
   CameraModel depth_camera = dataset.camera;

@@ -58,6 +58,63 @@ std::vector<CambridgeFrame> readCambridgeSplit(const std::string& path) {
   return frames;
 }
 
+namespace {
+
+// One NVM camera line: "<file> <focal> <qw qx qy qz> <centre x y z> <k> 0", the image of camera c.
+void readNvmCamera(const std::vector<std::string>& tok, const std::string& path, int line, int width, int height,
+                   long c, SfmModel* model) {
+  if (tok.size() != 11) throw lineError(path, line, "expected <file> <focal> <qw qx qy qz> <cx cy cz> <k> 0");
+  SfmCamera cam;
+  cam.pinhole.fx = cam.pinhole.fy = finite(tok[1], path, line);
+  cam.pinhole.cx = width / 2.0;
+  cam.pinhole.cy = height / 2.0;
+  cam.pinhole.width = width;
+  cam.pinhole.height = height;
+  try {
+    cam.pinhole.validate();
+  } catch (const Error& e) {
+    throw lineError(path, line, e.what());
+  }
+  const Eigen::Matrix3d r = rotationFromWxyz(finite(tok[2], path, line), finite(tok[3], path, line),
+                                             finite(tok[4], path, line), finite(tok[5], path, line), path, line);
+  const Eigen::Vector3d centre(finite(tok[6], path, line), finite(tok[7], path, line), finite(tok[8], path, line));
+  finite(tok[9], path, line);
+  SfmImage im;
+  im.name = tok[0];
+  im.camera = static_cast<int>(c);
+  im.camera_from_world.linear() = r;
+  im.camera_from_world.translation() = -r * centre;
+  model->cameras[static_cast<int>(c)] = cam;
+  model->images.push_back(im);
+}
+
+// One NVM point line: "<x y z> <r g b> <n> (<image> <feature> <x> <y>)*", the measurements relative to the
+// image centre.
+void readNvmPoint(const std::vector<std::string>& tok, const std::string& path, int line, int width, int height,
+                  long p, SfmModel* model) {
+  if (tok.size() < 7) throw lineError(path, line, "expected <x y z> <r g b> <n> <measurements>");
+  const long n = count(tok[6], path, line);
+  if (tok.size() != 7 + 4 * static_cast<size_t>(n))
+    throw lineError(path, line,
+                    "the point has " + std::to_string(n) + " measurements but " + std::to_string(tok.size() - 7) +
+                        " values follow (4 per measurement)");
+  model->points[p] = Eigen::Vector3d(finite(tok[0], path, line), finite(tok[1], path, line), finite(tok[2], path, line));
+  const long n_cameras = static_cast<long>(model->images.size());
+  for (long m = 0; m < n; ++m) {
+    const long image = count(tok[7 + 4 * m], path, line);
+    if (image >= n_cameras)
+      throw lineError(
+          path, line,
+          "measurement of camera " + std::to_string(image) + " but the model has " + std::to_string(n_cameras));
+    SfmImage& im = model->images[image];
+    im.keypoints.emplace_back(finite(tok[9 + 4 * m], path, line) + width / 2.0,
+                              finite(tok[10 + 4 * m], path, line) + height / 2.0);
+    im.point_ids.push_back(p);
+  }
+}
+
+}  // namespace
+
 SfmModel readNvm(const std::string& path, int width, int height) {
   const std::vector<std::string> lines = readLines(path);
   size_t i = 0;
@@ -76,30 +133,7 @@ SfmModel readNvm(const std::string& path, int width, int height) {
   SfmModel model;
   for (long c = 0; c < n_cameras; ++c) {
     tok = next();
-    const int line = static_cast<int>(i);
-    if (tok.size() != 11) throw lineError(path, line, "expected <file> <focal> <qw qx qy qz> <cx cy cz> <k> 0");
-    SfmCamera cam;
-    cam.pinhole.fx = cam.pinhole.fy = finite(tok[1], path, line);
-    cam.pinhole.cx = width / 2.0;
-    cam.pinhole.cy = height / 2.0;
-    cam.pinhole.width = width;
-    cam.pinhole.height = height;
-    try {
-      cam.pinhole.validate();
-    } catch (const Error& e) {
-      throw lineError(path, line, e.what());
-    }
-    const Eigen::Matrix3d r = rotationFromWxyz(finite(tok[2], path, line), finite(tok[3], path, line),
-                                               finite(tok[4], path, line), finite(tok[5], path, line), path, line);
-    const Eigen::Vector3d centre(finite(tok[6], path, line), finite(tok[7], path, line), finite(tok[8], path, line));
-    finite(tok[9], path, line);
-    SfmImage im;
-    im.name = tok[0];
-    im.camera = static_cast<int>(c);
-    im.camera_from_world.linear() = r;
-    im.camera_from_world.translation() = -r * centre;
-    model.cameras[static_cast<int>(c)] = cam;
-    model.images.push_back(im);
+    readNvmCamera(tok, path, static_cast<int>(i), width, height, c, &model);
   }
   tok = next();
   if (tok.empty()) return model;  // no points section
@@ -107,26 +141,7 @@ SfmModel readNvm(const std::string& path, int width, int height) {
   const long n_points = count(tok[0], path, static_cast<int>(i));
   for (long p = 0; p < n_points; ++p) {
     tok = next();
-    const int line = static_cast<int>(i);
-    if (tok.size() < 7) throw lineError(path, line, "expected <x y z> <r g b> <n> <measurements>");
-    const long n = count(tok[6], path, line);
-    if (tok.size() != 7 + 4 * static_cast<size_t>(n))
-      throw lineError(path, line,
-                      "the point has " + std::to_string(n) + " measurements but " + std::to_string(tok.size() - 7) +
-                          " values follow (4 per measurement)");
-    model.points[p] =
-        Eigen::Vector3d(finite(tok[0], path, line), finite(tok[1], path, line), finite(tok[2], path, line));
-    for (long m = 0; m < n; ++m) {
-      const long image = count(tok[7 + 4 * m], path, line);
-      if (image >= n_cameras)
-        throw lineError(
-            path, line,
-            "measurement of camera " + std::to_string(image) + " but the model has " + std::to_string(n_cameras));
-      SfmImage& im = model.images[image];
-      im.keypoints.emplace_back(finite(tok[9 + 4 * m], path, line) + width / 2.0,
-                                finite(tok[10 + 4 * m], path, line) + height / 2.0);
-      im.point_ids.push_back(p);
-    }
+    readNvmPoint(tok, path, static_cast<int>(i), width, height, p, &model);
   }
   return model;
 }

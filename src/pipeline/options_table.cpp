@@ -18,9 +18,8 @@ constexpr OptionType I = OptionType::kInt, U = OptionType::kUint, D = OptionType
 constexpr OptionScope RGBD = OptionScope::kRgbd, RGB = OptionScope::kRgb, BOTH = OptionScope::kBoth;
 const OptionField kNone{};
 
-std::vector<OptionSpec> makeTable() {
+std::vector<OptionSpec> rgbdRows() {
   return {
-      // ---- RGB-D pipeline
       {"num_pixels", I, RGBD, false, 3, kBig, "pixels", "query pixels with valid depth per frame",
        BTRF_FIELD(int, rgbd.num_pixels), kNone},
       {"max_leaves", I, RGBD, true, 1, 256, "leaves",
@@ -61,7 +60,12 @@ std::vector<OptionSpec> makeTable() {
        "synthetic fixture; its wrong pose 4.4 %)",
        BTRF_FIELD(double, rgbd.min_inlier_ratio), kNone},
       {"seed", U, RGBD, false, 0, kBig, "", "pixel sampling seed", BTRF_FIELD(uint64_t, rgbd.seed), kNone},
-      // ---- both
+  };
+}
+
+// threads (both pipelines), then the RGB-only pipeline's own rows.
+std::vector<OptionSpec> rgbRows() {
+  return {
       {"threads", I, BOTH, false, 0, 1024, "", "threads for prediction and RANSAC (RGB: SIFT and prediction); 0: all",
        BTRF_FIELD(int, rgbd.threads), BTRF_FIELD(int, rgb.threads)},
       // ---- RGB-only pipeline
@@ -144,7 +148,11 @@ const char* OptionSpec::typeName() const {
 }
 
 const std::vector<OptionSpec>& optionsTable() {
-  static const std::vector<OptionSpec> table = makeTable();
+  static const std::vector<OptionSpec> table = [] {
+    std::vector<OptionSpec> t = rgbdRows();
+    for (OptionSpec& s : rgbRows()) t.push_back(s);
+    return t;
+  }();
   return table;
 }
 
