@@ -326,6 +326,13 @@ if(CATKIN_ENABLE_TESTING AND BTRF_WITH_ROS)
   set_target_properties(test_evaluate_bag PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${BTRF_TOOL_DIR})
   add_dependencies(test_evaluate_bag btrf_bag_test_fixture btrf_evaluate_bag btrf_ros)
 
+  # The README's ROS commands (roslaunch, rosservice call, rostopic pub) run as written against the fixture model,
+  # with the fixture bag playing (test/docs/documented_ros_commands.sh).
+  add_test(NAME documented_ros_commands
+           COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test/docs/documented_ros_commands.sh ${CMAKE_CURRENT_BINARY_DIR}
+                   ${BTRF_ROS_FIXTURE_MODEL} ${BTRF_BAG_FIXTURE})
+  set_tests_properties(documented_ros_commands PROPERTIES TIMEOUT 300)
+
   # What CI's sanitizer stages run (scripts/run_hardening.sh asan-ci, tsan-ci), as one goal: `cmake --build
   # --target a b c` builds a, b and c one after the other (the top-level Makefile is .NOTPARALLEL), this in parallel.
   add_custom_target(btrf_sanitizer_ci_targets)
@@ -348,7 +355,10 @@ if(CATKIN_ENABLE_TESTING AND BTRF_WITH_ROS)
       endif()
     endforeach()
     string(REPLACE "/" "_" _name "${_name}")
-    set(_env "ROS_HOME=${CMAKE_CURRENT_BINARY_DIR}/ros_home" ${BTRF_ROSTEST_SANITIZER_ENV})
+    # ROS_HOSTNAME=localhost: the test master and nodes never resolve the machine's hostname (containers and CI
+    # runners often have one that is not in /etc/hosts: roslaunch then died in getaddrinfo).
+    set(_env "ROS_HOME=${CMAKE_CURRENT_BINARY_DIR}/ros_home" "ROS_HOSTNAME=localhost"
+        ${BTRF_ROSTEST_SANITIZER_ENV})
     set_tests_properties(_ctest_${PROJECT_NAME}_rostest_${_name} PROPERTIES TIMEOUT 300 ENVIRONMENT "${_env}")
   endforeach()
 endif()

@@ -29,6 +29,7 @@ set -u
 export ROS_HOME="$PWD/build/ros_home"
 PORT=11391  # a master of its own, beside any running roscore
 export ROS_MASTER_URI="http://localhost:$PORT"
+export ROS_HOSTNAME=${ROS_HOSTNAME:-localhost}  # no dependence on the machine's hostname resolving
 roslaunch -p "$PORT" btrf_relocalization evaluate_bag.launch model:="$PWD/$OUT/synthetic.btrf" \
   bag:="$PWD/$OUT/test.bag" result_json:="$PWD/$OUT/bag_results.json" result_csv:="$PWD/$OUT/bag_results.csv" \
   plot:="$PWD/$OUT/plots/bag_trajectory.png" >"$OUT/roslaunch.log" 2>&1 || {

@@ -30,6 +30,7 @@ set +u; source "$BUILD/devel/setup.bash"; set -u
 export ROS_HOME="$OUT/ros_home" ROS_LOG_DIR="$OUT/log" OMP_WAIT_POLICY=PASSIVE
 PORT=$(/usr/bin/python3 -c 'import socket; s=socket.socket(); s.bind(("",0)); print(s.getsockname()[1])')
 export ROS_MASTER_URI=http://localhost:$PORT
+export ROS_HOSTNAME=${ROS_HOSTNAME:-localhost}  # no dependence on the machine's hostname resolving
 echo "soak: $DURATION s, nodelet=$NODELET, restart at $RESTART_AT s, build $BUILD, output $OUT"
 status=0
 timeout --signal=INT --kill-after=20 $(( DURATION + 180 )) \
