@@ -1,11 +1,14 @@
 #include "btrf/ros/conversions.h"
 
+#include <algorithm>
 #include <cstdio>
 #include <cstring>
 
 #include <cmath>
 #include <sstream>
 
+#include <boost/make_shared.hpp>
+#include <cv_bridge/cv_bridge.h>
 #include <sensor_msgs/image_encodings.h>
 #include <sensor_msgs/point_cloud2_iterator.h>
 #include <Eigen/Geometry>
@@ -86,16 +89,24 @@ bool hasDistortion(const sensor_msgs::CameraInfo& info) {
 }
 
 cv::Mat colorToBgr(const sensor_msgs::Image& image) {
-  if (image.encoding == enc::BGR8) return wrap(image, CV_8UC3, 3, "colour");
-  cv::Mat bgr;
-  if (image.encoding == enc::RGB8) {
-    cv::cvtColor(wrap(image, CV_8UC3, 3, "colour"), bgr, cv::COLOR_RGB2BGR);
-  } else if (image.encoding == enc::MONO8) {
-    cv::cvtColor(wrap(image, CV_8UC1, 1, "colour"), bgr, cv::COLOR_GRAY2BGR);
-  } else {
-    throw Error("colour image has encoding '" + image.encoding + "'; expected bgr8, rgb8 or mono8");
+  // 8-bit colour, grey, Bayer and YUV 4:2:2 (UYVY) as the camera drivers publish them (ZED, Azure Kinect:
+  // bgra8; USB cameras: yuv422; raw industrial cameras: bayer_*), converted by cv_bridge after the size and
+  // step checks; bgr8 is wrapped without a copy.
+  const std::string& e = image.encoding;
+  const bool supported = e == enc::YUV422 || ((enc::isColor(e) || enc::isMono(e) || enc::isBayer(e)) &&
+                                              enc::bitDepth(e) == 8);
+  if (!supported)
+    throw Error("colour image has encoding '" + e +
+                "'; expected bgr8, rgb8, bgra8, rgba8, mono8, yuv422 or bayer_*8 (8 bits per channel)");
+  const int cv_type = cv_bridge::getCvType(e);
+  const cv::Mat raw = wrap(image, cv_type, CV_ELEM_SIZE(cv_type), "colour");
+  if (e == enc::BGR8) return raw;
+  try {
+    const cv_bridge::CvImageConstPtr in = boost::make_shared<const cv_bridge::CvImage>(image.header, e, raw);
+    return cv_bridge::cvtColor(in, enc::BGR8)->image;
+  } catch (const std::exception& ex) {  // cv_bridge::Exception, cv::Exception
+    throw Error("colour image (" + e + "): cannot convert to bgr8: " + ex.what());
   }
-  return bgr;
 }
 
 cv::Mat depthToMetres(const sensor_msgs::Image& image) {
@@ -226,20 +237,47 @@ void covarianceToMsg(const Covariance6d& covariance, boost::array<double, 36>* o
 
 namespace {
 
-sensor_msgs::Image colorMessage(const cv::Mat& bgr, const std_msgs::Header& header, bool rgb8, int padding) {
+// BGR as UYVY 4:2:2 with BT.601 video-range coefficients (Y 16-235), the inverse of what cv_bridge and OpenCV's
+// COLOR_YUV2BGR_UYVY decode; U and V of each pixel pair from their mean colour.
+cv::Mat bgrToUyvy(const cv::Mat& bgr) {
+  const auto clamp = [](double v) { return static_cast<uint8_t>(std::min(255.0, std::max(0.0, std::round(v)))); };
+  cv::Mat out(bgr.rows, bgr.cols, CV_8UC2);
+  for (int r = 0; r < bgr.rows; ++r)
+    for (int c = 0; c + 1 < bgr.cols; c += 2) {
+      const cv::Vec3b p = bgr.at<cv::Vec3b>(r, c), q = bgr.at<cv::Vec3b>(r, c + 1);
+      const auto luma = [](const cv::Vec3b& x) { return 16.0 + 0.257 * x[2] + 0.504 * x[1] + 0.098 * x[0]; };
+      const double B = (p[0] + q[0]) / 2.0, G = (p[1] + q[1]) / 2.0, R = (p[2] + q[2]) / 2.0;
+      const double u = 128.0 - 0.148 * R - 0.291 * G + 0.439 * B, v = 128.0 + 0.439 * R - 0.368 * G - 0.071 * B;
+      out.at<cv::Vec2b>(r, c) = cv::Vec2b(clamp(u), clamp(luma(p)));
+      out.at<cv::Vec2b>(r, c + 1) = cv::Vec2b(clamp(v), clamp(luma(q)));
+    }
+  return out;
+}
+
+cv::Mat encodeColor(const cv::Mat& bgr, const std::string& encoding) {
+  cv::Mat out;
+  if (encoding == enc::BGR8) return bgr;
+  if (encoding == enc::RGB8) cv::cvtColor(bgr, out, cv::COLOR_BGR2RGB);
+  else if (encoding == enc::BGRA8) cv::cvtColor(bgr, out, cv::COLOR_BGR2BGRA);
+  else if (encoding == enc::RGBA8) cv::cvtColor(bgr, out, cv::COLOR_BGR2RGBA);
+  else if (encoding == enc::MONO8) cv::cvtColor(bgr, out, cv::COLOR_BGR2GRAY);
+  else if (encoding == enc::YUV422) out = bgrToUyvy(bgr);
+  else throw Error("frameToMessages: cannot write colour encoding '" + encoding + "'");
+  return out;
+}
+
+sensor_msgs::Image colorMessage(const cv::Mat& bgr, const std_msgs::Header& header, const std::string& encoding,
+                                int padding) {
+  const cv::Mat pixels = encodeColor(bgr, encoding);
+  const size_t row_bytes = static_cast<size_t>(pixels.cols) * pixels.elemSize();
   sensor_msgs::Image m;
   m.header = header;
-  m.width = bgr.cols;
-  m.height = bgr.rows;
-  m.encoding = rgb8 ? "rgb8" : "bgr8";
-  m.step = bgr.cols * 3 + padding;
+  m.width = pixels.cols;
+  m.height = pixels.rows;
+  m.encoding = encoding;
+  m.step = static_cast<uint32_t>(row_bytes + padding);
   m.data.assign(size_t(m.step) * m.height, 0);
-  for (int r = 0; r < bgr.rows; ++r) {
-    uint8_t* out = &m.data[size_t(r) * m.step];
-    std::memcpy(out, bgr.ptr(r), size_t(bgr.cols) * 3);
-    if (rgb8)
-      for (int c = 0; c < bgr.cols; ++c) std::swap(out[c * 3], out[c * 3 + 2]);
-  }
+  for (int r = 0; r < pixels.rows; ++r) std::memcpy(&m.data[size_t(r) * m.step], pixels.ptr(r), row_bytes);
   return m;
 }
 
@@ -275,7 +313,7 @@ FrameMessages frameToMessages(const RgbdFrame& frame, const std_msgs::Header& he
   if (!frame.depth.empty() && frame.depth.type() != CV_32FC1)
     throw Error("frameToMessages: the depth image must be 32-bit float metres");
   FrameMessages m;
-  m.color = colorMessage(frame.color, header, options.rgb8, options.row_padding);
+  m.color = colorMessage(frame.color, header, options.color_encoding, options.row_padding);
   if (!frame.depth.empty()) m.depth = depthMessage(frame.depth, header, options.depth_millimetres);
   const CameraModel& c = frame.camera;
   m.info.header = header;

@@ -73,13 +73,14 @@ struct Input {
 };
 
 // Colour as bgr8 (or rgb8), rows padded by `padding` bytes; depth as 32FC1 metres or 16UC1 millimetres.
-Input makeInput(int i, const ros::Time& stamp, bool millimetres = false, bool rgb = false, int padding = 0) {
+Input makeInput(int i, const ros::Time& stamp, bool millimetres = false, bool rgb = false, int padding = 0,
+                const std::string& encoding = "") {
   std_msgs::Header header;
   header.stamp = stamp;
   header.frame_id = kCameraFrame;
   btrf::ros::FrameMessageOptions o;
   o.depth_millimetres = millimetres;
-  o.rgb8 = rgb;
+  o.color_encoding = !encoding.empty() ? encoding : rgb ? "rgb8" : "bgr8";
   o.row_padding = padding;
   btrf::ros::FrameMessages m = btrf::ros::frameToMessages(frame(i), header, o);
   Input in;
@@ -299,6 +300,38 @@ TEST_F(RgbOnly, ColourAloneGivesTheCorePoseAndNoDepthIsSubscribed) {
   }
   // Measured with btrf_evaluate on these frames: 6 of 10 (the synthetic room's repeated tiles are hard).
   EXPECT_GE(accurate, 5);
+}
+
+// Driver encodings (bgra8 of the ZED and Azure Kinect, yuv422 of USB cameras) through cv_bridge: bgra8 gives the
+// bgr8 result exactly (lossless); yuv422 (chroma shared by pixel pairs, other leaves on some pixels) is as
+// accurate against the truth as bgr8, give or take one frame.
+TEST_F(Continuous, Bgra8AndYuv422StreamsRelocalizeAsBgr8) {
+  std::map<std::string, int> accurate;
+  for (int i : {10, 12, 14, 16, 30, 32, 34, 36, 50, 52, 54, 56}) {
+    std::map<std::string, RelocalizationResult> by_encoding;
+    for (const char* e : {"bgr8", "bgra8", "yuv422"}) {
+      const ros::Time stamp = ros::Time::now();
+      publish(makeInput(i, stamp, false, false, 0, e));
+      const std::optional<RelocalizationResult> r = waitResult(stamp);
+      ASSERT_TRUE(r) << "no ~result for frame " << i << " as " << e;
+      by_encoding[e] = *r;
+      const btrf::PoseError err = errorToTruth(r->pose.pose, i);
+      accurate[e] += r->success && err.translation_m < 0.05 && err.rotation_deg < 5.0;
+      ros::WallDuration(0.2).sleep();
+    }
+    const RelocalizationResult& bgr = by_encoding["bgr8"];
+    EXPECT_EQ(by_encoding["bgra8"].success, bgr.success) << "frame " << i << ": " << by_encoding["bgra8"].failure_reason;
+    EXPECT_EQ(by_encoding["bgra8"].inliers, bgr.inliers) << "frame " << i;
+    if (bgr.success)
+      EXPECT_LT((btrf::ros::poseFromMsg(by_encoding["bgra8"].pose.pose).matrix() -
+                 btrf::ros::poseFromMsg(bgr.pose.pose).matrix())
+                    .norm(),
+                1e-9)
+          << "frame " << i;
+  }
+  EXPECT_GE(accurate["bgr8"], 6) << "the fixture model should place most of these frames";
+  EXPECT_EQ(accurate["bgra8"], accurate["bgr8"]);
+  EXPECT_GE(accurate["yuv422"], accurate["bgr8"] - 1) << "yuv422 " << accurate["yuv422"] << ", bgr8 " << accurate["bgr8"];
 }
 
 TEST_F(Continuous, FramesArrivingWhileBusyAreDroppedNotQueued) {
@@ -699,7 +732,7 @@ TEST_F(BadInput, BadFramesFailWithAReasonAndTheNodeCarriesOn) {
     const char* reason;
   };
   const std::vector<Case> cases = {
-      {"colour encoding", [](Input* in) { in->color->encoding = "bgra8"; }, "encoding 'bgra8'"},
+      {"colour encoding", [](Input* in) { in->color->encoding = "bgr16"; }, "encoding 'bgr16'"},
       {"depth encoding", [](Input* in) { in->depth->encoding = "8UC1"; }, "expected 16UC1"},
       {"size mismatch",
        [](Input* in) {

@@ -67,13 +67,52 @@ TEST(Conversions, ColourEncodingsAndPaddedRows) {
   mono.data[mono.step * 2 + 3] = 77;
   EXPECT_EQ(colorToBgr(mono).at<cv::Vec3b>(2, 3), cv::Vec3b(77, 77, 77));
 
-  EXPECT_NE(errorOf([] { colorToBgr(image(4, 3, "bgra8", 4)); }).find("encoding 'bgra8'"), std::string::npos);
+  EXPECT_NE(errorOf([] { colorToBgr(image(4, 3, "bgr16", 6)); }).find("encoding 'bgr16'"), std::string::npos);
+  EXPECT_NE(errorOf([] { colorToBgr(image(4, 3, "32FC1", 4)); }).find("encoding '32FC1'"), std::string::npos);
+  EXPECT_NE(errorOf([] { colorToBgr(image(4, 3, "bgra8", 3)); }).find("smaller than width * 4"), std::string::npos);
   sensor_msgs::Image short_step = image(4, 3, "bgr8", 3);
   short_step.step = 8;
   EXPECT_NE(errorOf([&] { colorToBgr(short_step); }).find("step 8"), std::string::npos);
   sensor_msgs::Image short_data = image(4, 3, "bgr8", 3);
   short_data.data.resize(20);
   EXPECT_NE(errorOf([&] { colorToBgr(short_data); }).find("bytes of data"), std::string::npos);
+}
+
+// The encodings of common drivers (ZED and Azure Kinect bgra8, rgba8, USB cameras yuv422, raw Bayer) through
+// cv_bridge: the same BGR image as bgr8, exactly where the encoding is lossless.
+TEST(Conversions, DriverColourEncodingsGiveTheBgr8Image) {
+  cv::Mat bgr(6, 8, CV_8UC3);
+  cv::randu(bgr, 0, 255);
+  btrf::RgbdFrame frame;
+  frame.color = bgr;
+  frame.camera.width = 8;
+  frame.camera.height = 6;
+  frame.camera.fx = frame.camera.fy = 5;
+  std_msgs::Header header;
+  for (const char* e : {"bgr8", "rgb8", "bgra8", "rgba8"}) {
+    FrameMessageOptions o;
+    o.color_encoding = e;
+    o.row_padding = 4;
+    const FrameMessages m = frameToMessages(frame, header, o);
+    EXPECT_EQ(m.color.encoding, e);
+    EXPECT_EQ(cv::norm(colorToBgr(m.color), bgr, cv::NORM_INF), 0.0) << e;
+  }
+  // yuv422 (UYVY) shares U and V between pixel pairs: a smooth image comes back within a few grey levels.
+  cv::Mat smooth(6, 8, CV_8UC3);
+  for (int r = 0; r < 6; ++r)
+    for (int c = 0; c < 8; ++c) smooth.at<cv::Vec3b>(r, c) = cv::Vec3b(40 + 10 * c, 90 + 5 * r, 200 - 8 * c);
+  frame.color = smooth;
+  FrameMessageOptions yuv;
+  yuv.color_encoding = "yuv422";
+  const FrameMessages m = frameToMessages(frame, header, yuv);
+  EXPECT_EQ(m.color.step, 16u);
+  EXPECT_LE(cv::norm(colorToBgr(m.color), smooth, cv::NORM_INF), 12.0);
+  // Bayer RGGB: each pixel holds one channel; demosaicking gives a BGR image of the same size.
+  sensor_msgs::Image bayer = image(8, 6, "bayer_rggb8", 1);
+  for (size_t i = 0; i < bayer.data.size(); ++i) bayer.data[i] = static_cast<uint8_t>(100);
+  const cv::Mat demosaicked = colorToBgr(bayer);
+  EXPECT_EQ(demosaicked.type(), CV_8UC3);
+  EXPECT_EQ(demosaicked.at<cv::Vec3b>(3, 3), cv::Vec3b(100, 100, 100));
 }
 
 TEST(Conversions, DepthConventionsOfRep118) {

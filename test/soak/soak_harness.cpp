@@ -103,7 +103,7 @@ long residentKb(pid_t pid) {
 
 enum Kind {
   kGood,
-  kWrongEncoding,     // colour "bgra8" with bgr8 data
+  kWrongEncoding,     // colour "bgr16" (16-bit colour is not supported) with bgr8 data
   kTruncated,         // colour data cut to half
   kZeroDepth,         // every depth pixel 0 (16UC1: invalid)
   kNanDepth,          // every depth pixel NaN (32FC1: invalid)
@@ -267,7 +267,7 @@ class Stream {
     auto info = boost::make_shared<sensor_msgs::CameraInfo>(base.info);
     color->header.stamp = depth->header.stamp = info->header.stamp = stamp;
     switch (kind) {
-      case kWrongEncoding: color->encoding = "bgra8"; break;
+      case kWrongEncoding: color->encoding = "bgr16"; break;
       case kTruncated: color->data.resize(color->data.size() / 2); break;
       case kZeroDepth:
         depth->encoding = "16UC1";

@@ -53,13 +53,13 @@ RgbdFrame frameFromMessages(const sensor_msgs::Image& color, const sensor_msgs::
 
 // The other way: the messages a driver would publish for a frame (bag writers, test publishers, the soak).
 struct FrameMessages {
-  sensor_msgs::Image color;     // bgr8 (rgb8 with options.rgb8), rows padded by options.row_padding bytes
+  sensor_msgs::Image color;     // options.color_encoding, rows padded by options.row_padding bytes
   sensor_msgs::Image depth;     // empty (no encoding) when the frame has no depth
   sensor_msgs::CameraInfo info;  // K, R = I, P of frame.camera; plumb_bob with zero D
 };
 struct FrameMessageOptions {
   bool depth_millimetres = true;  // 16UC1 millimetres (0 invalid, and beyond 65.535 m); false: 32FC1 metres
-  bool rgb8 = false;
+  std::string color_encoding = "bgr8";  // bgr8, rgb8, bgra8, rgba8, mono8 or yuv422 (UYVY)
   int row_padding = 0;  // bytes after each colour row
 };
 FrameMessages frameToMessages(const RgbdFrame& frame, const std_msgs::Header& header,
