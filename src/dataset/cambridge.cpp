@@ -146,6 +146,22 @@ SfmModel readNvm(const std::string& path, int width, int height) {
   return model;
 }
 
+namespace {
+
+// The frames of a dataset_*.txt as colour images with poses (no depth), appended to *d.
+void appendCambridgeFrames(const std::string& dir, const std::string& split_path, Dataset* d) {
+  for (const CambridgeFrame& f : readCambridgeSplit(split_path)) {
+    FrameRecord r;
+    r.name = f.name;
+    r.color_path = dir + "/" + f.name;
+    r.has_pose = true;
+    r.world_from_camera = f.world_from_camera;
+    d->frames.push_back(r);
+  }
+}
+
+}  // namespace
+
 Dataset openCambridge(const std::string& dir, const std::string& split, const CameraModel& camera) {
   if (split != "train" && split != "test") throw Error("Cambridge split must be train or test (got " + split + ")");
   camera.validate();
@@ -153,14 +169,7 @@ Dataset openCambridge(const std::string& dir, const std::string& split, const Ca
   d.root = dir;
   d.format = DatasetFormat::Flat;
   d.camera = camera;
-  for (const CambridgeFrame& f : readCambridgeSplit(dir + "/dataset_" + split + ".txt")) {
-    FrameRecord r;
-    r.name = f.name;
-    r.color_path = dir + "/" + f.name;
-    r.has_pose = true;
-    r.world_from_camera = f.world_from_camera;
-    d.frames.push_back(r);
-  }
+  appendCambridgeFrames(dir, dir + "/dataset_" + split + ".txt", &d);
   return d;
 }
 
@@ -173,15 +182,7 @@ Dataset openCambridgeFolder(const std::string& dir, const DatasetOptions& option
   Dataset d;
   d.root = dir;
   d.format = DatasetFormat::Cambridge;
-  for (const std::string& split : splits)
-    for (const CambridgeFrame& f : readCambridgeSplit(split)) {
-      FrameRecord r;
-      r.name = f.name;
-      r.color_path = dir + "/" + f.name;
-      r.has_pose = true;
-      r.world_from_camera = f.world_from_camera;
-      d.frames.push_back(r);
-    }
+  for (const std::string& split : splits) appendCambridgeFrames(dir, split, &d);
   if (d.frames.empty()) throw Error(dir + ": the Cambridge split lists no frame");
   if (!options.intrinsics.fx)
     throw Error(dir + ": Cambridge Landmarks split files carry no intrinsics: give fx (--fx)");
