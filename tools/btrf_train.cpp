@@ -62,22 +62,29 @@ int runRgb(const btrf::cli::Flags& flags);
 int trainAndSaveRgb(const btrf::RgbSampleSet& samples, const btrf::CameraModel& camera,
                     const btrf::RgbTrainingOptions& o, const std::string& out);
 
+// The flags both forests' training options share (the same member names in TrainingOptions and
+// RgbTrainingOptions).
+template <typename Options>
+void readSharedTrainingFlags(const btrf::cli::Flags& flags, Options* o) {
+  o->num_trees = flags.integer("trees", o->num_trees);
+  o->max_depth = flags.integer("max-depth", o->max_depth);
+  o->balance_depth = flags.integer("lmax", o->balance_depth);
+  o->num_features = flags.integer("features", o->num_features);
+  o->min_samples_leaf = flags.integer("min-samples", o->min_samples_leaf);
+  o->seed = static_cast<uint64_t>(flags.integer("seed", static_cast<int>(o->seed)));
+  o->threads = flags.integer("threads", 0);
+}
+
 // The RGB-D forest's training options from the flags (defaults: TrainingOptions).
 btrf::TrainingOptions rgbdTrainingOptions(const btrf::cli::Flags& flags) {
   using namespace btrf;
   TrainingOptions o;
-  o.num_trees = flags.integer("trees", o.num_trees);
+  readSharedTrainingFlags(flags, &o);
   o.frames_per_tree = flags.integer("frames-per-tree", o.frames_per_tree);
   o.pixels_per_frame = flags.integer("pixels", o.pixels_per_frame);
-  o.max_depth = flags.integer("max-depth", o.max_depth);
-  o.balance_depth = flags.integer("lmax", o.balance_depth);
-  o.num_features = flags.integer("features", o.num_features);
   o.num_thresholds = flags.integer("thresholds", o.num_thresholds);
-  o.min_samples_leaf = flags.integer("min-samples", o.min_samples_leaf);
   o.max_offset_pm = static_cast<float>(flags.number("max-offset", o.max_offset_pm));
   o.leaf_mode_radius_m = flags.number("leaf-mode", o.leaf_mode_radius_m);
-  o.seed = static_cast<uint64_t>(flags.integer("seed", static_cast<int>(o.seed)));
-  o.threads = flags.integer("threads", 0);
   o.validate();
   return o;
 }
@@ -155,18 +162,12 @@ int run(int argc, char** argv) {
 btrf::RgbTrainingOptions rgbTrainingOptions(const btrf::cli::Flags& flags) {
   using namespace btrf;
   RgbTrainingOptions o;
-  o.num_trees = flags.integer("trees", o.num_trees);
-  o.max_depth = flags.integer("max-depth", o.max_depth);
-  o.balance_depth = flags.integer("lmax", o.balance_depth);
-  o.num_features = flags.integer("features", o.num_features);
-  o.min_samples_leaf = flags.integer("min-samples", o.min_samples_leaf);
+  readSharedTrainingFlags(flags, &o);
   o.descriptor_dims = flags.integer("dims", o.descriptor_dims);
   o.min_spread_m = flags.number("min-spread", o.min_spread_m);
   o.max_samples_per_tree = flags.integer("max-samples", o.max_samples_per_tree);
   o.sift.max_keypoints = flags.integer("max-keypoints", o.sift.max_keypoints);
   o.sift.image_scale = flags.number("sift-scale", o.sift.image_scale);
-  o.seed = static_cast<uint64_t>(flags.integer("seed", static_cast<int>(o.seed)));
-  o.threads = flags.integer("threads", 0);
   o.validate();
   return o;
 }
