@@ -89,6 +89,96 @@ std::vector<size_t> refineOnInliers(const Estimator& est, int iterations, int th
   return all;
 }
 
+namespace ransac_detail {
+
+// Minimal samples drawn sequentially from *rng (deterministic), solved in parallel in chunks, until
+// num_hypotheses are valid or num_hypotheses * max_attempts_factor samples were tried.
+template <typename Estimator>
+std::vector<typename Estimator::Model> generateHypotheses(const Estimator& est, const PreemptiveRansacOptions& options,
+                                                          int threads, std::mt19937_64* rng, long* attempts) {
+  using Model = typename Estimator::Model;
+  std::uniform_int_distribution<size_t> pick(0, est.numSampleable() - 1);
+  std::vector<Model> hyps;
+  const long max_attempts = static_cast<long>(options.num_hypotheses) * options.max_attempts_factor;
+  *attempts = 0;
+  while (static_cast<int>(hyps.size()) < options.num_hypotheses && *attempts < max_attempts) {
+    const long chunk =
+        std::min<long>(options.num_hypotheses - static_cast<long>(hyps.size()), max_attempts - *attempts);
+    std::vector<size_t> samples(static_cast<size_t>(chunk) * Estimator::kSampleSize);
+    for (size_t& s : samples) s = pick(*rng);
+    std::vector<Model> models(chunk);
+    std::vector<char> ok(chunk, 0);
+#pragma omp parallel for schedule(static) num_threads(threads)
+    for (long k = 0; k < chunk; ++k) ok[k] = est.solveMinimal(samples.data() + k * Estimator::kSampleSize, &models[k]);
+    for (long k = 0; k < chunk; ++k)
+      if (ok[k]) hyps.push_back(models[k]);
+    *attempts += chunk;
+  }
+  return hyps;
+}
+
+// One preemptive round: the data order[pos, end) scored against every active hypothesis, their inliers
+// collected (batched when the estimator offers it).
+template <typename Estimator>
+void scoreRound(const Estimator& est, const std::vector<typename Estimator::Model>& hyps,
+                const std::vector<int>& active, const size_t* order, size_t count, int threads, std::vector<int>* score,
+                std::vector<std::vector<size_t>>* inliers) {
+  const bool parallel_scoring = active.size() * count >= kMinParallelWork;
+  if constexpr (HasBatchScoring<Estimator>::value) {
+    typename Estimator::Batch batch;
+    est.makeBatch(order, count, &batch);
+#pragma omp parallel for schedule(dynamic, 4) num_threads(threads) if (parallel_scoring)
+    for (long a = 0; a < static_cast<long>(active.size()); ++a) {
+      const int h = active[a];
+      const size_t before = (*inliers)[h].size();
+      est.batchInliers(hyps[h], batch, &(*inliers)[h]);
+      (*score)[h] += static_cast<int>((*inliers)[h].size() - before);
+    }
+  } else {
+#pragma omp parallel for schedule(dynamic, 4) num_threads(threads) if (parallel_scoring)
+    for (long a = 0; a < static_cast<long>(active.size()); ++a) {
+      const int h = active[a];
+      for (size_t i = 0; i < count; ++i) {
+        if (est.isInlier(hyps[h], order[i])) {
+          ++(*score)[h];
+          (*inliers)[h].push_back(order[i]);
+        }
+      }
+    }
+  }
+}
+
+// Preemption: batches of the shuffled data scored, the better half kept and refitted on its inliers, until one
+// hypothesis is left or the data are exhausted (then the best score wins). Returns the winner's index.
+template <typename Estimator>
+int preempt(const Estimator& est, const PreemptiveRansacOptions& options, int threads, std::mt19937_64* rng,
+            std::vector<typename Estimator::Model>* hyps, int* rounds) {
+  const size_t n_data = est.numData();
+  std::vector<size_t> order(n_data);
+  std::iota(order.begin(), order.end(), size_t{0});
+  std::shuffle(order.begin(), order.end(), *rng);
+  std::vector<int> score(hyps->size(), 0);
+  std::vector<std::vector<size_t>> inliers(hyps->size());
+  std::vector<int> active(hyps->size());
+  std::iota(active.begin(), active.end(), 0);
+  const auto better = [&](int a, int b) { return score[a] > score[b]; };
+  size_t pos = 0;
+  while (active.size() > 1 && pos < n_data) {
+    const size_t end = std::min(n_data, pos + static_cast<size_t>(options.batch_size));
+    scoreRound(est, *hyps, active, order.data() + pos, end - pos, threads, &score, &inliers);
+    pos = end;
+    ++*rounds;
+    std::stable_sort(active.begin(), active.end(), better);
+    active.resize((active.size() + 1) / 2);
+#pragma omp parallel for schedule(dynamic, 1) num_threads(threads) if (active.size() >= 8)
+    for (long a = 0; a < static_cast<long>(active.size()); ++a) est.refit(inliers[active[a]], &(*hyps)[active[a]]);
+  }
+  if (active.size() > 1) std::stable_sort(active.begin(), active.end(), better);  // data exhausted
+  return active.front();
+}
+
+}  // namespace ransac_detail
+
 template <typename Estimator>
 PreemptiveRansacResult<typename Estimator::Model> preemptiveRansac(const Estimator& est,
                                                                    const PreemptiveRansacOptions& options) {
@@ -100,31 +190,13 @@ PreemptiveRansacResult<typename Estimator::Model> preemptiveRansac(const Estimat
     return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - a).count();
   };
   const int threads = options.threads > 0 ? options.threads : omp_get_max_threads();
-  const size_t n_sample = est.numSampleable();
-  const size_t n_data = est.numData();
-  if (n_sample < static_cast<size_t>(Estimator::kSampleSize) || n_data == 0) {
+  if (est.numSampleable() < static_cast<size_t>(Estimator::kSampleSize) || est.numData() == 0) {
     result.failure_reason = "too few correspondences for a minimal sample";
     return result;
   }
   std::mt19937_64 rng(options.seed);
-  std::uniform_int_distribution<size_t> pick(0, n_sample - 1);
-
-  // Samples are drawn sequentially (deterministic); minimal solves run in parallel in chunks.
-  std::vector<Model> hyps;
-  const long max_attempts = static_cast<long>(options.num_hypotheses) * options.max_attempts_factor;
   long attempts = 0;
-  while (static_cast<int>(hyps.size()) < options.num_hypotheses && attempts < max_attempts) {
-    const long chunk = std::min<long>(options.num_hypotheses - static_cast<long>(hyps.size()), max_attempts - attempts);
-    std::vector<size_t> samples(static_cast<size_t>(chunk) * Estimator::kSampleSize);
-    for (size_t& s : samples) s = pick(rng);
-    std::vector<Model> models(chunk);
-    std::vector<char> ok(chunk, 0);
-#pragma omp parallel for schedule(static) num_threads(threads)
-    for (long k = 0; k < chunk; ++k) ok[k] = est.solveMinimal(samples.data() + k * Estimator::kSampleSize, &models[k]);
-    for (long k = 0; k < chunk; ++k)
-      if (ok[k]) hyps.push_back(models[k]);
-    attempts += chunk;
-  }
+  std::vector<Model> hyps = ransac_detail::generateHypotheses(est, options, threads, &rng, &attempts);
   result.sample_attempts = static_cast<int>(attempts);
   result.hypotheses = static_cast<int>(hyps.size());
   if (hyps.empty()) {
@@ -132,52 +204,8 @@ PreemptiveRansacResult<typename Estimator::Model> preemptiveRansac(const Estimat
     result.hypothesis_ms = ms(t0);
     return result;
   }
-
-  std::vector<size_t> order(n_data);
-  std::iota(order.begin(), order.end(), size_t{0});
-  std::shuffle(order.begin(), order.end(), rng);
-  std::vector<int> score(hyps.size(), 0);
-  std::vector<std::vector<size_t>> inliers(hyps.size());
-  std::vector<int> active(hyps.size());
-  std::iota(active.begin(), active.end(), 0);
-  size_t pos = 0;
-  while (active.size() > 1 && pos < n_data) {
-    const size_t end = std::min(n_data, pos + static_cast<size_t>(options.batch_size));
-    const bool parallel_scoring = active.size() * (end - pos) >= kMinParallelWork;
-    if constexpr (HasBatchScoring<Estimator>::value) {
-      typename Estimator::Batch batch;
-      est.makeBatch(order.data() + pos, end - pos, &batch);
-#pragma omp parallel for schedule(dynamic, 4) num_threads(threads) if (parallel_scoring)
-      for (long a = 0; a < static_cast<long>(active.size()); ++a) {
-        const int h = active[a];
-        const size_t before = inliers[h].size();
-        est.batchInliers(hyps[h], batch, &inliers[h]);
-        score[h] += static_cast<int>(inliers[h].size() - before);
-      }
-    } else {
-#pragma omp parallel for schedule(dynamic, 4) num_threads(threads) if (parallel_scoring)
-      for (long a = 0; a < static_cast<long>(active.size()); ++a) {
-        const int h = active[a];
-        for (size_t i = pos; i < end; ++i) {
-          if (est.isInlier(hyps[h], order[i])) {
-            ++score[h];
-            inliers[h].push_back(order[i]);
-          }
-        }
-      }
-    }
-    pos = end;
-    ++result.rounds;
-    std::stable_sort(active.begin(), active.end(), [&](int a, int b) { return score[a] > score[b]; });
-    active.resize((active.size() + 1) / 2);
-#pragma omp parallel for schedule(dynamic, 1) num_threads(threads) if (active.size() >= 8)
-    for (long a = 0; a < static_cast<long>(active.size()); ++a) est.refit(inliers[active[a]], &hyps[active[a]]);
-  }
-  if (active.size() > 1)  // data exhausted: the best score wins
-    std::stable_sort(active.begin(), active.end(), [&](int a, int b) { return score[a] > score[b]; });
-  result.model = hyps[active.front()];
+  result.model = hyps[ransac_detail::preempt(est, options, threads, &rng, &hyps, &result.rounds)];
   result.hypothesis_ms = ms(t0);
-
   const auto t1 = std::chrono::steady_clock::now();
   result.inliers = refineOnInliers(est, options.refine_iterations, threads, &result.model);
   result.refine_ms = ms(t1);
