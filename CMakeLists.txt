@@ -332,6 +332,10 @@ if(CATKIN_ENABLE_TESTING AND BTRF_WITH_ROS)
            COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test/docs/documented_ros_commands.sh ${CMAKE_CURRENT_BINARY_DIR}
                    ${BTRF_ROS_FIXTURE_MODEL} ${BTRF_BAG_FIXTURE})
   set_tests_properties(documented_ros_commands PROPERTIES TIMEOUT 300)
+  # relocalizer.launch's driver presets and arguments as roslaunch resolves them (test/ros/launch_presets.sh).
+  add_test(NAME launch_presets COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test/ros/launch_presets.sh
+                                       ${CMAKE_CURRENT_BINARY_DIR})
+  set_tests_properties(launch_presets PROPERTIES TIMEOUT 120)
 
   # What CI's sanitizer stages run (scripts/run_hardening.sh asan-ci, tsan-ci), as one goal: `cmake --build
   # --target a b c` builds a, b and c one after the other (the top-level Makefile is .NOTPARALLEL), this in parallel.

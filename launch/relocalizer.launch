@@ -7,10 +7,20 @@
 <launch>
   <arg name="model" doc="model file written by btrf_train"/>
   <arg name="camera" default="/camera" doc="namespace of the RGB-D camera driver"/>
-  <arg name="rgb_topic" default="rgb/image_rect_color" doc="colour image, relative to camera"/>
-  <arg name="camera_info_topic" default="rgb/camera_info" doc="colour camera_info, relative to camera"/>
-  <arg name="depth_topic" default="depth_registered/image_raw"
-       doc="depth registered to the colour camera (16UC1 mm or 32FC1 m), relative to camera"/>
+  <arg name="driver" default="openni2"
+       doc="topic names of a driver under camera: openni2 (openni2_launch, freenect_launch, astra), realsense
+            (realsense2_camera with align_depth:=true), azure_kinect (Azure_Kinect_ROS_Driver); the *_topic
+            arguments override it"/>
+  <arg name="rgb_topic" doc="colour image, relative to camera"
+       default="$(eval {'openni2': 'rgb/image_rect_color', 'realsense': 'color/image_raw', 'azure_kinect': 'rgb/image_raw'}[arg('driver')])"/>
+  <arg name="camera_info_topic" doc="colour camera_info, relative to camera"
+       default="$(eval {'openni2': 'rgb/camera_info', 'realsense': 'color/camera_info', 'azure_kinect': 'rgb/camera_info'}[arg('driver')])"/>
+  <arg name="depth_topic" doc="depth registered to the colour camera (16UC1 mm or 32FC1 m), relative to camera"
+       default="$(eval {'openni2': 'depth_registered/image_raw', 'realsense': 'aligned_depth_to_color/image_raw', 'azure_kinect': 'depth_to_rgb/image_raw'}[arg('driver')])"/>
+  <arg name="use_depth" default="true" doc="false: colour and camera_info only (an RGB model)"/>
+  <arg name="publish_tf" default="true" doc="publish map -> odom (or map -> camera)"/>
+  <arg name="image_transport" default="raw" doc="transport of the colour image (raw, compressed, ...)"/>
+  <arg name="rviz" default="false" doc="true: start RViz with config/relocalizer.rviz"/>
   <arg name="map_frame" default="map"/>
   <arg name="odom_frame" default="odom" doc="empty: publish map -> camera directly"/>
   <arg name="base_frame" default="" doc="report this frame's pose instead of the camera's"/>
@@ -40,9 +50,15 @@
     <param name="map_frame" value="$(arg map_frame)"/>
     <param name="odom_frame" value="$(arg odom_frame)"/>
     <param name="base_frame" value="$(arg base_frame)"/>
+    <param name="use_depth" value="$(arg use_depth)"/>
+    <param name="publish_tf" value="$(arg publish_tf)"/>
+    <param name="image_transport" value="$(arg image_transport)"/>
     <remap from="rgb/image" to="$(arg camera)/$(arg rgb_topic)"/>
     <remap from="rgb/camera_info" to="$(arg camera)/$(arg camera_info_topic)"/>
     <remap from="depth/image" to="$(arg camera)/$(arg depth_topic)"/>
     <remap from="tracking_lost" to="$(arg tracking_lost_topic)"/>
   </node>
+
+  <node if="$(arg rviz)" pkg="rviz" type="rviz" name="$(arg name)_rviz"
+        args="-d $(find btrf_relocalization)/config/relocalizer.rviz"/>
 </launch>

@@ -34,6 +34,6 @@
     <arg name="tracking_lost_topic" value="$(arg tracking_lost_topic)"/>
     <arg name="mode" value="$(arg mode)"/>
     <arg name="manager" value="$(arg manager)"/>
+    <arg name="publish_tf" value="$(arg publish_tf)"/>
   </include>
-  <param name="relocalizer/publish_tf" value="$(arg publish_tf)"/>
 </launch>
