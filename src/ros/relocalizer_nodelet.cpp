@@ -65,7 +65,6 @@ class RelocalizerNodelet : public nodelet::Nodelet {
   std::unique_ptr<ModelSlot> model_;
   std::unique_ptr<RateLimiter> rate_;
   std::unique_ptr<PosePublisher> publisher_;
-  std::unique_ptr<FrameInput> input_;
   std::atomic<bool> camera_checked_{false};
   Slot slot_;
   std::mutex process_mutex_;  // one relocalization at a time
@@ -82,6 +81,8 @@ class RelocalizerNodelet : public nodelet::Nodelet {
   ::ros::WallTimer diagnostics_timer_;
   boost::recursive_mutex reconfigure_mutex_;  // the server's own
   std::unique_ptr<dynamic_reconfigure::Server<Config>> reconfigure_server_;
+  // Last: destroyed first, so that no subscriber callback runs into the slot or the cache being destroyed.
+  std::unique_ptr<FrameInput> input_;
 };
 
 RelocalizerNodelet::~RelocalizerNodelet() {
@@ -105,7 +106,6 @@ void RelocalizerNodelet::onInit() {
   rate_ = std::make_unique<RateLimiter>(options_.max_rate_hz);
   loadInitialModel();
   publisher_ = std::make_unique<PosePublisher>(getMTNodeHandle(), getMTPrivateNodeHandle(), options_);
-  advertiseServices();
   reconfigure_server_ = std::make_unique<dynamic_reconfigure::Server<Config>>(reconfigure_mutex_,
                                                                              getPrivateNodeHandle());
   // The server starts from the cfg's defaults overridden by the parameter server (and clamped to the cfg's
@@ -119,6 +119,7 @@ void RelocalizerNodelet::onInit() {
   input_ = std::make_unique<FrameInput>(
       getMTNodeHandle(), getMTPrivateNodeHandle(), options_, options_.use_depth && !(r && !r->needsDepth()),
       [this](const InputFrame& f) { onFrame(f); }, [this] { onTrackingLost(); });
+  advertiseServices();  // after input_: the services ask it what arrives
   worker_ = std::thread([this] { workerLoop(); });
   startDiagnostics();
   const std::string tf = !options_.publish_tf          ? "off"
