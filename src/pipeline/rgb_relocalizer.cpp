@@ -39,7 +39,7 @@ struct Matches {
 };
 
 // Validates the frame and detects RootSIFT keypoints (projected as the model's descriptors); false with
-// r->failure_reason when that fails or finds fewer than 4.
+// r->failure_reason when either fails.
 bool detectKeypoints(const RgbdFrame& frame, const RgbForest& forest, const RgbRelocalizerOptions& options,
                      SiftKeypoints* kp, std::vector<float>* descriptors, RelocalizationResult* r) {
   try {
@@ -62,10 +62,6 @@ bool detectKeypoints(const RgbdFrame& frame, const RgbForest& forest, const RgbR
     return false;
   }
   r->timings.descriptor_ms = msSince(t0);
-  if (kp->pixels.size() < 4) {
-    r->failure_reason = "too few SIFT keypoints (" + std::to_string(kp->pixels.size()) + ")";
-    return false;
-  }
   return true;
 }
 
@@ -143,8 +139,10 @@ RelocalizationResult RgbRelocalizer::relocalize(const RgbdFrame& frame) const {
   const auto t_start = std::chrono::steady_clock::now();
   SiftKeypoints kp;
   std::vector<float> descriptors;
-  if (!detectKeypoints(frame, *forest_, options_, &kp, &descriptors, &r)) {
-    if (r.timings.descriptor_ms > 0.0) r.timings.total_ms = msSince(t_start);
+  if (!detectKeypoints(frame, *forest_, options_, &kp, &descriptors, &r)) return r;
+  if (kp.pixels.size() < 4) {
+    r.failure_reason = "too few SIFT keypoints (" + std::to_string(kp.pixels.size()) + ")";
+    r.timings.total_ms = msSince(t_start);
     return r;
   }
   const auto t0 = std::chrono::steady_clock::now();
