@@ -161,14 +161,24 @@ if(BTRF_WITH_ROS)
   # btrf_dataset_to_bag writes a dataset into a bag; btrf_evaluate_bag evaluates the relocalizer on a replay.
   find_package(rosbag REQUIRED)
   find_package(tf2_msgs REQUIRED)
-  set(BTRF_BAG_TOOLS btrf_dataset_to_bag btrf_evaluate_bag)
+  # btrf_bag_reader: training frames and tf lookups from any recording (tools/ros/bag_reader.h), for
+  # btrf_bag_to_dataset, btrf_evaluate_bag and btrf_train --bag.
+  add_library(btrf_bag_reader STATIC tools/ros/bag_reader.cpp)
+  target_include_directories(btrf_bag_reader SYSTEM PUBLIC ${rosbag_INCLUDE_DIRS} ${tf2_msgs_INCLUDE_DIRS})
+  target_include_directories(btrf_bag_reader PUBLIC tools)
+  target_link_libraries(btrf_bag_reader PUBLIC btrf_ros btrf_tool_common ${rosbag_LIBRARIES})
+  target_compile_options(btrf_bag_reader PRIVATE -Wall -Wextra)
+  set_target_properties(btrf_bag_reader PROPERTIES POSITION_INDEPENDENT_CODE ON)
+  set(BTRF_BAG_TOOLS btrf_dataset_to_bag btrf_evaluate_bag btrf_bag_to_dataset)
   foreach(_tool ${BTRF_BAG_TOOLS})
     add_executable(${_tool} tools/ros/${_tool}.cpp)
-    target_include_directories(${_tool} SYSTEM PRIVATE ${rosbag_INCLUDE_DIRS} ${tf2_msgs_INCLUDE_DIRS})
-    target_link_libraries(${_tool} btrf_ros btrf_tool_common ${rosbag_LIBRARIES})
+    target_link_libraries(${_tool} btrf_bag_reader)
     target_compile_options(${_tool} PRIVATE -Wall -Wextra)
     set_target_properties(${_tool} PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${BTRF_TOOL_DIR})
   endforeach()
+  # btrf_train --bag.
+  target_link_libraries(btrf_train btrf_bag_reader)
+  target_compile_definitions(btrf_train PRIVATE BTRF_HAVE_BAG=1)
 
   install(TARGETS btrf_ros relocalizer_node ${BTRF_BAG_TOOLS}
     ARCHIVE DESTINATION ${BTRF_LIB_DESTINATION}
@@ -294,10 +304,22 @@ if(CATKIN_ENABLE_TESTING AND BTRF_WITH_ROS)
   # rosbag tools: btrf_dataset_to_bag and btrf_evaluate_bag (offline) without a master.
   add_executable(btrf_bag_tools_tests test/ros/test_bag_tools.cpp)
   target_include_directories(btrf_bag_tools_tests SYSTEM PRIVATE ${rosbag_INCLUDE_DIRS} ${tf2_msgs_INCLUDE_DIRS})
-  target_link_libraries(btrf_bag_tools_tests btrf_ros btrf_synthetic ${rosbag_LIBRARIES} GTest::gtest_main)
+  target_link_libraries(btrf_bag_tools_tests btrf_ros btrf_bag_reader btrf_synthetic ${rosbag_LIBRARIES}
+                        GTest::gtest_main)
   target_compile_definitions(btrf_bag_tools_tests PRIVATE BTRF_TOOL_DIR="${BTRF_TOOL_DIR}")
   add_dependencies(btrf_bag_tools_tests ${BTRF_BAG_TOOLS})
   gtest_discover_tests(btrf_bag_tools_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 120)
+
+  # bag_training: a driver + SLAM recording of the shared redkitchen frames written by a writer of the test's own
+  # (test/ros/slam_bag_writer.cpp: SLAM poses on /tf off the image stamps, tracking lost over the test.txt
+  # blocks); btrf_train --bag against btrf_train --dataset on the same frames, both measured on test.txt.
+  add_executable(slam_bag_writer test/ros/slam_bag_writer.cpp)
+  target_link_libraries(slam_bag_writer btrf_bag_reader)
+  set_target_properties(slam_bag_writer PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${BTRF_TOOL_DIR})
+  add_test(NAME bag_training
+           COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test/ros/bag_training.sh ${BTRF_TOOL_DIR}
+                   ${BTRF_SHARED_DATA_DIR}/7scenes-redkitchen ${CMAKE_CURRENT_BINARY_DIR}/test/bag_training)
+  set_tests_properties(bag_training PROPERTIES TIMEOUT 900)
 
   # evaluate_bag.test: the fixture scene's test frames (blocks 10-19, 30-39, 50-59: 30 frames) as a 5 Hz bag,
   # replayed through launch/evaluate_bag.launch, against btrf_evaluate on the same frames (both made here).

@@ -8,6 +8,8 @@
   in live mode, which matches every ~result to the ground truth read from the bag at the same stamp, writes
   result_json (and result_csv, plot when given) after the last frame, and ends the launch. record:=FILE also records the results and /tf for
   btrf_evaluate_bag on FILE later (offline mode).
+  Any other recording (a driver + SLAM or motion-capture bag): gt_image_topic:=/camera/rgb/image_rect_color with
+  gt_parent:= and gt_child:= (a tf pair of the bag, interpolated at each image stamp) or tum:=groundtruth.txt.
 -->
 <launch>
   <arg name="model" doc="model file written by btrf_train"/>
@@ -21,6 +23,12 @@
   <arg name="camera" default="/camera"/>
   <arg name="config" default="$(find btrf_relocalization)/config/relocalizer.yaml"/>
   <arg name="idle_timeout" default="3" doc="seconds without a result after the last frame before finishing"/>
+  <arg name="gt_parent" default="map_gt" doc="ground-truth parent frame on the bag's tf"/>
+  <arg name="gt_child" default="camera_gt" doc="ground-truth camera frame on the bag's tf"/>
+  <arg name="gt_image_topic" default=""
+       doc="the frames are the images on this topic, the ground truth interpolated at each stamp; empty: the
+            tf samples gt_parent -> gt_child are the frames (btrf_dataset_to_bag)"/>
+  <arg name="tum" default="" doc="ground truth from this TUM groundtruth.txt instead of tf (needs gt_image_topic)"/>
   <arg name="required" default="true" doc="end the launch when the evaluation is written"/>
 
   <param name="/use_sim_time" value="true"/>
@@ -48,6 +56,9 @@
         required="$(arg required)"
         args="$(eval '--live --ground-truth ' + arg('bag') + ' --json ' + arg('result_json')
               + ' --idle-timeout ' + str(arg('idle_timeout'))
+              + ' --gt-parent ' + arg('gt_parent') + ' --gt-child ' + arg('gt_child')
+              + ((' --gt-image-topic ' + arg('gt_image_topic')) if arg('gt_image_topic') else '')
+              + ((' --tum ' + arg('tum')) if arg('tum') else '')
               + ((' --csv ' + arg('result_csv')) if arg('result_csv') else '')
               + ((' --plot ' + arg('plot')) if arg('plot') else ''))"/>
 </launch>

@@ -1,6 +1,7 @@
 // btrf_train: trains a backtracking regression forest on an RGB-D dataset and writes the model file.
 #include <chrono>
 #include <cstdio>
+#include <cstdlib>
 #include <filesystem>
 #include <iostream>
 
@@ -18,11 +19,16 @@
 #include "btrf/rgb/rgb_sfm.h"
 #include "common/cli.h"
 #include "common/dataset_flags.h"
+#ifdef BTRF_HAVE_BAG
+#include "ros/bag_flags.h"
+#endif
 
 namespace {
 
 const char* kUsage =
     "usage: btrf_train --dataset DIR [--split FILE] --out MODEL [options]\n"
+    "       btrf_train --bag BAG --out MODEL [bag options] [options]   (a driver + SLAM recording)\n"
+    "%s"
     "%s"
     "  --out MODEL          model file to write (refuses to replace an existing file without --force)\n"
     "  --mode MODE          rgbd (default): the RGB-D forest; rgb: the RGB-only SIFT forest (labels from the\n"
@@ -40,7 +46,8 @@ const char* kUsage =
     "as in the paper)\n"
     "  --seed S             master seed (default 1); same seed, same model bytes\n"
     "  --threads N          threads (default: all cores)\n"
-    "  --force              replace an existing model file\n"
+    "  --write-dataset DIR  with --bag: also write the keyframes as a flat dataset folder (btrf_bag_to_dataset)\n"
+    "  --force              replace an existing model file (and the --write-dataset folder)\n"
     "  --quiet              no progress output\n"
     "RGB-only mode (--mode rgb): --trees, --max-depth, --lmax, --features, --min-samples, --seed, --threads as\n"
     "above (defaults 5, 32, 12, 16, 1), and\n"
@@ -59,6 +66,34 @@ const char* kUsage =
     "                       on 7-Scenes redkitchen that measured better than the depth camera's 585 px)\n";
 
 int runRgb(const btrf::cli::Flags& flags);
+
+const char* bagHelp() {
+#ifdef BTRF_HAVE_BAG
+  return btrf::bag::bagFlagsHelp();
+#else
+  return "  --bag BAG            (this build has no ROS: btrf_train --bag needs -DBTRF_WITH_ROS=ON)\n";
+#endif
+}
+
+// --bag: the keyframes of a recording, the camera pose of each from tf (ros/bag_reader.h); --write-dataset DIR
+// writes them as a flat folder too. The RGB forest reads that folder (a temporary one without --write-dataset).
+std::vector<btrf::RgbdFrame> framesFromBag(const btrf::cli::Flags& flags, btrf::CameraModel* camera,
+                                           std::string* dataset_dir) {
+#ifdef BTRF_HAVE_BAG
+  using namespace btrf;
+  const bag::BagReaderOptions o = bag::bagReaderOptions(flags);
+  bag::BagReadSummary summary;
+  bag::BagFrames frames = bag::readBagWithProgress("btrf_train", flags.required("bag"), o, flags.has("quiet"), &summary);
+  *camera = frames.camera;
+  if (dataset_dir && !dataset_dir->empty()) bag::writeBagDataset(frames, *dataset_dir, flags.has("force"));
+  return std::move(frames.frames);
+#else
+  (void)flags;
+  (void)camera;
+  (void)dataset_dir;
+  throw btrf::Error("this btrf_train was built without ROS (-DBTRF_WITH_ROS=OFF): --bag is not available");
+#endif
+}
 int trainAndSaveRgb(const btrf::RgbSampleSet& samples, const btrf::CameraModel& camera,
                     const btrf::RgbTrainingOptions& o, const std::string& out);
 
@@ -117,11 +152,16 @@ int run(int argc, char** argv) {
                         "features",   "thresholds",  "min-samples",     "max-offset", "leaf-mode", "seed",
                         "threads",    "force",       "quiet",           "help",       "mode",      "dims",
                         "min-spread", "max-samples", "max-keypoints",   "depth-fx",   "depth-fy",  "depth-cx",
-                        "depth-cy",   "sift-scale",  "colmap",          "images",     "nvm"})
+                        "depth-cy",   "sift-scale",  "colmap",          "images",     "nvm",       "write-dataset"})
     known.insert(f);
+#ifdef BTRF_HAVE_BAG
+  for (const std::string& f : bag::bagFlagNames()) known.insert(f);
+#else
+  known.insert("bag");
+#endif
   const cli::Flags flags(argc, argv, known, {"force", "quiet", "help"});
   if (flags.has("help")) {
-    std::printf(kUsage, cli::datasetFlagsHelp());
+    std::printf(kUsage, cli::datasetFlagsHelp(), bagHelp());
     return 0;
   }
   const std::string out = flags.required("out");
@@ -129,7 +169,9 @@ int run(int argc, char** argv) {
   const std::string mode = flags.str("mode", "rgbd");
   if (mode == "rgb") return runRgb(flags);
   if (mode != "rgbd") throw Error("--mode must be rgbd or rgb (got " + mode + ")");
-  const std::string dir = flags.required("dataset");
+  if (flags.has("bag") && flags.has("dataset")) throw Error("--bag and --dataset exclude each other");
+  if (flags.has("write-dataset") && !flags.has("bag")) throw Error("--write-dataset applies to --bag only");
+  const std::string dir = flags.has("bag") ? flags.required("bag") : flags.required("dataset");
   for (const char* f : {"dims", "min-spread", "max-samples", "max-keypoints", "depth-fx", "depth-fy", "depth-cx",
                         "depth-cy", "sift-scale", "colmap", "images", "nvm"})
     if (flags.has(f)) throw Error(std::string("--") + f + " applies to --mode rgb only");
@@ -139,12 +181,21 @@ int run(int argc, char** argv) {
   const bool quiet = flags.has("quiet");
 
   const auto t0 = std::chrono::steady_clock::now();
-  const Dataset dataset = openDataset(dir, cli::datasetOptions(flags));
-  std::vector<RgbdFrame> usable = loadFramesWithPose(dataset);
+  std::vector<RgbdFrame> usable;
+  std::string format = "bag";
+  if (flags.has("bag")) {
+    CameraModel camera;
+    std::string write_dir = flags.str("write-dataset");
+    usable = framesFromBag(flags, &camera, &write_dir);
+  } else {
+    const Dataset dataset = openDataset(dir, cli::datasetOptions(flags));
+    usable = loadFramesWithPose(dataset);
+    format = toString(dataset.format);
+  }
   const double load_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   if (!quiet)
     std::fprintf(stderr, "btrf_train: %zu frames with pose from %s (%s), loaded in %.1f s\n", usable.size(),
-                 dir.c_str(), toString(dataset.format).c_str(), load_s);
+                 dir.c_str(), format.c_str(), load_s);
 
   TrainingSummary summary;
   const Forest forest = trainWithProgress(usable, o, quiet, &summary);
@@ -198,6 +249,29 @@ int trainRgbFromSfm(const btrf::cli::Flags& flags, const btrf::RgbTrainingOption
   return trainAndSaveRgb(samples, camera, o, out);
 }
 
+// A folder under the system's temporary directory, removed with its contents on destruction.
+class TemporaryFolder {
+ public:
+  TemporaryFolder() = default;
+  TemporaryFolder(const TemporaryFolder&) = delete;
+  TemporaryFolder& operator=(const TemporaryFolder&) = delete;
+  ~TemporaryFolder() {
+    std::error_code ec;
+    if (!path_.empty()) std::filesystem::remove_all(path_, ec);
+  }
+  // A fresh path (not created: writeBagDataset creates it).
+  std::string make() {
+    std::string templ = (std::filesystem::temp_directory_path() / "btrf_train_XXXXXX").string();
+    if (!::mkdtemp(templ.data())) throw btrf::Error("cannot create a temporary folder in " + templ);
+    std::filesystem::remove(templ);
+    path_ = templ;
+    return path_;
+  }
+
+ private:
+  std::string path_;
+};
+
 // --mode rgb: SIFT samples with depth labels from every training frame, then the RGB forest.
 int runRgb(const btrf::cli::Flags& flags) {
   using namespace btrf;
@@ -210,7 +284,18 @@ int runRgb(const btrf::cli::Flags& flags) {
 
   const auto t0 = std::chrono::steady_clock::now();
   if (flags.has("colmap") || flags.has("nvm")) return trainRgbFromSfm(flags, o, out);
-  const std::string dir = flags.required("dataset");
+  TemporaryFolder temporary;
+  std::string dir;
+  if (flags.has("bag")) {
+    if (flags.has("dataset")) throw Error("--bag and --dataset exclude each other");
+    dir = flags.str("write-dataset");
+    if (dir.empty()) dir = temporary.make();
+    CameraModel camera;
+    framesFromBag(flags, &camera, &dir);
+  } else {
+    if (flags.has("write-dataset")) throw Error("--write-dataset applies to --bag only");
+    dir = flags.required("dataset");
+  }
   const Dataset dataset = openDataset(dir, cli::datasetOptions(flags));
   CameraModel depth_camera = dataset.camera;
   depth_camera.fx = flags.number("depth-fx", depth_camera.fx);

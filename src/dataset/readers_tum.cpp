@@ -4,6 +4,7 @@
 
 #include <Eigen/Geometry>
 
+#include "btrf/dataset/trajectory.h"
 #include "readers.h"
 
 namespace btrf {
@@ -20,10 +21,6 @@ struct ListEntry {
   int line = 0;
 };
 
-struct PoseEntry {
-  double timestamp = 0.0;
-  Eigen::Matrix4d world_from_camera = Eigen::Matrix4d::Identity();
-};
 
 double parseTimestamp(const std::string& token, const std::string& path, int line) {
   const double t = parseNumber(token, path, line);
@@ -47,36 +44,6 @@ std::vector<ListEntry> readImageList(const std::string& path) {
   std::stable_sort(entries.begin(), entries.end(),
                    [](const ListEntry& a, const ListEntry& b) { return a.timestamp < b.timestamp; });
   return entries;
-}
-
-// groundtruth.txt: "timestamp tx ty tz qx qy qz qw" (world_from_camera); sorted by timestamp.
-std::vector<PoseEntry> readGroundTruth(const std::string& path) {
-  const std::vector<std::string> lines = readLines(path);
-  std::vector<PoseEntry> poses;
-  for (size_t i = 0; i < lines.size(); ++i) {
-    const int line = static_cast<int>(i) + 1;
-    const std::vector<std::string> tokens = splitTokens(stripComment(lines[i]));
-    if (tokens.empty()) continue;
-    if (tokens.size() != 8) {
-      throw lineError(path, line,
-                      "expected 8 fields (timestamp tx ty tz qx qy qz qw), found " + std::to_string(tokens.size()));
-    }
-    double v[8];
-    for (int k = 0; k < 8; ++k) v[k] = parseNumber(tokens[k], path, line);
-    const Eigen::Quaterniond q(v[7], v[4], v[5], v[6]);
-    const double norm = q.norm();
-    if (!std::isfinite(v[0]) || !std::isfinite(norm) || norm < 1e-6 || !Eigen::Vector3d(v[1], v[2], v[3]).allFinite()) {
-      throw lineError(path, line, "pose must be finite with a non-zero quaternion");
-    }
-    PoseEntry pose;
-    pose.timestamp = v[0];
-    pose.world_from_camera.topLeftCorner<3, 3>() = q.normalized().toRotationMatrix();
-    pose.world_from_camera.topRightCorner<3, 1>() = Eigen::Vector3d(v[1], v[2], v[3]);
-    poses.push_back(pose);
-  }
-  std::stable_sort(poses.begin(), poses.end(),
-                   [](const PoseEntry& a, const PoseEntry& b) { return a.timestamp < b.timestamp; });
-  return poses;
 }
 
 // Index of the element of a timestamp-sorted vector nearest to t within kMaxTimeDifference; -1 if none.
@@ -112,7 +79,8 @@ Dataset readTum(const std::string& root) {
   const std::vector<ListEntry> rgb = readImageList(rgb_list);
   const std::vector<ListEntry> depth = readImageList(depth_list);
   // groundtruth.txt is optional (TUM's validation sequences have none): then no frame has a pose.
-  const std::vector<PoseEntry> poses = isRegularFile(gt_path) ? readGroundTruth(gt_path) : std::vector<PoseEntry>{};
+  const Trajectory trajectory = isRegularFile(gt_path) ? readTumTrajectory(gt_path) : Trajectory{};
+  const std::vector<TimedPose>& poses = trajectory.poses();
   Dataset dataset;
   dataset.camera = CameraModel{525.0, 525.0, 319.5, 239.5, 640, 480};
   for (const ListEntry& entry : rgb) {

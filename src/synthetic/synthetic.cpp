@@ -32,6 +32,7 @@
 #include <Eigen/Geometry>
 #include <opencv2/imgcodecs.hpp>
 
+#include "btrf/dataset/flat_writer.h"
 #include "btrf/error.h"
 #include "btrf/util/seed.h"
 
@@ -336,60 +337,6 @@ void cylinderHit(const Cylinder& cy, const Vector3d& o, const Vector3d& d, Hit& 
 // Per-frame random seed from the scene seed and the frame index.
 inline uint64_t frameSeed(uint64_t seed, int i) {
   return mixSeed(mixSeed(seed) ^ mixSeed(0x5EEDull + i));
-}
-
-// Writes text to path; throws btrf::Error naming the file on failure.
-void writeText(const std::string& path, const std::string& text) {
-  std::ofstream out(path, std::ios::binary | std::ios::trunc);
-  out << text;
-  out.close();
-  if (!out) throw Error("cannot write " + path);
-}
-
-// Writes an image with OpenCV; throws btrf::Error naming the file on failure.
-void writeImage(const std::string& path, const cv::Mat& image) {
-  bool ok = false;
-  try {
-    ok = cv::imwrite(path, image);
-  } catch (const cv::Exception& e) {
-    throw Error("cannot write " + path + ": " + e.what());
-  }
-  if (!ok) throw Error("cannot write " + path);
-}
-
-// Rows of a matrix as text, "%.9e" values separated by spaces.
-std::string matrixText(const Eigen::MatrixXd& m) {
-  std::string text;
-  char buffer[32];
-  for (int r = 0; r < m.rows(); ++r) {
-    for (int c = 0; c < m.cols(); ++c) {
-      std::snprintf(buffer, sizeof(buffer), c ? " %.9e" : "%.9e", m(r, c));
-      text += buffer;
-    }
-    text += '\n';
-  }
-  return text;
-}
-
-// "frame-%06d".
-std::string frameStem(int i) {
-  char buffer[32];
-  std::snprintf(buffer, sizeof(buffer), "frame-%06d", i);
-  return buffer;
-}
-
-// Metric depth (NaN invalid) as 16-bit millimetres, 0 invalid, rounded.
-cv::Mat depthToMillimetres(const cv::Mat& depth) {
-  cv::Mat out(depth.size(), CV_16UC1);
-  for (int r = 0; r < depth.rows; ++r) {
-    const float* in = depth.ptr<float>(r);
-    uint16_t* o = out.ptr<uint16_t>(r);
-    for (int c = 0; c < depth.cols; ++c) {
-      const double mm = std::isfinite(in[c]) && in[c] > 0.f ? std::round(in[c] * 1000.0) : 0.0;
-      o[c] = static_cast<uint16_t>(std::min(65534.0, std::max(0.0, mm)));
-    }
-  }
-  return out;
 }
 
 }  // namespace
@@ -800,22 +747,12 @@ RgbdFrame SyntheticScene::render(int i) const {
 
 // Writes the flat folder, frames in parallel; throws btrf::Error naming the first file that failed.
 void SyntheticScene::writeFlatFolder(const std::string& dir, const std::function<void(int done)>& progress) const {
-  std::error_code ec;
-  std::filesystem::create_directories(dir, ec);
-  if (ec || !std::filesystem::is_directory(dir)) {
-    throw Error("cannot create folder " + dir + (ec ? ": " + ec.message() : std::string()));
-  }
-  Eigen::Matrix3d k = Eigen::Matrix3d::Identity();
-  const CameraModel cam = camera();
-  k(0, 0) = cam.fx;
-  k(1, 1) = cam.fy;
-  k(0, 2) = cam.cx;
-  k(1, 2) = cam.cy;
-  writeText(dir + "/camera-intrinsics.txt", matrixText(k));
+  createFolder(dir);
+  writeFlatIntrinsics(dir, camera());
   std::string train, test;
-  for (int i = 0; i < options_.frames; ++i) (isTraining(i) ? train : test) += frameStem(i) + "\n";
-  writeText(dir + "/train.txt", train);
-  writeText(dir + "/test.txt", test);
+  for (int i = 0; i < options_.frames; ++i) (isTraining(i) ? train : test) += flatFrameStem(i) + "\n";
+  writeTextFile(dir + "/train.txt", train);
+  writeTextFile(dir + "/test.txt", test);
   std::string first_error;
   std::atomic<bool> failed(false);
   int done = 0;
@@ -823,11 +760,7 @@ void SyntheticScene::writeFlatFolder(const std::string& dir, const std::function
   for (int i = 0; i < options_.frames; ++i) {
     if (failed) continue;
     try {
-      const RgbdFrame frame = render(i);
-      const std::string stem = dir + "/" + frameStem(i);
-      writeImage(stem + ".color.png", frame.color);
-      writeImage(stem + ".depth.png", depthToMillimetres(frame.depth));
-      writeText(stem + ".pose.txt", matrixText(frame.world_from_camera));
+      writeFlatFrame(dir, i, render(i));
     } catch (const std::exception& e) {
 #pragma omp critical(btrf_synthetic_state)
       if (first_error.empty()) first_error = e.what();

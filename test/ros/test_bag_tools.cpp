@@ -29,6 +29,7 @@
 #include "btrf/ros/conversions.h"
 
 #include "btrf/synthetic/synthetic.h"
+#include "ros/bag_reader.h"
 
 namespace {
 
@@ -238,6 +239,208 @@ TEST_F(BagTools, EvaluateBagMatchesResultsToGroundTruthByStamp) {
   const Command bad = runTool("btrf_evaluate_bag", "--bag " + (dir_ / "missing.bag").string());
   EXPECT_EQ(bad.status, 1);
   EXPECT_EQ(bad.output.rfind("btrf_evaluate_bag: error: ", 0), 0u) << bad.output;
+}
+
+// A recording the package did not write: images at 30 Hz, the ground truth on tf (map -> odom at 10 Hz off the
+// image clock, odom -> camera static) and the same trajectory as a TUM groundtruth.txt; results at the image
+// stamps, exact but for frame 3 (8 cm off); frame 5 has no result; no tf sample (nor TUM line) in 100.6-100.9 s.
+TEST_F(BagTools, EvaluateBagInterpolatesGroundTruthOfAnyRecording) {
+  const std::string rec = (dir_ / "any_rec.bag").string();
+  const std::string tum = (dir_ / "groundtruth.txt").string();
+  auto truth = [](double t) {  // world_from_camera at t: moving 0.5 m/s along x, turning 10 deg/s about z
+    Eigen::Matrix4d m = Eigen::Matrix4d::Identity();
+    m.topLeftCorner<3, 3>() = Eigen::AngleAxisd((t - 100.0) * 10.0 * M_PI / 180.0, Eigen::Vector3d::UnitZ())
+                                  .toRotationMatrix();
+    m(0, 3) = 0.5 * (t - 100.0);
+    m(1, 3) = 1.0;
+    return m;
+  };
+  {
+    rosbag::Bag bag(rec, rosbag::bagmode::Write);
+    std::ofstream tum_out(tum);
+    geometry_msgs::TransformStamped fixed;
+    fixed.header.stamp = ros::Time(100.0);
+    fixed.header.frame_id = "odom";
+    fixed.child_frame_id = "camera";
+    fixed.transform.rotation.w = 1.0;
+    tf2_msgs::TFMessage statics;
+    statics.transforms.push_back(fixed);
+    bag.write("/tf_static", ros::Time(100.0), statics);
+    for (int k = 0; k <= 12; ++k) {  // 100.0 .. 101.2 s at 10 Hz, 37 ms off the images; none in 100.65 .. 100.9
+      const double t = 100.0 - 0.037 + 0.1 * k;
+      if (t > 100.6 && t < 100.9) continue;
+      geometry_msgs::TransformStamped s;
+      s.header.stamp = ros::Time(t);
+      s.header.frame_id = "map";
+      s.child_frame_id = "odom";
+      s.transform = btrf::ros::transformToMsg(btrf::poseFromMatrix(truth(t)));
+      tf2_msgs::TFMessage m;
+      m.transforms.push_back(s);
+      bag.write("/tf", ros::Time(t), m);
+      const Eigen::Quaterniond q(Eigen::Matrix3d(truth(t).topLeftCorner<3, 3>()));
+      char line[256];
+      std::snprintf(line, sizeof(line), "%.6f %.9f %.9f %.9f %.9f %.9f %.9f %.9f\n", t, truth(t)(0, 3),
+                    truth(t)(1, 3), truth(t)(2, 3), q.x(), q.y(), q.z(), q.w());
+      tum_out << line;
+    }
+    for (int i = 0; i < 30; ++i) {
+      const ros::Time stamp(100.0 + i / 30.0);
+      sensor_msgs::Image img;
+      img.header.stamp = stamp;
+      img.header.frame_id = "camera";
+      img.width = img.height = 2;
+      img.encoding = "rgb8";
+      img.step = 6;
+      img.data.assign(12, 0);
+      bag.write("/camera/rgb/image_rect_color", stamp, img);
+      if (i == 5) continue;  // dropped
+      btrf_relocalization::RelocalizationResult r;
+      r.header.stamp = stamp;
+      r.success = true;
+      const Eigen::Matrix4d pose = truth(stamp.toSec());
+      const Eigen::Quaterniond q(Eigen::Matrix3d(pose.topLeftCorner<3, 3>()));
+      r.pose.pose.position.x = pose(0, 3) + (i == 3 ? 0.08 : 0.0);
+      r.pose.pose.position.y = pose(1, 3);
+      r.pose.pose.orientation.x = q.x();
+      r.pose.pose.orientation.y = q.y();
+      r.pose.pose.orientation.z = q.z();
+      r.pose.pose.orientation.w = q.w();
+      bag.write("/relocalizer/result", stamp + ros::Duration(0.02), r);
+    }
+  }
+  // Frames 0-16 and 29 lie between samples 0.1 s apart; frames 17-28 between 100.563 and 100.963 s (0.4 s, over
+  // --gt-max-gap): no ground truth.
+  for (const std::string gt : {std::string(" --gt-parent map --gt-child camera"), " --tum " + tum}) {
+    const std::string json = (dir_ / "any_rec.json").string();
+    const Command c = runTool("btrf_evaluate_bag", "--bag " + rec + gt +
+                                                       " --gt-image-topic /camera/rgb/image_rect_color --json " + json);
+    ASSERT_EQ(c.status, 0) << c.output;
+    EXPECT_NE(c.output.find("images without ground truth at their stamp: 12"), std::string::npos) << c.output;
+    std::ifstream in(json);
+    const std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    EXPECT_EQ(jsonNumber(text, "frames_ground_truth"), 18) << gt << ": " << text;
+    EXPECT_EQ(jsonNumber(text, "frames_without_ground_truth"), 12) << gt << ": " << text;
+    EXPECT_EQ(jsonNumber(text, "frames_dropped"), 1) << gt << ": " << text;
+    EXPECT_EQ(jsonNumber(text, "frames"), 17) << gt << ": " << text;
+    // Interpolated, the exact results are within a millimetre; only frame 3 is off.
+    EXPECT_NEAR(jsonNumber(text, "pct_5cm_5deg"), 1600.0 / 17, 1e-3) << gt << ": " << text;
+    EXPECT_LT(jsonNumber(text, "median_translation_cm"), 0.1) << gt << ": " << text;
+  }
+  // Without --gt-image-topic the frames are the tf messages map -> camera themselves: there are none (the chain is
+  // map -> odom -> camera), which is an error that says so.
+  const Command none = runTool("btrf_evaluate_bag", "--bag " + rec + " --gt-parent map --gt-child camera");
+  EXPECT_EQ(none.status, 1) << none.output;
+  EXPECT_NE(none.output.find("no ground truth map -> camera"), std::string::npos) << none.output;
+  const Command no_topic = runTool("btrf_evaluate_bag", "--bag " + rec + " --tum " + tum + " --gt-image-topic /x");
+  EXPECT_EQ(no_topic.status, 1);
+  EXPECT_NE(no_topic.output.find("no image on /x"), std::string::npos) << no_topic.output;
+}
+
+// tf samples of a SLAM that tracks from 10.0 to 11.0 s (map -> odom moving 1 m/s along x, 10 Hz), loses tracking,
+// and tracks again from 12.0 to 13.0 s; odom -> camera is static.
+void writeTfBag(const std::string& path) {
+  rosbag::Bag bag(path, rosbag::bagmode::Write);
+  auto sample = [](double t, const std::string& parent, const std::string& child, double x, double y) {
+    geometry_msgs::TransformStamped s;
+    s.header.stamp = ::ros::Time(t);
+    s.header.frame_id = parent;
+    s.child_frame_id = child;
+    s.transform.translation.x = x;
+    s.transform.translation.y = y;
+    s.transform.rotation.w = 1.0;
+    tf2_msgs::TFMessage m;
+    m.transforms.push_back(s);
+    return m;
+  };
+  bag.write("/tf_static", ::ros::Time(10.0), sample(10.0, "odom", "camera", 0.0, 1.0));
+  for (int k = 0; k <= 10; ++k) {
+    const double a = 10.0 + 0.1 * k, b = 12.0 + 0.1 * k;
+    bag.write("/tf", ::ros::Time(a), sample(a, "map", "odom", a - 10.0, 0.0));
+    bag.write("/tf", ::ros::Time(b), sample(b, "map", "odom", b - 10.0, 0.0));
+  }
+  bag.close();
+}
+
+TEST_F(BagTools, BagTfInterpolatesAtTheStampAndRefusesGapsAndExtrapolation) {
+  const std::string path = (dir_ / "tf.bag").string();
+  writeTfBag(path);
+  rosbag::Bag bag(path, rosbag::bagmode::Read);
+  const btrf::bag::BagTf tf(bag);
+  EXPECT_EQ(tf.transforms(), 23u);
+  btrf::bag::BagTf::Status status;
+  std::string why;
+  // Between two samples: interpolated, not the nearest sample (10.5 or 10.6).
+  const auto mid = tf.lookup("map", "camera", ::ros::Time(10.57), 0.25, &status, &why);
+  ASSERT_TRUE(mid) << why;
+  EXPECT_EQ(status, btrf::bag::BagTf::Status::Ok);
+  EXPECT_NEAR((*mid)(0, 3), 0.57, 1e-6);
+  EXPECT_NEAR((*mid)(1, 3), 1.0, 1e-9);
+  // Exactly on a sample, and on the first one.
+  ASSERT_TRUE(tf.lookup("map", "camera", ::ros::Time(12.3), 0.25, &status));
+  ASSERT_TRUE(tf.lookup("map", "camera", ::ros::Time(10.0), 0.25, &status));
+  // Across the lost stretch (samples 11.0 and 12.0): a gap, unless the caller allows a second.
+  EXPECT_FALSE(tf.lookup("map", "camera", ::ros::Time(11.5), 0.25, &status, &why));
+  EXPECT_EQ(status, btrf::bag::BagTf::Status::Gap) << why;
+  const auto wide = tf.lookup("map", "camera", ::ros::Time(11.5), 1.5, &status);
+  ASSERT_TRUE(wide);
+  EXPECT_NEAR((*wide)(0, 3), 1.5, 1e-6);
+  // Before the first and after the last sample.
+  EXPECT_FALSE(tf.lookup("map", "camera", ::ros::Time(9.9), 0.25, &status));
+  EXPECT_EQ(status, btrf::bag::BagTf::Status::Extrapolated);
+  EXPECT_FALSE(tf.lookup("map", "camera", ::ros::Time(13.05), 0.25, &status));
+  EXPECT_EQ(status, btrf::bag::BagTf::Status::Extrapolated);
+  // A frame that is not on tf.
+  EXPECT_FALSE(tf.lookup("map", "base_link", ::ros::Time(10.5), 0.25, &status, &why));
+  EXPECT_EQ(status, btrf::bag::BagTf::Status::NoChain);
+  EXPECT_FALSE(why.empty());
+}
+
+TEST_F(BagTools, BagToDatasetWritesEveryPosedFrameAndKeepsAnExistingFolder) {
+  const std::string bag_path = (dir_ / "to_dataset.bag").string();
+  ASSERT_EQ(runTool("btrf_dataset_to_bag", "--dataset " + (dir_ / "scene").string() + " --out " + bag_path).status, 0);
+  const std::string out = (dir_ / "from_bag").string();
+  const std::string args = "--bag " + bag_path + " --out " + out + " --map-frame map_gt --camera-frame camera_gt" +
+                           " --keyframe-distance 0 --keyframe-angle 0";
+  const Command c = runTool("btrf_bag_to_dataset", args);
+  ASSERT_EQ(c.status, 0) << c.output;
+  EXPECT_NE(c.output.find(std::to_string(kFrames) + " frames of " + std::to_string(kFrames) + " images"),
+            std::string::npos)
+      << c.output;
+  EXPECT_NE(c.output.find("keyframes"), std::string::npos) << c.output;  // the summary on stderr
+  for (int i = 0; i < kFrames; ++i) {
+    char stem[32];
+    std::snprintf(stem, sizeof(stem), "frame-%06d", i);
+    ASSERT_TRUE(fs::exists(fs::path(out) / (std::string(stem) + ".color.png"))) << stem;
+    ASSERT_TRUE(fs::exists(fs::path(out) / (std::string(stem) + ".depth.png"))) << stem;
+    std::ifstream pose_in(fs::path(out) / (std::string(stem) + ".pose.txt"));
+    Eigen::Matrix4d pose;
+    for (int r = 0; r < 4; ++r)
+      for (int k = 0; k < 4; ++k) ASSERT_TRUE(pose_in >> pose(r, k)) << stem;
+    EXPECT_LT((pose - scene_->pose(i)).cwiseAbs().maxCoeff(), 1e-6) << stem;
+  }
+  EXPECT_TRUE(fs::exists(fs::path(out) / "camera-intrinsics.txt"));
+  EXPECT_TRUE(fs::exists(fs::path(out) / "timestamps.txt"));
+  // Keyframes by motion keep fewer frames.
+  const Command kf = runTool("btrf_bag_to_dataset", "--bag " + bag_path + " --out " + (dir_ / "kf").string() +
+                                                       " --map-frame map_gt --camera-frame camera_gt" +
+                                                       " --keyframe-distance 100 --keyframe-angle 180");
+  ASSERT_EQ(kf.status, 0) << kf.output;
+  EXPECT_NE(kf.output.find("1 frames of " + std::to_string(kFrames) + " images"), std::string::npos) << kf.output;
+  // A second run refuses to replace the folder; what was there is untouched.
+  std::ofstream(fs::path(out) / "mine.txt") << "keep";
+  const Command again = runTool("btrf_bag_to_dataset", args);
+  EXPECT_EQ(again.status, 1);
+  EXPECT_NE(again.output.find("--force"), std::string::npos) << again.output;
+  EXPECT_TRUE(fs::exists(fs::path(out) / "mine.txt"));
+  // Wrong frames or topics: a clear error that names them, never a crash.
+  const Command no_chain = runTool("btrf_bag_to_dataset", "--bag " + bag_path + " --out " + (dir_ / "x").string());
+  EXPECT_EQ(no_chain.status, 1);
+  EXPECT_NE(no_chain.output.find("map"), std::string::npos) << no_chain.output;
+  EXPECT_FALSE(fs::exists(dir_ / "x"));
+  const Command no_topic = runTool("btrf_bag_to_dataset", "--bag " + bag_path + " --out " + (dir_ / "y").string() +
+                                                              " --rgb-topic /nothing/here");
+  EXPECT_EQ(no_topic.status, 1);
+  EXPECT_NE(no_topic.output.find("/nothing/here"), std::string::npos) << no_topic.output;
 }
 
 }  // namespace

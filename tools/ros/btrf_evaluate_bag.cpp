@@ -2,6 +2,9 @@
 // btrf_relocalization/RelocalizationResult to the ground-truth tf map_gt -> camera_gt at the same stamp (the
 // relocalizer stamps its outputs with the image stamp; btrf_dataset_to_bag writes the ground truth at it), and
 // reports what btrf_evaluate reports plus latency and frames dropped (ground-truth frames with no result).
+// Ground truth of a recording the package did not write: with --gt-image-topic the frames are that topic's
+// image stamps and the ground truth is --gt-parent <- --gt-child interpolated at each (BagTf), or the pose of a
+// TUM groundtruth.txt (--tum) interpolated at each; frames without one (a gap, before or after) are counted.
 //  - offline: --bag REC.bag, a recording holding the results and /tf (ground truth from it, or --ground-truth);
 //  - live (--live, a ROS node): subscribes to the results and takes the ground truth from --ground-truth (the
 //    bag being played); ends when every frame has a result, or when the clock reached the last frame and no
@@ -12,16 +15,21 @@
 #include <fstream>
 #include <limits>
 #include <map>
+#include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
 #include <ros/ros.h>
 #include <rosbag/bag.h>
 #include <rosbag/view.h>
+#include <sensor_msgs/CompressedImage.h>
+#include <sensor_msgs/Image.h>
 #include <tf2_msgs/TFMessage.h>
 
 #include <btrf_relocalization/RelocalizationResult.h>
 
+#include "btrf/dataset/trajectory.h"
 #include "btrf/error.h"
 #include "btrf/pipeline/evaluation.h"
 #include "btrf/forest/forest.h"
@@ -30,6 +38,7 @@
 #include "common/cli.h"
 #include "common/plot.h"
 #include "common/report.h"
+#include "ros/bag_reader.h"
 
 namespace {
 
@@ -44,6 +53,12 @@ const char* kUsage =
     "  --result-topic TOPIC   RelocalizationResult topic (default /relocalizer/result)\n"
     "  --gt-parent FRAME      ground-truth parent frame (default map_gt)\n"
     "  --gt-child FRAME       ground-truth camera frame (default camera_gt)\n"
+    "  --gt-image-topic T     the frames are the images on T (in the ground-truth bag), the ground truth\n"
+    "                         --gt-parent <- --gt-child interpolated at each image stamp (any recording; without\n"
+    "                         it: the tf samples of that pair are the frames, as btrf_dataset_to_bag writes them)\n"
+    "  --tum FILE             ground truth from a TUM groundtruth.txt, interpolated at each frame's stamp (the\n"
+    "                         images on --gt-image-topic, else the results' stamps)\n"
+    "  --gt-max-gap S         no ground truth between samples more than S seconds apart (default 0.25)\n"
     "  --max-leaves N         N_max of the run, recorded in the JSON (default: the relocalizer's ~max_leaves\n"
     "                         parameter when live, else the default, 16)\n"
     "  --idle-timeout S       live: end S wall seconds after the last frame without a new result (default 3)\n"
@@ -58,6 +73,16 @@ using Stamp = uint64_t;  // nanoseconds
 struct Inputs {
   std::map<Stamp, Eigen::Matrix4d> ground_truth;
   std::map<Stamp, RelocalizationResult> results;
+  int frames_without_ground_truth = 0;  // images on --gt-image-topic with no ground truth at their stamp
+};
+
+// Where the ground truth comes from (see kUsage).
+struct GroundTruthSource {
+  std::string parent, child;
+  std::string image_topic;  // empty: the tf samples parent -> child are the frames
+  std::string tum;          // empty: from tf
+  double max_gap_s = 0.25;
+  bool interpolated() const { return !image_topic.empty() || !tum.empty(); }
 };
 
 struct Report {
@@ -68,6 +93,7 @@ struct Report {
   int ground_truth_frames = 0;
   int frames_dropped = 0;
   int results_without_ground_truth = 0;
+  int frames_without_ground_truth = 0;
   int max_leaves = btrf::PredictionOptions{}.max_leaves;
   std::vector<double> gt_x, gt_y, est_x, est_y;  // top view, every ground-truth frame / every estimate
   std::vector<std::string> csv_rows;
@@ -81,6 +107,40 @@ void readGroundTruth(const rosbag::Bag& bag, const std::string& parent, const st
     for (const geometry_msgs::TransformStamped& t : tf->transforms)
       if (t.header.frame_id == parent && t.child_frame_id == child)
         in->ground_truth[t.header.stamp.toNSec()] = btrf::ros::transformFromMsg(t.transform).matrix();
+  }
+}
+
+// The stamps of the images on a topic (raw or compressed).
+std::vector<::ros::Time> imageStamps(const rosbag::Bag& bag, const std::string& topic) {
+  std::vector<::ros::Time> stamps;
+  rosbag::View view(bag, rosbag::TopicQuery(std::vector<std::string>{topic}));
+  for (const rosbag::MessageInstance& m : view) {
+    if (auto image = m.instantiate<sensor_msgs::Image>()) stamps.push_back(image->header.stamp);
+    else if (auto compressed = m.instantiate<sensor_msgs::CompressedImage>())
+      stamps.push_back(compressed->header.stamp);
+  }
+  if (stamps.empty()) throw btrf::Error("no image on " + topic + " in " + bag.getFileName());
+  return stamps;
+}
+
+// Ground truth interpolated at each stamp: from a TUM file, or from the bag's tf.
+void interpolateGroundTruth(const rosbag::Bag& bag, const GroundTruthSource& source,
+                            const std::vector<::ros::Time>& stamps, Inputs* in) {
+  std::unique_ptr<btrf::bag::BagTf> tf;
+  btrf::Trajectory tum;
+  if (source.tum.empty()) tf = std::make_unique<btrf::bag::BagTf>(bag);
+  else tum = btrf::readTumTrajectory(source.tum);
+  for (const ::ros::Time& stamp : stamps) {
+    std::optional<Eigen::Matrix4d> truth;
+    if (tf) {
+      btrf::bag::BagTf::Status status;
+      truth = tf->lookup(source.parent, source.child, stamp, source.max_gap_s, &status);
+    } else {
+      btrf::Trajectory::Status status;
+      truth = tum.at(stamp.toSec(), source.max_gap_s, &status);
+    }
+    if (truth) in->ground_truth[stamp.toNSec()] = *truth;
+    else ++in->frames_without_ground_truth;
   }
 }
 
@@ -123,6 +183,7 @@ std::string csvRow(const std::string& name, double t, const char* status, const 
 Report evaluate(const Inputs& in) {
   Report rep;
   rep.ground_truth_frames = int(in.ground_truth.size());
+  rep.frames_without_ground_truth = in.frames_without_ground_truth;
   const Stamp t0 = in.ground_truth.empty() ? 0 : in.ground_truth.begin()->first;
   for (const auto& [stamp, truth] : in.ground_truth) {
     const std::string name =
@@ -167,18 +228,21 @@ void printTable(const Report& rep) {
   std::printf("  latency median          %6.1f ms\n", btrf::median(rep.latencies_ms));
   std::printf("  latency 95th percentile %6.1f ms\n", percentile(rep.latencies_ms, 95));
   std::printf("  frames dropped          %6d\n", rep.frames_dropped);
+  if (rep.frames_without_ground_truth > 0)
+    std::printf("  images without ground truth at their stamp: %d (not evaluated)\n", rep.frames_without_ground_truth);
   if (rep.results_without_ground_truth > 0)
     std::printf("  results without ground truth at their stamp: %d (not evaluated)\n",
                 rep.results_without_ground_truth);
 }
 
 std::string jsonSummary(const Report& rep) {
-  char extra[256];
+  char extra[320];
   std::snprintf(extra, sizeof(extra),
                 ", \"latency_ms_median\": %.3f, \"latency_ms_p95\": %.3f, \"frames_dropped\": %d, "
-                "\"frames_ground_truth\": %d, \"results_without_ground_truth\": %d}",
+                "\"frames_ground_truth\": %d, \"results_without_ground_truth\": %d, "
+                "\"frames_without_ground_truth\": %d}",
                 btrf::median(rep.latencies_ms), percentile(rep.latencies_ms, 95), rep.frames_dropped,
-                rep.ground_truth_frames, rep.results_without_ground_truth);
+                rep.ground_truth_frames, rep.results_without_ground_truth, rep.frames_without_ground_truth);
   return "{" + btrf::report::summaryJsonFields(rep.summary, rep.max_leaves) + extra;
 }
 
@@ -239,11 +303,20 @@ void writePlots(const std::string& path, const Report& rep) {
                        plot::Series{"rotation (deg)", rep.times_s, r_deg, {30, 30, 220}, true}});
 }
 
-void readBagFile(const std::string& path, const std::string& result_topic, const std::string& parent,
-                 const std::string& child, bool ground_truth, bool results, Inputs* in) {
+void readBagFile(const std::string& path, const std::string& result_topic, const GroundTruthSource& source,
+                 bool ground_truth, bool results, Inputs* in) {
   rosbag::Bag bag(path, rosbag::bagmode::Read);
-  if (ground_truth) readGroundTruth(bag, parent, child, in);
   if (results) readResults(bag, result_topic, in);
+  if (!ground_truth) return;
+  if (!source.interpolated()) return readGroundTruth(bag, source.parent, source.child, in);
+  std::vector<::ros::Time> stamps;
+  if (!source.image_topic.empty()) {
+    stamps = imageStamps(bag, source.image_topic);
+  } else {  // --tum alone: the results' stamps
+    if (in->results.empty()) throw btrf::Error("--tum without --gt-image-topic needs the results in " + path);
+    for (const auto& entry : in->results) stamps.push_back(::ros::Time().fromNSec(entry.first));
+  }
+  interpolateGroundTruth(bag, source, stamps, in);
 }
 
 // Live: results from the topic until every frame has one, or the clock passed the last frame and none came for
@@ -282,24 +355,33 @@ int run(int argc, char** argv) {
   std::vector<char*> clean;
   for (std::string& a : args) clean.push_back(a.data());
   const btrf::cli::Flags flags(int(clean.size()), clean.data(),
-                               {"bag", "live", "ground-truth", "result-topic", "gt-parent", "gt-child", "max-leaves",
-                                "idle-timeout", "timeout", "json", "csv", "plot", "help"},
+                               {"bag", "live", "ground-truth", "result-topic", "gt-parent", "gt-child", "gt-image-topic",
+                                "tum", "gt-max-gap", "max-leaves", "idle-timeout", "timeout", "json", "csv", "plot",
+                                "help"},
                                {"live", "help"});
   if (flags.has("help")) {
     std::printf("%s", kUsage);
     return 0;
   }
   const std::string topic = flags.str("result-topic", "/relocalizer/result");
-  const std::string parent = flags.str("gt-parent", "map_gt"), child = flags.str("gt-child", "camera_gt");
+  GroundTruthSource source;
+  source.parent = flags.str("gt-parent", "map_gt");
+  source.child = flags.str("gt-child", "camera_gt");
+  source.image_topic = flags.str("gt-image-topic", "");
+  source.tum = flags.str("tum", "");
+  source.max_gap_s = flags.number("gt-max-gap", 0.25);
+  if (!(source.max_gap_s > 0.0)) throw btrf::Error("--gt-max-gap must be > 0");
+  const std::string what = source.tum.empty() ? source.parent + " -> " + source.child : source.tum;
   const bool live = flags.has("live");
   Inputs in;
   Report rep;
   rep.max_leaves = flags.integer("max-leaves", btrf::PredictionOptions{}.max_leaves);
   if (live) {
     if (flags.has("bag")) throw btrf::Error("--live takes the results from the topic, not --bag");
-    readBagFile(flags.required("ground-truth"), topic, parent, child, true, false, &in);
-    if (in.ground_truth.empty())
-      throw btrf::Error(flags.str("ground-truth") + ": no ground truth " + parent + " -> " + child);
+    if (!source.tum.empty() && source.image_topic.empty())
+      throw btrf::Error("--live --tum needs --gt-image-topic (the frames of the bag being played)");
+    readBagFile(flags.required("ground-truth"), topic, source, true, false, &in);
+    if (in.ground_truth.empty()) throw btrf::Error(flags.str("ground-truth") + ": no ground truth " + what);
     ::ros::init(argc, argv, "evaluate_bag", ::ros::init_options::AnonymousName);
     if (!flags.has("max-leaves"))
       ::ros::param::param<int>(topic.substr(0, topic.rfind('/')) + "/max_leaves", rep.max_leaves,
@@ -308,9 +390,9 @@ int run(int argc, char** argv) {
   } else {
     const std::string bag = flags.required("bag");
     const bool own_gt = !flags.has("ground-truth");
-    readBagFile(bag, topic, parent, child, own_gt, true, &in);
-    if (!own_gt) readBagFile(flags.str("ground-truth"), topic, parent, child, true, false, &in);
-    if (in.ground_truth.empty()) throw btrf::Error("no ground truth " + parent + " -> " + child + " in /tf");
+    readBagFile(bag, topic, source, own_gt, true, &in);
+    if (!own_gt) readBagFile(flags.str("ground-truth"), topic, source, true, false, &in);
+    if (in.ground_truth.empty()) throw btrf::Error("no ground truth " + what + (source.tum.empty() ? " in /tf" : ""));
   }
   const int max_leaves = rep.max_leaves;
   rep = evaluate(in);
