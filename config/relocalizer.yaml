@@ -30,6 +30,8 @@ odom_frame: odom           # string: publish map_frame -> odom_frame (from odom 
                            # empty: publish map_frame -> camera frame (or base_frame) directly
 base_frame: ""             # string: report the pose of this frame (via tf from the camera) instead of the
                            # camera's; with odom_frame empty, also the child of the published transform
+map_from_model: [0, 0, 0, 0, 0, 0, 1]   # double[7], m and quaternion: x y z qx qy qz qw of the model's world
+                           # frame (the training poses' frame) in map_frame; identity: the model's frame is the map
 publish_tf: true           # bool: publish tf at all
 transform_tolerance: 0.1   # double, s: map -> odom is stamped image stamp + this (future-dated, as amcl)
 tf_rate_hz: 20.0           # double, Hz: re-send the last map -> odom at this rate so that it stays valid;

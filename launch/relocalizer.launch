@@ -24,6 +24,8 @@
   <arg name="map_frame" default="map"/>
   <arg name="odom_frame" default="odom" doc="empty: publish map -> camera directly"/>
   <arg name="base_frame" default="" doc="report this frame's pose instead of the camera's"/>
+  <arg name="map_from_model" default="[0, 0, 0, 0, 0, 0, 1]"
+       doc="x y z qx qy qz qw of the model's world frame in map_frame, as a YAML list"/>
   <arg name="mode" default="continuous" doc="continuous | on_demand"/>
   <arg name="tracking_lost_topic" default="tracking_lost"
        doc="std_msgs/Bool: true triggers a relocalization in on_demand mode"/>
@@ -50,6 +52,7 @@
     <param name="map_frame" value="$(arg map_frame)"/>
     <param name="odom_frame" value="$(arg odom_frame)"/>
     <param name="base_frame" value="$(arg base_frame)"/>
+    <rosparam param="map_from_model" subst_value="true">$(arg map_from_model)</rosparam>
     <param name="use_depth" value="$(arg use_depth)"/>
     <param name="publish_tf" value="$(arg publish_tf)"/>
     <param name="image_transport" value="$(arg image_transport)"/>

@@ -16,6 +16,8 @@
   <arg name="map_frame" default="map"/>
   <arg name="odom_frame" default="odom" doc="root of the SLAM stack's tf tree"/>
   <arg name="base_frame" default="base_link" doc="frame whose pose ~pose reports"/>
+  <arg name="map_from_model" default="[0, 0, 0, 0, 0, 0, 1]"
+       doc="x y z qx qy qz qw of the model's world frame in map_frame (docs/ros.md, placing the model)"/>
   <arg name="tracking_lost_topic" default="/slam/tracking_lost"
        doc="std_msgs/Bool from the SLAM stack (or an adapter): true when it loses tracking"/>
   <arg name="mode" default="on_demand" doc="on_demand: relocalize only when tracking is lost or asked"/>
@@ -31,6 +33,7 @@
     <arg name="map_frame" value="$(arg map_frame)"/>
     <arg name="odom_frame" value="$(arg odom_frame)"/>
     <arg name="base_frame" value="$(arg base_frame)"/>
+    <arg name="map_from_model" value="$(arg map_from_model)"/>
     <arg name="tracking_lost_topic" value="$(arg tracking_lost_topic)"/>
     <arg name="mode" value="$(arg mode)"/>
     <arg name="manager" value="$(arg manager)"/>

@@ -212,6 +212,19 @@ Covariance6d covarianceForPosition(const Covariance6d& world_side, const Eigen::
   return 0.5 * (cov + cov.transpose());
 }
 
+Covariance6d worldSideInParent(const Covariance6d& world_side, const Pose& parent_from_model) {
+  const Eigen::Matrix3d r = parent_from_model.linear();
+  const Eigen::Vector3d p = parent_from_model.translation();
+  Eigen::Matrix3d px;
+  px << 0, -p.z(), p.y(), p.z(), 0, -p.x(), -p.y(), p.x(), 0;  // [p]x
+  Covariance6d b = Covariance6d::Zero();
+  b.block<3, 3>(0, 0) = r;
+  b.block<3, 3>(0, 3) = px * r;
+  b.block<3, 3>(3, 3) = r;
+  const Covariance6d cov = b * world_side * b.transpose();
+  return 0.5 * (cov + cov.transpose());
+}
+
 sensor_msgs::PointCloud2 pointsToCloud(const std::vector<Eigen::Vector3f>& points, const std_msgs::Header& header) {
   sensor_msgs::PointCloud2 cloud;
   cloud.header = header;

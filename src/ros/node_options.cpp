@@ -7,6 +7,7 @@
 #include <sstream>
 #include <vector>
 
+#include <Eigen/Geometry>
 #include <dynamic_reconfigure/Config.h>
 
 #include "btrf/error.h"
@@ -175,6 +176,14 @@ void forEachKnob(dynamic_reconfigure::Config* msg, const Visit& visit) {
 
 }  // namespace
 
+Pose NodeOptions::mapFromModel() const {
+  const std::vector<double>& v = map_from_model;
+  Pose p = Pose::Identity();
+  p.linear() = Eigen::Quaterniond(v[6], v[3], v[4], v[5]).normalized().toRotationMatrix();
+  p.translation() = Eigen::Vector3d(v[0], v[1], v[2]);
+  return p;
+}
+
 const char* modeName(Mode mode) {
   return mode == Mode::kContinuous ? "continuous" : "on_demand";
 }
@@ -187,6 +196,11 @@ void NodeOptions::validate() const {
   if (map_frame == odom_frame) throw Error("odom_frame must differ from map_frame");
   if (!base_frame.empty() && (base_frame == map_frame || base_frame == odom_frame))
     throw Error("base_frame must differ from map_frame and odom_frame");
+  if (map_from_model.size() != 7) throw Error("map_from_model must be 7 numbers: x y z qx qy qz qw");
+  for (double v : map_from_model)
+    if (!std::isfinite(v)) throw Error("map_from_model must be finite");
+  if (Eigen::Vector4d(map_from_model[3], map_from_model[4], map_from_model[5], map_from_model[6]).norm() < 1e-6)
+    throw Error("map_from_model: the quaternion qx qy qz qw must not be zero");
   requireNonNegative(transform_tolerance, "transform_tolerance");
   requireNonNegative(tf_rate_hz, "tf_rate_hz");
   requireNonNegative(tf_lookup_timeout, "tf_lookup_timeout");
@@ -218,6 +232,7 @@ void readParameters(const ::ros::NodeHandle& private_nh, NodeOptions* node, Pipe
   r.read("map_frame", &node->map_frame, check);
   r.read("odom_frame", &node->odom_frame, check);
   r.read("base_frame", &node->base_frame, check);
+  r.read("map_from_model", &node->map_from_model, check);
   r.read("publish_tf", &node->publish_tf, check);
   r.read("transform_tolerance", &node->transform_tolerance, check);
   r.read("tf_rate_hz", &node->tf_rate_hz, check);

@@ -14,6 +14,8 @@ namespace ros {
 
 PosePublisher::PosePublisher(::ros::NodeHandle& nh, ::ros::NodeHandle& pnh, const NodeOptions& options)
     : options_(options),
+      map_from_model_(options.mapFromModel()),
+      model_is_map_(map_from_model_.matrix().isIdentity(0.0)),
       tf_buffer_(std::make_unique<tf2_ros::Buffer>()),
       tf_listener_(std::make_unique<SampledTfListener>(tf_buffer_.get(), nh)) {
   pose_pub_ = pnh.advertise<geometry_msgs::PoseWithCovarianceStamped>("pose", 10);
@@ -51,7 +53,7 @@ void PosePublisher::fill(RelocalizationResult r, Outcome* out) const {
   msg.refine_ms = r.timings.refine_ms;
   msg.total_ms = r.timings.total_ms;
   if (r.inliers == 0) return;
-  out->map_from_camera = r.world_from_camera;  // the model's world frame is the map frame
+  out->map_from_camera = map_from_model_ * r.world_from_camera;  // the model's world frame placed in the map
   out->map_from_child = out->map_from_camera;
   if (!options_.base_frame.empty()) {
     try {
@@ -66,11 +68,16 @@ void PosePublisher::fill(RelocalizationResult r, Outcome* out) const {
     }
   }
   msg.pose.pose = poseToMsg(out->map_from_child);
-  covarianceToMsg(covarianceForPosition(r.covariance, out->map_from_child.translation()), &msg.pose.covariance);
+  const Covariance6d world_side = model_is_map_ ? r.covariance : worldSideInParent(r.covariance, map_from_model_);
+  covarianceToMsg(covarianceForPosition(world_side, out->map_from_child.translation()), &msg.pose.covariance);
   if (!msg.success) return;
   out->pose.header = msg.header;
   out->pose.pose = msg.pose;
-  if (inliers_pub_.getNumSubscribers() > 0) out->inlier_points = std::move(r.inlier_world_points);
+  if (inliers_pub_.getNumSubscribers() > 0) {
+    out->inlier_points = std::move(r.inlier_world_points);
+    if (!model_is_map_)
+      for (Eigen::Vector3f& x : out->inlier_points) x = (map_from_model_ * x.cast<double>()).cast<float>();
+  }
 }
 
 void PosePublisher::publish(Outcome* outcome, uint64_t frames_dropped) {

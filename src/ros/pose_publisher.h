@@ -60,6 +60,8 @@ class PosePublisher {
   void resend(const ::ros::TimerEvent& event);
 
   const NodeOptions options_;
+  const Pose map_from_model_;  // options_.map_from_model
+  const bool model_is_map_;    // map_from_model_ is the identity
   ::ros::Publisher pose_pub_, result_pub_, inliers_pub_;
   std::unique_ptr<tf2_ros::Buffer> tf_buffer_;
   std::unique_ptr<SampledTfListener> tf_listener_;

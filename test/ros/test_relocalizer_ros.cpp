@@ -579,7 +579,15 @@ TEST_F(Odom, OdometryGapOrLateGivesAWarningAndNoTransform) {
 
 TEST_F(BaseFrame, PoseOfTheBaseFrameAndOneParentPerFrame) {
   // A driver-like tree camera_link -> optical frame, no odometry, base_frame camera_link: the relocalizer
-  // reports and publishes map -> camera_link, never map -> optical frame (it has a parent already).
+  // reports and publishes map -> camera_link, never map -> optical frame (it has a parent already); the model's
+  // frame is placed in the map by ~map_from_model.
+  std::vector<double> m;
+  ASSERT_TRUE(ros::param::get("/relocalizer/map_from_model", m));
+  btrf::ros::NodeOptions placed;
+  placed.map_from_model = m;
+  ASSERT_NO_THROW(placed.validate());
+  const btrf::Pose map_from_model = placed.mapFromModel();
+  ASSERT_FALSE(map_from_model.matrix().isIdentity(1e-3)) << "base_frame.test sets no map_from_model";
   tf2_ros::Buffer tf;
   tf2_ros::TransformListener listener(tf);
   tf2_ros::TransformBroadcaster broadcaster;
@@ -601,7 +609,8 @@ TEST_F(BaseFrame, PoseOfTheBaseFrameAndOneParentPerFrame) {
     ASSERT_TRUE(r);
     ASSERT_TRUE(r->success) << r->failure_reason;
     EXPECT_EQ(r->child_frame_id, "camera_link");
-    const btrf::Pose truth = btrf::poseFromMatrix(frame(i).world_from_camera) * link_from_camera.inverse();
+    const btrf::Pose truth =
+        map_from_model * btrf::poseFromMatrix(frame(i).world_from_camera) * link_from_camera.inverse();
     const btrf::PoseError e = btrf::poseError(btrf::ros::poseFromMsg(r->pose.pose).matrix(), truth.matrix());
     EXPECT_LT(e.translation_m, 0.05) << "frame " << i;
     EXPECT_LT(e.rotation_deg, 5.0) << "frame " << i;
@@ -849,6 +858,7 @@ TEST(Parameters, ConfigFileEqualsTheCompiledDefaults) {
   EXPECT_EQ(node.map_frame, n0.map_frame);
   EXPECT_EQ(node.odom_frame, n0.odom_frame);
   EXPECT_EQ(node.base_frame, n0.base_frame);
+  EXPECT_EQ(node.map_from_model, n0.map_from_model);
   EXPECT_EQ(node.publish_tf, n0.publish_tf);
   EXPECT_EQ(node.transform_tolerance, n0.transform_tolerance);
   EXPECT_EQ(node.tf_rate_hz, n0.tf_rate_hz);
@@ -867,12 +877,18 @@ TEST(Parameters, ConfigFileEqualsTheCompiledDefaults) {
 }
 
 TEST(Parameters, BadValuesNameTheParameter) {
-  const std::vector<std::pair<std::string, XmlRpc::XmlRpcValue>> cases = {
+  std::vector<std::pair<std::string, XmlRpc::XmlRpcValue>> cases = {
       {"num_pixels", XmlRpc::XmlRpcValue(-1)},        {"min_inliers", XmlRpc::XmlRpcValue("many")},
       {"mode", XmlRpc::XmlRpcValue("sometimes")},     {"inlier_threshold_m", XmlRpc::XmlRpcValue(0.0)},
       {"min_inlier_ratio", XmlRpc::XmlRpcValue(1.5)}, {"queue_size", XmlRpc::XmlRpcValue(0)},
       {"map_frame", XmlRpc::XmlRpcValue("")},         {"exact_sync", XmlRpc::XmlRpcValue(1)},
+      {"map_from_model", XmlRpc::XmlRpcValue("0 0 0 0 0 0 1")},
   };
+  XmlRpc::XmlRpcValue six, zero_quaternion;
+  for (int i = 0; i < 6; ++i) six[i] = 0.0;
+  for (int i = 0; i < 7; ++i) zero_quaternion[i] = 0.0;
+  cases.push_back({"map_from_model", six});
+  cases.push_back({"map_from_model", zero_quaternion});
   for (const auto& c : cases) {
     const std::string ns = "/bad_parameters/" + c.first;
     ros::param::set(ns + "/" + c.first, c.second);

@@ -6,6 +6,7 @@
 #include <thread>
 
 #include <gtest/gtest.h>
+#include <Eigen/Eigenvalues>
 #include <Eigen/Geometry>
 
 #include "btrf/error.h"
@@ -206,6 +207,36 @@ TEST(Conversions, CovarianceIsThatOfThePosePosition) {
   covarianceToMsg(ros, &msg);
   EXPECT_EQ(msg[1 * 6 + 5], ros(1, 5));
   EXPECT_EQ(msg[5 * 6 + 1], ros(5, 1));
+}
+
+TEST(Conversions, WorldSideCovarianceMovesIntoTheParentFrame) {
+  // Numerical check: a small world-side perturbation (dt, dtheta) of model points, seen in the parent frame, is
+  // the perturbation B (dt, dtheta) of parent points; the covariance follows as B cov B^T.
+  Pose parent_from_model = Pose::Identity();
+  parent_from_model.linear() = Eigen::AngleAxisd(0.7, Eigen::Vector3d(1, 2, -1).normalized()).toRotationMatrix();
+  parent_from_model.translation() = Eigen::Vector3d(1.5, -0.4, 2.0);
+  Eigen::Matrix<double, 6, 1> d;
+  d << 1e-4, -2e-4, 3e-4, 2e-4, 1e-4, -3e-4;
+  const Eigen::Vector3d x(0.3, -1.2, 2.5);  // a model point
+  const Eigen::Vector3d moved = x + d.head<3>() + d.tail<3>().cross(x);
+  const Eigen::Vector3d y = parent_from_model * x, y_moved = parent_from_model * moved;
+  // The parent-side perturbation that moves y to y_moved, from B:
+  Covariance6d one = d * d.transpose();
+  const Covariance6d in_parent = worldSideInParent(one, parent_from_model);
+  Eigen::SelfAdjointEigenSolver<Covariance6d> eig(in_parent);
+  const Eigen::Matrix<double, 6, 1> dp = eig.eigenvectors().col(5) * std::sqrt(eig.eigenvalues()(5));
+  const Eigen::Vector3d predicted_a = y + dp.head<3>() + dp.tail<3>().cross(y);
+  const Eigen::Vector3d predicted_b = y - dp.head<3>() - dp.tail<3>().cross(y);  // the sign of an eigenvector
+  EXPECT_LT(std::min((predicted_a - y_moved).norm(), (predicted_b - y_moved).norm()), 1e-9);
+  // Identity: unchanged; a pure rotation about the origin rotates both blocks.
+  EXPECT_TRUE(worldSideInParent(one, Pose::Identity()).isApprox(one));
+  Covariance6d yaw = Covariance6d::Zero();
+  yaw(5, 5) = 1e-4;
+  Pose tilt = Pose::Identity();
+  tilt.linear() = Eigen::AngleAxisd(M_PI / 2, Eigen::Vector3d::UnitX()).toRotationMatrix();  // z -> -y
+  const Covariance6d tilted = worldSideInParent(yaw, tilt);
+  EXPECT_NEAR(tilted(4, 4), 1e-4, 1e-15);
+  EXPECT_NEAR(tilted(5, 5), 0.0, 1e-15);
 }
 
 TEST(Conversions, PointsToCloud) {

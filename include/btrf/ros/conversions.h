@@ -76,6 +76,11 @@ Pose transformFromMsg(const geometry_msgs::Transform& msg);
 // cov_ros = A cov A^T with A = [I, -[c]x; 0, I], c = the translation of parent_from_child.
 Covariance6d covarianceForPosition(const Covariance6d& world_side, const Eigen::Vector3d& position);
 
+// A world-side covariance (as above) of a pose in the model's frame, as the world-side covariance of the same
+// pose in the parent frame, parent_from_model = (R, p): the perturbation x -> x + dt + dtheta x x of model points
+// is y -> y + (R dt + p x R dtheta) + R dtheta x y in the parent, so cov' = B cov B^T, B = [R, [p]x R; 0, R].
+Covariance6d worldSideInParent(const Covariance6d& world_side, const Pose& parent_from_model);
+
 // Points as an unorganized PointCloud2 (height 1) with float32 fields x, y, z.
 sensor_msgs::PointCloud2 pointsToCloud(const std::vector<Eigen::Vector3f>& points, const std_msgs::Header& header);
 

@@ -9,6 +9,7 @@
 
 #include <btrf_relocalization/RelocalizerConfig.h>
 
+#include "btrf/geometry/pose.h"
 #include "btrf/pipeline/options.h"
 
 namespace btrf {
@@ -29,6 +30,9 @@ struct NodeOptions {
   std::string map_frame = "map";
   std::string odom_frame = "odom";  // empty: publish map -> camera (or base) directly
   std::string base_frame;           // empty: ~pose is the camera's (the colour image's frame_id)
+  // x y z qx qy qz qw: the model's world frame (the training poses' frame: a SLAM's or a dataset's, often an
+  // optical frame with y down) placed in map_frame. Identity: the model's world frame is map_frame.
+  std::vector<double> map_from_model = {0, 0, 0, 0, 0, 0, 1};
   bool publish_tf = true;
   double transform_tolerance = 0.1;  // s: map -> odom is future-dated by this much
   double tf_rate_hz = 20.0;          // map -> odom re-sent at this rate; 0: only on new poses
@@ -41,6 +45,7 @@ struct NodeOptions {
   double diagnostics_window = 10.0;  // s: rate, latency and success ratio over this window
 
   void validate() const;  // throws btrf::Error naming the parameter
+  Pose mapFromModel() const;  // map_from_model as a transform (quaternion normalized); validate() first
 };
 
 const char* modeName(Mode mode);
