@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <limits>
 #include <utility>
 
 #include <omp.h>
@@ -94,10 +95,21 @@ int Forest::predictTree(const Tree& tree, const cv::Mat& color, const Query& q, 
   const float inv_depth = q.inv_depth;
   const QueryDescriptor* query = q.descriptor;
   const float dc_weight = options.descriptor_dc_weight;
+  const bool skip_empty = has_empty_leaves_;
+  constexpr float kInf = std::numeric_limits<float>::infinity();
   const BacktrackResult r = backtrack(
       tree.nodes.data(), {options.max_leaves, options.max_margin},
       [&](const TreeNode& node) { return evaluateFeature(color, p, inv_depth, node.feature); },
-      [&](int32_t leaf) { return query ? distanceInline(*query, tree.descriptor(leaf)).combined(dc_weight) : 0.f; });
+      [&](int32_t leaf) {
+        if (skip_empty && tree.leaves[leaf].count == 0) return kInf;  // an empty leaf never wins
+        return query ? distanceInline(*query, tree.descriptor(leaf)).combined(dc_weight) : 0.f;
+      });
+  if (skip_empty && tree.leaves[r.leaf].count == 0) {  // every examined leaf was empty: no prediction
+    out->leaf = -1;
+    out->point = Eigen::Vector3f::Constant(std::numeric_limits<float>::quiet_NaN());
+    out->distance = kInf;
+    return r.examined;
+  }
   out->leaf = r.leaf;
   out->point = tree.leaves[r.leaf].position;
   out->distance = std::sqrt(r.distance);

@@ -10,6 +10,7 @@
 #include <omp.h>
 
 #include "btrf/error.h"
+#include "btrf/forest/leaf_statistics.h"
 #include "btrf/forest/tree_grower.h"
 #include "btrf/geometry/depth.h"
 
@@ -67,7 +68,6 @@ class TreeTrainer : public TreeGrower<TreeNode> {
   void scoreCandidate(const NodeRange& task, SplitObjective objective, const Candidate& c, const int16_t* values,
                       Scored* best) const;
   void makeLeaves(Tree* tree, const std::vector<NodeRange>& leaf_tasks) const;
-  Eigen::Vector3f leafMode(const NodeRange& leaf, const Eigen::Vector3f& mean) const;
 
   const std::vector<RgbdFrame>& frames_;
   const TrainingOptions& options_;
@@ -90,24 +90,14 @@ void TreeTrainer::drawSamples() {
   std::vector<std::vector<Sample>> per_frame(used);
 #pragma omp parallel for schedule(dynamic) num_threads(threads_)
   for (long k = 0; k < static_cast<long>(used); ++k) {
-    const RgbdFrame& f = frames_[order[k]];
     std::mt19937_64 frng(frame_seeds[k]);
-    std::uniform_int_distribution<int> du(0, f.depth.cols - 1), dv(0, f.depth.rows - 1);
-    const Eigen::Matrix4d& pose = f.world_from_camera;
+    std::vector<LabelledPixel> pixels;
+    pixels.reserve(options_.pixels_per_frame);
+    const RgbdFrame& f = frames_[order[k]];
+    sampleLabelledPixels(f, f.world_from_camera, options_.pixels_per_frame, &frng, &pixels);
     auto& out = per_frame[k];
-    out.reserve(options_.pixels_per_frame);
-    const long attempts = 50L * options_.pixels_per_frame;
-    for (long a = 0; a < attempts && static_cast<int>(out.size()) < options_.pixels_per_frame; ++a) {
-      const int u = du(frng), v = dv(frng);
-      const float d = f.depth.at<float>(v, u);
-      if (!isValidDepth(d)) continue;
-      Sample s;
-      s.frame = order[k];
-      s.pixel = {static_cast<uint16_t>(u), static_cast<uint16_t>(v), d};
-      const Eigen::Vector3d pc = f.camera.unproject(u, v, d);
-      s.label = (pose.topLeftCorner<3, 3>() * pc + pose.topRightCorner<3, 1>()).cast<float>();
-      out.push_back(s);
-    }
+    out.reserve(pixels.size());
+    for (const LabelledPixel& p : pixels) out.push_back({order[k], p.pixel, p.label});
   }
   for (auto& v : per_frame) samples_.insert(samples_.end(), v.begin(), v.end());
 }
@@ -213,61 +203,22 @@ void TreeTrainer::makeLeaves(Tree* tree, const std::vector<NodeRange>& leaf_task
 #pragma omp parallel for schedule(dynamic, 16) num_threads(threads_)
   for (long l = 0; l < static_cast<long>(leaf_tasks.size()); ++l) {
     const NodeRange& t = leaf_tasks[l];
-    LabelStats st;
     std::vector<double> desc(kDescriptorSize, 0.0);
     float d[kDescriptorSize];
     for (uint32_t i = t.begin; i < t.end; ++i) {
       const Sample& s = samples_[i];
-      st.add(s.label);
       computeWhtDescriptor(frames_[s.frame].color, s.pixel, options_.wht, d);
       for (int k = 0; k < kDescriptorSize; ++k) desc[k] += d[k];
     }
     TreeLeaf& leaf = tree->leaves[l];
-    leaf.count = static_cast<uint32_t>(st.n);
-    leaf.position = (st.sum / std::max<int64_t>(st.n, 1)).cast<float>();
-    if (options_.leaf_mode_radius_m > 0.0 && st.n > 2) leaf.position = leafMode(t, leaf.position);
-    leaf.spread = static_cast<float>(std::sqrt(st.variance()));
+    setLeafPosition(
+        t.size(), [&](uint32_t i) -> const Eigen::Vector3f& { return samples_[t.begin + i].label; },
+        options_.leaf_mode_radius_m, &leaf);
+    const int64_t n = leaf.count;
     float mean[kDescriptorSize];
-    for (int k = 0; k < kDescriptorSize; ++k) mean[k] = static_cast<float>(desc[k] / std::max<int64_t>(st.n, 1));
+    for (int k = 0; k < kDescriptorSize; ++k) mean[k] = static_cast<float>(desc[k] / std::max<int64_t>(n, 1));
     tree->setDescriptor(static_cast<int32_t>(l), mean);
   }
-}
-
-// Mean shift with a flat kernel from the mean and from up to 16 evenly spaced samples (at most 1024 samples
-// considered); returns the mode with the most samples within the radius.
-Eigen::Vector3f TreeTrainer::leafMode(const NodeRange& t, const Eigen::Vector3f& mean) const {
-  const uint32_t n = t.end - t.begin;
-  const uint32_t stride = std::max<uint32_t>(1, n / 1024);
-  const float r2 = static_cast<float>(options_.leaf_mode_radius_m * options_.leaf_mode_radius_m);
-  std::vector<Eigen::Vector3f> starts{mean};
-  for (uint32_t k = 0; k < 16 && k < n; ++k)
-    starts.push_back(samples_[t.begin + k * n / std::min<uint32_t>(n, 16)].label);
-  Eigen::Vector3f best = mean;
-  int best_support = -1;
-  for (Eigen::Vector3f m : starts) {
-    int support = 0;
-    for (int it = 0; it < 10; ++it) {
-      Eigen::Vector3f sum = Eigen::Vector3f::Zero();
-      support = 0;
-      for (uint32_t i = t.begin; i < t.end; i += stride) {
-        const Eigen::Vector3f& x = samples_[i].label;
-        if ((x - m).squaredNorm() <= r2) {
-          sum += x;
-          ++support;
-        }
-      }
-      if (support == 0) break;
-      const Eigen::Vector3f next = sum / static_cast<float>(support);
-      const bool converged = (next - m).squaredNorm() < 1e-8f;
-      m = next;
-      if (converged) break;
-    }
-    if (support > best_support) {
-      best_support = support;
-      best = m;
-    }
-  }
-  return best;
 }
 
 Tree TreeTrainer::train(const std::function<void(int, int64_t, const std::string&)>& on_level) {

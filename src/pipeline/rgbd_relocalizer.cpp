@@ -115,6 +115,37 @@ bool sampleQuery(const RgbdFrame& frame, const RgbdRelocalizerOptions& options, 
   return true;
 }
 
+// A forest with empty leaves (LeafAdapter) may predict nothing for some trees of a pixel: those slots repeat the
+// pixel's first prediction (the nearest-prediction residual of the Kabsch estimator is unchanged), and pixels
+// without any prediction are dropped. False with r->failure_reason when too few pixels are left.
+bool keepPredictedPixels(int per_pixel, int min_inliers, Query* q, std::vector<TreePrediction>* predictions,
+                         RelocalizationResult* r) {
+  size_t kept = 0;
+  for (size_t i = 0; i < q->pixels.size(); ++i) {
+    const TreePrediction* first = nullptr;
+    for (int t = 0; t < per_pixel && !first; ++t)
+      if ((*predictions)[i * per_pixel + t].valid()) first = &(*predictions)[i * per_pixel + t];
+    if (!first) continue;
+    const TreePrediction fill = *first;
+    for (int t = 0; t < per_pixel; ++t) {
+      const TreePrediction& p = (*predictions)[i * per_pixel + t];
+      (*predictions)[kept * per_pixel + t] = p.valid() ? p : fill;
+    }
+    q->pixels[kept] = q->pixels[i];
+    q->camera_points[kept] = q->camera_points[i];
+    ++kept;
+  }
+  q->pixels.resize(kept);
+  q->camera_points.resize(kept);
+  predictions->resize(kept * per_pixel);
+  r->correspondences = static_cast<int>(kept);
+  if (kept < 3 || kept < static_cast<size_t>(min_inliers)) {
+    r->failure_reason = "too few pixels reach a leaf with samples (" + std::to_string(kept) + ")";
+    return false;
+  }
+  return true;
+}
+
 // The extra refinement stages (refine_thresholds_m), each kept while it leaves at least min_inliers.
 void refineTighter(const Query& q, int per_pixel, const RgbdRelocalizerOptions& options,
                    const PreemptiveRansacOptions& ransac, Pose* pose, std::vector<size_t>* inliers) {
@@ -168,10 +199,14 @@ RelocalizationResult RgbdRelocalizer::relocalize(const RgbdFrame& frame) const {
   r.timings.descriptor_ms = stats.descriptor_ms;
   r.timings.forest_ms = stats.forest_ms;
   r.leaves_examined = stats.leaves_examined;
+  const int per_pixel = static_cast<int>(forest_->numTrees());
+  if (forest_->hasEmptyLeaves() && !keepPredictedPixels(per_pixel, options_.min_inliers, &q, &predictions, &r)) {
+    r.timings.total_ms = msSince(t_start);
+    return r;
+  }
   q.world_points.resize(predictions.size());
   for (size_t k = 0; k < predictions.size(); ++k) q.world_points[k] = predictions[k].point;
 
-  const int per_pixel = static_cast<int>(forest_->numTrees());
   KabschEstimator estimator(q.camera_points, q.world_points, per_pixel, options_.kabsch);
   PreemptiveRansacOptions ransac = options_.ransac;
   ransac.threads = options_.threads;

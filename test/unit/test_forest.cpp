@@ -44,6 +44,7 @@ Tree fullTree(int depth, uint64_t seed) {
       t.nodes[n].child = TreeNode::leafChild(leaf);
       TreeLeaf l;
       l.position = Eigen::Vector3f(float(leaf), 0.f, 0.f);
+      l.count = 16;  // samples, as a trained leaf holds (a count of 0 marks an empty leaf, never predicted)
       t.leaves.push_back(l);
     }
   }

@@ -30,11 +30,14 @@ struct PredictionOptions {
   void validate() const;
 };
 
-// One tree's answer for one pixel: the examined leaf whose descriptor is nearest the query's.
+// One tree's answer for one pixel: the examined leaf whose descriptor is nearest the query's. Leaves without
+// samples (count 0: a forest being refilled by LeafAdapter) never win; when every examined leaf is empty the
+// tree predicts nothing: leaf -1, point NaN.
 struct TreePrediction {
   Eigen::Vector3f point = Eigen::Vector3f::Zero();
   float distance = 0.f;  // descriptor distance of the winning leaf (see descriptor_dc_weight; 0 when N_max = 1)
   int32_t leaf = -1;
+  bool valid() const { return leaf >= 0; }
 };
 
 struct PredictionStats {
@@ -47,12 +50,17 @@ class Forest {
  public:
   Forest() = default;
   Forest(std::vector<Tree> trees, TrainingOptions options, CameraModel camera)
-      : trees_(std::move(trees)), options_(std::move(options)), camera_(camera) {}
+      : trees_(std::move(trees)), options_(std::move(options)), camera_(camera) {
+    for (const Tree& t : trees_)
+      for (const TreeLeaf& l : t.leaves) has_empty_leaves_ = has_empty_leaves_ || l.count == 0;
+  }
 
   const std::vector<Tree>& trees() const { return trees_; }
   const TrainingOptions& trainingOptions() const { return options_; }
   const CameraModel& camera() const { return camera_; }
   size_t numTrees() const { return trees_.size(); }
+  // True when some leaf has no sample (never for a trained forest: every leaf holds min_samples_leaf).
+  bool hasEmptyLeaves() const { return has_empty_leaves_; }
 
   // Predicts for every pixel each tree's winner: out[i * numTrees() + t]. The colour image is 8-bit BGR
   // (the training convention). Pixels must lie inside the image with a valid positive depth.
@@ -75,6 +83,7 @@ class Forest {
   std::vector<Tree> trees_;
   TrainingOptions options_;
   CameraModel camera_;
+  bool has_empty_leaves_ = false;
 };
 
 }  // namespace btrf
