@@ -100,6 +100,28 @@ TEST_F(Tools, BenchmarkTimesEveryStageAndComparesTwoConfigurations) {
     EXPECT_NE(r.output.find(line), std::string::npos) << line << " missing in\n" << r.output;
 }
 
+TEST_F(Tools, AdaptRefillsAStructureAndRefusesToOverwriteWithoutForce) {
+  const std::string structure = (dir_ / "structure.btrf").string();
+  const std::string model = (dir_ / "adapted.btrf").string();
+  ASSERT_EQ(runCommand(tool("btrf_train") + " --dataset " + scene() + " --split " + scene() + "/train.txt --out " +
+                       structure + " --trees 2 --pixels 300 --max-offset 30 --quiet")
+                .status,
+            0);
+  const std::string adapt = tool("btrf_adapt") + " --model " + structure + " --dataset " + scene() + " --split " +
+                            scene() + "/train.txt --out " + model + " --reservoir 8 --pixels 200 --threads 1 --quiet";
+  const CommandResult r = runCommand(adapt);
+  ASSERT_EQ(r.status, 0) << r.output;
+  for (const char* part : {"12 frames", "ms/frame", "leaves filled", "MB"})
+    EXPECT_NE(r.output.find(part), std::string::npos) << part << " missing in\n" << r.output;
+  const CommandResult again = runCommand(adapt);
+  EXPECT_EQ(again.status, 1);
+  EXPECT_NE(again.output.find("--force"), std::string::npos) << again.output;
+  const CommandResult eval = runCommand(tool("btrf_evaluate") + " --model " + model + " --dataset " + scene() +
+                                        " --split " + scene() + "/test.txt --quiet");
+  EXPECT_EQ(eval.status, 0) << eval.output;
+  EXPECT_NE(eval.output.find("within 5 cm / 5 deg"), std::string::npos) << eval.output;
+}
+
 TEST_F(Tools, TrainRefusesToOverwriteWithoutForce) {
   const fs::path model = dir_ / "existing.btrf";
   std::ofstream(model) << "keep me";
