@@ -47,10 +47,15 @@ option(BTRF_WITH_ROS "Build the ROS 1 wrapper (nodelet, node, messages, bag tool
 find_package(Eigen3 REQUIRED NO_MODULE)
 find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs features2d calib3d)
 find_package(OpenMP REQUIRED)
+# PCL (Debian libpcl-dev): the map cloud (btrf_map: voxel filter, PCD files) and its ROS conversion. Debian's
+# pcl_io carries VTK in its link interface, and VTK's VTK::mpi needs the MPI::MPI_C target: find MPI (C) first.
+enable_language(C)
+find_package(MPI COMPONENTS C REQUIRED)
+find_package(PCL REQUIRED COMPONENTS common io filters)
 
 # ROS packages of the wrapper only (btrf_ros, relocalizer_node); the core never uses catkin_INCLUDE_DIRS or
 # catkin_LIBRARIES.
-set(BTRF_CORE_MODULES btrf_geometry btrf_io btrf_forest btrf_ransac btrf_dataset btrf_rgb btrf_pipeline)
+set(BTRF_CORE_MODULES btrf_geometry btrf_io btrf_forest btrf_ransac btrf_dataset btrf_rgb btrf_pipeline btrf_map)
 if(BTRF_WITH_ROS)
   set(BTRF_ROS_DEPENDS roscpp nodelet pluginlib message_filters image_transport cv_bridge tf2 tf2_ros tf2_msgs
       diagnostic_updater diagnostic_msgs std_msgs geometry_msgs sensor_msgs dynamic_reconfigure)
@@ -103,6 +108,8 @@ btrf_module(btrf_ransac ransac btrf_geometry opencv_calib3d OpenMP::OpenMP_CXX)
 btrf_module(btrf_dataset dataset btrf_geometry opencv_imgcodecs opencv_imgproc)
 btrf_module(btrf_rgb rgb btrf_forest btrf_dataset opencv_features2d OpenMP::OpenMP_CXX)
 btrf_module(btrf_pipeline pipeline btrf_forest btrf_rgb btrf_ransac)
+btrf_module(btrf_map map btrf_geometry ${PCL_COMMON_LIBRARIES} ${PCL_IO_LIBRARIES} ${PCL_FILTERS_LIBRARIES})
+target_include_directories(btrf_map SYSTEM PUBLIC ${PCL_INCLUDE_DIRS})
 btrf_module(btrf_synthetic synthetic btrf_dataset btrf_rgb)
 # Everything of the core, for the tools and tests.
 add_library(btrf_core INTERFACE)
@@ -138,7 +145,10 @@ if(BTRF_WITH_ROS)
   target_include_directories(btrf_ros PUBLIC
     $<BUILD_INTERFACE:${CATKIN_DEVEL_PREFIX}/${CATKIN_GLOBAL_INCLUDE_DESTINATION}>)
   target_include_directories(btrf_ros SYSTEM PUBLIC ${catkin_INCLUDE_DIRS})
-  target_link_libraries(btrf_ros PUBLIC btrf_pipeline ${catkin_LIBRARIES})
+  # pcl_conversions (Debian libpcl-conversions-dev, header-only): ~map_cloud (src/ros/map_publisher.cpp).
+  find_package(pcl_conversions REQUIRED)
+  target_include_directories(btrf_ros SYSTEM PRIVATE ${pcl_conversions_INCLUDE_DIRS})
+  target_link_libraries(btrf_ros PUBLIC btrf_pipeline btrf_map ${catkin_LIBRARIES})
   target_compile_options(btrf_ros PRIVATE -Wall -Wextra)
   add_dependencies(btrf_ros ${PROJECT_NAME}_generate_messages_cpp ${catkin_EXPORTED_TARGETS})
   add_dependencies(btrf_ros ${PROJECT_NAME}_gencfg)

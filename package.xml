@@ -33,6 +33,10 @@
   <depend>geometry_msgs</depend>
   <depend>sensor_msgs</depend>
   <depend>rosbag</depend>
+  <!-- the map cloud: pcl::VoxelGrid, PCD files (btrf_map) and ~map_cloud (Debian libpcl-dev,
+       libpcl-conversions-dev) -->
+  <depend>libpcl-all-dev</depend>
+  <depend>pcl_conversions</depend>
   <build_depend>message_generation</build_depend>
   <exec_depend>message_runtime</exec_depend>
 

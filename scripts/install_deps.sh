@@ -14,6 +14,8 @@ PACKAGES=(
   libtf2-geometry-msgs-dev libtf2-eigen-dev libdiagnostic-updater-dev
   libdynamic-reconfigure-config-init-mutex-dev python3-dynamic-reconfigure
   ros-geometry-msgs ros-std-msgs ros-sensor-msgs ros-std-srvs librosbag-dev python3-rosbag
+  # the map cloud (voxel filter, PCD files) and its ROS message
+  libpcl-dev libpcl-conversions-dev
   # the command-line tools the docs use (rosservice call, rostopic pub/echo, rosnode) and the Python message
   # classes they need to load the package's and the standard types
   python3-rosservice python3-rostopic python3-rosnode python3-geometry-msgs python3-sensor-msgs python3-std-msgs

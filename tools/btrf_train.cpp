@@ -14,6 +14,7 @@
 #include "btrf/error.h"
 #include "btrf/forest/model_file.h"
 #include "btrf/forest/trainer.h"
+#include "btrf/map/map_cloud.h"
 #include "btrf/rgb/rgb_forest.h"
 #include "btrf/rgb/rgb_model_file.h"
 #include "btrf/rgb/rgb_sfm.h"
@@ -47,6 +48,9 @@ const char* kUsage =
     "  --seed S             master seed (default 1); same seed, same model bytes\n"
     "  --threads N          threads (default: all cores)\n"
     "  --write-dataset DIR  with --bag: also write the keyframes as a flat dataset folder (btrf_bag_to_dataset)\n"
+    "  --map-voxel M        also write the scene as a point cloud beside the model (MODEL without .btrf +\n"
+    "                       .map.pcd: the training frames' depth, voxel-filtered to M metres; the node publishes it on\n"
+    "                       ~map_cloud); default 0.02, 0: no map\n"
     "  --force              replace an existing model file (and the --write-dataset folder)\n"
     "  --quiet              no progress output\n"
     "RGB-only mode (--mode rgb): --trees, --max-depth, --lmax, --features, --min-samples, --seed, --threads as\n"
@@ -152,7 +156,8 @@ int run(int argc, char** argv) {
                         "features",   "thresholds",  "min-samples",     "max-offset", "leaf-mode", "seed",
                         "threads",    "force",       "quiet",           "help",       "mode",      "dims",
                         "min-spread", "max-samples", "max-keypoints",   "depth-fx",   "depth-fy",  "depth-cx",
-                        "depth-cy",   "sift-scale",  "colmap",          "images",     "nvm",       "write-dataset"})
+                        "depth-cy",   "sift-scale",  "colmap",          "images",     "nvm",       "write-dataset",
+                        "map-voxel"})
     known.insert(f);
 #ifdef BTRF_HAVE_BAG
   for (const std::string& f : bag::bagFlagNames()) known.insert(f);
@@ -179,6 +184,13 @@ int run(int argc, char** argv) {
   const TrainingOptions o = rgbdTrainingOptions(flags);
   if (o.threads > 0) omp_set_num_threads(o.threads);
   const bool quiet = flags.has("quiet");
+  MapCloudOptions map_options;
+  map_options.voxel_m = flags.number("map-voxel", map_options.voxel_m);
+  const bool write_map = map_options.voxel_m != 0.0;
+  if (write_map) map_options.validate();
+  const std::string map_path = mapPathFor(out);
+  if (write_map && std::filesystem::exists(map_path) && !flags.has("force"))
+    throw Error(map_path + " (the map beside the model) exists; pass --force to replace it, or --map-voxel 0");
 
   const auto t0 = std::chrono::steady_clock::now();
   std::vector<RgbdFrame> usable;
@@ -206,6 +218,16 @@ int run(int argc, char** argv) {
       "%.1f MB\n",
       out.c_str(), o.num_trees, static_cast<long long>(summary.nodes), static_cast<long long>(summary.leaves),
       summary.max_depth, static_cast<long long>(summary.samples), summary.seconds, size / 1e6);
+  if (write_map) {
+    const auto m0 = std::chrono::steady_clock::now();
+    MapCloudBuilder builder(map_options);
+    for (const RgbdFrame& f : usable) builder.add(f, f.world_from_camera);
+    const MapCloud cloud = builder.cloud();
+    saveMapCloud(map_path, cloud);
+    std::printf("btrf_train: %s: %zu points (voxel %.3f m) from %lld frames, %.1f s\n", map_path.c_str(),
+                cloud.size(), map_options.voxel_m, static_cast<long long>(builder.frames()),
+                std::chrono::duration<double>(std::chrono::steady_clock::now() - m0).count());
+  }
   return 0;
 }
 

@@ -21,6 +21,7 @@ PosePublisher::PosePublisher(::ros::NodeHandle& nh, ::ros::NodeHandle& pnh, cons
   pose_pub_ = pnh.advertise<geometry_msgs::PoseWithCovarianceStamped>("pose", 10);
   result_pub_ = pnh.advertise<btrf_relocalization::RelocalizationResult>("result", 10);
   inliers_pub_ = pnh.advertise<sensor_msgs::PointCloud2>("inliers", 2);
+  map_pub_ = pnh.advertise<sensor_msgs::PointCloud2>("map_cloud", 1, true);
   if (options_.publish_tf && !options_.odom_frame.empty() && options_.tf_rate_hz > 0.0)
     tf_timer_ = nh.createTimer(::ros::Duration(1.0 / options_.tf_rate_hz), &PosePublisher::resend, this);
 }

@@ -48,6 +48,9 @@ class PosePublisher {
   void fill(RelocalizationResult r, Outcome* out) const;
   // Publishes ~result, and on success ~pose, ~inliers and tf. frames_dropped goes into ~result.
   void publish(Outcome* outcome, uint64_t frames_dropped);
+  // ~map_cloud (latched): the map beside the model file (btrf::mapPathFor), in map_frame (map_from_model
+  // applied), or an empty cloud when the model has none. Returns a line for the log. Never throws.
+  std::string publishMap(const std::string& model_path);
 
  private:
   void updateTf(const Outcome& outcome);
@@ -62,7 +65,7 @@ class PosePublisher {
   const NodeOptions options_;
   const Pose map_from_model_;  // options_.map_from_model
   const bool model_is_map_;    // map_from_model_ is the identity
-  ::ros::Publisher pose_pub_, result_pub_, inliers_pub_;
+  ::ros::Publisher pose_pub_, result_pub_, inliers_pub_, map_pub_;
   std::unique_ptr<tf2_ros::Buffer> tf_buffer_;
   std::unique_ptr<SampledTfListener> tf_listener_;
   tf2_ros::TransformBroadcaster tf_broadcaster_;

@@ -106,6 +106,7 @@ void RelocalizerNodelet::onInit() {
   rate_ = std::make_unique<RateLimiter>(options_.max_rate_hz);
   loadInitialModel();
   publisher_ = std::make_unique<PosePublisher>(getMTNodeHandle(), getMTPrivateNodeHandle(), options_);
+  if (model_->relocalizer()) NODELET_INFO("%s", publisher_->publishMap(model_->path()).c_str());
   reconfigure_server_ = std::make_unique<dynamic_reconfigure::Server<Config>>(reconfigure_mutex_,
                                                                              getPrivateNodeHandle());
   // The server starts from the cfg's defaults overridden by the parameter server (and clamped to the cfg's
@@ -240,6 +241,7 @@ bool RelocalizerNodelet::loadModelService(btrf_relocalization::LoadModel::Reques
       if (r && !r->needsDepth() && input_->depthSubscribed()) res.message += " (depth is subscribed to but not used)";
       camera_checked_ = false;
       forgetOutcome();
+      NODELET_INFO("%s", publisher_->publishMap(req.path).c_str());
     }
   } catch (const std::exception& e) {
     res.success = false;

@@ -36,6 +36,7 @@
 
 #include "btrf/synthetic/synthetic.h"
 #include "btrf/geometry/pose.h"
+#include "btrf/map/map_cloud.h"
 #include "btrf/rgb/rgb_model_file.h"
 #include "btrf/pipeline/model_loader.h"
 #include "btrf/pipeline/options_table.h"
@@ -622,6 +623,22 @@ TEST_F(BaseFrame, PoseOfTheBaseFrameAndOneParentPerFrame) {
     ASSERT_TRUE(tf._getParent(kCameraFrame, ros::Time(), parent));
     EXPECT_EQ(parent, "camera_link") << "the optical frame got a second parent";
   }
+  // ~map_cloud (latched): the map beside the model (btrf_train wrote it), placed by map_from_model.
+  std::string model;
+  ASSERT_TRUE(ros::param::get("/relocalizer/model", model));
+  const btrf::MapCloud file = btrf::loadMapCloud(btrf::mapPathFor(model));
+  sensor_msgs::PointCloud2::ConstPtr map =
+      ros::topic::waitForMessage<sensor_msgs::PointCloud2>("/relocalizer/map_cloud", ros::Duration(5.0));
+  ASSERT_TRUE(map) << "no ~map_cloud";
+  EXPECT_EQ(map->header.frame_id, "map");
+  ASSERT_EQ(size_t(map->width) * map->height, file.size());
+  ASSERT_GE(map->point_step, 12u);
+  float xyz[3];
+  std::memcpy(xyz, map->data.data(), sizeof xyz);  // x, y, z first
+  const Eigen::Vector3d expected = map_from_model * Eigen::Vector3d(file[0].x, file[0].y, file[0].z);
+  EXPECT_NEAR(xyz[0], expected.x(), 1e-4);
+  EXPECT_NEAR(xyz[1], expected.y(), 1e-4);
+  EXPECT_NEAR(xyz[2], expected.z(), 1e-4);
 }
 
 TEST_F(MaxRate, FramesBeyondTheRateAreSkippedNotCountedAsDropped) {

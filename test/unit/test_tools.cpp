@@ -122,6 +122,46 @@ TEST_F(Tools, AdaptRefillsAStructureAndRefusesToOverwriteWithoutForce) {
   EXPECT_NE(eval.output.find("within 5 cm / 5 deg"), std::string::npos) << eval.output;
 }
 
+TEST_F(Tools, TrainWritesTheMapBesideTheModelAndExportMapWritesPcd) {
+  const fs::path model = dir_ / "mapped.btrf";
+  const CommandResult train = runCommand(tool("btrf_train") + " --dataset " + scene() + " --split " + scene() +
+                                         "/train.txt --out " + model.string() +
+                                         " --trees 1 --pixels 200 --max-offset 30 --quiet");
+  ASSERT_EQ(train.status, 0) << train.output;
+  const fs::path map = dir_ / "mapped.map.pcd";
+  ASSERT_TRUE(fs::exists(map)) << train.output;
+  EXPECT_NE(train.output.find("points (voxel 0.020 m)"), std::string::npos) << train.output;
+  // The map beside the model, copied; then one built from the frames with another voxel size.
+  const fs::path out = dir_ / "exported.pcd";
+  CommandResult c = runCommand(tool("btrf_export_map") + " --model " + model.string() + " --pcd " + out.string());
+  ASSERT_EQ(c.status, 0) << c.output;
+  EXPECT_EQ(fs::file_size(out), fs::file_size(map));
+  c = runCommand(tool("btrf_export_map") + " --model " + model.string() + " --pcd " + out.string());
+  EXPECT_EQ(c.status, 1);
+  EXPECT_NE(c.output.find("--force"), std::string::npos) << c.output;
+  c = runCommand(tool("btrf_export_map") + " --model " + model.string() + " --pcd " + out.string() +
+                 " --dataset " + scene() + " --voxel 0.2 --force --quiet");
+  ASSERT_EQ(c.status, 0) << c.output;
+  EXPECT_LT(fs::file_size(out), fs::file_size(map));  // 20 cm voxels: fewer points than 2 cm ones
+  // A model trained with --map-voxel 0 has no map: export says so and how to get one.
+  const fs::path bare = dir_ / "bare.btrf";
+  ASSERT_EQ(runCommand(tool("btrf_train") + " --dataset " + scene() + " --out " + bare.string() +
+                       " --trees 1 --pixels 200 --max-offset 30 --map-voxel 0 --quiet")
+                .status,
+            0);
+  EXPECT_FALSE(fs::exists(dir_ / "bare.map.pcd"));
+  c = runCommand(tool("btrf_export_map") + " --model " + bare.string() + " --pcd " + (dir_ / "x.pcd").string());
+  EXPECT_EQ(c.status, 1);
+  EXPECT_NE(c.output.find("--dataset"), std::string::npos) << c.output;
+  // An existing map is never replaced without --force (the model does not exist yet).
+  const fs::path other = dir_ / "other.btrf";
+  std::ofstream(dir_ / "other.map.pcd") << "mine";
+  c = runCommand(tool("btrf_train") + " --dataset " + scene() + " --out " + other.string() + " --trees 1 --quiet");
+  EXPECT_EQ(c.status, 1);
+  EXPECT_FALSE(fs::exists(other));
+  EXPECT_EQ(fs::file_size(dir_ / "other.map.pcd"), 4u);
+}
+
 TEST_F(Tools, TrainRefusesToOverwriteWithoutForce) {
   const fs::path model = dir_ / "existing.btrf";
   std::ofstream(model) << "keep me";
