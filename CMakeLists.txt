@@ -65,6 +65,8 @@ if(BTRF_WITH_ROS)
   generate_messages(DEPENDENCIES std_msgs geometry_msgs)
   # cfg/Relocalizer.cfg -> btrf_relocalization/RelocalizerConfig.h (the runtime knobs of the nodelet).
   generate_dynamic_reconfigure_options(cfg/Relocalizer.cfg)
+  # source build/devel/setup.bash puts the tools on PATH (scripts/env-hooks).
+  catkin_add_env_hooks(50.btrf_relocalization_tools SHELLS sh DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR}/scripts/env-hooks)
   catkin_package(
     INCLUDE_DIRS include
     LIBRARIES ${BTRF_CORE_MODULES} btrf_ros

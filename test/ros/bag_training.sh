@@ -42,7 +42,9 @@ grep -q -x -F "$doc_line" "$here/../../README.md" || {
 }
 cmd=${doc_line//my_space.bag/$work/slam.bag}
 cmd=${cmd//my_space.btrf/$work/bag.btrf}
-( cd "$tools" && PATH="$tools:$PATH" bash -c "$cmd --seed 1 --write-dataset $work/keyframes" ) 2> "$work/bag_train.log"
+# As a user runs it: after sourcing the devel space's setup (its env hook puts the tools on PATH).
+( cd "$work" && bash -c "source '$tools/../../setup.bash' && $cmd --seed 1 --write-dataset $work/keyframes" ) \
+  2> "$work/bag_train.log"
 grep -A10 "(map frame" "$work/bag_train.log"
 grep -q "keyframes kept" "$work/bag_train.log" || { echo "bag_training: FAIL: no summary"; cat "$work/bag_train.log"; exit 1; }
 python3 "$here/compare_poses.py" --written "$work/keyframes" --dataset "$data" --allowed "$data/train.txt" \
