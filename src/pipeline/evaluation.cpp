@@ -47,6 +47,7 @@ EvaluationSummary summarize(const std::vector<FrameEvaluation>& frames) {
   std::vector<double> t, r, prep, desc, forest, ransac, refine, total;
   for (const FrameEvaluation& f : frames) {
     if (!f.success) ++s.frames_without_pose;
+    else if (f.translation_cm > kWrongTranslationCm || f.rotation_deg > kWrongRotationDeg) ++s.wrong_accepted;
     t.push_back(f.translation_cm);
     r.push_back(f.rotation_deg);
     prep.push_back(f.timings.prepare_ms);

@@ -9,7 +9,8 @@
 #   3. docs/slam.md's `btrf_train --bag` command (defaults: 5 trees, every image with a pose) on the bag, and
 #      btrf_train --dataset on the same keyframes of the dataset folder, same seed, both evaluated on test.txt:
 #      within 1 point of each other (5 cm / 5 deg);
-#   4. btrf_evaluate reads the written folder as any dataset.
+#   4. btrf_evaluate reads the written folder as any dataset; docs/slam.md's btrf_bag_to_dataset, btrf_evaluate and
+#      btrf_export_map commands run verbatim on the bag and model.
 # usage: bag_training.sh TOOL_DIR DATA_DIR WORK_DIR
 set -euo pipefail
 tools=$1
@@ -54,6 +55,22 @@ for m in bag folder; do
   "$tools/btrf_evaluate" --model "$work/$m.btrf" --dataset "$data" --split "$data/test.txt" --json "$work/$m.json" \
     --quiet
 done
+# The other tool commands of docs/slam.md's code blocks, verbatim (comments dropped), on the model and bag above.
+awk '/^```/ { inside = !inside; next } inside && /^btrf_(bag_to_dataset|evaluate|export_map) / {
+       sub(/[[:space:]]+#.*$/, ""); print }' "$here/../../docs/slam.md" > "$work/doc_commands.txt"
+[ "$(wc -l < "$work/doc_commands.txt")" -ge 3 ] || {
+  echo "bag_training: FAIL: docs/slam.md lost its btrf_bag_to_dataset / btrf_evaluate / btrf_export_map commands"
+  cat "$work/doc_commands.txt"; exit 1; }
+while IFS= read -r line; do
+  echo "bag_training: docs/slam.md: $line"
+  line=${line//my_space.bag/$work/slam.bag}
+  line=${line//my_space.btrf/$work/bag.btrf}
+  ( cd "$work" && bash -c "source '$tools/../../setup.bash' && $line" ) > "$work/doc_command.log" 2>&1 || {
+    echo "bag_training: FAIL: the documented command failed: $line"; tail -20 "$work/doc_command.log"; exit 1; }
+done < "$work/doc_commands.txt"
+[ -f "$work/my_space.pcd" ] && [ -f "$work/my_space_frames/timestamps.txt" ] || {
+  echo "bag_training: FAIL: the documented commands did not write my_space.pcd and my_space_frames/"; exit 1; }
+
 head -n 20 "$work/kept.txt" > "$work/kept_20.txt"
 "$tools/btrf_evaluate" --model "$work/folder.btrf" --dataset "$work/from_bag" --split "$work/kept_20.txt" \
   --json "$work/on_written_folder.json" --quiet

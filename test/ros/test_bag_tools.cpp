@@ -224,6 +224,7 @@ TEST_F(BagTools, EvaluateBagMatchesResultsToGroundTruthByStamp) {
   EXPECT_EQ(jsonNumber(text, "frames"), 9) << text;
   EXPECT_EQ(jsonNumber(text, "frames_dropped"), 1) << text;
   EXPECT_EQ(jsonNumber(text, "frames_without_pose"), 1) << text;
+  EXPECT_EQ(jsonNumber(text, "wrong_accepted"), 0) << text;  // frame 7 is 8 cm off: not within 5 cm, not wrong
   EXPECT_NEAR(jsonNumber(text, "pct_5cm_5deg"), 700.0 / 9, 1e-3) << text;
   EXPECT_NEAR(jsonNumber(text, "pct_10cm_10deg"), 800.0 / 9, 1e-3) << text;
   EXPECT_NEAR(jsonNumber(text, "latency_ms_median"), 14.0, 1e-9) << text;
@@ -306,6 +307,16 @@ TEST_F(BagTools, EvaluateBagInterpolatesGroundTruthOfAnyRecording) {
       r.pose.pose.orientation.z = q.z();
       r.pose.pose.orientation.w = q.w();
       bag.write("/relocalizer/result", stamp + ros::Duration(0.02), r);
+      if (i < 10) {  // a SLAM that tracks frames 0-9 only, at the image stamps
+        geometry_msgs::TransformStamped slam;
+        slam.header.stamp = stamp;
+        slam.header.frame_id = "slam_map";
+        slam.child_frame_id = "slam_camera";
+        slam.transform.rotation.w = 1.0;
+        tf2_msgs::TFMessage m;
+        m.transforms.push_back(slam);
+        bag.write("/tf", stamp, m);
+      }
     }
   }
   // Frames 0-16 and 29 lie between samples 0.1 s apart; frames 17-28 between 100.563 and 100.963 s (0.4 s, over
@@ -325,6 +336,24 @@ TEST_F(BagTools, EvaluateBagInterpolatesGroundTruthOfAnyRecording) {
     // Interpolated, the exact results are within a millimetre; only frame 3 is off.
     EXPECT_NEAR(jsonNumber(text, "pct_5cm_5deg"), 1600.0 / 17, 1e-3) << gt << ": " << text;
     EXPECT_LT(jsonNumber(text, "median_translation_cm"), 0.1) << gt << ": " << text;
+  }
+  // The lost frames (no SLAM pose: 10-16 and 29 of those with ground truth) summarized apart.
+  {
+    const std::string json = (dir_ / "any_rec_lost.json").string();
+    const Command c = runTool("btrf_evaluate_bag", "--bag " + rec + " --tum " + tum +
+                                                       " --gt-image-topic /camera/rgb/image_rect_color" +
+                                                       " --slam-parent slam_map --slam-child slam_camera --json " + json);
+    ASSERT_EQ(c.status, 0) << c.output;
+    EXPECT_NE(c.output.find("without (lost): 8"), std::string::npos) << c.output;
+    std::ifstream in(json);
+    const std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    EXPECT_EQ(jsonNumber(text, "frames_learned"), 10) << text;
+    EXPECT_EQ(jsonNumber(text, "frames_lost"), 8) << text;
+    EXPECT_EQ(jsonNumber(text, "frames_lost_evaluated"), 8) << text;
+    EXPECT_NEAR(jsonNumber(text, "pct_5cm_5deg_lost"), 100.0, 1e-9) << text;  // frame 3 (8 cm off) was tracked
+    EXPECT_NEAR(jsonNumber(text, "pct_5cm_5deg"), 1600.0 / 17, 1e-3) << text;
+    EXPECT_LT(jsonNumber(text, "median_translation_cm_lost"), 0.1) << text;
+    EXPECT_EQ(runTool("btrf_evaluate_bag", "--bag " + rec + " --slam-parent slam_map").status, 1);
   }
   // Without --gt-image-topic the frames are the tf messages map -> camera themselves: there are none (the chain is
   // map -> odom -> camera), which is an error that says so.

@@ -75,7 +75,8 @@ TEST_F(Tools, TrainThenEvaluateWritesJsonWithTheDocumentedKeys) {
   std::stringstream ss;
   ss << in.rdbuf();
   for (const char* key : {"\"frames\": 12", "pct_5cm_5deg", "pct_2cm_2deg", "pct_10cm_10deg", "median_translation_cm",
-                          "median_rotation_deg", "frames_without_pose", "ms_per_frame_median", "\"sweep\""})
+                          "median_rotation_deg", "frames_without_pose", "wrong_accepted", "ms_per_frame_median",
+                          "\"sweep\""})
     EXPECT_NE(ss.str().find(key), std::string::npos) << key << " missing in " << ss.str();
   EXPECT_TRUE(fs::exists(dir_ / "plots" / "error_cdf.png"));
   EXPECT_TRUE(fs::exists(dir_ / "plots" / "accuracy_vs_nmax.png"));

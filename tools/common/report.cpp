@@ -14,6 +14,7 @@ void printSummaryRows(const EvaluationSummary& s) {
   std::printf("  median translation      %6.2f cm\n", s.median_translation_cm);
   std::printf("  median rotation         %6.2f deg\n", s.median_rotation_deg);
   std::printf("  frames without pose     %6d\n", s.frames_without_pose);
+  std::printf("  wrong poses accepted    %6d  (> 25 cm or 10 deg off)\n", s.wrong_accepted);
   std::printf(
       "  median ms per frame     %6.1f  (prepare %.1f, descriptors %.1f, forest %.1f, ransac %.1f, "
       "refine %.1f)\n",
@@ -27,12 +28,13 @@ std::string summaryJsonFields(const EvaluationSummary& s, int max_leaves) {
   std::snprintf(buf, sizeof(buf),
                 "\"max_leaves\": %d, \"frames\": %d, \"pct_5cm_5deg\": %.3f, \"pct_2cm_2deg\": %.3f, "
                 "\"pct_10cm_10deg\": %.3f, \"median_translation_cm\": %.4f, \"median_rotation_deg\": %.4f, "
-                "\"frames_without_pose\": %d, \"ms_per_frame_median\": %.3f, \"ms_prepare_median\": %.3f, "
+                "\"frames_without_pose\": %d, \"wrong_accepted\": %d, \"ms_per_frame_median\": %.3f, "
+                "\"ms_prepare_median\": %.3f, "
                 "\"ms_descriptor_median\": %.3f, \"ms_forest_median\": %.3f, \"ms_ransac_median\": %.3f, "
                 "\"ms_refine_median\": %.3f",
                 max_leaves, s.frames, s.pct_5cm_5deg, s.pct_2cm_2deg, s.pct_10cm_10deg, finite(s.median_translation_cm),
-                finite(s.median_rotation_deg), s.frames_without_pose, t.total_ms, t.prepare_ms, t.descriptor_ms,
-                t.forest_ms, t.ransac_ms, t.refine_ms);
+                finite(s.median_rotation_deg), s.frames_without_pose, s.wrong_accepted, t.total_ms, t.prepare_ms,
+                t.descriptor_ms, t.forest_ms, t.ransac_ms, t.refine_ms);
   return buf;
 }
 

@@ -17,6 +17,7 @@
 #include <map>
 #include <memory>
 #include <optional>
+#include <set>
 #include <string>
 #include <vector>
 
@@ -59,6 +60,11 @@ const char* kUsage =
     "  --tum FILE             ground truth from a TUM groundtruth.txt, interpolated at each frame's stamp (the\n"
     "                         images on --gt-image-topic, else the results' stamps)\n"
     "  --gt-max-gap S         no ground truth between samples more than S seconds apart (default 0.25)\n"
+    "  --slam-parent F --slam-child F  the SLAM's pose on the bag's tf (e.g. map, camera_rgb_optical_frame):\n"
+    "                         frames where it is missing (a gap over --gt-max-gap, before or after it) are the\n"
+    "                         lost frames, summarized apart (frames_learned, frames_lost, pct_5cm_5deg_lost,\n"
+    "                         pct_2cm_2deg_lost, median_translation_cm_lost): how well a learning node did\n"
+    "                         where SLAM could not help\n"
     "  --max-leaves N         N_max of the run, recorded in the JSON (default: the relocalizer's ~max_leaves\n"
     "                         parameter when live, else the default, 16)\n"
     "  --idle-timeout S       live: end S wall seconds after the last frame without a new result (default 3)\n"
@@ -74,6 +80,8 @@ struct Inputs {
   std::map<Stamp, Eigen::Matrix4d> ground_truth;
   std::map<Stamp, RelocalizationResult> results;
   int frames_without_ground_truth = 0;  // images on --gt-image-topic with no ground truth at their stamp
+  std::set<Stamp> slam_tracked;         // ground-truth frames with a SLAM pose (--slam-parent/--slam-child)
+  bool slam = false;                    // the SLAM pair was given
 };
 
 // Where the ground truth comes from (see kUsage).
@@ -81,6 +89,7 @@ struct GroundTruthSource {
   std::string parent, child;
   std::string image_topic;  // empty: the tf samples parent -> child are the frames
   std::string tum;          // empty: from tf
+  std::string slam_parent, slam_child;  // empty: no lost-frame summary
   double max_gap_s = 0.25;
   bool interpolated() const { return !image_topic.empty() || !tum.empty(); }
 };
@@ -94,6 +103,9 @@ struct Report {
   int frames_dropped = 0;
   int results_without_ground_truth = 0;
   int frames_without_ground_truth = 0;
+  bool slam = false;
+  int frames_learned = 0, frames_lost = 0, lost_dropped = 0;
+  btrf::EvaluationSummary lost;  // over the frames without a SLAM pose that have a result
   int max_leaves = btrf::PredictionOptions{}.max_leaves;
   std::vector<double> gt_x, gt_y, est_x, est_y;  // top view, every ground-truth frame / every estimate
   std::vector<std::string> csv_rows;
@@ -141,6 +153,18 @@ void interpolateGroundTruth(const rosbag::Bag& bag, const GroundTruthSource& sou
     }
     if (truth) in->ground_truth[stamp.toNSec()] = *truth;
     else ++in->frames_without_ground_truth;
+  }
+}
+
+// Which ground-truth frames had the SLAM's pose on tf (interpolated, not across a gap).
+void markSlamTracked(const rosbag::Bag& bag, const GroundTruthSource& source, Inputs* in) {
+  const btrf::bag::BagTf tf(bag);
+  in->slam = true;
+  for (const auto& entry : in->ground_truth) {
+    btrf::bag::BagTf::Status status;
+    if (tf.lookup(source.slam_parent, source.slam_child, ::ros::Time().fromNSec(entry.first), source.max_gap_s,
+                  &status))
+      in->slam_tracked.insert(entry.first);
   }
 }
 
@@ -210,6 +234,22 @@ Report evaluate(const Inputs& in) {
   for (const auto& entry : in.results)
     if (!in.ground_truth.count(entry.first)) ++rep.results_without_ground_truth;
   rep.summary = btrf::summarize(rep.frames);
+  if (in.slam) {
+    rep.slam = true;
+    std::vector<FrameEvaluation> lost;
+    size_t k = 0;  // rep.frames follows the ground-truth frames that have a result, in stamp order
+    for (const auto& [stamp, truth] : in.ground_truth) {
+      const bool tracked = in.slam_tracked.count(stamp) > 0;
+      (tracked ? rep.frames_learned : rep.frames_lost)++;
+      if (!in.results.count(stamp)) {
+        if (!tracked) ++rep.lost_dropped;
+        continue;
+      }
+      if (!tracked) lost.push_back(rep.frames[k]);
+      ++k;
+    }
+    rep.lost = btrf::summarize(lost);
+  }
   return rep;
 }
 
@@ -228,6 +268,11 @@ void printTable(const Report& rep) {
   std::printf("  latency median          %6.1f ms\n", btrf::median(rep.latencies_ms));
   std::printf("  latency 95th percentile %6.1f ms\n", percentile(rep.latencies_ms, 95));
   std::printf("  frames dropped          %6d\n", rep.frames_dropped);
+  if (rep.slam) {
+    std::printf("frames with the SLAM pose (learned from): %d; without (lost): %d, %d of them with a result:\n",
+                rep.frames_learned, rep.frames_lost, rep.lost.frames);
+    btrf::report::printSummaryRows(rep.lost);
+  }
   if (rep.frames_without_ground_truth > 0)
     std::printf("  images without ground truth at their stamp: %d (not evaluated)\n", rep.frames_without_ground_truth);
   if (rep.results_without_ground_truth > 0)
@@ -243,7 +288,20 @@ std::string jsonSummary(const Report& rep) {
                 "\"frames_without_ground_truth\": %d}",
                 btrf::median(rep.latencies_ms), percentile(rep.latencies_ms, 95), rep.frames_dropped,
                 rep.ground_truth_frames, rep.results_without_ground_truth, rep.frames_without_ground_truth);
-  return "{" + btrf::report::summaryJsonFields(rep.summary, rep.max_leaves) + extra;
+  std::string lost;
+  if (rep.slam) {
+    char buf[320];
+    auto finite = [](double v) { return std::isfinite(v) ? v : -1.0; };
+    std::snprintf(buf, sizeof(buf),
+                  ", \"frames_learned\": %d, \"frames_lost\": %d, \"frames_lost_evaluated\": %d, "
+                  "\"pct_5cm_5deg_lost\": %.3f, \"pct_2cm_2deg_lost\": %.3f, \"median_translation_cm_lost\": %.4f, "
+                  "\"wrong_accepted_lost\": %d",
+                  rep.frames_learned, rep.frames_lost, rep.lost.frames, rep.lost.pct_5cm_5deg, rep.lost.pct_2cm_2deg,
+                  finite(rep.lost.median_translation_cm), rep.lost.wrong_accepted);
+    lost = buf;
+  }
+  std::string fields = btrf::report::summaryJsonFields(rep.summary, rep.max_leaves) + lost;
+  return "{" + fields + extra;
 }
 
 void writeText(const std::string& path, const std::string& text) {
@@ -303,20 +361,26 @@ void writePlots(const std::string& path, const Report& rep) {
                        plot::Series{"rotation (deg)", rep.times_s, r_deg, {30, 30, 220}, true}});
 }
 
-void readBagFile(const std::string& path, const std::string& result_topic, const GroundTruthSource& source,
-                 bool ground_truth, bool results, Inputs* in) {
-  rosbag::Bag bag(path, rosbag::bagmode::Read);
-  if (results) readResults(bag, result_topic, in);
-  if (!ground_truth) return;
+void readGroundTruthFrom(const rosbag::Bag& bag, const GroundTruthSource& source, Inputs* in) {
   if (!source.interpolated()) return readGroundTruth(bag, source.parent, source.child, in);
   std::vector<::ros::Time> stamps;
   if (!source.image_topic.empty()) {
     stamps = imageStamps(bag, source.image_topic);
   } else {  // --tum alone: the results' stamps
-    if (in->results.empty()) throw btrf::Error("--tum without --gt-image-topic needs the results in " + path);
+    if (in->results.empty())
+      throw btrf::Error("--tum without --gt-image-topic needs the results in " + bag.getFileName());
     for (const auto& entry : in->results) stamps.push_back(::ros::Time().fromNSec(entry.first));
   }
   interpolateGroundTruth(bag, source, stamps, in);
+}
+
+void readBagFile(const std::string& path, const std::string& result_topic, const GroundTruthSource& source,
+                 bool ground_truth, bool results, Inputs* in) {
+  rosbag::Bag bag(path, rosbag::bagmode::Read);
+  if (results) readResults(bag, result_topic, in);
+  if (!ground_truth) return;
+  readGroundTruthFrom(bag, source, in);
+  if (!source.slam_parent.empty()) markSlamTracked(bag, source, in);
 }
 
 // Live: results from the topic until every frame has one, or the clock passed the last frame and none came for
@@ -356,7 +420,7 @@ int run(int argc, char** argv) {
   for (std::string& a : args) clean.push_back(a.data());
   const btrf::cli::Flags flags(int(clean.size()), clean.data(),
                                {"bag", "live", "ground-truth", "result-topic", "gt-parent", "gt-child", "gt-image-topic",
-                                "tum", "gt-max-gap", "max-leaves", "idle-timeout", "timeout", "json", "csv", "plot",
+                                "tum", "gt-max-gap", "slam-parent", "slam-child", "max-leaves", "idle-timeout", "timeout", "json", "csv", "plot",
                                 "help"},
                                {"live", "help"});
   if (flags.has("help")) {
@@ -370,6 +434,10 @@ int run(int argc, char** argv) {
   source.image_topic = flags.str("gt-image-topic", "");
   source.tum = flags.str("tum", "");
   source.max_gap_s = flags.number("gt-max-gap", 0.25);
+  source.slam_parent = flags.str("slam-parent", "");
+  source.slam_child = flags.str("slam-child", "");
+  if (source.slam_parent.empty() != source.slam_child.empty())
+    throw btrf::Error("--slam-parent and --slam-child go together");
   if (!(source.max_gap_s > 0.0)) throw btrf::Error("--gt-max-gap must be > 0");
   const std::string what = source.tum.empty() ? source.parent + " -> " + source.child : source.tum;
   const bool live = flags.has("live");

@@ -19,9 +19,14 @@ struct FrameEvaluation {
   StageTimings timings;
 };
 
+constexpr double kWrongTranslationCm = 25.0;
+constexpr double kWrongRotationDeg = 10.0;
+
 struct EvaluationSummary {
   int frames = 0;
   int frames_without_pose = 0;
+  // Poses given (success) more than kWrongTranslationCm or kWrongRotationDeg off: what a user would act on wrongly.
+  int wrong_accepted = 0;
   double pct_5cm_5deg = 0.0;
   double pct_2cm_2deg = 0.0;
   double pct_10cm_10deg = 0.0;
