@@ -30,6 +30,9 @@ double SampleTimes::gapAt(const ::ros::Time& stamp) const {
 }
 
 SampledTfListener::SampledTfListener(tf2_ros::Buffer* buffer, const ::ros::NodeHandle& nh) : buffer_(buffer), nh_(nh) {
+  // As tf2_ros::TransformListener with its spin thread: without this, a lookup with a timeout returns at once
+  // (tf2_ros logs "Do not call canTransform or lookupTransform with a timeout ...") instead of waiting.
+  buffer_->setUsingDedicatedThread(true);
   nh_.setCallbackQueue(&queue_);
   tf_sub_ = nh_.subscribe<tf2_msgs::TFMessage>(
       "/tf", 100, [this](const ::ros::MessageEvent<const tf2_msgs::TFMessage>& e) { onMessage(e, false); });
