@@ -53,10 +53,10 @@ find_package(OpenMP REQUIRED)
 set(BTRF_CORE_MODULES btrf_geometry btrf_io btrf_forest btrf_ransac btrf_dataset btrf_rgb btrf_pipeline)
 if(BTRF_WITH_ROS)
   set(BTRF_ROS_DEPENDS roscpp nodelet pluginlib message_filters image_transport cv_bridge tf2 tf2_ros tf2_msgs
-      diagnostic_updater diagnostic_msgs std_msgs geometry_msgs sensor_msgs dynamic_reconfigure)
+      diagnostic_updater diagnostic_msgs std_msgs std_srvs geometry_msgs sensor_msgs dynamic_reconfigure)
   find_package(catkin REQUIRED COMPONENTS ${BTRF_ROS_DEPENDS} message_generation)
   add_message_files(DIRECTORY msg FILES RelocalizationResult.msg)
-  add_service_files(DIRECTORY srv FILES Relocalize.srv LoadModel.srv)
+  add_service_files(DIRECTORY srv FILES Relocalize.srv LoadModel.srv SaveModel.srv)
   generate_messages(DEPENDENCIES std_msgs geometry_msgs)
   # cfg/Relocalizer.cfg -> btrf_relocalization/RelocalizerConfig.h (the runtime knobs of the nodelet).
   generate_dynamic_reconfigure_options(cfg/Relocalizer.cfg)
@@ -221,9 +221,11 @@ endif()
 if(CATKIN_ENABLE_TESTING AND BTRF_WITH_ROS)
 
   # -------------------------------------------------------------- ROS wrapper tests (test/ros)
-  # Without a master: conversions, covariance, latest-frame hand-over, statistics.
-  add_executable(btrf_ros_unit_tests test/ros/test_ros_units.cpp test/ros/test_reconfigure_defaults.cpp)
-  target_link_libraries(btrf_ros_unit_tests btrf_ros GTest::gtest_main)
+  # Without a master: conversions, covariance, latest-frame hand-over, statistics, live learning (LiveLearner).
+  add_executable(btrf_ros_unit_tests test/ros/test_ros_units.cpp test/ros/test_reconfigure_defaults.cpp
+                 test/ros/test_live_learner.cpp)
+  target_link_libraries(btrf_ros_unit_tests btrf_ros btrf_synthetic GTest::gtest_main)
+  target_include_directories(btrf_ros_unit_tests PRIVATE src/ros)  # live_learner.h
   gtest_discover_tests(btrf_ros_unit_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 120)
 
   # rostests. Fixture: a small model trained at build time by the package's own tools on the synthetic scene

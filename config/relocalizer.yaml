@@ -47,6 +47,25 @@ relocalize_timeout: 1.0    # double, s: how long the service waits for a frame w
 # ---------------------------------------------------------------- diagnostics
 diagnostics_window: 10.0   # double, s: processing rate, latency and success ratio over this window
 
+# ---------------------------------------------------------------- live learning (docs/learning.md, "Learning live")
+learn: false               # bool: empty the leaves of learn_structure and refill them from the frames whose SLAM
+                           # pose map_frame <- camera is in tf at the image stamp; the other frames (no pose,
+                           # stale, across a gap, tracking_lost true, ~relocalize) are relocalized with what was
+                           # learnt. ~save_model and ~reset_model are served. ~model is then not loaded.
+learn_structure: ""        # string: RGB-D model file whose split nodes are kept (any scene); empty: ~model
+learn_max_tf_gap: 0.25     # double, s: no learning from a tf pose older than the image by more than this, or
+                           # interpolated between samples further apart
+learn_keyframe_distance: 0.05  # double, m: a frame is a keyframe when the camera moved this far since the last one
+learn_keyframe_angle: 5.0  # double, deg: ... or turned this much (both 0: every learning frame is a keyframe)
+learn_leaves_per_frame: 20000  # int: changed leaves recomputed after each keyframe at most (the rest before the
+                           # next swap into relocalization); 0: all
+learn_swap_period: 1.0     # double, s: the refilled forest replaces the relocalizer's at most this often (and
+                           # always when relocalizing starts); 0: after every keyframe
+learn_max_keyframes: 0     # int: keyframes added at most, then the leaves stay as they are; 0: no limit (the
+                           # memory is bounded by the reservoirs anyway; no frame is stored)
+learn_reservoir_size: 64   # int: samples kept per leaf (132 B each): memory <= leaves x this x 132 B
+learn_pixels_per_frame: 1000  # int: pixels of each keyframe added to the leaves (each to one leaf per tree)
+
 # ---------------------------------------------------------------- RGB-D pipeline (the options table:
 # src/pipeline/options_table.cpp; the same names are the tools' flags, e.g. --num-pixels)
 num_pixels: 5000           # int: query pixels with valid depth per frame

@@ -95,7 +95,7 @@ void FrameInput::onColorFrame(const sensor_msgs::ImageConstPtr& color, const sen
 
 void FrameInput::onTrackingLost(const std_msgs::BoolConstPtr& msg) {
   try {
-    if (msg->data) on_lost_();
+    on_lost_(msg->data);
   } catch (const std::exception& e) {
     ROS_WARN_THROTTLE(5.0, "tracking_lost callback: %s", e.what());
   }

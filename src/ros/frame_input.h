@@ -28,6 +28,7 @@ struct InputFrame {  // one synchronized input, shared with the messages (no cop
   sensor_msgs::ImageConstPtr color;
   sensor_msgs::CameraInfoConstPtr info;
   sensor_msgs::ImageConstPtr depth;  // null when depth is not subscribed (RGB-only pipeline)
+  bool relocalize = true;            // live learning: relocalize it when it has no SLAM pose (mode, max_rate_hz)
 };
 
 // At most max_rate_hz frames per second by image stamp (0: no limit); the rate can change at run time.
@@ -46,9 +47,9 @@ class RateLimiter {
 class FrameInput {
  public:
   using FrameCallback = std::function<void(const InputFrame&)>;
-  using TriggerCallback = std::function<void()>;
+  using TriggerCallback = std::function<void(bool)>;  // the tracking_lost value
   // Subscribes rgb/image, rgb/camera_info (and depth/image when subscribe_depth) on nh, with transport hints
-  // from pnh, and tracking_lost; on_frame receives each synchronized frame, on_lost each tracking_lost true.
+  // from pnh, and tracking_lost; on_frame receives each synchronized frame, on_lost each tracking_lost (true or false).
   FrameInput(::ros::NodeHandle& nh, ::ros::NodeHandle& pnh, const NodeOptions& options, bool subscribe_depth,
              FrameCallback on_frame, TriggerCallback on_lost);
   FrameInput(const FrameInput&) = delete;

@@ -4,6 +4,7 @@
 #include <sstream>
 
 #include "btrf/pipeline/model_loader.h"
+#include "btrf/pipeline/rgbd_relocalizer.h"
 
 namespace btrf {
 namespace ros {
@@ -40,6 +41,16 @@ void ModelSlot::setOptions(const PipelineOptions& options) {
   std::lock_guard<std::mutex> lock(mutex_);
   options_ = options;
   relocalizer_ = next;
+}
+
+void ModelSlot::install(std::shared_ptr<const Forest> forest, const std::string& path, const std::string& status) {
+  std::lock_guard<std::mutex> changing(change_mutex_);
+  // A frame being processed keeps the relocalizer it started with (shared_ptr).
+  const std::shared_ptr<const Relocalizer> next = std::make_shared<const RgbdRelocalizer>(std::move(forest), options().rgbd);
+  std::lock_guard<std::mutex> lock(mutex_);
+  relocalizer_ = next;
+  path_ = path;
+  status_ = status;
 }
 
 std::shared_ptr<const Relocalizer> ModelSlot::relocalizer() const {

@@ -6,6 +6,7 @@
 #include <mutex>
 #include <string>
 
+#include "btrf/forest/forest.h"
 #include "btrf/pipeline/relocalizer.h"
 
 namespace btrf {
@@ -21,6 +22,8 @@ class ModelSlot {
   // Validates the options and swaps in a relocalizer with them over the same model (throws btrf::Error; the
   // options in use are then unchanged).
   void setOptions(const PipelineOptions& options);
+  // Swaps in an RGB-D relocalizer over `forest` (live learning) with the options in use; `path` names it.
+  void install(std::shared_ptr<const Forest> forest, const std::string& path, const std::string& status);
 
   std::shared_ptr<const Relocalizer> relocalizer() const;  // null: none loaded
   PipelineOptions options() const;

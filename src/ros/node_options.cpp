@@ -208,6 +208,15 @@ void NodeOptions::validate() const {
   requireNonNegative(max_frame_age, "max_frame_age");
   requirePositive(relocalize_timeout, "relocalize_timeout");
   requirePositive(diagnostics_window, "diagnostics_window");
+  requireNonNegative(learn_max_tf_gap, "learn_max_tf_gap");
+  requireNonNegative(learn_keyframe_distance, "learn_keyframe_distance");
+  requireNonNegative(learn_keyframe_angle, "learn_keyframe_angle");
+  if (learn_leaves_per_frame < 0) throw Error("learn_leaves_per_frame must be >= 0");
+  requireNonNegative(learn_swap_period, "learn_swap_period");
+  if (learn_max_keyframes < 0) throw Error("learn_max_keyframes must be >= 0");
+  if (learn_reservoir_size < 1) throw Error("learn_reservoir_size must be >= 1");
+  if (learn_pixels_per_frame < 1) throw Error("learn_pixels_per_frame must be >= 1");
+  if (learn && !use_depth) throw Error("learn needs depth: use_depth must be true");
 }
 
 void readParameters(const ::ros::NodeHandle& private_nh, NodeOptions* node, PipelineOptions* pipeline,
@@ -241,6 +250,16 @@ void readParameters(const ::ros::NodeHandle& private_nh, NodeOptions* node, Pipe
   r.read("max_frame_age", &node->max_frame_age, check);
   r.read("relocalize_timeout", &node->relocalize_timeout, check);
   r.read("diagnostics_window", &node->diagnostics_window, check);
+  r.read("learn", &node->learn, check);
+  r.read("learn_structure", &node->learn_structure, check);
+  r.read("learn_max_tf_gap", &node->learn_max_tf_gap, check);
+  r.read("learn_keyframe_distance", &node->learn_keyframe_distance, check);
+  r.read("learn_keyframe_angle", &node->learn_keyframe_angle, check);
+  r.read("learn_leaves_per_frame", &node->learn_leaves_per_frame, check);
+  r.read("learn_swap_period", &node->learn_swap_period, check);
+  r.read("learn_max_keyframes", &node->learn_max_keyframes, check);
+  r.read("learn_reservoir_size", &node->learn_reservoir_size, check);
+  r.read("learn_pixels_per_frame", &node->learn_pixels_per_frame, check);
   readPipeline(r, pipeline);
   node->validate();
   pipeline->validate();

@@ -112,6 +112,10 @@ void PosePublisher::sendMapToChild(const Outcome& outcome) {
   }
   t.header.stamp = outcome.result.header.stamp;
   t.transform = transformToMsg(outcome.map_from_child);
+  {
+    std::lock_guard<std::mutex> lock(tf_mutex_);
+    own_child_ = t.child_frame_id;
+  }
   tf_broadcaster_.sendTransform(t);
 }
 
@@ -141,6 +145,7 @@ void PosePublisher::updateTf(const Outcome& outcome) {
   t.header.stamp = stamp + ::ros::Duration(options_.transform_tolerance);
   t.transform = transformToMsg(outcome.map_from_camera * odom_from_camera.inverse());
   std::lock_guard<std::mutex> lock(tf_mutex_);
+  own_child_ = t.child_frame_id;
   map_from_odom_ = t;
   if (t.header.stamp == last_tf_stamp_) return;  // tf would reject a repeated stamp
   last_tf_stamp_ = std::max(last_tf_stamp_, t.header.stamp);
@@ -161,6 +166,51 @@ geometry_msgs::TransformStamped PosePublisher::lookupAtStamp(const std::string& 
     throw tf2::LookupException(why);
   }
   return t;
+}
+
+std::optional<Pose> PosePublisher::slamPose(const std::string& camera_frame, const ::ros::Time& stamp,
+                                           double max_gap, std::string* why) const {
+  char text[300];
+  try {
+    // Stale: the newest transform is older than the stamp by more than max_gap: none will come in time.
+    const geometry_msgs::TransformStamped newest =
+        tf_buffer_->lookupTransform(options_.map_frame, camera_frame, ::ros::Time(0));
+    if (!newest.header.stamp.isZero() && (stamp - newest.header.stamp).toSec() > max_gap) {
+      std::snprintf(text, sizeof text, "the newest tf %s -> %s is %.3f s older than the image (learn_max_tf_gap %.3f s)",
+                    options_.map_frame.c_str(), camera_frame.c_str(), (stamp - newest.header.stamp).toSec(), max_gap);
+      *why = text;
+      return std::nullopt;
+    }
+    double gap = 0.0;
+    const geometry_msgs::TransformStamped t =
+        tf_listener_->lookupWithGap(options_.map_frame, camera_frame, stamp,
+                                    ::ros::Duration(options_.tf_lookup_timeout), &gap);
+    if (gap > max_gap) {
+      std::snprintf(text, sizeof text, "tf interpolates across a gap of %.3f s at the image stamp (learn_max_tf_gap %.3f s)",
+                    gap, max_gap);
+      *why = text;
+      return std::nullopt;
+    }
+    std::string own;
+    {
+      std::lock_guard<std::mutex> lock(tf_mutex_);
+      own = own_child_;
+    }
+    if (!own.empty()) {  // walk up from the camera: a link own -> map_frame is this node's
+      std::string frame = camera_frame, parent;
+      for (int depth = 0; depth < 100 && tf_buffer_->_getParent(frame, stamp, parent); ++depth) {
+        if (frame == own && parent == options_.map_frame) {
+          *why = "the tf chain goes through " + options_.map_frame + " -> " + own + ", which this node publishes";
+          return std::nullopt;
+        }
+        frame = parent;
+      }
+    }
+    return transformFromMsg(t.transform);
+  } catch (const tf2::TransformException& e) {
+    *why = std::string("no tf ") + options_.map_frame + " -> " + camera_frame + " at the image stamp: " + e.what();
+    return std::nullopt;
+  }
 }
 
 bool PosePublisher::parentIsFree(const std::string& child, std::string* parent) const {

@@ -48,6 +48,12 @@ class PosePublisher {
   void fill(RelocalizationResult r, Outcome* out) const;
   // Publishes ~result, and on success ~pose, ~inliers and tf. frames_dropped goes into ~result.
   void publish(Outcome* outcome, uint64_t frames_dropped);
+  // Live learning: the SLAM pose map_frame <- camera_frame at `stamp` through tf (any chain), waiting up to
+  // tf_lookup_timeout. Empty, with the reason in *why, when tf has none, when its newest is more than max_gap
+  // older than the stamp (stale: no wait), when it interpolates across samples further apart than max_gap, or
+  // when the chain goes through a transform this node published (its own relocalized poses are no SLAM pose).
+  std::optional<Pose> slamPose(const std::string& camera_frame, const ::ros::Time& stamp, double max_gap,
+                               std::string* why) const;
 
  private:
   void updateTf(const Outcome& outcome);
@@ -66,9 +72,10 @@ class PosePublisher {
   std::unique_ptr<tf2_ros::Buffer> tf_buffer_;
   std::unique_ptr<SampledTfListener> tf_listener_;
   tf2_ros::TransformBroadcaster tf_broadcaster_;
-  std::mutex tf_mutex_;
+  mutable std::mutex tf_mutex_;
   std::optional<geometry_msgs::TransformStamped> map_from_odom_;  // last map -> odom, re-sent by the timer
   ::ros::Time last_tf_stamp_;
+  std::string own_child_;  // the child of the last map_frame -> X this node sent (under tf_mutex_)
   ::ros::Timer tf_timer_;  // ROS time: re-sent stamps advance with the (possibly simulated) clock
 };
 

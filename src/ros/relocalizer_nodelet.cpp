@@ -1,5 +1,6 @@
 // RelocalizerNodelet: FrameInput -> LatestFrameSlot -> worker -> ModelSlot's relocalizer -> PosePublisher; serves
-// ~relocalize, ~load_model, dynamic_reconfigure and /diagnostics.
+// ~relocalize, ~load_model, dynamic_reconfigure and /diagnostics. With ~learn, the worker feeds the frames with
+// a SLAM pose in tf to a LiveLearner and swaps its refilled forest into the ModelSlot (~save_model, ~reset_model).
 #include <iomanip>
 #include <optional>
 #include <sstream>
@@ -16,14 +17,18 @@
 #include <btrf_relocalization/LoadModel.h>
 #include <btrf_relocalization/Relocalize.h>
 #include <btrf_relocalization/RelocalizerConfig.h>
+#include <btrf_relocalization/SaveModel.h>
+#include <std_srvs/Trigger.h>
 
 #include "btrf/error.h"
+#include "btrf/forest/model_file.h"
 #include "btrf/pipeline/options_table.h"
 #include "btrf/ros/conversions.h"
 #include "btrf/ros/latest_frame_slot.h"
 #include "btrf/ros/relocalizer_nodelet.h"
 #include "btrf/ros/statistics.h"
 #include "frame_input.h"
+#include "live_learner.h"
 #include "model_slot.h"
 #include "pose_publisher.h"
 
@@ -46,13 +51,21 @@ class RelocalizerNodelet : public nodelet::Nodelet {
   void advertiseServices();
   void startDiagnostics();
   void onFrame(const InputFrame& frame);
-  void onTrackingLost();
+  void onTrackingLost(bool lost);
+  void startLearning();
+  // Live learning: true when the frame was a learning frame (SLAM pose in tf, tracking not lost), fed to the
+  // learner; false (with the reason in *why) when it is to be relocalized.
+  bool learnFrom(const InputFrame& in, std::string* why);
+  void installLearned(std::shared_ptr<const Forest> forest);
+  bool saveModelService(btrf_relocalization::SaveModel::Request& req, btrf_relocalization::SaveModel::Response& res);
+  bool resetModelService(std_srvs::Trigger::Request& req, std_srvs::Trigger::Response& res);
   bool relocalizeService(btrf_relocalization::Relocalize::Request& req, btrf_relocalization::Relocalize::Response& res);
   bool loadModelService(btrf_relocalization::LoadModel::Request& req, btrf_relocalization::LoadModel::Response& res);
   void reconfigureCallback(Config& config, uint32_t level);
   void workerLoop();
   // One frame at a time (worker and service share it); publishes and caches the outcome.
-  Outcome process(const Slot::Entry& entry);
+  // learn: the worker's call (a frame with a SLAM pose is learnt from, not relocalized); false: the service's.
+  Outcome process(const Slot::Entry& entry, bool learn = false);
   void checkCameraOnce(const sensor_msgs::CameraInfo& info, const CameraModel& frame_camera, const Relocalizer& r);
   bool isFresh(const Slot::Entry& e) const { return secondsSince(e.received) <= options_.max_frame_age; }
   void forgetOutcome() {
@@ -76,7 +89,15 @@ class RelocalizerNodelet : public nodelet::Nodelet {
   // holds a thread that the image callbacks need.
   ::ros::CallbackQueue service_queue_;
   std::unique_ptr<::ros::AsyncSpinner> service_spinner_;
-  ::ros::ServiceServer relocalize_srv_, load_model_srv_;
+  ::ros::ServiceServer relocalize_srv_, load_model_srv_, save_model_srv_, reset_model_srv_;
+  // Live learning (~learn): null when off.
+  std::unique_ptr<LiveLearner> learner_;
+  std::string learn_structure_;                // the structure's path
+  std::atomic<bool> tracking_lost_{false};     // the last tracking_lost value
+  std::atomic<bool> relocalize_next_{false};   // on_demand: tracking_lost asked for a relocalization
+  std::mutex learn_mutex_;                     // why_not_learning_, learning_
+  std::string why_not_learning_ = "no frame yet";
+  bool learning_ = false;
   std::unique_ptr<diagnostic_updater::Updater> diagnostics_;
   ::ros::WallTimer diagnostics_timer_;
   boost::recursive_mutex reconfigure_mutex_;  // the server's own
@@ -104,7 +125,10 @@ void RelocalizerNodelet::onInit() {
   statistics_.setWindow(options_.diagnostics_window);
   model_ = std::make_unique<ModelSlot>(pipeline);
   rate_ = std::make_unique<RateLimiter>(options_.max_rate_hz);
-  loadInitialModel();
+  if (options_.learn)
+    startLearning();
+  else
+    loadInitialModel();
   publisher_ = std::make_unique<PosePublisher>(getMTNodeHandle(), getMTPrivateNodeHandle(), options_);
   reconfigure_server_ = std::make_unique<dynamic_reconfigure::Server<Config>>(reconfigure_mutex_,
                                                                              getPrivateNodeHandle());
@@ -118,7 +142,7 @@ void RelocalizerNodelet::onInit() {
   const std::shared_ptr<const Relocalizer> r = model_->relocalizer();
   input_ = std::make_unique<FrameInput>(
       getMTNodeHandle(), getMTPrivateNodeHandle(), options_, options_.use_depth && !(r && !r->needsDepth()),
-      [this](const InputFrame& f) { onFrame(f); }, [this] { onTrackingLost(); });
+      [this](const InputFrame& f) { onFrame(f); }, [this](bool lost) { onTrackingLost(lost); });
   advertiseServices();  // after input_: the services ask it what arrives
   worker_ = std::thread([this] { workerLoop(); });
   startDiagnostics();
@@ -143,11 +167,124 @@ void RelocalizerNodelet::loadInitialModel() {
   }
 }
 
+void RelocalizerNodelet::startLearning() {
+  learn_structure_ = options_.learn_structure.empty() ? options_.model : options_.learn_structure;
+  if (learn_structure_.empty()) {
+    NODELET_FATAL("~learn is true but neither ~learn_structure nor ~model names a structure");
+    throw Error("~learn_structure: empty (and ~model too): live learning needs a structure");
+  }
+  if (!options_.learn_structure.empty() && !options_.model.empty())
+    NODELET_WARN("~learn: ~model %s is not used (the relocalizer uses what it learns on %s)", options_.model.c_str(),
+                 learn_structure_.c_str());
+  size_t trees = 0;
+  try {
+    const Forest structure = loadForest(learn_structure_);
+    trees = structure.numTrees();
+    learner_ = std::make_unique<LiveLearner>(structure, options_);
+  } catch (const std::exception& e) {
+    NODELET_FATAL("~learn_structure: cannot use %s: %s", learn_structure_.c_str(), e.what());
+    throw;
+  }
+  const LiveLearner::Status s = learner_->status();
+  installLearned(learner_->reset());
+  NODELET_INFO("learning live on the structure %s: %zu trees, %ld leaves; reservoirs at most %.1f MB (%d samples a "
+               "leaf, %ld B a sample)",
+               learn_structure_.c_str(), trees, static_cast<long>(s.adapter.leaves_total),
+               1e-6 * static_cast<double>(s.adapter.leaves_total) * options_.learn_reservoir_size *
+                   static_cast<double>(LeafAdapter::kBytesPerSample),
+               options_.learn_reservoir_size, static_cast<long>(LeafAdapter::kBytesPerSample));
+}
+
+void RelocalizerNodelet::installLearned(std::shared_ptr<const Forest> forest) {
+  const LiveLearner::Status s = learner_->status();
+  std::ostringstream status;
+  status << "learnt live on " << learn_structure_ << ": " << s.keyframes << " keyframes, " << s.adapter.leaves_filled
+         << " of " << s.adapter.leaves_total << " leaves filled";
+  model_->install(std::move(forest), "(learnt live on " + learn_structure_ + ")", status.str());
+  forgetOutcome();
+}
+
+bool RelocalizerNodelet::learnFrom(const InputFrame& in, std::string* why) {
+  const std::string camera_frame = in.color->header.frame_id;
+  std::optional<Pose> map_from_camera;
+  if (tracking_lost_) {
+    *why = "tracking_lost is true";
+  } else if (camera_frame.empty()) {
+    *why = "the colour image has an empty frame_id";
+  } else {
+    map_from_camera = publisher_->slamPose(camera_frame, in.color->header.stamp, options_.learn_max_tf_gap, why);
+  }
+  {
+    std::lock_guard<std::mutex> lock(learn_mutex_);
+    learning_ = map_from_camera.has_value();
+    if (!learning_) why_not_learning_ = *why;
+  }
+  if (!map_from_camera) {
+    // Relocalizing from now on: what is learnt so far goes into the model first.
+    if (std::shared_ptr<const Forest> forest = learner_->flush()) installLearned(std::move(forest));
+    return false;
+  }
+  // The learnt forest's world is the model's frame (map_from_model places it in map_frame).
+  const Pose model_from_camera = options_.mapFromModel().inverse() * *map_from_camera;
+  bool keyframe = false;
+  const auto make_frame = [&in] { return frameFromMessages(*in.color, *in.info, in.depth.get()); };
+  if (std::shared_ptr<const Forest> forest = learner_->addFrame(make_frame, model_from_camera.matrix(), &keyframe))
+    installLearned(std::move(forest));
+  if (keyframe) NODELET_DEBUG("learning: keyframe at %f", in.color->header.stamp.toSec());
+  return true;
+}
+
+bool RelocalizerNodelet::saveModelService(btrf_relocalization::SaveModel::Request& req,
+                                          btrf_relocalization::SaveModel::Response& res) {
+  try {
+    if (!learner_) throw Error("~learn is false: there is no learnt model to save (the model in use is a file)");
+    if (req.path.empty()) throw Error("the path is empty");
+    const Forest forest = learner_->snapshot();
+    saveForest(forest, req.path);  // atomic: temporary file, then rename
+    const LiveLearner::Status s = learner_->status();
+    std::ostringstream m;
+    m << "saved " << req.path << ": " << s.keyframes << " keyframes, " << s.adapter.leaves_filled << " of "
+      << s.adapter.leaves_total << " leaves filled";
+    res.success = true;
+    res.message = m.str();
+    NODELET_INFO("~save_model: %s", res.message.c_str());
+  } catch (const std::exception& e) {
+    res.success = false;
+    res.message = std::string("cannot save the learnt model: ") + e.what();
+    NODELET_WARN("~save_model: %s", res.message.c_str());
+  }
+  return true;
+}
+
+bool RelocalizerNodelet::resetModelService(std_srvs::Trigger::Request&, std_srvs::Trigger::Response& res) {
+  try {
+    if (!learner_) throw Error("~learn is false: nothing learnt to reset");
+    const LiveLearner::Status before = learner_->status();
+    {
+      std::lock_guard<std::mutex> processing(process_mutex_);  // not between a frame's learning and its swap
+      installLearned(learner_->reset());
+    }
+    std::ostringstream m;
+    m << "emptied " << before.adapter.leaves_filled << " leaves (" << before.keyframes << " keyframes forgotten)";
+    res.success = true;
+    res.message = m.str();
+    NODELET_INFO("~reset_model: %s", res.message.c_str());
+  } catch (const std::exception& e) {
+    res.success = false;
+    res.message = e.what();
+  }
+  return true;
+}
+
 void RelocalizerNodelet::advertiseServices() {
   ::ros::NodeHandle services(getMTPrivateNodeHandle());
   services.setCallbackQueue(&service_queue_);
   relocalize_srv_ = services.advertiseService("relocalize", &RelocalizerNodelet::relocalizeService, this);
   load_model_srv_ = services.advertiseService("load_model", &RelocalizerNodelet::loadModelService, this);
+  if (learner_) {
+    save_model_srv_ = services.advertiseService("save_model", &RelocalizerNodelet::saveModelService, this);
+    reset_model_srv_ = services.advertiseService("reset_model", &RelocalizerNodelet::resetModelService, this);
+  }
   service_spinner_ = std::make_unique<::ros::AsyncSpinner>(1, &service_queue_);
   service_spinner_->start();
 }
@@ -170,10 +307,21 @@ void RelocalizerNodelet::onFrame(const InputFrame& frame) {
   const bool have_model = model_->relocalizer() != nullptr;
   if (continuous && !have_model)
     NODELET_WARN_THROTTLE(10.0, "frames arrive but no model is loaded: %s", model_->status().c_str());
-  slot_.offer(frame, continuous && have_model && rate_->allows(frame.color->header.stamp));
+  InputFrame job = frame;
+  job.relocalize = continuous && have_model && rate_->allows(frame.color->header.stamp);
+  // Learning: every frame goes to the worker (which learns from it or, without a SLAM pose, relocalizes it when
+  // job.relocalize says so); it only looks up tf and adds the keyframes, so it keeps up.
+  slot_.offer(job, job.relocalize || learner_);
 }
 
-void RelocalizerNodelet::onTrackingLost() {
+void RelocalizerNodelet::onTrackingLost(bool lost) {
+  if (learner_) {
+    if (tracking_lost_.exchange(lost) != lost)
+      NODELET_INFO("tracking_lost %s: %s", lost ? "true" : "false",
+                   lost ? "learning stops, relocalizing with what was learnt" : "learning from the SLAM pose again");
+    if (lost && options_.mode == Mode::kOnDemand) relocalize_next_ = true;
+  }
+  if (!lost) return;
   if (options_.mode == Mode::kContinuous) {
     NODELET_DEBUG("tracking lost: already relocalizing every frame (continuous mode)");
     return;
@@ -281,14 +429,14 @@ void RelocalizerNodelet::workerLoop() {
   Slot::Entry entry;
   while (slot_.takePending(&entry)) {
     try {
-      process(entry);
+      process(entry, true);
     } catch (const std::exception& e) {
       NODELET_WARN_THROTTLE(5.0, "processing a frame failed: %s", e.what());
     }
   }
 }
 
-Outcome RelocalizerNodelet::process(const Slot::Entry& entry) {
+Outcome RelocalizerNodelet::process(const Slot::Entry& entry, bool learn) {
   std::lock_guard<std::mutex> processing(process_mutex_);
   {
     std::lock_guard<std::mutex> lock(cache_mutex_);
@@ -297,6 +445,27 @@ Outcome RelocalizerNodelet::process(const Slot::Entry& entry) {
   const InputFrame& in = entry.job;
   const std::string camera_frame = in.color->header.frame_id;
   Outcome outcome = publisher_->failed(entry.seq, in.color->header.stamp, camera_frame, "");
+  if (learner_ && learn) {
+    std::string why;
+    try {
+      if (learnFrom(in, &why)) {  // a learning frame: not relocalized, nothing published
+        outcome.result.failure_reason = "learning frame";
+        return outcome;
+      }
+    } catch (const std::exception& e) {
+      NODELET_WARN_THROTTLE(5.0, "learning from a frame failed: %s", e.what());
+      outcome.result.failure_reason = std::string("learning failed: ") + e.what();
+      return outcome;
+    }
+    // Without a SLAM pose: relocalized when continuous mode (and max_rate_hz) or a tracking_lost trigger says so.
+    if (!in.relocalize && !relocalize_next_.exchange(false)) {
+      outcome.result.failure_reason = "not relocalized (on_demand)";
+      return outcome;
+    }
+  }
+  if (learner_ && !learn) {  // ~relocalize: with everything learnt so far
+    if (std::shared_ptr<const Forest> forest = learner_->flush()) installLearned(std::move(forest));
+  }
   const std::shared_ptr<const Relocalizer> relocalizer = model_->relocalizer();
   try {
     if (!relocalizer) throw Error("no model loaded: " + model_->status());
@@ -332,6 +501,27 @@ void RelocalizerNodelet::diagnose(diagnostic_updater::DiagnosticStatusWrapper& s
   status.add("input", input);
   addToStatus(s, &status);
   status.add("frames dropped", slot_.dropped());
+  if (learner_) {
+    const LiveLearner::Status l = learner_->status();
+    bool learning = false;
+    std::string why;
+    {
+      std::lock_guard<std::mutex> lock(learn_mutex_);
+      learning = learning_;
+      why = why_not_learning_;
+    }
+    status.add("learning", learning ? std::string("yes (SLAM pose in tf)") : "no: " + why);
+    status.add("learn structure", learn_structure_);
+    status.add("keyframes added", l.keyframes);
+    status.add("keyframe cap reached", l.capped);
+    status.add("leaves filled", l.adapter.leaves_filled);
+    status.add("leaves total", l.adapter.leaves_total);
+    status.add("leaves waiting for an update", l.adapter.leaves_dirty);
+    status.add("samples held", l.adapter.samples);
+    status.add("reservoir MB", 1e-6 * static_cast<double>(l.adapter.bytes));
+    status.add("model swaps", l.swaps);
+    status.add("last swap age s", l.last_swap_age_s);
+  }
   summarize(loaded, options_.mode == Mode::kContinuous, s, input, &status);
 }
 

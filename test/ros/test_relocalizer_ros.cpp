@@ -867,6 +867,16 @@ TEST(Parameters, ConfigFileEqualsTheCompiledDefaults) {
   EXPECT_EQ(node.max_frame_age, n0.max_frame_age);
   EXPECT_EQ(node.relocalize_timeout, n0.relocalize_timeout);
   EXPECT_EQ(node.diagnostics_window, n0.diagnostics_window);
+  EXPECT_EQ(node.learn, n0.learn);
+  EXPECT_EQ(node.learn_structure, n0.learn_structure);
+  EXPECT_EQ(node.learn_max_tf_gap, n0.learn_max_tf_gap);
+  EXPECT_EQ(node.learn_keyframe_distance, n0.learn_keyframe_distance);
+  EXPECT_EQ(node.learn_keyframe_angle, n0.learn_keyframe_angle);
+  EXPECT_EQ(node.learn_leaves_per_frame, n0.learn_leaves_per_frame);
+  EXPECT_EQ(node.learn_swap_period, n0.learn_swap_period);
+  EXPECT_EQ(node.learn_max_keyframes, n0.learn_max_keyframes);
+  EXPECT_EQ(node.learn_reservoir_size, n0.learn_reservoir_size);
+  EXPECT_EQ(node.learn_pixels_per_frame, n0.learn_pixels_per_frame);
   // Every row of the options table is in the file, with the struct's default.
   const btrf::PipelineOptions defaults;
   for (const btrf::OptionSpec& spec : btrf::optionsTable()) {
@@ -883,6 +893,8 @@ TEST(Parameters, BadValuesNameTheParameter) {
       {"min_inlier_ratio", XmlRpc::XmlRpcValue(1.5)}, {"queue_size", XmlRpc::XmlRpcValue(0)},
       {"map_frame", XmlRpc::XmlRpcValue("")},         {"exact_sync", XmlRpc::XmlRpcValue(1)},
       {"map_from_model", XmlRpc::XmlRpcValue("0 0 0 0 0 0 1")},
+      {"learn", XmlRpc::XmlRpcValue("yes")},          {"learn_max_tf_gap", XmlRpc::XmlRpcValue(-0.1)},
+      {"learn_reservoir_size", XmlRpc::XmlRpcValue(0)},
   };
   XmlRpc::XmlRpcValue six, zero_quaternion;
   for (int i = 0; i < 6; ++i) six[i] = 0.0;

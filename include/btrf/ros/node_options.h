@@ -44,6 +44,20 @@ struct NodeOptions {
   double relocalize_timeout = 1.0;   // s: ~relocalize waits this long for a frame when the request says 0
   double diagnostics_window = 10.0;  // s: rate, latency and success ratio over this window
 
+  // Live learning (docs/learning.md, "Learning live"): the leaves of learn_structure (empty: model) are emptied
+  // and refilled from the frames whose SLAM pose map_frame <- camera is in tf at the image stamp; the other
+  // frames (no pose, stale, across a gap, tracking_lost true, ~relocalize) are relocalized with what was learned.
+  bool learn = false;
+  std::string learn_structure;          // RGB-D model file whose split nodes are kept; empty: ~model
+  double learn_max_tf_gap = 0.25;       // s: no learning from a pose interpolated across a wider gap, or older
+  double learn_keyframe_distance = 0.05;  // m: a keyframe when the camera moved this far since the last one
+  double learn_keyframe_angle = 5.0;      // deg: ... or turned this much
+  int learn_leaves_per_frame = 20000;   // leaves recomputed after each keyframe at most; 0: every changed leaf
+  double learn_swap_period = 1.0;       // s: the refilled forest replaces the model at most this often
+  int learn_max_keyframes = 0;          // keyframes added at most (then the leaves stay as they are); 0: no limit
+  int learn_reservoir_size = 64;        // samples kept per leaf (the memory: 132 B a sample)
+  int learn_pixels_per_frame = 1000;    // pixels of each keyframe added to the leaves
+
   void validate() const;  // throws btrf::Error naming the parameter
   Pose mapFromModel() const;  // map_from_model as a transform (quaternion normalized); validate() first
 };
