@@ -33,6 +33,8 @@
 #include <btrf_relocalization/RelocalizationResult.h>
 #include <btrf_relocalization/Relocalize.h>
 #include <btrf_relocalization/RelocalizerConfig.h>
+#include <btrf_relocalization/SaveModel.h>
+#include <std_srvs/Trigger.h>
 
 #include "btrf/synthetic/synthetic.h"
 #include "btrf/geometry/pose.h"
@@ -227,6 +229,7 @@ using BaseFrame = RelocalizerTest;
 using MaxRate = RelocalizerTest;
 using Reconfigure = RelocalizerTest;
 using RgbOnly = RelocalizerTest;
+using Learn = RelocalizerTest;
 
 }  // namespace
 
@@ -837,6 +840,150 @@ TEST_F(NoModel, ServiceSaysWhyThenLoadModelWorks) {
   expectAccurate(*r, 12);
   const auto again = relocalize(1.0);
   EXPECT_TRUE(again.success) << again.message;
+}
+
+// Live learning (learn.test: ~learn true, ~learn_structure the fixture model, no ~model). The test plays a SLAM
+// stack: the training frames with their true pose on tf (map -> camera) are learnt from (no ~result), then the
+// unseen test frames without tf are relocalized with what was learnt; tracking_lost true makes a frame with tf
+// a relocalized one; /diagnostics reports the learning; ~save_model writes a model that openRelocalizer opens
+// (atomically, over an existing file); ~reset_model empties the leaves (the next frame fails with a reason).
+TEST_F(Learn, LearnsFromTfThenRelocalizesWithoutItSavesAndResets) {
+  ASSERT_TRUE(ros::service::waitForService("/relocalizer/save_model", ros::Duration(10.0)));
+  ASSERT_TRUE(ros::service::waitForService("/relocalizer/reset_model", ros::Duration(10.0)));
+  std::mutex diag_mutex;
+  std::map<std::string, std::string> diag;  // the relocalizer's last status, by key
+  ros::Subscriber diag_sub = nh_.subscribe<diagnostic_msgs::DiagnosticArray>(
+      "/diagnostics", 10, [&](const diagnostic_msgs::DiagnosticArrayConstPtr& a) {
+        for (const auto& st : a->status) {
+          if (st.name.find("relocalizer") == std::string::npos) continue;
+          std::lock_guard<std::mutex> lock(diag_mutex);
+          for (const auto& kv : st.values) diag[kv.key] = kv.value;
+        }
+      });
+  tf2_ros::TransformBroadcaster broadcaster;
+  ros::WallDuration(1.0).sleep();  // /tf is not latched: the node's listener connects first
+  const auto publishWithTf = [&](int i) {
+    const ros::Time stamp = ros::Time::now();
+    geometry_msgs::TransformStamped t;
+    t.header.stamp = stamp;
+    t.header.frame_id = "map";
+    t.child_frame_id = kCameraFrame;
+    t.transform = btrf::ros::transformToMsg(btrf::poseFromMatrix(frame(i).world_from_camera));
+    broadcaster.sendTransform(t);
+    ros::WallDuration(0.02).sleep();
+    publish(makeInput(i, stamp));
+    return stamp;
+  };
+  // Learning: the 30 training frames at 10 Hz with their pose on tf; the first is the first keyframe.
+  std::vector<int> training;
+  for (int i = 0; i < scene().frameCount(); ++i)
+    if (scene().isTraining(i)) training.push_back(i);
+  ASSERT_EQ(training.size(), 30u);
+  const size_t results_before = resultCount();
+  const auto first_keyframe = std::chrono::steady_clock::now();
+  std::vector<ros::Time> learning_stamps;
+  for (int i : training) {
+    learning_stamps.push_back(publishWithTf(i));
+    ros::WallDuration(0.08).sleep();
+  }
+  // Without tf: the unseen test frames are relocalized with what was learnt.
+  std::optional<double> first_success_s;
+  int successes = 0;
+  for (int i : kTestFrames) {
+    const ros::Time stamp = publishFrame(i);
+    const std::optional<RelocalizationResult> r = waitResult(stamp);
+    ASSERT_TRUE(r) << "no ~result for test frame " << i;
+    if (r->success && !first_success_s)
+      first_success_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - first_keyframe).count();
+    successes += r->success;
+    if (r->success) {
+      const btrf::PoseError e = errorToTruth(r->pose.pose, i);
+      std::printf("learn: test frame %d: %.1f cm, %.2f deg, %d inliers\n", i, 100 * e.translation_m, e.rotation_deg,
+                  r->inliers);
+    } else {
+      std::printf("learn: test frame %d: %s\n", i, r->failure_reason.c_str());
+    }
+    expectAccurate(*r, i);
+  }
+  ASSERT_TRUE(first_success_s);
+  std::printf("learn: first successful relocalization %.2f s after the first keyframe (learning took %.2f s of "
+              "it); %d of %zu test frames relocalized\n",
+              *first_success_s, 0.1 * training.size(), successes, std::size(kTestFrames));
+  EXPECT_LT(*first_success_s, 5.0);
+  {
+    std::lock_guard<std::mutex> lock(mutex_);
+    for (size_t k = results_before; k < results_.size(); ++k)
+      for (const ros::Time& s : learning_stamps)
+        EXPECT_NE(results_[k].header.stamp, s) << "a learning frame was relocalized (a ~result for it)";
+  }
+  // tracking_lost true: a frame with its pose on tf is relocalized, not learnt from; false: learnt from again.
+  std_msgs::Bool lost;
+  lost.data = true;
+  lost_pub_.publish(lost);
+  ros::WallDuration(0.2).sleep();
+  {
+    const ros::Time stamp = publishWithTf(12);
+    const std::optional<RelocalizationResult> r = waitResult(stamp, 10.0);
+    ASSERT_TRUE(r) << "tracking_lost true: the frame with tf was not relocalized";
+    expectAccurate(*r, 12);
+  }
+  lost.data = false;
+  lost_pub_.publish(lost);
+  ros::WallDuration(0.2).sleep();
+  {
+    const ros::Time stamp = publishWithTf(5);
+    EXPECT_FALSE(waitResult(stamp, 1.5)) << "tracking_lost false: a frame with tf must be learnt from";
+  }
+  // /diagnostics (1 Hz) reports the learning.
+  const ros::WallTime deadline = ros::WallTime::now() + ros::WallDuration(5.0);
+  int keyframes = 0, filled = 0;
+  while (ros::WallTime::now() < deadline) {
+    {
+      std::lock_guard<std::mutex> lock(diag_mutex);
+      if (diag.count("keyframes added") && diag.count("leaves filled") && diag.count("last swap age s")) {
+        keyframes = std::stoi(diag["keyframes added"]);
+        filled = std::stoi(diag["leaves filled"]);
+        if (keyframes > 0) break;
+      }
+    }
+    ros::WallDuration(0.1).sleep();
+  }
+  {
+    std::lock_guard<std::mutex> lock(diag_mutex);
+    std::printf("learn: diagnostics: %d keyframes added, %d of %s leaves filled, reservoirs %s MB, last swap %s s ago\n",
+                keyframes, filled, diag["leaves total"].c_str(), diag["reservoir MB"].c_str(),
+                diag["last swap age s"].c_str());
+  }
+  EXPECT_GT(keyframes, 1);
+  EXPECT_LE(keyframes, 31);
+  EXPECT_GT(filled, 0);
+  // ~save_model over an existing file: a model that openRelocalizer opens and that relocalizes a test frame.
+  const std::string path = ros::param::param<std::string>("~save_dir", "/tmp") + "/learnt_" +
+                           std::to_string(::getpid()) + ".btrf";
+  { std::ofstream(path) << "an older file"; }
+  btrf_relocalization::SaveModel save;
+  save.request.path = path;
+  ASSERT_TRUE(ros::service::call("/relocalizer/save_model", save));
+  ASSERT_TRUE(save.response.success) << save.response.message;
+  std::shared_ptr<const btrf::Relocalizer> saved;
+  ASSERT_NO_THROW(saved = btrf::openRelocalizer(path, btrf::PipelineOptions()));
+  const btrf::RelocalizationResult core = saved->relocalize(frame(14));
+  ASSERT_TRUE(core.success) << core.failure_reason;
+  EXPECT_LT(btrf::poseError(core.world_from_camera.matrix(), frame(14).world_from_camera).translation_m, 0.05);
+  std::remove(path.c_str());
+  save.request.path = "/nonexistent_dir/learnt.btrf";
+  ASSERT_TRUE(ros::service::call("/relocalizer/save_model", save));
+  EXPECT_FALSE(save.response.success);
+  EXPECT_FALSE(save.response.message.empty());
+  // ~reset_model: the leaves are empty, the next frame fails with a reason.
+  std_srvs::Trigger reset;
+  ASSERT_TRUE(ros::service::call("/relocalizer/reset_model", reset));
+  ASSERT_TRUE(reset.response.success) << reset.response.message;
+  const ros::Time stamp = publishFrame(16);
+  const std::optional<RelocalizationResult> r = waitResult(stamp);
+  ASSERT_TRUE(r);
+  EXPECT_FALSE(r->success);
+  EXPECT_NE(r->failure_reason.find("leaf with samples"), std::string::npos) << r->failure_reason;
 }
 
 TEST(Parameters, ConfigFileEqualsTheCompiledDefaults) {
