@@ -58,7 +58,8 @@ configure() {  # folder, then cmake arguments; CC/CXX from the environment
 }
 
 # Left out of the ASan run: evaluate_bag.test, whose pass criterion is throughput (at most 3 of 30 frames
-# dropped at 5 Hz); the ASan build takes about 1 s per frame. The same nodelet code runs in the other rostests.
+# dropped at 5 Hz), and learn.test, whose criterion is timing (training frames learnt at 10 Hz, the first pose
+# within 5 s of the first keyframe); the ASan build takes about 1 s per frame. The same nodelet code runs in the other rostests.
 stage_asan() {
   CC=gcc CXX=g++ configure build_asan -DCATKIN_ENABLE_TESTING=ON -DBTRF_SANITIZE=address -DCMAKE_BUILD_TYPE=None \
     -DCMAKE_CXX_FLAGS=-O1 "${OWN_FIXTURE[@]}" || return 1
@@ -67,7 +68,7 @@ stage_asan() {
   ASAN_OPTIONS=detect_leaks=1:strict_string_checks=1:detect_stack_use_after_return=1 \
   LSAN_OPTIONS=suppressions=$ROOT/test/sanitizers/lsan.supp \
   UBSAN_OPTIONS=print_stacktrace=1 \
-    ctest --test-dir build_asan --output-on-failure --timeout 900 -j"$JOBS" -E "rostest_.*evaluate_bag" || return 1
+    ctest --test-dir build_asan --output-on-failure --timeout 900 -j"$JOBS" -E "rostest_.*(evaluate_bag|learn)" || return 1
   ! grep -rlE "ERROR: AddressSanitizer|runtime error:|ERROR: LeakSanitizer" build_asan/ros_home/log 2>/dev/null ||
     { echo "asan: sanitizer reports in the rostest logs above"; return 1; }
 }
@@ -117,7 +118,7 @@ stage_asan-ci() {
 # Left out of the TSan run: the tests on the real redkitchen frames and of the tools (they repeat the
 # trainings and relocalizations of the other tests on more data: minutes under TSan), the bag tools (not
 # built) and the rostests that load the nodelet into Debian's uninstrumented nodelet manager.
-TSAN_EXCLUDE="DatasetRedKitchen|^Tools\\.|SyntheticTool|NOT_BUILT|rostest_.*test_ros_(continuous|on_demand|bad_input|odom|base_frame|max_rate|reconfigure|evaluate_bag|slam_drift)"
+TSAN_EXCLUDE="DatasetRedKitchen|^Tools\\.|SyntheticTool|NOT_BUILT|rostest_.*test_ros_(continuous|on_demand|bad_input|odom|base_frame|max_rate|reconfigure|evaluate_bag|slam_drift|learn)"
 
 stage_tsan() (  # a subshell: the exports below stay in this stage
   # The build runs TSan binaries too (btrf_make_synthetic and btrf_train make the fixture model): the same

@@ -28,7 +28,7 @@ const btrf::Forest& structure() {
     btrf::TrainingOptions t;
     t.num_trees = 2;
     t.pixels_per_frame = 300;
-    t.threads = 2;
+    t.threads = 1;  // also run under TSan (scripts/run_hardening.sh tsan-ci): no OpenMP team needed here
     return btrf::trainForest(frames, t);
   }();
   return forest;

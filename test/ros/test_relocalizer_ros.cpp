@@ -874,7 +874,7 @@ TEST_F(Learn, LearnsFromTfThenRelocalizesWithoutItSavesAndResets) {
     publish(makeInput(i, stamp));
     return stamp;
   };
-  // Learning: the 30 training frames at 10 Hz with their pose on tf; the first is the first keyframe.
+  // Learning: the 30 training frames at about 15 Hz (2 s) with their pose on tf; the first is the first keyframe.
   std::vector<int> training;
   for (int i = 0; i < scene().frameCount(); ++i)
     if (scene().isTraining(i)) training.push_back(i);
@@ -884,8 +884,9 @@ TEST_F(Learn, LearnsFromTfThenRelocalizesWithoutItSavesAndResets) {
   std::vector<ros::Time> learning_stamps;
   for (int i : training) {
     learning_stamps.push_back(publishWithTf(i));
-    ros::WallDuration(0.08).sleep();
+    ros::WallDuration(0.047).sleep();
   }
+  const double learning_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - first_keyframe).count();
   // Without tf: the unseen test frames are relocalized with what was learnt.
   std::optional<double> first_success_s;
   int successes = 0;
@@ -908,7 +909,7 @@ TEST_F(Learn, LearnsFromTfThenRelocalizesWithoutItSavesAndResets) {
   ASSERT_TRUE(first_success_s);
   std::printf("learn: first successful relocalization %.2f s after the first keyframe (learning took %.2f s of "
               "it); %d of %zu test frames relocalized\n",
-              *first_success_s, 0.1 * training.size(), successes, std::size(kTestFrames));
+              *first_success_s, learning_s, successes, std::size(kTestFrames));
   EXPECT_LT(*first_success_s, 5.0);
   {
     std::lock_guard<std::mutex> lock(mutex_);
