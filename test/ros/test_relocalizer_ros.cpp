@@ -935,6 +935,33 @@ TEST_F(Learn, LearnsFromTfThenRelocalizesWithoutItSavesAndResets) {
     const ros::Time stamp = publishWithTf(5);
     EXPECT_FALSE(waitResult(stamp, 1.5)) << "tracking_lost false: a frame with tf must be learnt from";
   }
+  // A pose interpolated across a gap wider than learn_max_tf_gap (0.25 s: samples 0.3 s before and after the
+  // image) is no SLAM pose: the frame is relocalized.
+  {
+    const ros::Time stamp = ros::Time::now();
+    for (const double dt : {-0.3, 0.3}) {
+      geometry_msgs::TransformStamped t;
+      t.header.stamp = stamp + ros::Duration(dt);
+      t.header.frame_id = "map";
+      t.child_frame_id = kCameraFrame;
+      t.transform = btrf::ros::transformToMsg(btrf::poseFromMatrix(frame(14).world_from_camera));
+      broadcaster.sendTransform(t);
+    }
+    ros::WallDuration(0.05).sleep();
+    publish(makeInput(14, stamp));
+    const std::optional<RelocalizationResult> r = waitResult(stamp, 10.0);
+    ASSERT_TRUE(r) << "a frame whose tf pose spans a 0.6 s gap was learnt from instead of relocalized";
+    expectAccurate(*r, 14);
+    // /diagnostics says why it did not learn.
+    std::string why;
+    const ros::WallTime until = ros::WallTime::now() + ros::WallDuration(3.0);
+    while (why.find("gap") == std::string::npos && ros::WallTime::now() < until) {
+      ros::WallDuration(0.1).sleep();
+      std::lock_guard<std::mutex> lock(diag_mutex);
+      why = diag["learning"];
+    }
+    EXPECT_NE(why.find("gap"), std::string::npos) << why;
+  }
   // /diagnostics (1 Hz) reports the learning.
   const ros::WallTime deadline = ros::WallTime::now() + ros::WallDuration(5.0);
   int keyframes = 0, filled = 0;
