@@ -368,7 +368,7 @@ if(CATKIN_ENABLE_TESTING AND BTRF_WITH_ROS)
                    btrf_ros)
 
   foreach(_test continuous on_demand bad_input no_model odom base_frame max_rate reconfigure evaluate_bag slam_drift
-          rgb_only learn)
+          rgb_only learn learn_on_demand)
     configure_file(test/ros/${_test}.test.in ${CMAKE_CURRENT_BINARY_DIR}/test/ros/${_test}.test @ONLY)
     set(_file ${CMAKE_CURRENT_BINARY_DIR}/test/ros/${_test}.test)
     add_rostest(${_file} DEPENDENCIES test_relocalizer_ros test_slam_drift)

@@ -58,8 +58,9 @@ configure() {  # folder, then cmake arguments; CC/CXX from the environment
 }
 
 # Left out of the ASan run: evaluate_bag.test, whose pass criterion is throughput (at most 3 of 30 frames
-# dropped at 5 Hz), and learn.test, whose criterion is timing (training frames learnt at 10 Hz, the first pose
-# within 5 s of the first keyframe); the ASan build takes about 1 s per frame. The same nodelet code runs in the other rostests.
+# dropped at 5 Hz), and learn.test and learn_on_demand.test, whose criteria need the release build's speed
+# (training frames learnt at 15 Hz, the first pose within 5 s of the first keyframe); the ASan build takes about
+# 1 s per frame. The same nodelet code runs in the other rostests.
 stage_asan() {
   CC=gcc CXX=g++ configure build_asan -DCATKIN_ENABLE_TESTING=ON -DBTRF_SANITIZE=address -DCMAKE_BUILD_TYPE=None \
     -DCMAKE_CXX_FLAGS=-O1 "${OWN_FIXTURE[@]}" || return 1
@@ -117,7 +118,8 @@ stage_asan-ci() {
 
 # Left out of the TSan run: the tests on the real redkitchen frames and of the tools (they repeat the
 # trainings and relocalizations of the other tests on more data: minutes under TSan), the bag tools (not
-# built) and the rostests that load the nodelet into Debian's uninstrumented nodelet manager.
+# built), the rostests that load the nodelet into Debian's uninstrumented nodelet manager, and learn_on_demand
+# (excluded with learn: learning at 15 Hz needs the release build's speed).
 TSAN_EXCLUDE="DatasetRedKitchen|^Tools\\.|SyntheticTool|NOT_BUILT|rostest_.*test_ros_(continuous|on_demand|bad_input|odom|base_frame|max_rate|reconfigure|evaluate_bag|slam_drift|learn)"
 
 stage_tsan() (  # a subshell: the exports below stay in this stage

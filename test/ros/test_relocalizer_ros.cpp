@@ -230,6 +230,7 @@ using MaxRate = RelocalizerTest;
 using Reconfigure = RelocalizerTest;
 using RgbOnly = RelocalizerTest;
 using Learn = RelocalizerTest;
+using LearnOnDemand = RelocalizerTest;
 
 }  // namespace
 
@@ -1012,6 +1013,49 @@ TEST_F(Learn, LearnsFromTfThenRelocalizesWithoutItSavesAndResets) {
   ASSERT_TRUE(r);
   EXPECT_FALSE(r->success);
   EXPECT_NE(r->failure_reason.find("leaf with samples"), std::string::npos) << r->failure_reason;
+}
+
+// learn_on_demand.test: ~learn true in on_demand mode. Frames with tf are learnt from, frames without are not
+// relocalized until asked: tracking_lost true gives exactly one result (the last frame, with what was learnt),
+// and ~relocalize answers with a pose.
+TEST_F(LearnOnDemand, LearnsFromTfAndRelocalizesOnlyWhenAsked) {
+  tf2_ros::TransformBroadcaster broadcaster;
+  ros::WallDuration(1.0).sleep();
+  const size_t before = resultCount();
+  for (int i = 0; i < scene().frameCount(); ++i) {
+    if (!scene().isTraining(i)) continue;
+    const ros::Time stamp = ros::Time::now();
+    geometry_msgs::TransformStamped t;
+    t.header.stamp = stamp;
+    t.header.frame_id = "map";
+    t.child_frame_id = kCameraFrame;
+    t.transform = btrf::ros::transformToMsg(btrf::poseFromMatrix(frame(i).world_from_camera));
+    broadcaster.sendTransform(t);
+    ros::WallDuration(0.02).sleep();
+    publish(makeInput(i, stamp));
+    ros::WallDuration(0.047).sleep();
+  }
+  for (int i : {10, 11}) {
+    const ros::Time stamp = publishFrame(i);
+    EXPECT_FALSE(waitResult(stamp, 0.7)) << "on_demand: frame " << i << " relocalized unasked";
+  }
+  EXPECT_EQ(resultCount(), before) << "a result while learning or unasked";
+  const ros::Time stamp = publishFrame(12);
+  ros::WallDuration(0.1).sleep();
+  std_msgs::Bool lost;
+  lost.data = true;
+  lost_pub_.publish(lost);
+  const std::optional<RelocalizationResult> r = waitResult(stamp, 10.0);
+  ASSERT_TRUE(r) << "tracking_lost true: no result for the last frame";
+  expectAccurate(*r, 12);
+  publishFrame(13);
+  ros::WallDuration(1.0).sleep();
+  EXPECT_EQ(resultCount(), before + 1) << "tracking_lost gives exactly one result";
+  const ros::Time s14 = publishFrame(14);
+  const auto res = relocalize(2.0);
+  ASSERT_TRUE(res.success) << res.message;
+  EXPECT_EQ(res.pose.header.stamp, s14);
+  EXPECT_LT(errorToTruth(res.pose.pose.pose, 14).translation_m, 0.05);
 }
 
 TEST(Parameters, ConfigFileEqualsTheCompiledDefaults) {
