@@ -51,6 +51,12 @@ class PosePublisher {
   // ~map_cloud (latched): the map beside the model file (btrf::mapPathFor), in map_frame (map_from_model
   // applied), or an empty cloud when the model has none. Returns a line for the log. Never throws.
   std::string publishMap(const std::string& model_path);
+  // Live learning: the SLAM pose map_frame <- camera_frame at `stamp` through tf (any chain), waiting up to
+  // tf_lookup_timeout. Empty, with the reason in *why, when tf has none, when its newest is more than max_gap
+  // older than the stamp (stale: no wait), when it interpolates across samples further apart than max_gap, or
+  // when the chain goes through a transform this node published (its own relocalized poses are no SLAM pose).
+  std::optional<Pose> slamPose(const std::string& camera_frame, const ::ros::Time& stamp, double max_gap,
+                               std::string* why) const;
 
  private:
   void updateTf(const Outcome& outcome);
@@ -69,9 +75,10 @@ class PosePublisher {
   std::unique_ptr<tf2_ros::Buffer> tf_buffer_;
   std::unique_ptr<SampledTfListener> tf_listener_;
   tf2_ros::TransformBroadcaster tf_broadcaster_;
-  std::mutex tf_mutex_;
+  mutable std::mutex tf_mutex_;
   std::optional<geometry_msgs::TransformStamped> map_from_odom_;  // last map -> odom, re-sent by the timer
   ::ros::Time last_tf_stamp_;
+  std::string own_child_;  // the child of the last map_frame -> X this node sent (under tf_mutex_)
   ::ros::Timer tf_timer_;  // ROS time: re-sent stamps advance with the (possibly simulated) clock
 };
 
