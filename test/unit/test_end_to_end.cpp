@@ -10,6 +10,7 @@
 #include "btrf/pipeline/evaluation.h"
 #include "btrf/forest/trainer.h"
 #include "btrf/pipeline/rgbd_relocalizer.h"
+#include "shared_data.h"
 
 using namespace btrf;
 
@@ -43,12 +44,7 @@ void report(const char* what, const EvaluationSummary& s) {
       s.median_timings.total_ms);
 }
 
-std::string sharedData(const std::string& sub) {
-  const std::string dir = std::string(BTRF_SHARED_DATA_DIR) + "/" + sub;
-  if (!std::filesystem::is_directory(dir))
-    ADD_FAILURE() << "shared test data is missing: " << dir << " (the tests need ../shared/data beside the repo)";
-  return dir;
-}
+using btrf::test::sharedData;
 
 }  // namespace
 

@@ -17,6 +17,7 @@
 #include "btrf/pipeline/evaluation.h"
 #include "btrf/pipeline/rgbd_relocalizer.h"
 #include "btrf/synthetic/synthetic.h"
+#include "shared_data.h"
 
 using namespace btrf;
 
@@ -61,12 +62,7 @@ Forest refill(const Forest& structure, const LeafAdaptationOptions& o, const std
   return adapter.forest();
 }
 
-std::string sharedData(const std::string& sub) {
-  const std::string dir = std::string(BTRF_SHARED_DATA_DIR) + "/" + sub;
-  if (!std::filesystem::is_directory(dir))
-    ADD_FAILURE() << "shared test data is missing: " << dir << " (the tests need ../shared/data beside the repo)";
-  return dir;
-}
+using btrf::test::sharedData;
 
 }  // namespace
 

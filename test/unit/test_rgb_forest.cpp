@@ -18,6 +18,7 @@
 #include "btrf/pipeline/rgb_relocalizer.h"
 #include "btrf/rgb/rgb_sfm.h"
 #include "btrf/synthetic/synthetic_sfm.h"
+#include "shared_data.h"
 
 using namespace btrf;
 
@@ -90,12 +91,7 @@ const RgbForest& smallForest() {
   return forest;
 }
 
-std::string sharedData(const std::string& sub) {
-  const std::string dir = std::string(BTRF_SHARED_DATA_DIR) + "/" + sub;
-  if (!std::filesystem::is_directory(dir))
-    ADD_FAILURE() << "shared test data is missing: " << dir << " (the tests need ../shared/data beside the repo)";
-  return dir;
-}
+using btrf::test::sharedData;
 
 EvaluationSummary evaluateRgb(std::shared_ptr<const RgbForest> forest, const std::vector<RgbdFrame>& test,
                               const RgbRelocalizerOptions& o) {

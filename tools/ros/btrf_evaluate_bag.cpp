@@ -13,6 +13,7 @@
 #include <cmath>
 #include <cstdio>
 #include <fstream>
+#include <functional>
 #include <limits>
 #include <map>
 #include <memory>
@@ -135,18 +136,19 @@ std::vector<::ros::Time> imageStamps(const rosbag::Bag& bag, const std::string& 
   return stamps;
 }
 
+// The bag's tf, read once on first use (ground truth and the SLAM pair share it).
+using LazyBagTf = std::function<const btrf::bag::BagTf&()>;
+
 // Ground truth interpolated at each stamp: from a TUM file, or from the bag's tf.
-void interpolateGroundTruth(const rosbag::Bag& bag, const GroundTruthSource& source,
+void interpolateGroundTruth(const LazyBagTf& bag_tf, const GroundTruthSource& source,
                             const std::vector<::ros::Time>& stamps, Inputs* in) {
-  std::unique_ptr<btrf::bag::BagTf> tf;
   btrf::Trajectory tum;
-  if (source.tum.empty()) tf = std::make_unique<btrf::bag::BagTf>(bag);
-  else tum = btrf::readTumTrajectory(source.tum);
+  if (!source.tum.empty()) tum = btrf::readTumTrajectory(source.tum);
   for (const ::ros::Time& stamp : stamps) {
     std::optional<Eigen::Matrix4d> truth;
-    if (tf) {
+    if (source.tum.empty()) {
       btrf::bag::BagTf::Status status;
-      truth = tf->lookup(source.parent, source.child, stamp, source.max_gap_s, &status);
+      truth = bag_tf().lookup(source.parent, source.child, stamp, source.max_gap_s, &status);
     } else {
       btrf::Trajectory::Status status;
       truth = tum.at(stamp.toSec(), source.max_gap_s, &status);
@@ -157,8 +159,8 @@ void interpolateGroundTruth(const rosbag::Bag& bag, const GroundTruthSource& sou
 }
 
 // Which ground-truth frames had the SLAM's pose on tf (interpolated, not across a gap).
-void markSlamTracked(const rosbag::Bag& bag, const GroundTruthSource& source, Inputs* in) {
-  const btrf::bag::BagTf tf(bag);
+void markSlamTracked(const LazyBagTf& bag_tf, const GroundTruthSource& source, Inputs* in) {
+  const btrf::bag::BagTf& tf = bag_tf();
   in->slam = true;
   for (const auto& entry : in->ground_truth) {
     btrf::bag::BagTf::Status status;
@@ -361,7 +363,8 @@ void writePlots(const std::string& path, const Report& rep) {
                        plot::Series{"rotation (deg)", rep.times_s, r_deg, {30, 30, 220}, true}});
 }
 
-void readGroundTruthFrom(const rosbag::Bag& bag, const GroundTruthSource& source, Inputs* in) {
+void readGroundTruthFrom(const rosbag::Bag& bag, const LazyBagTf& bag_tf, const GroundTruthSource& source,
+                         Inputs* in) {
   if (!source.interpolated()) return readGroundTruth(bag, source.parent, source.child, in);
   std::vector<::ros::Time> stamps;
   if (!source.image_topic.empty()) {
@@ -371,7 +374,7 @@ void readGroundTruthFrom(const rosbag::Bag& bag, const GroundTruthSource& source
       throw btrf::Error("--tum without --gt-image-topic needs the results in " + bag.getFileName());
     for (const auto& entry : in->results) stamps.push_back(::ros::Time().fromNSec(entry.first));
   }
-  interpolateGroundTruth(bag, source, stamps, in);
+  interpolateGroundTruth(bag_tf, source, stamps, in);
 }
 
 void readBagFile(const std::string& path, const std::string& result_topic, const GroundTruthSource& source,
@@ -379,8 +382,13 @@ void readBagFile(const std::string& path, const std::string& result_topic, const
   rosbag::Bag bag(path, rosbag::bagmode::Read);
   if (results) readResults(bag, result_topic, in);
   if (!ground_truth) return;
-  readGroundTruthFrom(bag, source, in);
-  if (!source.slam_parent.empty()) markSlamTracked(bag, source, in);
+  std::unique_ptr<btrf::bag::BagTf> tf;
+  const LazyBagTf bag_tf = [&]() -> const btrf::bag::BagTf& {
+    if (!tf) tf = std::make_unique<btrf::bag::BagTf>(bag);
+    return *tf;
+  };
+  readGroundTruthFrom(bag, bag_tf, source, in);
+  if (!source.slam_parent.empty()) markSlamTracked(bag_tf, source, in);
 }
 
 // Live: results from the topic until every frame has one, or the clock passed the last frame and none came for
