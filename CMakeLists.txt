@@ -334,6 +334,12 @@ if(CATKIN_ENABLE_TESTING AND BTRF_WITH_ROS)
            COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test/ros/bag_training.sh ${BTRF_TOOL_DIR}
                    ${BTRF_SHARED_DATA_DIR}/7scenes-redkitchen ${CMAKE_CURRENT_BINARY_DIR}/test/bag_training)
   set_tests_properties(bag_training PROPERTIES TIMEOUT 900)
+  # learn_bag: docs/learning.md's `evaluate_bag.launch learn:=true` on such a recording (SLAM poses over the
+  # train.txt blocks only, in time order): no model, the node learns while SLAM tracks and relocalizes the rest.
+  add_test(NAME learn_bag
+           COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test/ros/learn_bag.sh ${BTRF_TOOL_DIR}
+                   ${BTRF_SHARED_DATA_DIR}/7scenes-redkitchen ${CMAKE_CURRENT_BINARY_DIR}/test/learn_bag)
+  set_tests_properties(learn_bag PROPERTIES TIMEOUT 600)
 
   # evaluate_bag.test: the fixture scene's test frames (blocks 10-19, 30-39, 50-59: 30 frames) as a 5 Hz bag,
   # replayed through launch/evaluate_bag.launch, against btrf_evaluate on the same frames (both made here).

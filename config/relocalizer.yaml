@@ -52,19 +52,30 @@ learn: false               # bool: empty the leaves of learn_structure and refil
                            # pose map_frame <- camera is in tf at the image stamp; the other frames (no pose,
                            # stale, across a gap, tracking_lost true, ~relocalize) are relocalized with what was
                            # learnt. ~save_model and ~reset_model are served. ~model is then not loaded.
-learn_structure: ""        # string: RGB-D model file whose split nodes are kept (any scene); empty: ~model
+learn_structure: ""        # string: RGB-D model file whose split nodes are kept (any scene); empty: ~model, and
+                           # with ~model empty too the first forest is trained from the first keyframes
 learn_max_tf_gap: 0.25     # double, s: no learning from a tf pose older than the image by more than this, or
                            # interpolated between samples further apart
-learn_keyframe_distance: 0.05  # double, m: a frame is a keyframe when the camera moved this far since the last one
-learn_keyframe_angle: 5.0  # double, deg: ... or turned this much (both 0: every learning frame is a keyframe)
+learn_keyframe_distance: 0.0  # double, m: a frame is a keyframe when the camera moved this far since the last one
+learn_keyframe_angle: 0.0  # double, deg: ... or turned this much (both 0, the default chosen by cross-validation
+                           # on training frames: every learning frame the worker gets to is a keyframe)
 learn_leaves_per_frame: 20000  # int: changed leaves recomputed after each keyframe at most (the rest before the
                            # next swap into relocalization); 0: all
 learn_swap_period: 1.0     # double, s: the refilled forest replaces the relocalizer's at most this often (and
                            # always when relocalizing starts); 0: after every keyframe
-learn_max_keyframes: 0     # int: keyframes added at most, then the leaves stay as they are; 0: no limit (the
-                           # memory is bounded by the reservoirs anyway; no frame is stored)
+learn_max_keyframes: 0     # int: keyframes added at most, then the model stays as it is; 0: no limit
 learn_reservoir_size: 64   # int: samples kept per leaf (132 B each): memory <= leaves x this x 132 B
 learn_pixels_per_frame: 1000  # int: pixels of each keyframe added to the leaves (each to one leaf per tree)
+learn_retrain: true        # bool: also train a forest on the kept keyframes in a thread of its own, again whenever
+                           # they grew by learn_retrain_growth; adopted when it relocalizes kept keyframes at least
+                           # as well as the forest in use (then the retrained forests are the model)
+learn_retrain_growth: 1.5  # double: retrain when the keyframes are this many times those of the last training
+learn_retrain_min_keyframes: 3  # int: the first training waits for this many keyframes
+learn_stored_keyframes: 250  # int: keyframes kept for retraining (random replacement beyond; colour + depth:
+                           # 2.1 MB each at 640 x 480, so about 530 MB); 0: none kept, no retraining
+learn_retrain_threads: 1   # int: OpenMP threads of the training (the thread runs at nice 10)
+learn_retrain_validation: 10  # int: kept keyframes (half the newest, half at random) relocalized by the new and
+                           # the old forest before the new one is adopted
 
 # ---------------------------------------------------------------- RGB-D pipeline (the options table:
 # src/pipeline/options_table.cpp; the same names are the tools' flags, e.g. --num-pixels)

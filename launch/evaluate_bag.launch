@@ -8,11 +8,24 @@
   in live mode, which matches every ~result to the ground truth read from the bag at the same stamp, writes
   result_json (and result_csv, plot when given) after the last frame, and ends the launch. record:=FILE also records the results and /tf for
   btrf_evaluate_bag on FILE later (offline mode).
+  Learning live instead of a model (docs/learning.md): learn:=true, the bag's SLAM pose map -> camera on tf over
+  part of it (slam_parent, slam_child); the relocalizer learns while it is there and relocalizes the rest:
+    roslaunch btrf_relocalization evaluate_bag.launch learn:=true bag:=slam.bag result_json:=result.json
   Any other recording (a driver + SLAM or motion-capture bag): gt_image_topic:=/camera/rgb/image_rect_color with
   gt_parent:= and gt_child:= (a tf pair of the bag, interpolated at each image stamp) or tum:=groundtruth.txt.
 -->
 <launch>
-  <arg name="model" doc="model file written by btrf_train"/>
+  <arg name="model" default="" doc="model file written by btrf_train (with learn: the structure, optional)"/>
+  <arg name="learn" default="false"
+       doc="true: the relocalizer learns live while the bag's SLAM pose (slam_parent -> slam_child on tf) is there
+            and relocalizes the rest; no model needed. The lost frames are summarized apart"/>
+  <arg name="learn_structure" default="" doc="with learn: RGB-D model whose split nodes are refilled; empty: model,
+            and with model empty too the first forest is trained from the first keyframes"/>
+  <arg name="slam_parent" default="$(eval 'map' if arg('learn') else '')"
+       doc="the SLAM's map frame on the bag's tf (learn: the relocalizer's map_frame); with slam_child, the frames
+            without a SLAM pose are also summarized apart (frames_lost, pct_5cm_5deg_lost, ...); empty: not"/>
+  <arg name="slam_child" default="$(eval 'camera_rgb_optical_frame' if arg('learn') else '')"
+       doc="the camera frame of the SLAM pose (the colour image's frame_id)"/>
   <arg name="bag" doc="bag to play (btrf_dataset_to_bag)"/>
   <arg name="result_json" doc="summary written by btrf_evaluate_bag"/>
   <arg name="result_csv" default="" doc="per-frame CSV; empty: none"/>
@@ -31,6 +44,24 @@
   <arg name="tum" default="" doc="ground truth from this TUM groundtruth.txt instead of tf (needs gt_image_topic)"/>
   <arg name="required" default="true" doc="end the launch when the evaluation is written"/>
 
+  <!-- Relative paths are taken from the directory roslaunch runs in (the nodes run in ROS_HOME). -->
+  <arg name="model_path" doc="(derived) model relative to the directory roslaunch was started in"
+       value="$(eval arg('model') if arg('model')[:1] in ('/', '') else optenv('PWD', '.') + '/' + arg('model'))"/>
+  <arg name="learn_structure_path" doc="(derived) learn_structure relative to the directory roslaunch was started in"
+       value="$(eval arg('learn_structure') if arg('learn_structure')[:1] in ('/', '') else optenv('PWD', '.') + '/' + arg('learn_structure'))"/>
+  <arg name="bag_path" doc="(derived) bag relative to the directory roslaunch was started in"
+       value="$(eval arg('bag') if arg('bag')[:1] in ('/', '') else optenv('PWD', '.') + '/' + arg('bag'))"/>
+  <arg name="result_json_path" doc="(derived) result_json relative to the directory roslaunch was started in"
+       value="$(eval arg('result_json') if arg('result_json')[:1] in ('/', '') else optenv('PWD', '.') + '/' + arg('result_json'))"/>
+  <arg name="result_csv_path" doc="(derived) result_csv relative to the directory roslaunch was started in"
+       value="$(eval arg('result_csv') if arg('result_csv')[:1] in ('/', '') else optenv('PWD', '.') + '/' + arg('result_csv'))"/>
+  <arg name="plot_path" doc="(derived) plot relative to the directory roslaunch was started in"
+       value="$(eval arg('plot') if arg('plot')[:1] in ('/', '') else optenv('PWD', '.') + '/' + arg('plot'))"/>
+  <arg name="record_path" doc="(derived) record relative to the directory roslaunch was started in"
+       value="$(eval arg('record') if arg('record')[:1] in ('/', '') else optenv('PWD', '.') + '/' + arg('record'))"/>
+  <arg name="tum_path" doc="(derived) tum relative to the directory roslaunch was started in"
+       value="$(eval arg('tum') if arg('tum')[:1] in ('/', '') else optenv('PWD', '.') + '/' + arg('tum'))"/>
+
   <param name="/use_sim_time" value="true"/>
 
   <node pkg="nodelet" type="nodelet" name="relocalizer_manager" args="manager" output="screen">
@@ -39,7 +70,10 @@
   <node pkg="nodelet" type="nodelet" name="relocalizer" output="screen"
         args="load btrf_relocalization/RelocalizerNodelet relocalizer_manager --no-bond">
     <rosparam command="load" file="$(arg config)"/>
-    <param name="model" value="$(arg model)"/>
+    <param name="model" value="$(arg model_path)"/>
+    <param name="learn" value="$(arg learn)"/>
+    <param name="learn_structure" value="$(arg learn_structure_path)"/>
+    <param if="$(eval arg('slam_parent') != '')" name="map_frame" value="$(arg slam_parent)"/>
     <param name="mode" value="continuous"/>
     <param name="odom_frame" value=""/>
     <param name="publish_tf" value="false"/>
@@ -48,17 +82,19 @@
     <remap from="depth/image" to="$(arg camera)/depth_registered/image_raw"/>
   </node>
 
-  <node pkg="rosbag" type="play" name="play" args="--clock --hz=1000 -q -d $(arg delay) -r $(arg rate) $(arg bag)"/>
+  <node pkg="rosbag" type="play" name="play" args="--clock --hz=1000 -q -d $(arg delay) -r $(arg rate) $(arg bag_path)"/>
   <node if="$(eval arg('record') != '')" pkg="rosbag" type="record" name="record"
-        args="-O $(arg record) /relocalizer/result /tf"/>
+        args="-O $(arg record_path) /relocalizer/result /tf"/>
 
   <node pkg="btrf_relocalization" type="btrf_evaluate_bag" name="evaluate_bag" output="screen"
         required="$(arg required)"
-        args="$(eval '--live --ground-truth ' + arg('bag') + ' --json ' + arg('result_json')
+        args="$(eval '--live --ground-truth ' + arg('bag_path') + ' --json ' + arg('result_json_path')
               + ' --idle-timeout ' + str(arg('idle_timeout'))
               + ' --gt-parent ' + arg('gt_parent') + ' --gt-child ' + arg('gt_child')
               + ((' --gt-image-topic ' + arg('gt_image_topic')) if arg('gt_image_topic') else '')
-              + ((' --tum ' + arg('tum')) if arg('tum') else '')
-              + ((' --csv ' + arg('result_csv')) if arg('result_csv') else '')
-              + ((' --plot ' + arg('plot')) if arg('plot') else ''))"/>
+              + ((' --tum ' + arg('tum_path')) if arg('tum') else '')
+              + ((' --slam-parent ' + arg('slam_parent') + ' --slam-child ' + arg('slam_child'))
+                 if arg('slam_parent') else '')
+              + ((' --csv ' + arg('result_csv_path')) if arg('result_csv') else '')
+              + ((' --plot ' + arg('plot_path')) if arg('plot') else ''))"/>
 </launch>

@@ -1,11 +1,18 @@
 <!--
   The relocalizer beside a camera driver (and a SLAM stack):
     roslaunch btrf_relocalization relocalizer.launch model:=/path/scene.btrf camera:=/camera
+  or, without a model, learning from the SLAM that runs beside it (map -> camera on tf):
+    roslaunch btrf_relocalization relocalizer.launch learn:=true camera:=/camera
   Starts a nodelet manager of its own, or joins a running one with manager:=NAME (e.g. the camera driver's,
   for zero-copy images: camera:=/camera manager:=/camera/camera_nodelet_manager).
 -->
 <launch>
-  <arg name="model" doc="model file written by btrf_train"/>
+  <arg name="model" default="" doc="model file written by btrf_train (with learn: the structure, optional)"/>
+  <arg name="learn" default="false"
+       doc="true: learn live from the SLAM pose on tf (map_frame -> the image's frame) and relocalize with what
+            was learnt when it is missing (docs/learning.md); no model needed"/>
+  <arg name="learn_structure" default="" doc="with learn: RGB-D model whose split nodes are refilled; empty: model,
+            and with model empty too the first forest is trained from the first keyframes"/>
   <arg name="camera" default="/camera" doc="namespace of the RGB-D camera driver"/>
   <arg name="driver" default="openni2"
        doc="topic names of a driver under camera: openni2 (openni2_launch, freenect_launch, astra), realsense
@@ -33,6 +40,11 @@
   <arg name="name" default="relocalizer"/>
   <arg name="config" default="$(find btrf_relocalization)/config/relocalizer.yaml"/>
 
+  <!-- Relative paths are taken from the directory roslaunch runs in (the nodelet runs in ROS_HOME). -->
+  <arg name="model_path" doc="(derived) model relative to the directory roslaunch was started in"
+       value="$(eval arg('model') if arg('model')[:1] in ('/', '') else optenv('PWD', '.') + '/' + arg('model'))"/>
+  <arg name="learn_structure_path" doc="(derived) learn_structure relative to the directory roslaunch was started in"
+       value="$(eval arg('learn_structure') if arg('learn_structure')[:1] in ('/', '') else optenv('PWD', '.') + '/' + arg('learn_structure'))"/>
   <arg name="own_manager" value="$(eval arg('manager') == '')"/>
   <arg name="manager_name" value="$(arg name)_manager" if="$(arg own_manager)"/>
   <arg name="manager_name" value="$(arg manager)" unless="$(arg own_manager)"/>
@@ -47,7 +59,9 @@
   <node pkg="nodelet" type="nodelet" name="$(arg name)" output="screen"
         args="load btrf_relocalization/RelocalizerNodelet $(arg manager_name)">
     <rosparam command="load" file="$(arg config)"/>
-    <param name="model" value="$(arg model)"/>
+    <param name="model" value="$(arg model_path)"/>
+    <param name="learn" value="$(arg learn)"/>
+    <param name="learn_structure" value="$(arg learn_structure_path)"/>
     <param name="mode" value="$(arg mode)"/>
     <param name="map_frame" value="$(arg map_frame)"/>
     <param name="odom_frame" value="$(arg odom_frame)"/>

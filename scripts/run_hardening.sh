@@ -14,8 +14,9 @@
 #   fuzz  libFuzzer targets (clang, ASan + UBSan) in build_fuzz/: every seed corpus replayed, then
 #         FUZZ_SECONDS (default 30) of fuzzing per target
 #   soak  scripts/soak.sh for SOAK_SECONDS (default 30) on build/ (nodelet, with a manager restart)
-#   noros the core and the non-ROS tools built without catkin (BTRF_WITH_ROS=OFF) in build_noros/, and the
-#         unit tests of the tools and the options table run there
+#   noros the core and the non-ROS tools built without catkin (BTRF_WITH_ROS=OFF) in build_noros/, checked to
+#         link no ROS library and run end to end on a small synthetic room (NOROS_UNIT=1: also the unit tests of
+#         the tools and the options table)
 #
 #   bash scripts/run_hardening.sh [asan] [asan-unit] [asan-ci] [tsan] [tsan-ci] [fuzz] [soak] [noros]
 #   default: asan tsan fuzz soak
@@ -174,8 +175,9 @@ stage_tsan-ci() (  # a subshell, as stage_tsan
 )
 
 # The core modules and the non-ROS tools without catkin or any ROS package (BTRF_WITH_ROS=OFF, the prerequisite
-# of a ROS 2 wrapper): configure, build the tools and the unit tests, run the ones that exercise the tools and
-# the options table there.
+# of a ROS 2 wrapper): configure, build the dataset, training and evaluation tools, check that they link no ROS
+# library, and run them end to end on a small synthetic room (a relocalization floor on its test frames). The
+# unit tests of the tools and the options table are not built here (CI time): `NOROS_UNIT=1` adds them.
 stage_noros() (
   set -e
   mkdir -p build_noros
@@ -183,9 +185,26 @@ stage_noros() (
     { cat build_noros/build.log; exit 1; }
   ! grep -i catkin build_noros/CMakeCache.txt | grep -v "^//" | grep -q "catkin_DIR:PATH=/" ||
     { echo "noros: the configure found catkin"; exit 1; }
-  cmake --build build_noros -j"$JOBS" --target btrf_unit_tests >>build_noros/build.log 2>&1 ||
+  local targets=(btrf_make_synthetic btrf_train btrf_evaluate)
+  [ "${NOROS_UNIT:-0}" = 1 ] && targets+=(btrf_unit_tests)
+  cmake --build build_noros -j"$JOBS" --target "${targets[@]}" >>build_noros/build.log 2>&1 ||
     { tail -50 build_noros/build.log; exit 1; }
-  build_noros/bin/btrf_unit_tests --gtest_brief=1 --gtest_filter='OptionsTable.*:ModelCompatibility.*:Tools.*'
+  local bin=build_noros/bin work=build_noros/smoke
+  for t in btrf_make_synthetic btrf_train btrf_evaluate; do
+    ! ldd "$bin/$t" | grep -E "lib(roscpp|rosbag|cv_bridge|tf2|catkin)" ||
+      { echo "noros: $t links a ROS library"; exit 1; }
+  done
+  rm -rf "$work"
+  "$bin/btrf_make_synthetic" --out "$work/scene" --frames 60 --width 320 --height 240 --seed 1 >/dev/null
+  "$bin/btrf_train" --dataset "$work/scene" --split "$work/scene/train.txt" --out "$work/scene.btrf" --trees 3 \
+    --seed 1 --quiet
+  "$bin/btrf_evaluate" --model "$work/scene.btrf" --dataset "$work/scene" --split "$work/scene/test.txt" \
+    --json "$work/result.json" --quiet
+  python3 -c "import json, sys; r = json.load(open('$work/result.json')); print('noros: synthetic room, %.1f %% within 5 cm / 5 deg' % r['pct_5cm_5deg']); sys.exit(r['pct_5cm_5deg'] < 80)" ||
+    { echo "noros: the ROS-free tools relocalize fewer than 80 % of the synthetic test frames"; exit 1; }
+  if [ "${NOROS_UNIT:-0}" = 1 ]; then
+    build_noros/bin/btrf_unit_tests --gtest_brief=1 --gtest_filter='OptionsTable.*:ModelCompatibility.*:Tools.*'
+  fi
 )
 
 stage_fuzz() {

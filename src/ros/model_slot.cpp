@@ -46,7 +46,9 @@ void ModelSlot::setOptions(const PipelineOptions& options) {
 void ModelSlot::install(std::shared_ptr<const Forest> forest, const std::string& path, const std::string& status) {
   std::lock_guard<std::mutex> changing(change_mutex_);
   // A frame being processed keeps the relocalizer it started with (shared_ptr).
-  const std::shared_ptr<const Relocalizer> next = std::make_shared<const RgbdRelocalizer>(std::move(forest), options().rgbd);
+  // No forest (live learning before the first one is trained): no relocalizer, the status says why.
+  const std::shared_ptr<const Relocalizer> next =
+      forest ? std::make_shared<const RgbdRelocalizer>(std::move(forest), options().rgbd) : nullptr;
   std::lock_guard<std::mutex> lock(mutex_);
   relocalizer_ = next;
   path_ = path;

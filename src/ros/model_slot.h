@@ -23,6 +23,7 @@ class ModelSlot {
   // options in use are then unchanged).
   void setOptions(const PipelineOptions& options);
   // Swaps in an RGB-D relocalizer over `forest` (live learning) with the options in use; `path` names it.
+  // A null forest leaves no relocalizer (status says why).
   void install(std::shared_ptr<const Forest> forest, const std::string& path, const std::string& status);
 
   std::shared_ptr<const Relocalizer> relocalizer() const;  // null: none loaded

@@ -216,6 +216,11 @@ void NodeOptions::validate() const {
   if (learn_max_keyframes < 0) throw Error("learn_max_keyframes must be >= 0");
   if (learn_reservoir_size < 1) throw Error("learn_reservoir_size must be >= 1");
   if (learn_pixels_per_frame < 1) throw Error("learn_pixels_per_frame must be >= 1");
+  if (!(learn_retrain_growth > 1.0)) throw Error("learn_retrain_growth must be > 1");
+  if (learn_retrain_min_keyframes < 1) throw Error("learn_retrain_min_keyframes must be >= 1");
+  if (learn_stored_keyframes < 0) throw Error("learn_stored_keyframes must be >= 0");
+  if (learn_retrain_threads < 1) throw Error("learn_retrain_threads must be >= 1");
+  if (learn_retrain_validation < 0) throw Error("learn_retrain_validation must be >= 0");
   if (learn && !use_depth) throw Error("learn needs depth: use_depth must be true");
 }
 
@@ -260,6 +265,12 @@ void readParameters(const ::ros::NodeHandle& private_nh, NodeOptions* node, Pipe
   r.read("learn_max_keyframes", &node->learn_max_keyframes, check);
   r.read("learn_reservoir_size", &node->learn_reservoir_size, check);
   r.read("learn_pixels_per_frame", &node->learn_pixels_per_frame, check);
+  r.read("learn_retrain", &node->learn_retrain, check);
+  r.read("learn_retrain_growth", &node->learn_retrain_growth, check);
+  r.read("learn_retrain_min_keyframes", &node->learn_retrain_min_keyframes, check);
+  r.read("learn_stored_keyframes", &node->learn_stored_keyframes, check);
+  r.read("learn_retrain_threads", &node->learn_retrain_threads, check);
+  r.read("learn_retrain_validation", &node->learn_retrain_validation, check);
   readPipeline(r, pipeline);
   node->validate();
   pipeline->validate();

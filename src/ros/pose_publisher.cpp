@@ -184,9 +184,22 @@ std::optional<Pose> PosePublisher::slamPose(const std::string& camera_frame, con
       return std::nullopt;
     }
     double gap = 0.0;
-    const geometry_msgs::TransformStamped t =
-        tf_listener_->lookupWithGap(options_.map_frame, camera_frame, stamp,
-                                    ::ros::Duration(options_.tf_lookup_timeout), &gap);
+    bool wait = true;
+    {
+      std::lock_guard<std::mutex> lock(tf_mutex_);
+      wait = newest.header.stamp.isZero() || newest.header.stamp != slam_waited_on_;
+    }
+    geometry_msgs::TransformStamped t;
+    try {
+      t = tf_listener_->lookupWithGap(options_.map_frame, camera_frame, stamp,
+                                      ::ros::Duration(wait ? options_.tf_lookup_timeout : 0.0), &gap);
+    } catch (const tf2::ExtrapolationException&) {
+      if (wait && newest.header.stamp < stamp) {
+        std::lock_guard<std::mutex> lock(tf_mutex_);
+        slam_waited_on_ = newest.header.stamp;  // no later transform came: do not wait on it again
+      }
+      throw;
+    }
     if (gap > max_gap) {
       std::snprintf(text, sizeof text,
                     "tf interpolates across a gap of %.3f s at the image stamp (learn_max_tf_gap %.3f s)", gap,

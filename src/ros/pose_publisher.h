@@ -79,6 +79,10 @@ class PosePublisher {
   std::optional<geometry_msgs::TransformStamped> map_from_odom_;  // last map -> odom, re-sent by the timer
   ::ros::Time last_tf_stamp_;
   std::string own_child_;  // the child of the last map_frame -> X this node sent (under tf_mutex_)
+  // slamPose: the newest SLAM transform's stamp when a lookup last waited in vain for a later one. Until a newer
+  // transform arrives, the next lookups do not wait again (tracking is lost: every frame of the stretch would
+  // wait tf_lookup_timeout and frames would be dropped). Under tf_mutex_.
+  mutable ::ros::Time slam_waited_on_;
   ::ros::Timer tf_timer_;  // ROS time: re-sent stamps advance with the (possibly simulated) clock
 };
 

@@ -1,6 +1,7 @@
 // RelocalizerNodelet: FrameInput -> LatestFrameSlot -> worker -> ModelSlot's relocalizer -> PosePublisher; serves
 // ~relocalize, ~load_model, dynamic_reconfigure and /diagnostics. With ~learn, the worker feeds the frames with
 // a SLAM pose in tf to a LiveLearner and swaps its refilled forest into the ModelSlot (~save_model, ~reset_model).
+#include <atomic>
 #include <iomanip>
 #include <optional>
 #include <sstream>
@@ -56,7 +57,7 @@ class RelocalizerNodelet : public nodelet::Nodelet {
   // Live learning: true when the frame was a learning frame (SLAM pose in tf, tracking not lost), fed to the
   // learner; false (with the reason in *why) when it is to be relocalized.
   bool learnFrom(const InputFrame& in, std::string* why);
-  void installLearned(std::shared_ptr<const Forest> forest);
+  void installLearned(std::shared_ptr<const Forest> forest, LiveLearner& learner);
   bool saveModelService(btrf_relocalization::SaveModel::Request& req, btrf_relocalization::SaveModel::Response& res);
   bool resetModelService(std_srvs::Trigger::Request& req, std_srvs::Trigger::Response& res);
   bool relocalizeService(btrf_relocalization::Relocalize::Request& req, btrf_relocalization::Relocalize::Response& res);
@@ -98,6 +99,7 @@ class RelocalizerNodelet : public nodelet::Nodelet {
   std::mutex learn_mutex_;                     // why_not_learning_, learning_
   std::string why_not_learning_ = "no frame yet";
   bool learning_ = false;
+  std::atomic<bool> first_keyframe_logged_{false};
   std::unique_ptr<diagnostic_updater::Updater> diagnostics_;
   ::ros::WallTimer diagnostics_timer_;
   boost::recursive_mutex reconfigure_mutex_;  // the server's own
@@ -170,38 +172,68 @@ void RelocalizerNodelet::loadInitialModel() {
 
 void RelocalizerNodelet::startLearning() {
   learn_structure_ = options_.learn_structure.empty() ? options_.model : options_.learn_structure;
-  if (learn_structure_.empty()) {
-    NODELET_FATAL("~learn is true but neither ~learn_structure nor ~model names a structure");
-    throw Error("~learn_structure: empty (and ~model too): live learning needs a structure");
+  if (learn_structure_.empty() && !options_.learn_retrain) {
+    NODELET_FATAL("~learn is true, ~learn_retrain false and neither ~learn_structure nor ~model names a structure");
+    throw Error("~learn_structure: empty (and ~model too): live learning without retraining needs a structure");
   }
   if (!options_.learn_structure.empty() && !options_.model.empty())
     NODELET_WARN("~learn: ~model %s is not used (the relocalizer uses what it learns on %s)", options_.model.c_str(),
                  learn_structure_.c_str());
   size_t trees = 0;
   try {
-    const Forest structure = loadForest(learn_structure_);
-    trees = structure.numTrees();
-    learner_ = std::make_unique<LiveLearner>(structure, options_);
+    std::optional<Forest> structure;
+    if (!learn_structure_.empty()) {
+      structure = loadForest(learn_structure_);
+      trees = structure->numTrees();
+    }
+    // Called from the learner's training thread: not between a frame's learning and its swap.
+    auto installer = [this](LiveLearner& learner, const LiveLearner::Retrained& r) {
+      std::lock_guard<std::mutex> processing(process_mutex_);
+      std::shared_ptr<const Forest> forest = learner.commit(r);  // null: not adopted, or a reset meanwhile
+      if (forest) installLearned(std::move(forest), learner);
+      NODELET_INFO("learning: %s", r.message.c_str());
+    };
+    learner_ = std::make_unique<LiveLearner>(structure ? &*structure : nullptr, options_, model_->options().rgbd,
+                                             installer);
   } catch (const std::exception& e) {
     NODELET_FATAL("~learn_structure: cannot use %s: %s", learn_structure_.c_str(), e.what());
     throw;
   }
   const LiveLearner::Status s = learner_->status();
-  installLearned(learner_->reset());
+  installLearned(learner_->reset(), *learner_);
+  if (learn_structure_.empty()) {
+    NODELET_INFO("learning live without a structure: the first forest is trained from the first %d keyframes, "
+                 "retrained as they grow by %.2fx (at most %d kept; their images take about 2.1 MB each at "
+                 "640 x 480)",
+                 options_.learn_retrain_min_keyframes, options_.learn_retrain_growth,
+                 options_.learn_stored_keyframes);
+    return;
+  }
   NODELET_INFO("learning live on the structure %s: %zu trees, %ld leaves; reservoirs at most %.1f MB (%d samples a "
-               "leaf, %ld B a sample)",
+               "leaf, %ld B a sample)%s",
                learn_structure_.c_str(), trees, static_cast<long>(s.adapter.leaves_total),
                1e-6 * static_cast<double>(s.adapter.leaves_total) * options_.learn_reservoir_size *
                    static_cast<double>(LeafAdapter::kBytesPerSample),
-               options_.learn_reservoir_size, static_cast<long>(LeafAdapter::kBytesPerSample));
+               options_.learn_reservoir_size, static_cast<long>(LeafAdapter::kBytesPerSample),
+               options_.learn_retrain ? "; retrained in the background from the kept keyframes" : "");
 }
 
-void RelocalizerNodelet::installLearned(std::shared_ptr<const Forest> forest) {
-  const LiveLearner::Status s = learner_->status();
+void RelocalizerNodelet::installLearned(std::shared_ptr<const Forest> forest, LiveLearner& learner) {
+  const LiveLearner::Status s = learner.status();
+  const std::string what = learn_structure_.empty() ? std::string("the keyframes") : learn_structure_;
   std::ostringstream status;
-  status << "learnt live on " << learn_structure_ << ": " << s.keyframes << " keyframes, " << s.adapter.leaves_filled
-         << " of " << s.adapter.leaves_total << " leaves filled";
-  model_->install(std::move(forest), "(learnt live on " + learn_structure_ + ")", status.str());
+  if (!forest) {
+    status << "no forest yet: learning from the first " << options_.learn_retrain_min_keyframes
+           << " keyframes (SLAM pose in tf), " << s.keyframes << " so far";
+  } else if (s.retrained_in_use) {
+    status << "learnt live: a structure retrained on the kept keyframes, refilled from " << s.adapter.frames
+           << " of " << s.keyframes << " keyframes, " << s.adapter.leaves_filled << " of " << s.adapter.leaves_total
+           << " leaves filled";
+  } else {
+    status << "learnt live on " << what << ": " << s.keyframes << " keyframes, " << s.adapter.leaves_filled << " of "
+           << s.adapter.leaves_total << " leaves filled";
+  }
+  model_->install(std::move(forest), "(learnt live on " + what + ")", status.str());
   forgetOutcome();
 }
 
@@ -222,7 +254,7 @@ bool RelocalizerNodelet::learnFrom(const InputFrame& in, std::string* why) {
   }
   if (!map_from_camera) {
     // Relocalizing from now on: what is learnt so far goes into the model first.
-    if (std::shared_ptr<const Forest> forest = learner_->flush()) installLearned(std::move(forest));
+    if (std::shared_ptr<const Forest> forest = learner_->flush()) installLearned(std::move(forest), *learner_);
     return false;
   }
   // The learnt forest's world is the model's frame (map_from_model places it in map_frame).
@@ -230,8 +262,12 @@ bool RelocalizerNodelet::learnFrom(const InputFrame& in, std::string* why) {
   bool keyframe = false;
   const auto make_frame = [&in] { return frameFromMessages(*in.color, *in.info, in.depth.get()); };
   if (std::shared_ptr<const Forest> forest = learner_->addFrame(make_frame, model_from_camera.matrix(), &keyframe))
-    installLearned(std::move(forest));
-  if (keyframe) NODELET_DEBUG("learning: keyframe at %f", in.color->header.stamp.toSec());
+    installLearned(std::move(forest), *learner_);
+  if (keyframe) {
+    NODELET_DEBUG("learning: keyframe at %f", in.color->header.stamp.toSec());
+    if (!first_keyframe_logged_.exchange(true))
+      NODELET_INFO("learning: first keyframe (image of %.3f)", in.color->header.stamp.toSec());
+  }
   return true;
 }
 
@@ -244,8 +280,9 @@ bool RelocalizerNodelet::saveModelService(btrf_relocalization::SaveModel::Reques
     saveForest(forest, req.path);  // atomic: temporary file, then rename
     const LiveLearner::Status s = learner_->status();
     std::ostringstream m;
-    m << "saved " << req.path << ": " << s.keyframes << " keyframes, " << s.adapter.leaves_filled << " of "
-      << s.adapter.leaves_total << " leaves filled";
+    m << "saved " << req.path << ": " << s.keyframes << " keyframes, ";
+    m << s.adapter.leaves_filled << " of " << s.adapter.leaves_total << " leaves filled"
+      << (s.retrained_in_use ? " (a structure retrained on the kept keyframes)" : "");
     res.success = true;
     res.message = m.str();
     NODELET_INFO("~save_model: %s", res.message.c_str());
@@ -263,7 +300,7 @@ bool RelocalizerNodelet::resetModelService(std_srvs::Trigger::Request&, std_srvs
     const LiveLearner::Status before = learner_->status();
     {
       std::lock_guard<std::mutex> processing(process_mutex_);  // not between a frame's learning and its swap
-      installLearned(learner_->reset());
+      installLearned(learner_->reset(), *learner_);
     }
     std::ostringstream m;
     m << "emptied " << before.adapter.leaves_filled << " leaves (" << before.keyframes << " keyframes forgotten)";
@@ -466,7 +503,7 @@ Outcome RelocalizerNodelet::process(const Slot::Entry& entry, bool learn) {
     }
   }
   if (learner_ && !learn) {  // ~relocalize: with everything learnt so far
-    if (std::shared_ptr<const Forest> forest = learner_->flush()) installLearned(std::move(forest));
+    if (std::shared_ptr<const Forest> forest = learner_->flush()) installLearned(std::move(forest), *learner_);
   }
   const std::shared_ptr<const Relocalizer> relocalizer = model_->relocalizer();
   try {
@@ -513,7 +550,7 @@ void RelocalizerNodelet::diagnose(diagnostic_updater::DiagnosticStatusWrapper& s
       why = why_not_learning_;
     }
     status.add("learning", learning ? std::string("yes (SLAM pose in tf)") : "no: " + why);
-    status.add("learn structure", learn_structure_);
+    status.add("learn structure", learn_structure_.empty() ? std::string("(trained from the keyframes)") : learn_structure_);
     status.add("keyframes added", l.keyframes);
     status.add("keyframe cap reached", l.capped);
     status.add("leaves filled", l.adapter.leaves_filled);
@@ -523,6 +560,15 @@ void RelocalizerNodelet::diagnose(diagnostic_updater::DiagnosticStatusWrapper& s
     status.add("reservoir MB", 1e-6 * static_cast<double>(l.adapter.bytes));
     status.add("model swaps", l.swaps);
     status.add("last swap age s", l.last_swap_age_s);
+    status.add("keyframes kept for retraining", l.stored_keyframes);
+    status.add("kept keyframes MB", 1e-6 * static_cast<double>(l.stored_bytes));
+    status.add("retraining", l.retraining);
+    status.add("retrains", l.retrains);
+    status.add("retrains adopted", l.retrains_adopted);
+    status.add("retrained structure in use", l.retrained_in_use);
+    status.add("last retrain s", l.last_retrain_s);
+    status.add("last retrain age s", l.last_retrain_age_s);
+    status.add("last retrain", l.last_retrain);
   }
   summarize(loaded, options_.mode == Mode::kContinuous, s, input, &status);
 }

@@ -8,8 +8,10 @@
 //    interpolated at its own stamps; base_link -> camera_link -> camera_rgb_optical_frame are on /tf_static;
 //  - tracking is lost (no odom -> base_link samples) over every stretch of the frames listed in --lost, and
 //    before the first 0.1 s;
-//  - every message is recorded at its stamp plus a transport latency (images 30 ms, tf 2 ms), as rosbag record.
-// usage: slam_bag_writer --dataset DIR --out BAG [--lost FILE] [--rate HZ]
+//  - every message is recorded at its stamp plus a transport latency (images 30 ms, tf 2 ms), as rosbag record;
+//  - with --gt-tf, the ground truth as a motion-capture system beside it would give it: map_gt -> camera_gt at
+//    each image stamp, for every frame (lost or not; what evaluate_bag.launch reads by default).
+// usage: slam_bag_writer --dataset DIR --out BAG [--lost FILE] [--rate HZ] [--gt-tf]
 #include <cmath>
 #include <cstdio>
 #include <fstream>
@@ -71,8 +73,10 @@ int run(int argc, char** argv) {
   const std::string out = argument(argc, argv, "out", "");
   const std::string lost_file = argument(argc, argv, "lost", "");
   const double rate = std::stod(argument(argc, argv, "rate", "30"));
+  bool gt_tf = false;
+  for (int i = 1; i < argc; ++i) gt_tf = gt_tf || std::string(argv[i]) == "--gt-tf";
   if (dir.empty() || out.empty()) {
-    std::cerr << "usage: slam_bag_writer --dataset DIR --out BAG [--lost FILE] [--rate HZ]\n";
+    std::cerr << "usage: slam_bag_writer --dataset DIR --out BAG [--lost FILE] [--rate HZ] [--gt-tf]\n";
     return 2;
   }
   const btrf::Dataset dataset = btrf::openDataset(dir);
@@ -152,6 +156,11 @@ int run(int argc, char** argv) {
     bag.write("/camera/rgb/image_rect_color", header.stamp + image_latency, msgs.color);
     bag.write("/camera/rgb/camera_info", header.stamp + image_latency, msgs.info);
     bag.write("/camera/depth_registered/image_raw", msgs.depth.header.stamp + image_latency, msgs.depth);
+    if (gt_tf) {
+      tf2_msgs::TFMessage m;
+      m.transforms.push_back(stamped(truth[i], "map_gt", "camera_gt", header.stamp));
+      bag.write("/tf", header.stamp + tf_latency, m);
+    }
     if (i % 50 == 0) std::fprintf(stderr, "slam_bag_writer: %d / %d frames\n", i, n);
   }
   bag.close();

@@ -1,8 +1,15 @@
 // LiveLearner (the nodelet's ~learn, src/ros/live_learner.h) without a master: keyframes by motion, frames made
-// only for keyframes, the keyframe cap, the swap period, flush and reset.
+// only for keyframes, the keyframe cap, the swap period, flush and reset; background retraining without a
+// structure (trained from the first keyframes, validated, committed, then retrained as the keyframes grow).
 #include <gtest/gtest.h>
 
+#include <chrono>
+#include <mutex>
+#include <thread>
+
 #include "btrf/forest/trainer.h"
+#include "btrf/geometry/pose.h"
+#include "btrf/pipeline/rgbd_relocalizer.h"
 #include "btrf/synthetic/synthetic.h"
 #include "live_learner.h"
 
@@ -39,10 +46,13 @@ const btrf::Forest& structure() {
 TEST(LiveLearner, KeyframesByMotionCapSwapPeriodFlushAndReset) {
   btrf::ros::NodeOptions o;
   o.learn = true;
+  o.learn_retrain = false;  // refilling only
+  o.learn_keyframe_distance = 0.05;  // keyframes by motion (the defaults, 0 and 0, take every frame)
+  o.learn_keyframe_angle = 5.0;
   o.learn_max_keyframes = 3;
   o.learn_swap_period = 1000.0;  // only the first keyframe (none swapped before) and flush() hand out a forest
   o.learn_pixels_per_frame = 200;
-  btrf::ros::LiveLearner learner(structure(), o);
+  btrf::ros::LiveLearner learner(&structure(), o, {}, {});
   EXPECT_EQ(learner.reset()->numTrees(), 2u);
   EXPECT_EQ(learner.status().adapter.leaves_filled, 0);
   int made = 0;
@@ -91,15 +101,109 @@ TEST(LiveLearner, KeyframesByMotionCapSwapPeriodFlushAndReset) {
 TEST(LiveLearner, SwapPeriodZeroHandsOutEveryKeyframe) {
   btrf::ros::NodeOptions o;
   o.learn = true;
+  o.learn_retrain = false;
   o.learn_swap_period = 0.0;
   o.learn_pixels_per_frame = 100;
   o.learn_keyframe_distance = 0.0;
   o.learn_keyframe_angle = 0.0;  // every frame
-  btrf::ros::LiveLearner learner(structure(), o);
+  btrf::ros::LiveLearner learner(&structure(), o, {}, {});
   for (int i = 0; i < 3; ++i) {
     bool keyframe = false;
     EXPECT_TRUE(learner.addFrame([i] { return scene().render(i); }, scene().pose(i), &keyframe)) << i;
     EXPECT_TRUE(keyframe);
   }
   EXPECT_EQ(learner.status().swaps, 3);
+}
+
+TEST(LiveLearner, WithoutAStructureNeedsRetraining) {
+  btrf::ros::NodeOptions o;
+  o.learn = true;
+  o.learn_retrain = false;
+  EXPECT_THROW(btrf::ros::LiveLearner(nullptr, o, {}, {}), std::exception);
+  o.learn_retrain = true;
+  EXPECT_THROW(btrf::ros::LiveLearner(nullptr, o, {}, {}), std::exception) << "retraining needs an installer";
+}
+
+TEST(LiveLearner, RetrainsFromTheKeyframesWithoutAStructureAndCommitsTheForest) {
+  btrf::ros::NodeOptions o;
+  o.learn = true;
+  o.learn_keyframe_distance = 0.0;
+  o.learn_keyframe_angle = 0.0;  // every frame
+  o.learn_retrain_min_keyframes = 4;
+  o.learn_retrain_growth = 2.0;
+  o.learn_retrain_validation = 4;
+  o.learn_swap_period = 1000.0;  // the refilled forest only from flush()
+  btrf::RgbdRelocalizerOptions r;
+  r.threads = 1;
+  std::mutex m;
+  std::vector<std::pair<std::string, std::shared_ptr<const btrf::Forest>>> installed;
+  btrf::ros::LiveLearner learner(nullptr, o, r, [&](btrf::ros::LiveLearner& l, const auto& retrained) {
+    std::lock_guard<std::mutex> lock(m);
+    if (std::shared_ptr<const btrf::Forest> f = l.commit(retrained)) installed.emplace_back(retrained.message, f);
+  });
+  EXPECT_EQ(learner.reset(), nullptr) << "no structure: nothing to relocalize with yet";
+  EXPECT_THROW(learner.snapshot(), std::exception);
+  EXPECT_FALSE(learner.status().has_structure);
+  const auto wait_for = [&](int64_t retrains) {
+    const auto t0 = std::chrono::steady_clock::now();
+    while (learner.status().retrains < retrains && std::chrono::steady_clock::now() - t0 < std::chrono::seconds(120))
+      std::this_thread::sleep_for(std::chrono::milliseconds(20));
+    return learner.status().retrains >= retrains;
+  };
+  bool keyframe = false;
+  for (int i = 0; i < 3; ++i) EXPECT_FALSE(learner.addFrame([i] { return scene().render(i); }, scene().pose(i), &keyframe));
+  std::this_thread::sleep_for(std::chrono::milliseconds(200));
+  EXPECT_EQ(learner.status().retrains, 0) << "fewer than learn_retrain_min_keyframes";
+  EXPECT_FALSE(learner.addFrame([] { return scene().render(3); }, scene().pose(3), &keyframe));
+  ASSERT_TRUE(wait_for(1)) << "no training within 120 s";
+  btrf::ros::LiveLearner::Status s = learner.status();
+  {
+    std::lock_guard<std::mutex> lock(m);
+    ASSERT_EQ(installed.size(), 1u) << s.last_retrain;
+    EXPECT_NE(installed[0].first.find("trained on 4 of 4 keyframes"), std::string::npos) << installed[0].first;
+  }
+  EXPECT_TRUE(s.retrained_in_use);
+  EXPECT_TRUE(s.has_structure);
+  EXPECT_EQ(s.retrains_adopted, 1);
+  EXPECT_EQ(s.stored_keyframes, 4);
+  EXPECT_EQ(s.stored_bytes, 4 * 160 * 120 * (3 + 4));
+  EXPECT_EQ(learner.snapshot().numTrees(), 5u) << "the structure in use is the retrained one";
+  // It relocalizes a kept keyframe.
+  const btrf::RgbdRelocalizer relocalizer(installed[0].second, r);
+  const btrf::RelocalizationResult result = relocalizer.relocalize(scene().render(1));
+  ASSERT_TRUE(result.success) << result.failure_reason;
+  EXPECT_LT(btrf::poseError(result.world_from_camera.matrix(), scene().pose(1)).translation_m, 0.05);
+  EXPECT_FALSE(learner.flush()) << "no keyframe since the retrained forest: it stays";
+  // The retrained structure is refilled from the kept keyframes: a new keyframe makes that forest current.
+  EXPECT_EQ(s.adapter.frames, 4);
+  EXPECT_GT(s.adapter.leaves_filled, 0);
+  // Growth 2: the next training waits for 8 keyframes.
+  for (int i = 4; i < 7; ++i) EXPECT_FALSE(learner.addFrame([i] { return scene().render(i); }, scene().pose(i), &keyframe));
+  std::this_thread::sleep_for(std::chrono::milliseconds(200));
+  EXPECT_EQ(learner.status().retrains, 1);
+  s = learner.status();
+  EXPECT_TRUE(s.retrained_in_use);
+  EXPECT_EQ(s.adapter.frames, 7);
+  const std::shared_ptr<const btrf::Forest> refilled = learner.flush();
+  ASSERT_TRUE(refilled) << "the refilled forest with the three new keyframes";
+  EXPECT_EQ(refilled->numTrees(), 5u);
+  for (int i : {1, 2}) {  // keyframes refilled at the rebase (a 4-frame structure: new views are not its strength)
+    const btrf::RelocalizationResult rr = btrf::RgbdRelocalizer(refilled, r).relocalize(scene().render(i));
+    ASSERT_TRUE(rr.success) << i << ": " << rr.failure_reason;
+    EXPECT_LT(btrf::poseError(rr.world_from_camera.matrix(), scene().pose(i)).translation_m, 0.05) << i;
+  }
+  learner.addFrame([] { return scene().render(7); }, scene().pose(7), &keyframe);
+  ASSERT_TRUE(wait_for(2));
+  // 8 / 3 = 2 newest keyframes to hold out: too few to compare, the structure in use stays.
+  EXPECT_NE(learner.status().last_retrain.find("trained on 8 of 8 keyframes"), std::string::npos)
+      << learner.status().last_retrain;
+  EXPECT_NE(learner.status().last_retrain.find("kept the structure in use"), std::string::npos)
+      << learner.status().last_retrain;
+  // A reset forgets the keyframes and empties the leaves; the retrained structure stays.
+  ASSERT_TRUE(learner.reset());
+  s = learner.status();
+  EXPECT_EQ(s.adapter.leaves_filled, 0);
+  EXPECT_FALSE(s.retrained_in_use);
+  EXPECT_EQ(s.stored_keyframes, 0);
+  EXPECT_EQ(s.keyframes, 0);
 }
