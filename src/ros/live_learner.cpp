@@ -169,8 +169,7 @@ std::shared_ptr<const Forest> LiveLearner::reset() {
   last_swap_.reset();  // the first keyframe after a reset is swapped in at once
   stored_.clear();
   trained_on_ = 0;
-  ++generation_;
-  retrained_in_use_ = false;
+  ++generation_;  // retrained_in_use_ stays: the structure does
   in_use_ = adapter_ ? std::make_shared<const Forest>(adapter_->forest()) : nullptr;
   return in_use_;
 }

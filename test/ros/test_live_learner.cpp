@@ -203,7 +203,7 @@ TEST(LiveLearner, RetrainsFromTheKeyframesWithoutAStructureAndCommitsTheForest) 
   ASSERT_TRUE(learner.reset());
   s = learner.status();
   EXPECT_EQ(s.adapter.leaves_filled, 0);
-  EXPECT_FALSE(s.retrained_in_use);
+  EXPECT_TRUE(s.retrained_in_use) << "the retrained structure stays";
   EXPECT_EQ(s.stored_keyframes, 0);
   EXPECT_EQ(s.keyframes, 0);
 }
