@@ -76,7 +76,9 @@ LiveLearner::LiveLearner(const Forest* structure, const NodeOptions& options,
   thread_ = std::thread([this] { retrainLoop(); });
 }
 
-LiveLearner::~LiveLearner() {
+LiveLearner::~LiveLearner() { stop(); }
+
+void LiveLearner::stop() {
   {
     std::lock_guard<std::mutex> lock(mutex_);
     stop_ = true;

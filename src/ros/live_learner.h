@@ -71,7 +71,10 @@ class LiveLearner {
   // retraining off.
   LiveLearner(const Forest* structure, const NodeOptions& options, const RgbdRelocalizerOptions& relocalizer,
               Installer installer);
-  ~LiveLearner();  // stops the training thread (a running training is abandoned at its next tree level)
+  ~LiveLearner();  // stop()
+  // Stops the training thread (a running training is abandoned at its next tree level; an installer call under
+  // way finishes first) and waits for it. No training starts after it. Idempotent.
+  void stop();
   LiveLearner(const LiveLearner&) = delete;
   LiveLearner& operator=(const LiveLearner&) = delete;
 

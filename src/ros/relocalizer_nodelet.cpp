@@ -112,6 +112,9 @@ RelocalizerNodelet::~RelocalizerNodelet() {
   slot_.stop();
   if (service_spinner_) service_spinner_->stop();
   if (worker_.joinable()) worker_.join();
+  // The learner's training thread installs into the members below (model_, learn_structure_, ...): it ends while
+  // they all still exist.
+  if (learner_) learner_->stop();
 }
 
 void RelocalizerNodelet::onInit() {

@@ -3,6 +3,7 @@
 // structure (trained from the first keyframes, validated, committed, then retrained as the keyframes grow).
 #include <gtest/gtest.h>
 
+#include <atomic>
 #include <chrono>
 #include <mutex>
 #include <thread>
@@ -206,4 +207,28 @@ TEST(LiveLearner, RetrainsFromTheKeyframesWithoutAStructureAndCommitsTheForest) 
   EXPECT_TRUE(s.retrained_in_use) << "the retrained structure stays";
   EXPECT_EQ(s.stored_keyframes, 0);
   EXPECT_EQ(s.keyframes, 0);
+}
+
+TEST(LiveLearner, StopEndsTheTrainingThreadAndNoTrainingStartsAfter) {
+  btrf::ros::NodeOptions o;
+  o.learn = true;
+  o.learn_keyframe_distance = 0.0;
+  o.learn_keyframe_angle = 0.0;
+  btrf::RgbdRelocalizerOptions r;
+  r.threads = 1;
+  std::atomic<int> installs{0};
+  btrf::ros::LiveLearner learner(nullptr, o, r, [&](btrf::ros::LiveLearner& l, const auto& retrained) {
+    if (l.commit(retrained)) ++installs;
+  });
+  bool keyframe = false;
+  for (int i = 0; i < 3; ++i) learner.addFrame([i] { return scene().render(i); }, scene().pose(i), &keyframe);
+  learner.stop();  // the first training may be running: it is abandoned or finishes its install, then the thread ends
+  const int64_t retrains = learner.status().retrains;
+  const int after_stop = installs;
+  for (int i = 3; i < 12; ++i) learner.addFrame([i] { return scene().render(i); }, scene().pose(i), &keyframe);
+  std::this_thread::sleep_for(std::chrono::milliseconds(300));
+  EXPECT_EQ(learner.status().retrains, retrains) << "no training after stop()";
+  EXPECT_EQ(installs, after_stop);
+  EXPECT_EQ(learner.status().keyframes, 12) << "keyframes are still taken";
+  learner.stop();  // idempotent
 }
