@@ -15,6 +15,8 @@
 #include "btrf/forest/model_file.h"
 #include "btrf/forest/trainer.h"
 #include "btrf/map/map_cloud.h"
+#include "btrf/pipeline/calibration.h"
+#include "btrf/pipeline/options.h"
 #include "btrf/rgb/rgb_forest.h"
 #include "btrf/rgb/rgb_model_file.h"
 #include "btrf/rgb/rgb_sfm.h"
@@ -49,8 +51,16 @@ const char* kUsage =
     "  --threads N          threads (default: all cores)\n"
     "  --write-dataset DIR  with --bag: also write the keyframes as a flat dataset folder (btrf_bag_to_dataset)\n"
     "  --map-voxel M        also write the scene as a point cloud beside the model (MODEL without .btrf +\n"
-    "                       .map.pcd: the training frames' depth, voxel-filtered to M metres; the node publishes it on\n"
+    "                       .map.pcd: the training frames' depth, voxel-filtered to M metres; the node publishes it "
+    "on\n"
     "                       ~map_cloud); default 0.02, 0: no map\n"
+    "  --calibration-folds N  pose covariance calibration by cross-validation on the training frames "
+    "(docs/method.md):\n"
+    "                       in N of the --calibration-blocks blocks in turn, the centre --calibration-run frames\n"
+    "                       are left out and relocalized by a forest trained on all the others (default 3 folds;\n"
+    "                       0: none, the model gets the documented default fit)\n"
+    "  --calibration-blocks N  contiguous blocks the training frames are cut into (default 5)\n"
+    "  --calibration-run N  frames left out per fold (default 40)\n"
     "  --force              replace an existing model file (and the --write-dataset folder)\n"
     "  --quiet              no progress output\n"
     "RGB-only mode (--mode rgb): --trees, --max-depth, --lmax, --features, --min-samples, --seed, --threads as\n"
@@ -87,7 +97,8 @@ std::vector<btrf::RgbdFrame> framesFromBag(const btrf::cli::Flags& flags, btrf::
   using namespace btrf;
   const bag::BagReaderOptions o = bag::bagReaderOptions(flags);
   bag::BagReadSummary summary;
-  bag::BagFrames frames = bag::readBagWithProgress("btrf_train", flags.required("bag"), o, flags.has("quiet"), &summary);
+  bag::BagFrames frames =
+      bag::readBagWithProgress("btrf_train", flags.required("bag"), o, flags.has("quiet"), &summary);
   *camera = frames.camera;
   if (dataset_dir && !dataset_dir->empty()) bag::writeBagDataset(frames, *dataset_dir, flags.has("force"));
   return std::move(frames.frames);
@@ -149,15 +160,74 @@ btrf::Forest trainWithProgress(const std::vector<btrf::RgbdFrame>& frames, const
       summary);
 }
 
+// --calibration-folds: the pose calibration by cross-validation (pipeline/calibration.h); the default fit when
+// it is off or finds too few poses (with a warning: the model is still written).
+btrf::PoseCalibration calibrateWithProgress(const btrf::cli::Flags& flags, const std::vector<btrf::RgbdFrame>& frames,
+                                            const btrf::TrainingOptions& o, bool quiet) {
+  using namespace btrf;
+  CalibrationOptions c;
+  c.folds = flags.integer("calibration-folds", c.folds);
+  c.blocks = flags.integer("calibration-blocks", c.blocks);
+  c.run = flags.integer("calibration-run", c.run);
+  c.validate();
+  if (c.folds == 0) return PoseCalibration::defaultFit();
+  PipelineOptions pipeline;
+  try {
+    const CalibrationReport report =
+        calibrateRgbdByCrossValidation(frames, o, pipeline.rgbd, c, [&](const std::string& m) {
+          if (!quiet) std::fprintf(stderr, "btrf_train: calibration %s\n", m.c_str());
+        });
+    const PoseCalibration& k = report.calibration;
+    std::printf(
+        "btrf_train: pose calibration from %d held-out poses (%.1f s): effective inliers %.1f, floors %.2f cm / "
+        "%.2f deg; on them median position NEES %.2f (calibrated: 2.37), %.1f %% inside the 95 %% ellipsoid\n",
+        report.poses, report.seconds, k.effective_inliers, 100.0 * k.floor_translation_m, k.floor_rotation_deg,
+        k.fitted_median_position_nees, k.fitted_inside_95_pct);
+    return k;
+  } catch (const Error& e) {
+    std::fprintf(stderr, "btrf_train: warning: pose calibration failed (%s); the model gets the default fit\n",
+                 e.what());
+    return PoseCalibration::defaultFit();
+  }
+}
+
 int run(int argc, char** argv) {
   using namespace btrf;
   std::set<std::string> known = cli::datasetFlagNames();
-  for (const char* f : {"out",        "trees",       "frames-per-tree", "pixels",     "max-depth", "lmax",
-                        "features",   "thresholds",  "min-samples",     "max-offset", "leaf-mode", "seed",
-                        "threads",    "force",       "quiet",           "help",       "mode",      "dims",
-                        "min-spread", "max-samples", "max-keypoints",   "depth-fx",   "depth-fy",  "depth-cx",
-                        "depth-cy",   "sift-scale",  "colmap",          "images",     "nvm",       "write-dataset",
-                        "map-voxel"})
+  for (const char* f : {"out",
+                        "trees",
+                        "frames-per-tree",
+                        "pixels",
+                        "max-depth",
+                        "lmax",
+                        "features",
+                        "thresholds",
+                        "min-samples",
+                        "max-offset",
+                        "leaf-mode",
+                        "seed",
+                        "threads",
+                        "force",
+                        "quiet",
+                        "help",
+                        "mode",
+                        "dims",
+                        "min-spread",
+                        "max-samples",
+                        "max-keypoints",
+                        "depth-fx",
+                        "depth-fy",
+                        "depth-cx",
+                        "depth-cy",
+                        "sift-scale",
+                        "colmap",
+                        "images",
+                        "nvm",
+                        "write-dataset",
+                        "map-voxel",
+                        "calibration-folds",
+                        "calibration-blocks",
+                        "calibration-run"})
     known.insert(f);
 #ifdef BTRF_HAVE_BAG
   for (const std::string& f : bag::bagFlagNames()) known.insert(f);
@@ -210,7 +280,8 @@ int run(int argc, char** argv) {
                  dir.c_str(), format.c_str(), load_s);
 
   TrainingSummary summary;
-  const Forest forest = trainWithProgress(usable, o, quiet, &summary);
+  Forest forest = trainWithProgress(usable, o, quiet, &summary);
+  forest.setPoseCalibration(calibrateWithProgress(flags, usable, o, quiet));
   saveForest(forest, out);
   const auto size = std::filesystem::file_size(out);
   std::printf(
@@ -224,8 +295,8 @@ int run(int argc, char** argv) {
     for (const RgbdFrame& f : usable) builder.add(f, f.world_from_camera);
     const MapCloud cloud = builder.cloud();
     saveMapCloud(map_path, cloud);
-    std::printf("btrf_train: %s: %zu points (voxel %.3f m) from %lld frames, %.1f s\n", map_path.c_str(),
-                cloud.size(), map_options.voxel_m, static_cast<long long>(builder.frames()),
+    std::printf("btrf_train: %s: %zu points (voxel %.3f m) from %lld frames, %.1f s\n", map_path.c_str(), cloud.size(),
+                map_options.voxel_m, static_cast<long long>(builder.frames()),
                 std::chrono::duration<double>(std::chrono::steady_clock::now() - m0).count());
   }
   return 0;
@@ -297,7 +368,8 @@ class TemporaryFolder {
 // --mode rgb: SIFT samples with depth labels from every training frame, then the RGB forest.
 int runRgb(const btrf::cli::Flags& flags) {
   using namespace btrf;
-  for (const char* f : {"frames-per-tree", "pixels", "thresholds", "max-offset", "leaf-mode"})
+  for (const char* f : {"frames-per-tree", "pixels", "thresholds", "max-offset", "leaf-mode", "calibration-folds",
+                        "calibration-blocks", "calibration-run"})
     if (flags.has(f)) throw Error(std::string("--") + f + " applies to the RGB-D forest only");
   const std::string out = flags.required("out");
   const RgbTrainingOptions o = rgbTrainingOptions(flags);
@@ -332,8 +404,8 @@ int runRgb(const btrf::cli::Flags& flags) {
   if (!quiet)
     std::fprintf(stderr,
                  "btrf_train: %zu frames with pose from %s (%s): %lld keypoints, %zu with valid depth, %.1f s\n",
-                 usable, dir.c_str(), toString(dataset.format).c_str(),
-                 static_cast<long long>(samples.keypoints), samples.world.size(), load_s);
+                 usable, dir.c_str(), toString(dataset.format).c_str(), static_cast<long long>(samples.keypoints),
+                 samples.world.size(), load_s);
   return trainAndSaveRgb(samples, dataset.camera, o, out);
 }
 

@@ -88,6 +88,7 @@ struct RgbdTreeFormat {
 std::vector<uint8_t> serializeForest(const Forest& forest) {
   ByteWriter payload;
   writeModelHeader(payload, forest.trainingOptions(), forest.camera(), writeOptionFields);
+  writePoseCalibration(payload, forest.poseCalibration());
   writeTrees(payload, forest.trees(), RgbdTreeFormat{});
   return sealPayload(kMagic, kModelFormatVersion, payload.bytes);
 }
@@ -96,7 +97,10 @@ Forest deserializeForest(const std::vector<uint8_t>& bytes, const std::string& s
   uint32_t version = 0;
   ByteReader r = openModelPayload(bytes, kMagic, kModelFormatVersion, source, "model", &version);
   const auto header = readModelHeader<TrainingOptions>(r, /*finite_camera=*/false, readOptionFields);
-  return Forest(readTreesToEnd(r, RgbdTreeFormat{version}), header.options, header.camera);
+  const PoseCalibration calibration = version >= 3 ? readPoseCalibration(r) : PoseCalibration::defaultFit();
+  Forest forest(readTreesToEnd(r, RgbdTreeFormat{version}), header.options, header.camera);
+  forest.setPoseCalibration(calibration);
+  return forest;
 }
 
 void saveForest(const Forest& forest, const std::string& path) {

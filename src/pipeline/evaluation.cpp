@@ -1,6 +1,7 @@
 #include "btrf/pipeline/evaluation.h"
 
 #include <algorithm>
+#include <cmath>
 #include <limits>
 
 namespace btrf {
@@ -17,8 +18,10 @@ FrameEvaluation evaluateFrame(const RgbdFrame& frame, const RelocalizationResult
     const PoseError err = poseError(result.world_from_camera.matrix(), frame.world_from_camera);
     e.translation_cm = err.translation_m * 100.0;
     e.rotation_deg = err.rotation_deg;
+    e.nees = poseNees(result.world_from_camera, result.covariance, frame.world_from_camera);
   } else {
     e.translation_cm = e.rotation_deg = std::numeric_limits<double>::infinity();
+    e.nees.full = e.nees.position = e.nees.rotation = std::numeric_limits<double>::infinity();
   }
   return e;
 }
@@ -44,8 +47,14 @@ double percentWithin(const std::vector<FrameEvaluation>& frames, double cm, doub
 EvaluationSummary summarize(const std::vector<FrameEvaluation>& frames) {
   EvaluationSummary s;
   s.frames = static_cast<int>(frames.size());
-  std::vector<double> t, r, prep, desc, forest, ransac, refine, total;
+  std::vector<double> t, r, prep, desc, forest, ransac, refine, total, nees, position_nees;
+  int inside = 0;
   for (const FrameEvaluation& f : frames) {
+    if (f.success && std::isfinite(f.translation_cm)) {
+      nees.push_back(f.nees.full);
+      position_nees.push_back(f.nees.position);
+      inside += f.nees.inside95();
+    }
     if (!f.success) ++s.frames_without_pose;
     else if (f.translation_cm > kWrongTranslationCm || f.rotation_deg > kWrongRotationDeg) ++s.wrong_accepted;
     t.push_back(f.translation_cm);
@@ -62,6 +71,9 @@ EvaluationSummary summarize(const std::vector<FrameEvaluation>& frames) {
   s.pct_10cm_10deg = percentWithin(frames, 10.0, 10.0);
   s.median_translation_cm = median(t);
   s.median_rotation_deg = median(r);
+  s.median_nees = median(nees);
+  s.median_position_nees = median(position_nees);
+  s.inside_95_pct = nees.empty() ? 0.0 : 100.0 * inside / static_cast<double>(nees.size());
   s.median_timings = {median(prep), median(desc), median(forest), median(ransac), median(refine), median(total)};
   return s;
 }

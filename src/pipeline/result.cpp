@@ -2,6 +2,11 @@
 
 namespace btrf {
 
+void setPoseCovariance(const Covariance6d& gauss_newton, const PoseCalibration& calibration, RelocalizationResult* r) {
+  r->gauss_newton_covariance = gauss_newton;
+  r->covariance = calibratedCovariance(gauss_newton, r->inliers, r->world_from_camera.translation(), calibration);
+}
+
 void acceptByInliers(int min_inliers, double min_inlier_ratio, RelocalizationResult* r) {
   if (r->inliers < min_inliers) {
     r->failure_reason =

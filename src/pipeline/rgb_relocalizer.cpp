@@ -107,7 +107,8 @@ void refineOnAllInliers(const PnpEstimator& estimator, const Matches& m, const C
 // Inlier counts, mean error (reprojection error in pixels converted to metres at the inliers' depth), inlier
 // scene points and covariance of the final pose.
 void describeInliers(const PnpEstimator& estimator, const Matches& m, const CameraModel& camera,
-                     const Pose& camera_from_world, const std::vector<size_t>& inliers, RelocalizationResult* r) {
+                     const Pose& camera_from_world, const std::vector<size_t>& inliers,
+                     const PoseCalibration& calibration, RelocalizationResult* r) {
   r->world_from_camera = camera_from_world.inverse();
   r->inliers = static_cast<int>(inliers.size());
   r->inlier_ratio = static_cast<double>(r->inliers) / static_cast<double>(m.pixels.size());
@@ -129,7 +130,7 @@ void describeInliers(const PnpEstimator& estimator, const Matches& m, const Came
     const double mean_px = err / w.size(), mean_depth = depth_sum / w.size();
     r->mean_inlier_error_m = mean_px * mean_depth / camera.fx;
   }
-  if (w.size() >= 4) r->covariance = pnpPoseCovariance(camera_from_world, w, px, camera);
+  if (w.size() >= 4) setPoseCovariance(pnpPoseCovariance(camera_from_world, w, px, camera), calibration, r);
 }
 
 }  // namespace
@@ -173,7 +174,7 @@ RelocalizationResult RgbRelocalizer::relocalize(const RgbdFrame& frame) const {
   refineOnAllInliers(estimator, m, frame.camera, 2 * options_.pnp.refine_max_iterations, &camera_from_world,
                      &inliers);
   r.timings.refine_ms += msSince(t_refine);
-  describeInliers(estimator, m, frame.camera, camera_from_world, inliers, &r);
+  describeInliers(estimator, m, frame.camera, camera_from_world, inliers, forest_->poseCalibration(), &r);
   r.timings.total_ms = msSince(t_start);
   acceptByInliers(options_.min_inliers, options_.min_inlier_ratio, &r);
   return r;

@@ -164,7 +164,8 @@ void refineTighter(const Query& q, int per_pixel, const RgbdRelocalizerOptions& 
 
 // Inlier counts, mean error, inlier scene points and covariance of the final pose.
 void describeInliers(const Query& q, const KabschEstimator& estimator, int per_pixel, const Pose& pose,
-                     const std::vector<size_t>& inliers, RelocalizationResult* r) {
+                     const std::vector<size_t>& inliers, const PoseCalibration& calibration,
+                     RelocalizationResult* r) {
   r->world_from_camera = pose;
   r->inliers = static_cast<int>(inliers.size());
   r->inlier_ratio = static_cast<double>(r->inliers) / static_cast<double>(q.pixels.size());
@@ -179,7 +180,7 @@ void describeInliers(const Query& q, const KabschEstimator& estimator, int per_p
   r->mean_inlier_error_m = r->inliers > 0 ? err / r->inliers : 0.0;
   r->inlier_world_points.resize(r->inliers);
   for (int k = 0; k < r->inliers; ++k) r->inlier_world_points[k] = w.col(k).cast<float>();
-  if (r->inliers >= 3) r->covariance = rigidPoseCovariance(pose, c, w);
+  if (r->inliers >= 3) setPoseCovariance(rigidPoseCovariance(pose, c, w), calibration, r);
 }
 
 }  // namespace
@@ -217,7 +218,7 @@ RelocalizationResult RgbdRelocalizer::relocalize(const RgbdFrame& frame) const {
   const auto t_refine = std::chrono::steady_clock::now();
   refineTighter(q, per_pixel, options_, ransac, &pose, &inliers);
   r.timings.refine_ms += msSince(t_refine);
-  describeInliers(q, estimator, per_pixel, pose, inliers, &r);
+  describeInliers(q, estimator, per_pixel, pose, inliers, forest_->poseCalibration(), &r);
   r.timings.total_ms = msSince(t_start);
   acceptByInliers(options_.min_inliers, options_.min_inlier_ratio, &r);
   return r;

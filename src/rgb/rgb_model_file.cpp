@@ -64,6 +64,7 @@ struct RgbTreeFormat {
 std::vector<uint8_t> serializeRgbForest(const RgbForest& forest) {
   ByteWriter payload;
   writeModelHeader(payload, forest.trainingOptions(), forest.camera(), writeOptionFields);
+  writePoseCalibration(payload, forest.poseCalibration());
   const DescriptorProjection& p = forest.projection();
   payload.put<int32_t>(p.dims());
   payload.put<uint8_t>(p.isIdentity() ? 0 : 1);
@@ -76,8 +77,10 @@ std::vector<uint8_t> serializeRgbForest(const RgbForest& forest) {
 }
 
 RgbForest deserializeRgbForest(const std::vector<uint8_t>& bytes, const std::string& source) {
-  ByteReader r = openModelPayload(bytes, kMagic, kRgbModelFormatVersion, source, "RGB model");
+  uint32_t version = 0;
+  ByteReader r = openModelPayload(bytes, kMagic, kRgbModelFormatVersion, source, "RGB model", &version);
   const auto header = readModelHeader<RgbTrainingOptions>(r, /*finite_camera=*/true, readOptionFields);
+  const PoseCalibration calibration = version >= 2 ? readPoseCalibration(r) : PoseCalibration::defaultFit();
   const RgbTrainingOptions& options = header.options;
   const int32_t dims = r.get<int32_t>();
   if (dims < 1 || dims > kSiftSize) r.fail("descriptor size out of range");
@@ -94,7 +97,9 @@ RgbForest deserializeRgbForest(const std::vector<uint8_t>& bytes, const std::str
   }
   if (dims != options.descriptor_dims) r.fail("descriptor size disagrees with the training options");
   std::vector<RgbTree> trees = readTreesToEnd(r, RgbTreeFormat{dims});
-  return RgbForest(std::move(trees), options, header.camera, std::move(projection));
+  RgbForest forest(std::move(trees), options, header.camera, std::move(projection));
+  forest.setPoseCalibration(calibration);
+  return forest;
 }
 
 void saveRgbForest(const RgbForest& forest, const std::string& path) {

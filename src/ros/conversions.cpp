@@ -204,14 +204,6 @@ Pose transformFromMsg(const geometry_msgs::Transform& msg) {
   return poseFromMsg(p);
 }
 
-Covariance6d covarianceForPosition(const Covariance6d& world_side, const Eigen::Vector3d& position) {
-  Covariance6d a = Covariance6d::Identity();
-  a.block<3, 3>(0, 3) << 0, position.z(), -position.y(), -position.z(), 0, position.x(), position.y(), -position.x(),
-      0;  // -[c]x
-  const Covariance6d cov = a * world_side * a.transpose();
-  return 0.5 * (cov + cov.transpose());
-}
-
 Covariance6d worldSideInParent(const Covariance6d& world_side, const Pose& parent_from_model) {
   const Eigen::Matrix3d r = parent_from_model.linear();
   const Eigen::Vector3d p = parent_from_model.translation();

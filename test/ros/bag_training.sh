@@ -9,6 +9,9 @@
 #   3. docs/slam.md's `btrf_train --bag` command (defaults: 5 trees, every image with a pose) on the bag, and
 #      btrf_train --dataset on the same keyframes of the dataset folder, same seed, both evaluated on test.txt:
 #      within 1 point of each other (5 cm / 5 deg);
+#      The bag-trained model carries the pose calibration of btrf_train's cross-validation (its default): on test.txt
+#      85-99 % of its poses lie inside their 95 % ellipsoid and the median position NEES is within [1.2, 4.7]
+#      (a chi-square of 3 degrees of freedom: 2.37); the folder-trained one skips the cross-validation;
 #   4. btrf_evaluate reads the written folder as any dataset; docs/slam.md's btrf_bag_to_dataset, btrf_evaluate and
 #      btrf_export_map commands run verbatim on the bag and model.
 # usage: bag_training.sh TOOL_DIR DATA_DIR WORK_DIR
@@ -50,7 +53,8 @@ grep -A10 "(map frame" "$work/bag_train.log"
 grep -q "keyframes kept" "$work/bag_train.log" || { echo "bag_training: FAIL: no summary"; cat "$work/bag_train.log"; exit 1; }
 python3 "$here/compare_poses.py" --written "$work/keyframes" --dataset "$data" --allowed "$data/train.txt" \
   --kept "$work/keyframes.txt" --min-frames 240 --max-mm 10 --max-deg 0.5
-"$tools/btrf_train" --dataset "$data" --split "$work/keyframes.txt" --out "$work/folder.btrf" --seed 1 --quiet
+"$tools/btrf_train" --dataset "$data" --split "$work/keyframes.txt" --out "$work/folder.btrf" --seed 1 --quiet \
+  --calibration-folds 0
 for m in bag folder; do
   "$tools/btrf_evaluate" --model "$work/$m.btrf" --dataset "$data" --split "$data/test.txt" --json "$work/$m.json" \
     --quiet
@@ -90,6 +94,11 @@ if abs(bag["pct_5cm_5deg"] - folder["pct_5cm_5deg"]) > 1.0:
     failures.append("bag-trained and folder-trained differ by more than 1 point")
 if folder["pct_5cm_5deg"] < 85.0:
     failures.append("folder-trained model below 85 %: the comparison means nothing")
+print("bag_training: bag-trained model's covariance on test.txt: %.1f %% inside the 95 %% ellipsoid, median position"
+      " NEES %.2f, median NEES %.2f" % (bag["inside_95_pct"], bag["median_position_nees"], bag["median_nees"]))
+if not 85.0 <= bag["inside_95_pct"] <= 99.0 or not 1.2 <= bag["median_position_nees"] <= 4.7:
+    failures.append("the calibrated covariance is off: %.1f %% inside the 95 %% ellipsoid (85-99 wanted), median "
+                    "position NEES %.2f ([1.2, 4.7] wanted)" % (bag["inside_95_pct"], bag["median_position_nees"]))
 if own["frames"] != 20 or own["pct_5cm_5deg"] < 90.0:
     failures.append("btrf_evaluate on the written folder: %d frames, %.1f %%" % (own["frames"], own["pct_5cm_5deg"]))
 for f in failures:

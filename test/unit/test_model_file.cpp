@@ -12,6 +12,7 @@
 #include "btrf/error.h"
 #include "btrf/forest/model_file.h"
 #include "btrf/forest/trainer.h"
+#include "btrf/forest/tree_codec.h"
 
 using namespace btrf;
 
@@ -125,8 +126,8 @@ TEST(ModelFile, RejectsFutureVersion) {
 TEST(ModelFile, RejectsBillionNodesBeforeAllocating) {
   std::vector<uint8_t> bytes = serializeForest(smallForest());
   // The first tree's node count follows the options (8 int32, double, float, uint64, 3 floats), the camera
-  // (4 doubles, 2 int32) and the tree count (uint32).
-  const size_t at = 24 + 8 * 4 + 8 + 4 + 8 + 8 + 3 * 4 + 4 * 8 + 2 * 4 + 4;
+  // (4 doubles, 2 int32), the pose calibration and the tree count (uint32).
+  const size_t at = 24 + 8 * 4 + 8 + 4 + 8 + 8 + 3 * 4 + 4 * 8 + 2 * 4 + kPoseCalibrationBytes + 4;
   const uint32_t billion = 1000000000u;
   std::memcpy(bytes.data() + at, &billion, 4);
   reseal(&bytes);
@@ -135,7 +136,7 @@ TEST(ModelFile, RejectsBillionNodesBeforeAllocating) {
 
 TEST(ModelFile, RejectsOutOfRangeChildIndex) {
   std::vector<uint8_t> bytes = serializeForest(smallForest());
-  const size_t first_node = 24 + 8 * 4 + 8 + 4 + 8 + 8 + 3 * 4 + 4 * 8 + 2 * 4 + 4 + 8;
+  const size_t first_node = 24 + 8 * 4 + 8 + 4 + 8 + 8 + 3 * 4 + 4 * 8 + 2 * 4 + kPoseCalibrationBytes + 4 + 8;
   const int32_t bad = 1 << 30;
   std::memcpy(bytes.data() + first_node + 14, &bad, 4);  // the root's child index
   reseal(&bytes);
@@ -167,8 +168,9 @@ TEST(ModelFile, RejectsAbsurdCameraSize) {
 }
 
 TEST(ModelFile, VersionOneFloatDescriptorsAreQuantizedOnLoad) {
-  // A one-tree forest with known float descriptors, written in the version 1 layout (the version 2 bytes with
-  // the int8 descriptor block, the payload's tail, replaced by floats), loads as version 2 stores it.
+  // A one-tree forest with known float descriptors, written in the version 1 layout (the current bytes without the
+  // pose calibration record and with the int8 descriptor block, the payload's tail, replaced by floats), loads as
+  // the current version stores it, with the default calibration.
   TrainingOptions o = smallOptions(1);
   o.num_trees = 1;
   Forest trained = trainForest(planeFrames(4), o);
@@ -186,6 +188,8 @@ TEST(ModelFile, VersionOneFloatDescriptorsAreQuantizedOnLoad) {
   std::memcpy(&payload_size, v2.data() + 16, 8);
   const size_t int8_block = leaves * kDescriptorSize;
   std::vector<uint8_t> payload(v2.begin() + 24, v2.begin() + 24 + (payload_size - int8_block));
+  const size_t header = 8 * 4 + 8 + 4 + 8 + 8 + 3 * 4 + 4 * 8 + 2 * 4;  // options, camera
+  payload.erase(payload.begin() + header, payload.begin() + header + kPoseCalibrationBytes);
   const size_t at = payload.size();
   payload.resize(at + values.size() * sizeof(float));
   std::memcpy(payload.data() + at, values.data(), values.size() * sizeof(float));
@@ -205,7 +209,8 @@ TEST(ModelFile, VersionOneFloatDescriptorsAreQuantizedOnLoad) {
   const Tree& t = loaded.trees().front();
   ASSERT_EQ(t.descriptors.size(), tree.descriptors.size());
   EXPECT_TRUE(std::equal(t.descriptors.begin(), t.descriptors.end(), tree.descriptors.begin()));
-  EXPECT_EQ(serializeForest(loaded), v2) << "a version 1 file re-saved is the version 2 file of the same forest";
+  EXPECT_EQ(serializeForest(loaded), v2) << "a version 1 file re-saved is the current file of the same forest";
+  EXPECT_EQ(loaded.poseCalibration().effective_inliers, PoseCalibration::defaultFit().effective_inliers);
   // A NaN among the floats is still rejected.
   std::vector<uint8_t> bad = v1;
   const float nan = std::numeric_limits<float>::quiet_NaN();

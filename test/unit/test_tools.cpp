@@ -11,6 +11,8 @@
 
 #include <gtest/gtest.h>
 
+#include "btrf/forest/model_file.h"
+#include "btrf/rgb/rgb_model_file.h"
 #include "btrf/synthetic/synthetic.h"
 
 namespace fs = std::filesystem;
@@ -74,9 +76,9 @@ TEST_F(Tools, TrainThenEvaluateWritesJsonWithTheDocumentedKeys) {
   std::ifstream in(json);
   std::stringstream ss;
   ss << in.rdbuf();
-  for (const char* key : {"\"frames\": 12", "pct_5cm_5deg", "pct_2cm_2deg", "pct_10cm_10deg", "median_translation_cm",
-                          "median_rotation_deg", "frames_without_pose", "wrong_accepted", "ms_per_frame_median",
-                          "\"sweep\""})
+  for (const char* key :
+       {"\"frames\": 12", "pct_5cm_5deg", "pct_2cm_2deg", "pct_10cm_10deg", "median_translation_cm",
+        "median_rotation_deg", "frames_without_pose", "wrong_accepted", "ms_per_frame_median", "\"sweep\""})
     EXPECT_NE(ss.str().find(key), std::string::npos) << key << " missing in " << ss.str();
   EXPECT_TRUE(fs::exists(dir_ / "plots" / "error_cdf.png"));
   EXPECT_TRUE(fs::exists(dir_ / "plots" / "accuracy_vs_nmax.png"));
@@ -125,9 +127,9 @@ TEST_F(Tools, AdaptRefillsAStructureAndRefusesToOverwriteWithoutForce) {
 
 TEST_F(Tools, TrainWritesTheMapBesideTheModelAndExportMapWritesPcd) {
   const fs::path model = dir_ / "mapped.btrf";
-  const CommandResult train = runCommand(tool("btrf_train") + " --dataset " + scene() + " --split " + scene() +
-                                         "/train.txt --out " + model.string() +
-                                         " --trees 1 --pixels 200 --max-offset 30 --quiet");
+  const CommandResult train =
+      runCommand(tool("btrf_train") + " --dataset " + scene() + " --split " + scene() + "/train.txt --out " +
+                 model.string() + " --trees 1 --pixels 200 --max-offset 30 --quiet");
   ASSERT_EQ(train.status, 0) << train.output;
   const fs::path map = dir_ / "mapped.map.pcd";
   ASSERT_TRUE(fs::exists(map)) << train.output;
@@ -140,8 +142,8 @@ TEST_F(Tools, TrainWritesTheMapBesideTheModelAndExportMapWritesPcd) {
   c = runCommand(tool("btrf_export_map") + " --model " + model.string() + " --pcd " + out.string());
   EXPECT_EQ(c.status, 1);
   EXPECT_NE(c.output.find("--force"), std::string::npos) << c.output;
-  c = runCommand(tool("btrf_export_map") + " --model " + model.string() + " --pcd " + out.string() +
-                 " --dataset " + scene() + " --voxel 0.2 --force --quiet");
+  c = runCommand(tool("btrf_export_map") + " --model " + model.string() + " --pcd " + out.string() + " --dataset " +
+                 scene() + " --voxel 0.2 --force --quiet");
   ASSERT_EQ(c.status, 0) << c.output;
   EXPECT_LT(fs::file_size(out), fs::file_size(map));  // 20 cm voxels: fewer points than 2 cm ones
   // A model trained with --map-voxel 0 has no map: export says so and how to get one.
@@ -200,7 +202,9 @@ TEST_F(Tools, HelpExitsZero) {
 }
 
 // Model files written by main at c40fb43 (before the shared forest skeleton) by the same two commands: today's
-// code loads them, evaluates them, and trains the very same bytes from the same scene and seed.
+// code loads them, evaluates them, and trains the very same forest from the same scene and seed (the same bytes
+// once the old file is re-saved in today's format, which adds the pose calibration: the default fit for both, the
+// RGB-D training without its cross-validation).
 TEST(ModelCompatibility, FilesOfC40fb43LoadAndTrainingGivesTheSameBytes) {
   const fs::path dir = fs::temp_directory_path() / ("btrf_compat_" + std::to_string(::getpid()));
   fs::remove_all(dir);
@@ -218,14 +222,19 @@ TEST(ModelCompatibility, FilesOfC40fb43LoadAndTrainingGivesTheSameBytes) {
   struct Case {
     std::string golden, flags;
   };
-  for (const Case& c : {Case{"rgbd_c40fb43.btrf", "--trees 1 --pixels 150"},
+  for (const Case& c : {Case{"rgbd_c40fb43.btrf", "--trees 1 --pixels 150 --calibration-folds 0"},
                         Case{"rgb_c40fb43.btrf", "--mode rgb --trees 1 --dims 16"}}) {
     const std::string out = (dir / c.golden).string();
     const CommandResult t = runCommand(train + c.flags + " --out " + out + " --quiet");
     ASSERT_EQ(t.status, 0) << t.output;
     const std::string golden = bytes(data + c.golden);
     ASSERT_FALSE(golden.empty()) << data + c.golden;
-    EXPECT_TRUE(bytes(out) == golden) << c.golden << ": training with the same seed no longer gives the same bytes";
+    const bool rgb = c.flags.find("--mode rgb") != std::string::npos;
+    const std::vector<uint8_t> resaved =
+        rgb ? btrf::serializeRgbForest(btrf::loadRgbForest(data + c.golden))
+            : btrf::serializeForest(btrf::loadForest(data + c.golden));
+    EXPECT_TRUE(bytes(out) == std::string(resaved.begin(), resaved.end()))
+        << c.golden << ": training with the same seed no longer gives the same forest";
     const CommandResult e = runCommand(tool("btrf_evaluate") + " --model " + data + c.golden + " --dataset " + scene +
                                        " --split " + scene + "/test.txt --quiet");
     EXPECT_EQ(e.status, 0) << e.output;

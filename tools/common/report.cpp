@@ -15,6 +15,9 @@ void printSummaryRows(const EvaluationSummary& s) {
   std::printf("  median rotation         %6.2f deg\n", s.median_rotation_deg);
   std::printf("  frames without pose     %6d\n", s.frames_without_pose);
   std::printf("  wrong poses accepted    %6d  (> 25 cm or 10 deg off)\n", s.wrong_accepted);
+  std::printf("  covariance: median NEES %.2f (calibrated 5.35), position %.2f (2.37), %.1f %% inside the 95 %% "
+              "ellipsoid\n",
+              s.median_nees, s.median_position_nees, s.inside_95_pct);
   std::printf(
       "  median ms per frame     %6.1f  (prepare %.1f, descriptors %.1f, forest %.1f, ransac %.1f, "
       "refine %.1f)\n",
@@ -31,10 +34,12 @@ std::string summaryJsonFields(const EvaluationSummary& s, int max_leaves) {
                 "\"frames_without_pose\": %d, \"wrong_accepted\": %d, \"ms_per_frame_median\": %.3f, "
                 "\"ms_prepare_median\": %.3f, "
                 "\"ms_descriptor_median\": %.3f, \"ms_forest_median\": %.3f, \"ms_ransac_median\": %.3f, "
-                "\"ms_refine_median\": %.3f",
+                "\"ms_refine_median\": %.3f, \"median_nees\": %.4f, \"median_position_nees\": %.4f, "
+                "\"inside_95_pct\": %.3f",
                 max_leaves, s.frames, s.pct_5cm_5deg, s.pct_2cm_2deg, s.pct_10cm_10deg, finite(s.median_translation_cm),
                 finite(s.median_rotation_deg), s.frames_without_pose, s.wrong_accepted, t.total_ms, t.prepare_ms,
-                t.descriptor_ms, t.forest_ms, t.ransac_ms, t.refine_ms);
+                t.descriptor_ms, t.forest_ms, t.ransac_ms, t.refine_ms, finite(s.median_nees),
+                finite(s.median_position_nees), s.inside_95_pct);
   return buf;
 }
 

@@ -33,9 +33,9 @@
 
 #include "btrf/dataset/trajectory.h"
 #include "btrf/error.h"
-#include "btrf/pipeline/evaluation.h"
 #include "btrf/forest/forest.h"
 #include "btrf/geometry/pose.h"
+#include "btrf/pipeline/evaluation.h"
 #include "btrf/ros/conversions.h"
 #include "common/cli.h"
 #include "common/plot.h"
@@ -88,8 +88,8 @@ struct Inputs {
 // Where the ground truth comes from (see kUsage).
 struct GroundTruthSource {
   std::string parent, child;
-  std::string image_topic;  // empty: the tf samples parent -> child are the frames
-  std::string tum;          // empty: from tf
+  std::string image_topic;              // empty: the tf samples parent -> child are the frames
+  std::string tum;                      // empty: from tf
   std::string slam_parent, slam_child;  // empty: no lost-frame summary
   double max_gap_s = 0.25;
   bool interpolated() const { return !image_topic.empty() || !tum.empty(); }
@@ -128,7 +128,8 @@ std::vector<::ros::Time> imageStamps(const rosbag::Bag& bag, const std::string& 
   std::vector<::ros::Time> stamps;
   rosbag::View view(bag, rosbag::TopicQuery(std::vector<std::string>{topic}));
   for (const rosbag::MessageInstance& m : view) {
-    if (auto image = m.instantiate<sensor_msgs::Image>()) stamps.push_back(image->header.stamp);
+    if (auto image = m.instantiate<sensor_msgs::Image>())
+      stamps.push_back(image->header.stamp);
     else if (auto compressed = m.instantiate<sensor_msgs::CompressedImage>())
       stamps.push_back(compressed->header.stamp);
   }
@@ -153,8 +154,10 @@ void interpolateGroundTruth(const LazyBagTf& bag_tf, const GroundTruthSource& so
       btrf::Trajectory::Status status;
       truth = tum.at(stamp.toSec(), source.max_gap_s, &status);
     }
-    if (truth) in->ground_truth[stamp.toNSec()] = *truth;
-    else ++in->frames_without_ground_truth;
+    if (truth)
+      in->ground_truth[stamp.toNSec()] = *truth;
+    else
+      ++in->frames_without_ground_truth;
   }
 }
 
@@ -187,10 +190,17 @@ FrameEvaluation evaluateResult(const RelocalizationResult& r, const Eigen::Matri
   e.inlier_ratio = r.inlier_ratio;
   e.timings = {r.prepare_ms, r.descriptor_ms, r.forest_ms, r.ransac_ms, r.refine_ms, r.total_ms};
   e.translation_cm = e.rotation_deg = std::numeric_limits<double>::infinity();
+  e.nees.full = e.nees.position = e.nees.rotation = std::numeric_limits<double>::infinity();
   if (r.success) {
-    const btrf::PoseError err = btrf::poseError(btrf::ros::poseFromMsg(r.pose.pose).matrix(), truth);
+    const btrf::Pose pose = btrf::ros::poseFromMsg(r.pose.pose);
+    const btrf::PoseError err = btrf::poseError(pose.matrix(), truth);
     e.translation_cm = err.translation_m * 100.0;
     e.rotation_deg = err.rotation_deg;
+    // The published covariance is of the position and the fixed-axes rotation (conversions.h): back to the
+    // world side for poseNees.
+    btrf::Covariance6d published;
+    for (int k = 0; k < 36; ++k) published(k / 6, k % 6) = r.pose.covariance[k];
+    e.nees = btrf::poseNees(pose, btrf::worldSideFromPosition(published, pose.translation()), truth);
   }
   return e;
 }
@@ -198,11 +208,12 @@ FrameEvaluation evaluateResult(const RelocalizationResult& r, const Eigen::Matri
 std::string csvRow(const std::string& name, double t, const char* status, const FrameEvaluation* e, double latency) {
   char buf[512];
   if (!e) {
-    std::snprintf(buf, sizeof(buf), "%s,%.6f,%s,,,,,,,\"no result\"", name.c_str(), t, status);
+    std::snprintf(buf, sizeof(buf), "%s,%.6f,%s,,,,,,,,,\"no result\"", name.c_str(), t, status);
     return buf;
   }
-  std::snprintf(buf, sizeof(buf), "%s,%.6f,%s,%g,%g,%d,%g,%g,%g,\"%s\"", name.c_str(), t, status, e->translation_cm,
-                e->rotation_deg, e->inliers, e->inlier_ratio, e->timings.total_ms, latency, e->failure_reason.c_str());
+  std::snprintf(buf, sizeof(buf), "%s,%.6f,%s,%g,%g,%d,%g,%g,%g,%g,%g,\"%s\"", name.c_str(), t, status,
+                e->translation_cm, e->rotation_deg, e->inliers, e->inlier_ratio, e->timings.total_ms, latency,
+                e->nees.full, e->nees.position, e->failure_reason.c_str());
   return buf;
 }
 
@@ -317,8 +328,9 @@ void writeText(const std::string& path, const std::string& text) {
 }
 
 std::string csvText(const Report& rep) {
-  std::string text = "frame,time_s,status,translation_cm,rotation_deg,inliers,inlier_ratio,ms_total,latency_ms,"
-                     "failure_reason\n";
+  std::string text =
+      "frame,time_s,status,translation_cm,rotation_deg,inliers,inlier_ratio,ms_total,latency_ms,"
+      "nees,nees_position,failure_reason\n";
   for (const std::string& row : rep.csv_rows) text += row + "\n";
   return text;
 }
@@ -353,7 +365,12 @@ void writePlots(const std::string& path, const Report& rep) {
   }
   const double t_max = rep.times_s.empty() ? 1.0 : std::max(1e-3, rep.times_s.back());
   plot::Axes err{"Error over time (frames without pose left out; clamped to the axis)",
-                 "time (s)", "error", 0, t_max, 0, std::min(hi * 1.1, 100.0)};
+                 "time (s)",
+                 "error",
+                 0,
+                 t_max,
+                 0,
+                 std::min(hi * 1.1, 100.0)};
   std::string error_path = path;
   const size_t dot = error_path.rfind(".png");
   error_path.insert(dot == std::string::npos ? error_path.size() : dot, "_error");
@@ -363,8 +380,7 @@ void writePlots(const std::string& path, const Report& rep) {
                        plot::Series{"rotation (deg)", rep.times_s, r_deg, {30, 30, 220}, true}});
 }
 
-void readGroundTruthFrom(const rosbag::Bag& bag, const LazyBagTf& bag_tf, const GroundTruthSource& source,
-                         Inputs* in) {
+void readGroundTruthFrom(const rosbag::Bag& bag, const LazyBagTf& bag_tf, const GroundTruthSource& source, Inputs* in) {
   if (!source.interpolated()) return readGroundTruth(bag, source.parent, source.child, in);
   std::vector<::ros::Time> stamps;
   if (!source.image_topic.empty()) {
@@ -398,11 +414,10 @@ void collectLive(const std::string& topic, double idle_timeout, double timeout, 
   ::ros::WallTime last_result = ::ros::WallTime::now();
   const ::ros::WallTime start = last_result;
   const Stamp last_stamp = in->ground_truth.empty() ? 0 : in->ground_truth.rbegin()->first;
-  ::ros::Subscriber sub = nh.subscribe<RelocalizationResult>(
-      topic, 100, [&](const RelocalizationResult::ConstPtr& r) {
-        in->results[r->header.stamp.toNSec()] = *r;
-        last_result = ::ros::WallTime::now();
-      });
+  ::ros::Subscriber sub = nh.subscribe<RelocalizationResult>(topic, 100, [&](const RelocalizationResult::ConstPtr& r) {
+    in->results[r->header.stamp.toNSec()] = *r;
+    last_result = ::ros::WallTime::now();
+  });
   ::ros::WallTime end_reached;
   ::ros::WallRate rate(100);
   while (::ros::ok()) {
@@ -426,11 +441,11 @@ int run(int argc, char** argv) {
   ::ros::removeROSArgs(argc, argv, args);  // roslaunch adds __name:= and __log:=
   std::vector<char*> clean;
   for (std::string& a : args) clean.push_back(a.data());
-  const btrf::cli::Flags flags(int(clean.size()), clean.data(),
-                               {"bag", "live", "ground-truth", "result-topic", "gt-parent", "gt-child", "gt-image-topic",
-                                "tum", "gt-max-gap", "slam-parent", "slam-child", "max-leaves", "idle-timeout", "timeout", "json", "csv", "plot",
-                                "help"},
-                               {"live", "help"});
+  const btrf::cli::Flags flags(
+      int(clean.size()), clean.data(),
+      {"bag", "live", "ground-truth", "result-topic", "gt-parent", "gt-child", "gt-image-topic", "tum", "gt-max-gap",
+       "slam-parent", "slam-child", "max-leaves", "idle-timeout", "timeout", "json", "csv", "plot", "help"},
+      {"live", "help"});
   if (flags.has("help")) {
     std::printf("%s", kUsage);
     return 0;
@@ -461,7 +476,7 @@ int run(int argc, char** argv) {
     ::ros::init(argc, argv, "evaluate_bag", ::ros::init_options::AnonymousName);
     if (!flags.has("max-leaves"))
       ::ros::param::param<int>(topic.substr(0, topic.rfind('/')) + "/max_leaves", rep.max_leaves,
-                                btrf::PredictionOptions{}.max_leaves);
+                               btrf::PredictionOptions{}.max_leaves);
     collectLive(topic, flags.number("idle-timeout", 3.0), flags.number("timeout", 600.0), &in);
   } else {
     const std::string bag = flags.required("bag");

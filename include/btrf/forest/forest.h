@@ -11,6 +11,7 @@
 #include "btrf/forest/training_options.h"
 #include "btrf/forest/tree.h"
 #include "btrf/geometry/camera.h"
+#include "btrf/geometry/pose_uncertainty.h"
 
 namespace btrf {
 
@@ -59,6 +60,10 @@ class Forest {
   const TrainingOptions& trainingOptions() const { return options_; }
   const CameraModel& camera() const { return camera_; }
   size_t numTrees() const { return trees_.size(); }
+  // How the pipeline turns its Gauss-Newton covariance into a calibrated one (geometry/pose_uncertainty.h):
+  // fitted by btrf_train's cross-validation, PoseCalibration::defaultFit() otherwise.
+  const PoseCalibration& poseCalibration() const { return calibration_; }
+  void setPoseCalibration(const PoseCalibration& c) { calibration_ = c; }
   // True when some leaf has no sample (never for a trained forest: every leaf holds min_samples_leaf).
   bool hasEmptyLeaves() const { return has_empty_leaves_; }
 
@@ -83,6 +88,7 @@ class Forest {
   std::vector<Tree> trees_;
   TrainingOptions options_;
   CameraModel camera_;
+  PoseCalibration calibration_ = PoseCalibration::defaultFit();
   bool has_empty_leaves_ = false;
 };
 

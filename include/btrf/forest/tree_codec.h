@@ -23,6 +23,7 @@
 #include "btrf/error.h"
 #include "btrf/forest/node_encoding.h"
 #include "btrf/geometry/camera.h"
+#include "btrf/geometry/pose_uncertainty.h"
 #include "btrf/io/sealed_file.h"
 
 namespace btrf {
@@ -78,6 +79,30 @@ ModelHeader<Options> readModelHeader(ByteReader& r, bool finite_camera, ReadFiel
     r.fail(e.what());
   }
   return h;
+}
+
+// The pose calibration record (RGB-D format 3, RGB format 2), after the header: effective_inliers,
+// floor_translation_m, floor_rotation_deg (f64), fitted_poses (i32), fitted_median_position_nees,
+// fitted_inside_95_pct (f64).
+constexpr size_t kPoseCalibrationBytes = 3 * 8 + 4 + 2 * 8;
+inline void writePoseCalibration(ByteWriter& w, const PoseCalibration& c) {
+  for (double v : {c.effective_inliers, c.floor_translation_m, c.floor_rotation_deg}) w.put<double>(v);
+  w.put<int32_t>(c.fitted_poses);
+  w.put<double>(c.fitted_median_position_nees);
+  w.put<double>(c.fitted_inside_95_pct);
+}
+inline PoseCalibration readPoseCalibration(ByteReader& r) {
+  PoseCalibration c;
+  for (double* v : {&c.effective_inliers, &c.floor_translation_m, &c.floor_rotation_deg}) *v = r.getFiniteDouble();
+  c.fitted_poses = r.get<int32_t>();
+  c.fitted_median_position_nees = r.getFiniteDouble();
+  c.fitted_inside_95_pct = r.getFiniteDouble();
+  try {
+    c.validate();
+  } catch (const Error& e) {
+    r.fail(e.what());
+  }
+  return c;
 }
 
 template <typename Format>

@@ -16,6 +16,9 @@ struct FrameEvaluation {
   double rotation_deg = 0.0;
   int inliers = 0;
   double inlier_ratio = 0.0;
+  // NEES of the pose against the truth under its covariance (geometry/pose_uncertainty.h): 6-dof, position,
+  // rotation; infinite when there is no pose.
+  PoseNees nees;
   StageTimings timings;
 };
 
@@ -32,6 +35,11 @@ struct EvaluationSummary {
   double pct_10cm_10deg = 0.0;
   double median_translation_cm = 0.0;
   double median_rotation_deg = 0.0;
+  // Is the covariance calibrated? Over the poses given (wrong ones too): the median 6-dof and position NEES
+  // (calibrated: 5.35 and 2.37) and the % inside their own 95 % ellipsoid (calibrated: 95 %). 0 without poses.
+  double median_nees = 0.0;
+  double median_position_nees = 0.0;
+  double inside_95_pct = 0.0;
   StageTimings median_timings;  // per-stage medians; total_ms is the median time per frame
 };
 

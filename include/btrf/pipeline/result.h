@@ -8,6 +8,7 @@
 #include <Eigen/Core>
 
 #include "btrf/geometry/pose.h"
+#include "btrf/geometry/pose_uncertainty.h"
 #include "btrf/ransac/preemptive_ransac.h"
 #include "btrf/util/timing.h"
 
@@ -27,8 +28,12 @@ struct RelocalizationResult {
   std::string failure_reason;
   Pose world_from_camera = Pose::Identity();
   // 6x6 covariance of the pose, order x, y, z, rot x, rot y, rot z (REP-103), a perturbation on the world
-  // side: sigma^2 (J^T J)^-1 from the final refinement, sigma^2 the residual variance of the inliers.
+  // side (geometry/pose_uncertainty.h): the calibrated one, from the Gauss-Newton covariance below and the
+  // model's PoseCalibration. Identity when there are too few inliers to compute it.
   Eigen::Matrix<double, 6, 6> covariance = Eigen::Matrix<double, 6, 6>::Identity();
+  // sigma^2 (J^T J)^-1 of the final refinement, sigma^2 the residual variance of the inliers: every inlier
+  // counted as an independent measurement (what the calibration is fitted from).
+  Eigen::Matrix<double, 6, 6> gauss_newton_covariance = Eigen::Matrix<double, 6, 6>::Identity();
   // Scene coordinates (world frame) of the final inliers: for each, the tree prediction nearest the transformed
   // camera point. For display (e.g. a point cloud); empty on failure before RANSAC.
   std::vector<Eigen::Vector3f> inlier_world_points;
@@ -54,6 +59,9 @@ bool takeRansacOutcome(const PreemptiveRansacResult<Model>& ransac, std::chrono:
   r->timings.total_ms = msSince(t_start);
   return false;
 }
+
+// Sets r->gauss_newton_covariance and r->covariance, calibrated at r->world_from_camera with r->inliers.
+void setPoseCovariance(const Covariance6d& gauss_newton, const PoseCalibration& calibration, RelocalizationResult* r);
 
 // The last check: r->inliers at least min_inliers, then r->inlier_ratio at least min_inlier_ratio; sets
 // r->success, or the failure reason naming the threshold.

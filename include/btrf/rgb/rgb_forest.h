@@ -10,6 +10,7 @@
 
 #include "btrf/forest/node_encoding.h"
 #include "btrf/geometry/camera.h"
+#include "btrf/geometry/pose_uncertainty.h"
 #include "btrf/rgb/sift_features.h"
 
 namespace btrf {
@@ -80,6 +81,9 @@ class RgbForest {
   const DescriptorProjection& projection() const { return projection_; }
   int dims() const { return projection_.dims(); }
   size_t numTrees() const { return trees_.size(); }
+  // As Forest::poseCalibration (geometry/pose_uncertainty.h).
+  const PoseCalibration& poseCalibration() const { return calibration_; }
+  void setPoseCalibration(const PoseCalibration& c) { calibration_ = c; }
 
   // One tree, one descriptor (dims() values): Algorithm 1. Returns the number of leaves examined.
   int predictTree(const RgbTree& tree, const float* descriptor, int max_leaves, RgbPrediction* out) const;
@@ -92,6 +96,7 @@ class RgbForest {
   RgbTrainingOptions options_;
   CameraModel camera_;
   DescriptorProjection projection_;
+  PoseCalibration calibration_ = PoseCalibration::defaultFit();
 };
 
 // Training samples: RootSIFT of each keypoint and its scene coordinate.

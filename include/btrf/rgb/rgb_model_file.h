@@ -1,10 +1,11 @@
 #pragma once
 // The RGB model file: binary, little-endian, in the container of btrf/io/sealed_file.h (its own magic).
 //   bytes 0-7   magic "BTRFRGBM"
-//   bytes 8-11  format version (uint32, currently 1)
+//   bytes 8-11  format version (uint32, currently 2; 1 is still read)
 //   bytes 12-15 reserved (0)
 //   bytes 16-23 payload size in bytes (uint64)
-//   payload     training options (with the SIFT options), colour camera, descriptor projection (dims, then
+//   payload     training options (with the SIFT options), colour camera, pose calibration (version 2: the
+//               record of forest/tree_codec.h; version 1 files get PoseCalibration::defaultFit()), descriptor projection (dims, then
 //               128 means and dims x 128 basis values, or nothing for the 128-d identity), trees
 //               (nodes: dim u16, threshold f32, child i32; leaves: position 3 x f32, spread f32, count u32;
 //               leaf descriptors: leaves x dims int8)
@@ -19,7 +20,7 @@
 
 namespace btrf {
 
-constexpr uint32_t kRgbModelFormatVersion = 1;
+constexpr uint32_t kRgbModelFormatVersion = 2;
 
 std::vector<uint8_t> serializeRgbForest(const RgbForest& forest);
 RgbForest deserializeRgbForest(const std::vector<uint8_t>& bytes, const std::string& source = "model");

@@ -15,6 +15,7 @@
 #include "btrf/geometry/frame.h"
 #include "btrf/geometry/camera.h"
 #include "btrf/geometry/pose.h"
+#include "btrf/geometry/pose_uncertainty.h"
 
 namespace btrf {
 namespace ros {
@@ -70,11 +71,9 @@ Pose poseFromMsg(const geometry_msgs::Pose& msg);
 geometry_msgs::Transform transformToMsg(const Pose& pose);
 Pose transformFromMsg(const geometry_msgs::Transform& msg);
 
-// The core's covariance is that of a perturbation on the world side, x -> x + dt + dtheta x x (see
-// btrf::RelocalizationResult::covariance). ROS wants the covariance of the pose's own position and of the
-// rotation about the parent's fixed axes: the position c moves by dt + dtheta x c, so
-// cov_ros = A cov A^T with A = [I, -[c]x; 0, I], c = the translation of parent_from_child.
-Covariance6d covarianceForPosition(const Covariance6d& world_side, const Eigen::Vector3d& position);
+// The core's world-side covariance as ROS wants it, the covariance of the pose's own position and of the
+// rotation about the parent's fixed axes (btrf/geometry/pose_uncertainty.h).
+using btrf::covarianceForPosition;
 
 // A world-side covariance (as above) of a pose in the model's frame, as the world-side covariance of the same
 // pose in the parent frame, parent_from_model = (R, p): the perturbation x -> x + dt + dtheta x x of model points

@@ -1,0 +1,48 @@
+#pragma once
+// The pose calibration of a model, fitted by cross-validation on its own training frames (the default of
+// btrf_train): the frames, in their order, are cut into contiguous blocks; in turn, in some of the blocks, a run of
+// consecutive frames at the block's centre is left out, a forest with the same options is trained on all the
+// other frames and relocalizes the left-out run, and the calibration of geometry/pose_uncertainty.h is fitted to
+// those relocalizations (their NEES against the frames' poses).
+// A run, not every other frame: the frames of one recording next to a training frame are nearly the same image,
+// and a relocalizer is asked about views some way from the training ones. A run of 40 frames puts the left-out
+// views 1 to 20 frames from the nearest training frame, as the 7-Scenes interleaved split's test frames are 1 to
+// 25 from theirs (docs/method.md, "Pose covariance": why not a whole block).
+#include <functional>
+#include <string>
+#include <vector>
+
+#include "btrf/forest/training_options.h"
+#include "btrf/geometry/frame.h"
+#include "btrf/geometry/pose_uncertainty.h"
+#include "btrf/pipeline/rgbd_options.h"
+
+namespace btrf {
+
+struct CalibrationOptions {
+  int blocks = 5;                // contiguous blocks the training frames are cut into
+  int folds = 3;                 // blocks that give a fold, spread evenly over the recording (0: no cross-validation)
+  int run = 40;                  // frames left out at the centre of a fold's block (at least the block: all of it)
+  int max_frames_per_fold = 60;  // left-out frames relocalized per fold, evenly spaced
+  void validate() const;
+};
+
+struct CalibrationReport {
+  PoseCalibration calibration;
+  int frames_relocalized = 0;  // left-out frames, all folds
+  int poses = 0;               // of those, relocalized (the fit's samples)
+  double seconds = 0.0;
+};
+
+// The indices of the blocks left out, in order (folds of blocks, evenly spread: 2 of 5 are blocks 1 and 3).
+std::vector<int> heldOutBlocks(const CalibrationOptions& options);
+
+// Fits the calibration of an RGB-D model trained on `frames` with `training`, relocalizing with `relocalizer`.
+// progress(message) after each fold. Throws btrf::Error when the folds give fewer than 5 poses or a block
+// is too small to train on.
+CalibrationReport calibrateRgbdByCrossValidation(const std::vector<RgbdFrame>& frames, const TrainingOptions& training,
+                                                 const RgbdRelocalizerOptions& relocalizer,
+                                                 const CalibrationOptions& options,
+                                                 const std::function<void(const std::string&)>& progress = {});
+
+}  // namespace btrf
