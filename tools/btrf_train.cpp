@@ -3,6 +3,7 @@
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
+#include <functional>
 #include <iostream>
 
 #include <omp.h>
@@ -60,7 +61,9 @@ const char* kUsage =
     "                       are left out and relocalized by a forest trained on all the others (default 3 folds;\n"
     "                       0: none, the model gets the documented default fit)\n"
     "  --calibration-blocks N  contiguous blocks the training frames are cut into (default 5)\n"
-    "  --calibration-run N  frames left out per fold (default 40)\n"
+    "  --calibration-run N  frames left out per fold (default 40). RGB-only (--mode rgb, not from --colmap/--nvm):\n"
+    "                       --calibration-folds defaults to 0 (the RGB default fit): SIFT per fold made training\n"
+    "                       8x slower on redkitchen\n"
     "  --force              replace an existing model file (and the --write-dataset folder)\n"
     "  --quiet              no progress output\n"
     "RGB-only mode (--mode rgb): --trees, --max-depth, --lmax, --features, --min-samples, --seed, --threads as\n"
@@ -110,7 +113,8 @@ std::vector<btrf::RgbdFrame> framesFromBag(const btrf::cli::Flags& flags, btrf::
 #endif
 }
 int trainAndSaveRgb(const btrf::RgbSampleSet& samples, const btrf::CameraModel& camera,
-                    const btrf::RgbTrainingOptions& o, const std::string& out);
+                    const btrf::RgbTrainingOptions& o, const std::string& out,
+                    const btrf::PoseCalibration& calibration = btrf::PoseCalibration::defaultRgbFit());
 
 // The flags both forests' training options share (the same member names in TrainingOptions and
 // RgbTrainingOptions).
@@ -160,34 +164,35 @@ btrf::Forest trainWithProgress(const std::vector<btrf::RgbdFrame>& frames, const
       summary);
 }
 
-// --calibration-folds: the pose calibration by cross-validation (pipeline/calibration.h); the default fit when
-// it is off or finds too few poses (with a warning: the model is still written).
-btrf::PoseCalibration calibrateWithProgress(const btrf::cli::Flags& flags, const std::vector<btrf::RgbdFrame>& frames,
-                                            const btrf::TrainingOptions& o, bool quiet) {
+// --calibration-folds: the pose calibration by cross-validation (pipeline/calibration.h), run(options, progress);
+// the default fit when it is off or finds too few poses (with a warning: the model is still written).
+// `fallback`: the calibration of a model without cross-validation; `default_folds`: --calibration-folds' default.
+template <typename Run>
+btrf::PoseCalibration calibrateWithProgress(const btrf::cli::Flags& flags, bool quiet,
+                                            const btrf::PoseCalibration& fallback, int default_folds, const Run& run) {
   using namespace btrf;
   CalibrationOptions c;
-  c.folds = flags.integer("calibration-folds", c.folds);
+  c.folds = flags.integer("calibration-folds", default_folds);
   c.blocks = flags.integer("calibration-blocks", c.blocks);
   c.run = flags.integer("calibration-run", c.run);
   c.validate();
-  if (c.folds == 0) return PoseCalibration::defaultFit();
-  PipelineOptions pipeline;
+  if (c.folds == 0) return fallback;
   try {
-    const CalibrationReport report =
-        calibrateRgbdByCrossValidation(frames, o, pipeline.rgbd, c, [&](const std::string& m) {
-          if (!quiet) std::fprintf(stderr, "btrf_train: calibration %s\n", m.c_str());
-        });
+    const std::function<void(const std::string&)> progress = [&](const std::string& m) {
+      if (!quiet) std::fprintf(stderr, "btrf_train: calibration %s\n", m.c_str());
+    };
+    const CalibrationReport report = run(c, progress);
     const PoseCalibration& k = report.calibration;
     std::printf(
-        "btrf_train: pose calibration from %d held-out poses (%.1f s): effective inliers %.1f, floors %.2f cm / "
-        "%.2f deg; on them median position NEES %.2f (calibrated: 2.37), %.1f %% inside the 95 %% ellipsoid\n",
-        report.poses, report.seconds, k.effective_inliers, 100.0 * k.floor_translation_m, k.floor_rotation_deg,
-        k.fitted_median_position_nees, k.fitted_inside_95_pct);
+        "btrf_train: pose calibration from %d held-out poses (%.1f s): effective inliers %.1f, rotation floor %.2f "
+        "deg; on them median position NEES %.2f (calibrated: 2.37), %.1f %% inside the 95 %% ellipsoid\n",
+        report.poses, report.seconds, k.effective_inliers, k.floor_rotation_deg, k.fitted_median_position_nees,
+        k.fitted_inside_95_pct);
     return k;
   } catch (const Error& e) {
     std::fprintf(stderr, "btrf_train: warning: pose calibration failed (%s); the model gets the default fit\n",
                  e.what());
-    return PoseCalibration::defaultFit();
+    return fallback;
   }
 }
 
@@ -281,7 +286,11 @@ int run(int argc, char** argv) {
 
   TrainingSummary summary;
   Forest forest = trainWithProgress(usable, o, quiet, &summary);
-  forest.setPoseCalibration(calibrateWithProgress(flags, usable, o, quiet));
+  forest.setPoseCalibration(
+      calibrateWithProgress(flags, quiet, PoseCalibration::defaultFit(), CalibrationOptions{}.folds,
+                            [&](const CalibrationOptions& c, auto progress) {
+                              return calibrateRgbdByCrossValidation(usable, o, PipelineOptions{}.rgbd, c, progress);
+                            }));
   saveForest(forest, out);
   const auto size = std::filesystem::file_size(out);
   std::printf(
@@ -322,6 +331,10 @@ int trainRgbFromSfm(const btrf::cli::Flags& flags, const btrf::RgbTrainingOption
   const bool quiet = flags.has("quiet");
   if (flags.has("dataset") || (flags.has("colmap") && flags.has("nvm")))
     throw Error("--colmap, --nvm and --dataset exclude each other");
+  for (const char* f : {"calibration-folds", "calibration-blocks", "calibration-run"})
+    if (flags.has(f))
+      throw Error(std::string("--") + f + " needs frames with depth (--dataset or --bag); an SfM model gets the " +
+                  "default calibration");
   SfmModel model;
   std::string source, images;
   if (flags.has("colmap")) {
@@ -368,8 +381,7 @@ class TemporaryFolder {
 // --mode rgb: SIFT samples with depth labels from every training frame, then the RGB forest.
 int runRgb(const btrf::cli::Flags& flags) {
   using namespace btrf;
-  for (const char* f : {"frames-per-tree", "pixels", "thresholds", "max-offset", "leaf-mode", "calibration-folds",
-                        "calibration-blocks", "calibration-run"})
+  for (const char* f : {"frames-per-tree", "pixels", "thresholds", "max-offset", "leaf-mode"})
     if (flags.has(f)) throw Error(std::string("--") + f + " applies to the RGB-D forest only");
   const std::string out = flags.required("out");
   const RgbTrainingOptions o = rgbTrainingOptions(flags);
@@ -406,14 +418,20 @@ int runRgb(const btrf::cli::Flags& flags) {
                  "btrf_train: %zu frames with pose from %s (%s): %lld keypoints, %zu with valid depth, %.1f s\n",
                  usable, dir.c_str(), toString(dataset.format).c_str(), static_cast<long long>(samples.keypoints),
                  samples.world.size(), load_s);
-  return trainAndSaveRgb(samples, dataset.camera, o, out);
+  const PoseCalibration calibration = calibrateWithProgress(
+      flags, quiet, PoseCalibration::defaultRgbFit(), 0, [&](const CalibrationOptions& c, auto progress) {
+        return calibrateRgbByCrossValidation(dataset, depth_camera, o, PipelineOptions{}.rgb, c, progress);
+      });
+  return trainAndSaveRgb(samples, dataset.camera, o, out, calibration);
 }
 
 int trainAndSaveRgb(const btrf::RgbSampleSet& samples, const btrf::CameraModel& camera,
-                    const btrf::RgbTrainingOptions& o, const std::string& out) {
+                    const btrf::RgbTrainingOptions& o, const std::string& out,
+                    const btrf::PoseCalibration& calibration) {
   using namespace btrf;
   RgbTrainingSummary summary;
-  const RgbForest forest = trainRgbForest(samples, camera, o, &summary);
+  RgbForest forest = trainRgbForest(samples, camera, o, &summary);
+  forest.setPoseCalibration(calibration);
   saveRgbForest(forest, out);
   const auto size = std::filesystem::file_size(out);
   std::printf(

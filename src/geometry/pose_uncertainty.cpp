@@ -123,6 +123,14 @@ PoseCalibration PoseCalibration::defaultFit() {
   return c;
 }
 
+PoseCalibration PoseCalibration::defaultRgbFit() {
+  PoseCalibration c;
+  c.effective_inliers = 6.8;
+  c.floor_translation_m = 0.0;
+  c.floor_rotation_deg = 0.22;
+  return c;
+}
+
 void PoseCalibration::validate() const {
   for (double v :
        {effective_inliers, floor_translation_m, floor_rotation_deg, fitted_median_position_nees, fitted_inside_95_pct})

@@ -7,7 +7,9 @@
 
 #include "btrf/error.h"
 #include "btrf/forest/trainer.h"
+#include "btrf/pipeline/rgb_relocalizer.h"
 #include "btrf/pipeline/rgbd_relocalizer.h"
+#include "btrf/rgb/rgb_sfm.h"
 #include "btrf/util/seed.h"
 
 namespace btrf {
@@ -29,6 +31,56 @@ std::vector<int> heldOutBlocks(const CalibrationOptions& options) {
   return out;
 }
 
+namespace {
+
+struct Fold {
+  size_t begin = 0, end = 0;  // left-out positions [begin, end) of the frame list
+};
+
+std::vector<Fold> foldRanges(size_t n, const CalibrationOptions& options) {
+  std::vector<Fold> folds;
+  for (int block : heldOutBlocks(options)) {
+    Fold f{n * block / options.blocks, n * (block + 1) / options.blocks};
+    if (f.end - f.begin > static_cast<size_t>(options.run)) {
+      f.begin += (f.end - f.begin - options.run) / 2;
+      f.end = f.begin + options.run;
+    }
+    if (f.end - f.begin + 2 > n || f.begin == f.end)
+      throw Error("calibration: " + std::to_string(n) + " frames are too few for " + std::to_string(options.blocks) +
+                  " blocks (btrf_train --calibration-folds 0 skips the cross-validation)");
+    folds.push_back(f);
+  }
+  return folds;
+}
+
+// Relocalizes up to max_frames_per_fold of the fold's frames (evenly spaced) and keeps each pose as a sample.
+template <typename Relocalize, typename FrameAt>
+int relocalizeFold(const Fold& f, const CalibrationOptions& options, const Relocalize& relocalize,
+                   const FrameAt& frame_at, CalibrationReport* report, std::vector<CalibrationSample>* samples) {
+  const size_t size = f.end - f.begin;
+  const size_t count = std::min<size_t>(size, static_cast<size_t>(options.max_frames_per_fold));
+  int poses = 0;
+  for (size_t k = 0; k < count; ++k) {
+    const RgbdFrame frame = frame_at(f.begin + k * size / count);
+    const RelocalizationResult r = relocalize(frame);
+    ++report->frames_relocalized;
+    if (!r.success || !frame.has_pose) continue;
+    samples->push_back({r.gauss_newton_covariance, r.inliers, r.world_from_camera, frame.world_from_camera});
+    ++poses;
+  }
+  return poses;
+}
+
+void reportFold(const std::function<void(const std::string&)>& progress, size_t fold, size_t folds, const Fold& f,
+                int poses) {
+  if (progress)
+    progress("fold " + std::to_string(fold + 1) + "/" + std::to_string(folds) + ": frames " + std::to_string(f.begin) +
+             "-" + std::to_string(f.end - 1) + " left out, " + std::to_string(poses) + " of " +
+             std::to_string(f.end - f.begin) + " relocalized");
+}
+
+}  // namespace
+
 CalibrationReport calibrateRgbdByCrossValidation(const std::vector<RgbdFrame>& frames, const TrainingOptions& training,
                                                  const RgbdRelocalizerOptions& relocalizer,
                                                  const CalibrationOptions& options,
@@ -37,38 +89,64 @@ CalibrationReport calibrateRgbdByCrossValidation(const std::vector<RgbdFrame>& f
   const auto t0 = std::chrono::steady_clock::now();
   CalibrationReport report;
   std::vector<CalibrationSample> samples;
-  const size_t n = frames.size();
-  const std::vector<int> held_out = heldOutBlocks(options);
-  for (size_t fold = 0; fold < held_out.size(); ++fold) {
-    size_t begin = n * held_out[fold] / options.blocks, end = n * (held_out[fold] + 1) / options.blocks;
-    if (end - begin > static_cast<size_t>(options.run)) {
-      begin += (end - begin - options.run) / 2;
-      end = begin + options.run;
-    }
-    std::vector<RgbdFrame> train, test;
-    for (size_t i = 0; i < n; ++i) (i >= begin && i < end ? test : train).push_back(frames[i]);
-    if (train.size() < 2 || test.empty())
-      throw Error("calibration: " + std::to_string(n) + " frames are too few for " + std::to_string(options.blocks) +
-                  " blocks (btrf_train --calibration-folds 0 skips the cross-validation)");
+  const std::vector<Fold> folds = foldRanges(frames.size(), options);
+  for (size_t fold = 0; fold < folds.size(); ++fold) {
+    const Fold& f = folds[fold];
+    std::vector<RgbdFrame> train;
+    for (size_t i = 0; i < frames.size(); ++i)
+      if (i < f.begin || i >= f.end) train.push_back(frames[i]);
     TrainingOptions o = training;
     o.seed = mixSeed(training.seed ^ (0xca1b00u + fold));
     auto forest = std::make_shared<Forest>(trainForest(train, o));
     forest->setPoseCalibration(PoseCalibration::none());
     const RgbdRelocalizer model(forest, relocalizer);
-    const size_t count = std::min<size_t>(test.size(), static_cast<size_t>(options.max_frames_per_fold));
-    int poses = 0;
-    for (size_t k = 0; k < count; ++k) {
-      const RgbdFrame& f = test[k * test.size() / count];
-      const RelocalizationResult r = model.relocalize(f);
-      ++report.frames_relocalized;
-      if (!r.success || !f.has_pose) continue;
-      samples.push_back({r.gauss_newton_covariance, r.inliers, r.world_from_camera, f.world_from_camera});
-      ++poses;
-    }
-    if (progress)
-      progress("fold " + std::to_string(fold + 1) + "/" + std::to_string(held_out.size()) + ": frames " +
-               std::to_string(begin) + "-" + std::to_string(end - 1) + " left out, " + std::to_string(poses) + " of " +
-               std::to_string(count) + " relocalized");
+    const int poses = relocalizeFold(
+        f, options, [&](const RgbdFrame& x) { return model.relocalize(x); }, [&](size_t i) { return frames[i]; },
+        &report, &samples);
+    reportFold(progress, fold, folds.size(), f, poses);
+  }
+  report.poses = static_cast<int>(samples.size());
+  report.calibration = fitPoseCalibration(samples);
+  report.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  return report;
+}
+
+CalibrationReport calibrateRgbByCrossValidation(const Dataset& dataset, const CameraModel& depth_camera,
+                                                const RgbTrainingOptions& training,
+                                                const RgbRelocalizerOptions& relocalizer,
+                                                const CalibrationOptions& options,
+                                                const std::function<void(const std::string&)>& progress) {
+  options.validate();
+  const auto t0 = std::chrono::steady_clock::now();
+  CalibrationReport report;
+  std::vector<CalibrationSample> samples;
+  std::vector<size_t> posed;  // the frames with a pose, in order: what the folds cut
+  for (size_t i = 0; i < dataset.frames.size(); ++i)
+    if (dataset.frames[i].has_pose) posed.push_back(i);
+  const std::vector<Fold> folds = foldRanges(posed.size(), options);
+  for (size_t fold = 0; fold < folds.size(); ++fold) {
+    const Fold& f = folds[fold];
+    Dataset train = dataset;
+    train.frames.clear();
+    for (size_t k = 0; k < posed.size(); ++k)
+      if (k < f.begin || k >= f.end) train.frames.push_back(dataset.frames[posed[k]]);
+    RgbTrainingOptions o = training;
+    o.seed = mixSeed(training.seed ^ (0xca1b00u + fold));
+    auto forest =
+        std::make_shared<RgbForest>(trainRgbForest(rgbSamplesFromDataset(train, depth_camera, o), dataset.camera, o));
+    forest->setPoseCalibration(PoseCalibration::none());
+    const RgbRelocalizer model(forest, relocalizer);
+    const int poses = relocalizeFold(
+        f, options, [&](const RgbdFrame& x) { return model.relocalize(x); },
+        [&](size_t k) {
+          FrameRecord record = dataset.frames[posed[k]];
+          record.depth_path.clear();  // RGB only at query time
+          Dataset one = dataset;
+          one.frames = {record};
+          return one.load(0);
+        },
+        &report, &samples);
+    reportFold(progress, fold, folds.size(), f, poses);
   }
   report.poses = static_cast<int>(samples.size());
   report.calibration = fitPoseCalibration(samples);

@@ -12,10 +12,13 @@
 #include <string>
 #include <vector>
 
+#include "btrf/dataset/dataset.h"
 #include "btrf/forest/training_options.h"
 #include "btrf/geometry/frame.h"
 #include "btrf/geometry/pose_uncertainty.h"
+#include "btrf/pipeline/rgb_options.h"
 #include "btrf/pipeline/rgbd_options.h"
+#include "btrf/rgb/rgb_forest.h"
 
 namespace btrf {
 
@@ -44,5 +47,14 @@ CalibrationReport calibrateRgbdByCrossValidation(const std::vector<RgbdFrame>& f
                                                  const RgbdRelocalizerOptions& relocalizer,
                                                  const CalibrationOptions& options,
                                                  const std::function<void(const std::string&)>& progress = {});
+
+// The same for an RGB-only model: the folds cut the dataset's frames with a pose, each fold's forest is trained from
+// the other frames' SIFT samples (rgbSamplesFromDataset with depth_camera) and relocalizes the left-out frames from
+// their colour alone, with the dataset's camera.
+CalibrationReport calibrateRgbByCrossValidation(const Dataset& dataset, const CameraModel& depth_camera,
+                                                const RgbTrainingOptions& training,
+                                                const RgbRelocalizerOptions& relocalizer,
+                                                const CalibrationOptions& options,
+                                                const std::function<void(const std::string&)>& progress = {});
 
 }  // namespace btrf

@@ -81,7 +81,7 @@ class RgbForest {
   const DescriptorProjection& projection() const { return projection_; }
   int dims() const { return projection_.dims(); }
   size_t numTrees() const { return trees_.size(); }
-  // As Forest::poseCalibration (geometry/pose_uncertainty.h).
+  // As Forest::poseCalibration (geometry/pose_uncertainty.h); PoseCalibration::defaultRgbFit() by default.
   const PoseCalibration& poseCalibration() const { return calibration_; }
   void setPoseCalibration(const PoseCalibration& c) { calibration_ = c; }
 
@@ -96,7 +96,7 @@ class RgbForest {
   RgbTrainingOptions options_;
   CameraModel camera_;
   DescriptorProjection projection_;
-  PoseCalibration calibration_ = PoseCalibration::defaultFit();
+  PoseCalibration calibration_ = PoseCalibration::defaultRgbFit();
 };
 
 // Training samples: RootSIFT of each keypoint and its scene coordinate.
