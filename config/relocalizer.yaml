@@ -38,6 +38,9 @@ tf_rate_hz: 20.0           # double, Hz: re-send the last map -> odom at this ra
                            # 0: only when a new pose arrives
 tf_lookup_timeout: 0.1     # double, s: how long to wait for odom -> camera (or camera -> base) at the stamp
 max_odom_gap: 0.2          # double, s: no tf from odometry samples further apart than this around the stamp; 0: off
+gate_mahalanobis: 22.46    # double: continuous mode with odom_frame: a pose moves map -> odom only within this
+                           # Mahalanobis d^2 of the current map -> odom and odometry (chi-square 6 dof 99.9 %); 0: off
+confirm_frames: 3          # int: ... or when this many consecutive rejected poses agree with each other (a jump)
 
 # ---------------------------------------------------------------- ~relocalize service
 max_frame_age: 0.5         # double, s: the service uses the last frame when it arrived at most this long ago,

@@ -205,6 +205,8 @@ void NodeOptions::validate() const {
   requireNonNegative(tf_rate_hz, "tf_rate_hz");
   requireNonNegative(tf_lookup_timeout, "tf_lookup_timeout");
   requireNonNegative(max_odom_gap, "max_odom_gap");
+  requireNonNegative(gate_mahalanobis, "gate_mahalanobis");
+  if (confirm_frames < 1) throw Error("confirm_frames must be >= 1");
   requireNonNegative(max_frame_age, "max_frame_age");
   requirePositive(relocalize_timeout, "relocalize_timeout");
   requirePositive(diagnostics_window, "diagnostics_window");
@@ -252,6 +254,8 @@ void readParameters(const ::ros::NodeHandle& private_nh, NodeOptions* node, Pipe
   r.read("tf_rate_hz", &node->tf_rate_hz, check);
   r.read("tf_lookup_timeout", &node->tf_lookup_timeout, check);
   r.read("max_odom_gap", &node->max_odom_gap, check);
+  r.read("gate_mahalanobis", &node->gate_mahalanobis, check);
+  r.read("confirm_frames", &node->confirm_frames, check);
   r.read("max_frame_age", &node->max_frame_age, check);
   r.read("relocalize_timeout", &node->relocalize_timeout, check);
   r.read("diagnostics_window", &node->diagnostics_window, check);

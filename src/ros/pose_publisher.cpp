@@ -70,6 +70,7 @@ void PosePublisher::fill(RelocalizationResult r, Outcome* out) const {
   }
   msg.pose.pose = poseToMsg(out->map_from_child);
   const Covariance6d world_side = model_is_map_ ? r.covariance : worldSideInParent(r.covariance, map_from_model_);
+  out->map_covariance = world_side;
   covarianceToMsg(covarianceForPosition(world_side, out->map_from_child.translation()), &msg.pose.covariance);
   if (!msg.success) return;
   out->pose.header = msg.header;
@@ -84,6 +85,17 @@ void PosePublisher::fill(RelocalizationResult r, Outcome* out) const {
 void PosePublisher::publish(Outcome* outcome, uint64_t frames_dropped) {
   btrf_relocalization::RelocalizationResult& msg = outcome->result;
   msg.frames_dropped = static_cast<uint32_t>(frames_dropped);
+  std::optional<Pose> odom_from_camera;
+  if (msg.success && options_.publish_tf && !options_.odom_frame.empty()) {
+    odom_from_camera = odomFromCamera(*outcome);
+    if (odom_from_camera && options_.mode == Mode::kContinuous && options_.gate_mahalanobis > 0.0) {
+      const std::string why = gate(*outcome, *odom_from_camera);
+      if (!why.empty()) {
+        msg.success = false;
+        msg.failure_reason = why;
+      }
+    }
+  }
   msg.latency_ms = (::ros::Time::now() - msg.header.stamp).toSec() * 1e3;
   result_pub_.publish(msg);
   if (!msg.success) {
@@ -95,7 +107,44 @@ void PosePublisher::publish(Outcome* outcome, uint64_t frames_dropped) {
     inliers_pub_.publish(pointsToCloud(outcome->inlier_points, msg.header));
     outcome->inlier_points.clear();  // not kept in the cache
   }
-  if (options_.publish_tf) updateTf(*outcome);
+  if (!options_.publish_tf) return;
+  if (options_.odom_frame.empty()) return sendMapToChild(*outcome);
+  if (odom_from_camera) sendMapToOdom(*outcome, *odom_from_camera);
+}
+
+std::string PosePublisher::gate(const Outcome& outcome, const Pose& odom_from_camera) {
+  const GatedPose candidate{outcome.map_from_camera * odom_from_camera.inverse(), outcome.map_covariance};
+  // d^2 of the candidate's camera pose against the one `a` predicts through odometry. A world-side perturbation of
+  // a pose in map is one of its map -> odom too, so both covariances apply as they are.
+  const auto d2 = [&](const GatedPose& a) {
+    const Pose predicted = a.map_from_odom * odom_from_camera;
+    return poseNees(predicted, a.covariance + candidate.covariance, outcome.map_from_camera.matrix()).full;
+  };
+  std::lock_guard<std::mutex> lock(tf_mutex_);
+  const double to_applied = gate_applied_ ? d2(*gate_applied_) : 0.0;
+  if (!gate_applied_ || to_applied <= options_.gate_mahalanobis) {
+    gate_applied_ = candidate;
+    gate_streak_.clear();
+    return "";
+  }
+  if (!gate_streak_.empty() && d2(gate_streak_.back()) > options_.gate_mahalanobis) gate_streak_.clear();
+  gate_streak_.push_back(candidate);
+  if (static_cast<int>(gate_streak_.size()) >= options_.confirm_frames) {
+    ROS_WARN(
+        "%d consecutive poses agree with each other and not with %s -> %s and odometry (d^2 %.1f): a jump, "
+        "applied",
+        options_.confirm_frames, options_.map_frame.c_str(), options_.odom_frame.c_str(), to_applied);
+    gate_applied_ = candidate;
+    gate_streak_.clear();
+    return "";
+  }
+  char why[300];
+  std::snprintf(why, sizeof why,
+                "rejected by the odometry gate: Mahalanobis d^2 %.1f from %s -> %s and odometry exceeds "
+                "gate_mahalanobis %.2f (%zu of confirm_frames %d consecutive poses agree)",
+                to_applied, options_.map_frame.c_str(), options_.odom_frame.c_str(), options_.gate_mahalanobis,
+                gate_streak_.size(), options_.confirm_frames);
+  return why;
 }
 
 void PosePublisher::sendMapToChild(const Outcome& outcome) {
@@ -120,18 +169,19 @@ void PosePublisher::sendMapToChild(const Outcome& outcome) {
   tf_broadcaster_.sendTransform(t);
 }
 
-void PosePublisher::updateTf(const Outcome& outcome) {
-  if (options_.odom_frame.empty()) return sendMapToChild(outcome);
-  const ::ros::Time stamp = outcome.result.header.stamp;
-  Pose odom_from_camera;
+std::optional<Pose> PosePublisher::odomFromCamera(const Outcome& outcome) const {
   try {
-    odom_from_camera = transformFromMsg(lookupAtStamp(options_.odom_frame, outcome.camera_frame, stamp).transform);
+    return transformFromMsg(
+        lookupAtStamp(options_.odom_frame, outcome.camera_frame, outcome.result.header.stamp).transform);
   } catch (const tf2::TransformException& e) {
     ROS_WARN_THROTTLE(5.0, "%s -> %s not updated: no tf %s -> %s at the image stamp: %s", options_.map_frame.c_str(),
-                      options_.odom_frame.c_str(), options_.odom_frame.c_str(), outcome.camera_frame.c_str(),
-                      e.what());
-    return;
+                      options_.odom_frame.c_str(), options_.odom_frame.c_str(), outcome.camera_frame.c_str(), e.what());
+    return std::nullopt;
   }
+}
+
+void PosePublisher::sendMapToOdom(const Outcome& outcome, const Pose& odom_from_camera) {
+  const ::ros::Time stamp = outcome.result.header.stamp;
   std::string parent;
   if (!parentIsFree(options_.odom_frame, &parent)) {
     ROS_WARN_THROTTLE(10.0, "not publishing %s -> %s: %s already has the parent %s in tf (one parent per frame)",
@@ -169,8 +219,8 @@ geometry_msgs::TransformStamped PosePublisher::lookupAtStamp(const std::string& 
   return t;
 }
 
-std::optional<Pose> PosePublisher::slamPose(const std::string& camera_frame, const ::ros::Time& stamp,
-                                           double max_gap, std::string* why) const {
+std::optional<Pose> PosePublisher::slamPose(const std::string& camera_frame, const ::ros::Time& stamp, double max_gap,
+                                            std::string* why) const {
   char text[300];
   try {
     // Stale: the newest transform is older than the stamp by more than max_gap: none will come in time.

@@ -30,8 +30,9 @@ struct Outcome {
   geometry_msgs::PoseWithCovarianceStamped pose;  // valid when result.success
   std::string camera_frame;                       // the colour image's frame_id
   Pose map_from_camera = Pose::Identity();
-  Pose map_from_child = Pose::Identity();      // child: base_frame when set, else the camera
-  std::vector<Eigen::Vector3f> inlier_points;  // map frame; filled only while ~inliers has subscribers
+  Pose map_from_child = Pose::Identity();                  // child: base_frame when set, else the camera
+  Covariance6d map_covariance = Covariance6d::Identity();  // world side, in map_frame (pose_uncertainty.h)
+  std::vector<Eigen::Vector3f> inlier_points;              // map frame; filled only while ~inliers has subscribers
 };
 
 class PosePublisher {
@@ -46,7 +47,8 @@ class PosePublisher {
                  const std::string& failure_reason) const;
   // The result's fields, the pose of the child frame (camera, or base_frame through tf) with its covariance.
   void fill(RelocalizationResult r, Outcome* out) const;
-  // Publishes ~result, and on success ~pose, ~inliers and tf. frames_dropped goes into ~result.
+  // Publishes ~result, and on success ~pose, ~inliers and tf. frames_dropped goes into ~result. In continuous mode
+  // with odom_frame a pose the odometry gate rejects (gate()) is a failure with the reason: ~result only.
   void publish(Outcome* outcome, uint64_t frames_dropped);
   // ~map_cloud (latched): the map beside the model file (btrf::mapPathFor), in map_frame (map_from_model
   // applied), or an empty cloud when the model has none. Returns a line for the log. Never throws.
@@ -59,7 +61,11 @@ class PosePublisher {
                                std::string* why) const;
 
  private:
-  void updateTf(const Outcome& outcome);
+  // odom_frame <- camera at the image stamp, or nothing (with a warning) when tf has none.
+  std::optional<Pose> odomFromCamera(const Outcome& outcome) const;
+  void sendMapToOdom(const Outcome& outcome, const Pose& odom_from_camera);
+  // The odometry gate (gate_mahalanobis, confirm_frames): "" when the pose may move map -> odom, else why not.
+  std::string gate(const Outcome& outcome, const Pose& odom_from_camera);
   void sendMapToChild(const Outcome& outcome);
   bool parentIsFree(const std::string& child, std::string* parent) const;
   // target <- source at the image stamp (waiting up to tf_lookup_timeout). Throws tf2::TransformException, also
@@ -83,6 +89,14 @@ class PosePublisher {
   // transform arrives, the next lookups do not wait again (tracking is lost: every frame of the stretch would
   // wait tf_lookup_timeout and frames would be dropped). Under tf_mutex_.
   mutable ::ros::Time slam_waited_on_;
+  // The gate's state (under tf_mutex_): the map -> odom of the last pose that moved it, with that pose's
+  // covariance, and the consecutive rejected poses that agree with each other (as map -> odom candidates).
+  struct GatedPose {
+    Pose map_from_odom;
+    Covariance6d covariance;
+  };
+  std::optional<GatedPose> gate_applied_;
+  std::vector<GatedPose> gate_streak_;
   ::ros::Timer tf_timer_;  // ROS time: re-sent stamps advance with the (possibly simulated) clock
 };
 

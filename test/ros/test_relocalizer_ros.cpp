@@ -36,15 +36,15 @@
 #include <btrf_relocalization/SaveModel.h>
 #include <std_srvs/Trigger.h>
 
-#include "btrf/synthetic/synthetic.h"
 #include "btrf/geometry/pose.h"
 #include "btrf/map/map_cloud.h"
-#include "btrf/rgb/rgb_model_file.h"
 #include "btrf/pipeline/model_loader.h"
 #include "btrf/pipeline/options_table.h"
 #include "btrf/pipeline/rgb_relocalizer.h"
+#include "btrf/rgb/rgb_model_file.h"
 #include "btrf/ros/conversions.h"
 #include "btrf/ros/node_options.h"
+#include "btrf/synthetic/synthetic.h"
 #include "fixture_scene.h"
 
 namespace {
@@ -325,7 +325,8 @@ TEST_F(Continuous, Bgra8AndYuv422StreamsRelocalizeAsBgr8) {
       ros::WallDuration(0.2).sleep();
     }
     const RelocalizationResult& bgr = by_encoding["bgr8"];
-    EXPECT_EQ(by_encoding["bgra8"].success, bgr.success) << "frame " << i << ": " << by_encoding["bgra8"].failure_reason;
+    EXPECT_EQ(by_encoding["bgra8"].success, bgr.success)
+        << "frame " << i << ": " << by_encoding["bgra8"].failure_reason;
     EXPECT_EQ(by_encoding["bgra8"].inliers, bgr.inliers) << "frame " << i;
     if (bgr.success)
       EXPECT_LT((btrf::ros::poseFromMsg(by_encoding["bgra8"].pose.pose).matrix() -
@@ -336,7 +337,8 @@ TEST_F(Continuous, Bgra8AndYuv422StreamsRelocalizeAsBgr8) {
   }
   EXPECT_GE(accurate["bgr8"], 6) << "the fixture model should place most of these frames";
   EXPECT_EQ(accurate["bgra8"], accurate["bgr8"]);
-  EXPECT_GE(accurate["yuv422"], accurate["bgr8"] - 1) << "yuv422 " << accurate["yuv422"] << ", bgr8 " << accurate["bgr8"];
+  EXPECT_GE(accurate["yuv422"], accurate["bgr8"] - 1)
+      << "yuv422 " << accurate["yuv422"] << ", bgr8 " << accurate["bgr8"];
 }
 
 TEST_F(Continuous, FramesArrivingWhileBusyAreDroppedNotQueued) {
@@ -497,6 +499,73 @@ TEST_F(Odom, MapToOdomCorrectsTheDriftWithOneParentPerFrame) {
   EXPECT_TRUE(tf.canTransform("map", "odom", ros::Time::now(), ros::Duration(0.5), &error)) << error;
 }
 
+TEST_F(Odom, GateHoldsMapToOdomAgainstOneWrongPoseAndFollowsAKidnapping) {
+  // Odometry is the truth seen through a drift. One frame of another part of the scene stamped into the stream is
+  // relocalized correctly, but it disagrees with odometry: map -> odom must not move. Then the camera is carried
+  // off (kidnapped) while odometry goes on: after confirm_frames (3) consistent poses map -> odom jumps.
+  tf2_ros::Buffer tf;
+  tf2_ros::TransformListener listener(tf);
+  tf2_ros::TransformBroadcaster broadcaster;
+  ros::WallDuration(1.0).sleep();
+  btrf::Pose drift = btrf::Pose::Identity();
+  drift.linear() = Eigen::AngleAxisd(5.0 * M_PI / 180.0, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+  drift.translation() = Eigen::Vector3d(0.3, 0.2, -0.05);
+  const auto truth = [](int i) { return btrf::poseFromMatrix(frame(i).world_from_camera); };
+  ros::Time stamp;
+  const auto step = [&](int image, const btrf::Pose& odom_from_camera) {
+    stamp = ros::Time::now();
+    geometry_msgs::TransformStamped t;
+    t.header.stamp = stamp;
+    t.header.frame_id = "odom";
+    t.child_frame_id = kCameraFrame;
+    t.transform = btrf::ros::transformToMsg(odom_from_camera);
+    broadcaster.sendTransform(t);
+    ros::WallDuration(0.05).sleep();
+    publish(makeInput(image, stamp));
+    const std::optional<RelocalizationResult> r = waitResult(stamp);
+    EXPECT_TRUE(r) << "no result for frame " << image;
+    return r.value_or(RelocalizationResult{});
+  };
+  const auto expectMapToOdom = [&](const btrf::Pose& expected, const std::string& when) {
+    std::string error;
+    ASSERT_TRUE(tf.canTransform("map", "odom", stamp + ros::Duration(0.1), ros::Duration(2.0), &error)) << error;
+    const btrf::Pose map_from_odom =
+        btrf::ros::transformFromMsg(tf.lookupTransform("map", "odom", stamp + ros::Duration(0.1)).transform);
+    const btrf::PoseError e = btrf::poseError(map_from_odom.matrix(), expected.matrix());
+    EXPECT_LT(e.translation_m, 0.05) << when;
+    EXPECT_LT(e.rotation_deg, 3.0) << when;
+  };
+  // The node kept the map -> odom of the previous test (another drift): to it this odometry is a jump, applied
+  // after confirm_frames frames. From then on every consistent frame is applied.
+  for (int i : {20, 22, 24}) step(i, drift * truth(i));
+  for (int i : {26, 28}) {
+    const RelocalizationResult r = step(i, drift * truth(i));
+    expectAccurate(r, i);
+  }
+  expectMapToOdom(drift.inverse(), "after consistent frames");
+
+  // A confident wrong pose: the image of frame 44 while odometry says the camera went on to frame 28's pose.
+  RelocalizationResult r = step(44, drift * truth(28));
+  EXPECT_FALSE(r.success) << "a pose 1 m away from odometry was applied";
+  EXPECT_NE(r.failure_reason.find("odometry gate"), std::string::npos) << r.failure_reason;
+  EXPECT_LT(errorToTruth(r.pose.pose, 44).translation_m, 0.05) << "the rejected pose is still on ~result";
+  EXPECT_FALSE(poseAt(stamp)) << "a rejected pose was published on ~pose";
+  expectMapToOdom(drift.inverse(), "after the injected frame");
+
+  // Kidnapped to frames 0, 2, 4: odometry moves on from frame 28's pose with the true relative motion.
+  const btrf::Pose odom_base = drift * truth(28) * truth(0).inverse();
+  const btrf::Pose jumped = truth(0) * (drift * truth(28)).inverse();  // the new map -> odom
+  for (int k : {0, 2}) {
+    r = step(k, odom_base * truth(k));
+    EXPECT_FALSE(r.success) << "kidnapped frame " << k << " applied before confirm_frames";
+    EXPECT_NE(r.failure_reason.find("odometry gate"), std::string::npos) << r.failure_reason;
+  }
+  expectMapToOdom(drift.inverse(), "after two kidnapped frames");
+  r = step(4, odom_base * truth(4));
+  expectAccurate(r, 4);
+  expectMapToOdom(jumped, "after the third kidnapped frame");
+}
+
 TEST_F(Odom, OdometryGapOrLateGivesAWarningAndNoTransform) {
   // tf2 interpolates odom -> camera between the samples around a stamp however far apart they are. A frame
   // whose stamp falls in a hole of the odometry, or whose odometry comes after the frame was processed, must
@@ -565,13 +634,17 @@ TEST_F(Odom, OdometryGapOrLateGivesAWarningAndNoTransform) {
   ros::WallDuration(0.5).sleep();
   EXPECT_FALSE(published(late)) << "map -> odom without odometry at the image stamp";
 
-  // On time again: map -> odom for the frame, equal to drift^-1.
-  const ros::Time on_time = ros::Time::now();
-  sendOdom(12, on_time);
-  ros::WallDuration(0.05).sleep();
-  publish(makeInput(12, on_time));
-  r = waitResult(on_time);
-  ASSERT_TRUE(r);
+  // On time again: map -> odom for the frame, equal to drift^-1. The node may still hold the previous test's
+  // map -> odom (another drift): the odometry gate applies this drift after confirm_frames (3) frames.
+  ros::Time on_time;
+  for (int k = 0; k < 3; ++k) {
+    on_time = ros::Time::now();
+    sendOdom(12, on_time);
+    ros::WallDuration(0.05).sleep();
+    publish(makeInput(12, on_time));
+    r = waitResult(on_time);
+    ASSERT_TRUE(r);
+  }
   expectAccurate(*r, 12);
   const ros::WallTime deadline = ros::WallTime::now() + ros::WallDuration(2.0);
   while (!published(on_time) && ros::WallTime::now() < deadline) ros::WallDuration(0.02).sleep();
@@ -925,9 +998,10 @@ TEST_F(Learn, LearnsFromTfThenRelocalizesWithoutItSavesAndResets) {
     expectAccurate(*r, i);
   }
   ASSERT_TRUE(first_success_s);
-  std::printf("learn: first successful relocalization %.2f s after the first keyframe (learning took %.2f s of "
-              "it); %d of %zu test frames relocalized\n",
-              *first_success_s, learning_s, successes, std::size(kTestFrames));
+  std::printf(
+      "learn: first successful relocalization %.2f s after the first keyframe (learning took %.2f s of "
+      "it); %d of %zu test frames relocalized\n",
+      *first_success_s, learning_s, successes, std::size(kTestFrames));
   EXPECT_LT(*first_success_s, 5.0);
   {
     std::lock_guard<std::mutex> lock(mutex_);
@@ -996,16 +1070,16 @@ TEST_F(Learn, LearnsFromTfThenRelocalizesWithoutItSavesAndResets) {
   }
   {
     std::lock_guard<std::mutex> lock(diag_mutex);
-    std::printf("learn: diagnostics: %d keyframes added, %d of %s leaves filled, reservoirs %s MB, last swap %s s ago\n",
-                keyframes, filled, diag["leaves total"].c_str(), diag["reservoir MB"].c_str(),
-                diag["last swap age s"].c_str());
+    std::printf(
+        "learn: diagnostics: %d keyframes added, %d of %s leaves filled, reservoirs %s MB, last swap %s s ago\n",
+        keyframes, filled, diag["leaves total"].c_str(), diag["reservoir MB"].c_str(), diag["last swap age s"].c_str());
   }
   EXPECT_GT(keyframes, 1);
   EXPECT_LE(keyframes, 31);
   EXPECT_GT(filled, 0);
   // ~save_model over an existing file: a model that openRelocalizer opens and that relocalizes a test frame.
-  const std::string path = ros::param::param<std::string>("~save_dir", "/tmp") + "/learnt_" +
-                           std::to_string(::getpid()) + ".btrf";
+  const std::string path =
+      ros::param::param<std::string>("~save_dir", "/tmp") + "/learnt_" + std::to_string(::getpid()) + ".btrf";
   { std::ofstream(path) << "an older file"; }
   btrf_relocalization::SaveModel save;
   save.request.path = path;
@@ -1100,6 +1174,8 @@ TEST(Parameters, ConfigFileEqualsTheCompiledDefaults) {
   EXPECT_EQ(node.tf_rate_hz, n0.tf_rate_hz);
   EXPECT_EQ(node.tf_lookup_timeout, n0.tf_lookup_timeout);
   EXPECT_EQ(node.max_odom_gap, n0.max_odom_gap);
+  EXPECT_EQ(node.gate_mahalanobis, n0.gate_mahalanobis);
+  EXPECT_EQ(node.confirm_frames, n0.confirm_frames);
   EXPECT_EQ(node.max_frame_age, n0.max_frame_age);
   EXPECT_EQ(node.relocalize_timeout, n0.relocalize_timeout);
   EXPECT_EQ(node.diagnostics_window, n0.diagnostics_window);
@@ -1124,12 +1200,17 @@ TEST(Parameters, ConfigFileEqualsTheCompiledDefaults) {
 
 TEST(Parameters, BadValuesNameTheParameter) {
   std::vector<std::pair<std::string, XmlRpc::XmlRpcValue>> cases = {
-      {"num_pixels", XmlRpc::XmlRpcValue(-1)},        {"min_inliers", XmlRpc::XmlRpcValue("many")},
-      {"mode", XmlRpc::XmlRpcValue("sometimes")},     {"inlier_threshold_m", XmlRpc::XmlRpcValue(0.0)},
-      {"min_inlier_ratio", XmlRpc::XmlRpcValue(1.5)}, {"queue_size", XmlRpc::XmlRpcValue(0)},
-      {"map_frame", XmlRpc::XmlRpcValue("")},         {"exact_sync", XmlRpc::XmlRpcValue(1)},
+      {"num_pixels", XmlRpc::XmlRpcValue(-1)},
+      {"min_inliers", XmlRpc::XmlRpcValue("many")},
+      {"mode", XmlRpc::XmlRpcValue("sometimes")},
+      {"inlier_threshold_m", XmlRpc::XmlRpcValue(0.0)},
+      {"min_inlier_ratio", XmlRpc::XmlRpcValue(1.5)},
+      {"queue_size", XmlRpc::XmlRpcValue(0)},
+      {"map_frame", XmlRpc::XmlRpcValue("")},
+      {"exact_sync", XmlRpc::XmlRpcValue(1)},
       {"map_from_model", XmlRpc::XmlRpcValue("0 0 0 0 0 0 1")},
-      {"learn", XmlRpc::XmlRpcValue("yes")},          {"learn_max_tf_gap", XmlRpc::XmlRpcValue(-0.1)},
+      {"learn", XmlRpc::XmlRpcValue("yes")},
+      {"learn_max_tf_gap", XmlRpc::XmlRpcValue(-0.1)},
       {"learn_reservoir_size", XmlRpc::XmlRpcValue(0)},
   };
   XmlRpc::XmlRpcValue six, zero_quaternion;

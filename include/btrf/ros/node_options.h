@@ -40,6 +40,12 @@ struct NodeOptions {
   // s: no map -> odom (nor base_frame pose) from a tf lookup that interpolated between samples of a moving
   // link further apart than this (odometry that dropped out or came late); 0: no check
   double max_odom_gap = 0.2;
+  // Continuous mode with odom_frame: a pose moves map -> odom only when it agrees with the current map -> odom
+  // and odometry: Mahalanobis d^2 of the difference under both poses' covariances at most gate_mahalanobis
+  // (22.46: chi-square 6 dof, 99.9 %), or when confirm_frames consecutive rejected poses agree with each other
+  // (a real jump: kidnapped). 0: no gate.
+  double gate_mahalanobis = 22.46;
+  int confirm_frames = 3;
   double max_frame_age = 0.5;        // s: ~relocalize uses the last frame when it is at most this old
   double relocalize_timeout = 1.0;   // s: ~relocalize waits this long for a frame when the request says 0
   double diagnostics_window = 10.0;  // s: rate, latency and success ratio over this window
