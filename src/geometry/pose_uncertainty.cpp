@@ -161,6 +161,10 @@ PoseNees poseNees(const Pose& estimate, const Covariance6d& world_side, const Ei
                             poseErrorVector(estimate, truth));
 }
 
+double priorDistance2(const PosePrior& prior, const Pose& pose, const Covariance6d& pose_covariance) {
+  return poseNees(prior.world_from_camera, prior.covariance + pose_covariance, pose.matrix()).full;
+}
+
 PoseCalibration fitPoseCalibration(const std::vector<CalibrationSample>& samples) {
   if (samples.size() < 5)
     throw Error("pose calibration: " + std::to_string(samples.size()) + " held-out poses, at least 5 needed");

@@ -53,30 +53,41 @@ std::vector<Fold> foldRanges(size_t n, const CalibrationOptions& options) {
   return folds;
 }
 
-// Relocalizes up to max_frames_per_fold of the fold's frames (evenly spaced) and keeps each pose as a sample.
-template <typename Relocalize, typename FrameAt>
-int relocalizeFold(const Fold& f, const CalibrationOptions& options, const Relocalize& relocalize,
-                   const FrameAt& frame_at, CalibrationReport* report, std::vector<CalibrationSample>* samples) {
-  const size_t size = f.end - f.begin;
-  const size_t count = std::min<size_t>(size, static_cast<size_t>(options.max_frames_per_fold));
-  int poses = 0;
-  for (size_t k = 0; k < count; ++k) {
-    const RgbdFrame frame = frame_at(f.begin + k * size / count);
-    const RelocalizationResult r = relocalize(frame);
-    ++report->frames_relocalized;
-    if (!r.success || !frame.has_pose) continue;
-    samples->push_back({r.gauss_newton_covariance, r.inliers, r.world_from_camera, frame.world_from_camera});
-    ++poses;
+// The folds over n frames: for each, model(fold index, fold) gives the relocalization function of a forest trained
+// without the fold's frames, frame_at(i) frame i; up to max_frames_per_fold of the fold's frames (evenly spaced)
+// are relocalized and each pose is a sample of the fit.
+template <typename MakeModel, typename FrameAt>
+CalibrationReport crossValidate(size_t n, const CalibrationOptions& options,
+                                const std::function<void(const std::string&)>& progress, const MakeModel& model,
+                                const FrameAt& frame_at) {
+  options.validate();
+  const auto t0 = std::chrono::steady_clock::now();
+  CalibrationReport report;
+  std::vector<CalibrationSample> samples;
+  const std::vector<Fold> folds = foldRanges(n, options);
+  for (size_t fold = 0; fold < folds.size(); ++fold) {
+    const Fold& f = folds[fold];
+    const auto relocalize = model(fold, f);
+    const size_t size = f.end - f.begin;
+    const size_t count = std::min<size_t>(size, static_cast<size_t>(options.max_frames_per_fold));
+    int poses = 0;
+    for (size_t k = 0; k < count; ++k) {
+      const RgbdFrame frame = frame_at(f.begin + k * size / count);
+      const RelocalizationResult r = relocalize(frame);
+      ++report.frames_relocalized;
+      if (!r.success || !frame.has_pose) continue;
+      samples.push_back({r.gauss_newton_covariance, r.inliers, r.world_from_camera, frame.world_from_camera});
+      ++poses;
+    }
+    if (progress)
+      progress("fold " + std::to_string(fold + 1) + "/" + std::to_string(folds.size()) + ": frames " +
+               std::to_string(f.begin) + "-" + std::to_string(f.end - 1) + " left out, " + std::to_string(poses) +
+               " of " + std::to_string(count) + " relocalized");
   }
-  return poses;
-}
-
-void reportFold(const std::function<void(const std::string&)>& progress, size_t fold, size_t folds, const Fold& f,
-                int poses) {
-  if (progress)
-    progress("fold " + std::to_string(fold + 1) + "/" + std::to_string(folds) + ": frames " + std::to_string(f.begin) +
-             "-" + std::to_string(f.end - 1) + " left out, " + std::to_string(poses) + " of " +
-             std::to_string(f.end - f.begin) + " relocalized");
+  report.poses = static_cast<int>(samples.size());
+  report.calibration = fitPoseCalibration(samples);
+  report.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  return report;
 }
 
 }  // namespace
@@ -85,13 +96,7 @@ CalibrationReport calibrateRgbdByCrossValidation(const std::vector<RgbdFrame>& f
                                                  const RgbdRelocalizerOptions& relocalizer,
                                                  const CalibrationOptions& options,
                                                  const std::function<void(const std::string&)>& progress) {
-  options.validate();
-  const auto t0 = std::chrono::steady_clock::now();
-  CalibrationReport report;
-  std::vector<CalibrationSample> samples;
-  const std::vector<Fold> folds = foldRanges(frames.size(), options);
-  for (size_t fold = 0; fold < folds.size(); ++fold) {
-    const Fold& f = folds[fold];
+  const auto model = [&](size_t fold, const Fold& f) {
     std::vector<RgbdFrame> train;
     for (size_t i = 0; i < frames.size(); ++i)
       if (i < f.begin || i >= f.end) train.push_back(frames[i]);
@@ -99,16 +104,10 @@ CalibrationReport calibrateRgbdByCrossValidation(const std::vector<RgbdFrame>& f
     o.seed = mixSeed(training.seed ^ (0xca1b00u + fold));
     auto forest = std::make_shared<Forest>(trainForest(train, o));
     forest->setPoseCalibration(PoseCalibration::none());
-    const RgbdRelocalizer model(forest, relocalizer);
-    const int poses = relocalizeFold(
-        f, options, [&](const RgbdFrame& x) { return model.relocalize(x); }, [&](size_t i) { return frames[i]; },
-        &report, &samples);
-    reportFold(progress, fold, folds.size(), f, poses);
-  }
-  report.poses = static_cast<int>(samples.size());
-  report.calibration = fitPoseCalibration(samples);
-  report.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-  return report;
+    const auto relocalizer_of_fold = std::make_shared<const RgbdRelocalizer>(forest, relocalizer);
+    return [relocalizer_of_fold](const RgbdFrame& x) { return relocalizer_of_fold->relocalize(x); };
+  };
+  return crossValidate(frames.size(), options, progress, model, [&](size_t i) { return frames[i]; });
 }
 
 CalibrationReport calibrateRgbByCrossValidation(const Dataset& dataset, const CameraModel& depth_camera,
@@ -116,16 +115,10 @@ CalibrationReport calibrateRgbByCrossValidation(const Dataset& dataset, const Ca
                                                 const RgbRelocalizerOptions& relocalizer,
                                                 const CalibrationOptions& options,
                                                 const std::function<void(const std::string&)>& progress) {
-  options.validate();
-  const auto t0 = std::chrono::steady_clock::now();
-  CalibrationReport report;
-  std::vector<CalibrationSample> samples;
   std::vector<size_t> posed;  // the frames with a pose, in order: what the folds cut
   for (size_t i = 0; i < dataset.frames.size(); ++i)
     if (dataset.frames[i].has_pose) posed.push_back(i);
-  const std::vector<Fold> folds = foldRanges(posed.size(), options);
-  for (size_t fold = 0; fold < folds.size(); ++fold) {
-    const Fold& f = folds[fold];
+  const auto model = [&](size_t fold, const Fold& f) {
     Dataset train = dataset;
     train.frames.clear();
     for (size_t k = 0; k < posed.size(); ++k)
@@ -135,23 +128,16 @@ CalibrationReport calibrateRgbByCrossValidation(const Dataset& dataset, const Ca
     auto forest =
         std::make_shared<RgbForest>(trainRgbForest(rgbSamplesFromDataset(train, depth_camera, o), dataset.camera, o));
     forest->setPoseCalibration(PoseCalibration::none());
-    const RgbRelocalizer model(forest, relocalizer);
-    const int poses = relocalizeFold(
-        f, options, [&](const RgbdFrame& x) { return model.relocalize(x); },
-        [&](size_t k) {
-          FrameRecord record = dataset.frames[posed[k]];
-          record.depth_path.clear();  // RGB only at query time
-          Dataset one = dataset;
-          one.frames = {record};
-          return one.load(0);
-        },
-        &report, &samples);
-    reportFold(progress, fold, folds.size(), f, poses);
-  }
-  report.poses = static_cast<int>(samples.size());
-  report.calibration = fitPoseCalibration(samples);
-  report.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-  return report;
+    const auto relocalizer_of_fold = std::make_shared<const RgbRelocalizer>(forest, relocalizer);
+    return [relocalizer_of_fold](const RgbdFrame& x) { return relocalizer_of_fold->relocalize(x); };
+  };
+  const auto frame_at = [&](size_t k) {
+    Dataset one = dataset;  // RGB only at query time: the depth is not read
+    one.frames = {dataset.frames[posed[k]]};
+    one.frames.front().depth_path.clear();
+    return one.load(0);
+  };
+  return crossValidate(posed.size(), options, progress, model, frame_at);
 }
 
 }  // namespace btrf

@@ -55,8 +55,10 @@ EvaluationSummary summarize(const std::vector<FrameEvaluation>& frames) {
       position_nees.push_back(f.nees.position);
       inside += f.nees.inside95();
     }
-    if (!f.success) ++s.frames_without_pose;
-    else if (f.translation_cm > kWrongTranslationCm || f.rotation_deg > kWrongRotationDeg) ++s.wrong_accepted;
+    if (!f.success)
+      ++s.frames_without_pose;
+    else if (f.translation_cm > kWrongTranslationCm || f.rotation_deg > kWrongRotationDeg)
+      ++s.wrong_accepted;
     t.push_back(f.translation_cm);
     r.push_back(f.rotation_deg);
     prep.push_back(f.timings.prepare_ms);

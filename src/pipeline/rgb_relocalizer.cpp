@@ -83,8 +83,8 @@ Matches matchKeypoints(const SiftKeypoints& kp, const std::vector<RgbPrediction>
 
 // Final Levenberg-Marquardt on every inlier (the RANSAC refits used a subset), then the inliers again; kept
 // when it keeps at least as many inliers.
-void refineOnAllInliers(const PnpEstimator& estimator, const Matches& m, const CameraModel& camera,
-                        int max_iterations, Pose* camera_from_world, std::vector<size_t>* inliers) {
+void refineOnAllInliers(const PnpEstimator& estimator, const Matches& m, const CameraModel& camera, int max_iterations,
+                        Pose* camera_from_world, std::vector<size_t>* inliers) {
   std::vector<Eigen::Vector3d> w;
   std::vector<Eigen::Vector2d> px;
   for (size_t i : *inliers) {
@@ -135,7 +135,7 @@ void describeInliers(const PnpEstimator& estimator, const Matches& m, const Came
 
 }  // namespace
 
-RelocalizationResult RgbRelocalizer::relocalize(const RgbdFrame& frame) const {
+RelocalizationResult RgbRelocalizer::relocalize(const RgbdFrame& frame, const PosePrior* prior) const {
   RelocalizationResult r;
   const auto t_start = std::chrono::steady_clock::now();
   SiftKeypoints kp;
@@ -151,8 +151,7 @@ RelocalizationResult RgbRelocalizer::relocalize(const RgbdFrame& frame) const {
   prediction.threads = options_.threads;
   std::vector<RgbPrediction> predictions;
   r.leaves_examined = forest_->predict(descriptors, prediction, &predictions);
-  const Matches m =
-      matchKeypoints(kp, predictions, forest_->numTrees(), options_.prediction.max_descriptor_distance);
+  const Matches m = matchKeypoints(kp, predictions, forest_->numTrees(), options_.prediction.max_descriptor_distance);
   r.timings.forest_ms = msSince(t0);
   r.correspondences = static_cast<int>(m.pixels.size());
   if (m.pixels.size() < static_cast<size_t>(options_.min_inliers)) {
@@ -171,12 +170,12 @@ RelocalizationResult RgbRelocalizer::relocalize(const RgbdFrame& frame) const {
   Pose camera_from_world = result.model;
   std::vector<size_t> inliers = result.inliers;
   const auto t_refine = std::chrono::steady_clock::now();
-  refineOnAllInliers(estimator, m, frame.camera, 2 * options_.pnp.refine_max_iterations, &camera_from_world,
-                     &inliers);
+  refineOnAllInliers(estimator, m, frame.camera, 2 * options_.pnp.refine_max_iterations, &camera_from_world, &inliers);
   r.timings.refine_ms += msSince(t_refine);
   describeInliers(estimator, m, frame.camera, camera_from_world, inliers, forest_->poseCalibration(), &r);
   r.timings.total_ms = msSince(t_start);
   acceptByInliers(options_.min_inliers, options_.min_inlier_ratio, &r);
+  checkPrior(prior, &r);
   return r;
 }
 

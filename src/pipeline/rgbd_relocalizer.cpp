@@ -77,6 +77,23 @@ std::string RgbdRelocalizer::describe() const {
 
 namespace {
 
+// Kabsch hypotheses, none outside the caller's prior (when there is one): such a sample counts as degenerate and
+// RANSAC draws another.
+class PriorKabschEstimator : public KabschEstimator {
+ public:
+  PriorKabschEstimator(const std::vector<Eigen::Vector3f>& camera_points,
+                       const std::vector<Eigen::Vector3f>& world_points, int per_pixel,
+                       const KabschEstimatorOptions& options, const PosePrior* prior)
+      : KabschEstimator(camera_points, world_points, per_pixel, options), prior_(prior) {}
+  bool solveMinimal(const size_t* sample, Model* model) const {
+    if (!KabschEstimator::solveMinimal(sample, model)) return false;
+    return !prior_ || priorDistance2(*prior_, *model, Covariance6d::Zero()) <= prior_->gate;
+  }
+
+ private:
+  const PosePrior* prior_;
+};
+
 // The query of one frame: sampled pixels with depth, their camera points and the forest's predictions
 // (numTrees() per pixel).
 struct Query {
@@ -164,8 +181,7 @@ void refineTighter(const Query& q, int per_pixel, const RgbdRelocalizerOptions& 
 
 // Inlier counts, mean error, inlier scene points and covariance of the final pose.
 void describeInliers(const Query& q, const KabschEstimator& estimator, int per_pixel, const Pose& pose,
-                     const std::vector<size_t>& inliers, const PoseCalibration& calibration,
-                     RelocalizationResult* r) {
+                     const std::vector<size_t>& inliers, const PoseCalibration& calibration, RelocalizationResult* r) {
   r->world_from_camera = pose;
   r->inliers = static_cast<int>(inliers.size());
   r->inlier_ratio = static_cast<double>(r->inliers) / static_cast<double>(q.pixels.size());
@@ -185,7 +201,7 @@ void describeInliers(const Query& q, const KabschEstimator& estimator, int per_p
 
 }  // namespace
 
-RelocalizationResult RgbdRelocalizer::relocalize(const RgbdFrame& frame) const {
+RelocalizationResult RgbdRelocalizer::relocalize(const RgbdFrame& frame, const PosePrior* prior) const {
   RelocalizationResult r;
   const auto t_start = std::chrono::steady_clock::now();
   Query q;
@@ -208,11 +224,14 @@ RelocalizationResult RgbdRelocalizer::relocalize(const RgbdFrame& frame) const {
   q.world_points.resize(predictions.size());
   for (size_t k = 0; k < predictions.size(); ++k) q.world_points[k] = predictions[k].point;
 
-  KabschEstimator estimator(q.camera_points, q.world_points, per_pixel, options_.kabsch);
+  const PriorKabschEstimator estimator(q.camera_points, q.world_points, per_pixel, options_.kabsch, prior);
   PreemptiveRansacOptions ransac = options_.ransac;
   ransac.threads = options_.threads;
   const auto result = preemptiveRansac(estimator, ransac);
-  if (!takeRansacOutcome(result, t_start, &r)) return r;
+  if (!takeRansacOutcome(result, t_start, &r)) {
+    if (prior && result.hypotheses == 0) r.failure_reason = "no RANSAC hypothesis within the prior (initialpose)";
+    return r;
+  }
   Pose pose = result.model;
   std::vector<size_t> inliers = result.inliers;
   const auto t_refine = std::chrono::steady_clock::now();
@@ -221,6 +240,7 @@ RelocalizationResult RgbdRelocalizer::relocalize(const RgbdFrame& frame) const {
   describeInliers(q, estimator, per_pixel, pose, inliers, forest_->poseCalibration(), &r);
   r.timings.total_ms = msSince(t_start);
   acceptByInliers(options_.min_inliers, options_.min_inlier_ratio, &r);
+  checkPrior(prior, &r);
   return r;
 }
 

@@ -18,7 +18,8 @@ PosePublisher::PosePublisher(::ros::NodeHandle& nh, ::ros::NodeHandle& pnh, cons
       model_is_map_(map_from_model_.matrix().isIdentity(0.0)),
       tf_buffer_(std::make_unique<tf2_ros::Buffer>()),
       tf_listener_(std::make_unique<SampledTfListener>(tf_buffer_.get(), nh)) {
-  pose_pub_ = pnh.advertise<geometry_msgs::PoseWithCovarianceStamped>("pose", 10);
+  pose_pub_ = pnh.advertise<geometry_msgs::PoseWithCovarianceStamped>("pose", 10, /*latch=*/true);
+  prior_sub_ = nh.subscribe("initialpose", 2, &PosePublisher::onInitialPose, this);
   result_pub_ = pnh.advertise<btrf_relocalization::RelocalizationResult>("result", 10);
   inliers_pub_ = pnh.advertise<sensor_msgs::PointCloud2>("inliers", 2);
   map_pub_ = pnh.advertise<sensor_msgs::PointCloud2>("map_cloud", 1, true);
@@ -110,6 +111,58 @@ void PosePublisher::publish(Outcome* outcome, uint64_t frames_dropped) {
   if (!options_.publish_tf) return;
   if (options_.odom_frame.empty()) return sendMapToChild(*outcome);
   if (odom_from_camera) sendMapToOdom(*outcome, *odom_from_camera);
+}
+
+void PosePublisher::onInitialPose(const geometry_msgs::PoseWithCovarianceStamped::ConstPtr& msg) {
+  if (!msg->header.frame_id.empty() && msg->header.frame_id != options_.map_frame) {
+    ROS_WARN("initialpose ignored: its frame_id is %s, not map_frame %s", msg->header.frame_id.c_str(),
+             options_.map_frame.c_str());
+    return;
+  }
+  std::lock_guard<std::mutex> lock(tf_mutex_);
+  prior_msg_ = *msg;
+  gate_applied_.reset();  // the user says where the robot is: the old map -> odom is no reference any more
+  gate_streak_.clear();
+  ROS_INFO("initialpose received: the next relocalization must agree with it");
+}
+
+std::optional<PosePrior> PosePublisher::takePrior(const std::string& camera_frame, const ::ros::Time& stamp,
+                                                  std::string* why) {
+  std::optional<geometry_msgs::PoseWithCovarianceStamped> msg;
+  {
+    std::lock_guard<std::mutex> lock(tf_mutex_);
+    msg.swap(prior_msg_);
+  }
+  if (!msg) return std::nullopt;
+  const Pose map_from_child = poseFromMsg(msg->pose.pose);
+  Covariance6d position_side;
+  for (int k = 0; k < 36; ++k) position_side(k / 6, k % 6) = msg->pose.covariance[k];
+  // A zero (or negative) variance is an unknown one, as rviz's 2D Pose Estimate sends for z, roll and pitch.
+  for (int i = 0; i < 6; ++i)
+    if (!(position_side(i, i) > 0.0)) {
+      position_side.row(i).setZero();
+      position_side.col(i).setZero();
+      position_side(i, i) = 1e6;
+    }
+  Pose map_from_camera = map_from_child;
+  if (!options_.base_frame.empty()) {
+    try {
+      map_from_camera =
+          map_from_child * transformFromMsg(lookupAtStamp(options_.base_frame, camera_frame, stamp).transform);
+    } catch (const tf2::TransformException& e) {
+      *why = "initialpose not used: no tf " + options_.base_frame + " -> " + camera_frame +
+             " at the image stamp: " + e.what();
+      return std::nullopt;
+    }
+  }
+  // A world-side perturbation of the child's pose is one of the camera's too (the same rigid motion of the map).
+  const Covariance6d world_side = worldSideFromPosition(position_side, map_from_child.translation());
+  const Pose model_from_map = map_from_model_.inverse();
+  PosePrior prior;
+  prior.world_from_camera = model_from_map * map_from_camera;
+  prior.covariance = model_is_map_ ? world_side : worldSideInParent(world_side, model_from_map);
+  if (options_.gate_mahalanobis > 0.0) prior.gate = options_.gate_mahalanobis;
+  return prior;
 }
 
 std::string PosePublisher::gate(const Outcome& outcome, const Pose& odom_from_camera) {

@@ -50,6 +50,10 @@ class PosePublisher {
   // Publishes ~result, and on success ~pose, ~inliers and tf. frames_dropped goes into ~result. In continuous mode
   // with odom_frame a pose the odometry gate rejects (gate()) is a failure with the reason: ~result only.
   void publish(Outcome* outcome, uint64_t frames_dropped);
+  // The prior of initialpose (as amcl's: geometry_msgs/PoseWithCovarianceStamped in map_frame, of base_frame when
+  // set, else of the camera) for the next relocalization, in the model's frame; consumed. Empty when none came, or
+  // (with the reason in *why) when base_frame -> camera_frame is not in tf at the stamp.
+  std::optional<PosePrior> takePrior(const std::string& camera_frame, const ::ros::Time& stamp, std::string* why);
   // ~map_cloud (latched): the map beside the model file (btrf::mapPathFor), in map_frame (map_from_model
   // applied), or an empty cloud when the model has none. Returns a line for the log. Never throws.
   std::string publishMap(const std::string& model_path);
@@ -73,6 +77,8 @@ class PosePublisher {
   geometry_msgs::TransformStamped lookupAtStamp(const std::string& target, const std::string& source,
                                                 const ::ros::Time& stamp) const;
   void resend(const ::ros::TimerEvent& event);
+  // initialpose: kept for the next relocalization; the odometry gate starts afresh.
+  void onInitialPose(const geometry_msgs::PoseWithCovarianceStamped::ConstPtr& msg);
 
   const NodeOptions options_;
   const Pose map_from_model_;  // options_.map_from_model
@@ -97,6 +103,8 @@ class PosePublisher {
   };
   std::optional<GatedPose> gate_applied_;
   std::vector<GatedPose> gate_streak_;
+  std::optional<geometry_msgs::PoseWithCovarianceStamped> prior_msg_;  // initialpose, under tf_mutex_
+  ::ros::Subscriber prior_sub_;
   ::ros::Timer tf_timer_;  // ROS time: re-sent stamps advance with the (possibly simulated) clock
 };
 

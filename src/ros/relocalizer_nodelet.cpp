@@ -7,13 +7,13 @@
 #include <sstream>
 #include <thread>
 
-#include <boost/make_shared.hpp>
-#include <boost/thread/recursive_mutex.hpp>
 #include <diagnostic_updater/diagnostic_updater.h>
 #include <dynamic_reconfigure/server.h>
 #include <nodelet/nodelet.h>
-#include <pluginlib/class_list_macros.hpp>
 #include <ros/callback_queue.h>
+#include <boost/make_shared.hpp>
+#include <boost/thread/recursive_mutex.hpp>
+#include <pluginlib/class_list_macros.hpp>
 
 #include <btrf_relocalization/LoadModel.h>
 #include <btrf_relocalization/Relocalize.h>
@@ -93,10 +93,10 @@ class RelocalizerNodelet : public nodelet::Nodelet {
   ::ros::ServiceServer relocalize_srv_, load_model_srv_, save_model_srv_, reset_model_srv_;
   // Live learning (~learn): null when off.
   std::unique_ptr<LiveLearner> learner_;
-  std::string learn_structure_;                // the structure's path
-  std::atomic<bool> tracking_lost_{false};     // the last tracking_lost value
-  std::atomic<bool> relocalize_next_{false};   // on_demand: tracking_lost asked for a relocalization
-  std::mutex learn_mutex_;                     // why_not_learning_, learning_
+  std::string learn_structure_;               // the structure's path
+  std::atomic<bool> tracking_lost_{false};    // the last tracking_lost value
+  std::atomic<bool> relocalize_next_{false};  // on_demand: tracking_lost asked for a relocalization
+  std::mutex learn_mutex_;                    // why_not_learning_, learning_
   std::string why_not_learning_ = "no frame yet";
   bool learning_ = false;
   std::atomic<bool> first_keyframe_logged_{false};
@@ -136,13 +136,13 @@ void RelocalizerNodelet::onInit() {
     loadInitialModel();
   publisher_ = std::make_unique<PosePublisher>(getMTNodeHandle(), getMTPrivateNodeHandle(), options_);
   if (model_->relocalizer()) NODELET_INFO("%s", publisher_->publishMap(model_->path()).c_str());
-  reconfigure_server_ = std::make_unique<dynamic_reconfigure::Server<Config>>(reconfigure_mutex_,
-                                                                             getPrivateNodeHandle());
+  reconfigure_server_ =
+      std::make_unique<dynamic_reconfigure::Server<Config>>(reconfigure_mutex_, getPrivateNodeHandle());
   // The server starts from the cfg's defaults overridden by the parameter server (and clamped to the cfg's
   // ranges): give it the values in use first, so that the first callback changes nothing.
   reconfigure_server_->updateConfig(toConfig(options_, pipeline));
-  reconfigure_server_->setCallback(boost::bind(&RelocalizerNodelet::reconfigureCallback, this,
-                                               boost::placeholders::_1, boost::placeholders::_2));
+  reconfigure_server_->setCallback(
+      boost::bind(&RelocalizerNodelet::reconfigureCallback, this, boost::placeholders::_1, boost::placeholders::_2));
   // The RGB-only pipeline needs no depth: with ~use_depth false or an RGB model at start, depth is not
   // subscribed to and colour + camera_info are synchronized alone.
   const std::shared_ptr<const Relocalizer> r = model_->relocalizer();
@@ -196,8 +196,8 @@ void RelocalizerNodelet::startLearning() {
       if (forest) installLearned(std::move(forest), learner);
       NODELET_INFO("learning: %s", r.message.c_str());
     };
-    learner_ = std::make_unique<LiveLearner>(structure ? &*structure : nullptr, options_, model_->options().rgbd,
-                                             installer);
+    learner_ =
+        std::make_unique<LiveLearner>(structure ? &*structure : nullptr, options_, model_->options().rgbd, installer);
   } catch (const std::exception& e) {
     NODELET_FATAL("~learn_structure: cannot use %s: %s", learn_structure_.c_str(), e.what());
     throw;
@@ -205,20 +205,21 @@ void RelocalizerNodelet::startLearning() {
   const LiveLearner::Status s = learner_->status();
   installLearned(learner_->reset(), *learner_);
   if (learn_structure_.empty()) {
-    NODELET_INFO("learning live without a structure: the first forest is trained from the first %d keyframes, "
-                 "retrained as they grow by %.2fx (at most %d kept; their images take about 2.1 MB each at "
-                 "640 x 480)",
-                 options_.learn_retrain_min_keyframes, options_.learn_retrain_growth,
-                 options_.learn_stored_keyframes);
+    NODELET_INFO(
+        "learning live without a structure: the first forest is trained from the first %d keyframes, "
+        "retrained as they grow by %.2fx (at most %d kept; their images take about 2.1 MB each at "
+        "640 x 480)",
+        options_.learn_retrain_min_keyframes, options_.learn_retrain_growth, options_.learn_stored_keyframes);
     return;
   }
-  NODELET_INFO("learning live on the structure %s: %zu trees, %ld leaves; reservoirs at most %.1f MB (%d samples a "
-               "leaf, %ld B a sample)%s",
-               learn_structure_.c_str(), trees, static_cast<long>(s.adapter.leaves_total),
-               1e-6 * static_cast<double>(s.adapter.leaves_total) * options_.learn_reservoir_size *
-                   static_cast<double>(LeafAdapter::kBytesPerSample),
-               options_.learn_reservoir_size, static_cast<long>(LeafAdapter::kBytesPerSample),
-               options_.learn_retrain ? "; retrained in the background from the kept keyframes" : "");
+  NODELET_INFO(
+      "learning live on the structure %s: %zu trees, %ld leaves; reservoirs at most %.1f MB (%d samples a "
+      "leaf, %ld B a sample)%s",
+      learn_structure_.c_str(), trees, static_cast<long>(s.adapter.leaves_total),
+      1e-6 * static_cast<double>(s.adapter.leaves_total) * options_.learn_reservoir_size *
+          static_cast<double>(LeafAdapter::kBytesPerSample),
+      options_.learn_reservoir_size, static_cast<long>(LeafAdapter::kBytesPerSample),
+      options_.learn_retrain ? "; retrained in the background from the kept keyframes" : "");
 }
 
 void RelocalizerNodelet::installLearned(std::shared_ptr<const Forest> forest, LiveLearner& learner) {
@@ -229,8 +230,8 @@ void RelocalizerNodelet::installLearned(std::shared_ptr<const Forest> forest, Li
     status << "no forest yet: learning from the first " << options_.learn_retrain_min_keyframes
            << " keyframes (SLAM pose in tf), " << s.keyframes << " so far";
   } else if (s.retrained_in_use) {
-    status << "learnt live: a structure retrained on the kept keyframes, refilled from " << s.adapter.frames
-           << " of " << s.keyframes << " keyframes, " << s.adapter.leaves_filled << " of " << s.adapter.leaves_total
+    status << "learnt live: a structure retrained on the kept keyframes, refilled from " << s.adapter.frames << " of "
+           << s.keyframes << " keyframes, " << s.adapter.leaves_filled << " of " << s.adapter.leaves_total
            << " leaves filled";
   } else {
     status << "learnt live on " << what << ": " << s.keyframes << " keyframes, " << s.adapter.leaves_filled << " of "
@@ -334,13 +335,14 @@ void RelocalizerNodelet::startDiagnostics() {
   diagnostics_ = std::make_unique<diagnostic_updater::Updater>(getNodeHandle(), getPrivateNodeHandle(), getName());
   diagnostics_->setHardwareID("none");
   diagnostics_->add("relocalizer", this, &RelocalizerNodelet::diagnose);
-  diagnostics_timer_ = getMTNodeHandle().createWallTimer(::ros::WallDuration(1.0), [this](const ::ros::WallTimerEvent&) {
-    try {
-      diagnostics_->update();
-    } catch (const std::exception& e) {
-      NODELET_WARN_THROTTLE(30.0, "diagnostics: %s", e.what());
-    }
-  });
+  diagnostics_timer_ =
+      getMTNodeHandle().createWallTimer(::ros::WallDuration(1.0), [this](const ::ros::WallTimerEvent&) {
+        try {
+          diagnostics_->update();
+        } catch (const std::exception& e) {
+          NODELET_WARN_THROTTLE(30.0, "diagnostics: %s", e.what());
+        }
+      });
 }
 
 void RelocalizerNodelet::onFrame(const InputFrame& frame) {
@@ -409,8 +411,8 @@ bool RelocalizerNodelet::relocalizeService(btrf_relocalization::Relocalize::Requ
     res.pose = outcome.pose;
     std::ostringstream s;
     s << "relocalized the frame of " << outcome.result.header.stamp << ": " << outcome.result.inliers << " inliers ("
-      << std::fixed << std::setprecision(1) << 100.0 * outcome.result.inlier_ratio << " %), "
-      << outcome.result.total_ms << " ms";
+      << std::fixed << std::setprecision(1) << 100.0 * outcome.result.inlier_ratio << " %), " << outcome.result.total_ms
+      << " ms";
     res.message = s.str();
   } catch (const std::exception& e) {
     res.success = false;
@@ -514,7 +516,10 @@ Outcome RelocalizerNodelet::process(const Slot::Entry& entry, bool learn) {
     if (camera_frame.empty()) throw Error("the colour image has an empty frame_id: the pose would have no frame");
     const RgbdFrame frame = frameFromMessages(*in.color, *in.info, in.depth.get());
     checkCameraOnce(*in.info, frame.camera, *relocalizer);
-    publisher_->fill(relocalizer->relocalize(frame), &outcome);
+    std::string prior_note;
+    const std::optional<PosePrior> prior = publisher_->takePrior(camera_frame, in.color->header.stamp, &prior_note);
+    if (!prior_note.empty()) NODELET_WARN("%s", prior_note.c_str());
+    publisher_->fill(relocalizer->relocalize(frame, prior ? &*prior : nullptr), &outcome);
   } catch (const Error& e) {
     outcome.result.failure_reason = e.what();
   }
@@ -553,7 +558,8 @@ void RelocalizerNodelet::diagnose(diagnostic_updater::DiagnosticStatusWrapper& s
       why = why_not_learning_;
     }
     status.add("learning", learning ? std::string("yes (SLAM pose in tf)") : "no: " + why);
-    status.add("learn structure", learn_structure_.empty() ? std::string("(trained from the keyframes)") : learn_structure_);
+    status.add("learn structure",
+               learn_structure_.empty() ? std::string("(trained from the keyframes)") : learn_structure_);
     status.add("keyframes added", l.keyframes);
     status.add("keyframe cap reached", l.capped);
     status.add("leaves filled", l.adapter.leaves_filled);

@@ -341,6 +341,46 @@ TEST_F(Continuous, Bgra8AndYuv422StreamsRelocalizeAsBgr8) {
       << "yuv422 " << accurate["yuv422"] << ", bgr8 " << accurate["bgr8"];
 }
 
+TEST_F(Continuous, InitialPoseIsAPriorForTheNextRelocalizationOnly) {
+  ros::Publisher prior_pub = nh_.advertise<PoseWithCovarianceStamped>("/initialpose", 1);
+  const ros::WallTime deadline = ros::WallTime::now() + ros::WallDuration(10.0);
+  while (prior_pub.getNumSubscribers() == 0 && ros::WallTime::now() < deadline) ros::WallDuration(0.05).sleep();
+  ASSERT_GT(prior_pub.getNumSubscribers(), 0u) << "the relocalizer does not subscribe to /initialpose";
+  const auto sendPrior = [&](const btrf::Pose& pose) {
+    PoseWithCovarianceStamped m;
+    m.header.frame_id = "map";
+    m.header.stamp = ros::Time::now();
+    m.pose.pose = btrf::ros::poseToMsg(pose);
+    const double deg = M_PI / 180.0;
+    for (int i = 0; i < 3; ++i) {
+      m.pose.covariance[i * 7] = 0.1 * 0.1;                // 10 cm
+      m.pose.covariance[(i + 3) * 7] = 5 * deg * 5 * deg;  // 5 deg
+    }
+    prior_pub.publish(m);
+    ros::WallDuration(0.3).sleep();
+  };
+  const btrf::Pose truth = btrf::poseFromMatrix(frame(20).world_from_camera);
+  sendPrior(truth);  // where the camera is: the pose agrees
+  ros::Time stamp = publishFrame(20);
+  std::optional<RelocalizationResult> r = waitResult(stamp);
+  ASSERT_TRUE(r);
+  expectAccurate(*r, 20);
+
+  btrf::Pose off = truth;  // 1 m away, 10 cm sigma: refused, saying why
+  off.translation() += Eigen::Vector3d(1.0, 0.0, 0.0);
+  sendPrior(off);
+  stamp = publishFrame(20);
+  r = waitResult(stamp);
+  ASSERT_TRUE(r);
+  EXPECT_FALSE(r->success) << "a pose 1 m outside the prior was given";
+  EXPECT_NE(r->failure_reason.find("prior"), std::string::npos) << r->failure_reason;
+
+  stamp = publishFrame(20);  // the prior was for one relocalization
+  r = waitResult(stamp);
+  ASSERT_TRUE(r);
+  expectAccurate(*r, 20);
+}
+
 TEST_F(Continuous, FramesArrivingWhileBusyAreDroppedNotQueued) {
   // 15 frames at 100 Hz, prepared beforehand: far faster than a frame is processed.
   std::vector<Input> inputs;

@@ -75,6 +75,17 @@ struct PoseNees {
 // NEES of an estimate with its world-side covariance against the truth (a singular covariance gives infinity).
 PoseNees poseNees(const Pose& estimate, const Covariance6d& world_side, const Eigen::Matrix4d& truth);
 
+// A pose the caller believes, with its world-side covariance (ROS: initialpose): a relocalization whose d^2 against
+// it, under both covariances, exceeds `gate` is refused (pipeline/result.h, checkPrior), and RGB-D RANSAC draws
+// no hypothesis outside it.
+struct PosePrior {
+  Pose world_from_camera = Pose::Identity();
+  Covariance6d covariance = Covariance6d::Identity();
+  double gate = 22.46;  // chi-square 6 dof, 99.9 %
+};
+// d^2 of `pose` with covariance `pose_covariance` (world side; zero for a hypothesis) against the prior.
+double priorDistance2(const PosePrior& prior, const Pose& pose, const Covariance6d& pose_covariance);
+
 // One held-out relocalization for the fit: the Gauss-Newton covariance, the inlier count, the estimate, the truth.
 struct CalibrationSample {
   Covariance6d gauss_newton;

@@ -38,7 +38,7 @@ struct OptionSpec {
   OptionField rgb;   // the RGB-only member (kRgb, kBoth)
 
   bool appliesTo(ModelKind kind) const;
-  std::string flag() const;  // "--num-pixels"
+  std::string flag() const;      // "--num-pixels"
   const char* typeName() const;  // "int", "double", "double[]"
 };
 

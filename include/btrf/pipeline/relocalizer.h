@@ -21,7 +21,10 @@ class Relocalizer {
   virtual ~Relocalizer() = default;
   // Never throws on bad data: an invalid frame (wrong types, mismatched sizes, no valid depth where depth is
   // needed, too few keypoints) is a failure with its reason.
-  virtual RelocalizationResult relocalize(const RgbdFrame& frame) const = 0;
+  RelocalizationResult relocalize(const RgbdFrame& frame) const { return relocalize(frame, nullptr); }
+  // With a prior (may be null; pose_uncertainty.h): a pose outside it is a failure that says so; the RGB-D
+  // pipeline also draws no RANSAC hypothesis outside it (scenes with repeated structure).
+  virtual RelocalizationResult relocalize(const RgbdFrame& frame, const PosePrior* prior) const = 0;
   // The camera the model was trained with (the query camera may differ: RgbdRelocalizer scales its offsets).
   virtual const CameraModel& camera() const = 0;
   virtual bool needsDepth() const = 0;

@@ -63,6 +63,9 @@ bool takeRansacOutcome(const PreemptiveRansacResult<Model>& ransac, std::chrono:
 // Sets r->gauss_newton_covariance and r->covariance, calibrated at r->world_from_camera with r->inliers.
 void setPoseCovariance(const Covariance6d& gauss_newton, const PoseCalibration& calibration, RelocalizationResult* r);
 
+// After acceptByInliers, with a prior: a successful pose whose d^2 against it exceeds prior->gate fails, saying so.
+void checkPrior(const PosePrior* prior, RelocalizationResult* r);
+
 // The last check: r->inliers at least min_inliers, then r->inlier_ratio at least min_inlier_ratio; sets
 // r->success, or the failure reason naming the threshold.
 void acceptByInliers(int min_inliers, double min_inlier_ratio, RelocalizationResult* r);

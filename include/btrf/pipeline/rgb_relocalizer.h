@@ -18,7 +18,8 @@ class RgbRelocalizer : public ForestRelocalizer<RgbRelocalizer, RgbForest, RgbRe
   RgbRelocalizer(std::shared_ptr<const RgbForest> forest, const RgbRelocalizerOptions& options)
       : ForestRelocalizer(std::move(forest), options) {}
   // Uses frame.color and frame.camera only (any depth is ignored).
-  RelocalizationResult relocalize(const RgbdFrame& frame) const override;
+  using Relocalizer::relocalize;
+  RelocalizationResult relocalize(const RgbdFrame& frame, const PosePrior* prior) const override;
   bool needsDepth() const override { return false; }
   std::string describe() const override;
 };

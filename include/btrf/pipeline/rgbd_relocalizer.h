@@ -18,7 +18,8 @@ class RgbdRelocalizer : public ForestRelocalizer<RgbdRelocalizer, Forest, RgbdRe
   static const RgbdRelocalizerOptions& ownOptions(const PipelineOptions& o) { return o.rgbd; }
   RgbdRelocalizer(std::shared_ptr<const Forest> forest, const RgbdRelocalizerOptions& options)
       : ForestRelocalizer(std::move(forest), options) {}
-  RelocalizationResult relocalize(const RgbdFrame& frame) const override;
+  using Relocalizer::relocalize;
+  RelocalizationResult relocalize(const RgbdFrame& frame, const PosePrior* prior) const override;
   bool needsDepth() const override { return true; }
   std::string describe() const override;
 };
