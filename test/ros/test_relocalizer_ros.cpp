@@ -606,6 +606,65 @@ TEST_F(Odom, GateHoldsMapToOdomAgainstOneWrongPoseAndFollowsAKidnapping) {
   expectMapToOdom(jumped, "after the third kidnapped frame");
 }
 
+TEST_F(Odom, PoseFusedWithOdometryByALinearFilterStaysWithinThreeSigma) {
+  // What an EKF (robot_localization's pose0 beside odom0) does with ~pose, reduced to a linear Kalman filter of
+  // the camera position in map: predict with the odometry's motion, update with ~pose's position and its
+  // covariance (docs/ros.md, "Fusing the pose"). Its state must stay within 3 sigma of the truth.
+  tf2_ros::TransformBroadcaster broadcaster;
+  ros::WallDuration(1.0).sleep();
+  btrf::Pose drift = btrf::Pose::Identity();  // translation only: odometry's motion is the same in map
+  drift.translation() = Eigen::Vector3d(-0.2, 0.35, 0.02);
+  std::optional<Eigen::Vector3d> x;
+  Eigen::Matrix3d p = Eigen::Matrix3d::Zero();
+  Eigen::Vector3d last_odom = Eigen::Vector3d::Zero();
+  int updates = 0, checked = 0;
+  std::vector<int> frames;
+  for (int i = 20; i < 30; ++i) frames.push_back(i);  // two training blocks of the fixture scene, in order
+  for (int i = 40; i < 50; ++i) frames.push_back(i);
+  for (int i : frames) {
+    const btrf::Pose truth = btrf::poseFromMatrix(frame(i).world_from_camera);
+    const btrf::Pose odom_from_camera = drift * truth;
+    const ros::Time stamp = ros::Time::now();
+    geometry_msgs::TransformStamped t;
+    t.header.stamp = stamp;
+    t.header.frame_id = "odom";
+    t.child_frame_id = kCameraFrame;
+    t.transform = btrf::ros::transformToMsg(odom_from_camera);
+    broadcaster.sendTransform(t);
+    ros::WallDuration(0.05).sleep();
+    publish(makeInput(i, stamp));
+    ASSERT_TRUE(waitResult(stamp)) << "no result for frame " << i;
+    if (x) {  // predict: the odometry's motion, with 2 mm of noise per step
+      *x += odom_from_camera.translation() - last_odom;
+      p += Eigen::Matrix3d::Identity() * 0.002 * 0.002;
+    }
+    last_odom = odom_from_camera.translation();
+    if (const std::optional<PoseWithCovarianceStamped> pose = poseAt(stamp)) {
+      const Eigen::Vector3d z(pose->pose.pose.position.x, pose->pose.pose.position.y, pose->pose.pose.position.z);
+      Eigen::Matrix3d r;
+      for (int a = 0; a < 3; ++a)
+        for (int b = 0; b < 3; ++b) r(a, b) = pose->pose.covariance[a * 6 + b];
+      if (!x) {
+        x = z;
+        p = r;
+      } else {
+        const Eigen::Matrix3d k = p * (p + r).inverse();
+        *x += k * (z - *x);
+        p = (Eigen::Matrix3d::Identity() - k) * p;
+      }
+      ++updates;
+    }
+    if (!x) continue;
+    ++checked;
+    const Eigen::Vector3d e = *x - truth.translation();
+    for (int a = 0; a < 3; ++a)
+      EXPECT_LE(std::abs(e[a]), 3.0 * std::sqrt(p(a, a)))
+          << "frame " << i << " axis " << a << ": error " << e[a] << " m, sigma " << std::sqrt(p(a, a));
+  }
+  EXPECT_GE(updates, 15) << "too few poses reached the filter";
+  EXPECT_GE(checked, 18);
+}
+
 TEST_F(Odom, OdometryGapOrLateGivesAWarningAndNoTransform) {
   // tf2 interpolates odom -> camera between the samples around a stamp however far apart they are. A frame
   // whose stamp falls in a hole of the odometry, or whose odometry comes after the frame was processed, must
