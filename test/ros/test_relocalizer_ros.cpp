@@ -201,6 +201,17 @@ class RelocalizerTest : public ::testing::Test {
   }
 };
 
+// The test node plays odometry: odom -> camera at `stamp`.
+void sendOdomToCamera(tf2_ros::TransformBroadcaster& broadcaster, const btrf::Pose& odom_from_camera,
+                      const ros::Time& stamp) {
+  geometry_msgs::TransformStamped t;
+  t.header.stamp = stamp;
+  t.header.frame_id = "odom";
+  t.child_frame_id = kCameraFrame;
+  t.transform = btrf::ros::transformToMsg(odom_from_camera);
+  broadcaster.sendTransform(t);
+}
+
 // Publishes `make(stamp)` at `rate_hz` in a thread of its own until destroyed.
 class Streamer {
  public:
@@ -509,12 +520,7 @@ TEST_F(Odom, MapToOdomCorrectsTheDriftWithOneParentPerFrame) {
   drift.translation() = Eigen::Vector3d(0.4, -0.3, 0.05);
   for (int i : {10, 12, 14, 16, 18}) {
     const ros::Time stamp = ros::Time::now();
-    geometry_msgs::TransformStamped odom_from_camera;
-    odom_from_camera.header.stamp = stamp;
-    odom_from_camera.header.frame_id = "odom";
-    odom_from_camera.child_frame_id = kCameraFrame;
-    odom_from_camera.transform = btrf::ros::transformToMsg(drift * btrf::poseFromMatrix(frame(i).world_from_camera));
-    broadcaster.sendTransform(odom_from_camera);
+    sendOdomToCamera(broadcaster, drift * btrf::poseFromMatrix(frame(i).world_from_camera), stamp);
     ros::WallDuration(0.05).sleep();
     publish(makeInput(i, stamp));
     const std::optional<RelocalizationResult> r = waitResult(stamp);
@@ -554,12 +560,7 @@ TEST_F(Odom, GateHoldsMapToOdomAgainstOneWrongPoseAndFollowsAKidnapping) {
   ros::Time stamp;
   const auto step = [&](int image, const btrf::Pose& odom_from_camera) {
     stamp = ros::Time::now();
-    geometry_msgs::TransformStamped t;
-    t.header.stamp = stamp;
-    t.header.frame_id = "odom";
-    t.child_frame_id = kCameraFrame;
-    t.transform = btrf::ros::transformToMsg(odom_from_camera);
-    broadcaster.sendTransform(t);
+    sendOdomToCamera(broadcaster, odom_from_camera, stamp);
     ros::WallDuration(0.05).sleep();
     publish(makeInput(image, stamp));
     const std::optional<RelocalizationResult> r = waitResult(stamp);
@@ -625,12 +626,7 @@ TEST_F(Odom, PoseFusedWithOdometryByALinearFilterStaysWithinThreeSigma) {
     const btrf::Pose truth = btrf::poseFromMatrix(frame(i).world_from_camera);
     const btrf::Pose odom_from_camera = drift * truth;
     const ros::Time stamp = ros::Time::now();
-    geometry_msgs::TransformStamped t;
-    t.header.stamp = stamp;
-    t.header.frame_id = "odom";
-    t.child_frame_id = kCameraFrame;
-    t.transform = btrf::ros::transformToMsg(odom_from_camera);
-    broadcaster.sendTransform(t);
+    sendOdomToCamera(broadcaster, odom_from_camera, stamp);
     ros::WallDuration(0.05).sleep();
     publish(makeInput(i, stamp));
     ASSERT_TRUE(waitResult(stamp)) << "no result for frame " << i;
@@ -694,12 +690,7 @@ TEST_F(Odom, OdometryGapOrLateGivesAWarningAndNoTransform) {
   btrf::Pose drift = btrf::Pose::Identity();
   drift.translation() = Eigen::Vector3d(0.4, -0.3, 0.05);
   const auto sendOdom = [&](int i, const ros::Time& stamp) {
-    geometry_msgs::TransformStamped t;
-    t.header.stamp = stamp;
-    t.header.frame_id = "odom";
-    t.child_frame_id = kCameraFrame;
-    t.transform = btrf::ros::transformToMsg(drift * btrf::poseFromMatrix(frame(i).world_from_camera));
-    broadcaster.sendTransform(t);
+    sendOdomToCamera(broadcaster, drift * btrf::poseFromMatrix(frame(i).world_from_camera), stamp);
   };
 
   // A hole: odometry 0.8 s apart (frames 10 and 18, far apart) around the image stamp of frame 14.
