@@ -116,5 +116,7 @@ min_sample_spread_px: 5.0  # double, px: sampled keypoints closer than this in t
 refine_max_iterations: 10  # int: Levenberg-Marquardt iterations per refit
 max_refit_points: 100      # int: inliers a refit uses at most; 0: all
 rgb_min_inliers: 20        # int: fewer final inliers is a failure
+guided_radius_px: 10.0     # double, px: guided stage radius at the first pose (0: off; only models trained with --point-map have the map)
+guided_ratio: 0.8          # float: guided stage, best / second best descriptor distance
 rgb_min_inlier_ratio: 0.0  # double in [0, 1]: a lower inliers / correspondences is a failure
 ransac_threads: 1          # int: RANSAC threads (1: no OpenMP barriers, faster on busy cores); 0: all

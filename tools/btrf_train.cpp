@@ -20,6 +20,7 @@
 #include "btrf/pipeline/options.h"
 #include "btrf/rgb/rgb_forest.h"
 #include "btrf/rgb/rgb_model_file.h"
+#include "btrf/rgb/label_triangulation.h"
 #include "btrf/rgb/rgb_sfm.h"
 #include "common/cli.h"
 #include "common/dataset_flags.h"
@@ -73,6 +74,12 @@ const char* kUsage =
     "  --max-samples N      training samples per tree, a random subset (default 0: all)\n"
     "  --max-keypoints N    SIFT keypoints per frame, the strongest (default 0: all)\n"
     "  --sift-scale S       resize images by S before SIFT, training and query alike (default 1)\n"
+    "  --triangulate N      refine each depth label by the rays of the keypoints it matches in up to N nearby\n"
+    "                       training frames, the depth as a prior (default 6; 0: the depth labels as they are)\n"
+    "  --triangulate-radius PX  guided matching radius around the label's projection (default 12)\n"
+    "  --triangulate-depth-sigma F  prior on the depth label, sigma = F x depth (default 0.02)\n"
+    "  --point-map          keep every training keypoint's point and descriptor in the model (about 80 bytes\n"
+    "                       each) for the guided second stage at query time (guided_radius_px; default off)\n"
     "  --colmap DIR         train from a COLMAP text model (cameras.txt, images.txt, points3D.txt) instead of\n"
     "                       RGB-D frames: keypoints take the 3D point projected within 1 px (needs --images)\n"
     "  --images DIR         folder the COLMAP (or NVM) image names are relative to\n"
@@ -232,14 +239,18 @@ int run(int argc, char** argv) {
                         "map-voxel",
                         "calibration-folds",
                         "calibration-blocks",
-                        "calibration-run"})
+                        "calibration-run",
+                        "triangulate",
+                        "triangulate-radius",
+                        "triangulate-depth-sigma",
+                        "point-map"})
     known.insert(f);
 #ifdef BTRF_HAVE_BAG
   for (const std::string& f : bag::bagFlagNames()) known.insert(f);
 #else
   known.insert("bag");
 #endif
-  const cli::Flags flags(argc, argv, known, {"force", "quiet", "help"});
+  const cli::Flags flags(argc, argv, known, {"force", "quiet", "help", "point-map"});
   if (flags.has("help")) {
     std::printf(kUsage, cli::datasetFlagsHelp(), bagHelp());
     return 0;
@@ -253,7 +264,8 @@ int run(int argc, char** argv) {
   if (flags.has("write-dataset") && !flags.has("bag")) throw Error("--write-dataset applies to --bag only");
   const std::string dir = flags.has("bag") ? flags.required("bag") : flags.required("dataset");
   for (const char* f : {"dims", "min-spread", "max-samples", "max-keypoints", "depth-fx", "depth-fy", "depth-cx",
-                        "depth-cy", "sift-scale", "colmap", "images", "nvm"})
+                        "depth-cy", "sift-scale", "colmap", "images", "nvm", "triangulate", "triangulate-radius",
+                        "triangulate-depth-sigma", "point-map"})
     if (flags.has(f)) throw Error(std::string("--") + f + " applies to --mode rgb only");
 
   const TrainingOptions o = rgbdTrainingOptions(flags);
@@ -321,6 +333,10 @@ btrf::RgbTrainingOptions rgbTrainingOptions(const btrf::cli::Flags& flags) {
   o.max_samples_per_tree = flags.integer("max-samples", o.max_samples_per_tree);
   o.sift.max_keypoints = flags.integer("max-keypoints", o.sift.max_keypoints);
   o.sift.image_scale = flags.number("sift-scale", o.sift.image_scale);
+  o.point_map = flags.has("point-map");
+  o.triangulation.neighbours = flags.integer("triangulate", o.triangulation.neighbours);
+  o.triangulation.search_radius_px = flags.number("triangulate-radius", o.triangulation.search_radius_px);
+  o.triangulation.depth_sigma_fraction = flags.number("triangulate-depth-sigma", o.triangulation.depth_sigma_fraction);
   o.validate();
   return o;
 }
@@ -411,13 +427,24 @@ int runRgb(const btrf::cli::Flags& flags) {
   depth_camera.validate();
   size_t usable = 0;
   for (const FrameRecord& f : dataset.frames) usable += f.has_pose;
-  const RgbSampleSet samples = rgbSamplesFromDataset(dataset, depth_camera, o);
+  LabelTriangulationStats triangulation;
+  const RgbSampleSet samples = rgbSamplesFromDataset(dataset, depth_camera, o, &triangulation);
   const double load_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-  if (!quiet)
+  if (!quiet) {
     std::fprintf(stderr,
                  "btrf_train: %zu frames with pose from %s (%s): %lld keypoints, %zu with valid depth, %.1f s\n",
                  usable, dir.c_str(), toString(dataset.format).c_str(), static_cast<long long>(samples.keypoints),
                  samples.world.size(), load_s);
+    if (o.triangulation.neighbours > 0)
+      std::fprintf(stderr,
+                   "btrf_train: labels triangulated over up to %d neighbour frames: %lld of %lld (%.1f %%), %.2f rays "
+                   "each, median shift from the depth label %.2f cm\n",
+                   o.triangulation.neighbours, static_cast<long long>(triangulation.refined),
+                   static_cast<long long>(triangulation.samples),
+                   triangulation.samples ? 100.0 * triangulation.refined / triangulation.samples : 0.0,
+                   triangulation.refined ? static_cast<double>(triangulation.observations) / triangulation.refined : 0.0,
+                   100.0 * triangulation.median_shift_m);
+  }
   const PoseCalibration calibration = calibrateWithProgress(
       flags, quiet, PoseCalibration::defaultRgbFit(), 0, [&](const CalibrationOptions& c, auto progress) {
         return calibrateRgbByCrossValidation(dataset, depth_camera, o, PipelineOptions{}.rgb, c, progress);

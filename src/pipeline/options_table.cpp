@@ -97,6 +97,12 @@ std::vector<OptionSpec> rgbRows() {
        BTRF_FIELD(int, rgb.pnp.max_refit_points)},
       {"rgb_min_inliers", I, RGB, true, 4, 100000, "", "RGB model: fewer final inliers is a failure", kNone,
        BTRF_FIELD(int, rgb.min_inliers)},
+      {"guided_radius_px", D, RGB, false, 0, 1000, "px",
+       "RGB model: guided stage, map points matched within this radius of a keypoint at the first pose (0: off; "
+       "models of format 2 and older have no map)",
+       kNone, BTRF_FIELD(double, rgb.guided.radius_px)},
+      {"guided_ratio", F, RGB, false, 0.01, 1, "", "RGB model: guided stage, best / second best descriptor distance",
+       kNone, BTRF_FIELD(float, rgb.guided.ratio)},
       {"rgb_min_inlier_ratio", D, RGB, true, 0, 1, "", "RGB model: lower inliers / correspondences is a failure", kNone,
        BTRF_FIELD(double, rgb.min_inlier_ratio)},
       {"ransac_threads", I, RGB, false, 0, 1024, "",

@@ -18,6 +18,7 @@ void RgbRelocalizerOptions::validate() const {
   if (!(min_inlier_ratio >= 0.0 && min_inlier_ratio <= 1.0)) throw Error("min_inlier_ratio must be in [0, 1]");
   if (threads < 0) throw Error("threads must be >= 0");
   if (ransac_threads < 0) throw Error("ransac_threads must be >= 0");
+  guided.validate();
 }
 
 std::string RgbRelocalizer::describe() const {
@@ -105,10 +106,11 @@ void refineOnAllInliers(const PnpEstimator& estimator, const Matches& m, const C
 }
 
 // Inlier counts, mean error (reprojection error in pixels converted to metres at the inliers' depth), inlier
-// scene points and covariance of the final pose.
+// scene points of the forest's correspondences, and covariance of the final pose (from the guided stage's
+// matches when it ran: they are what the pose was fitted to).
 void describeInliers(const PnpEstimator& estimator, const Matches& m, const CameraModel& camera,
                      const Pose& camera_from_world, const std::vector<size_t>& inliers,
-                     const PoseCalibration& calibration, RelocalizationResult* r) {
+                     const PoseCalibration& calibration, const GuidedMatches* guided, RelocalizationResult* r) {
   r->world_from_camera = camera_from_world.inverse();
   r->inliers = static_cast<int>(inliers.size());
   r->inlier_ratio = static_cast<double>(r->inliers) / static_cast<double>(m.pixels.size());
@@ -129,6 +131,10 @@ void describeInliers(const PnpEstimator& estimator, const Matches& m, const Came
   if (!w.empty()) {
     const double mean_px = err / w.size(), mean_depth = depth_sum / w.size();
     r->mean_inlier_error_m = mean_px * mean_depth / camera.fx;
+  }
+  if (guided && guided->world.size() >= 4) {
+    w = guided->world;
+    px = guided->pixels;
   }
   if (w.size() >= 4) setPoseCovariance(pnpPoseCovariance(camera_from_world, w, px, camera), calibration, r);
 }
@@ -171,8 +177,17 @@ RelocalizationResult RgbRelocalizer::relocalize(const RgbdFrame& frame, const Po
   std::vector<size_t> inliers = result.inliers;
   const auto t_refine = std::chrono::steady_clock::now();
   refineOnAllInliers(estimator, m, frame.camera, 2 * options_.pnp.refine_max_iterations, &camera_from_world, &inliers);
+  GuidedMatches guided;
+  const bool guided_ok = guidedRefine(forest_->pointMap(), kp.pixels, descriptors, frame.camera, options_.guided,
+                                      2 * options_.pnp.refine_max_iterations, &camera_from_world, &guided);
+  if (guided_ok) {
+    inliers.clear();
+    for (size_t i = 0; i < m.pixels.size(); ++i)
+      if (estimator.isInlier(camera_from_world, i)) inliers.push_back(i);
+  }
   r.timings.refine_ms += msSince(t_refine);
-  describeInliers(estimator, m, frame.camera, camera_from_world, inliers, forest_->poseCalibration(), &r);
+  describeInliers(estimator, m, frame.camera, camera_from_world, inliers, forest_->poseCalibration(),
+                  guided_ok ? &guided : nullptr, &r);
   r.timings.total_ms = msSince(t_start);
   acceptByInliers(options_.min_inliers, options_.min_inlier_ratio, &r);
   checkPrior(prior, &r);

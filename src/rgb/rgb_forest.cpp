@@ -36,6 +36,24 @@ void RgbTrainingOptions::validate() const {
   if (!(max_depth_step > 0.0) || !std::isfinite(max_depth_step)) throw Error("max_depth_step must be positive");
   if (threads < 0) throw Error("threads must be >= 0");
   sift.validate();
+  triangulation.validate();
+}
+
+void LabelTriangulationOptions::validate() const {
+  auto positive = [](double v) { return v > 0.0 && std::isfinite(v); };
+  if (neighbours < 0) throw Error("triangulation neighbours must be >= 0");
+  if (!(min_baseline_m >= 0.0) || !positive(max_baseline_m) || max_baseline_m < min_baseline_m)
+    throw Error("triangulation baselines must satisfy 0 <= min <= max");
+  if (!positive(max_view_angle_deg) || max_view_angle_deg > 180.0)
+    throw Error("triangulation max_view_angle_deg must be in (0, 180]");
+  if (!positive(search_radius_px)) throw Error("triangulation search_radius_px must be positive");
+  if (!(max_descriptor_distance > 0.f)) throw Error("triangulation max_descriptor_distance must be positive");
+  if (!(ratio > 0.f && ratio <= 1.f)) throw Error("triangulation ratio must be in (0, 1]");
+  if (!positive(max_label_disagreement_m)) throw Error("triangulation max_label_disagreement_m must be positive");
+  if (!positive(pixel_sigma)) throw Error("triangulation pixel_sigma must be positive");
+  if (!positive(depth_sigma_fraction)) throw Error("triangulation depth_sigma_fraction must be positive");
+  if (!positive(outlier_px)) throw Error("triangulation outlier_px must be positive");
+  if (!positive(max_shift_m)) throw Error("triangulation max_shift_m must be positive");
 }
 
 void RgbPredictionOptions::validate() const {
@@ -85,6 +103,12 @@ int64_t RgbForest::predict(const std::vector<float>& descriptors, const RgbPredi
   return examined;
 }
 
+void RgbForest::setPointMap(RgbPointMap map) {
+  if (!map.empty() && (map.dims != dims() || map.descriptors.size() != map.size() * static_cast<size_t>(dims())))
+    throw Error("RgbForest: point map descriptors of the wrong size");
+  point_map_ = std::move(map);
+}
+
 void RgbSampleSet::append(const RgbSampleSet& other) {
   if (!other.root_sift.empty()) {
     if (root_sift.empty())
@@ -92,7 +116,12 @@ void RgbSampleSet::append(const RgbSampleSet& other) {
     else
       cv::vconcat(root_sift, other.root_sift, root_sift);
   }
+  const bool pixels_known = pixels.size() == world.size() && other.pixels.size() == other.world.size();
   world.insert(world.end(), other.world.begin(), other.world.end());
+  if (pixels_known)
+    pixels.insert(pixels.end(), other.pixels.begin(), other.pixels.end());
+  else
+    pixels.clear();
   frames += other.frames;
   keypoints += other.keypoints;
 }
@@ -129,6 +158,7 @@ RgbSampleSet rgbSamplesFromRgbd(const cv::Mat& color, const cv::Mat& depth_m, co
     if (!smooth) continue;
     const Eigen::Vector3d p_camera(xn * d, yn * d, d);
     out.world.push_back((r * p_camera + t).cast<float>());
+    out.pixels.push_back(kp.pixels[i]);
     kp.root_sift.row(static_cast<int>(i)).copyTo(out.root_sift.row(kept));
     ++kept;
   }

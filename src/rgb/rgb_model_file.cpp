@@ -72,6 +72,11 @@ std::vector<uint8_t> serializeRgbForest(const RgbForest& forest) {
     for (float v : p.mean()) payload.put<float>(v);
     for (float v : p.basis()) payload.put<float>(v);
   }
+  const RgbPointMap& map = forest.pointMap();
+  payload.put<uint64_t>(map.size());
+  for (const Eigen::Vector3f& x : map.positions)
+    for (int k = 0; k < 3; ++k) payload.put<float>(x[k]);
+  payload.putBytes(map.descriptors.data(), map.descriptors.size());
   writeTrees(payload, forest.trees(), RgbTreeFormat{p.dims()});
   return sealPayload(kMagic, kRgbModelFormatVersion, payload.bytes);
 }
@@ -96,9 +101,21 @@ RgbForest deserializeRgbForest(const std::vector<uint8_t>& bytes, const std::str
     r.fail("an identity projection must be 128-d");
   }
   if (dims != options.descriptor_dims) r.fail("descriptor size disagrees with the training options");
+  RgbPointMap map;
+  if (version >= 3) {
+    const uint64_t points = r.get<uint64_t>();
+    if (points > r.left() / (12 + static_cast<uint64_t>(dims))) r.fail("point map larger than the file");
+    map.dims = dims;
+    map.positions.resize(points);
+    for (Eigen::Vector3f& x : map.positions)
+      for (int k = 0; k < 3; ++k) x[k] = r.getFinite();
+    map.descriptors.resize(points * static_cast<uint64_t>(dims));
+    r.getBytes(map.descriptors.data(), map.descriptors.size());
+  }
   std::vector<RgbTree> trees = readTreesToEnd(r, RgbTreeFormat{dims});
   RgbForest forest(std::move(trees), options, header.camera, std::move(projection));
   forest.setPoseCalibration(calibration);
+  forest.setPointMap(std::move(map));
   return forest;
 }
 

@@ -7,6 +7,7 @@
 #include <opencv2/imgcodecs.hpp>
 
 #include "btrf/error.h"
+#include "btrf/rgb/label_triangulation.h"
 
 namespace btrf {
 
@@ -57,6 +58,7 @@ RgbSampleSet rgbSamplesFromSfm(const cv::Mat& color, const SfmModel& model, cons
       }
     if (which < 0) continue;
     out.world.push_back(obs[which].world.cast<float>());
+    out.pixels.push_back(kp.pixels[i]);
     kp.root_sift.row(static_cast<int>(i)).copyTo(out.root_sift.row(kept));
     ++kept;
   }
@@ -90,12 +92,13 @@ RgbSampleSet rgbSamplesFromSfmModel(const SfmModel& model, const std::string& im
 }
 
 RgbSampleSet rgbSamplesFromDataset(const Dataset& dataset, const CameraModel& depth_camera,
-                                   const RgbTrainingOptions& options) {
+                                   const RgbTrainingOptions& options, LabelTriangulationStats* triangulation) {
   std::vector<size_t> usable;
   for (size_t i = 0; i < dataset.frames.size(); ++i)
     if (dataset.frames[i].has_pose) usable.push_back(i);
   if (usable.empty()) throw Error(dataset.root + ": no frame with a ground-truth pose to train on");
   std::vector<RgbSampleSet> per_frame(usable.size());
+  std::vector<Eigen::Matrix4d> poses(usable.size(), Eigen::Matrix4d::Identity());
   std::vector<std::string> errors(usable.size());
 #pragma omp parallel for schedule(dynamic, 1)
   for (long k = 0; k < static_cast<long>(usable.size()); ++k) {
@@ -104,12 +107,15 @@ RgbSampleSet rgbSamplesFromDataset(const Dataset& dataset, const CameraModel& de
       if (frame.depth.empty()) throw Error(frame.name + ": RGB training from RGB-D frames needs depth");
       per_frame[k] =
           rgbSamplesFromRgbd(frame.color, frame.depth, frame.camera, depth_camera, frame.world_from_camera, options);
+      poses[k] = frame.world_from_camera;
     } catch (const std::exception& e) {
       errors[k] = e.what();
     }
   }
   for (const std::string& e : errors)
     if (!e.empty()) throw Error(e);
+  const LabelTriangulationStats t = triangulateLabels(&per_frame, poses, dataset.camera, options.triangulation);
+  if (triangulation) *triangulation = t;
   RgbSampleSet samples;
   for (const RgbSampleSet& s : per_frame) samples.append(s);
   return samples;

@@ -274,7 +274,18 @@ RgbForest trainRgbForest(const RgbSampleSet& samples, const CameraModel& camera,
     }
     summary->seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   }
-  return RgbForest(std::move(trees), options, camera, std::move(projection));
+  RgbForest forest(std::move(trees), options, camera, std::move(projection));
+  if (!options.point_map) return forest;
+  RgbPointMap map;
+  map.dims = dims;
+  map.positions = samples.world;
+  map.descriptors.resize(n * static_cast<size_t>(dims));
+  for (size_t i = 0; i < n * static_cast<size_t>(dims); ++i) {
+    const long q = std::lround(desc[i] * kLeafDescriptorScale);
+    map.descriptors[i] = static_cast<int8_t>(std::clamp<long>(q, -127, 127));
+  }
+  forest.setPointMap(std::move(map));
+  return forest;
 }
 
 }  // namespace btrf

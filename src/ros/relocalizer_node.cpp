@@ -5,8 +5,10 @@
 #include <boost/make_shared.hpp>
 
 #include "btrf/ros/relocalizer_nodelet.h"
+#include "btrf/util/allocator.h"
 
 int main(int argc, char** argv) {
+  btrf::configureAllocator();  // before any thread starts (btrf/util/allocator.h)
   ros::init(argc, argv, "relocalizer");
   // The class is linked in: no pluginlib look-up, so the node also runs without ROS_PACKAGE_PATH.
   const boost::function<boost::shared_ptr<nodelet::Nodelet>(const std::string&)> create = [](const std::string&) {

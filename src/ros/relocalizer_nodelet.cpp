@@ -25,6 +25,7 @@
 #include "btrf/forest/model_file.h"
 #include "btrf/pipeline/options_table.h"
 #include "btrf/ros/conversions.h"
+#include "btrf/util/allocator.h"
 #include "btrf/ros/latest_frame_slot.h"
 #include "btrf/ros/relocalizer_nodelet.h"
 #include "btrf/ros/statistics.h"
@@ -118,6 +119,8 @@ RelocalizerNodelet::~RelocalizerNodelet() {
 }
 
 void RelocalizerNodelet::onInit() {
+  // Process-wide: in a nodelet manager the other nodelets get the same malloc thresholds (btrf/util/allocator.h).
+  configureAllocator();
   std::vector<std::string> unknown;
   PipelineOptions pipeline;
   try {

@@ -5,6 +5,8 @@
 #include <sstream>
 #include <stdexcept>
 
+#include "btrf/util/allocator.h"
+
 namespace btrf {
 namespace cli {
 
@@ -92,6 +94,7 @@ std::vector<int> Flags::integers(const std::string& name, const std::vector<int>
 }
 
 int guardedMain(const char* tool, int (*main_body)(int, char**), int argc, char** argv) {
+  configureAllocator();  // before any thread starts (btrf/util/allocator.h)
   try {
     return main_body(argc, argv);
   } catch (const std::exception& e) {

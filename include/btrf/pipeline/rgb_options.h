@@ -3,6 +3,7 @@
 // from the RGB-D ones. Names, ranges and documentation: the options table (btrf/pipeline/options_table.h).
 #include "btrf/ransac/pnp_estimator.h"
 #include "btrf/ransac/preemptive_ransac.h"
+#include "btrf/rgb/point_map.h"
 #include "btrf/rgb/rgb_forest.h"
 
 namespace btrf {
@@ -11,6 +12,7 @@ struct RgbRelocalizerOptions {
   RgbPredictionOptions prediction;
   PreemptiveRansacOptions ransac = defaultRansac();
   PnpEstimatorOptions pnp;
+  GuidedMatchingOptions guided;  // second stage against the model's point map (radius_px 0: off)
   int max_keypoints = 0;  // strongest query keypoints (0: the model's SIFT setting)
   int min_inliers = 20;   // fewer final inliers is a failure
   double min_inlier_ratio = 0.0;

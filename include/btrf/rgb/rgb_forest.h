@@ -11,9 +11,32 @@
 #include "btrf/forest/node_encoding.h"
 #include "btrf/geometry/camera.h"
 #include "btrf/geometry/pose_uncertainty.h"
+#include "btrf/rgb/point_map.h"
 #include "btrf/rgb/sift_features.h"
 
 namespace btrf {
+
+// Multi-view refinement of the training labels (btrf/rgb/label_triangulation.h). A depth label puts a keypoint
+// on its colour ray at the depth read from an image that is not registered to colour (7-Scenes, most RGB-D
+// drivers without registration): biased along the ray by centimetres. Each keypoint is matched to the
+// keypoints of nearby training frames that lie near its label's projection (guided matching: descriptor
+// ratio test within a search radius), and its label becomes the point that best fits all those rays, the
+// depth label kept as a prior.
+struct LabelTriangulationOptions {
+  int neighbours = 6;                  // training frames searched per frame; 0: the depth labels as they are
+  double min_baseline_m = 0.05;        // neighbour camera centres at least this far ...
+  double max_baseline_m = 1.5;         // ... and at most this far
+  double max_view_angle_deg = 40.0;    // between the optical axes
+  double search_radius_px = 12.0;      // around the label's projection
+  float max_descriptor_distance = 0.5f;  // RootSIFT L2
+  float ratio = 0.8f;                    // best / second best within the radius
+  double max_label_disagreement_m = 0.15;  // the matched keypoint's own depth label must be this close
+  double pixel_sigma = 1.0;                // reprojection noise, pixels
+  double depth_sigma_fraction = 0.02;      // prior on the depth label: sigma = this x depth
+  double outlier_px = 3.0;                 // a ray farther than this from the fitted point is dropped
+  double max_shift_m = 0.2;                // a fitted point farther from its label is not used
+  void validate() const;                   // throws btrf::Error naming the bad field
+};
 
 struct RgbTrainingOptions {
   int num_trees = 5;
@@ -28,6 +51,11 @@ struct RgbTrainingOptions {
   // fraction of the depth (an occlusion edge) are skipped.
   double max_depth_step = 0.05;
   SiftOptions sift;
+  LabelTriangulationOptions triangulation;  // training only: not stored in the model file
+  // Keep every training keypoint's point and descriptor in the model for the guided stage (point_map.h): about
+  // 80 bytes per keypoint (16 MB on redkitchen). Measured: no gain on the interleaved split, +3 points on the
+  // far-view split, +45 ms per frame; so off by default.
+  bool point_map = false;
   uint64_t seed = 1;
   int threads = 0;        // 0: all; the model does not depend on it
   void validate() const;  // throws btrf::Error naming the bad field
@@ -84,6 +112,10 @@ class RgbForest {
   // As Forest::poseCalibration (geometry/pose_uncertainty.h); PoseCalibration::defaultRgbFit() by default.
   const PoseCalibration& poseCalibration() const { return calibration_; }
   void setPoseCalibration(const PoseCalibration& c) { calibration_ = c; }
+  // Every training keypoint's scene coordinate and descriptor (btrf/rgb/point_map.h); empty in files of
+  // format 2 and older, which then relocalize without the guided stage.
+  const RgbPointMap& pointMap() const { return point_map_; }
+  void setPointMap(RgbPointMap map);  // throws btrf::Error when its descriptor size is not dims()
 
   // One tree, one descriptor (dims() values): Algorithm 1. Returns the number of leaves examined.
   int predictTree(const RgbTree& tree, const float* descriptor, int max_leaves, RgbPrediction* out) const;
@@ -97,12 +129,14 @@ class RgbForest {
   CameraModel camera_;
   DescriptorProjection projection_;
   PoseCalibration calibration_ = PoseCalibration::defaultRgbFit();
+  RgbPointMap point_map_;
 };
 
 // Training samples: RootSIFT of each keypoint and its scene coordinate.
 struct RgbSampleSet {
   cv::Mat root_sift;                   // N x 128 CV_32F
   std::vector<Eigen::Vector3f> world;  // N
+  std::vector<Eigen::Vector2f> pixels;  // N keypoint positions in their frame (empty when not known)
   int frames = 0;                      // frames that contributed
   int64_t keypoints = 0;               // keypoints detected (before the depth checks)
   void append(const RgbSampleSet& other);

@@ -1,12 +1,14 @@
 #pragma once
 // The RGB model file: binary, little-endian, in the container of btrf/io/sealed_file.h (its own magic).
 //   bytes 0-7   magic "BTRFRGBM"
-//   bytes 8-11  format version (uint32, currently 2; 1 is still read)
+//   bytes 8-11  format version (uint32, currently 3; 1 and 2 are still read)
 //   bytes 12-15 reserved (0)
 //   bytes 16-23 payload size in bytes (uint64)
 //   payload     training options (with the SIFT options), colour camera, pose calibration (version 2: the
 //               record of forest/tree_codec.h; version 1 files get PoseCalibration::defaultFit()), descriptor projection (dims, then
-//               128 means and dims x 128 basis values, or nothing for the 128-d identity), trees
+//               128 means and dims x 128 basis values, or nothing for the 128-d identity), the point map
+//               (version 3: count u64, count x 3 f32 positions, count x dims int8 descriptors; older files
+//               have none and relocalize without the guided stage), trees
 //               (nodes: dim u16, threshold f32, child i32; leaves: position 3 x f32, spread f32, count u32;
 //               leaf descriptors: leaves x dims int8)
 //   last 8      checksum of the payload (btrf::payloadChecksum)
@@ -20,7 +22,7 @@
 
 namespace btrf {
 
-constexpr uint32_t kRgbModelFormatVersion = 2;
+constexpr uint32_t kRgbModelFormatVersion = 3;
 
 std::vector<uint8_t> serializeRgbForest(const RgbForest& forest);
 RgbForest deserializeRgbForest(const std::vector<uint8_t>& bytes, const std::string& source = "model");

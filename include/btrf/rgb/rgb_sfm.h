@@ -21,9 +21,12 @@ RgbSampleSet rgbSamplesFromSfmModel(const SfmModel& model, const std::string& im
                                     double max_distance_px = 1.0);
 
 // Training samples from every frame of an RGB-D dataset that has a pose (rgbSamplesFromRgbd per frame, in
-// parallel, in dataset order); depth_camera maps the depth image (see rgbSamplesFromRgbd). Throws the first
-// frame's error in dataset order (an unreadable image, a frame without depth, no frame with a pose).
+// parallel, in dataset order); depth_camera maps the depth image (see rgbSamplesFromRgbd). The labels are then
+// refined by triangulateLabels (btrf/rgb/label_triangulation.h) unless options.triangulation.neighbours is 0;
+// *triangulation (optional) gets its figures. Throws the first frame's error in dataset order (an unreadable
+// image, a frame without depth, no frame with a pose).
+struct LabelTriangulationStats;
 RgbSampleSet rgbSamplesFromDataset(const Dataset& dataset, const CameraModel& depth_camera,
-                                   const RgbTrainingOptions& options);
+                                   const RgbTrainingOptions& options, LabelTriangulationStats* triangulation = nullptr);
 
 }  // namespace btrf
