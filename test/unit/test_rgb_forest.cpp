@@ -18,6 +18,7 @@
 #include "btrf/pipeline/rgb_relocalizer.h"
 #include "btrf/rgb/rgb_sfm.h"
 #include "btrf/synthetic/synthetic_sfm.h"
+#include "rgb_scene.h"
 #include "shared_data.h"
 
 using namespace btrf;
@@ -32,13 +33,7 @@ struct SyntheticFixture {
 
 const SyntheticFixture& synthetic() {
   static const SyntheticFixture fixture = [] {
-    SyntheticSceneOptions so;
-    so.width = 320;
-    so.height = 240;
-    so.focal_px = 292.5;
-    so.frames = 80;
-    so.block = 10;
-    const SyntheticScene scene(so);
+    const SyntheticScene scene(btrf::test::rgbSceneOptions());
     SyntheticFixture f;
     f.camera = scene.camera();
     for (int i = 0; i < scene.frameCount(); ++i) (scene.isTraining(i) ? f.train : f.test).push_back(scene.render(i));
@@ -54,13 +49,7 @@ const SyntheticFixture& synthetic() {
 // A few frames of the same scene for the unit tests (each ctest process builds its own fixture).
 const SyntheticFixture& small() {
   static const SyntheticFixture fixture = [] {
-    SyntheticSceneOptions so;
-    so.width = 320;
-    so.height = 240;
-    so.focal_px = 292.5;
-    so.frames = 80;
-    so.block = 10;
-    const SyntheticScene scene(so);
+    const SyntheticScene scene(btrf::test::rgbSceneOptions());
     SyntheticFixture f;
     f.camera = scene.camera();
     for (int i : {0, 2, 4, 6, 8}) f.train.push_back(scene.render(i));
@@ -296,13 +285,7 @@ TEST(RgbEndToEnd, SyntheticSceneIsRelocalizedWithoutDepth) {
 // (btrf_make_synthetic --colmap does the same), read back, keypoints associated with projected 3D points
 // within 1 px, and the test frames relocalized from colour alone.
 TEST(RgbEndToEnd, SyntheticColmapModelTrainsARelocalizer) {
-  SyntheticSceneOptions so;
-  so.width = 320;
-  so.height = 240;
-  so.focal_px = 292.5;
-  so.frames = 80;
-  so.block = 10;
-  const SyntheticScene scene(so);
+  const SyntheticScene scene(btrf::test::rgbSceneOptions());
   const std::string dir = testing::TempDir() + "/btrf_rgb_colmap_e2e";
   std::filesystem::remove_all(dir);
   writeColmapText(syntheticSfmModel(scene), dir + "/sparse");

@@ -14,6 +14,7 @@
 #include "btrf/rgb/point_map.h"
 #include "btrf/rgb/rgb_model_file.h"
 #include "btrf/synthetic/synthetic.h"
+#include "rgb_scene.h"
 
 using namespace btrf;
 
@@ -26,13 +27,7 @@ struct Scene {
 
 const Scene& scene() {
   static const Scene s = [] {
-    SyntheticSceneOptions so;
-    so.width = 320;
-    so.height = 240;
-    so.focal_px = 292.5;
-    so.frames = 80;
-    so.block = 10;
-    const SyntheticScene scene(so);
+    const SyntheticScene scene(btrf::test::rgbSceneOptions());
     Scene out;
     out.camera = scene.camera();
     for (int i = 0; i < scene.frameCount(); ++i)
