@@ -24,6 +24,7 @@ uint64_t payloadChecksum(const uint8_t* data, size_t size) {
 
 void ByteReader::getBytes(void* out, size_t n) {
   need(n, "byte array");
+  if (n == 0) return;  // out may be null (an empty vector's data()): memcpy must not see it
   std::memcpy(out, data_ + pos_, n);
   pos_ += n;
 }
