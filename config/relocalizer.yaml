@@ -82,7 +82,7 @@ learn_retrain_validation: 10  # int: kept keyframes (half the newest, half at ra
 
 # ---------------------------------------------------------------- RGB-D pipeline (the options table:
 # src/pipeline/options_table.cpp; the same names are the tools' flags, e.g. --num-pixels)
-num_pixels: 5000           # int: query pixels with valid depth per frame
+num_pixels: 3000           # int: query pixels with valid depth per frame
 max_leaves: 16             # int: N_max, leaves examined per tree at most with backtracking (1: plain descent)
 max_margin: 4.0            # double, grey levels: adaptive backtracking stops when the next branch lies farther than
                            #   this from its threshold (above 510, e.g. 1000: the paper's fixed N_max)

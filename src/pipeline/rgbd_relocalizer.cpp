@@ -163,9 +163,14 @@ bool keepPredictedPixels(int per_pixel, int min_inliers, Query* q, std::vector<T
   return true;
 }
 
-// The extra refinement stages (refine_thresholds_m), each kept while it leaves at least min_inliers.
+// The extra refinement stages (refine_thresholds_m), each kept while it leaves at least min_inliers. They move
+// the pose only: *inliers becomes the inliers of the final pose within the main threshold (estimator's), so that
+// min_inliers, min_inlier_ratio and the covariance judge the pose as without the stages.
 void refineTighter(const Query& q, int per_pixel, const RgbdRelocalizerOptions& options,
-                   const PreemptiveRansacOptions& ransac, Pose* pose, std::vector<size_t>* inliers) {
+                   const PreemptiveRansacOptions& ransac, const KabschEstimator& estimator, Pose* pose,
+                   std::vector<size_t>* inliers) {
+  if (options.refine_thresholds_m.empty()) return;
+  bool moved = false;
   for (double threshold : options.refine_thresholds_m) {
     KabschEstimatorOptions tight = options.kabsch;
     tight.inlier_threshold_m = threshold;
@@ -175,8 +180,12 @@ void refineTighter(const Query& q, int per_pixel, const RgbdRelocalizerOptions& 
         refineOnInliers(refiner, ransac.refine_iterations, ransac.threads > 0 ? ransac.threads : 1, &candidate);
     if (in.size() < static_cast<size_t>(options.min_inliers)) break;  // too tight: keep the previous stage
     *pose = candidate;
-    inliers->swap(in);
+    moved = true;
   }
+  if (!moved) return;
+  inliers->clear();
+  for (size_t i = 0; i < estimator.numData(); ++i)
+    if (estimator.isInlier(*pose, i)) inliers->push_back(i);
 }
 
 // Inlier counts, mean error, inlier scene points and covariance of the final pose.
@@ -235,7 +244,7 @@ RelocalizationResult RgbdRelocalizer::relocalize(const RgbdFrame& frame, const P
   Pose pose = result.model;
   std::vector<size_t> inliers = result.inliers;
   const auto t_refine = std::chrono::steady_clock::now();
-  refineTighter(q, per_pixel, options_, ransac, &pose, &inliers);
+  refineTighter(q, per_pixel, options_, ransac, estimator, &pose, &inliers);
   r.timings.refine_ms += msSince(t_refine);
   describeInliers(q, estimator, per_pixel, pose, inliers, forest_->poseCalibration(), &r);
   r.timings.total_ms = msSince(t_start);

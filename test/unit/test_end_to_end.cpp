@@ -19,12 +19,14 @@ namespace {
 struct Outcome {
   EvaluationSummary backtracking;  // N_max = 16
   EvaluationSummary descent;       // N_max = 1
+  std::shared_ptr<const Forest> forest;
 };
 
 Outcome trainAndEvaluate(const std::vector<RgbdFrame>& train, const std::vector<RgbdFrame>& test,
                          const TrainingOptions& training) {
   auto forest = std::make_shared<const Forest>(trainForest(train, training));
   Outcome out;
+  out.forest = forest;
   for (int n_max : {16, 1}) {
     RgbdRelocalizerOptions o;
     o.prediction.max_leaves = n_max;
@@ -73,6 +75,26 @@ TEST(EndToEnd, SyntheticSceneIsRelocalized) {
   EXPECT_GE(o.backtracking.pct_5cm_5deg, 45.0);
   EXPECT_GE(o.backtracking.pct_10cm_10deg, 55.0);
   EXPECT_LT(o.backtracking.median_translation_cm, 5.0);
+
+  // Tighter refinement stages (refine_thresholds_m) move the pose only: a pose accepted without them is accepted
+  // with them, its inliers still counted within inlier_threshold_m (they were once counted within the last
+  // stage's threshold, and min_inlier_ratio rejected three quarters of redkitchen's far-view poses).
+  RgbdRelocalizerOptions plain, staged;
+  staged.refine_thresholds_m = {0.05, 0.03};
+  const RgbdRelocalizer without_stages(o.forest, plain), with_stages(o.forest, staged);
+  int accepted = 0, still_accepted = 0;
+  for (size_t i = 0; i < test.size(); ++i) {
+    const RgbdFrame& f = test[i];
+    const RelocalizationResult a = without_stages.relocalize(f);
+    if (!a.success) continue;
+    ++accepted;
+    const RelocalizationResult b = with_stages.relocalize(f);
+    still_accepted += b.success ? 1 : 0;
+    EXPECT_GE(b.inliers, a.inliers * 9 / 10) << "test frame " << i;
+    EXPECT_GE(b.inlier_ratio, a.inlier_ratio * 0.9) << "test frame " << i;
+  }
+  EXPECT_GE(accepted, static_cast<int>(test.size()) / 2);
+  EXPECT_GE(still_accepted, accepted * 9 / 10);  // a pose near min_inlier_ratio may move just below it
 }
 
 TEST(EndToEnd, RedkitchenSubsetBeatsTheFloor) {

@@ -72,7 +72,7 @@ TEST(OptionsTable, TheDefaultsAreValidAndTheLogLineNamesEachRowOfAPipeline) {
   const PipelineOptions o;
   EXPECT_NO_THROW(o.validate());
   const std::string rgbd = describeOptions(o, ModelKind::kRgbd), rgb = describeOptions(o, ModelKind::kRgb);
-  EXPECT_NE(rgbd.find("num_pixels 5000"), std::string::npos) << rgbd;
+  EXPECT_NE(rgbd.find("num_pixels 3000"), std::string::npos) << rgbd;
   EXPECT_EQ(rgbd.find("rgb_min_inliers"), std::string::npos) << rgbd;
   EXPECT_NE(rgb.find("rgb_min_inliers 20"), std::string::npos) << rgb;
   EXPECT_NE(rgb.find("threads 0"), std::string::npos) << rgb;

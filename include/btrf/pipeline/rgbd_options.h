@@ -11,7 +11,10 @@
 namespace btrf {
 
 struct RgbdRelocalizerOptions {
-  int num_pixels = 5000;         // query pixels with valid depth per frame
+  // Query pixels with valid depth per frame. 3000 (5000 before 2026-12-18): chosen by cross-validation on training
+  // frames (scripts/cross_validate.sh; docs/results.md, "Choosing num_pixels"): the same share within 5 cm / 5 deg
+  // as 5000, 1.5x faster.
+  int num_pixels = 3000;
   PredictionOptions prediction;  // N_max etc.; offset_scale is set from the frame's focal length
   PreemptiveRansacOptions ransac;
   KabschEstimatorOptions kabsch;
