@@ -158,4 +158,37 @@ bool KabschEstimator::refit(const std::vector<size_t>& inliers, Model* model) co
   return solveKabsch(m, oc.cast<double>(), ow.cast<double>(), model) == 1;
 }
 
+bool KabschEstimator::refitIncremental(const size_t* inliers, size_t count, RefitState* state, Model* model) const {
+  if (count > 0) {
+    const Eigen::Matrix3f r = model->linear().cast<float>();
+    const Eigen::Vector3f t = model->translation().cast<float>();
+    for (size_t k = 0; k < count; ++k) {
+      const size_t i = inliers[k];
+      const Eigen::Vector3f p = r * camera_[i] + t;
+      const Eigen::Vector3f* w = world_.data() + i * per_pixel_;
+      int which = 0;
+      float best = (p - w[0]).squaredNorm();
+      for (int c = 1; c < per_pixel_; ++c) {
+        const float d = (p - w[c]).squaredNorm();
+        if (d < best) {
+          best = d;
+          which = c;
+        }
+      }
+      if (state->moments.n == 0) {  // moments about the first inlier's points, as refit
+        state->origin_camera = camera_[i];
+        state->origin_world = w[which];
+      }
+      state->moments.add((camera_[i] - state->origin_camera).cast<double>(),
+                         (w[which] - state->origin_world).cast<double>());
+    }
+  }
+  if (state->moments.n < 3) return false;
+  Pose refitted;
+  if (solveKabsch(state->moments, state->origin_camera.cast<double>(), state->origin_world.cast<double>(), &refitted) != 1)
+    return false;
+  *model = refitted;
+  return true;
+}
+
 }  // namespace btrf

@@ -7,6 +7,7 @@
 #include <Eigen/Core>
 
 #include "btrf/geometry/pose.h"
+#include "btrf/ransac/kabsch.h"
 
 namespace btrf {
 
@@ -43,6 +44,19 @@ class KabschEstimator {
   void makeBatch(const size_t* data, size_t count, Batch* batch) const;
   // Appends to *inliers the data items of the batch that are inliers of the model.
   void batchInliers(const Model& model, const Batch& batch, std::vector<size_t>* inliers) const;
+
+  // Incremental refit (optional in the estimator concept; the preemptive driver uses it when present): the moments
+  // of a hypothesis's inliers so far, so that each preemptive round adds only its new inliers instead of refitting
+  // on all of them again (preemptive RANSAC's refits were most of its time). Each inlier enters with the
+  // prediction nearest its transformed camera point under the model it was found with.
+  struct RefitState {
+    KabschMoments moments;   // about the origins below
+    Eigen::Vector3f origin_camera = Eigen::Vector3f::Zero();
+    Eigen::Vector3f origin_world = Eigen::Vector3f::Zero();
+  };
+  // Adds `count` new inliers of *model to *state, then refits *model on all of them; false (model unchanged) with
+  // fewer than 3 or degenerate points, as refit.
+  bool refitIncremental(const size_t* inliers, size_t count, RefitState* state, Model* model) const;
 
   // Squared distance from the transformed camera point to its nearest prediction; `which` gets its index.
   float residual2(const Model& model, size_t i, int* which = nullptr) const;

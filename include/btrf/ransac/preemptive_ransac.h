@@ -14,6 +14,8 @@
 // Optional, for speed (the same test as isInlier, up to float rounding):
 //   struct Batch;  void makeBatch(const size_t* data, size_t count, Batch*) const;
 //   void batchInliers(const Model&, const Batch&, std::vector<size_t>* inliers) const;  // appends inlier data
+//   struct RefitState;  // the moments of a hypothesis's inliers so far: each round adds only the new ones
+//   bool refitIncremental(const size_t* new_inliers, size_t count, RefitState*, Model*) const;  // false: keep
 #include <algorithm>
 #include <chrono>
 #include <cstdint>
@@ -37,6 +39,13 @@ template <typename E, typename = void>
 struct HasBatchScoring : std::false_type {};
 template <typename E>
 struct HasBatchScoring<E, std::void_t<typename E::Batch>> : std::true_type {};
+struct NoStateHolder {
+  struct RefitState {};
+};
+template <typename E, typename = void>
+struct HasIncrementalRefit : std::false_type {};
+template <typename E>
+struct HasIncrementalRefit<E, std::void_t<typename E::RefitState>> : std::true_type {};
 
 struct PreemptiveRansacOptions {
   int num_hypotheses = 1024;     // K
@@ -159,6 +168,8 @@ int preempt(const Estimator& est, const PreemptiveRansacOptions& options, int th
   std::shuffle(order.begin(), order.end(), *rng);
   std::vector<int> score(hyps->size(), 0);
   std::vector<std::vector<size_t>> inliers(hyps->size());
+  using RefitState = typename std::conditional_t<HasIncrementalRefit<Estimator>::value, Estimator, NoStateHolder>::RefitState;
+  std::vector<RefitState> states(HasIncrementalRefit<Estimator>::value ? hyps->size() : 0);
   std::vector<int> active(hyps->size());
   std::iota(active.begin(), active.end(), 0);
   const auto better = [&](int a, int b) { return score[a] > score[b]; };
@@ -170,8 +181,18 @@ int preempt(const Estimator& est, const PreemptiveRansacOptions& options, int th
     ++*rounds;
     std::stable_sort(active.begin(), active.end(), better);
     active.resize((active.size() + 1) / 2);
+    if constexpr (HasIncrementalRefit<Estimator>::value) {
+      // Each hypothesis's new inliers join its moments; the inlier lists are emptied (the scores stay).
+#pragma omp parallel for schedule(dynamic, 4) num_threads(threads) if (active.size() >= 8)
+      for (long a = 0; a < static_cast<long>(active.size()); ++a) {
+        std::vector<size_t>& in = inliers[active[a]];
+        est.refitIncremental(in.data(), in.size(), &states[active[a]], &(*hyps)[active[a]]);
+        in.clear();
+      }
+    } else {
 #pragma omp parallel for schedule(dynamic, 1) num_threads(threads) if (active.size() >= 8)
-    for (long a = 0; a < static_cast<long>(active.size()); ++a) est.refit(inliers[active[a]], &(*hyps)[active[a]]);
+      for (long a = 0; a < static_cast<long>(active.size()); ++a) est.refit(inliers[active[a]], &(*hyps)[active[a]]);
+    }
   }
   if (active.size() > 1) std::stable_sort(active.begin(), active.end(), better);  // data exhausted
   return active.front();
