@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Cross-validation of a configuration on redkitchen's training frames only (docs/results.md, "Choosing defaults"):
+# Cross-validation of a configuration on redkitchen's training frames only (docs/results.md, "Choosing num_pixels"):
 # no test list is read. Three folds:
 #   A, B  the interleaved folds: train.txt is cut into its five 50-frame blocks; A leaves out frames 5-44 of
 #         blocks 0, 2 and 4, B those of blocks 1 and 3 (120 + 80 held-out frames, 1-20 frames from a training

@@ -69,6 +69,8 @@ class RelocalizerNodelet : public nodelet::Nodelet {
   // learn: the worker's call (a frame with a SLAM pose is learnt from, not relocalized); false: the service's.
   Outcome process(const Slot::Entry& entry, bool learn = false);
   void checkCameraOnce(const sensor_msgs::CameraInfo& info, const CameraModel& frame_camera, const Relocalizer& r);
+  // A warning (once per pair) when depth and colour frame_ids differ: unregistered depth is a likely cause.
+  void warnUnregisteredOnce(const std::string& color_frame, const std::string& depth_frame);
   bool isFresh(const Slot::Entry& e) const { return secondsSince(e.received) <= options_.max_frame_age; }
   void forgetOutcome() {
     std::lock_guard<std::mutex> lock(cache_mutex_);
@@ -81,6 +83,7 @@ class RelocalizerNodelet : public nodelet::Nodelet {
   std::unique_ptr<RateLimiter> rate_;
   std::unique_ptr<PosePublisher> publisher_;
   std::atomic<bool> camera_checked_{false};
+  std::string unregistered_warned_;  // the frame-id pair warned about (under process_mutex_)
   Slot slot_;
   std::mutex process_mutex_;  // one relocalization at a time
   std::mutex cache_mutex_;
@@ -519,6 +522,7 @@ Outcome RelocalizerNodelet::process(const Slot::Entry& entry, bool learn) {
     if (camera_frame.empty()) throw Error("the colour image has an empty frame_id: the pose would have no frame");
     const RgbdFrame frame = frameFromMessages(*in.color, *in.info, in.depth.get());
     checkCameraOnce(*in.info, frame.camera, *relocalizer);
+    if (in.depth) warnUnregisteredOnce(camera_frame, in.depth->header.frame_id);
     std::string prior_note;
     const std::optional<PosePrior> prior = publisher_->takePrior(camera_frame, in.color->header.stamp, &prior_note);
     if (!prior_note.empty()) NODELET_WARN("%s", prior_note.c_str());
@@ -531,6 +535,19 @@ Outcome RelocalizerNodelet::process(const Slot::Entry& entry, bool learn) {
   std::lock_guard<std::mutex> lock(cache_mutex_);
   last_outcome_ = outcome;
   return outcome;
+}
+
+void RelocalizerNodelet::warnUnregisteredOnce(const std::string& color_frame, const std::string& depth_frame) {
+  if (depth_frame == color_frame) return;
+  const std::string pair = color_frame + '\n' + depth_frame;
+  if (pair == unregistered_warned_) return;  // once per pair of frame ids (process_mutex_ is held)
+  unregistered_warned_ = pair;
+  NODELET_WARN(
+      "depth frame_id '%s' differs from the colour frame_id '%s': depth must be registered to the colour camera, "
+      "pixel for pixel, or every 3-D point is wrong. Subscribe the driver's registered depth (openni2 / realsense: "
+      "depth_registered/image_raw with depth registration on, azure_kinect_ros_driver: depth_to_rgb/image_raw); "
+      "if this depth is registered already, the driver only names it differently and this warning can be ignored",
+      depth_frame.c_str(), color_frame.c_str());
 }
 
 void RelocalizerNodelet::checkCameraOnce(const sensor_msgs::CameraInfo& info, const CameraModel& frame_camera,

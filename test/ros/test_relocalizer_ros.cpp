@@ -957,6 +957,32 @@ TEST_F(BadInput, BadFramesFailWithAReasonAndTheNodeCarriesOn) {
   expectAccurate(*good, 12);
 }
 
+TEST_F(BadInput, DepthWithAnotherFrameIdGivesOneWarningAndAPose) {
+  // Unregistered depth (a driver's depth/image_raw instead of depth_registered) has the depth camera's frame_id.
+  std::mutex mutex;
+  std::vector<std::string> warnings;
+  ros::Subscriber log_sub =
+      nh_.subscribe<rosgraph_msgs::Log>("/rosout", 100, [&](const rosgraph_msgs::Log::ConstPtr& m) {
+        std::lock_guard<std::mutex> lock(mutex);
+        if (m->level >= rosgraph_msgs::Log::WARN && m->msg.find("registered") != std::string::npos)
+          warnings.push_back(m->msg);
+      });
+  ros::WallDuration(0.5).sleep();
+  for (int k = 0; k < 2; ++k) {
+    Input in = makeInput(12, ros::Time::now(), true);
+    in.depth->header.frame_id = "camera_depth_optical_frame";
+    publish(in);
+    const std::optional<RelocalizationResult> r = waitResult(in.color->header.stamp);
+    ASSERT_TRUE(r) << "no ~result";
+    expectAccurate(*r, 12);  // a warning only: the pose is still computed
+  }
+  ros::WallDuration(1.0).sleep();
+  std::lock_guard<std::mutex> lock(mutex);
+  ASSERT_EQ(warnings.size(), 1u) << "one warning for the pair of frame ids, not one per frame";
+  EXPECT_NE(warnings[0].find("camera_depth_optical_frame"), std::string::npos) << warnings[0];
+  EXPECT_NE(warnings[0].find(kCameraFrame), std::string::npos) << warnings[0];
+}
+
 TEST_F(BadInput, MissingInputsAreNamedByTheService) {
   {
     Streamer no_info([this](const ros::Time& s) { publish(makeInput(12, s), true, false, true); }, 10.0);
