@@ -57,7 +57,7 @@ find_package(PCL REQUIRED COMPONENTS common io filters)
 # catkin_LIBRARIES.
 set(BTRF_CORE_MODULES btrf_geometry btrf_io btrf_forest btrf_ransac btrf_dataset btrf_rgb btrf_pipeline btrf_map)
 if(BTRF_WITH_ROS)
-  set(BTRF_ROS_DEPENDS roscpp nodelet pluginlib message_filters image_transport cv_bridge tf2 tf2_ros tf2_msgs
+  set(BTRF_ROS_DEPENDS roscpp nodelet pluginlib message_filters image_transport cv_bridge image_geometry tf2 tf2_ros tf2_msgs
       diagnostic_updater diagnostic_msgs std_msgs std_srvs geometry_msgs sensor_msgs dynamic_reconfigure)
   find_package(catkin REQUIRED COMPONENTS ${BTRF_ROS_DEPENDS} message_generation)
   add_message_files(DIRECTORY msg FILES RelocalizationResult.msg)

@@ -20,6 +20,7 @@
   <depend>message_filters</depend>
   <depend>image_transport</depend>
   <depend>cv_bridge</depend>
+  <depend>image_geometry</depend>
   <depend>tf2</depend>
   <depend>tf2_ros</depend>
   <depend>tf2_msgs</depend>

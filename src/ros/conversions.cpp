@@ -9,6 +9,7 @@
 
 #include <boost/make_shared.hpp>
 #include <cv_bridge/cv_bridge.h>
+#include <image_geometry/pinhole_camera_model.h>
 #include <sensor_msgs/image_encodings.h>
 #include <sensor_msgs/point_cloud2_iterator.h>
 #include <Eigen/Geometry>
@@ -58,28 +59,61 @@ cv::Mat wrap(const sensor_msgs::Image& image, int cv_type, int bytes_per_pixel, 
 
 }  // namespace
 
-CameraModel cameraModelFromInfo(const sensor_msgs::CameraInfo& info, int image_width, int image_height) {
+CameraModel cameraModelFromInfo(const sensor_msgs::CameraInfo& info, int image_width, int image_height,
+                                bool rectified) {
+  // image_geometry applies binning and ROI to K and P (a binned or cropped image has its own intrinsics); with
+  // neither, and width/height 0 (some drivers), the message is read as it is.
+  const bool unbinned = info.binning_x <= 1 && info.binning_y <= 1;
+  const bool no_roi = info.roi.width == 0 && info.roi.height == 0 && info.roi.x_offset == 0 && info.roi.y_offset == 0;
+  double fx = info.K[0], fy = info.K[4], cx = info.K[2], cy = info.K[5];
+  double px = info.P[0], py = info.P[5], pcx = info.P[2], pcy = info.P[6];
   CameraModel camera;
-  camera.fx = info.K[0];
-  camera.fy = info.K[4];
-  camera.cx = info.K[2];
-  camera.cy = info.K[5];
   camera.width = info.width > 0 ? static_cast<int>(info.width) : image_width;
   camera.height = info.height > 0 ? static_cast<int>(info.height) : image_height;
+  if (!(unbinned && no_roi) && info.width > 0 && info.height > 0) {
+    image_geometry::PinholeCameraModel model;
+    try {
+      model.fromCameraInfo(info);
+    } catch (const std::exception& e) {
+      throw Error(std::string("camera_info: ") + e.what());
+    }
+    const cv::Matx33d& k = model.intrinsicMatrix();
+    const cv::Matx34d& p = model.projectionMatrix();
+    fx = k(0, 0), fy = k(1, 1), cx = k(0, 2), cy = k(1, 2);
+    px = p(0, 0), py = p(1, 1), pcx = p(0, 2), pcy = p(1, 2);
+    const cv::Size reduced = model.reducedResolution();
+    camera.width = reduced.width;
+    camera.height = reduced.height;
+  }
+  // A rectified image's camera matrix is P's left 3x3 (REP-104); K describes the raw image. Drivers that leave P
+  // zero get K.
+  if (rectified && px > 0.0 && py > 0.0) fx = px, fy = py, cx = pcx, cy = pcy;
+  camera.fx = fx;
+  camera.fy = fy;
+  camera.cx = cx;
+  camera.cy = cy;
   auto positive = [](double v) { return std::isfinite(v) && v > 0.0; };
   if (!positive(camera.fx) || !positive(camera.fy) || !std::isfinite(camera.cx) || !std::isfinite(camera.cy)) {
     std::ostringstream s;
-    s << "camera_info: invalid intrinsics K (fx=" << camera.fx << " fy=" << camera.fy << " cx=" << camera.cx
-      << " cy=" << camera.cy << "): focal lengths must be positive and finite";
+    s << "camera_info: invalid intrinsics " << (rectified && px > 0.0 && py > 0.0 ? "P" : "K") << " (fx=" << camera.fx
+      << " fy=" << camera.fy << " cx=" << camera.cx << " cy=" << camera.cy
+      << "): focal lengths must be positive and finite";
     throw Error(s.str());
   }
   if (camera.width != image_width || camera.height != image_height) {
     std::ostringstream s;
-    s << "camera_info is " << camera.width << "x" << camera.height << " but the colour image is " << image_width << "x"
-      << image_height;
+    s << "camera_info is " << camera.width << "x" << camera.height;
+    if (!(unbinned && no_roi)) s << " after binning and ROI";
+    s << " but the colour image is " << image_width << "x" << image_height;
     throw Error(s.str());
   }
   return camera;
+}
+
+bool isRectifiedTopic(const std::string& topic) {
+  const size_t slash = topic.find_last_of('/');
+  const std::string name = slash == std::string::npos ? topic : topic.substr(slash + 1);
+  return name.rfind("image_rect", 0) == 0;
 }
 
 bool hasDistortion(const sensor_msgs::CameraInfo& info) {
@@ -142,14 +176,14 @@ cv::Mat depthToMetres(const sensor_msgs::Image& image) {
 }
 
 RgbdFrame frameFromMessages(const sensor_msgs::Image& color, const sensor_msgs::CameraInfo& info,
-                            const sensor_msgs::Image* depth) {
+                            const sensor_msgs::Image* depth, bool rectified) {
   RgbdFrame frame;
   std::ostringstream name;
   name << (color.header.frame_id.empty() ? "image" : color.header.frame_id) << "@" << color.header.stamp.sec << "."
        << color.header.stamp.nsec;
   frame.name = name.str();
   frame.color = colorToBgr(color);
-  frame.camera = cameraModelFromInfo(info, frame.color.cols, frame.color.rows);
+  frame.camera = cameraModelFromInfo(info, frame.color.cols, frame.color.rows, rectified);
   if (depth) {
     if (depth->width != color.width || depth->height != color.height) {
       std::ostringstream s;

@@ -1,5 +1,7 @@
 #include "frame_input.h"
 
+#include "btrf/ros/conversions.h"
+
 #include <chrono>
 
 namespace btrf {
@@ -115,10 +117,13 @@ std::string FrameInput::diagnosis() const {
   return "frames arrive";
 }
 
+bool FrameInput::colorRectified() const { return isRectifiedTopic(color_sub_.getTopic()); }
+
 std::string FrameInput::describe() const {
   return "colour " + color_sub_.getTopic() + ", depth " +
          (depth_subscribed_ ? depth_sub_.getTopic() : std::string("not subscribed (RGB only)")) + ", camera_info " +
-         info_sub_.getTopic() + ", " + (options_.exact_sync ? "exact" : "approximate") + " sync";
+         info_sub_.getTopic() + (colorRectified() ? " (rectified colour: its P)" : " (its K)") + ", " +
+         (options_.exact_sync ? "exact" : "approximate") + " sync";
 }
 
 void FrameInput::watchdog(const ::ros::WallTimerEvent&) {

@@ -56,6 +56,8 @@ class FrameInput {
   FrameInput& operator=(const FrameInput&) = delete;
 
   bool depthSubscribed() const { return depth_subscribed_; }
+  // The colour topic carries rectified images (its name starts with image_rect): camera_info's P applies.
+  bool colorRectified() const;
   // What the input looks like: "frames arrive", or which topic is missing / why nothing synchronizes.
   std::string diagnosis() const;
   std::string describe() const;  // "colour T, depth T, camera_info T, approximate sync"

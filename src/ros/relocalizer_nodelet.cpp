@@ -270,7 +270,9 @@ bool RelocalizerNodelet::learnFrom(const InputFrame& in, std::string* why) {
   // The learnt forest's world is the model's frame (map_from_model places it in map_frame).
   const Pose model_from_camera = options_.mapFromModel().inverse() * *map_from_camera;
   bool keyframe = false;
-  const auto make_frame = [&in] { return frameFromMessages(*in.color, *in.info, in.depth.get()); };
+  const auto make_frame = [&in, this] {
+    return frameFromMessages(*in.color, *in.info, in.depth.get(), input_->colorRectified());
+  };
   if (std::shared_ptr<const Forest> forest = learner_->addFrame(make_frame, model_from_camera.matrix(), &keyframe))
     installLearned(std::move(forest), *learner_);
   if (keyframe) {
@@ -520,7 +522,7 @@ Outcome RelocalizerNodelet::process(const Slot::Entry& entry, bool learn) {
   try {
     if (!relocalizer) throw Error("no model loaded: " + model_->status());
     if (camera_frame.empty()) throw Error("the colour image has an empty frame_id: the pose would have no frame");
-    const RgbdFrame frame = frameFromMessages(*in.color, *in.info, in.depth.get());
+    const RgbdFrame frame = frameFromMessages(*in.color, *in.info, in.depth.get(), input_->colorRectified());
     checkCameraOnce(*in.info, frame.camera, *relocalizer);
     if (in.depth) warnUnregisteredOnce(camera_frame, in.depth->header.frame_id);
     std::string prior_note;

@@ -137,6 +137,54 @@ TEST(Conversions, DepthConventionsOfRep118) {
   EXPECT_NE(errorOf([] { depthToMetres(image(3, 2, "8UC1", 1)); }).find("16UC1"), std::string::npos);
 }
 
+TEST(Conversions, CameraInfoBinningRoiAndRectifiedTopics) {
+  // A 640x480 calibration; P differs from K as after rectification.
+  sensor_msgs::CameraInfo full = info(640, 480);
+  full.K = {500.0, 0, 320.0, 0, 510.0, 240.0, 0, 0, 1};
+  full.P = {480.0, 0, 318.0, 0, 0, 490.0, 236.0, 0, 0, 0, 1, 0};
+  full.R = {1, 0, 0, 0, 1, 0, 0, 0, 1};
+  CameraModel c = cameraModelFromInfo(full, 640, 480);
+  EXPECT_EQ(c.fx, 500.0);
+  EXPECT_EQ(c.cy, 240.0);
+  c = cameraModelFromInfo(full, 640, 480, true);  // rectified images: P
+  EXPECT_EQ(c.fx, 480.0);
+  EXPECT_EQ(c.fy, 490.0);
+  EXPECT_EQ(c.cx, 318.0);
+  EXPECT_EQ(c.cy, 236.0);
+  sensor_msgs::CameraInfo no_p = full;
+  no_p.P = {};  // a driver that leaves P zero: K
+  EXPECT_EQ(cameraModelFromInfo(no_p, 640, 480, true).fx, 500.0);
+
+  // Binning 2x2: a 320x240 image with half the focal lengths and principal point (image_geometry).
+  sensor_msgs::CameraInfo binned = full;
+  binned.binning_x = binned.binning_y = 2;
+  c = cameraModelFromInfo(binned, 320, 240);
+  EXPECT_DOUBLE_EQ(c.fx, 250.0);
+  EXPECT_DOUBLE_EQ(c.fy, 255.0);
+  EXPECT_DOUBLE_EQ(c.cx, 160.0);
+  EXPECT_DOUBLE_EQ(c.cy, 120.0);
+  EXPECT_EQ(c.width, 320);
+  EXPECT_NE(errorOf([&] { cameraModelFromInfo(binned, 640, 480); }).find("after binning and ROI"), std::string::npos);
+
+  // ROI: a 200x100 crop at (100, 50) keeps the focal lengths and shifts the principal point.
+  sensor_msgs::CameraInfo cropped = full;
+  cropped.roi.x_offset = 100;
+  cropped.roi.y_offset = 50;
+  cropped.roi.width = 200;
+  cropped.roi.height = 100;
+  c = cameraModelFromInfo(cropped, 200, 100);
+  EXPECT_DOUBLE_EQ(c.fx, 500.0);
+  EXPECT_DOUBLE_EQ(c.cx, 220.0);
+  EXPECT_DOUBLE_EQ(c.cy, 190.0);
+  EXPECT_EQ(c.height, 100);
+
+  EXPECT_TRUE(isRectifiedTopic("/camera/rgb/image_rect_color"));
+  EXPECT_TRUE(isRectifiedTopic("image_rect"));
+  EXPECT_FALSE(isRectifiedTopic("/camera/rgb/image_raw"));
+  EXPECT_FALSE(isRectifiedTopic("/camera/image_rect_color/raw"));  // a transport's sub-topic is not the image
+  EXPECT_FALSE(isRectifiedTopic("/camera/color/image_raw"));
+}
+
 TEST(Conversions, FrameChecksSizesAndIntrinsics) {
   const sensor_msgs::Image color = image(8, 6, "bgr8", 3);
   const sensor_msgs::Image depth = image(8, 6, "32FC1", 4);

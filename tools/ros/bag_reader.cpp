@@ -282,7 +282,8 @@ class Reader {
     try {
       frame.color = decodeColor(p.color);
       frame.depth = decodeDepth(*depth);
-      frame.camera = btrf::ros::cameraModelFromInfo(*p.info, frame.color.cols, frame.color.rows);
+      frame.camera = btrf::ros::cameraModelFromInfo(*p.info, frame.color.cols, frame.color.rows,
+                                                    btrf::ros::isRectifiedTopic(o_.rgb_topic));
       if (frame.depth.size() != frame.color.size()) {
         std::ostringstream m;
         m << "colour is " << frame.color.cols << "x" << frame.color.rows << " but depth " << frame.depth.cols << "x"

@@ -22,10 +22,16 @@ namespace ros {
 
 using Covariance6d = Eigen::Matrix<double, 6, 6>;
 
-// Pinhole model from K of a camera_info (distortion ignored: see hasDistortion). width/height of 0 in the
-// message (some drivers) take the image size. Throws on non-finite or non-positive focal lengths, a
-// non-finite principal point, or a size different from the image's.
-CameraModel cameraModelFromInfo(const sensor_msgs::CameraInfo& info, int image_width, int image_height);
+// Pinhole model of a camera_info (distortion ignored: see hasDistortion): K for raw images; P's left 3x3 when
+// `rectified` (the image topic carries rectified images, REP-104; a zero P falls back to K). Binning and ROI
+// scale and shift both (image_geometry::PinholeCameraModel), and the image must have the reduced size.
+// width/height of 0 in the message (some drivers) take the image size. Throws on non-finite or non-positive
+// focal lengths, a non-finite principal point, or a size different from the image's.
+CameraModel cameraModelFromInfo(const sensor_msgs::CameraInfo& info, int image_width, int image_height,
+                                bool rectified = false);
+
+// True for the image topics of rectified images as image_proc names them (image_rect, image_rect_color, ...).
+bool isRectifiedTopic(const std::string& topic);
 
 // True when D holds a non-zero coefficient (the core's model is distortion-free).
 bool hasDistortion(const sensor_msgs::CameraInfo& info);
@@ -50,7 +56,7 @@ cv::Mat depthToMetres(const sensor_msgs::Image& image);
 // The frame the core relocalizes: colour, depth (when given; nullptr: RGB only) and camera model. Throws
 // when the colour and depth sizes differ or on any error above.
 RgbdFrame frameFromMessages(const sensor_msgs::Image& color, const sensor_msgs::CameraInfo& info,
-                            const sensor_msgs::Image* depth);
+                            const sensor_msgs::Image* depth, bool rectified = false);
 
 // The other way: the messages a driver would publish for a frame (bag writers, test publishers, the soak).
 struct FrameMessages {
