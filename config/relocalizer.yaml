@@ -95,8 +95,9 @@ ransac_seed: 42            # int: RANSAC seed (the same frame gives the same pos
 inlier_threshold_m: 0.1    # double, m: 3-D distance below which a correspondence is an inlier
 rigidity_tolerance_m: 0.05 # double, m: allowed |camera distance - scene distance| between sampled pairs
 min_sample_spread_m: 0.02  # double, m: sampled camera points closer than this make a degenerate sample
-refine_thresholds_m: []    # list of double, m: extra refinement stages on the inliers within each of these
-                           # tighter thresholds in turn, e.g. [0.05, 0.03]
+refine_thresholds_m: [0.05, 0.03]  # list of double, m: extra refinement stages on the inliers within each of
+                           # these tighter thresholds in turn ([]: none); they move the pose only
+refine_below_inlier_ratio: 0.3  # double: the stages run only when RANSAC's inlier ratio is below this (1: always)
 min_inliers: 30            # int: fewer final inliers is a failure (on ~result only: no ~pose, no tf)
 min_inlier_ratio: 0.08     # double in [0, 1]: a lower inliers / correspondences is a failure
 seed: 7                    # int: pixel sampling seed

@@ -45,6 +45,8 @@ void RgbdRelocalizerOptions::validate() const {
   if (min_inliers < 3) throw Error("min_inliers must be >= 3");
   for (double t : refine_thresholds_m)
     if (!(t > 0.0) || !std::isfinite(t)) throw Error("refine_thresholds_m must be positive");
+  if (!(refine_below_inlier_ratio >= 0.0) || !std::isfinite(refine_below_inlier_ratio))
+    throw Error("refine_below_inlier_ratio must be >= 0");
   if (!(min_inlier_ratio >= 0.0 && min_inlier_ratio <= 1.0)) throw Error("min_inlier_ratio must be in [0, 1]");
   if (threads < 0) throw Error("threads must be >= 0");
 }
@@ -244,7 +246,9 @@ RelocalizationResult RgbdRelocalizer::relocalize(const RgbdFrame& frame, const P
   Pose pose = result.model;
   std::vector<size_t> inliers = result.inliers;
   const auto t_refine = std::chrono::steady_clock::now();
-  refineTighter(q, per_pixel, options_, ransac, estimator, &pose, &inliers);
+  const double ransac_ratio = static_cast<double>(inliers.size()) / static_cast<double>(q.pixels.size());
+  if (ransac_ratio < options_.refine_below_inlier_ratio)
+    refineTighter(q, per_pixel, options_, ransac, estimator, &pose, &inliers);
   r.timings.refine_ms += msSince(t_refine);
   describeInliers(q, estimator, per_pixel, pose, inliers, forest_->poseCalibration(), &r);
   r.timings.total_ms = msSince(t_start);

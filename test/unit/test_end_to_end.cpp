@@ -80,7 +80,9 @@ TEST(EndToEnd, SyntheticSceneIsRelocalized) {
   // with them, its inliers still counted within inlier_threshold_m (they were once counted within the last
   // stage's threshold, and min_inlier_ratio rejected three quarters of redkitchen's far-view poses).
   RgbdRelocalizerOptions plain, staged;
+  plain.refine_thresholds_m.clear();
   staged.refine_thresholds_m = {0.05, 0.03};
+  staged.refine_below_inlier_ratio = 1.0;  // every frame (the default runs them below a ratio of 0.3 only)
   const RgbdRelocalizer without_stages(o.forest, plain), with_stages(o.forest, staged);
   int accepted = 0, still_accepted = 0;
   long inliers_without = 0, inliers_with = 0;

@@ -19,8 +19,12 @@ struct RgbdRelocalizerOptions {
   PreemptiveRansacOptions ransac;
   KabschEstimatorOptions kabsch;
   // After RANSAC (inlier threshold kabsch.inlier_threshold_m), the pose is refined again on the inliers within
-  // each of these tighter thresholds in turn (metres; empty: no extra stage).
-  std::vector<double> refine_thresholds_m;
+  // each of these tighter thresholds in turn (metres; empty: no extra stage), when RANSAC's inlier ratio is below
+  // refine_below_inlier_ratio (1: always). The stages move the pose only: inliers, min_inlier_ratio and the
+  // covariance are counted within inlier_threshold_m. Both chosen by cross-validation on training frames
+  // (docs/results.md, "Tighter refinement stages"): far views (low inlier ratios) gain, near ones would lose.
+  std::vector<double> refine_thresholds_m = {0.05, 0.03};
+  double refine_below_inlier_ratio = 0.3;
   int min_inliers = 30;  // fewer final inliers is a failure
   // Inliers / query pixels below this is a failure. Correct poses had at least 30 % on redkitchen and 12 % on
   // the synthetic fixture scene; the fixture model's only wrong pose over 25 cm, 4.4 % (docs/reliability.md).
