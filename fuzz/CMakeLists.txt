@@ -9,9 +9,10 @@ foreach(_target ${BTRF_FUZZ_CORE_TARGETS})
 endforeach()
 # The ROS conversions: src/ros/conversions.cpp compiled in, against the ROS message headers and cv_bridge.
 add_executable(fuzz_ros_frame fuzz_ros_frame.cpp ${PROJECT_SOURCE_DIR}/src/ros/conversions.cpp)
-# cv_bridge converts the colour encodings (its library is not instrumented: the fuzzer sees the checks before it).
+# cv_bridge converts the colour encodings and image_geometry reads camera_info (their libraries are not
+# instrumented: the fuzzer sees the checks before them).
 target_include_directories(fuzz_ros_frame SYSTEM PRIVATE ${catkin_INCLUDE_DIRS})
-target_link_libraries(fuzz_ros_frame btrf_core ${cv_bridge_LIBRARIES})
+target_link_libraries(fuzz_ros_frame btrf_core ${cv_bridge_LIBRARIES} ${image_geometry_LIBRARIES})
 target_link_options(fuzz_ros_frame PRIVATE -fsanitize=fuzzer)
 add_custom_target(btrf_fuzz_targets DEPENDS ${BTRF_FUZZ_CORE_TARGETS} fuzz_ros_frame)
 set_target_properties(${BTRF_FUZZ_CORE_TARGETS} fuzz_ros_frame PROPERTIES RUNTIME_OUTPUT_DIRECTORY

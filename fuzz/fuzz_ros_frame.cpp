@@ -65,8 +65,21 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   for (double& k : info.K) k = consumeDouble(in);
   info.D.resize(in.ConsumeIntegralInRange<size_t>(0, 8));
   for (double& d : info.D) d = consumeDouble(in);
+  // Binning, ROI and P (image_geometry), and whether the topic is a rectified one: the last bytes of an input, so
+  // that the older corpus entries keep their meaning.
+  for (double& p : info.P) p = consumeDouble(in);
+  info.binning_x = in.ConsumeIntegralInRange<uint32_t>(0, 9);
+  info.binning_y = in.ConsumeIntegralInRange<uint32_t>(0, 9);
+  if (in.ConsumeBool()) {
+    info.roi.x_offset = in.ConsumeIntegral<uint32_t>();
+    info.roi.y_offset = in.ConsumeIntegral<uint32_t>();
+    info.roi.width = in.ConsumeIntegral<uint32_t>();
+    info.roi.height = in.ConsumeIntegral<uint32_t>();
+  }
+  const bool rectified = in.ConsumeBool();
   try {
-    const btrf::RgbdFrame frame = btrf::ros::frameFromMessages(color, info, with_depth ? &depth : nullptr);
+    const btrf::RgbdFrame frame =
+        btrf::ros::frameFromMessages(color, info, with_depth ? &depth : nullptr, rectified);
     // What the conversion promises: 8-bit BGR of the message's size, depth in metres of the same size.
     if (frame.color.type() != CV_8UC3 || frame.color.cols != static_cast<int>(color.width) ||
         frame.color.rows != static_cast<int>(color.height))
