@@ -7,6 +7,7 @@
 #include <Eigen/Dense>
 
 #include "btrf/error.h"
+#include "btrf/geometry/pixel_grid.h"
 
 namespace btrf {
 namespace {
@@ -17,33 +18,6 @@ struct View {
   Eigen::Vector3d centre;
   Eigen::Vector3d axis;  // optical axis in the world
 };
-
-// Keypoints of one frame bucketed by pixel cell (CSR): cell c holds index[first[c], first[c + 1]).
-struct Grid {
-  int cols = 0, rows = 0;
-  double cell = 1.0;
-  std::vector<int> first, index;
-};
-
-Grid makeGrid(const std::vector<Eigen::Vector2f>& pixels, const CameraModel& camera, double cell) {
-  Grid g;
-  g.cell = cell;
-  g.cols = std::max(1, static_cast<int>(std::ceil(camera.width / cell)));
-  g.rows = std::max(1, static_cast<int>(std::ceil(camera.height / cell)));
-  std::vector<int> cell_of(pixels.size());
-  g.first.assign(static_cast<size_t>(g.cols) * g.rows + 1, 0);
-  for (size_t i = 0; i < pixels.size(); ++i) {
-    const int cx = std::clamp(static_cast<int>(pixels[i].x() / cell), 0, g.cols - 1);
-    const int cy = std::clamp(static_cast<int>(pixels[i].y() / cell), 0, g.rows - 1);
-    cell_of[i] = cy * g.cols + cx;
-    ++g.first[cell_of[i] + 1];
-  }
-  for (size_t c = 1; c < g.first.size(); ++c) g.first[c] += g.first[c - 1];
-  g.index.resize(pixels.size());
-  std::vector<int> fill(g.first.begin(), g.first.end() - 1);
-  for (size_t i = 0; i < pixels.size(); ++i) g.index[fill[cell_of[i]]++] = static_cast<int>(i);
-  return g;
-}
 
 // Neighbour frames of frame i: optical axes within the angle, centres within the baselines, spread evenly
 // over the eligible baselines (nearest to farthest).
@@ -135,13 +109,13 @@ LabelTriangulationStats triangulateLabels(std::vector<RgbSampleSet>* frames,
     const Eigen::Vector3d t = world_from_camera[k].topRightCorner<3, 1>();
     views[k] = {r.transpose(), -r.transpose() * t, t, r.col(2)};
   }
-  std::vector<Grid> grids(frames->size());
-  for (size_t k = 0; k < frames->size(); ++k) grids[k] = makeGrid((*frames)[k].pixels, camera, o.search_radius_px);
+  std::vector<PixelGrid> grids;
+  grids.reserve(frames->size());
+  for (const RgbSampleSet& f : *frames) grids.emplace_back(f.pixels, camera.width, camera.height, o.search_radius_px);
 
   std::vector<std::vector<Eigen::Vector3f>> refined(frames->size());
   std::vector<int64_t> refined_count(frames->size(), 0), ray_count(frames->size(), 0);
   std::vector<std::vector<float>> shifts(frames->size());
-  const double r2 = o.search_radius_px * o.search_radius_px;
   const float max_d2 = o.max_descriptor_distance * o.max_descriptor_distance;
   const float ratio2 = o.ratio * o.ratio;
   const double max_dis2 = o.max_label_disagreement_m * o.max_label_disagreement_m;
@@ -163,33 +137,21 @@ LabelTriangulationStats triangulateLabels(std::vector<RgbSampleSet>* frames,
         if (p.z() < 0.05) continue;
         const double u = camera.fx * p.x() / p.z() + camera.cx, v = camera.fy * p.y() / p.z() + camera.cy;
         if (u < 0 || v < 0 || u >= camera.width || v >= camera.height) continue;
-        const Grid& grid = grids[j];
-        const int c0 = std::max(0, static_cast<int>((u - o.search_radius_px) / grid.cell));
-        const int c1 = std::min(grid.cols - 1, static_cast<int>((u + o.search_radius_px) / grid.cell));
-        const int r0 = std::max(0, static_cast<int>((v - o.search_radius_px) / grid.cell));
-        const int r1 = std::min(grid.rows - 1, static_cast<int>((v + o.search_radius_px) / grid.cell));
         float best = std::numeric_limits<float>::infinity(), second = best;
         int best_k = -1;
-        for (int cy = r0; cy <= r1; ++cy)
-          for (int cx = c0; cx <= c1; ++cx) {
-            const int c = cy * grid.cols + cx;
-            for (int q = grid.first[c]; q < grid.first[c + 1]; ++q) {
-              const int k = grid.index[q];
-              const double du = g.pixels[k].x() - u, dv = g.pixels[k].y() - v;
-              if (du * du + dv * dv > r2) continue;
-              const float* e = g.root_sift.ptr<float>(k);
-              float dot = 0.f;
-              for (int z = 0; z < kSiftSize; ++z) dot += d[z] * e[z];
-              const float d2 = std::max(0.f, 2.f - 2.f * dot);
-              if (d2 < best) {
-                second = best;
-                best = d2;
-                best_k = k;
-              } else if (d2 < second) {
-                second = d2;
-              }
-            }
+        grids[j].forEachWithin(u, v, o.search_radius_px, [&](int k) {
+          const float* e = g.root_sift.ptr<float>(k);
+          float dot = 0.f;
+          for (int z = 0; z < kSiftSize; ++z) dot += d[z] * e[z];
+          const float d2 = std::max(0.f, 2.f - 2.f * dot);
+          if (d2 < best) {
+            second = best;
+            best = d2;
+            best_k = k;
+          } else if (d2 < second) {
+            second = d2;
           }
+        });
         if (best_k < 0 || best > max_d2 || best > ratio2 * second) continue;
         if ((g.world[best_k].cast<double>() - x0).squaredNorm() > max_dis2) continue;
         rays.push_back(Ray{j, g.pixels[best_k].cast<double>()});

@@ -3,8 +3,10 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <utility>
 
 #include "btrf/error.h"
+#include "btrf/geometry/pixel_grid.h"
 #include "btrf/ransac/pnp_estimator.h"
 #include "btrf/rgb/rgb_forest.h"
 
@@ -28,15 +30,11 @@ GuidedMatches guidedMatches(const RgbPointMap& map, const std::vector<Eigen::Vec
   if (map.empty() || pixels.empty() || radius_px <= 0.0 ||
       descriptors.size() != pixels.size() * static_cast<size_t>(dims))
     return out;
-  // Project the map and bucket the points that land in the image (CSR over cells of radius_px).
-  const double cell = radius_px;
-  const int cols = std::max(1, static_cast<int>(std::ceil(camera.width / cell)));
-  const int rows = std::max(1, static_cast<int>(std::ceil(camera.height / cell)));
+  // Project the map and bucket the points that land in the image.
   const Eigen::Matrix3f r = camera_from_world.linear().cast<float>();
   const Eigen::Vector3f t = camera_from_world.translation().cast<float>();
   std::vector<int> visible;
   std::vector<Eigen::Vector2f> projected;
-  std::vector<int> cell_of;
   for (size_t i = 0; i < map.size(); ++i) {
     const Eigen::Vector3f p = r * map.positions[i] + t;
     if (p.z() < 0.05f) continue;
@@ -45,54 +43,35 @@ GuidedMatches guidedMatches(const RgbPointMap& map, const std::vector<Eigen::Vec
     if (!(u >= 0.f && v >= 0.f && u < camera.width && v < camera.height)) continue;
     visible.push_back(static_cast<int>(i));
     projected.emplace_back(u, v);
-    cell_of.push_back(std::min(rows - 1, static_cast<int>(v / cell)) * cols +
-                      std::min(cols - 1, static_cast<int>(u / cell)));
   }
-  std::vector<int> first(static_cast<size_t>(cols) * rows + 1, 0), index(visible.size());
-  for (int c : cell_of) ++first[c + 1];
-  for (size_t c = 1; c < first.size(); ++c) first[c] += first[c - 1];
-  {
-    std::vector<int> fill(first.begin(), first.end() - 1);
-    for (size_t k = 0; k < visible.size(); ++k) index[fill[cell_of[k]]++] = static_cast<int>(k);
-  }
+  const PixelGrid grid(std::move(projected), camera.width, camera.height, radius_px);
   const float inv = 1.f / kLeafDescriptorScale;
-  const float r2 = static_cast<float>(radius_px * radius_px);
   const float max_d2 = options.max_descriptor_distance * options.max_descriptor_distance;
   const float ratio2 = options.ratio * options.ratio;
   const float distinct2 = static_cast<float>(options.distinct_m * options.distinct_m);
   for (size_t q = 0; q < pixels.size(); ++q) {
     const Eigen::Vector2f& px = pixels[q];
     const float* d = descriptors.data() + q * dims;
-    const int c0 = std::max(0, static_cast<int>((px.x() - radius_px) / cell));
-    const int c1 = std::min(cols - 1, static_cast<int>((px.x() + radius_px) / cell));
-    const int r0 = std::max(0, static_cast<int>((px.y() - radius_px) / cell));
-    const int r1 = std::min(rows - 1, static_cast<int>((px.y() + radius_px) / cell));
     float best = std::numeric_limits<float>::infinity(), second = best;
     int best_point = -1;
-    for (int cy = r0; cy <= r1; ++cy)
-      for (int cx = c0; cx <= c1; ++cx) {
-        const int c = cy * cols + cx;
-        for (int k = first[c]; k < first[c + 1]; ++k) {
-          const int v = index[k];
-          if ((projected[v] - px).squaredNorm() > r2) continue;
-          const int point = visible[v];
-          const int8_t* e = map.descriptors.data() + static_cast<size_t>(point) * dims;
-          float d2 = 0.f;
-          for (int z = 0; z < dims; ++z) {
-            const float diff = d[z] - inv * static_cast<float>(e[z]);
-            d2 += diff * diff;
-          }
-          if (d2 < best) {
-            // The old best becomes the second only when it is another point.
-            if (best_point >= 0 && (map.positions[best_point] - map.positions[point]).squaredNorm() > distinct2)
-              second = best;
-            best = d2;
-            best_point = point;
-          } else if (d2 < second && (map.positions[best_point] - map.positions[point]).squaredNorm() > distinct2) {
-            second = d2;
-          }
-        }
+    grid.forEachWithin(px.x(), px.y(), radius_px, [&](int v) {
+      const int point = visible[v];
+      const int8_t* e = map.descriptors.data() + static_cast<size_t>(point) * dims;
+      float d2 = 0.f;
+      for (int z = 0; z < dims; ++z) {
+        const float diff = d[z] - inv * static_cast<float>(e[z]);
+        d2 += diff * diff;
       }
+      if (d2 < best) {
+        // The old best becomes the second only when it is another point.
+        if (best_point >= 0 && (map.positions[best_point] - map.positions[point]).squaredNorm() > distinct2)
+          second = best;
+        best = d2;
+        best_point = point;
+      } else if (d2 < second && (map.positions[best_point] - map.positions[point]).squaredNorm() > distinct2) {
+        second = d2;
+      }
+    });
     if (best_point < 0 || best > max_d2 || best > ratio2 * second) continue;
     out.pixels.push_back(px.cast<double>());
     out.world.push_back(map.positions[best_point].cast<double>());

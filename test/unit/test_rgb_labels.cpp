@@ -3,11 +3,13 @@
 // coordinate of every keypoint is known.
 #include <algorithm>
 #include <memory>
+#include <random>
 #include <vector>
 
 #include <gtest/gtest.h>
 
 #include "btrf/error.h"
+#include "btrf/geometry/pixel_grid.h"
 #include "btrf/pipeline/evaluation.h"
 #include "btrf/pipeline/rgb_relocalizer.h"
 #include "btrf/rgb/label_triangulation.h"
@@ -165,5 +167,31 @@ TEST(PointMap, TrainedWithTheForestKeptByTheFileAndRefinesThePose) {
     std::printf("guided radius %.0f px: %.1f %% within 5 cm / 5 deg, median %.2f cm\n", ro.guided.radius_px,
                 s.pct_5cm_5deg, s.median_translation_cm);
     EXPECT_GE(s.pct_5cm_5deg, 70.0);
+  }
+}
+
+// The grid that both searches use (label refinement, guided matching) finds exactly the points a brute-force
+// pass finds, with points on the border, outside the image and in the same cell.
+TEST(PixelGrid, FindsExactlyThePointsWithinTheRadius) {
+  std::mt19937 rng(3);
+  std::uniform_real_distribution<float> u(-5.f, 325.f), v(-5.f, 245.f);
+  std::vector<Eigen::Vector2f> points;
+  for (int i = 0; i < 2000; ++i) points.emplace_back(u(rng), v(rng));
+  points.emplace_back(0.f, 0.f);
+  points.emplace_back(319.99f, 239.99f);
+  points.emplace_back(100.f, 100.f);
+  points.emplace_back(100.f, 100.f);  // a duplicate: both found
+  const btrf::PixelGrid grid(points, 320, 240, 12.0);
+  ASSERT_EQ(grid.size(), points.size());
+  for (const Eigen::Vector2d q : {Eigen::Vector2d(100, 100), Eigen::Vector2d(0, 0), Eigen::Vector2d(319, 239),
+                                  Eigen::Vector2d(-3, 120), Eigen::Vector2d(160.5, 7.25)}) {
+    for (double radius : {0.0, 5.0, 12.0, 30.0}) {
+      std::vector<int> found, expected;
+      grid.forEachWithin(q.x(), q.y(), radius, [&](int i) { found.push_back(i); });
+      for (size_t i = 0; i < points.size(); ++i)
+        if ((points[i].cast<double>() - q).squaredNorm() <= radius * radius) expected.push_back(static_cast<int>(i));
+      std::sort(found.begin(), found.end());
+      EXPECT_EQ(found, expected) << "query " << q.transpose() << ", radius " << radius;
+    }
   }
 }
