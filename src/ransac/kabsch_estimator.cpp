@@ -113,6 +113,20 @@ BTRF_AVX2_CLONES void nearestSquaredDistances(const float* rt, const float* came
   }
 }
 
+// Index of the prediction nearest p among w[0, n) (the first of equals): the one a refit pairs p with.
+int nearestPrediction(const Eigen::Vector3f& p, const Eigen::Vector3f* w, int n) {
+  int which = 0;
+  float best = (p - w[0]).squaredNorm();
+  for (int c = 1; c < n; ++c) {
+    const float d = (p - w[c]).squaredNorm();
+    if (d < best) {
+      best = d;
+      which = c;
+    }
+  }
+  return which;
+}
+
 }  // namespace
 
 void KabschEstimator::batchInliers(const Model& model, const Batch& b, std::vector<size_t>* inliers) const {
@@ -141,17 +155,8 @@ bool KabschEstimator::refit(const std::vector<size_t>& inliers, Model* model) co
   KabschMoments m;
   for (size_t k = 0; k < inliers.size(); ++k) {
     const size_t i = inliers[k];
-    const Eigen::Vector3f p = r * camera_[i] + t;
     const Eigen::Vector3f* w = world_.data() + i * per_pixel_;
-    int which = 0;
-    float best = (p - w[0]).squaredNorm();
-    for (int c = 1; c < per_pixel_; ++c) {
-      const float d = (p - w[c]).squaredNorm();
-      if (d < best) {
-        best = d;
-        which = c;
-      }
-    }
+    const int which = nearestPrediction(r * camera_[i] + t, w, per_pixel_);
     if (k == 0) ow = w[which];
     m.add((camera_[i] - oc).cast<double>(), (w[which] - ow).cast<double>());
   }
@@ -164,17 +169,8 @@ bool KabschEstimator::refitIncremental(const size_t* inliers, size_t count, Refi
     const Eigen::Vector3f t = model->translation().cast<float>();
     for (size_t k = 0; k < count; ++k) {
       const size_t i = inliers[k];
-      const Eigen::Vector3f p = r * camera_[i] + t;
       const Eigen::Vector3f* w = world_.data() + i * per_pixel_;
-      int which = 0;
-      float best = (p - w[0]).squaredNorm();
-      for (int c = 1; c < per_pixel_; ++c) {
-        const float d = (p - w[c]).squaredNorm();
-        if (d < best) {
-          best = d;
-          which = c;
-        }
-      }
+      const int which = nearestPrediction(r * camera_[i] + t, w, per_pixel_);
       if (state->moments.n == 0) {  // moments about the first inlier's points, as refit
         state->origin_camera = camera_[i];
         state->origin_world = w[which];

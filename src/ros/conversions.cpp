@@ -87,7 +87,8 @@ CameraModel cameraModelFromInfo(const sensor_msgs::CameraInfo& info, int image_w
   }
   // A rectified image's camera matrix is P's left 3x3 (REP-104); K describes the raw image. Drivers that leave P
   // zero get K.
-  if (rectified && px > 0.0 && py > 0.0) fx = px, fy = py, cx = pcx, cy = pcy;
+  const bool use_p = rectified && px > 0.0 && py > 0.0;
+  if (use_p) fx = px, fy = py, cx = pcx, cy = pcy;
   camera.fx = fx;
   camera.fy = fy;
   camera.cx = cx;
@@ -95,7 +96,7 @@ CameraModel cameraModelFromInfo(const sensor_msgs::CameraInfo& info, int image_w
   auto positive = [](double v) { return std::isfinite(v) && v > 0.0; };
   if (!positive(camera.fx) || !positive(camera.fy) || !std::isfinite(camera.cx) || !std::isfinite(camera.cy)) {
     std::ostringstream s;
-    s << "camera_info: invalid intrinsics " << (rectified && px > 0.0 && py > 0.0 ? "P" : "K") << " (fx=" << camera.fx
+    s << "camera_info: invalid intrinsics " << (use_p ? "P" : "K") << " (fx=" << camera.fx
       << " fy=" << camera.fy << " cx=" << camera.cx << " cy=" << camera.cy
       << "): focal lengths must be positive and finite";
     throw Error(s.str());
