@@ -1,11 +1,15 @@
 #!/usr/bin/env bash
 # Installs the Debian packages (scripts/install_deps.sh) and builds the package without a catkin workspace
-# into build/ (tools in build/devel/lib/btrf_relocalization/).
+# into build/ (tools in build/devel/lib/btrf_relocalization/), through ccache.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/install_deps.sh
 mkdir -p build
-if ! cmake -S . -B build -DCATKIN_ENABLE_TESTING=ON -DCMAKE_BUILD_TYPE=Release >build/cmake.log 2>&1; then
+# ccache (in build_ccache/ of this clone unless CCACHE_DIR says otherwise): a rebuild, and the ROS-free build of
+# run_hardening.sh noros, reuse the objects whose preprocessed source did not change.
+export CCACHE_DIR=${CCACHE_DIR:-$PWD/build_ccache}
+if ! cmake -S . -B build -DCATKIN_ENABLE_TESTING=ON -DCMAKE_BUILD_TYPE=Release -DCMAKE_CXX_COMPILER_LAUNCHER=ccache \
+    >build/cmake.log 2>&1; then
   cat build/cmake.log
   exit 1
 fi

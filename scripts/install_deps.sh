@@ -6,6 +6,8 @@ set -euo pipefail
 PACKAGES=(
   # build
   build-essential cmake pkg-config
+  # compiler cache: the ROS-free build (run_hardening.sh noros) reuses build/'s objects (scripts/build.sh)
+  ccache
   # core library
   libeigen3-dev libopencv-dev
   # ROS 1 (Debian's own packages)

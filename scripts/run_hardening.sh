@@ -182,7 +182,10 @@ stage_tsan-ci() (  # a subshell, as stage_tsan
 stage_noros() (
   set -e
   mkdir -p build_noros
-  cmake -S . -B build_noros -DBTRF_WITH_ROS=OFF -DCMAKE_BUILD_TYPE=Release >build_noros/build.log 2>&1 ||
+  # Through build/'s compiler cache (scripts/build.sh): the core's objects are those of build/.
+  export CCACHE_DIR=${CCACHE_DIR:-$ROOT/build_ccache}
+  cmake -S . -B build_noros -DBTRF_WITH_ROS=OFF -DCMAKE_BUILD_TYPE=Release -DCMAKE_CXX_COMPILER_LAUNCHER=ccache \
+    >build_noros/build.log 2>&1 ||
     { cat build_noros/build.log; exit 1; }
   ! grep -i catkin build_noros/CMakeCache.txt | grep -v "^//" | grep -q "catkin_DIR:PATH=/" ||
     { echo "noros: the configure found catkin"; exit 1; }
