@@ -11,6 +11,9 @@ mode: continuous           # string: continuous (every frame, up to max_rate_hz)
 max_rate_hz: 0.0           # double, Hz: continuous mode processes at most this many frames per second (by
                            # image stamp); 0: as many as the worker manages (frames arriving while it is busy
                            # are dropped, never queued)
+lazy_subscribe: true       # bool: subscribe to the cameras only while needed: on_demand while a relocalization
+                           # is pending (and 2 s after), continuous while publish_tf is true or ~pose, ~result
+                           # or ~inliers has a subscriber; never with learn. false: always subscribed
 
 # ---------------------------------------------------------------- inputs
 exact_sync: false          # bool: ExactTime synchronization of rgb/image, rgb/camera_info, depth/image

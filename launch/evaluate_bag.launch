@@ -77,6 +77,8 @@
     <param name="mode" value="continuous"/>
     <param name="odom_frame" value=""/>
     <param name="publish_tf" value="false"/>
+    <!-- every frame of the bag from its first: subscribed from the start, not when the evaluator subscribes -->
+    <param name="lazy_subscribe" value="false"/>
     <remap from="rgb/image" to="$(arg camera)/rgb/image_rect_color"/>
     <remap from="rgb/camera_info" to="$(arg camera)/rgb/camera_info"/>
     <remap from="depth/image" to="$(arg camera)/depth_registered/image_raw"/>

@@ -26,6 +26,8 @@
        default="$(eval {'openni2': 'depth_registered/image_raw', 'realsense': 'aligned_depth_to_color/image_raw', 'azure_kinect': 'depth_to_rgb/image_raw'}[arg('driver')])"/>
   <arg name="use_depth" default="true" doc="false: colour and camera_info only (an RGB model)"/>
   <arg name="publish_tf" default="true" doc="publish map -> odom (or map -> camera)"/>
+  <arg name="lazy_subscribe" default="true"
+       doc="subscribe to the cameras only while needed (on_demand: a pending relocalization; continuous: tf or an output subscribed)"/>
   <arg name="image_transport" default="raw" doc="transport of the colour image (raw, compressed, ...)"/>
   <arg name="rviz" default="false" doc="true: start RViz with config/relocalizer.rviz"/>
   <arg name="map_frame" default="map"/>
@@ -69,6 +71,7 @@
     <rosparam param="map_from_model" subst_value="true">$(arg map_from_model)</rosparam>
     <param name="use_depth" value="$(arg use_depth)"/>
     <param name="publish_tf" value="$(arg publish_tf)"/>
+    <param name="lazy_subscribe" value="$(arg lazy_subscribe)"/>
     <param name="image_transport" value="$(arg image_transport)"/>
     <remap from="rgb/image" to="$(arg camera)/$(arg rgb_topic)"/>
     <remap from="rgb/camera_info" to="$(arg camera)/$(arg camera_info_topic)"/>

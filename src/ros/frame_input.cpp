@@ -31,33 +31,60 @@ bool RateLimiter::allows(const ::ros::Time& stamp) {
 }
 
 FrameInput::FrameInput(::ros::NodeHandle& nh, ::ros::NodeHandle& pnh, const NodeOptions& options,
-                       bool subscribe_depth, FrameCallback on_frame, TriggerCallback on_lost)
+                       bool subscribe_depth, bool subscribe_now, FrameCallback on_frame, TriggerCallback on_lost)
     : options_(options),
       depth_subscribed_(subscribe_depth),
+      nh_(nh),
+      pnh_(pnh),
+      color_topic_(nh.resolveName("rgb/image")),
+      depth_topic_(nh.resolveName("depth/image")),
+      info_topic_(nh.resolveName("rgb/camera_info")),
       on_frame_(std::move(on_frame)),
       on_lost_(std::move(on_lost)),
       start_s_(steadySeconds()),
       image_transport_(nh) {
-  const uint32_t queue = static_cast<uint32_t>(options_.queue_size);
-  color_sub_.subscribe(image_transport_, "rgb/image", queue,
-                       image_transport::TransportHints("raw", ::ros::TransportHints(), pnh));
-  if (depth_subscribed_)
-    depth_sub_.subscribe(image_transport_, "depth/image", queue,
-                         image_transport::TransportHints("raw", ::ros::TransportHints(), pnh, "depth_image_transport"));
-  info_sub_.subscribe(nh, "rgb/camera_info", queue);
-  // Arrival times per topic, to say which input is missing when frames do not synchronize.
+  // Arrival times per topic, to say which input is missing when frames do not synchronize (the filters keep
+  // these callbacks across subscriptions).
   color_sub_.registerCallback(boost::function<void(const sensor_msgs::ImageConstPtr&)>(
       [this](const sensor_msgs::ImageConstPtr&) { last_color_s_ = steadySeconds(); }));
   depth_sub_.registerCallback(boost::function<void(const sensor_msgs::ImageConstPtr&)>(
       [this](const sensor_msgs::ImageConstPtr&) { last_depth_s_ = steadySeconds(); }));
   info_sub_.registerCallback(boost::function<void(const sensor_msgs::CameraInfoConstPtr&)>(
       [this](const sensor_msgs::CameraInfoConstPtr&) { last_info_s_ = steadySeconds(); }));
-  synchronize(queue);
+  if (subscribe_now) setSubscribed(true);
   tracking_lost_sub_ = nh.subscribe("tracking_lost", 1, &FrameInput::onTrackingLost, this);
   watchdog_timer_ = nh.createWallTimer(::ros::WallDuration(1.0), &FrameInput::watchdog, this);
 }
 
+void FrameInput::setSubscribed(bool on) {
+  std::lock_guard<std::mutex> lock(subscribe_mutex_);
+  if (on == subscribed_) return;
+  if (!on) {
+    // shutdown() of each subscriber waits for its callback in progress: after these no callback of this
+    // subscription runs, and the synchronizer can be replaced at the next subscription.
+    color_sub_.unsubscribe();
+    if (depth_subscribed_) depth_sub_.unsubscribe();
+    info_sub_.unsubscribe();
+    subscribed_ = false;
+    return;
+  }
+  const uint32_t queue = static_cast<uint32_t>(options_.queue_size);
+  synchronize(queue);  // a new synchronizer: no message of the last subscription waits in it
+  start_s_ = steadySeconds();
+  color_sub_.subscribe(image_transport_, "rgb/image", queue,
+                       image_transport::TransportHints("raw", ::ros::TransportHints(), pnh_));
+  if (depth_subscribed_)
+    depth_sub_.subscribe(image_transport_, "depth/image", queue,
+                         image_transport::TransportHints("raw", ::ros::TransportHints(), pnh_, "depth_image_transport"));
+  info_sub_.subscribe(nh_, "rgb/camera_info", queue);
+  subscribed_ = true;
+}
+
 void FrameInput::synchronize(uint32_t queue) {
+  approx_sync_.reset();
+  exact_sync_.reset();
+  approx_sync_rgb_.reset();
+  exact_sync_rgb_.reset();
   const bool limit = options_.max_sync_interval > 0.0;
   const ::ros::Duration interval(options_.max_sync_interval);
   if (!depth_subscribed_ && options_.exact_sync) {
@@ -104,30 +131,34 @@ void FrameInput::onTrackingLost(const std_msgs::BoolConstPtr& msg) {
 }
 
 std::string FrameInput::diagnosis() const {
+  if (!subscribed_)
+    return "not subscribed to the cameras now (lazy_subscribe: only while a relocalization is pending or, in "
+           "continuous mode, while tf is published or an output has a subscriber)";
   const double now = steadySeconds();
   const auto seen = [now](const std::atomic<double>& t) { return t.load() > 0.0 && now - t.load() < 2.0; };
-  if (!seen(last_color_s_)) return "no colour image on " + color_sub_.getTopic() + " in the last 2 s";
+  if (!seen(last_color_s_)) return "no colour image on " + color_topic_ + " in the last 2 s";
   if (depth_subscribed_ && !seen(last_depth_s_))
-    return "colour images arrive on " + color_sub_.getTopic() + " but no depth image on " + depth_sub_.getTopic() +
+    return "colour images arrive on " + color_topic_ + " but no depth image on " + depth_topic_ +
            ": the RGB-D model needs depth (registered to the colour camera)";
-  if (!seen(last_info_s_)) return "no camera_info on " + info_sub_.getTopic() + " in the last 2 s";
+  if (!seen(last_info_s_)) return "no camera_info on " + info_topic_ + " in the last 2 s";
   if (!seen(last_sync_s_))
     return std::string("colour, depth and camera_info arrive but never synchronize (") +
            (options_.exact_sync ? "exact_sync: stamps must be equal" : "their stamps are too far apart") + ")";
   return "frames arrive";
 }
 
-bool FrameInput::colorRectified() const { return isRectifiedTopic(color_sub_.getTopic()); }
+bool FrameInput::colorRectified() const { return isRectifiedTopic(color_topic_); }
 
 std::string FrameInput::describe() const {
-  return "colour " + color_sub_.getTopic() + ", depth " +
-         (depth_subscribed_ ? depth_sub_.getTopic() : std::string("not subscribed (RGB only)")) + ", camera_info " +
-         info_sub_.getTopic() + (colorRectified() ? " (rectified colour: its P)" : " (its K)") + ", " +
+  return "colour " + color_topic_ + ", depth " +
+         (depth_subscribed_ ? depth_topic_ : std::string("not subscribed (RGB only)")) + ", camera_info " +
+         info_topic_ + (colorRectified() ? " (rectified colour: its P)" : " (its K)") + ", " +
          (options_.exact_sync ? "exact" : "approximate") + " sync";
 }
 
 void FrameInput::watchdog(const ::ros::WallTimerEvent&) {
   try {
+    if (!subscribed_) return;  // lazy subscription: nothing is expected
     const double now = steadySeconds();
     if (now - start_s_ < 3.0 || now - last_sync_s_.load() < 3.0 || last_color_s_.load() == 0.0) return;
     const std::string why = diagnosis();

@@ -1,7 +1,8 @@
 #pragma once
 // The nodelet's input: colour + camera_info (+ depth, unless the RGB-only pipeline runs) through image_transport
 // and message_filters (ExactTime or ApproximateTime), arrival times per topic, a watchdog that says which input
-// is missing, the tracking_lost trigger, and the max_rate_hz limiter.
+// is missing, the tracking_lost trigger, and the max_rate_hz limiter. The camera topics can be subscribed to and
+// unsubscribed from at run time (lazy subscription, docs/ros.md); tracking_lost stays subscribed.
 #include <atomic>
 #include <functional>
 #include <memory>
@@ -49,13 +50,19 @@ class FrameInput {
   using FrameCallback = std::function<void(const InputFrame&)>;
   using TriggerCallback = std::function<void(bool)>;  // the tracking_lost value
   // Subscribes rgb/image, rgb/camera_info (and depth/image when subscribe_depth) on nh, with transport hints
-  // from pnh, and tracking_lost; on_frame receives each synchronized frame, on_lost each tracking_lost (true or false).
+  // from pnh (now, or from the first setSubscribed(true) when subscribe_now is false), and tracking_lost; on_frame
+  // receives each synchronized frame, on_lost each tracking_lost (true or false).
   FrameInput(::ros::NodeHandle& nh, ::ros::NodeHandle& pnh, const NodeOptions& options, bool subscribe_depth,
-             FrameCallback on_frame, TriggerCallback on_lost);
+             bool subscribe_now, FrameCallback on_frame, TriggerCallback on_lost);
   FrameInput(const FrameInput&) = delete;
   FrameInput& operator=(const FrameInput&) = delete;
 
   bool depthSubscribed() const { return depth_subscribed_; }
+  // Subscribes to the camera topics (with a fresh synchronizer: nothing of an earlier subscription pairs with
+  // the new messages) or unsubscribes from them. Unsubscribing waits for the subscriber callbacks in progress:
+  // never call it from on_frame. Thread-safe.
+  void setSubscribed(bool on);
+  bool subscribed() const { return subscribed_; }
   // The colour topic carries rectified images (its name starts with image_rect): camera_info's P applies.
   bool colorRectified() const;
   // What the input looks like: "frames arrive", or which topic is missing / why nothing synchronizes.
@@ -79,11 +86,15 @@ class FrameInput {
 
   const NodeOptions options_;
   const bool depth_subscribed_;
+  ::ros::NodeHandle nh_, pnh_;  // the topics' namespace; the transport hints' parameters
+  const std::string color_topic_, depth_topic_, info_topic_;  // resolved names
+  std::mutex subscribe_mutex_;  // setSubscribed
+  std::atomic<bool> subscribed_{false};
   FrameCallback on_frame_;
   TriggerCallback on_lost_;
   // Steady seconds of the last message on each topic (0: never).
   std::atomic<double> last_color_s_{0.0}, last_depth_s_{0.0}, last_info_s_{0.0}, last_sync_s_{0.0};
-  double start_s_ = 0.0;
+  std::atomic<double> start_s_{0.0};  // the last subscription's start
   bool depth_missing_reported_ = false;
 
   image_transport::ImageTransport image_transport_;

@@ -241,6 +241,7 @@ void readParameters(const ::ros::NodeHandle& private_nh, NodeOptions* node, Pipe
       throw Error("'" + mode + "' is not a mode; use continuous or on_demand");
   });
   r.read("max_rate_hz", &node->max_rate_hz, check);
+  r.read("lazy_subscribe", &node->lazy_subscribe, check);
   r.read("exact_sync", &node->exact_sync, check);
   r.read("use_depth", &node->use_depth, check);
   r.read("queue_size", &node->queue_size, check);

@@ -50,6 +50,10 @@ class PosePublisher {
   // Publishes ~result, and on success ~pose, ~inliers and tf. frames_dropped goes into ~result. In continuous mode
   // with odom_frame a pose the odometry gate rejects (gate()) is a failure with the reason: ~result only.
   void publish(Outcome* outcome, uint64_t frames_dropped);
+  // Subscribers of ~pose, ~result and ~inliers together (lazy subscription in continuous mode).
+  uint32_t outputSubscribers() const {
+    return pose_pub_.getNumSubscribers() + result_pub_.getNumSubscribers() + inliers_pub_.getNumSubscribers();
+  }
   // The prior of initialpose (as amcl's: geometry_msgs/PoseWithCovarianceStamped in map_frame, of base_frame when
   // set, else of the camera) for the next relocalization, in the model's frame; consumed. Empty when none came, or
   // (with the reason in *why) when base_frame -> camera_frame is not in tf at the stamp.

@@ -77,6 +77,10 @@ class RelocalizerNodelet : public nodelet::Nodelet {
     last_outcome_.reset();  // a frame relocalized with the old model or knobs is no answer for the new ones
   }
   void diagnose(diagnostic_updater::DiagnosticStatusWrapper& status);
+  // Lazy subscription (~lazy_subscribe): whether the camera topics are needed now, and (un)subscribing to them.
+  // Called by the subscription timer, the service and tracking_lost; never from a frame callback.
+  bool camerasNeeded() const;
+  void updateSubscription();
 
   NodeOptions options_;  // fixed after onInit (max_rate_hz lives in rate_)
   std::unique_ptr<ModelSlot> model_;
@@ -104,6 +108,15 @@ class RelocalizerNodelet : public nodelet::Nodelet {
   std::string why_not_learning_ = "no frame yet";
   bool learning_ = false;
   std::atomic<bool> first_keyframe_logged_{false};
+  // Lazy subscription: on when ~lazy_subscribe and not learning. The cameras are needed while a ~relocalize call
+  // waits (service_waiting_), a tracking_lost trigger waits for its frame (trigger_pending_), until
+  // linger_until_s_ after either ended, and in continuous mode while tf is published or an output is subscribed.
+  std::atomic<bool> lazy_{false};
+  std::atomic<int> service_waiting_{0};
+  std::atomic<bool> trigger_pending_{false};
+  std::atomic<double> linger_until_s_{0.0};  // steady seconds
+  std::mutex subscription_mutex_;             // updateSubscription
+  ::ros::WallTimer subscription_timer_;
   std::unique_ptr<diagnostic_updater::Updater> diagnostics_;
   ::ros::WallTimer diagnostics_timer_;
   boost::recursive_mutex reconfigure_mutex_;  // the server's own
@@ -113,6 +126,9 @@ class RelocalizerNodelet : public nodelet::Nodelet {
 };
 
 RelocalizerNodelet::~RelocalizerNodelet() {
+  // The timers' callbacks use input_ (destroyed first): stop() waits for a callback in progress.
+  subscription_timer_.stop();
+  diagnostics_timer_.stop();
   slot_.stop();
   if (service_spinner_) service_spinner_->stop();
   if (worker_.joinable()) worker_.join();
@@ -152,10 +168,26 @@ void RelocalizerNodelet::onInit() {
   // The RGB-only pipeline needs no depth: with ~use_depth false or an RGB model at start, depth is not
   // subscribed to and colour + camera_info are synchronized alone.
   const std::shared_ptr<const Relocalizer> r = model_->relocalizer();
+  const bool lazy = options_.lazy_subscribe && !learner_;
   input_ = std::make_unique<FrameInput>(
       getMTNodeHandle(), getMTPrivateNodeHandle(), options_, options_.use_depth && !(r && !r->needsDepth()),
-      [this](const InputFrame& f) { onFrame(f); }, [this](bool lost) { onTrackingLost(lost); });
+      /*subscribe_now=*/!lazy || camerasNeeded(), [this](const InputFrame& f) { onFrame(f); },
+      [this](bool lost) { onTrackingLost(lost); });
+  lazy_ = lazy;  // from now on the callbacks (un)subscribe: input_ exists
   advertiseServices();  // after input_: the services ask it what arrives
+  if (lazy) {
+    subscription_timer_ = getMTNodeHandle().createWallTimer(::ros::WallDuration(0.25), [this](const ::ros::WallTimerEvent&) {
+      try {
+        updateSubscription();
+      } catch (const std::exception& e) {
+        NODELET_WARN_THROTTLE(30.0, "lazy subscription: %s", e.what());
+      }
+    });
+    NODELET_INFO("lazy_subscribe: the cameras are subscribed to only %s",
+                 options_.mode == Mode::kOnDemand
+                     ? "while a relocalization is pending (~relocalize, tracking_lost) and 2 s after"
+                     : "while publish_tf is true or ~pose, ~result or ~inliers has a subscriber (or ~relocalize waits)");
+  }
   worker_ = std::thread([this] { workerLoop(); });
   startDiagnostics();
   const std::string tf = !options_.publish_tf          ? "off"
@@ -377,6 +409,8 @@ void RelocalizerNodelet::onTrackingLost(bool lost) {
     NODELET_DEBUG("tracking lost: already relocalizing every frame (continuous mode)");
     return;
   }
+  trigger_pending_ = true;  // lazy subscription: subscribed until the trigger's frame is processed
+  updateSubscription();
   const std::optional<Slot::Entry> latest = slot_.latest();
   bool processed = false;
   {
@@ -391,6 +425,27 @@ void RelocalizerNodelet::onTrackingLost(bool lost) {
     slot_.requestNext();
 }
 
+namespace {
+constexpr double kLazyLingerS = 2.0;  // lazy subscription: the cameras stay subscribed this long after a request
+double steadyNow() {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
+}
+}  // namespace
+
+bool RelocalizerNodelet::camerasNeeded() const {
+  if (service_waiting_ > 0 || trigger_pending_ || steadyNow() < linger_until_s_) return true;
+  return options_.mode == Mode::kContinuous && (options_.publish_tf || publisher_->outputSubscribers() > 0);
+}
+
+void RelocalizerNodelet::updateSubscription() {
+  if (!lazy_) return;
+  std::lock_guard<std::mutex> lock(subscription_mutex_);
+  const bool needed = camerasNeeded();
+  if (needed == input_->subscribed()) return;
+  input_->setSubscribed(needed);
+  NODELET_DEBUG("lazy_subscribe: %s the cameras", needed ? "subscribed to" : "unsubscribed from");
+}
+
 bool RelocalizerNodelet::relocalizeService(btrf_relocalization::Relocalize::Request& req,
                                            btrf_relocalization::Relocalize::Response& res) {
   res.pose.header.frame_id = options_.map_frame;
@@ -401,8 +456,21 @@ bool RelocalizerNodelet::relocalizeService(btrf_relocalization::Relocalize::Requ
     }
     const double timeout = req.timeout_s > 0.0 ? req.timeout_s : options_.relocalize_timeout;
     std::optional<Slot::Entry> entry = slot_.latest();
-    if (!entry || !isFresh(*entry))
+    if (!entry || !isFresh(*entry)) {
+      // Lazy subscription: subscribed while this call waits (and kLazyLingerS after).
+      struct Waiting {
+        RelocalizerNodelet* self;
+        explicit Waiting(RelocalizerNodelet* s) : self(s) {
+          ++self->service_waiting_;
+          self->updateSubscription();
+        }
+        ~Waiting() {
+          self->linger_until_s_ = steadyNow() + kLazyLingerS;
+          --self->service_waiting_;
+        }
+      } waiting(this);
       entry = slot_.waitNewer(entry ? entry->seq : 0, std::chrono::duration<double>(timeout));
+    }
     if (!entry) {
       std::ostringstream s;
       s << "no synchronized frame within " << std::setprecision(3) << timeout << " s: " << input_->diagnosis();
@@ -485,6 +553,7 @@ void RelocalizerNodelet::workerLoop() {
     } catch (const std::exception& e) {
       NODELET_WARN_THROTTLE(5.0, "processing a frame failed: %s", e.what());
     }
+    if (trigger_pending_.exchange(false)) linger_until_s_ = steadyNow() + kLazyLingerS;
   }
 }
 
@@ -601,7 +670,14 @@ void RelocalizerNodelet::diagnose(diagnostic_updater::DiagnosticStatusWrapper& s
     status.add("last retrain age s", l.last_retrain_age_s);
     status.add("last retrain", l.last_retrain);
   }
-  summarize(loaded, options_.mode == Mode::kContinuous, s, input, &status);
+  status.add("subscribed to the cameras", input_->subscribed());
+  if (loaded && !input_->subscribed())
+    status.summary(diagnostic_msgs::DiagnosticStatus::OK,
+                   options_.mode == Mode::kContinuous
+                       ? "idle: publish_tf is false and nobody subscribes to an output (lazy_subscribe)"
+                       : "waiting for a trigger (not subscribed to the cameras: lazy_subscribe)");
+  else
+    summarize(loaded, options_.mode == Mode::kContinuous, s, input, &status);
 }
 
 boost::shared_ptr<nodelet::Nodelet> makeRelocalizerNodelet() {

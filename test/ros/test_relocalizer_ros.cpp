@@ -99,6 +99,9 @@ btrf::PoseError errorToTruth(const geometry_msgs::Pose& pose, int i) {
 
 class RelocalizerTest : public ::testing::Test {
  protected:
+  // false where the relocalizer subscribes to the cameras lazily (on_demand.test: only when asked).
+  virtual bool camerasSubscribedAtStart() const { return true; }
+
   void SetUp() override {
     color_pub_ = nh_.advertise<sensor_msgs::Image>("/camera/rgb/image_raw", 5);
     info_pub_ = nh_.advertise<sensor_msgs::CameraInfo>("/camera/rgb/camera_info", 5);
@@ -108,13 +111,26 @@ class RelocalizerTest : public ::testing::Test {
     pose_sub_ = nh_.subscribe("/relocalizer/pose", 50, &RelocalizerTest::onPose, this);
     ASSERT_TRUE(ros::service::waitForService("/relocalizer/relocalize", ros::Duration(30.0)));
     const ros::WallTime deadline = ros::WallTime::now() + ros::WallDuration(15.0);
-    while ((color_pub_.getNumSubscribers() == 0 || depth_pub_.getNumSubscribers() == 0 ||
-            info_pub_.getNumSubscribers() == 0 || lost_pub_.getNumSubscribers() == 0 ||
+    while (((camerasSubscribedAtStart() && !cameraSubscribers(true)) || lost_pub_.getNumSubscribers() == 0 ||
             result_sub_.getNumPublishers() == 0 || pose_sub_.getNumPublishers() == 0) &&
            ros::WallTime::now() < deadline)
       ros::WallDuration(0.05).sleep();
-    ASSERT_GT(color_pub_.getNumSubscribers(), 0u) << "the relocalizer does not subscribe to the colour topic";
+    if (camerasSubscribedAtStart())
+      ASSERT_GT(color_pub_.getNumSubscribers(), 0u) << "the relocalizer does not subscribe to the colour topic";
+    ASSERT_GT(lost_pub_.getNumSubscribers(), 0u) << "the relocalizer does not subscribe to tracking_lost";
     ASSERT_GT(result_sub_.getNumPublishers(), 0u) << "nobody publishes /relocalizer/result";
+  }
+
+  // All three camera topics have a subscriber (on) / none has (!on).
+  bool cameraSubscribers(bool on) const {
+    const uint32_t c = color_pub_.getNumSubscribers(), i = info_pub_.getNumSubscribers(),
+                   d = depth_pub_.getNumSubscribers();
+    return on ? c > 0 && i > 0 && d > 0 : c == 0 && i == 0 && d == 0;
+  }
+  bool waitCameraSubscribers(bool on, double timeout_s) const {
+    const ros::WallTime deadline = ros::WallTime::now() + ros::WallDuration(timeout_s);
+    while (!cameraSubscribers(on) && ros::WallTime::now() < deadline) ros::WallDuration(0.02).sleep();
+    return cameraSubscribers(on);
   }
 
   void publish(const Input& in, bool color = true, bool info = true, bool depth = true) {
@@ -233,7 +249,10 @@ class Streamer {
 };
 
 using Continuous = RelocalizerTest;
-using OnDemand = RelocalizerTest;
+class OnDemand : public RelocalizerTest {
+ protected:
+  bool camerasSubscribedAtStart() const override { return false; }  // lazy_subscribe (the default)
+};
 using BadInput = RelocalizerTest;
 using NoModel = RelocalizerTest;
 using Odom = RelocalizerTest;
@@ -881,41 +900,85 @@ TEST_F(Reconfigure, RuntimeChangesTakeEffectOnTheNextFrame) {
   EXPECT_LE(clamped.leaves_examined, static_cast<int64_t>(clamped.correspondences) * btrf_test::kFixtureTrees * 256);
 }
 
-TEST_F(OnDemand, NothingUntilTriggeredThenExactlyOneResult) {
-  ros::Time stamp;
-  for (int i = 10; i < 16; ++i) {
-    stamp = publishFrame(i);
-    ros::WallDuration(0.2).sleep();
+TEST_F(OnDemand, SubscribesOnlyWhileARelocalizationIsPendingAndGivesExactlyOneResult) {
+  // lazy_subscribe (the default): no subscription to the cameras, no result, until asked.
+  ros::WallDuration(1.0).sleep();
+  EXPECT_TRUE(cameraSubscribers(false)) << "on_demand subscribed to the cameras before any request";
+  for (int i = 10; i < 13; ++i) {
+    publishFrame(i);
+    ros::WallDuration(0.1).sleep();
   }
   EXPECT_EQ(resultCount(), 0u) << "on_demand published a result without a trigger";
   EXPECT_EQ(poseCount(), 0u);
-  const auto res = relocalize(2.0);
+
+  // A camera driver streams frame 15 at 10 Hz: ~relocalize subscribes and relocalizes the next frame.
+  Streamer driver([this](const ros::Time& stamp) { publish(makeInput(15, stamp)); }, 10.0);
+  const ros::Time asked = ros::Time::now();
+  const ros::WallTime called = ros::WallTime::now();
+  const auto res = relocalize(5.0);
+  std::printf("on_demand, lazy_subscribe: ~relocalize answered in %.0f ms (subscribing, the first frame of a 10 Hz "
+              "stream, relocalizing): %s\n", 1e3 * (ros::WallTime::now() - called).toSec(), res.message.c_str());
   ASSERT_TRUE(res.success) << res.message;
-  EXPECT_EQ(res.pose.header.stamp, stamp) << "the service must use the last fresh frame";
+  EXPECT_GE(res.pose.header.stamp, asked) << "a frame published before the request cannot have been received";
   const btrf::PoseError e = errorToTruth(res.pose.pose.pose, 15);
   EXPECT_LT(e.translation_m, 0.05);
   EXPECT_LT(e.rotation_deg, 5.0);
   ros::WallDuration(1.0).sleep();
   ASSERT_EQ(resultCount(), 1u);
   EXPECT_EQ(poseCount(), 1u);
-  EXPECT_TRUE(waitResult(stamp, 0.0));
+  EXPECT_TRUE(waitResult(res.pose.header.stamp, 0.0));
+  // The request is answered: unsubscribed after the 2 s linger, although the driver still streams.
+  EXPECT_TRUE(waitCameraSubscribers(false, 6.0)) << "still subscribed to the cameras after the request";
 
-  // tracking_lost true: exactly one more result, on a frame that arrives after it.
+  // tracking_lost true: subscribed again until exactly one more result, on a frame that arrives after it.
   std_msgs::Bool lost;
   lost.data = true;
   lost_pub_.publish(lost);
-  ros::WallDuration(0.3).sleep();
-  for (int i = 16; i < 20; ++i) {
-    publishFrame(i);
-    ros::WallDuration(0.25).sleep();
-  }
-  ros::WallDuration(1.5).sleep();
-  EXPECT_EQ(resultCount(), 2u);
+  EXPECT_TRUE(waitCameraSubscribers(true, 3.0)) << "tracking_lost did not subscribe to the cameras";
+  const ros::WallTime deadline = ros::WallTime::now() + ros::WallDuration(10.0);
+  while (resultCount() < 2 && ros::WallTime::now() < deadline) ros::WallDuration(0.05).sleep();
+  ros::WallDuration(1.0).sleep();
+  EXPECT_EQ(resultCount(), 2u) << "tracking_lost true must give exactly one result";
+  EXPECT_TRUE(waitCameraSubscribers(false, 6.0)) << "still subscribed to the cameras after the trigger's frame";
+
+  // tracking_lost false: no trigger, no subscription.
   lost.data = false;
   lost_pub_.publish(lost);
-  publishFrame(17);
   ros::WallDuration(1.0).sleep();
+  EXPECT_TRUE(cameraSubscribers(false)) << "tracking_lost false subscribed to the cameras";
   EXPECT_EQ(resultCount(), 2u) << "tracking_lost false must not trigger";
+}
+
+// A second relocalizer in on_demand.test: continuous mode with publish_tf false on /camera2: subscribed to the
+// cameras only while something subscribes to one of its outputs.
+TEST_F(OnDemand, ContinuousWithoutTfSubscribesOnlyWhileItsOutputsAreSubscribed) {
+  ros::Publisher color = nh_.advertise<sensor_msgs::Image>("/camera2/rgb/image_raw", 1);
+  ros::Publisher info = nh_.advertise<sensor_msgs::CameraInfo>("/camera2/rgb/camera_info", 1);
+  ros::Publisher depth = nh_.advertise<sensor_msgs::Image>("/camera2/depth_registered/image_raw", 1);
+  const auto subscribers = [&](bool on) {
+    const ros::WallTime deadline = ros::WallTime::now() + ros::WallDuration(5.0);
+    const auto ok = [&] {
+      const uint32_t n[3] = {color.getNumSubscribers(), info.getNumSubscribers(), depth.getNumSubscribers()};
+      return on ? n[0] > 0 && n[1] > 0 && n[2] > 0 : n[0] == 0 && n[1] == 0 && n[2] == 0;
+    };
+    while (!ok() && ros::WallTime::now() < deadline) ros::WallDuration(0.02).sleep();
+    return ok();
+  };
+  ASSERT_TRUE(ros::service::waitForService("/relocalizer_idle/relocalize", ros::Duration(30.0)));
+  ros::WallDuration(1.5).sleep();
+  EXPECT_TRUE(subscribers(false)) << "subscribed to the cameras with publish_tf false and no output subscriber";
+  {
+    const boost::function<void(const PoseWithCovarianceStamped::ConstPtr&)> ignore = [](const auto&) {};
+    ros::Subscriber pose = nh_.subscribe<PoseWithCovarianceStamped>("/relocalizer_idle/pose", 1, ignore);
+    EXPECT_TRUE(subscribers(true)) << "a subscriber of ~pose did not make it subscribe to the cameras";
+  }
+  EXPECT_TRUE(subscribers(false)) << "still subscribed to the cameras after ~pose lost its subscriber";
+  {
+    const boost::function<void(const RelocalizationResult::ConstPtr&)> ignore = [](const auto&) {};
+    ros::Subscriber result = nh_.subscribe<RelocalizationResult>("/relocalizer_idle/result", 1, ignore);
+    EXPECT_TRUE(subscribers(true)) << "a subscriber of ~result did not make it subscribe to the cameras";
+  }
+  EXPECT_TRUE(subscribers(false));
 }
 
 TEST_F(BadInput, BadFramesFailWithAReasonAndTheNodeCarriesOn) {
@@ -1277,6 +1340,7 @@ TEST(Parameters, ConfigFileEqualsTheCompiledDefaults) {
   EXPECT_EQ(node.model, n0.model);
   EXPECT_EQ(node.mode, n0.mode);
   EXPECT_EQ(node.max_rate_hz, n0.max_rate_hz);
+  EXPECT_EQ(node.lazy_subscribe, n0.lazy_subscribe);
   EXPECT_EQ(node.exact_sync, n0.exact_sync);
   EXPECT_EQ(node.use_depth, n0.use_depth);
   EXPECT_EQ(node.queue_size, n0.queue_size);

@@ -140,10 +140,9 @@ TEST(SlamDrift, TrackingLossCorrectsMapToOdomWithOneParentPerFrame) {
 
   ASSERT_TRUE(ros::service::waitForService("/relocalizer/relocalize", ros::Duration(30.0)));
   const ros::WallTime deadline = ros::WallTime::now() + ros::WallDuration(15.0);
-  while ((color_pub.getNumSubscribers() == 0 || depth_pub.getNumSubscribers() == 0 ||
-          info_pub.getNumSubscribers() == 0 || lost_pub.getNumSubscribers() == 0 ||
-          result_sub.getNumPublishers() == 0) &&
-         ros::WallTime::now() < deadline)
+  // The cameras are not waited for: on_demand with lazy_subscribe (config/relocalizer.yaml) subscribes to them
+  // only when tracking is lost.
+  while ((lost_pub.getNumSubscribers() == 0 || result_sub.getNumPublishers() == 0) && ros::WallTime::now() < deadline)
     ros::WallDuration(0.05).sleep();
   ASSERT_GT(lost_pub.getNumSubscribers(), 0u) << "the relocalizer does not subscribe to /slam/tracking_lost";
   ASSERT_GT(result_sub.getNumPublishers(), 0u) << "nobody publishes /relocalizer/result";
@@ -156,6 +155,8 @@ TEST(SlamDrift, TrackingLossCorrectsMapToOdomWithOneParentPerFrame) {
       // Before the loss the relocalizer (on_demand) computes and publishes nothing.
       EXPECT_EQ(resultCount(), 0u) << "on_demand relocalized before the tracking loss";
       EXPECT_TRUE(watch.mapToOdom().empty()) << "map -> odom published before the tracking loss";
+      EXPECT_EQ(color_pub.getNumSubscribers() + depth_pub.getNumSubscribers() + info_pub.getNumSubscribers(), 0u)
+          << "on_demand with lazy_subscribe subscribed to the cameras before the tracking loss";
       std_msgs::Bool lost;
       lost.data = true;
       lost_pub.publish(lost);

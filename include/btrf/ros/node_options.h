@@ -21,6 +21,10 @@ struct NodeOptions {
   std::string model;              // model file; empty or unreadable: start without one (~load_model)
   Mode mode = Mode::kContinuous;  // param "continuous" | "on_demand"
   double max_rate_hz = 0.0;       // continuous mode: at most this many frames per second; 0: every frame
+  // Subscribe to the camera topics only while they are needed: on_demand, while a relocalization is pending
+  // (~relocalize, tracking_lost) and 2 s after; continuous, while publish_tf or an output (~pose, ~result,
+  // ~inliers) has a subscriber. Not with learn (learning takes every frame). false: always subscribed.
+  bool lazy_subscribe = true;
   bool exact_sync = false;        // ExactTime instead of ApproximateTime for image, camera_info, depth
   // false: subscribe to rgb/image and rgb/camera_info only (the RGB-only pipeline; needs an RGB model). With
   // an RGB model given in ~model, depth is never subscribed to.
