@@ -80,7 +80,8 @@ void KabschEstimator::makeBatch(const size_t* data, size_t count, Batch* b) cons
 #define BTRF_THREAD_SANITIZER 1
 #endif
 #endif
-#ifdef BTRF_THREAD_SANITIZER
+// And only on x86: "avx2" names no target on aarch64 (or any other architecture), where GCC rejects it.
+#if defined(BTRF_THREAD_SANITIZER) || !(defined(__x86_64__) || defined(__i386__))
 #define BTRF_AVX2_CLONES
 #else
 #define BTRF_AVX2_CLONES __attribute__((target_clones("avx2", "default")))
