@@ -24,8 +24,6 @@
   <depend>tf2</depend>
   <depend>tf2_ros</depend>
   <depend>tf2_msgs</depend>
-  <depend>tf2_geometry_msgs</depend>
-  <depend>tf2_eigen</depend>
   <depend>diagnostic_updater</depend>
   <depend>dynamic_reconfigure</depend>
   <depend>diagnostic_msgs</depend>

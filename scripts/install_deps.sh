@@ -13,7 +13,7 @@ PACKAGES=(
   # ROS 1 (Debian's own packages)
   catkin ros-message-generation ros-message-runtime libroscpp-dev libnodeletlib-dev libnodeletlib-tools
   pluginlib-dev libmessage-filters-dev libcv-bridge-dev libimage-geometry-dev libimage-transport-dev libtf2-ros-dev
-  libtf2-geometry-msgs-dev libtf2-eigen-dev libdiagnostic-updater-dev
+  libdiagnostic-updater-dev
   libdynamic-reconfigure-config-init-mutex-dev python3-dynamic-reconfigure
   ros-geometry-msgs ros-std-msgs ros-sensor-msgs ros-std-srvs librosbag-dev python3-rosbag
   # the map cloud (voxel filter, PCD files) and its ROS message

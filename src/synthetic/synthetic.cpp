@@ -381,13 +381,28 @@ SyntheticScene::Impl::Impl(const SyntheticSceneOptions& options) {
   salt = rng();
   std::uniform_real_distribution<double> unit(0.0, 1.0);
   auto jitter = [&](double a, double b) { return a + (b - a) * unit(rng); };
-  tile_a = Vector3d(jitter(0.78, 0.86), jitter(0.72, 0.78), jitter(0.60, 0.66));
-  tile_b = Vector3d(jitter(0.50, 0.56), jitter(0.40, 0.46), jitter(0.32, 0.38));
-  paint_west = Vector3d(jitter(0.80, 0.88), jitter(0.74, 0.80), jitter(0.62, 0.70));
-  paint_east = Vector3d(jitter(0.62, 0.70), jitter(0.74, 0.82), jitter(0.80, 0.88));
-  paint_north = Vector3d(jitter(0.76, 0.80), jitter(0.78, 0.82), jitter(0.72, 0.76));
-  lights[0] = Vector3d(jitter(-1.7, -1.2), jitter(-0.4, 0.4), 2.9);
-  lights[1] = Vector3d(jitter(1.2, 1.7), jitter(-0.4, 0.4), 2.9);
+  // The draws of one vector are separate statements, last component first. The arguments of a call are
+  // evaluated in an unspecified order (gcc: right to left, clang: left to right): written as
+  // Vector3d(jitter(..), jitter(..), jitter(..)) the scene was another one in a clang build. Last first is the
+  // order gcc used, so the scenes (and every figure measured on them) are those of the gcc builds.
+  auto jitter3 = [&](double ax, double bx, double ay, double by, double az, double bz) {
+    const double z = jitter(az, bz);
+    const double y = jitter(ay, by);
+    const double x = jitter(ax, bx);
+    return Vector3d(x, y, z);
+  };
+  auto jitter2 = [&](double ax, double bx, double ay, double by, double z) {  // z fixed
+    const double y = jitter(ay, by);
+    const double x = jitter(ax, bx);
+    return Vector3d(x, y, z);
+  };
+  tile_a = jitter3(0.78, 0.86, 0.72, 0.78, 0.60, 0.66);
+  tile_b = jitter3(0.50, 0.56, 0.40, 0.46, 0.32, 0.38);
+  paint_west = jitter3(0.80, 0.88, 0.74, 0.80, 0.62, 0.70);
+  paint_east = jitter3(0.62, 0.70, 0.74, 0.82, 0.80, 0.88);
+  paint_north = jitter3(0.76, 0.80, 0.78, 0.82, 0.72, 0.76);
+  lights[0] = jitter2(-1.7, -1.2, -0.4, 0.4, 2.9);
+  lights[1] = jitter2(1.2, 1.7, -0.4, 0.4, 2.9);
   for (double& ph : phase) ph = jitter(0.0, 2.0 * kPi);
   makePoster(rng);
   placeObjects(rng);
@@ -405,7 +420,9 @@ void SyntheticScene::Impl::makePoster(std::mt19937_64& rng) {
     r.v0 = 0.9 * unit(rng);
     r.u1 = std::min(0.97, r.u0 + 0.04 + 0.3 * unit(rng));
     r.v1 = std::min(0.97, r.v0 + 0.04 + 0.3 * unit(rng));
-    r.colour = Vector3d(0.05 + 0.9 * unit(rng), 0.05 + 0.9 * unit(rng), 0.05 + 0.9 * unit(rng));
+    const double b = 0.05 + 0.9 * unit(rng);  // last component first, as in the constructor above
+    const double g = 0.05 + 0.9 * unit(rng);
+    r.colour = Vector3d(0.05 + 0.9 * unit(rng), g, b);
     poster.push_back(r);
   }
 }
@@ -427,10 +444,15 @@ void SyntheticScene::Impl::placeObjects(std::mt19937_64& rng) {
   const double crate_y = jitter(-1.6, -1.0), crate_h = jitter(0.45, 0.55);
   boxes.push_back({Vector3d(2.35, crate_y, 0.0), Vector3d(2.85, crate_y + 0.5, crate_h), kChecker});
   const double side = unit(rng) < 0.5 ? -1.0 : 1.0;  // off the centre, so it does not fill every view
-  pedestal = Vector3d(side * jitter(0.3, 0.55), jitter(-0.3, 0.3), jitter(0.8, 0.9));
+  {  // last component first, as in the constructor above
+    const double z = jitter(0.8, 0.9);
+    const double y = jitter(-0.3, 0.3);
+    pedestal = Vector3d(side * jitter(0.3, 0.55), y, z);
+  }
   cylinders.push_back({pedestal.x(), pedestal.y(), 0.17, 0.0, pedestal.z(), kStripes});
   spheres.push_back({pedestal + Vector3d(0.0, 0.0, 0.2), 0.2, kMarble});
-  spheres.push_back({Vector3d(jitter(2.1, 2.3), jitter(1.75, 1.95), 0.25), 0.25, kBall});
+  const double ball_y = jitter(1.75, 1.95);
+  spheres.push_back({Vector3d(jitter(2.1, 2.3), ball_y, 0.25), 0.25, kBall});
   const double rug_x = jitter(-0.3, 0.3), rug_y = jitter(-0.2, 0.2);
   rug[0] = rug_x - 1.2;
   rug[1] = rug_y - 0.8;

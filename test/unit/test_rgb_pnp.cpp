@@ -152,7 +152,8 @@ TEST(PnpRansac, FiftyPercentOutliersRecoverThePose) {
   std::vector<int> first{0};
   for (size_t i = 0; i < w.size(); ++i) {
     const bool outlier = i % 2 == 1;  // 50 %
-    pixels.push_back((px[i] + Eigen::Vector2d(noise(rng), noise(rng))).cast<float>());
+    const double dy = noise(rng);  // one statement each: the same draws with every compiler
+    pixels.push_back((px[i] + Eigen::Vector2d(noise(rng), dy)).cast<float>());
     world.push_back(outlier ? Eigen::Vector3f(u(rng), u(rng), u(rng)) : w[i].cast<float>());
     first.push_back(static_cast<int>(world.size()));
   }
@@ -195,7 +196,10 @@ TEST(PnpCovariance, ShrinksWithMorePointsAndGrowsWithNoise) {
     std::vector<Eigen::Vector2d> px;
     makeScene(rng, truth, n, &w, &px);
     std::normal_distribution<double> noise(0.0, sigma);
-    for (auto& p : px) p += Eigen::Vector2d(noise(rng), noise(rng));
+    for (auto& p : px) {
+      const double dy = noise(rng);  // one statement each: the same draws with every compiler
+      p += Eigen::Vector2d(noise(rng), dy);
+    }
     Pose fit = truth;
     refinePnp(w, px, testCamera(), 50, &fit);
     return pnpPoseCovariance(fit, w, px, testCamera());
