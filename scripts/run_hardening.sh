@@ -65,7 +65,8 @@ configure() {  # folder, then cmake arguments; CC/CXX from the environment
 stage_asan() {
   CC=gcc CXX=g++ configure build_asan -DCATKIN_ENABLE_TESTING=ON -DBTRF_SANITIZE=address -DCMAKE_BUILD_TYPE=None \
     -DCMAKE_CXX_FLAGS=-O1 "${OWN_FIXTURE[@]}" || return 1
-  cmake --build build_asan -j"$JOBS" >build_asan/build.log 2>&1 || { tail -40 build_asan/build.log; return 1; }
+  { cmake --build build_asan -j"$JOBS" && cmake --build build_asan -j"$JOBS" --target tests; } >build_asan/build.log 2>&1 ||
+    { tail -40 build_asan/build.log; return 1; }
   # Unit tests with leak detection; a UBSan report aborts the test (-fno-sanitize-recover).
   ASAN_OPTIONS=detect_leaks=1:strict_string_checks=1:detect_stack_use_after_return=1 \
   LSAN_OPTIONS=suppressions=$ROOT/test/sanitizers/lsan.supp \
@@ -150,9 +151,10 @@ TSAN_CI_FILTER=${TSAN_CI_FILTER:-ModelFile.*:Kabsch.*:PreemptiveRansac.*:PnpRans
 # ignore_noninstrumented_modules=1: calls into the TSan runtime from uninstrumented libraries (roscpp, OpenCV
 # and its TBB threads, libomp) are not checked; without it roscpp alone gave a new lock-order or race report
 # inside roscpp in each run (its TCP transport's locks, its timers), and OpenCV's SIFT one on TBB's threads. The
-# package's own code stays checked. The rostest's verdict is not the criterion here: the TSan build's pose of
-# frame 12 misses NoModel's 5 cm bound (14.0 cm, 6.3 deg, also with OMP_NUM_THREADS=1: not a race); the
-# release run (run_tests.sh) and asan-ci check it. Sanitizer reports and a node that dies are.
+# package's own code stays checked. The rostest's verdict counts too: its frames are those of the gcc fixture
+# model's scene (the synthetic renderer draws in the same order with every compiler since 00e8a99; before, the
+# clang builds rendered another scene and frame 12 missed NoModel's 5 cm bound). Sanitizer reports and a node
+# that dies fail the stage as well.
 stage_tsan-ci() (  # a subshell, as stage_tsan
   export OMP_TOOL_LIBRARIES=/usr/lib/llvm-14/lib/libarcher.so
   export ARCHER_OPTIONS=verbose=0 OMP_NUM_THREADS=2
@@ -166,8 +168,7 @@ stage_tsan-ci() (  # a subshell, as stage_tsan
   build_tsan/devel/lib/btrf_relocalization/btrf_ros_unit_tests --gtest_brief=1 || rc=1
   mark "tsan-ci: rostest"
   rm -rf build_tsan/ros_home/log
-  ctest --test-dir build_tsan --output-on-failure --timeout 600 -R "rostest_.*test_ros_no_model\.test$" ||
-    echo "tsan-ci: the no_model rostest failed its checks (see above); the criterion here is the sanitizer reports"
+  ctest --test-dir build_tsan --output-on-failure --timeout 600 -R "rostest_.*test_ros_no_model\.test$" || rc=1
   no_reports build_tsan || rc=1
   ! grep -rlE "\[relocalizer-[0-9]+\] process has died|Segmentation fault" build_tsan/ros_home/log \
       build_tsan/Testing/Temporary 2>/dev/null || { echo "tsan-ci: relocalizer_node died in the no_model rostest"; rc=1; }
