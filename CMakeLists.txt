@@ -71,6 +71,8 @@ if(BTRF_WITH_ROS)
     INCLUDE_DIRS include
     LIBRARIES ${BTRF_CORE_MODULES} btrf_ros
     CATKIN_DEPENDS message_runtime ${BTRF_ROS_DEPENDS}
+    # What the exported headers include and the libraries link beyond catkin packages (OpenMP: a flag, no paths).
+    DEPENDS EIGEN3 OpenCV PCL
   )
   set(BTRF_TOOL_DIR ${CATKIN_DEVEL_PREFIX}/${CATKIN_PACKAGE_BIN_DESTINATION})
   set(BTRF_LIB_DESTINATION ${CATKIN_PACKAGE_LIB_DESTINATION})
@@ -206,6 +208,18 @@ if(BTRF_FUZZ)
 endif()
 
 # ---------------------------------------------------------------- tests
+# Test executables and fixture models are built by the `tests` target, never by `all` (catkin's convention:
+# `catkin_make`, `catkin build` and `catkin_make install` build none of them; `catkin_make run_tests`,
+# `catkin test` and `cmake --build DIR --target tests` do). scripts/build.sh builds both.
+function(btrf_test_targets)
+  if(NOT TARGET tests)
+    add_custom_target(tests)
+  endif()
+  foreach(_t ${ARGN})
+    set_target_properties(${_t} PROPERTIES EXCLUDE_FROM_ALL TRUE)
+    add_dependencies(tests ${_t})
+  endforeach()
+endfunction()
 if(CATKIN_ENABLE_TESTING)
   find_package(GTest REQUIRED)
   if(NOT TARGET GTest::gtest)
@@ -228,6 +242,7 @@ if(CATKIN_ENABLE_TESTING)
     add_dependencies(btrf_unit_tests ${BTRF_TOOLS})
   endif()
   gtest_discover_tests(btrf_unit_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
+  btrf_test_targets(btrf_unit_tests)
 endif()
 
 if(CATKIN_ENABLE_TESTING AND BTRF_WITH_ROS)
@@ -296,7 +311,7 @@ if(CATKIN_ENABLE_TESTING AND BTRF_WITH_ROS)
       DEPENDS btrf_train ${BTRF_ROS_FIXTURE_MODEL}
       COMMENT "Training the RGB-only rostest fixture model on the synthetic scene"
       VERBATIM)
-    add_custom_target(btrf_ros_test_fixture ALL DEPENDS ${BTRF_ROS_FIXTURE_MODEL} ${BTRF_ROS_FIXTURE_RGB_MODEL})
+    add_custom_target(btrf_ros_test_fixture DEPENDS ${BTRF_ROS_FIXTURE_MODEL} ${BTRF_ROS_FIXTURE_RGB_MODEL})
   endif()
 
   add_executable(test_relocalizer_ros test/ros/test_relocalizer_ros.cpp)
@@ -358,7 +373,7 @@ if(CATKIN_ENABLE_TESTING AND BTRF_WITH_ROS)
       DEPENDS btrf_dataset_to_bag btrf_evaluate btrf_make_synthetic btrf_train
       COMMENT "Writing the bag of the rostest fixture scene and its btrf_evaluate baseline"
       VERBATIM)
-    add_custom_target(btrf_bag_test_fixture ALL DEPENDS ${BTRF_BAG_FIXTURE} ${BTRF_BAG_BASELINE_JSON})
+    add_custom_target(btrf_bag_test_fixture DEPENDS ${BTRF_BAG_FIXTURE} ${BTRF_BAG_BASELINE_JSON})
   endif()
   add_dependencies(btrf_bag_test_fixture btrf_ros_test_fixture)
   add_executable(test_evaluate_bag test/ros/test_evaluate_bag.cpp)
@@ -374,10 +389,20 @@ if(CATKIN_ENABLE_TESTING AND BTRF_WITH_ROS)
            COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test/docs/documented_ros_commands.sh ${CMAKE_CURRENT_BINARY_DIR}
                    ${BTRF_ROS_FIXTURE_MODEL} ${BTRF_BAG_FIXTURE})
   set_tests_properties(documented_ros_commands PROPERTIES TIMEOUT 300)
+  # The package in a catkin workspace: catkin_make (no test built), catkin_make install and the tools run from the
+  # install space with rosrun, catkin build (catkin-tools) and a gtest suite through catkin's run_tests, each
+  # from a clean clone of the source's HEAD (test/ros/catkin_workspace.sh).
+  add_test(NAME catkin_workspace
+           COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test/ros/catkin_workspace.sh ${CMAKE_CURRENT_SOURCE_DIR}
+                   ${CMAKE_CURRENT_BINARY_DIR}/test/catkin_workspace)
+  set_tests_properties(catkin_workspace PROPERTIES TIMEOUT 1500)
   # relocalizer.launch's driver presets and arguments as roslaunch resolves them (test/ros/launch_presets.sh).
   add_test(NAME launch_presets COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test/ros/launch_presets.sh
                                        ${CMAKE_CURRENT_BINARY_DIR})
   set_tests_properties(launch_presets PROPERTIES TIMEOUT 120)
+
+  btrf_test_targets(btrf_ros_unit_tests test_relocalizer_ros test_slam_drift btrf_soak_harness btrf_bag_tools_tests
+                    slam_bag_writer test_evaluate_bag btrf_ros_test_fixture btrf_bag_test_fixture)
 
   # What CI's sanitizer stages run (scripts/run_hardening.sh asan-ci, tsan-ci), as one goal: `cmake --build
   # --target a b c` builds a, b and c one after the other (the top-level Makefile is .NOTPARALLEL), this in parallel.
@@ -406,5 +431,20 @@ if(CATKIN_ENABLE_TESTING AND BTRF_WITH_ROS)
     set(_env "ROS_HOME=${CMAKE_CURRENT_BINARY_DIR}/ros_home" "ROS_HOSTNAME=localhost"
         ${BTRF_ROSTEST_SANITIZER_ENV})
     set_tests_properties(_ctest_${PROJECT_NAME}_rostest_${_name} PROPERTIES TIMEOUT 300 ENVIRONMENT "${_env}")
+  endforeach()
+
+  # catkin's run_tests (`catkin_make run_tests`, `catkin test`) runs the gtest suites too, each writing its xunit
+  # file for catkin_test_results, as catkin_run_tests_target() does for the rostests, but without its ctest test
+  # (ctest runs these suites test by test: gtest_discover_tests above).
+  foreach(_suite btrf_unit_tests btrf_ros_unit_tests btrf_bag_tools_tests)
+    set(_results ${CATKIN_TEST_RESULTS_DIR}/${PROJECT_NAME}/gtest-${_suite}.xml)
+    set(_cmd ${CATKIN_ENV} ${PYTHON_EXECUTABLE} ${catkin_EXTRAS_DIR}/test/run_tests.py ${_results}
+             $<TARGET_FILE:${_suite}> --gtest_output=xml:${_results})
+    add_custom_target(run_tests_${PROJECT_NAME}_gtest_${_suite} COMMAND ${_cmd} VERBATIM)
+    add_dependencies(run_tests_${PROJECT_NAME}_gtest_${_suite} ${_suite})
+    add_dependencies(run_tests_${PROJECT_NAME} run_tests_${PROJECT_NAME}_gtest_${_suite})
+    add_custom_target(_run_tests_${PROJECT_NAME}_gtest_${_suite} COMMAND ${_cmd} VERBATIM)
+    add_dependencies(_run_tests_${PROJECT_NAME}_gtest_${_suite} clean_test_results_${PROJECT_NAME} tests ${_suite})
+    add_dependencies(_run_tests_${PROJECT_NAME} _run_tests_${PROJECT_NAME}_gtest_${_suite})
   endforeach()
 endif()

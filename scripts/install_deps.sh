@@ -22,8 +22,8 @@ PACKAGES=(
   # classes they need to load the package's and the standard types
   python3-rosservice python3-rostopic python3-rosnode python3-geometry-msgs python3-sensor-msgs python3-std-msgs
   python3-std-srvs python3-tf2-msgs python3-diagnostic-msgs
-  # tests
-  libgtest-dev googletest librostest-dev python3-rostest
+  # tests (catkin-tools: `catkin build` in the workspace test)
+  libgtest-dev googletest librostest-dev python3-rostest catkin-tools
   # hardening (scripts/run_hardening.sh, scripts/fuzz.sh): clang with libFuzzer and the sanitizer runtimes,
   # libomp with libarcher (OpenMP under ThreadSanitizer), llvm-symbolizer for the reports
   clang libclang-rt-14-dev libomp-14-dev llvm-14
