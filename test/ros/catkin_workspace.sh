@@ -22,7 +22,7 @@ fail() { echo "catkin_workspace: FAILED: $*"; exit 1; }
 
 # One compiler cache for both workspaces, paths relative to WORK_DIR: ws_make and ws_build compile the same
 # files from the same relative places, so the second build is mostly cache hits.
-export CCACHE_DIR=$work/ccache CCACHE_BASEDIR=$work CCACHE_NOHASHDIR=1
+export CCACHE_DIR=${BTRF_WORKSPACE_CCACHE_DIR:-$work/ccache} CCACHE_BASEDIR=$work CCACHE_NOHASHDIR=1
 cmake_args=(-DCMAKE_BUILD_TYPE=None -DCMAKE_CXX_FLAGS=-O1 -DCMAKE_CXX_COMPILER_LAUNCHER=ccache
   -DPYTHON_EXECUTABLE=/usr/bin/python3 -DPython3_EXECUTABLE=/usr/bin/python3)
 jobs=$(nproc)
@@ -50,8 +50,8 @@ install=$ws/install
 [ -f "$install/setup.bash" ] || fail "no install/setup.bash"
 # From the install space alone: a fresh shell that sources only install/setup.bash.
 env -i HOME="$HOME" PATH=/usr/bin:/bin bash -c "
-  set -euo pipefail
   source '$install/setup.bash'
+  set -euo pipefail
   [ \"\$(rospack find btrf_relocalization)\" = '$install/share/btrf_relocalization' ] ||
     { echo \"rospack finds \$(rospack find btrf_relocalization), not the install space\"; exit 1; }
   rospack plugins --attrib=plugin nodelet | grep -q '$install/share/btrf_relocalization/nodelet_plugins.xml' ||
