@@ -438,8 +438,9 @@ if(CATKIN_ENABLE_TESTING AND BTRF_WITH_ROS)
   # (ctest runs these suites test by test: gtest_discover_tests above).
   foreach(_suite btrf_unit_tests btrf_ros_unit_tests btrf_bag_tools_tests)
     set(_results ${CATKIN_TEST_RESULTS_DIR}/${PROJECT_NAME}/gtest-${_suite}.xml)
+    # One argument, as catkin_add_gtest() passes it: run_tests.py runs it through the shell.
     set(_cmd ${CATKIN_ENV} ${PYTHON_EXECUTABLE} ${catkin_EXTRAS_DIR}/test/run_tests.py ${_results}
-             $<TARGET_FILE:${_suite}> --gtest_output=xml:${_results})
+             "$<TARGET_FILE:${_suite}> --gtest_output=xml:${_results}")
     add_custom_target(run_tests_${PROJECT_NAME}_gtest_${_suite} COMMAND ${_cmd} VERBATIM)
     add_dependencies(run_tests_${PROJECT_NAME}_gtest_${_suite} ${_suite})
     add_dependencies(run_tests_${PROJECT_NAME} run_tests_${PROJECT_NAME}_gtest_${_suite})

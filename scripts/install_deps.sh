@@ -18,9 +18,9 @@ PACKAGES=(
   ros-geometry-msgs ros-std-msgs ros-sensor-msgs ros-std-srvs librosbag-dev python3-rosbag
   # the map cloud (voxel filter, PCD files) and its ROS message
   libpcl-dev libpcl-conversions-dev
-  # the command-line tools the docs use (rosservice call, rostopic pub/echo, rosnode) and the Python message
+  # the command-line tools the docs use (rosrun, rospack, rosservice call, rostopic pub/echo, rosnode) and the Python message
   # classes they need to load the package's and the standard types
-  python3-rosservice python3-rostopic python3-rosnode python3-geometry-msgs python3-sensor-msgs python3-std-msgs
+  rosbash rospack-tools python3-rosservice python3-rostopic python3-rosnode python3-geometry-msgs python3-sensor-msgs python3-std-msgs
   python3-std-srvs python3-tf2-msgs python3-diagnostic-msgs
   # tests (catkin-tools: `catkin build` in the workspace test)
   libgtest-dev googletest librostest-dev python3-rostest catkin-tools
