@@ -25,9 +25,16 @@ PACKAGES=(
   # tests (catkin-tools: `catkin build` in the workspace test)
   libgtest-dev googletest librostest-dev python3-rostest catkin-tools
   # hardening (scripts/run_hardening.sh, scripts/fuzz.sh): clang with libFuzzer and the sanitizer runtimes,
-  # libomp with libarcher (OpenMP under ThreadSanitizer), llvm-symbolizer for the reports
-  clang libclang-rt-14-dev libomp-14-dev llvm-14
+  # libomp with libarcher (OpenMP under ThreadSanitizer), llvm-symbolizer for the reports: the release's LLVM
+  clang
 )
+# The LLVM of each release (Debian 12: 14; scripts/test_debian_release.sh builds on 11 and 13 too).
+. /etc/os-release 2>/dev/null || true
+case "${VERSION_CODENAME:-bookworm}" in
+  bullseye) PACKAGES+=(libclang-common-11-dev libomp-11-dev llvm-11) ;;
+  trixie) PACKAGES+=(libclang-rt-19-dev libomp-19-dev llvm-19) ;;
+  *) PACKAGES+=(libclang-rt-14-dev libomp-14-dev llvm-14) ;;
+esac
 
 missing=()
 for p in "${PACKAGES[@]}"; do

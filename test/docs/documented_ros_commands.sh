@@ -22,7 +22,7 @@ set -u
 export ROS_HOME="$BUILD/ros_home_docs" ROS_HOSTNAME=localhost OMP_WAIT_POLICY=PASSIVE
 PORT=$((11500 + RANDOM % 400))
 export ROS_MASTER_URI="http://localhost:$PORT"
-for tool in roslaunch rosservice rostopic rosnode rosbag; do
+for tool in roslaunch rosservice rostopic rosnode rosbag rosrun rospack; do
   command -v "$tool" >/dev/null || { echo "documented_ros_commands: $tool is not installed"; exit 1; }
 done
 
