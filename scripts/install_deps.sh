@@ -22,18 +22,19 @@ PACKAGES=(
   # classes they need to load the package's and the standard types
   rosbash rospack-tools python3-rosservice python3-rostopic python3-rosnode python3-geometry-msgs python3-sensor-msgs python3-std-msgs
   python3-std-srvs python3-tf2-msgs python3-diagnostic-msgs
-  # tests (catkin-tools: `catkin build` in the workspace test)
-  libgtest-dev googletest librostest-dev python3-rostest catkin-tools
+  # tests
+  libgtest-dev googletest librostest-dev python3-rostest
   # hardening (scripts/run_hardening.sh, scripts/fuzz.sh): clang with libFuzzer and the sanitizer runtimes,
   # libomp with libarcher (OpenMP under ThreadSanitizer), llvm-symbolizer for the reports: the release's LLVM
   clang
 )
 # The LLVM of each release (Debian 12: 14; scripts/test_debian_release.sh builds on 11 and 13 too).
 . /etc/os-release 2>/dev/null || true
+# catkin-tools (`catkin build` in the workspace test) is packaged from Debian 12 on.
 case "${VERSION_CODENAME:-bookworm}" in
   bullseye) PACKAGES+=(libclang-common-11-dev libomp-11-dev llvm-11) ;;
-  trixie) PACKAGES+=(libclang-rt-19-dev libomp-19-dev llvm-19) ;;
-  *) PACKAGES+=(libclang-rt-14-dev libomp-14-dev llvm-14) ;;
+  trixie) PACKAGES+=(libclang-rt-19-dev libomp-19-dev llvm-19 catkin-tools) ;;
+  *) PACKAGES+=(libclang-rt-14-dev libomp-14-dev llvm-14 catkin-tools) ;;
 esac
 
 missing=()

@@ -74,6 +74,13 @@ sys.exit(r['pct_5cm_5deg'] < 50)" || fail "the installed tools relocalize fewer 
 grep -q "/devel/" <(ldd "$install/lib/btrf_relocalization/btrf_train") && fail "the installed btrf_train links the devel space"
 
 step "catkin build"
+if ! command -v catkin >/dev/null; then
+  . /etc/os-release
+  [ "${VERSION_CODENAME:-}" = bullseye ] || fail "catkin-tools is not installed (bash scripts/install_deps.sh)"
+  echo "catkin_workspace: Debian 11 has no catkin-tools package: catkin build and catkin test not checked here"
+  step "passed (catkin_make and the install space only)"
+  exit 0
+fi
 ws=$work/ws_build
 git clone -q "$src" "$ws/src/btrf_relocalization"
 (cd "$ws" && catkin init >/dev/null && catkin config --cmake-args "${cmake_args[@]}" >/dev/null &&
