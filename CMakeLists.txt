@@ -415,17 +415,23 @@ if(CATKIN_ENABLE_TESTING AND BTRF_WITH_ROS)
     configure_file(test/ros/${_test}.test.in ${CMAKE_CURRENT_BINARY_DIR}/test/ros/${_test}.test @ONLY)
     set(_file ${CMAKE_CURRENT_BINARY_DIR}/test/ros/${_test}.test)
     add_rostest(${_file} DEPENDENCIES test_relocalizer_ros test_slam_drift)
-    # add_rostest names the test after the file path less the source (or else the binary) folder prefix,
-    # so the name depends on where the build folder is: derive it the same way.
-    set(_name ${_file})
-    foreach(_prefix "${PROJECT_SOURCE_DIR}/" "${PROJECT_BINARY_DIR}/")
-      string(FIND "${_name}" "${_prefix}" _at)
-      if(_at EQUAL 0)
-        string(LENGTH "${_prefix}" _len)
-        string(SUBSTRING "${_name}" ${_len} -1 _name)
+    # add_rostest names the test after the file path less the source and the binary folder prefixes, in an
+    # order that depends on the release (Debian 12: source first, 13: binary first), so the name depends on
+    # where the build folder is: derive it both ways and take the one that exists.
+    foreach(_order "${PROJECT_SOURCE_DIR}/;${PROJECT_BINARY_DIR}/" "${PROJECT_BINARY_DIR}/;${PROJECT_SOURCE_DIR}/")
+      set(_name ${_file})
+      foreach(_prefix ${_order})
+        string(FIND "${_name}" "${_prefix}" _at)
+        if(_at EQUAL 0)
+          string(LENGTH "${_prefix}" _len)
+          string(SUBSTRING "${_name}" ${_len} -1 _name)
+        endif()
+      endforeach()
+      string(REPLACE "/" "_" _name "${_name}")
+      if(TEST _ctest_${PROJECT_NAME}_rostest_${_name})
+        break()
       endif()
     endforeach()
-    string(REPLACE "/" "_" _name "${_name}")
     # ROS_HOSTNAME=localhost: the test master and nodes never resolve the machine's hostname (containers and CI
     # runners often have one that is not in /etc/hosts: roslaunch then died in getaddrinfo).
     set(_env "ROS_HOME=${CMAKE_CURRENT_BINARY_DIR}/ros_home" "ROS_HOSTNAME=localhost"

@@ -1,7 +1,11 @@
 // Text helpers of the dataset readers, and the 4x4 / 3x3 matrix readers.
 #include <algorithm>
 #include <charconv>
+#include <cctype>
 #include <fstream>
+#include <limits>
+#include <locale>
+#include <sstream>
 #include <system_error>
 
 #include "readers.h"
@@ -52,10 +56,29 @@ double parseNumber(const std::string& token, const std::string& path, int line) 
   const char* last = token.data() + token.size();
   if (first != last && *first == '+') ++first;  // from_chars does not take a leading '+'
   double value = 0.0;
+#if defined(__cpp_lib_to_chars)
   const std::from_chars_result result = std::from_chars(first, last, value);
-  if (first == last || result.ec != std::errc() || result.ptr != last) {
-    throw lineError(path, line, "not a number: '" + token + "'");
+  const bool ok = first != last && result.ec == std::errc() && result.ptr == last;
+#else
+  // libstdc++ 10 (GCC 10, Debian 11) has no std::from_chars for double: a stream in the "C" locale instead (the
+  // same numbers, independent of the user's locale; out of range fails as from_chars does).
+  std::istringstream in(std::string(first, last));
+  in.imbue(std::locale::classic());
+  in >> value;
+  bool ok = first != last && !in.fail() && in.peek() == std::char_traits<char>::eof();
+  if (!ok) {  // from_chars also reads inf, infinity and nan (any case, signed): the invalid poses of some datasets
+    std::string word(first, last);
+    const bool negative = !word.empty() && word[0] == '-';
+    if (negative) word.erase(0, 1);
+    for (char& c : word) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+    if (word == "inf" || word == "infinity" || word == "nan") {
+      value = word == "nan" ? std::numeric_limits<double>::quiet_NaN() : std::numeric_limits<double>::infinity();
+      if (negative) value = -value;
+      ok = true;
+    }
   }
+#endif
+  if (!ok) throw lineError(path, line, "not a number: '" + token + "'");
   return value;
 }
 
