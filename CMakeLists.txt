@@ -391,10 +391,10 @@ if(CATKIN_ENABLE_TESTING AND BTRF_WITH_ROS)
   set_tests_properties(documented_ros_commands PROPERTIES TIMEOUT 300)
   # The package in a catkin workspace: catkin_make (no test built), catkin_make install and the tools run from the
   # install space with rosrun, catkin build (catkin-tools) and a gtest suite through catkin's run_tests, each
-  # from a clean clone of the source's HEAD (test/ros/catkin_workspace.sh).
+  # from a clean clone of the source's HEAD, in a folder of TMPDIR (inside the source tree roslaunch would find
+  # the clones' launch files too) (test/ros/catkin_workspace.sh).
   add_test(NAME catkin_workspace
-           COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test/ros/catkin_workspace.sh ${CMAKE_CURRENT_SOURCE_DIR}
-                   ${CMAKE_CURRENT_BINARY_DIR}/test/catkin_workspace)
+           COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test/ros/catkin_workspace.sh ${CMAKE_CURRENT_SOURCE_DIR})
   set_tests_properties(catkin_workspace PROPERTIES TIMEOUT 1500)
   # relocalizer.launch's driver presets and arguments as roslaunch resolves them (test/ros/launch_presets.sh).
   add_test(NAME launch_presets COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test/ros/launch_presets.sh

@@ -48,6 +48,7 @@ bind() {  # source target [ro]
 mount -t proc proc "$root/proc" && mounts+=("$root/proc")
 bind /sys "$root/sys"
 bind /dev "$root/dev"
+bind /dev/pts "$root/dev/pts"  # catkin-tools runs its jobs on ptys
 mount -t tmpfs tmpfs "$root/dev/shm" && mounts+=("$root/dev/shm")
 rm -rf "$root/root/btrf/main"
 mkdir -p "$root/root/btrf"

@@ -1,6 +1,8 @@
 #!/usr/bin/env bash
 # The package in a catkin workspace, as a user builds it (ctest: catkin_workspace):
-#   bash test/ros/catkin_workspace.sh SOURCE_DIR WORK_DIR
+#   bash test/ros/catkin_workspace.sh SOURCE_DIR [WORK_DIR]
+# WORK_DIR (default: a new folder in ${TMPDIR:-/tmp}, removed when the test passes) must be outside SOURCE_DIR:
+# roslaunch and rospack would find the clones' launch files and package.xml beside the package's own.
 # 1. catkin_make in WORK_DIR/ws_make with a clean clone of SOURCE_DIR's HEAD in src/: the libraries, the nodelet
 #    and the tools are built, no test executable and no fixture model (they belong to the `tests` target);
 # 2. catkin_make install, then from the install space only (its setup.bash): rosrun btrf_relocalization of the
@@ -13,12 +15,19 @@
 # Uncommitted changes of SOURCE_DIR are not in the clones: the test builds what is committed.
 set -euo pipefail
 src=$(cd "$1" && pwd)
-work=$2
-rm -rf "$work"
-mkdir -p "$work"
-work=$(cd "$work" && pwd)
+if [ -n "${2:-}" ]; then
+  work=$2
+  rm -rf "$work"
+  mkdir -p "$work"
+  work=$(cd "$work" && pwd)
+  remove_work=0
+else
+  work=$(mktemp -d "${TMPDIR:-/tmp}/btrf_catkin_workspace.XXXXXX")
+  remove_work=1
+fi
+case "$work/" in "$src"/*) echo "catkin_workspace: WORK_DIR $work is inside $src"; exit 1 ;; esac
 step() { echo "--- catkin_workspace: $* ($(date +%T))"; }
-fail() { echo "catkin_workspace: FAILED: $*"; exit 1; }
+fail() { echo "catkin_workspace: FAILED: $* (the workspaces are in $work)"; exit 1; }
 
 # One compiler cache for both workspaces, paths relative to WORK_DIR: ws_make and ws_build compile the same
 # files from the same relative places, so the second build is mostly cache hits.
@@ -79,6 +88,7 @@ if ! command -v catkin >/dev/null; then
   [ "${VERSION_CODENAME:-}" = bullseye ] || fail "catkin-tools is not installed (bash scripts/install_deps.sh)"
   echo "catkin_workspace: Debian 11 has no catkin-tools package: catkin build and catkin test not checked here"
   step "passed (catkin_make and the install space only)"
+  [ "$remove_work" = 1 ] && rm -rf "$work"
   exit 0
 fi
 ws=$work/ws_build
@@ -106,3 +116,5 @@ print("catkin_workspace: run_tests ran btrf_ros_unit_tests: %d tests, %d failure
 sys.exit(tests == 0 or failures > 0 or errors > 0)
 EOF
 step "passed"
+[ "$remove_work" = 1 ] && rm -rf "$work"
+exit 0
