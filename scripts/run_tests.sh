@@ -4,4 +4,5 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/build.sh
-ctest --test-dir build --output-on-failure --timeout 900 -j"$(nproc)"
+cd build  # not ctest --test-dir: CMake 3.18 (Debian 11) has no such option
+ctest --output-on-failure --timeout 900 -j"$(nproc)"

@@ -4,8 +4,9 @@
 # 1. debootstrap --variant=minbase RELEASE into ROOT (default /var/tmp/btrf-RELEASE; reused when it is there),
 #    with g++, make, cmake, git and GoogleTest, from the mirror this machine's apt uses; the hostname is in the
 #    chroot's /etc/hosts (resolvable, as on a normal machine);
-# 2. a clean clone of this repository's HEAD in ROOT/root/btrf/main and ../shared bind-mounted (read-only) beside
-#    it, /proc, /sys and /dev mounted;
+# 2. a clean clone of this repository's HEAD in ROOT/root/btrf/main (a clone from an earlier run is brought to
+#    HEAD and its build/ reused, unless FRESH=1) and ../shared bind-mounted (read-only) beside it, /proc, /sys
+#    and /dev mounted;
 # 3. bash scripts/run_tests.sh there (which installs the Debian packages of that release), its log in
 #    ROOT/root/btrf/run_tests.log and the last lines printed. Exit status: run_tests.sh's.
 # Root only (debootstrap, chroot, mounts); about 1.5 GB of packages and 20-30 min on 2 cores per release.
@@ -50,9 +51,15 @@ bind /sys "$root/sys"
 bind /dev "$root/dev"
 bind /dev/pts "$root/dev/pts"  # catkin-tools runs its jobs on ptys
 mount -t tmpfs tmpfs "$root/dev/shm" && mounts+=("$root/dev/shm")
-rm -rf "$root/root/btrf/main"
 mkdir -p "$root/root/btrf"
-git clone -q . "$root/root/btrf/main"
+if [ -d "$root/root/btrf/main/.git" ] && [ "${FRESH:-0}" != 1 ]; then
+  # Reused (its build/ too: an incremental build), brought to this HEAD; FRESH=1 clones anew.
+  git -C "$root/root/btrf/main" fetch -q "$PWD" HEAD
+  git -C "$root/root/btrf/main" reset -q --hard FETCH_HEAD
+else
+  rm -rf "$root/root/btrf/main"
+  git clone -q . "$root/root/btrf/main"
+fi
 [ -d ../shared ] && bind "$(cd ../shared && pwd)" "$root/root/btrf/shared" ro
 
 echo "test_debian_release: scripts/run_tests.sh on $release ($(date +%T)); log: $root/root/btrf/run_tests.log"
