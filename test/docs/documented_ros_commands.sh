@@ -38,13 +38,16 @@ commands() {
 fail=0
 launch_pid=""
 play_pid=""
+stop_pid() {  # SIGINT, then SIGKILL after 10 s (Debian 11's rosbag play can ignore SIGINT)
+  kill -INT "$1" 2>/dev/null
+  for _ in $(seq 50); do kill -0 "$1" 2>/dev/null || break; sleep 0.2; done
+  kill -9 "$1" 2>/dev/null
+  wait "$1" 2>/dev/null
+}
 stop_launch() {
-  [ -n "$play_pid" ] && { kill -INT "$play_pid" 2>/dev/null; wait "$play_pid" 2>/dev/null; play_pid=""; }
+  [ -n "$play_pid" ] && { stop_pid "$play_pid"; play_pid=""; }
   [ -n "$launch_pid" ] || return 0
-  kill -INT "$launch_pid" 2>/dev/null
-  for _ in $(seq 50); do kill -0 "$launch_pid" 2>/dev/null || break; sleep 0.2; done
-  kill -9 "$launch_pid" 2>/dev/null
-  wait "$launch_pid" 2>/dev/null
+  stop_pid "$launch_pid"
   launch_pid=""
 }
 trap 'stop_launch; pkill -f "rosmaster.*$PORT" 2>/dev/null' EXIT
