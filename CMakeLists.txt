@@ -395,10 +395,7 @@ if(CATKIN_ENABLE_TESTING AND BTRF_WITH_ROS)
   # the clones' launch files too) (test/ros/catkin_workspace.sh).
   add_test(NAME catkin_workspace
            COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test/ros/catkin_workspace.sh ${CMAKE_CURRENT_SOURCE_DIR})
-  # The two longest tests first (ctest runs higher COST first; a fresh build has no timing data): the short ones
-  # fill the other job slot beside them instead of the long ones running alone at the end.
-  set_tests_properties(catkin_workspace PROPERTIES TIMEOUT 1500 COST 1000)
-  set_tests_properties(bag_training PROPERTIES COST 900)
+  set_tests_properties(catkin_workspace PROPERTIES TIMEOUT 1500)
   # relocalizer.launch's driver presets and arguments as roslaunch resolves them (test/ros/launch_presets.sh).
   add_test(NAME launch_presets COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test/ros/launch_presets.sh
                                        ${CMAKE_CURRENT_BINARY_DIR})
