@@ -41,6 +41,13 @@ inline double secondsSince(std::chrono::steady_clock::time_point t) {
   return std::chrono::duration<double>(std::chrono::steady_clock::now() - t).count();
 }
 
+namespace {
+constexpr double kLazyLingerS = 2.0;  // lazy subscription: the cameras stay subscribed this long after a request
+double steadyNow() {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
+}
+}  // namespace
+
 class RelocalizerNodelet : public nodelet::Nodelet {
  public:
   ~RelocalizerNodelet() override;
@@ -183,10 +190,12 @@ void RelocalizerNodelet::onInit() {
         NODELET_WARN_THROTTLE(30.0, "lazy subscription: %s", e.what());
       }
     });
-    NODELET_INFO("lazy_subscribe: the cameras are subscribed to only %s",
-                 options_.mode == Mode::kOnDemand
-                     ? "while a relocalization is pending (~relocalize, tracking_lost) and 2 s after"
-                     : "while publish_tf is true or ~pose, ~result or ~inliers has a subscriber (or ~relocalize waits)");
+    if (options_.mode == Mode::kOnDemand)
+      NODELET_INFO("lazy_subscribe: the cameras are subscribed to only while a relocalization is pending "
+                   "(~relocalize, tracking_lost) and %g s after", kLazyLingerS);
+    else
+      NODELET_INFO("lazy_subscribe: the cameras are subscribed to only while publish_tf is true or ~pose, ~result "
+                   "or ~inliers has a subscriber (or ~relocalize waits)");
   }
   worker_ = std::thread([this] { workerLoop(); });
   startDiagnostics();
@@ -424,13 +433,6 @@ void RelocalizerNodelet::onTrackingLost(bool lost) {
   else
     slot_.requestNext();
 }
-
-namespace {
-constexpr double kLazyLingerS = 2.0;  // lazy subscription: the cameras stay subscribed this long after a request
-double steadyNow() {
-  return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
-}
-}  // namespace
 
 bool RelocalizerNodelet::camerasNeeded() const {
   if (service_waiting_ > 0 || trigger_pending_ || steadyNow() < linger_until_s_) return true;
