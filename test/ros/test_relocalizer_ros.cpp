@@ -102,6 +102,13 @@ class RelocalizerTest : public ::testing::Test {
   // false where the relocalizer subscribes to the cameras lazily (on_demand.test: only when asked).
   virtual bool camerasSubscribedAtStart() const { return true; }
 
+  // The spinner's threads may be inside onResult/onPose while the fixture dies: shutdown() waits for a running
+  // callback and drops the queued ones, so the vectors below outlive every callback (TSan saw the race).
+  ~RelocalizerTest() override {
+    result_sub_.shutdown();
+    pose_sub_.shutdown();
+  }
+
   void SetUp() override {
     color_pub_ = nh_.advertise<sensor_msgs::Image>("/camera/rgb/image_raw", 5);
     info_pub_ = nh_.advertise<sensor_msgs::CameraInfo>("/camera/rgb/camera_info", 5);
