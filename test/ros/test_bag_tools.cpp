@@ -472,4 +472,32 @@ TEST_F(BagTools, BagToDatasetWritesEveryPosedFrameAndKeepsAnExistingFolder) {
   EXPECT_NE(no_topic.output.find("/nothing/here"), std::string::npos) << no_topic.output;
 }
 
+// A bag recorded while another bag played (or on a machine whose clock is not the camera's): bag times years
+// from the header stamps, each depth image received 4 ms after its colour image (camera_info 1 ms before it). Every frame still pairs with
+// its depth (the reader once compared the bag time with the stamp, and resolved each colour image at once).
+TEST_F(BagTools, BagToDatasetPairsDepthWhenBagTimesAreFarFromTheStamps) {
+  const std::string original = (dir_ / "stamps_original.bag").string();
+  ASSERT_EQ(runTool("btrf_dataset_to_bag", "--dataset " + (dir_ / "scene").string() + " --out " + original).status, 0);
+  const std::string rerecorded = (dir_ / "stamps_rerecorded.bag").string();
+  {
+    rosbag::Bag in(original, rosbag::bagmode::Read);
+    rosbag::Bag out(rerecorded, rosbag::bagmode::Write);
+    const ros::Duration offset(1e8);  // about three years
+    for (const rosbag::MessageInstance& m : rosbag::View(in)) {
+      const bool depth = m.getTopic().find("depth") != std::string::npos;
+      const bool info = m.getTopic().find("camera_info") != std::string::npos;
+      const ros::Duration after(depth ? 0.004 : info ? -0.001 : 0.0);  // camera_info, colour, depth
+      out.write(m.getTopic(), m.getTime() + offset + after, m, m.getConnectionHeader());
+    }
+  }
+  const Command c = runTool("btrf_bag_to_dataset", "--bag " + rerecorded + " --out " + (dir_ / "rerecorded").string() +
+                                                       " --map-frame map_gt --camera-frame camera_gt" +
+                                                       " --keyframe-distance 0 --keyframe-angle 0");
+  ASSERT_EQ(c.status, 0) << c.output;
+  EXPECT_NE(c.output.find(std::to_string(kFrames) + " frames of " + std::to_string(kFrames) + " images"),
+            std::string::npos)
+      << c.output;
+  EXPECT_NE(c.output.find("no depth image near:     0"), std::string::npos) << c.output;
+}
+
 }  // namespace

@@ -207,7 +207,7 @@ class Reader {
       ++s_->no_camera_info;
       return;
     }
-    pending_.push_back(Pending{std::move(color), info_, index});
+    pending_.push_back(Pending{std::move(color), info_, index, bag_time});
     resolve(false, bag_time);
   }
 
@@ -219,17 +219,22 @@ class Reader {
     ImageMsg color;
     sensor_msgs::CameraInfo::ConstPtr info;
     int64_t index;
+    ::ros::Time bag_time;  // when the recorder received it: bag times are compared with bag times only
   };
 
   // Resolves the pending colour images that no later depth image can pair better: when a depth image at or after
-  // stamp + offset was seen, when the bag is a second past the stamp, or at the end.
+  // stamp + offset was seen, when the bag is a second past the image's own bag time, or at the end. (Not the
+  // bag time against the header stamp: a bag recorded while another bag played, or on a machine whose clock
+  // differs from the camera's, has bag times far from the stamps, and every image would be resolved before its
+  // depth arrived.)
   void resolve(bool at_end, const ::ros::Time& bag_time = ::ros::Time(0)) {
     const ::ros::Duration tolerance = ::ros::Duration(o_.max_depth_offset_s);
     const ::ros::Time latest_depth = depths_.empty() ? ::ros::Time(0) : depths_.back().stamp;
     while (!pending_.empty()) {
       const ::ros::Time stamp = pending_.front().color.stamp;
       const bool depth_past = !depths_.empty() && latest_depth >= stamp + tolerance;
-      const bool bag_past = !bag_time.isZero() && bag_time > stamp + ::ros::Duration(1.0) + tolerance;
+      const bool bag_past =
+          !bag_time.isZero() && bag_time > pending_.front().bag_time + ::ros::Duration(1.0) + tolerance;
       if (!(at_end || depth_past || bag_past)) break;
       process(pending_.front());
       pending_.pop_front();
