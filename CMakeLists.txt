@@ -383,12 +383,14 @@ if(CATKIN_ENABLE_TESTING AND BTRF_WITH_ROS)
   set_target_properties(test_evaluate_bag PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${BTRF_TOOL_DIR})
   add_dependencies(test_evaluate_bag btrf_bag_test_fixture btrf_evaluate_bag btrf_ros)
 
-  # The README's ROS commands (roslaunch, rosservice call, rostopic pub) run as written against the fixture model,
-  # with the fixture bag playing (test/docs/documented_ros_commands.sh).
-  add_test(NAME documented_ros_commands
-           COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test/docs/documented_ros_commands.sh ${CMAKE_CURRENT_BINARY_DIR}
-                   ${BTRF_ROS_FIXTURE_MODEL} ${BTRF_BAG_FIXTURE})
-  set_tests_properties(documented_ros_commands PROPERTIES TIMEOUT 300)
+  # Every command block of README.md and docs/*.md runs as written (roslaunch, rosservice call, rostopic pub,
+  # rosbag record, rosrun, the tools), against the fixture model and a driver + SLAM recording of the fixture
+  # scene (test/docs/documented_commands.sh).
+  add_test(NAME documented_commands
+           COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test/docs/documented_commands.sh ${CMAKE_CURRENT_BINARY_DIR}
+                   ${BTRF_ROS_FIXTURE_MODEL} ${BTRF_TOOL_DIR} ${BTRF_ROS_FIXTURE_DIR}/scene
+                   ${BTRF_SHARED_DATA_DIR}/7scenes-redkitchen)
+  set_tests_properties(documented_commands PROPERTIES TIMEOUT 900)
   # The package in a catkin workspace: catkin_make (no test built), catkin_make install and the tools run from the
   # install space with rosrun, catkin build (catkin-tools) and a gtest suite through catkin's run_tests, each
   # from a clean clone of the source's HEAD, in a folder of TMPDIR (inside the source tree roslaunch would find

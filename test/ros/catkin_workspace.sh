@@ -3,9 +3,10 @@
 #   bash test/ros/catkin_workspace.sh SOURCE_DIR [WORK_DIR]
 # WORK_DIR (default: a new folder in ${TMPDIR:-/tmp}, removed when the test passes) must be outside SOURCE_DIR:
 # roslaunch and rospack would find the clones' launch files and package.xml beside the package's own.
-# 1. catkin_make in WORK_DIR/ws_make with a clean clone of SOURCE_DIR's HEAD in src/: the libraries, the nodelet
-#    and the tools are built, no test executable and no fixture model (they belong to the `tests` target);
-# 2. catkin_make install, then from the install space only (its setup.bash): rosrun btrf_relocalization of the
+# 1. docs/ros.md's workspace block (WORK_DIR/home/ws, a clean clone of SOURCE_DIR's HEAD in src/): catkin_make,
+#    catkin_make install, rosrun btrf_train --help from the install space; the libraries, the nodelet and the
+#    tools are built, no test executable and no fixture model (they belong to the `tests` target);
+# 2. from the install space only (its setup.bash): rosrun btrf_relocalization of the
 #    tools on a small synthetic room (make it, train, evaluate: a floor of 50 % within 5 cm / 5 deg) and rospack
 #    / pluginlib's view of the nodelet;
 # 3. catkin build (catkin-tools) in WORK_DIR/ws_build with another clean clone: the same build (through the
@@ -29,18 +30,33 @@ case "$work/" in "$src"/*) echo "catkin_workspace: WORK_DIR $work is inside $src
 step() { echo "--- catkin_workspace: $* ($(date +%T))"; }
 fail() { echo "catkin_workspace: FAILED: $* (the workspaces are in $work)"; exit 1; }
 
-# One compiler cache for both workspaces, paths relative to WORK_DIR: ws_make and ws_build compile the same
+# One compiler cache for both workspaces, paths relative to WORK_DIR: home/ws and ws_build compile the same
 # files from the same relative places, so the second build is mostly cache hits.
 export CCACHE_DIR=${BTRF_WORKSPACE_CCACHE_DIR:-$work/ccache} CCACHE_BASEDIR=$work CCACHE_NOHASHDIR=1
 cmake_args=(-DCMAKE_BUILD_TYPE=None -DCMAKE_CXX_FLAGS=-O1 -DCMAKE_CXX_COMPILER_LAUNCHER=ccache
   -DPYTHON_EXECUTABLE=/usr/bin/python3 -DPython3_EXECUTABLE=/usr/bin/python3)
 jobs=$(nproc)
 
-step "catkin_make"
-ws=$work/ws_make
-git clone -q "$src" "$ws/src/btrf_relocalization"
-(cd "$ws" && catkin_make -j"$jobs" "${cmake_args[@]}" >"$work/catkin_make.log" 2>&1) ||
-  { tail -40 "$work/catkin_make.log"; fail "catkin_make"; }
+# docs/ros.md's workspace block, verbatim but for the clone's path (this source) and HOME (WORK_DIR/home), and
+# without its last line (catkin_make run_tests: every rostest again, about 10 min; step 3 runs a gtest suite
+# through the same run_tests machinery, ctest runs the rostests): clone, catkin_make, catkin_make install,
+# rosrun from the install space. The flags come from the environment (CMake reads CMAKE_BUILD_TYPE,
+# CMAKE_CXX_COMPILER_LAUNCHER and CXXFLAGS there), so the commands stay as documented.
+step "catkin_make (docs/ros.md's workspace block)"
+block=$(awk '/^```/ { if (inside) exit; inside = 1; next }
+             inside && started { print; next }
+             inside && /^mkdir -p ~\/ws\/src/ { started = 1; print }' "$src/docs/ros.md")
+[ -n "$block" ] || fail "no workspace block (mkdir -p ~/ws/src ...) in docs/ros.md"
+case $(tail -1 <<<"$block") in "catkin_make run_tests"*) ;; *) fail "the workspace block of docs/ros.md no longer ends with catkin_make run_tests: update this test" ;; esac
+block=$(sed '$d' <<<"$block")
+block=${block//\/path\/to\/btrf_relocalization/$src}
+echo "$block" | sed 's/^/  $ /'
+mkdir -p "$work/home"
+(export HOME=$work/home CMAKE_BUILD_TYPE=None CXXFLAGS=-O1 CMAKE_CXX_COMPILER_LAUNCHER=ccache MAKEFLAGS=-j$jobs
+ set +u -eo pipefail   # setup.bash reads unset variables
+ eval "$block") >"$work/catkin_make.log" 2>&1 || { tail -40 "$work/catkin_make.log"; fail "docs/ros.md's workspace block"; }
+grep -q "btrf_train --bag BAG" "$work/catkin_make.log" || fail "rosrun btrf_relocalization btrf_train --help printed no usage"
+ws=$work/home/ws
 lib=$ws/devel/lib/btrf_relocalization
 for t in btrf_train btrf_evaluate btrf_make_synthetic relocalizer_node; do
   [ -x "$lib/$t" ] || fail "catkin_make did not build $t"
@@ -52,9 +68,7 @@ done
 [ ! -e "$ws/build/btrf_relocalization/test_fixture/synthetic_320x240.btrf" ] ||
   fail "catkin_make trained the rostest fixture model (it belongs to the tests target)"
 
-step "catkin_make install"
-(cd "$ws" && catkin_make install -j"$jobs" "${cmake_args[@]}" >"$work/catkin_make_install.log" 2>&1) ||
-  { tail -40 "$work/catkin_make_install.log"; fail "catkin_make install"; }
+step "the install space"
 install=$ws/install
 [ -f "$install/setup.bash" ] || fail "no install/setup.bash"
 # From the install space alone: a fresh shell that sources only install/setup.bash.
