@@ -49,7 +49,8 @@ block=$(awk '/^```/ { if (inside) exit; inside = 1; next }
 [ -n "$block" ] || fail "no workspace block (mkdir -p ~/ws/src ...) in docs/ros.md"
 case $(tail -1 <<<"$block") in "catkin_make run_tests"*) ;; *) fail "the workspace block of docs/ros.md no longer ends with catkin_make run_tests: update this test" ;; esac
 block=$(sed '$d' <<<"$block")
-block=${block//\/path\/to\/btrf_relocalization/$src}
+ln -s "$src" "$work/btrf_relocalization"   # the clone is src/btrf_relocalization, as for a user, whatever SOURCE_DIR's name
+block=${block//\/path\/to\/btrf_relocalization/$work/btrf_relocalization}
 echo "$block" | sed 's/^/  $ /'
 mkdir -p "$work/home"
 (export HOME=$work/home CMAKE_BUILD_TYPE=None CXXFLAGS=-O1 CMAKE_CXX_COMPILER_LAUNCHER=ccache MAKEFLAGS=-j$jobs
