@@ -3,11 +3,12 @@
 #   test/docs/documented_commands.sh BUILD_DIR MODEL TOOL_DIR FIXTURE_SCENE DATA_DIR
 # Every fenced code block without an info string (or tagged bash/sh) is a block of commands; blocks tagged
 # `text` (a synopsis, a tool's output, a layout) or `yaml` are not. Each block runs as one bash script with
-# `set -e`, verbatim, in a scratch folder of its document that holds what the docs assume:
+# `set -e`, verbatim, in one scratch folder (outside the source tree) that holds what the docs assume:
 #   build/ (this build: `source build/devel/setup.bash`), ../shared/data/7scenes-redkitchen (a subset of the
 #   shared frames: every 12th frame of each split, the real files), D (that folder: the docs' dataset
 #   placeholder), scene.btrf (the rostest fixture model), my_space.bag (a driver + SLAM recording of the fixture
-#   scene, where the document does not record it itself), M (the placeholder "each model": off.btrf);
+#   scene, unless a document records it), M (the placeholder "each model": off.btrf); ONLY="README.md:41 ..."
+#   runs only those blocks (the first line of each);
 # the only rewrites are /path/scene.btrf -> MODEL and /tmp/ -> the scratch's tmp/ (nothing of the user's /tmp
 # is touched), and HOME is the scratch's home/. Each block gets a ROS master of its own (evaluate_bag.launch
 # sets /use_sim_time). The ROS commands are wrapped, still run as written:
@@ -17,9 +18,11 @@
 #   rosservice call      must answer with a message; calls other than ~relocalize must succeed;
 #   rosbag record        records while the recording plays once (as the driver and SLAM would), then stops;
 #   rostopic, rosrun     as written (30 s limit).
-# Blocks run elsewhere, verbatim, and skipped here (each named below with the test that runs it): the README's
-# two commands (.ci/run) and the catkin workspace block of docs/ros.md (ctest catkin_workspace). Identical blocks run once. Fails when a documented command fails, when a
-# block's kind is unknown, or when no ~relocalize call answered with a pose.
+# A block of ROS commands without a roslaunch of its own runs against the README's quick-start launch. Blocks
+# run elsewhere, verbatim, are skipped here (each named below with the test that runs it): the README's two
+# commands (.ci/run) and the catkin workspace block of docs/ros.md (ctest catkin_workspace). Identical blocks
+# run once. Fails when a documented command fails, when a block has an unknown tag, or when no ~relocalize
+# call answered with a pose.
 set -uo pipefail
 BUILD=$(realpath "$1")
 MODEL=$(realpath "$2")
@@ -39,8 +42,8 @@ set -u
 for tool in roscore roslaunch rosservice rostopic rosnode rosbag rosrun rospack; do
   command -v "$tool" >/dev/null || { echo "documented_commands: $tool is not installed"; exit 1; }
 done
-# Outside the source tree (roslaunch and rospack would find the scratch folders' build/ links and loop through
-# them); removed when the test passes.
+# Outside the source tree (roslaunch and rospack would find the scratch folder's build/ link and loop through
+# it); removed when the test passes.
 WORK=$(realpath "$(mktemp -d "${TMPDIR:-/tmp}/btrf_documented_commands.XXXXXX")")
 
 # The driver + SLAM recording: the fixture scene at 10 Hz, SLAM poses on /tf (map -> odom -> base_link ->
