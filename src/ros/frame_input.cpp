@@ -6,13 +6,10 @@
 
 namespace btrf {
 namespace ros {
-namespace {
 
 double steadySeconds() {
   return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
 }
-
-}  // namespace
 
 void RateLimiter::setRate(double max_rate_hz) {
   std::lock_guard<std::mutex> lock(mutex_);

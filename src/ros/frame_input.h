@@ -25,6 +25,9 @@
 namespace btrf {
 namespace ros {
 
+// Seconds on the steady clock (arrival times, lingering): never jumps with the wall or ROS clock.
+double steadySeconds();
+
 struct InputFrame {  // one synchronized input, shared with the messages (no copy)
   sensor_msgs::ImageConstPtr color;
   sensor_msgs::CameraInfoConstPtr info;

@@ -43,9 +43,6 @@ inline double secondsSince(std::chrono::steady_clock::time_point t) {
 
 namespace {
 constexpr double kLazyLingerS = 2.0;  // lazy subscription: the cameras stay subscribed this long after a request
-double steadyNow() {
-  return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
-}
 }  // namespace
 
 class RelocalizerNodelet : public nodelet::Nodelet {
@@ -435,7 +432,7 @@ void RelocalizerNodelet::onTrackingLost(bool lost) {
 }
 
 bool RelocalizerNodelet::camerasNeeded() const {
-  if (service_waiting_ > 0 || trigger_pending_ || steadyNow() < linger_until_s_) return true;
+  if (service_waiting_ > 0 || trigger_pending_ || steadySeconds() < linger_until_s_) return true;
   return options_.mode == Mode::kContinuous && (options_.publish_tf || publisher_->outputSubscribers() > 0);
 }
 
@@ -467,7 +464,7 @@ bool RelocalizerNodelet::relocalizeService(btrf_relocalization::Relocalize::Requ
           self->updateSubscription();
         }
         ~Waiting() {
-          self->linger_until_s_ = steadyNow() + kLazyLingerS;
+          self->linger_until_s_ = steadySeconds() + kLazyLingerS;
           --self->service_waiting_;
         }
       } waiting(this);
@@ -555,7 +552,7 @@ void RelocalizerNodelet::workerLoop() {
     } catch (const std::exception& e) {
       NODELET_WARN_THROTTLE(5.0, "processing a frame failed: %s", e.what());
     }
-    if (trigger_pending_.exchange(false)) linger_until_s_ = steadyNow() + kLazyLingerS;
+    if (trigger_pending_.exchange(false)) linger_until_s_ = steadySeconds() + kLazyLingerS;
   }
 }
 
