@@ -13,7 +13,8 @@
 # is touched), and HOME is the scratch's home/. Each block gets a ROS master of its own (evaluate_bag.launch
 # sets /use_sim_time). The ROS commands are wrapped, still run as written:
 #   roslaunch X.launch   in the background until the next roslaunch or the block's end; the ~relocalize service
-#                        must come up, then the recording plays in a loop on the driver topics;
+#                        must come up, then the recording plays in a loop on the driver topics (2 s before
+#                        the next command; with learn:=true 7 s, one pass of the recording);
 #   roslaunch evaluate_bag.launch   in the foreground; it must end with exit 0 and write its result_json;
 #   rosservice call      must answer with a message; calls other than ~relocalize must succeed;
 #   rosbag record        records while the recording plays once (as the driver and SLAM would), then stops;
@@ -132,7 +133,8 @@ roslaunch() {
   command rosservice list 2>/dev/null | grep -q "/relocalize$" || { tail -30 "$log"; echo "no ~relocalize service"; return 1; }
   command rosbag play --loop -q "$SLAM_BAG" </dev/null >"$LOGS/play_$NLOG.log" 2>&1 &
   PLAY_PID=$!
-  sleep 2
+  # A learning node sees the recording once (the robot's walk through the space) before the next command.
+  if [[ " $* " == *" learn:=true "* ]]; then sleep 7; else sleep 2; fi
 }
 rosservice() {
   local out rc=0
