@@ -16,7 +16,8 @@
 #                        must come up, then the recording plays in a loop on the driver topics (2 s before
 #                        the next command; with learn:=true 7 s, one pass of the recording);
 #   roslaunch evaluate_bag.launch   in the foreground; it must end with exit 0 and write its result_json;
-#   rosservice call      must answer with a message; calls other than ~relocalize must succeed;
+#   rosservice call      must answer with a message; calls other than ~relocalize must succeed (one that
+#                        answers "nothing learnt yet" is called again every 2 s, up to 30 s);
 #   rosbag record        records while the recording plays once (as the driver and SLAM would), then stops;
 #   rostopic, rosrun     as written (30 s limit).
 # A block of ROS commands without a roslaunch of its own runs against the README's quick-start launch. Blocks
@@ -137,8 +138,16 @@ roslaunch() {
   if [[ " $* " == *" learn:=true "* ]]; then sleep 7; else sleep 2; fi
 }
 rosservice() {
-  local out rc=0
+  local out rc=0 try
   out=$(timeout 30 rosservice "$@" </dev/null 2>&1) || rc=$?
+  # A learning node on a loaded machine may not have its first forest yet: called again, as a user would.
+  for try in $(seq 15); do
+    [ $rc -eq 0 ] && grep -q "nothing learnt yet" <<<"$out" || break
+    echo "  (nothing learnt yet: calling again in 2 s)"
+    sleep 2
+    rc=0
+    out=$(timeout 30 rosservice "$@" </dev/null 2>&1) || rc=$?
+  done
   printf '%s\n' "$out" | head -6 | sed 's/^/  | /'
   [ $rc -eq 0 ] || return $rc
   [ "${1:-}" = call ] || return 0
