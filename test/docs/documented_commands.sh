@@ -235,7 +235,7 @@ for doc in "$ROOT/README.md" "$ROOT"/docs/*.md; do
       launch="; roslaunch btrf_relocalization relocalizer.launch model:=$MODEL camera:=/camera"
     fi
     { echo "source '$WORK/prelude.sh'$launch"
-      printf '%s' "$text" | sed -e "s#/path/scene\.btrf#$MODEL#g" -e "s#/tmp/#$dir/tmp/#g"
+      printf '%s' "$text" | sed -e "s#/tmp/#$dir/tmp/#g" -e "s#/path/scene\.btrf#$MODEL#g"   # /tmp/ first: MODEL may be under /tmp
       echo "echo '  [block done]'"
     } >"$script"
     echo "--- $where"
