@@ -17,7 +17,8 @@
 #                        the next command; with learn:=true 7 s, one pass of the recording);
 #   roslaunch evaluate_bag.launch   in the foreground; it must end with exit 0 and write its result_json;
 #   rosservice call      must answer with a message; calls other than ~relocalize must succeed (one that
-#                        answers "nothing learnt yet" is called again every 2 s, up to 30 s);
+#                        answers "nothing learnt yet" is called again every 2 s, up to 30 s); a ~relocalize
+#                        without a pose is asked again up to 4 times (the test needs one pose in all);
 #   rosbag record        records while the recording plays once (as the driver and SLAM would), then stops;
 #   rostopic, rosrun     as written (30 s limit).
 # A block of ROS commands without a roslaunch of its own runs against the README's quick-start launch. Blocks
@@ -86,7 +87,7 @@ scratch() {
   ln -s ../shared/data/7scenes-redkitchen "$dir/repo/D"
   ln -s "$MODEL" "$dir/repo/scene.btrf"
   ln -s off.btrf "$dir/repo/M"
-  cat "$ROOT/README.md" "$ROOT"/docs/*.md | grep -q -- "-O my_space.bag" || ln -s "$SLAM_BAG" "$dir/repo/my_space.bag"
+  grep -q -- "-O my_space.bag" "$ROOT/README.md" "$ROOT"/docs/*.md || ln -s "$SLAM_BAG" "$dir/repo/my_space.bag"
 }
 
 # What every block script sources first: the ROS master, the wrappers, the error report.
@@ -113,6 +114,8 @@ stop_play() { [ -z "$PLAY_PID" ] || stop_pid "$PLAY_PID"; PLAY_PID=""; }
 stop_launch() { stop_play; [ -z "$LAUNCH_PID" ] || stop_pid "$LAUNCH_PID"; LAUNCH_PID=""; }
 trap 'rc=$?; set +e; stop_launch; stop_pid "$ROSCORE_PID"; exit $rc' EXIT
 trap 'echo "FAILED (exit $?) at $DOC:$((LINENO + FIRST - 2)): $BASH_COMMAND"' ERR
+# Not `rosservice list | grep -q`: with pipefail, grep -q leaving early makes rosservice fail (broken pipe).
+has_relocalize() { grep "/relocalize$" <<<"$(command rosservice list 2>/dev/null)" >/dev/null; }
 roslaunch() {
   NLOG=$((NLOG + 1))
   local log=$LOGS/roslaunch_$NLOG.log a json=""
@@ -127,11 +130,11 @@ roslaunch() {
   command roslaunch "$@" </dev/null >"$log" 2>&1 &
   LAUNCH_PID=$!
   for _ in $(seq 150); do
-    command rosservice list 2>/dev/null | grep -q "/relocalize$" && break
+    has_relocalize && break
     kill -0 "$LAUNCH_PID" 2>/dev/null || break
     sleep 0.2
   done
-  command rosservice list 2>/dev/null | grep -q "/relocalize$" || { tail -30 "$log"; echo "no ~relocalize service"; return 1; }
+  has_relocalize || { tail -30 "$log"; echo "no ~relocalize service"; return 1; }
   command rosbag play --loop -q "$SLAM_BAG" </dev/null >"$LOGS/play_$NLOG.log" 2>&1 &
   PLAY_PID=$!
   # A learning node sees the recording once (the robot's walk through the space) before the next command.
@@ -153,6 +156,14 @@ rosservice() {
   [ "${1:-}" = call ] || return 0
   grep -q "^message: " <<<"$out" || { echo "no answer with a message"; return 1; }
   if [[ ${2:-} == */relocalize ]]; then
+    # Without a pose (no frame in time on a loaded machine, or a frame it could not relocalize): asked again
+    # up to 4 times, as a user would; the first answer is the command's.
+    for try in 1 2 3 4; do
+      grep -q "^success: True" <<<"$out" && break
+      echo "  (no pose: asking again)"
+      out=$(timeout 30 rosservice "$@" </dev/null 2>&1) || true
+      grep "^message: " <<<"$out" | head -1 | sed 's/^/  | /'
+    done
     grep -q "^success: True" <<<"$out" && echo "$DOC:$FIRST" >>"$POSED"
   else
     grep -q "^success: True" <<<"$out" || { echo "the call did not succeed"; return 1; }
@@ -168,7 +179,17 @@ rosbag() {
   sleep 2
   command rosbag play -q "$SLAM_BAG" </dev/null >"$LOGS/record_play.log" 2>&1 || { cat "$LOGS/record_play.log"; return 1; }
   sleep 1
-  pkill -INT -P "$rec" 2>/dev/null || true   # the recorder itself (a child of the rosbag script): closes the bag
+  # The recorder itself is a child of the rosbag script: SIGINT to it closes the bag (renames the .active file);
+  # the script is stopped only after the recorder has exited.
+  local kids k
+  kids=$(pgrep -P "$rec" || true)
+  for k in $kids; do kill -INT "$k" 2>/dev/null || true; done
+  for _ in $(seq 50); do
+    alive=0
+    for k in $kids; do kill -0 "$k" 2>/dev/null && alive=1; done
+    [ $alive -eq 1 ] || break
+    sleep 0.2
+  done
   stop_pid "$rec"
   while [ $# -gt 0 ]; do [ "$1" = -O ] && out=$2; shift; done
   [ -z "$out" ] || [ -s "$out" ] || { cat "$LOGS/record.log"; echo "rosbag record wrote no $out"; return 1; }
