@@ -1,6 +1,7 @@
 #include "pose_publisher.h"
 
 #include <algorithm>
+#include <chrono>
 #include <cstdio>
 
 #include <nodelet/nodelet.h>
@@ -24,7 +25,16 @@ PosePublisher::PosePublisher(::ros::NodeHandle& nh, ::ros::NodeHandle& pnh, cons
   inliers_pub_ = pnh.advertise<sensor_msgs::PointCloud2>("inliers", 2);
   map_pub_ = pnh.advertise<sensor_msgs::PointCloud2>("map_cloud", 1, true);
   if (options_.publish_tf && !options_.odom_frame.empty() && options_.tf_rate_hz > 0.0)
-    tf_timer_ = nh.createTimer(::ros::Duration(1.0 / options_.tf_rate_hz), &PosePublisher::resend, this);
+    resend_thread_ = std::thread([this] { resendLoop(); });
+}
+
+PosePublisher::~PosePublisher() {
+  {
+    std::lock_guard<std::mutex> lock(resend_mutex_);
+    resend_stop_ = true;
+  }
+  resend_wake_.notify_all();
+  if (resend_thread_.joinable()) resend_thread_.join();
 }
 
 Outcome PosePublisher::failed(uint64_t seq, const ::ros::Time& stamp, const std::string& camera_frame,
@@ -337,17 +347,31 @@ bool PosePublisher::parentIsFree(const std::string& child, std::string* parent) 
   return *parent == options_.map_frame;
 }
 
-void PosePublisher::resend(const ::ros::TimerEvent&) {
+void PosePublisher::resendLoop() {
+  const double period = 1.0 / options_.tf_rate_hz;
+  const std::chrono::duration<double> check(period / 4.0);
+  ::ros::Time last;
+  std::unique_lock<std::mutex> lock(resend_mutex_);
+  while (!resend_wake_.wait_for(lock, check, [this] { return resend_stop_; })) {
+    const ::ros::Time now = ::ros::Time::now();
+    // A clock that went back (a looped bag under use_sim_time) starts the period afresh.
+    if (!last.isZero() && now >= last && (now - last).toSec() < period) continue;
+    last = now;
+    resend(now);
+  }
+}
+
+void PosePublisher::resend(const ::ros::Time& now) {
   try {
     std::lock_guard<std::mutex> lock(tf_mutex_);
     if (!map_from_odom_) return;
-    const ::ros::Time stamp = ::ros::Time::now() + ::ros::Duration(options_.transform_tolerance);
+    const ::ros::Time stamp = now + ::ros::Duration(options_.transform_tolerance);
     if (stamp <= last_tf_stamp_) return;
     map_from_odom_->header.stamp = stamp;
     last_tf_stamp_ = stamp;
     tf_broadcaster_.sendTransform(*map_from_odom_);
   } catch (const std::exception& e) {
-    ROS_WARN_THROTTLE(10.0, "tf timer: %s", e.what());
+    ROS_WARN_THROTTLE(10.0, "tf re-send: %s", e.what());
   }
 }
 

@@ -1,11 +1,14 @@
 #pragma once
 // The nodelet's outputs: turns a core result into ~result (always), ~pose and ~inliers (on success) and tf
 // (map -> odom through odometry at the image stamp, or map -> camera / base_frame), with the base_frame
-// lookup, the odometry-gap check and the one-parent-per-frame check; re-sends the last map -> odom on a timer.
+// lookup, the odometry-gap check and the one-parent-per-frame check; re-sends the last map -> odom from a thread
+// of its own.
+#include <condition_variable>
 #include <memory>
 #include <mutex>
 #include <optional>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include <geometry_msgs/PoseWithCovarianceStamped.h>
@@ -37,8 +40,9 @@ struct Outcome {
 
 class PosePublisher {
  public:
-  // Advertises ~pose, ~result and ~inliers on pnh; listens to tf on nh; starts the re-send timer.
+  // Advertises ~pose, ~result and ~inliers on pnh; listens to tf on nh; starts the re-send thread.
   PosePublisher(::ros::NodeHandle& nh, ::ros::NodeHandle& pnh, const NodeOptions& options);
+  ~PosePublisher();  // stops the re-send thread
   PosePublisher(const PosePublisher&) = delete;
   PosePublisher& operator=(const PosePublisher&) = delete;
 
@@ -80,7 +84,12 @@ class PosePublisher {
   // when the lookup interpolated across samples further apart than max_odom_gap (odometry dropped out or late).
   geometry_msgs::TransformStamped lookupAtStamp(const std::string& target, const std::string& source,
                                                 const ::ros::Time& stamp) const;
-  void resend(const ::ros::TimerEvent& event);
+  // The re-send thread: every tf_rate_hz of ROS time (simulated too), checked 4 times as often on the steady clock,
+  // the last map -> odom stamped now + transform_tolerance. Not a roscpp timer: on Debian 11 (roscpp 1.15.9) a
+  // ros::Timer, and a ros::SteadyTimer as well, of the nodelet sometimes never fired, in about half the runs of the
+  // slam_drift rostest under load, while its other callbacks ran.
+  void resendLoop();
+  void resend(const ::ros::Time& now);
   // initialpose: kept for the next relocalization; the odometry gate starts afresh.
   void onInitialPose(const geometry_msgs::PoseWithCovarianceStamped::ConstPtr& msg);
 
@@ -92,7 +101,7 @@ class PosePublisher {
   std::unique_ptr<SampledTfListener> tf_listener_;
   tf2_ros::TransformBroadcaster tf_broadcaster_;
   mutable std::mutex tf_mutex_;
-  std::optional<geometry_msgs::TransformStamped> map_from_odom_;  // last map -> odom, re-sent by the timer
+  std::optional<geometry_msgs::TransformStamped> map_from_odom_;  // last map -> odom, re-sent by resendLoop
   ::ros::Time last_tf_stamp_;
   std::string own_child_;  // the child of the last map_frame -> X this node sent (under tf_mutex_)
   // slamPose: the newest SLAM transform's stamp when a lookup last waited in vain for a later one. Until a newer
@@ -109,7 +118,10 @@ class PosePublisher {
   std::vector<GatedPose> gate_streak_;
   std::optional<geometry_msgs::PoseWithCovarianceStamped> prior_msg_;  // initialpose, under tf_mutex_
   ::ros::Subscriber prior_sub_;
-  ::ros::Timer tf_timer_;  // ROS time: re-sent stamps advance with the (possibly simulated) clock
+  std::mutex resend_mutex_;
+  std::condition_variable resend_wake_;
+  bool resend_stop_ = false;  // under resend_mutex_
+  std::thread resend_thread_;  // last: started when everything it reads exists
 };
 
 }  // namespace ros
