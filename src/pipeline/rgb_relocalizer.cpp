@@ -7,6 +7,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "btrf/error.h"
+#include "btrf/ransac/within_prior.h"
 
 namespace btrf {
 void RgbRelocalizerOptions::validate() const {
@@ -168,11 +169,14 @@ RelocalizationResult RgbRelocalizer::relocalize(const RgbdFrame& frame, const Po
     r.timings.total_ms = msSince(t_start);
     return r;
   }
-  const PnpEstimator estimator(m.pixels, m.world, m.first, frame.camera, options_.pnp);
+  const WithinPrior<PnpEstimator> estimator(prior, m.pixels, m.world, m.first, frame.camera, options_.pnp);
   PreemptiveRansacOptions ransac = options_.ransac;
   ransac.threads = options_.ransac_threads;
   const auto result = preemptiveRansac(estimator, ransac);
-  if (!takeRansacOutcome(result, t_start, &r)) return r;
+  if (!takeRansacOutcome(result, t_start, &r)) {
+    if (prior && result.hypotheses == 0) r.failure_reason = kNoHypothesisWithinPrior;
+    return r;
+  }
   Pose camera_from_world = result.model;
   std::vector<size_t> inliers = result.inliers;
   const auto t_refine = std::chrono::steady_clock::now();

@@ -7,6 +7,7 @@
 
 #include "btrf/error.h"
 #include "btrf/geometry/depth.h"
+#include "btrf/ransac/within_prior.h"
 
 namespace btrf {
 namespace {
@@ -78,23 +79,6 @@ std::string RgbdRelocalizer::describe() const {
 }
 
 namespace {
-
-// Kabsch hypotheses, none outside the caller's prior (when there is one): such a sample counts as degenerate and
-// RANSAC draws another.
-class PriorKabschEstimator : public KabschEstimator {
- public:
-  PriorKabschEstimator(const std::vector<Eigen::Vector3f>& camera_points,
-                       const std::vector<Eigen::Vector3f>& world_points, int per_pixel,
-                       const KabschEstimatorOptions& options, const PosePrior* prior)
-      : KabschEstimator(camera_points, world_points, per_pixel, options), prior_(prior) {}
-  bool solveMinimal(const size_t* sample, Model* model) const {
-    if (!KabschEstimator::solveMinimal(sample, model)) return false;
-    return !prior_ || priorDistance2(*prior_, *model, Covariance6d::Zero()) <= prior_->gate;
-  }
-
- private:
-  const PosePrior* prior_;
-};
 
 // The query of one frame: sampled pixels with depth, their camera points and the forest's predictions
 // (numTrees() per pixel).
@@ -235,12 +219,12 @@ RelocalizationResult RgbdRelocalizer::relocalize(const RgbdFrame& frame, const P
   q.world_points.resize(predictions.size());
   for (size_t k = 0; k < predictions.size(); ++k) q.world_points[k] = predictions[k].point;
 
-  const PriorKabschEstimator estimator(q.camera_points, q.world_points, per_pixel, options_.kabsch, prior);
+  const WithinPrior<KabschEstimator> estimator(prior, q.camera_points, q.world_points, per_pixel, options_.kabsch);
   PreemptiveRansacOptions ransac = options_.ransac;
   ransac.threads = options_.threads;
   const auto result = preemptiveRansac(estimator, ransac);
   if (!takeRansacOutcome(result, t_start, &r)) {
-    if (prior && result.hypotheses == 0) r.failure_reason = "no RANSAC hypothesis within the prior (initialpose)";
+    if (prior && result.hypotheses == 0) r.failure_reason = kNoHypothesisWithinPrior;
     return r;
   }
   Pose pose = result.model;

@@ -1,4 +1,5 @@
 // Kabsch solver, the preemptive RANSAC driver (mock estimator and the Kabsch estimator), covariance.
+#include <cmath>
 #include <random>
 
 #include <gtest/gtest.h>
@@ -6,6 +7,7 @@
 #include "btrf/ransac/kabsch.h"
 #include "btrf/ransac/kabsch_estimator.h"
 #include "btrf/ransac/preemptive_ransac.h"
+#include "btrf/ransac/within_prior.h"
 #include "btrf/pipeline/rgbd_relocalizer.h"
 
 using namespace btrf;
@@ -205,4 +207,35 @@ TEST(PoseCovariance, GrowsWithInlierNoise) {
     traces[k++] = cov.trace();
   }
   EXPECT_GT(traces[1], 50.0 * traces[0]);  // variance scales with noise^2 (100x here)
+}
+
+// The same for Kabsch: 60 % of the pixels predict a copy of the scene 1 m along x, 40 % the true points. RANSAC
+// alone takes the copy; within a prior at the truth (10 cm, 5 deg) the truth; within a prior far from both nothing.
+TEST(PreemptiveRansac, KabschWithinPriorDrawsNoHypothesisOutsideThePrior) {
+  const KabschProblem p = makeProblem(1000, 1, 0.0, 0.0, 23);
+  std::vector<Eigen::Vector3f> world = p.world;
+  for (size_t i = 0; i < world.size(); ++i)
+    if (i % 5 < 3) world[i] += Eigen::Vector3f(1.0f, 0.0f, 0.0f);
+  PreemptiveRansacOptions o;
+  o.num_hypotheses = 128;
+  const auto offset = [&](const Pose& world_from_camera) {
+    return (world_from_camera.translation() - p.truth.translation()).norm();
+  };
+  const auto free = preemptiveRansac(WithinPrior<KabschEstimator>(nullptr, p.camera, world, 1, KabschEstimatorOptions{}), o);
+  ASSERT_TRUE(free.success) << free.failure_reason;
+  EXPECT_NEAR(offset(free.model), 1.0, 1e-3) << "without a prior the copy (more pixels) wins";
+
+  PosePrior prior;
+  prior.world_from_camera = p.truth;
+  prior.covariance.setZero();
+  prior.covariance.diagonal() << 0.01, 0.01, 0.01, std::pow(5 * M_PI / 180, 2), std::pow(5 * M_PI / 180, 2),
+      std::pow(5 * M_PI / 180, 2);
+  const auto within = preemptiveRansac(WithinPrior<KabschEstimator>(&prior, p.camera, world, 1, KabschEstimatorOptions{}), o);
+  ASSERT_TRUE(within.success) << within.failure_reason;
+  EXPECT_LT(offset(within.model), 1e-3) << "within the prior at the truth, the truth wins";
+
+  prior.world_from_camera.translation() += Eigen::Vector3d(0.0, 3.0, 0.0);
+  const auto outside = preemptiveRansac(WithinPrior<KabschEstimator>(&prior, p.camera, world, 1, KabschEstimatorOptions{}), o);
+  EXPECT_FALSE(outside.success);
+  EXPECT_EQ(outside.hypotheses, 0);
 }

@@ -1,4 +1,5 @@
 // P3P (cv::solveP3P), the PnP estimator in the preemptive RANSAC driver, refinement and covariance.
+#include <cmath>
 #include <random>
 
 #include <gtest/gtest.h>
@@ -6,6 +7,7 @@
 #include "btrf/ransac/p3p.h"
 #include "btrf/ransac/pnp_estimator.h"
 #include "btrf/ransac/preemptive_ransac.h"
+#include "btrf/ransac/within_prior.h"
 
 using namespace btrf;
 
@@ -210,4 +212,50 @@ TEST(PnpCovariance, ShrinksWithMorePointsAndGrowsWithNoise) {
   EXPECT_GT(noisy.trace(), 4.0 * large.trace());
   EXPECT_GT(small.diagonal().minCoeff(), 0.0);
   EXPECT_LT((small - small.transpose()).norm(), 1e-12);
+}
+
+// A scene with repeated structure: 60 % of the keypoints see a copy of the structure 1 m along x, which puts the
+// camera 1 m off; 40 % see the true one. RANSAC alone takes the copy; within a prior at the truth (10 cm, 5 deg)
+// it takes the truth; within a prior far from both it draws no hypothesis at all.
+TEST(PnpRansac, WithinPriorDrawsNoHypothesisOutsideThePrior) {
+  std::mt19937_64 rng(21);
+  const Pose truth = randomCameraFromWorld(rng);
+  std::vector<Eigen::Vector3d> w;
+  std::vector<Eigen::Vector2d> px;
+  makeScene(rng, truth, 300, &w, &px);
+  const Eigen::Vector3d shift(1.0, 0.0, 0.0);
+  std::vector<Eigen::Vector2f> pixels;
+  std::vector<Eigen::Vector3f> world;
+  std::vector<int> first{0};
+  for (size_t i = 0; i < w.size(); ++i) {
+    pixels.push_back(px[i].cast<float>());
+    world.push_back((i % 5 < 3 ? w[i] + shift : w[i]).cast<float>());
+    first.push_back(static_cast<int>(world.size()));
+  }
+  PnpEstimatorOptions o;
+  o.reprojection_threshold_px = 3.0;
+  PreemptiveRansacOptions ro;
+  ro.num_hypotheses = 128;
+  ro.batch_size = 100;
+  const Pose truth_w_from_c = truth.inverse();
+  const auto offset = [&](const Pose& camera_from_world) {
+    return (camera_from_world.inverse().translation() - truth_w_from_c.translation()).norm();
+  };
+  const auto free = preemptiveRansac(WithinPrior<PnpEstimator>(nullptr, pixels, world, first, testCamera(), o), ro);
+  ASSERT_TRUE(free.success) << free.failure_reason;
+  EXPECT_NEAR(offset(free.model), 1.0, 0.01) << "without a prior the copy (more keypoints) wins";
+
+  PosePrior prior;
+  prior.world_from_camera = truth_w_from_c;
+  prior.covariance.setZero();
+  prior.covariance.diagonal() << 0.01, 0.01, 0.01, std::pow(5 * M_PI / 180, 2), std::pow(5 * M_PI / 180, 2),
+      std::pow(5 * M_PI / 180, 2);
+  const auto within = preemptiveRansac(WithinPrior<PnpEstimator>(&prior, pixels, world, first, testCamera(), o), ro);
+  ASSERT_TRUE(within.success) << within.failure_reason;
+  EXPECT_LT(offset(within.model), 0.01) << "within the prior at the truth, the truth wins";
+
+  prior.world_from_camera.translation() += Eigen::Vector3d(0.0, 3.0, 0.0);
+  const auto outside = preemptiveRansac(WithinPrior<PnpEstimator>(&prior, pixels, world, first, testCamera(), o), ro);
+  EXPECT_FALSE(outside.success);
+  EXPECT_EQ(outside.hypotheses, 0);
 }

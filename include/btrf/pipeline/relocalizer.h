@@ -22,8 +22,8 @@ class Relocalizer {
   // Never throws on bad data: an invalid frame (wrong types, mismatched sizes, no valid depth where depth is
   // needed, too few keypoints) is a failure with its reason.
   RelocalizationResult relocalize(const RgbdFrame& frame) const { return relocalize(frame, nullptr); }
-  // With a prior (may be null; pose_uncertainty.h): a pose outside it is a failure that says so; the RGB-D
-  // pipeline also draws no RANSAC hypothesis outside it (scenes with repeated structure).
+  // With a prior (may be null; pose_uncertainty.h): RANSAC draws no hypothesis outside it (scenes with repeated
+  // structure: ransac/within_prior.h), and a final pose outside it is a failure that says so.
   virtual RelocalizationResult relocalize(const RgbdFrame& frame, const PosePrior* prior) const = 0;
   // The camera the model was trained with (the query camera may differ: RgbdRelocalizer scales its offsets).
   virtual const CameraModel& camera() const = 0;

@@ -63,6 +63,9 @@ bool takeRansacOutcome(const PreemptiveRansacResult<Model>& ransac, std::chrono:
 // Sets r->gauss_newton_covariance and r->covariance, calibrated at r->world_from_camera with r->inliers.
 void setPoseCovariance(const Covariance6d& gauss_newton, const PoseCalibration& calibration, RelocalizationResult* r);
 
+// The failure of a relocalization with a prior whose RANSAC found no hypothesis within it (ransac/within_prior.h).
+inline constexpr const char* kNoHypothesisWithinPrior = "no RANSAC hypothesis within the prior (initialpose)";
+
 // After acceptByInliers, with a prior: a successful pose whose d^2 against it exceeds prior->gate fails, saying so.
 void checkPrior(const PosePrior* prior, RelocalizationResult* r);
 

@@ -22,6 +22,7 @@ class KabschEstimator {
  public:
   using Model = Pose;  // world_from_camera
   static constexpr int kSampleSize = 3;
+  static Pose worldFromCamera(const Model& model) { return model; }
 
   // camera_points: N points; world_points: N * per_pixel predictions, pixel-major.
   KabschEstimator(const std::vector<Eigen::Vector3f>& camera_points, const std::vector<Eigen::Vector3f>& world_points,

@@ -27,6 +27,7 @@ class PnpEstimator {
  public:
   using Model = Pose;  // camera_from_world
   static constexpr int kSampleSize = 4;
+  static Pose worldFromCamera(const Model& model) { return model.inverse(); }
 
   // pixels: N keypoints; world_points: every prediction; first: N + 1 offsets, the predictions of keypoint i
   // are world_points[first[i] .. first[i + 1]). Throws btrf::Error on inconsistent sizes.
