@@ -91,29 +91,43 @@ void PredictionOptions::validate() const {
 
 int Forest::predictTree(const Tree& tree, const cv::Mat& color, const Query& q, const PredictionOptions& options,
                         TreePrediction* out) const {
-  const PixelSample& p = q.pixel;
-  const float inv_depth = q.inv_depth;
-  const QueryDescriptor* query = q.descriptor;
+  TreePrediction* const outs[1] = {out};
+  return predictGroup(tree, color, &q, 1, options, outs);
+}
+
+int Forest::predictGroup(const Tree& tree, const cv::Mat& color, const Query* queries, int count,
+                         const PredictionOptions& options, TreePrediction* const* out) const {
   const float dc_weight = options.descriptor_dc_weight;
   const bool skip_empty = has_empty_leaves_;
   constexpr float kInf = std::numeric_limits<float>::infinity();
-  const BacktrackResult r = backtrack(
-      tree.nodes.data(), {options.max_leaves, options.max_margin},
-      [&](const TreeNode& node) { return evaluateFeature(color, p, inv_depth, node.feature); },
-      [&](int32_t leaf) {
+  BacktrackResult results[kPredictionGroup];
+  backtrackGroup<kPredictionGroup>(
+      tree.nodes.data(), {options.max_leaves, options.max_margin}, count,
+      [&](int g, const TreeNode& node) {
+        return evaluateFeature(color, queries[g].pixel, queries[g].inv_depth, node.feature);
+      },
+      [&](int g, int32_t leaf) {
         if (skip_empty && tree.leaves[leaf].count == 0) return kInf;  // an empty leaf never wins
+        const QueryDescriptor* query = queries[g].descriptor;
         return query ? distanceInline(*query, tree.descriptor(leaf)).combined(dc_weight) : 0.f;
-      });
-  if (skip_empty && tree.leaves[r.leaf].count == 0) {  // every examined leaf was empty: no prediction
-    out->leaf = -1;
-    out->point = Eigen::Vector3f::Constant(std::numeric_limits<float>::quiet_NaN());
-    out->distance = kInf;
-    return r.examined;
+      },
+      results);
+  int examined = 0;
+  for (int g = 0; g < count; ++g) {
+    const BacktrackResult& r = results[g];
+    examined += r.examined;
+    TreePrediction* o = out[g];
+    if (skip_empty && tree.leaves[r.leaf].count == 0) {  // every examined leaf was empty: no prediction
+      o->leaf = -1;
+      o->point = Eigen::Vector3f::Constant(std::numeric_limits<float>::quiet_NaN());
+      o->distance = kInf;
+      continue;
+    }
+    o->leaf = r.leaf;
+    o->point = tree.leaves[r.leaf].position;
+    o->distance = std::sqrt(r.distance);
   }
-  out->leaf = r.leaf;
-  out->point = tree.leaves[r.leaf].position;
-  out->distance = std::sqrt(r.distance);
-  return r.examined;
+  return examined;
 }
 
 void Forest::predict(const cv::Mat& color, const std::vector<PixelSample>& pixels, const PredictionOptions& options,
@@ -154,13 +168,21 @@ void Forest::predict(const cv::Mat& color, const std::vector<PixelSample>& pixel
   // stay in cache instead of the whole forest's.
 #pragma omp parallel num_threads(threads) reduction(+ : examined)
   for (size_t t = 0; t < t_count; ++t) {
-#pragma omp for schedule(dynamic, 64) nowait
-    for (long k = 0; k < static_cast<long>(n); ++k) {
-      const size_t i = keyed[k].second;
-      const PixelSample& p = pixels[i];
-      const QueryDescriptor* query = descriptors.empty() ? nullptr : &descriptors[i];
-      examined +=
-          predictTree(trees_[t], color, {p, options.offset_scale / p.depth, query}, options, &(*out)[i * t_count + t]);
+    // Groups of kPredictionGroup neighbouring pixels (in the Morton order) go through the tree together.
+    const long groups = static_cast<long>((n + kPredictionGroup - 1) / kPredictionGroup);
+#pragma omp for schedule(dynamic, 16) nowait
+    for (long g = 0; g < groups; ++g) {
+      Query queries[kPredictionGroup];
+      TreePrediction* outs[kPredictionGroup];
+      const size_t begin = static_cast<size_t>(g) * kPredictionGroup;
+      const int count = static_cast<int>(std::min<size_t>(kPredictionGroup, n - begin));
+      for (int j = 0; j < count; ++j) {
+        const size_t i = keyed[begin + j].second;
+        const PixelSample& p = pixels[i];
+        queries[j] = {p, options.offset_scale / p.depth, descriptors.empty() ? nullptr : &descriptors[i]};
+        outs[j] = &(*out)[i * t_count + t];
+      }
+      examined += predictGroup(trees_[t], color, queries, count, options, outs);
     }
   }
   if (stats) {

@@ -1,5 +1,6 @@
 // Training objectives and prediction with backtracking (Algorithm 1).
 #include <random>
+#include <set>
 
 #include <gtest/gtest.h>
 
@@ -155,6 +156,58 @@ TEST_P(Backtracking, MoreLeavesNeverIncreaseTheDistance) {
     predictOne(forest, tree, img, {5, 5, 1.f}, q.data(), n, &p);
     if (n > 1) EXPECT_LE(p.distance, last);
     last = p.distance;
+  }
+}
+
+// predictGroup (the queries' descents interleaved, backtrackGroup) gives each query exactly what predictTree gives
+// it alone: the same leaf, distance and leaves examined, for full and partial groups, any N_max and margin. The
+// tree's features probe a random image, so the queries take different paths and stop at different times.
+TEST_P(Backtracking, GroupOfQueriesEqualsEachQueryAlone) {
+  Tree tree = fullTree(8, GetParam());
+  std::mt19937_64 rng(GetParam() + 200);
+  std::uniform_real_distribution<float> offset(-12.f, 12.f), thr(-60.f, 60.f), u(0.f, 1.f), ac(-0.2f, 0.2f);
+  for (TreeNode& n : tree.nodes) {
+    if (n.isLeaf()) continue;
+    n.feature = {offset(rng), offset(rng), static_cast<uint8_t>(rng() % 3), static_cast<uint8_t>(rng() % 3)};
+    n.threshold = thr(rng);
+  }
+  const Forest forest({tree}, TrainingOptions{}, CameraModel{});
+  cv::Mat img(40, 40, CV_8UC3);
+  cv::randu(img, cv::Scalar::all(0), cv::Scalar::all(255));
+  constexpr int kQueries = 2 * Forest::kPredictionGroup - 1;  // a full group and a partial one
+  std::vector<QueryDescriptor> descriptors(kQueries);
+  std::vector<Forest::Query> queries(kQueries);
+  for (int i = 0; i < kQueries; ++i) {
+    Descriptor q;
+    for (int k = 0; k < kDescriptorSize; ++k) q[k] = isDcIndex(k) ? u(rng) : ac(rng);
+    quantizeQuery(q.data(), &descriptors[i]);
+    const PixelSample p{static_cast<uint16_t>(rng() % 40), static_cast<uint16_t>(rng() % 40), 0.5f + u(rng)};
+    queries[i] = {p, 1.f / p.depth, &descriptors[i]};
+  }
+  for (const int n_max : {1, 3, 16, 300}) {
+    for (const float margin : {std::numeric_limits<float>::infinity(), 8.f}) {
+      PredictionOptions o;
+      o.max_leaves = n_max;
+      o.max_margin = margin;
+      std::vector<TreePrediction> alone(kQueries), grouped(kQueries);
+      int examined_alone = 0;
+      for (int i = 0; i < kQueries; ++i) examined_alone += forest.predictTree(tree, img, queries[i], o, &alone[i]);
+      int examined_grouped = 0;
+      for (int begin = 0; begin < kQueries; begin += Forest::kPredictionGroup) {
+        const int count = std::min(Forest::kPredictionGroup, kQueries - begin);
+        std::vector<TreePrediction*> outs;
+        for (int j = 0; j < count; ++j) outs.push_back(&grouped[begin + j]);
+        examined_grouped += forest.predictGroup(tree, img, &queries[begin], count, o, outs.data());
+      }
+      EXPECT_EQ(examined_grouped, examined_alone) << "N_max " << n_max << ", margin " << margin;
+      std::set<int32_t> leaves;
+      for (int i = 0; i < kQueries; ++i) {
+        EXPECT_EQ(grouped[i].leaf, alone[i].leaf) << "query " << i << ", N_max " << n_max << ", margin " << margin;
+        EXPECT_EQ(grouped[i].distance, alone[i].distance) << "query " << i;
+        leaves.insert(alone[i].leaf);
+      }
+      if (n_max == 1) EXPECT_GT(leaves.size(), 2u) << "the queries should reach different leaves";
+    }
   }
 }
 

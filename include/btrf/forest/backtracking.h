@@ -68,37 +68,66 @@ class BranchQueue {
   int capacity_ = 0;
 };
 
-// nodes: the tree's node array (root at 0); feature(node) -> float: the query's feature value at a split node;
-// leaf_distance(leaf) -> float: the query's distance to a leaf (not called before the leaf is reached).
+// Backtracking of `count` (at most G) queries in one tree at once: each query's descent and restarts are exactly
+// those of backtrack() below, but the queries take one step each in turn, so that the memory accesses of G
+// independent descents are in flight together instead of one dependent chain at a time (the forest's node and
+// image reads are cache misses far more often than arithmetic).
+// nodes: the tree's node array (root at 0); feature(g, node) -> float: query g's feature value at a split node;
+// leaf_distance(g, leaf) -> float: query g's distance to a leaf (not called before the leaf is reached).
+template <int G, typename Node, typename FeatureFn, typename DistanceFn>
+inline void backtrackGroup(const Node* nodes, const BacktrackOptions& options, int count, FeatureFn&& feature,
+                           DistanceFn&& leaf_distance, BacktrackResult* results) {
+  thread_local BranchQueue queues[G];
+  int32_t at[G];
+  float best[G];
+  bool active[G];
+  for (int g = 0; g < count; ++g) {
+    queues[g].reset(options.max_leaves - 1);
+    at[g] = 0;
+    best[g] = std::numeric_limits<float>::infinity();
+    active[g] = true;
+    results[g] = BacktrackResult{};
+  }
+  int remaining = count;
+  while (remaining > 0) {
+    for (int g = 0; g < count; ++g) {
+      if (!active[g]) continue;
+      const Node& node = nodes[at[g]];
+      if (!isLeafChild(node.child)) {  // TraverseTree: one step of the greedy descent, queueing the other child
+        const float f = feature(g, node);
+        const bool right = f > node.threshold;
+        const float margin = std::fabs(f - node.threshold);
+        if (margin <= options.max_margin) queues[g].push({margin, node.child + (right ? 0 : 1)});
+        at[g] = node.child + (right ? 1 : 0);
+        continue;
+      }
+      BacktrackResult& r = results[g];
+      const int32_t leaf = leafIndexOfChild(node.child);
+      ++r.examined;
+      const float d = leaf_distance(g, leaf);
+      if (r.examined == 1 || d < best[g]) {
+        best[g] = d;
+        r.leaf = leaf;
+      }
+      if (r.examined >= options.max_leaves || queues[g].empty()) {
+        r.distance = best[g];
+        active[g] = false;
+        --remaining;
+      } else {
+        at[g] = queues[g].pop().node;  // restart from the queued branch of smallest margin
+      }
+    }
+  }
+}
+
+// One query: nodes as above; feature(node) -> float; leaf_distance(leaf) -> float.
 template <typename Node, typename FeatureFn, typename DistanceFn>
 inline BacktrackResult backtrack(const Node* nodes, const BacktrackOptions& options, FeatureFn&& feature,
                                  DistanceFn&& leaf_distance) {
-  thread_local BranchQueue queue;
-  queue.reset(options.max_leaves - 1);
   BacktrackResult result;
-  float best = std::numeric_limits<float>::infinity();
-  int32_t start = 0;
-  while (true) {
-    int32_t n = start;
-    while (!isLeafChild(nodes[n].child)) {  // TraverseTree: greedy descent, queueing the other child
-      const Node& node = nodes[n];
-      const float f = feature(node);
-      const bool right = f > node.threshold;
-      const float margin = std::fabs(f - node.threshold);
-      if (margin <= options.max_margin) queue.push({margin, node.child + (right ? 0 : 1)});
-      n = node.child + (right ? 1 : 0);
-    }
-    const int32_t leaf = leafIndexOfChild(nodes[n].child);
-    ++result.examined;
-    const float d = leaf_distance(leaf);
-    if (result.examined == 1 || d < best) {
-      best = d;
-      result.leaf = leaf;
-    }
-    if (result.examined >= options.max_leaves || queue.empty()) break;
-    start = queue.pop().node;
-  }
-  result.distance = best;
+  backtrackGroup<1>(
+      nodes, options, 1, [&](int, const Node& node) { return feature(node); },
+      [&](int, int32_t leaf) { return leaf_distance(leaf); }, &result);
   return result;
 }
 
