@@ -25,27 +25,9 @@ for run in $(seq "$RUNS"); do
       --repetitions "${REPS:-3}" --threads 1,0 --num-pixels "$p" >"$OUT/px${p}_run$run.txt"
   done
 done
-/usr/bin/python3 - "$OUT" "$RUNS" $PIXELS <<'PY'
-import re, statistics, sys
-out, runs, pixels = sys.argv[1], int(sys.argv[2]), sys.argv[3:]
-stages = ["descriptors (WHT)", "forest (descent+backtrack)", "preemptive RANSAC", "refinement", "end to end"]
-def parse(path):
-    got, threads = {}, None
-    for line in open(path):
-        m = re.match(r"\s+baseline, (\d) thread", line)
-        if m: threads = int(m.group(1))
-        for s in stages:
-            m = re.match(r"\s+" + re.escape(s) + r"\s+([\d.]+) ms", line)
-            if m and threads: got[(threads, s)] = float(m.group(1))
-        m = re.search(r"([\d.]+) % within 5 cm / 5 deg, median ([\d.]+) cm", line)
-        if m and threads: got[(threads, "accuracy")] = f"{m.group(1)} %, {m.group(2)} cm"
-    return got
-res = {p: [parse(f"{out}/px{p}_run{r}.txt") for r in range(1, runs + 1)] for p in pixels}
-print(f"median over {runs} runs of btrf_benchmark's medians (ms); ratio against num_pixels {pixels[0]}")
-for threads in (1, 2):
-    print(f"{threads} thread{'s' if threads > 1 else ''}:" + "".join(f"  {p:>14}" for p in pixels))
-    for s in stages:
-        med = {p: statistics.median(r[(threads, s)] for r in res[p]) for p in pixels}
-        print(f"  {s:28}" + "".join(f"  {med[p]:6.2f} ({med[p] / med[pixels[0]]:.2f})" for p in pixels))
-    print(f"  {'20 frames: 5/5, median':28}" + "".join(f"  {res[p][0][(threads, 'accuracy')]}" for p in pixels))
-PY
+configs=()
+for p in $PIXELS; do
+  files=$(seq -f "$OUT/px${p}_run%g.txt" "$RUNS" | paste -sd,)
+  configs+=("$p=$files")
+done
+/usr/bin/python3 scripts/benchmark_table.py "num_pixels" "${configs[@]}"
