@@ -63,8 +63,8 @@ const char* kUsage =
     "                       0: none, the model gets the documented default fit)\n"
     "  --calibration-blocks N  contiguous blocks the training frames are cut into (default 5)\n"
     "  --calibration-run N  frames left out per fold (default 40). RGB-only (--mode rgb, not from --colmap/--nvm):\n"
-    "                       --calibration-folds defaults to 0 (the RGB default fit): SIFT per fold made training\n"
-    "                       8x slower on redkitchen\n"
+    "                       every block is a fold and runs are 48 frames (defaults 5 and 48: PnP errors grow\n"
+    "                       faster with the distance to the training views); 0 folds: the RGB default fit\n"
     "  --force              replace an existing model file (and the --write-dataset folder)\n"
     "  --quiet              no progress output\n"
     "RGB-only mode (--mode rgb): --trees, --max-depth, --lmax, --features, --min-samples, --seed, --threads as\n"
@@ -173,13 +173,14 @@ btrf::Forest trainWithProgress(const std::vector<btrf::RgbdFrame>& frames, const
 
 // --calibration-folds: the pose calibration by cross-validation (pipeline/calibration.h), run(options, progress);
 // the default fit when it is off or finds too few poses (with a warning: the model is still written).
-// `fallback`: the calibration of a model without cross-validation; `default_folds`: --calibration-folds' default.
+// `fallback`: the calibration of a model without cross-validation; `defaults`: the --calibration-* defaults.
 template <typename Run>
 btrf::PoseCalibration calibrateWithProgress(const btrf::cli::Flags& flags, bool quiet,
-                                            const btrf::PoseCalibration& fallback, int default_folds, const Run& run) {
+                                            const btrf::PoseCalibration& fallback,
+                                            const btrf::CalibrationOptions& defaults, const Run& run) {
   using namespace btrf;
-  CalibrationOptions c;
-  c.folds = flags.integer("calibration-folds", default_folds);
+  CalibrationOptions c = defaults;
+  c.folds = flags.integer("calibration-folds", c.folds);
   c.blocks = flags.integer("calibration-blocks", c.blocks);
   c.run = flags.integer("calibration-run", c.run);
   c.validate();
@@ -299,7 +300,7 @@ int run(int argc, char** argv) {
   TrainingSummary summary;
   Forest forest = trainWithProgress(usable, o, quiet, &summary);
   forest.setPoseCalibration(
-      calibrateWithProgress(flags, quiet, PoseCalibration::defaultFit(), CalibrationOptions{}.folds,
+      calibrateWithProgress(flags, quiet, PoseCalibration::defaultFit(), CalibrationOptions{},
                             [&](const CalibrationOptions& c, auto progress) {
                               return calibrateRgbdByCrossValidation(usable, o, PipelineOptions{}.rgbd, c, progress);
                             }));
@@ -446,7 +447,8 @@ int runRgb(const btrf::cli::Flags& flags) {
                    100.0 * triangulation.median_shift_m);
   }
   const PoseCalibration calibration = calibrateWithProgress(
-      flags, quiet, PoseCalibration::defaultRgbFit(), 0, [&](const CalibrationOptions& c, auto progress) {
+      flags, quiet, PoseCalibration::defaultRgbFit(), CalibrationOptions::rgb(),
+      [&](const CalibrationOptions& c, auto progress) {
         return calibrateRgbByCrossValidation(dataset, depth_camera, o, PipelineOptions{}.rgb, c, progress);
       });
   return trainAndSaveRgb(samples, dataset.camera, o, out, calibration);

@@ -125,7 +125,7 @@ PoseCalibration PoseCalibration::defaultFit() {
 
 PoseCalibration PoseCalibration::defaultRgbFit() {
   PoseCalibration c;
-  c.effective_inliers = 6.8;
+  c.effective_inliers = 3.6;
   c.floor_translation_m = 0.0;
   c.floor_rotation_deg = 0.22;
   return c;

@@ -201,6 +201,36 @@ TEST_F(Tools, HelpExitsZero) {
   EXPECT_EQ(runCommand(tool("btrf_evaluate") + " --help").status, 0);
 }
 
+// btrf_train --mode rgb fits the model's pose calibration by cross-validation by default (every block a fold:
+// docs/method.md, "RGB-only models") and stores it; --calibration-folds 0 gives the documented default fit.
+TEST(RgbTool, TrainingFitsThePoseCalibrationByCrossValidationByDefault) {
+  const fs::path dir = fs::temp_directory_path() / ("btrf_rgb_calibration_" + std::to_string(::getpid()));
+  fs::remove_all(dir);
+  btrf::SyntheticSceneOptions o;
+  o.width = 320;
+  o.height = 240;
+  o.focal_px = 292.5;
+  o.frames = 60;
+  o.block = 10;
+  const std::string scene = (dir / "scene").string();
+  btrf::SyntheticScene(o).writeFlatFolder(scene);
+  const std::string train = tool("btrf_train") + " --mode rgb --dataset " + scene + " --split " + scene +
+                            "/train.txt --trees 2 --dims 32 --out ";
+  const CommandResult fitted = runCommand(train + (dir / "fitted.btrf").string());
+  ASSERT_EQ(fitted.status, 0) << fitted.output;
+  EXPECT_NE(fitted.output.find("calibration fold 5/5"), std::string::npos) << fitted.output;
+  EXPECT_NE(fitted.output.find("pose calibration from"), std::string::npos) << fitted.output;
+  const btrf::PoseCalibration c = btrf::loadRgbForest((dir / "fitted.btrf").string()).poseCalibration();
+  EXPECT_GE(c.fitted_poses, 5);
+  EXPECT_NO_THROW(c.validate());
+  const CommandResult off = runCommand(train + (dir / "off.btrf").string() + " --calibration-folds 0 --quiet");
+  ASSERT_EQ(off.status, 0) << off.output;
+  const btrf::PoseCalibration d = btrf::loadRgbForest((dir / "off.btrf").string()).poseCalibration();
+  EXPECT_EQ(d.fitted_poses, 0);
+  EXPECT_EQ(d.effective_inliers, btrf::PoseCalibration::defaultRgbFit().effective_inliers);
+  fs::remove_all(dir);
+}
+
 // Model files written by main at c40fb43 (before the shared forest skeleton) by the same two commands: today's
 // code loads them, evaluates them, and trains the very same forest from the same scene and seed (the same bytes
 // once the old file is re-saved in today's format, which adds the pose calibration: the default fit for both, the
@@ -224,7 +254,7 @@ TEST(ModelCompatibility, FilesOfC40fb43LoadAndTrainingGivesTheSameBytes) {
     std::string golden, flags;
   };
   for (const Case& c : {Case{"rgbd_c40fb43.btrf", "--trees 1 --pixels 150 --calibration-folds 0"},
-                        Case{"rgb_c40fb43.btrf", "--mode rgb --trees 1 --dims 16 --triangulate 0"}}) {
+                        Case{"rgb_c40fb43.btrf", "--mode rgb --trees 1 --dims 16 --triangulate 0 --calibration-folds 0"}}) {
     const std::string out = (dir / c.golden).string();
     const CommandResult t = runCommand(train + c.flags + " --out " + out + " --quiet");
     ASSERT_EQ(t.status, 0) << t.output;

@@ -50,8 +50,8 @@ struct PoseCalibration {
   // What a model without a fitted calibration uses (files of format 2 and older, forests trained live): the fit
   // on 7-Scenes redkitchen train.txt by btrf_train's cross-validation (docs/method.md).
   static PoseCalibration defaultFit();
-  // The same for RGB-only models (format 1 files, and btrf_train --mode rgb without --calibration-folds): the fit
-  // of btrf_train --mode rgb --calibration-folds 3 on redkitchen train.txt (colour intrinsics 525).
+  // The same for RGB-only models (format 1 files, btrf_train --mode rgb --calibration-folds 0): the fit of
+  // btrf_train --mode rgb's cross-validation (5 folds, runs of 48) on redkitchen train.txt (colour intrinsics 525).
   static PoseCalibration defaultRgbFit();
   // Throws btrf::Error on a negative or non-finite number.
   void validate() const;

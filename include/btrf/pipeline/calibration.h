@@ -28,6 +28,16 @@ struct CalibrationOptions {
   int run = 40;                  // frames left out at the centre of a fold's block (at least the block: all of it)
   int max_frames_per_fold = 60;  // left-out frames relocalized per fold, evenly spaced
   void validate() const;
+  // btrf_train --mode rgb's defaults: every block a fold, and runs of 48 frames. The left-out frames then lie 1 to
+  // 24 frames from the nearest training frame, as the interleaved split's test frames lie 1 to 25 from theirs. PnP
+  // errors grow with that distance faster than Kabsch's: runs of 40 and 3 folds fitted a covariance that was
+  // right on the folds and too confident on the farther views (docs/method.md, "RGB-only models").
+  static CalibrationOptions rgb() {
+    CalibrationOptions o;
+    o.folds = 5;
+    o.run = 48;
+    return o;
+  }
 };
 
 struct CalibrationReport {
