@@ -234,7 +234,7 @@ TEST(RgbTool, TrainingFitsThePoseCalibrationByCrossValidationByDefault) {
 // Model files written by main at c40fb43 (before the shared forest skeleton) by the same two commands: today's
 // code loads them, evaluates them, and trains the very same forest from the same scene and seed (the same bytes
 // once the old file is re-saved in today's format, which adds the pose calibration: the default fit for both, the
-// RGB-D training without its cross-validation; and for RGB an empty point map, the training without the label
+// trainings without their cross-validation; and for RGB an empty point map, the training without the label
 // refinement, which c40fb43 did not have).
 TEST(ModelCompatibility, FilesOfC40fb43LoadAndTrainingGivesTheSameBytes) {
   const fs::path dir = fs::temp_directory_path() / ("btrf_compat_" + std::to_string(::getpid()));
