@@ -100,7 +100,8 @@ int Forest::predictGroup(const Tree& tree, const cv::Mat& color, const Query* qu
   const float dc_weight = options.descriptor_dc_weight;
   const bool skip_empty = has_empty_leaves_;
   constexpr float kInf = std::numeric_limits<float>::infinity();
-  BacktrackResult results[kPredictionGroup];
+  if (count > kPredictionChunk) throw Error("predictGroup: more than kPredictionChunk queries");
+  BacktrackResult results[kPredictionChunk];
   backtrackGroup<kPredictionGroup>(
       tree.nodes.data(), {options.max_leaves, options.max_margin}, count,
       [&](int g, const TreeNode& node) {
@@ -168,14 +169,14 @@ void Forest::predict(const cv::Mat& color, const std::vector<PixelSample>& pixel
   // stay in cache instead of the whole forest's.
 #pragma omp parallel num_threads(threads) reduction(+ : examined)
   for (size_t t = 0; t < t_count; ++t) {
-    // Groups of kPredictionGroup neighbouring pixels (in the Morton order) go through the tree together.
-    const long groups = static_cast<long>((n + kPredictionGroup - 1) / kPredictionGroup);
-#pragma omp for schedule(dynamic, 16) nowait
-    for (long g = 0; g < groups; ++g) {
-      Query queries[kPredictionGroup];
-      TreePrediction* outs[kPredictionGroup];
-      const size_t begin = static_cast<size_t>(g) * kPredictionGroup;
-      const int count = static_cast<int>(std::min<size_t>(kPredictionGroup, n - begin));
+    // Chunks of kPredictionChunk neighbouring pixels (in the Morton order), kPredictionGroup in flight at a time.
+    const long chunks = static_cast<long>((n + kPredictionChunk - 1) / kPredictionChunk);
+#pragma omp for schedule(dynamic, 1) nowait
+    for (long g = 0; g < chunks; ++g) {
+      Query queries[kPredictionChunk];
+      TreePrediction* outs[kPredictionChunk];
+      const size_t begin = static_cast<size_t>(g) * kPredictionChunk;
+      const int count = static_cast<int>(std::min<size_t>(kPredictionChunk, n - begin));
       for (int j = 0; j < count; ++j) {
         const size_t i = keyed[begin + j].second;
         const PixelSample& p = pixels[i];

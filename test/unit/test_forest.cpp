@@ -160,8 +160,9 @@ TEST_P(Backtracking, MoreLeavesNeverIncreaseTheDistance) {
 }
 
 // predictGroup (the queries' descents interleaved, backtrackGroup) gives each query exactly what predictTree gives
-// it alone: the same leaf, distance and leaves examined, for full and partial groups, any N_max and margin. The
-// tree's features probe a random image, so the queries take different paths and stop at different times.
+// it alone: the same leaf, distance and leaves examined, for calls of more and fewer queries than are in flight at a
+// time, any N_max and margin. The tree's features probe a random image, so the queries take different paths and
+// stop at different times.
 TEST_P(Backtracking, GroupOfQueriesEqualsEachQueryAlone) {
   Tree tree = fullTree(8, GetParam());
   std::mt19937_64 rng(GetParam() + 200);
@@ -174,7 +175,8 @@ TEST_P(Backtracking, GroupOfQueriesEqualsEachQueryAlone) {
   const Forest forest({tree}, TrainingOptions{}, CameraModel{});
   cv::Mat img(40, 40, CV_8UC3);
   cv::randu(img, cv::Scalar::all(0), cv::Scalar::all(255));
-  constexpr int kQueries = 2 * Forest::kPredictionGroup - 1;  // a full group and a partial one
+  // Calls of kCall queries: slots refilled as queries finish, and a last call with fewer queries than slots.
+  constexpr int kQueries = 4 * Forest::kPredictionGroup + 3, kCall = 3 * Forest::kPredictionGroup - 1;
   std::vector<QueryDescriptor> descriptors(kQueries);
   std::vector<Forest::Query> queries(kQueries);
   for (int i = 0; i < kQueries; ++i) {
@@ -193,8 +195,8 @@ TEST_P(Backtracking, GroupOfQueriesEqualsEachQueryAlone) {
       int examined_alone = 0;
       for (int i = 0; i < kQueries; ++i) examined_alone += forest.predictTree(tree, img, queries[i], o, &alone[i]);
       int examined_grouped = 0;
-      for (int begin = 0; begin < kQueries; begin += Forest::kPredictionGroup) {
-        const int count = std::min(Forest::kPredictionGroup, kQueries - begin);
+      for (int begin = 0; begin < kQueries; begin += kCall) {
+        const int count = std::min(kCall, kQueries - begin);
         std::vector<TreePrediction*> outs;
         for (int j = 0; j < count; ++j) outs.push_back(&grouped[begin + j]);
         examined_grouped += forest.predictGroup(tree, img, &queries[begin], count, o, outs.data());

@@ -68,53 +68,62 @@ class BranchQueue {
   int capacity_ = 0;
 };
 
-// Backtracking of `count` (at most G) queries in one tree at once: each query's descent and restarts are exactly
-// those of backtrack() below, but the queries take one step each in turn, so that the memory accesses of G
-// independent descents are in flight together instead of one dependent chain at a time (the forest's node and
-// image reads are cache misses far more often than arithmetic).
-// nodes: the tree's node array (root at 0); feature(g, node) -> float: query g's feature value at a split node;
-// leaf_distance(g, leaf) -> float: query g's distance to a leaf (not called before the leaf is reached).
+// Backtracking of `count` queries in one tree, G of them at a time: each query's descent and restarts are exactly
+// those of backtrack() below, but the G queries in flight take one step each in turn, so that the memory accesses
+// of G independent descents are in flight together instead of one dependent chain at a time (the forest's node
+// and image reads are cache misses far more often than arithmetic). A query that is done hands its slot to the
+// next one, so G stay in flight to the end.
+// nodes: the tree's node array (root at 0); feature(q, node) -> float: query q's feature value at a split node;
+// leaf_distance(q, leaf) -> float: query q's distance to a leaf (not called before the leaf is reached);
+// results[q] for query q.
 template <int G, typename Node, typename FeatureFn, typename DistanceFn>
 inline void backtrackGroup(const Node* nodes, const BacktrackOptions& options, int count, FeatureFn&& feature,
                            DistanceFn&& leaf_distance, BacktrackResult* results) {
   thread_local BranchQueue queues[G];
   int32_t at[G];
   float best[G];
-  bool active[G];
-  for (int g = 0; g < count; ++g) {
-    queues[g].reset(options.max_leaves - 1);
-    at[g] = 0;
-    best[g] = std::numeric_limits<float>::infinity();
-    active[g] = true;
-    results[g] = BacktrackResult{};
-  }
-  int remaining = count;
-  while (remaining > 0) {
-    for (int g = 0; g < count; ++g) {
-      if (!active[g]) continue;
-      const Node& node = nodes[at[g]];
+  int query[G];  // the query in each slot; -1: none left for it
+  int next = 0, live = 0;
+  const auto take = [&](int s) {  // the next query into slot s
+    if (next >= count) {
+      query[s] = -1;
+      return false;
+    }
+    query[s] = next;
+    queues[s].reset(options.max_leaves - 1);
+    at[s] = 0;
+    best[s] = std::numeric_limits<float>::infinity();
+    results[next] = BacktrackResult{};
+    ++next;
+    return true;
+  };
+  for (int s = 0; s < G; ++s) live += take(s) ? 1 : 0;
+  while (live > 0) {
+    for (int s = 0; s < G; ++s) {
+      const int q = query[s];
+      if (q < 0) continue;
+      const Node& node = nodes[at[s]];
       if (!isLeafChild(node.child)) {  // TraverseTree: one step of the greedy descent, queueing the other child
-        const float f = feature(g, node);
+        const float f = feature(q, node);
         const bool right = f > node.threshold;
         const float margin = std::fabs(f - node.threshold);
-        if (margin <= options.max_margin) queues[g].push({margin, node.child + (right ? 0 : 1)});
-        at[g] = node.child + (right ? 1 : 0);
+        if (margin <= options.max_margin) queues[s].push({margin, node.child + (right ? 0 : 1)});
+        at[s] = node.child + (right ? 1 : 0);
         continue;
       }
-      BacktrackResult& r = results[g];
+      BacktrackResult& r = results[q];
       const int32_t leaf = leafIndexOfChild(node.child);
       ++r.examined;
-      const float d = leaf_distance(g, leaf);
-      if (r.examined == 1 || d < best[g]) {
-        best[g] = d;
+      const float d = leaf_distance(q, leaf);
+      if (r.examined == 1 || d < best[s]) {
+        best[s] = d;
         r.leaf = leaf;
       }
-      if (r.examined >= options.max_leaves || queues[g].empty()) {
-        r.distance = best[g];
-        active[g] = false;
-        --remaining;
+      if (r.examined >= options.max_leaves || queues[s].empty()) {
+        r.distance = best[s];
+        if (!take(s)) --live;
       } else {
-        at[g] = queues[g].pop().node;  // restart from the queued branch of smallest margin
+        at[s] = queues[s].pop().node;  // restart from the queued branch of smallest margin
       }
     }
   }

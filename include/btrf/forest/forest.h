@@ -83,9 +83,11 @@ class Forest {
   };
   int predictTree(const Tree& tree, const cv::Mat& color, const Query& query, const PredictionOptions& options,
                   TreePrediction* out) const;
-  // The same for `count` (at most kPredictionGroup) queries at once (backtrackGroup: the same results, their
-  // memory accesses interleaved); out[g] for queries[g]. Returns the leaves examined, all queries.
+  // The same for `count` queries (at most kPredictionChunk), kPredictionGroup of them in flight at a time
+  // (backtrackGroup: the same results, their memory accesses interleaved); out[q] for queries[q]. Returns the
+  // leaves examined, all queries.
   static constexpr int kPredictionGroup = 4;
+  static constexpr int kPredictionChunk = 64;
   int predictGroup(const Tree& tree, const cv::Mat& color, const Query* queries, int count,
                    const PredictionOptions& options, TreePrediction* const* out) const;
 
