@@ -107,6 +107,9 @@ NLOG=0
 stop_pid() {  # SIGINT, then SIGKILL after 10 s (Debian 11's rosbag play can ignore SIGINT)
   kill -INT "$1" 2>/dev/null || true
   for _ in $(seq 50); do kill -0 "$1" 2>/dev/null || break; sleep 0.2; done
+  # Its children too: `rosbag play` is a Python wrapper around /usr/lib/rosbag/play, which the wrapper's SIGKILL
+  # would leave playing (in a loop) after the test.
+  pkill -9 -P "$1" 2>/dev/null || true
   kill -9 "$1" 2>/dev/null || true
   wait "$1" 2>/dev/null || true
 }
@@ -268,9 +271,10 @@ for doc in "$ROOT/README.md" "$ROOT"/docs/*.md; do
       timeout 900 bash "$script") </dev/null >"$logs/out.log" 2>&1
     rc=$?
     sed 's/^/  /' "$logs/out.log" | tail -40
-    # Whatever the block left running (its nodes log under the scratch's ros_home): stopped before the next.
-    if pgrep -f -- "$dir/ros_home" >/dev/null; then
-      pkill -INT -f -- "$dir/ros_home"; sleep 2; pkill -9 -f -- "$dir/ros_home"
+    # Whatever the block left running (its nodes log under the scratch's ros_home, rosbag play reads a bag of
+    # WORK; the block's own script has ended): stopped before the next.
+    if pgrep -f -- "$WORK/" >/dev/null; then
+      pkill -INT -f -- "$WORK/"; sleep 2; pkill -9 -f -- "$WORK/"
       echo "  (stopped what the block left running)"
     fi
     if [ $rc -ne 0 ]; then
