@@ -201,9 +201,10 @@ TEST_F(Tools, HelpExitsZero) {
   EXPECT_EQ(runCommand(tool("btrf_evaluate") + " --help").status, 0);
 }
 
+// (Suite ToolsRgb: scripts/run_hardening.sh's Tools* filter leaves it out of asan-ci, which builds no tool.)
 // btrf_train --mode rgb fits the model's pose calibration by cross-validation by default (every block a fold:
 // docs/method.md, "RGB-only models") and stores it; --calibration-folds 0 gives the documented default fit.
-TEST(RgbTool, TrainingFitsThePoseCalibrationByCrossValidationByDefault) {
+TEST(ToolsRgb, TrainingFitsThePoseCalibrationByCrossValidationByDefault) {
   const fs::path dir = fs::temp_directory_path() / ("btrf_rgb_calibration_" + std::to_string(::getpid()));
   fs::remove_all(dir);
   btrf::SyntheticSceneOptions o;
