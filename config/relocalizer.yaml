@@ -103,6 +103,8 @@ refine_thresholds_m: [0.05, 0.03]  # list of double, m: extra refinement stages 
 refine_below_inlier_ratio: 0.3  # double: the stages run only when RANSAC's inlier ratio is below this (1: always)
 min_inliers: 30            # int: fewer final inliers is a failure (on ~result only: no ~pose, no tf)
 min_inlier_ratio: 0.08     # double in [0, 1]: a lower inliers / correspondences is a failure
+min_inlier_ratio_cv_factor: 0.5  # double in [0, 1]: and lower than this x the model's cross-validated inlier
+                           # ratio (btrf_train prints it; docs/method.md, "Accepting a pose"); 0: off
 seed: 7                    # int: pixel sampling seed
 threads: 0                 # int: threads for prediction and RANSAC (both pipelines); 0: all cores
 

@@ -196,6 +196,15 @@ btrf::PoseCalibration calibrateWithProgress(const btrf::cli::Flags& flags, bool 
         "deg; on them median position NEES %.2f (calibrated: 2.37), %.1f %% inside the 95 %% ellipsoid\n",
         report.poses, report.seconds, k.effective_inliers, k.floor_rotation_deg, k.fitted_median_position_nees,
         k.fitted_inside_95_pct);
+    if (k.fitted_inlier_ratio_p5 > 0.0)
+      std::printf(
+          "btrf_train: %d of them within 5 cm / 5 deg, inlier ratio 5th percentile %.3f (RGB-D models reject a "
+          "pose below min_inlier_ratio_cv_factor x this: %.3f with the default factor)\n",
+          report.correct_poses, k.fitted_inlier_ratio_p5,
+          btrf::RgbdRelocalizerOptions{}.min_inlier_ratio_cv_factor * k.fitted_inlier_ratio_p5);
+    else
+      std::printf("btrf_train: %d of them within 5 cm / 5 deg: too few for a cross-validated inlier ratio\n",
+                  report.correct_poses);
     return k;
   } catch (const Error& e) {
     std::fprintf(stderr, "btrf_train: warning: pose calibration failed (%s); the model gets the default fit\n",

@@ -133,10 +133,12 @@ PoseCalibration PoseCalibration::defaultRgbFit() {
 
 void PoseCalibration::validate() const {
   for (double v :
-       {effective_inliers, floor_translation_m, floor_rotation_deg, fitted_median_position_nees, fitted_inside_95_pct})
+       {effective_inliers, floor_translation_m, floor_rotation_deg, fitted_median_position_nees, fitted_inside_95_pct,
+        fitted_inlier_ratio_p5})
     if (!std::isfinite(v) || v < 0.0)
       throw Error("pose calibration: negative or non-finite value " + std::to_string(v));
   if (fitted_poses < 0) throw Error("pose calibration: negative fitted_poses");
+  if (fitted_inlier_ratio_p5 > 1.0) throw Error("pose calibration: fitted_inlier_ratio_p5 above 1");
 }
 
 Covariance6d calibratedCovariance(const Covariance6d& gauss_newton, int inliers, const Eigen::Vector3d& position,

@@ -7,6 +7,7 @@
 
 #include "btrf/error.h"
 #include "btrf/forest/trainer.h"
+#include "btrf/pipeline/evaluation.h"
 #include "btrf/pipeline/rgb_relocalizer.h"
 #include "btrf/pipeline/rgbd_relocalizer.h"
 #include "btrf/rgb/rgb_sfm.h"
@@ -32,6 +33,15 @@ std::vector<int> heldOutBlocks(const CalibrationOptions& options) {
 }
 
 namespace {
+
+// The p-th percentile (nearest rank, the lower one) of the values; 0 with fewer than kMinCorrectPoses values.
+constexpr size_t kMinCorrectPoses = 20;
+double lowerPercentile(std::vector<double> values, double p) {
+  if (values.size() < kMinCorrectPoses) return 0.0;
+  std::sort(values.begin(), values.end());
+  const size_t k = static_cast<size_t>(std::floor(p / 100.0 * static_cast<double>(values.size() - 1)));
+  return std::clamp(values[k], 0.0, 1.0);
+}
 
 struct Fold {
   size_t begin = 0, end = 0;  // left-out positions [begin, end) of the frame list
@@ -64,6 +74,7 @@ CalibrationReport crossValidate(size_t n, const CalibrationOptions& options,
   const auto t0 = std::chrono::steady_clock::now();
   CalibrationReport report;
   std::vector<CalibrationSample> samples;
+  std::vector<double> correct_ratios;  // inlier ratios of the poses within 5 cm / 5 deg
   const std::vector<Fold> folds = foldRanges(n, options);
   for (size_t fold = 0; fold < folds.size(); ++fold) {
     const Fold& f = folds[fold];
@@ -77,6 +88,8 @@ CalibrationReport crossValidate(size_t n, const CalibrationOptions& options,
       ++report.frames_relocalized;
       if (!r.success || !frame.has_pose) continue;
       samples.push_back({r.gauss_newton_covariance, r.inliers, r.world_from_camera, frame.world_from_camera});
+      const FrameEvaluation e = evaluateFrame(frame, r);
+      if (e.translation_cm <= 5.0 && e.rotation_deg <= 5.0) correct_ratios.push_back(r.inlier_ratio);
       ++poses;
     }
     if (progress)
@@ -86,6 +99,8 @@ CalibrationReport crossValidate(size_t n, const CalibrationOptions& options,
   }
   report.poses = static_cast<int>(samples.size());
   report.calibration = fitPoseCalibration(samples);
+  report.correct_poses = static_cast<int>(correct_ratios.size());
+  report.calibration.fitted_inlier_ratio_p5 = lowerPercentile(correct_ratios, 5.0);
   report.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   return report;
 }

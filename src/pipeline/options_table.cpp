@@ -62,6 +62,10 @@ std::vector<OptionSpec> rgbdRows() {
        "lower inliers / correspondences is a failure (correct poses: at least 30 % on redkitchen, 12 % on the "
        "synthetic fixture; its wrong pose 4.4 %)",
        BTRF_FIELD(double, rgbd.min_inlier_ratio), kNone},
+      {"min_inlier_ratio_cv_factor", D, RGBD, true, 0, 1, "",
+       "and lower than this times the model's cross-validated inlier ratio (5th percentile of its correct held-out "
+       "poses; btrf_train prints it) is a failure; 0: off",
+       BTRF_FIELD(double, rgbd.min_inlier_ratio_cv_factor), kNone},
       {"seed", U, RGBD, false, 0, kBig, "", "pixel sampling seed", BTRF_FIELD(uint64_t, rgbd.seed), kNone},
   };
 }

@@ -49,6 +49,8 @@ void RgbdRelocalizerOptions::validate() const {
   if (!(refine_below_inlier_ratio >= 0.0) || !std::isfinite(refine_below_inlier_ratio))
     throw Error("refine_below_inlier_ratio must be >= 0");
   if (!(min_inlier_ratio >= 0.0 && min_inlier_ratio <= 1.0)) throw Error("min_inlier_ratio must be in [0, 1]");
+  if (!(min_inlier_ratio_cv_factor >= 0.0 && min_inlier_ratio_cv_factor <= 1.0))
+    throw Error("min_inlier_ratio_cv_factor must be in [0, 1]");
   if (threads < 0) throw Error("threads must be >= 0");
 }
 
@@ -236,7 +238,11 @@ RelocalizationResult RgbdRelocalizer::relocalize(const RgbdFrame& frame, const P
   r.timings.refine_ms += msSince(t_refine);
   describeInliers(q, estimator, per_pixel, pose, inliers, forest_->poseCalibration(), &r);
   r.timings.total_ms = msSince(t_start);
-  acceptByInliers(options_.min_inliers, options_.min_inlier_ratio, &r);
+  const double cv_bar = options_.min_inlier_ratio_cv_factor * forest_->poseCalibration().fitted_inlier_ratio_p5;
+  if (cv_bar > options_.min_inlier_ratio)
+    acceptByInliers(options_.min_inliers, cv_bar, &r, "min_inlier_ratio_cv_factor x the model's cross-validated ratio");
+  else
+    acceptByInliers(options_.min_inliers, options_.min_inlier_ratio, &r);
   checkPrior(prior, &r);
   return r;
 }

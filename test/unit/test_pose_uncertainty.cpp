@@ -1,6 +1,8 @@
 // The calibrated pose covariance (geometry/pose_uncertainty.h), its fit, its place in the model files and the
 // cross-validation that fits it at training time (pipeline/calibration.h).
+#include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <memory>
 #include <random>
 
@@ -9,6 +11,7 @@
 
 #include "btrf/error.h"
 #include "btrf/forest/model_file.h"
+#include "btrf/forest/tree_codec.h"
 #include "btrf/forest/trainer.h"
 #include "btrf/geometry/pose_uncertainty.h"
 #include "btrf/pipeline/calibration.h"
@@ -179,6 +182,7 @@ TEST(PoseUncertainty, ModelFileKeepsTheCalibrationAndRejectsABadOne) {
   c.fitted_poses = 42;
   c.fitted_median_position_nees = 2.1;
   c.fitted_inside_95_pct = 93.5;
+  c.fitted_inlier_ratio_p5 = 0.345;
   forest.setPoseCalibration(c);
   std::vector<uint8_t> bytes = serializeForest(forest);
   const Forest loaded = deserializeForest(bytes);
@@ -186,6 +190,7 @@ TEST(PoseUncertainty, ModelFileKeepsTheCalibrationAndRejectsABadOne) {
   EXPECT_EQ(loaded.poseCalibration().floor_rotation_deg, 0.3);
   EXPECT_EQ(loaded.poseCalibration().fitted_poses, 42);
   EXPECT_EQ(loaded.poseCalibration().fitted_inside_95_pct, 93.5);
+  EXPECT_EQ(loaded.poseCalibration().fitted_inlier_ratio_p5, 0.345);
   // A negative floor in the record (offset: options and camera), re-sealed: a corrupt file, not a crash.
   const size_t at = 24 + 8 * 4 + 8 + 4 + 8 + 8 + 3 * 4 + 4 * 8 + 2 * 4 + 8;
   const double negative = -0.5;
@@ -198,6 +203,25 @@ TEST(PoseUncertainty, ModelFileKeepsTheCalibrationAndRejectsABadOne) {
   } catch (const Error& e) {
     EXPECT_NE(std::string(e.what()).find("pose calibration"), std::string::npos) << e.what();
   }
+  // A format 3 file (the record without fitted_inlier_ratio_p5) loads with it 0 and the rest the same.
+  std::vector<uint8_t> v4 = serializeForest(forest);
+  const size_t ratio_at = 24 + 8 * 4 + 8 + 4 + 8 + 8 + 3 * 4 + 4 * 8 + 2 * 4 + kPoseCalibrationBytesBefore4;
+  std::vector<uint8_t> v3(v4.begin(), v4.begin() + ratio_at);
+  v3.insert(v3.end(), v4.begin() + ratio_at + 8, v4.end());
+  const uint32_t three = 3;
+  const uint64_t size3 = v3.size() - 32;
+  std::memcpy(v3.data() + 8, &three, 4);
+  std::memcpy(v3.data() + 16, &size3, 8);
+  const uint64_t h3 = payloadChecksum(v3.data() + 24, v3.size() - 32);
+  std::memcpy(v3.data() + v3.size() - 8, &h3, 8);
+  const Forest old = deserializeForest(v3, "v3.btrf");
+  EXPECT_EQ(old.poseCalibration().fitted_inlier_ratio_p5, 0.0);
+  EXPECT_EQ(old.poseCalibration().fitted_inside_95_pct, 93.5);
+  EXPECT_EQ(old.trees().size(), forest.trees().size());
+  Forest expected = forest;
+  c.fitted_inlier_ratio_p5 = 0.0;
+  expected.setPoseCalibration(c);
+  EXPECT_EQ(serializeForest(old), serializeForest(expected)) << "a format 3 file re-saved is today's file";
 }
 
 TEST(Calibration, HeldOutBlocksAreSpreadAndTheFitComesFromLeftOutFrames) {
@@ -236,6 +260,8 @@ TEST(Calibration, HeldOutBlocksAreSpreadAndTheFitComesFromLeftOutFrames) {
   EXPECT_GE(r.poses, 5);
   EXPECT_EQ(r.calibration.fitted_poses, r.poses);
   EXPECT_NO_THROW(r.calibration.validate());
+  EXPECT_LE(r.correct_poses, r.poses);
+  EXPECT_EQ(r.calibration.fitted_inlier_ratio_p5, 0.0) << "12 left-out frames are too few for a percentile";
 
   // The pipeline publishes the model's calibration of its Gauss-Newton covariance.
   auto forest = std::make_shared<Forest>(trainForest(frames, t));
@@ -246,4 +272,22 @@ TEST(Calibration, HeldOutBlocksAreSpreadAndTheFitComesFromLeftOutFrames) {
   EXPECT_TRUE(result.covariance.isApprox(calibratedCovariance(result.gauss_newton_covariance, result.inliers,
                                                               result.world_from_camera.translation(), r.calibration)));
   EXPECT_FALSE(result.covariance.isApprox(result.gauss_newton_covariance));
+
+  // The model's cross-validated inlier ratio raises the acceptance bar to min_inlier_ratio_cv_factor times it.
+  PoseCalibration k = r.calibration;
+  k.fitted_inlier_ratio_p5 = std::min(1.0, 0.9 * result.inlier_ratio / 0.5);  // the bar just below this pose
+  forest->setPoseCalibration(k);
+  const RelocalizationResult kept = RgbdRelocalizer(forest, RgbdRelocalizerOptions{}).relocalize(scene.render(0));
+  EXPECT_TRUE(kept.success) << kept.failure_reason;
+  k.fitted_inlier_ratio_p5 = std::min(1.0, 1.1 * result.inlier_ratio / 0.5);  // the bar just above it
+  forest->setPoseCalibration(k);
+  const RelocalizationResult rejected = RgbdRelocalizer(forest, RgbdRelocalizerOptions{}).relocalize(scene.render(0));
+  EXPECT_FALSE(rejected.success);
+  EXPECT_NE(rejected.failure_reason.find("min_inlier_ratio_cv_factor"), std::string::npos) << rejected.failure_reason;
+  EXPECT_TRUE(rejected.world_from_camera.isApprox(result.world_from_camera)) << "the same pose, rejected";
+  RgbdRelocalizerOptions off;
+  off.min_inlier_ratio_cv_factor = 0.0;
+  EXPECT_TRUE(RgbdRelocalizer(forest, off).relocalize(scene.render(0)).success);
+  off.min_inlier_ratio_cv_factor = 1.5;
+  EXPECT_THROW(RgbdRelocalizer(forest, off), Error);
 }

@@ -3,7 +3,8 @@
 // btrf_train): the frames, in their order, are cut into contiguous blocks; in turn, in some of the blocks, a run of
 // consecutive frames at the block's centre is left out, a forest with the same options is trained on all the
 // other frames and relocalizes the left-out run, and the calibration of geometry/pose_uncertainty.h is fitted to
-// those relocalizations (their NEES against the frames' poses).
+// those relocalizations (their NEES against the frames' poses). The 5th percentile of the inlier ratio of the
+// left-out poses within 5 cm / 5 deg is recorded too (fitted_inlier_ratio_p5; 0 with fewer than 20 such poses).
 // A run, not every other frame: the frames of one recording next to a training frame are nearly the same image,
 // and a relocalizer is asked about views some way from the training ones. A run of 40 frames puts the left-out
 // views 1 to 20 frames from the nearest training frame, as the 7-Scenes interleaved split's test frames are 1 to
@@ -44,6 +45,7 @@ struct CalibrationReport {
   PoseCalibration calibration;
   int frames_relocalized = 0;  // left-out frames, all folds
   int poses = 0;               // of those, relocalized (the fit's samples)
+  int correct_poses = 0;       // of those, within 5 cm / 5 deg (calibration.fitted_inlier_ratio_p5 is theirs)
   double seconds = 0.0;
 };
 

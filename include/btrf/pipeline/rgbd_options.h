@@ -29,6 +29,13 @@ struct RgbdRelocalizerOptions {
   // Inliers / query pixels below this is a failure. Correct poses had at least 30 % on redkitchen and 12 % on
   // the synthetic fixture scene; the fixture model's only wrong pose over 25 cm, 4.4 % (docs/reliability.md).
   double min_inlier_ratio = 0.08;
+  // And below this factor times the model's fitted_inlier_ratio_p5 (the 5th percentile of the inlier ratios of the
+  // correct poses of btrf_train's cross-validation, geometry/pose_uncertainty.h) is a failure too: the ratio of a
+  // correct pose depends on the scene, the model and the sampling, so the bar comes from the model's own held-out
+  // frames. No effect on models without it (trained with --calibration-folds 0, format 3 and older, trained live).
+  // 0.5 chosen on the far-view cross-validation fold (docs/results.md, "Wrong poses"): the largest correct-pose
+  // ratio range kept and the wrong pose rejected.
+  double min_inlier_ratio_cv_factor = 0.5;
   uint64_t seed = 7;  // pixel sampling (the same frame gives the same pose)
   int threads = 0;    // 0: all; applies to prediction and RANSAC
   void validate() const;
