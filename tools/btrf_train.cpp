@@ -49,6 +49,11 @@ const char* kUsage =
     "  --max-offset PM      feature offset range, pixel-metres (default 130)\n"
     "  --leaf-mode M         leaf position: densest mode of the samples within M metres (default 0.05; 0: their mean, "
     "as in the paper)\n"
+    "  --augment-views N    also train on N virtual views of each frame from cameras rotated about its centre\n"
+    "                       (default 0; 1 doubles the training time and the model; docs/results.md, \"View\n"
+    "                       augmentation\")\n"
+    "  --augment-roll DEG   their rotation about the optical axis, uniform in [-DEG, DEG] (default 20)\n"
+    "  --augment-tilt DEG   and about the camera's x and y axes (default 10)\n"
     "  --seed S             master seed (default 1); same seed, same model bytes\n"
     "  --threads N          threads (default: all cores)\n"
     "  --write-dataset DIR  with --bag: also write the keyframes as a flat dataset folder (btrf_bag_to_dataset)\n"
@@ -146,6 +151,9 @@ btrf::TrainingOptions rgbdTrainingOptions(const btrf::cli::Flags& flags) {
   o.num_thresholds = flags.integer("thresholds", o.num_thresholds);
   o.max_offset_pm = static_cast<float>(flags.number("max-offset", o.max_offset_pm));
   o.leaf_mode_radius_m = flags.number("leaf-mode", o.leaf_mode_radius_m);
+  o.augmentation.views = flags.integer("augment-views", o.augmentation.views);
+  o.augmentation.roll_deg = flags.number("augment-roll", o.augmentation.roll_deg);
+  o.augmentation.tilt_deg = flags.number("augment-tilt", o.augmentation.tilt_deg);
   o.validate();
   return o;
 }
@@ -253,7 +261,10 @@ int run(int argc, char** argv) {
                         "triangulate",
                         "triangulate-radius",
                         "triangulate-depth-sigma",
-                        "point-map"})
+                        "point-map",
+                        "augment-views",
+                        "augment-roll",
+                        "augment-tilt"})
     known.insert(f);
 #ifdef BTRF_HAVE_BAG
   for (const std::string& f : bag::bagFlagNames()) known.insert(f);
@@ -306,6 +317,10 @@ int run(int argc, char** argv) {
     std::fprintf(stderr, "btrf_train: %zu frames with pose from %s (%s), loaded in %.1f s\n", usable.size(),
                  dir.c_str(), format.c_str(), load_s);
 
+  if (o.augmentation.views > 0 && !quiet)
+    std::fprintf(stderr, "btrf_train: %d rotated views of each frame (roll within %.0f deg, tilt within %.0f deg): "
+                 "%zu frames in all\n", o.augmentation.views, o.augmentation.roll_deg, o.augmentation.tilt_deg,
+                 usable.size() * static_cast<size_t>(1 + o.augmentation.views));
   TrainingSummary summary;
   Forest forest = trainWithProgress(usable, o, quiet, &summary);
   forest.setPoseCalibration(

@@ -12,6 +12,7 @@
 #include "btrf/error.h"
 #include "btrf/forest/leaf_statistics.h"
 #include "btrf/forest/tree_grower.h"
+#include "btrf/forest/view_augmentation.h"
 #include "btrf/geometry/depth.h"
 
 namespace btrf {
@@ -253,6 +254,7 @@ void TrainingOptions::validate() const {
   check(std::isfinite(leaf_mode_radius_m) && leaf_mode_radius_m >= 0.0, "leaf_mode_radius_m must be >= 0");
   check(threads >= 0, "threads must be >= 0");
   wht.validate();
+  augmentation.validate();
 }
 
 Forest trainForest(const std::vector<RgbdFrame>& frames, const TrainingOptions& options,
@@ -267,11 +269,14 @@ Forest trainForest(const std::vector<RgbdFrame>& frames, const TrainingOptions& 
   }
   const int threads = options.threads > 0 ? options.threads : omp_get_max_threads();
   const auto t0 = std::chrono::steady_clock::now();
+  std::vector<RgbdFrame> augmented;
+  if (options.augmentation.views > 0) augmented = withRotatedViews(frames, options.augmentation, options.seed);
+  const std::vector<RgbdFrame>& used = options.augmentation.views > 0 ? augmented : frames;
   auto seconds = [&] { return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(); };
   std::vector<Tree> trees;
   TrainingSummary sum;
   for (int t = 0; t < options.num_trees; ++t) {
-    TreeTrainer trainer(frames, options, mixSeed(options.seed * 1000003ULL + static_cast<uint64_t>(t)), threads);
+    TreeTrainer trainer(used, options, mixSeed(options.seed * 1000003ULL + static_cast<uint64_t>(t)), threads);
     trees.push_back(trainer.train([&](int depth, int64_t nodes, const std::string& stage) {
       if (progress) progress({t, options.num_trees, depth, nodes, trainer.sampleCount(), seconds(), stage});
     }));

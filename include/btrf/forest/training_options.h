@@ -5,6 +5,14 @@
 
 namespace btrf {
 
+// Virtual views of each training frame from cameras rotated about its centre (forest/view_augmentation.h).
+struct ViewAugmentationOptions {
+  int views = 0;           // virtual views per training frame (0: none; the training's samples grow by 1 + views)
+  double roll_deg = 20.0;  // rotation about the optical axis, uniform in [-roll_deg, roll_deg]
+  double tilt_deg = 10.0;  // about the camera's x and y axes, each uniform in [-tilt_deg, tilt_deg]
+  void validate() const;   // throws btrf::Error
+};
+
 // Training parameters; defaults are the paper's (T = 5, 500 frames per tree, depth 25) where it gives them, except
 // for the pixels per frame: 1000 instead of 5000, as accurate on 7-Scenes redkitchen (97.2 % within 5 cm / 5 deg
 // either way at N_max 16) with a model 12x smaller and training 7x faster (README, Performance).
@@ -25,6 +33,9 @@ struct TrainingOptions {
   uint64_t seed = 1;
   int threads = 0;  // 0: all; the model does not depend on it
   WhtOptions wht;
+  // Off by default: on the far-view cross-validation fold 1 view per frame placed 85 -> 97 % within 5 cm / 5 deg,
+  // but neither test list gained (docs/results.md, "View augmentation"). Not stored in the model file.
+  ViewAugmentationOptions augmentation;
 
   void validate() const;  // throws btrf::Error naming the bad field
 };
