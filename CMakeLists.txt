@@ -339,9 +339,9 @@ if(CATKIN_ENABLE_TESTING AND BTRF_WITH_ROS)
   add_dependencies(btrf_bag_tools_tests ${BTRF_BAG_TOOLS})
   gtest_discover_tests(btrf_bag_tools_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 120)
 
-  # COST (seconds, as measured in CI) on the four longest tests: a clean clone has no CTestCostData.txt, so ctest
-  # would start them last, in definition order, and run them one beside the other at the end; with COST it starts
-  # them first and fills the other slot with the short ones.
+  # No COST on the long tests: started first (2026-12-20), catkin_workspace's compiler ran beside the CPU-bound
+  # documented_commands and bag_training, and ctest took 750 s against 651 s in definition order, where the long
+  # tests end the run beside the rostests, which mostly wait.
   # bag_training: a driver + SLAM recording of the shared redkitchen frames written by a writer of the test's own
   # (test/ros/slam_bag_writer.cpp: SLAM poses on /tf off the image stamps, tracking lost over the test.txt
   # blocks); btrf_train --bag against btrf_train --dataset on the same frames, both measured on test.txt.
@@ -351,13 +351,13 @@ if(CATKIN_ENABLE_TESTING AND BTRF_WITH_ROS)
   add_test(NAME bag_training
            COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test/ros/bag_training.sh ${BTRF_TOOL_DIR}
                    ${BTRF_SHARED_DATA_DIR}/7scenes-redkitchen ${CMAKE_CURRENT_BINARY_DIR}/test/bag_training)
-  set_tests_properties(bag_training PROPERTIES TIMEOUT 900 COST 250)
+  set_tests_properties(bag_training PROPERTIES TIMEOUT 900)
   # learn_bag: docs/learning.md's `evaluate_bag.launch learn:=true` on such a recording (SLAM poses over the
   # train.txt blocks only, in time order): no model, the node learns while SLAM tracks and relocalizes the rest.
   add_test(NAME learn_bag
            COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test/ros/learn_bag.sh ${BTRF_TOOL_DIR}
                    ${BTRF_SHARED_DATA_DIR}/7scenes-redkitchen ${CMAKE_CURRENT_BINARY_DIR}/test/learn_bag)
-  set_tests_properties(learn_bag PROPERTIES TIMEOUT 600 COST 50)
+  set_tests_properties(learn_bag PROPERTIES TIMEOUT 600)
 
   # evaluate_bag.test: the fixture scene's test frames (blocks 10-19, 30-39, 50-59: 30 frames) as a 5 Hz bag,
   # replayed through launch/evaluate_bag.launch, against btrf_evaluate on the same frames (both made here).
@@ -393,14 +393,14 @@ if(CATKIN_ENABLE_TESTING AND BTRF_WITH_ROS)
            COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test/docs/documented_commands.sh ${CMAKE_CURRENT_BINARY_DIR}
                    ${BTRF_ROS_FIXTURE_MODEL} ${BTRF_TOOL_DIR} ${BTRF_ROS_FIXTURE_DIR}/scene
                    ${BTRF_SHARED_DATA_DIR}/7scenes-redkitchen)
-  set_tests_properties(documented_commands PROPERTIES TIMEOUT 900 COST 280)
+  set_tests_properties(documented_commands PROPERTIES TIMEOUT 900)
   # The package in a catkin workspace: catkin_make (no test built), catkin_make install and the tools run from the
   # install space with rosrun, catkin build (catkin-tools) and a gtest suite through catkin's run_tests, each
   # from a clean clone of the source's HEAD, in a folder of TMPDIR (inside the source tree roslaunch would find
   # the clones' launch files too) (test/ros/catkin_workspace.sh).
   add_test(NAME catkin_workspace
            COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test/ros/catkin_workspace.sh ${CMAKE_CURRENT_SOURCE_DIR})
-  set_tests_properties(catkin_workspace PROPERTIES TIMEOUT 1500 COST 310)
+  set_tests_properties(catkin_workspace PROPERTIES TIMEOUT 1500)
   # relocalizer.launch's driver presets and arguments as roslaunch resolves them (test/ros/launch_presets.sh).
   add_test(NAME launch_presets COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test/ros/launch_presets.sh
                                        ${CMAKE_CURRENT_BINARY_DIR})
