@@ -122,6 +122,8 @@ min_sample_spread_px: 5.0  # double, px: sampled keypoints closer than this in t
 refine_max_iterations: 10  # int: Levenberg-Marquardt iterations per refit
 max_refit_points: 100      # int: inliers a refit uses at most; 0: all
 rgb_min_inliers: 20        # int: fewer final inliers is a failure
+rgb_min_inliers_cv_factor: 0.5  # double in [0, 1]: and fewer than this x the model's cross-validated inlier
+                           # count (btrf_train prints it; docs/rgb_only.md); 0: off
 guided_radius_px: 10.0     # double, px: guided stage radius at the first pose (0: off; only models trained with --point-map have the map)
 guided_ratio: 0.8          # float: guided stage, best / second best descriptor distance
 rgb_min_inlier_ratio: 0.0  # double in [0, 1]: a lower inliers / correspondences is a failure

@@ -39,6 +39,8 @@ const char* kUsage =
     "  --threads N            threads (default: all cores)\n"
     "  --sweep LIST           also evaluate these N_max values, e.g. 1,2,4,8,16,32\n"
     "  --csv FILE             per-frame results (for the --max-leaves run)\n"
+    "  --poses FILE           estimated poses (for the --max-leaves run), one line per frame with a pose:\n"
+    "                         name tx ty tz qx qy qz qw (world_from_camera, metres; TUM's order)\n"
     "  --json FILE            summary as one JSON object\n"
     "  --plots DIR            PNG plots: error_cdf.png, and accuracy_vs_nmax.png with --sweep\n"
     "  --quiet                no progress output\n"
@@ -94,6 +96,21 @@ void writeCsv(const std::string& path, const Run& run) {
         << f.timings.descriptor_ms << ',' << f.timings.forest_ms << ',' << f.timings.ransac_ms << ','
         << f.timings.refine_ms << ',' << f.nees.full << ',' << f.nees.position << ',' << f.nees.rotation << ",\""
         << f.failure_reason << "\"\n";
+  }
+  if (!out) throw Error("cannot write " + path);
+}
+
+void writePoses(const std::string& path, const Run& run) {
+  std::ofstream out(path);
+  if (!out) throw Error("cannot write " + path);
+  out << "# name tx ty tz qx qy qz qw (world_from_camera, metres)\n";
+  out.precision(9);
+  for (const FrameEvaluation& f : run.frames) {
+    if (!f.success) continue;
+    const Eigen::Vector3d t = f.world_from_camera.translation();
+    const Eigen::Quaterniond q(f.world_from_camera.rotation());
+    out << f.name << ' ' << t.x() << ' ' << t.y() << ' ' << t.z() << ' ' << q.x() << ' ' << q.y() << ' ' << q.z()
+        << ' ' << q.w() << '\n';
   }
   if (!out) throw Error("cannot write " + path);
 }
@@ -168,6 +185,7 @@ void printSweep(const std::vector<Run>& sweep) {
 
 void writeOutputs(const cli::Flags& flags, const Run& main_run, const std::vector<Run>& sweep) {
   if (flags.has("csv")) writeCsv(flags.str("csv"), main_run);
+  if (flags.has("poses")) writePoses(flags.str("poses"), main_run);
   if (flags.has("json")) {
     std::ofstream out(flags.str("json"));
     std::string json = jsonSummary(main_run);
@@ -197,7 +215,7 @@ std::string describeRun(const Relocalizer& model, const PipelineOptions& options
 int run(int argc, char** argv) {
   std::set<std::string> known = cli::datasetFlagNames();
   for (const std::string& f : cli::optionFlagNames()) known.insert(f);
-  for (const char* f : {"model", "sweep", "csv", "json", "plots", "quiet", "help", "cambridge", "cambridge-split"})
+  for (const char* f : {"model", "sweep", "csv", "poses", "json", "plots", "quiet", "help", "cambridge", "cambridge-split"})
     known.insert(f);
   const cli::Flags flags(argc, argv, known, {"quiet", "help"});
   if (flags.has("help")) {

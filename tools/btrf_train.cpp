@@ -1,5 +1,6 @@
 // btrf_train: trains a backtracking regression forest on an RGB-D dataset and writes the model file.
 #include <chrono>
+#include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
@@ -183,7 +184,7 @@ btrf::Forest trainWithProgress(const std::vector<btrf::RgbdFrame>& frames, const
 // the default fit when it is off or finds too few poses (with a warning: the model is still written).
 // `fallback`: the calibration of a model without cross-validation; `defaults`: the --calibration-* defaults.
 template <typename Run>
-btrf::PoseCalibration calibrateWithProgress(const btrf::cli::Flags& flags, bool quiet,
+btrf::PoseCalibration calibrateWithProgress(const btrf::cli::Flags& flags, bool quiet, bool rgb,
                                             const btrf::PoseCalibration& fallback,
                                             const btrf::CalibrationOptions& defaults, const Run& run) {
   using namespace btrf;
@@ -204,15 +205,21 @@ btrf::PoseCalibration calibrateWithProgress(const btrf::cli::Flags& flags, bool 
         "deg; on them median position NEES %.2f (calibrated: 2.37), %.1f %% inside the 95 %% ellipsoid\n",
         report.poses, report.seconds, k.effective_inliers, k.floor_rotation_deg, k.fitted_median_position_nees,
         k.fitted_inside_95_pct);
-    if (k.fitted_inlier_ratio_p5 > 0.0)
+    if (k.fitted_inlier_ratio_p5 <= 0.0)
+      std::printf("btrf_train: %d of them within 5 cm / 5 deg: too few for a cross-validated acceptance bar\n",
+                  report.correct_poses);
+    else if (rgb)
       std::printf(
-          "btrf_train: %d of them within 5 cm / 5 deg, inlier ratio 5th percentile %.3f (RGB-D models reject a "
-          "pose below min_inlier_ratio_cv_factor x this: %.3f with the default factor)\n",
+          "btrf_train: %d of them within 5 cm / 5 deg, inlier count 5th percentile %.0f (a pose with fewer inliers "
+          "than rgb_min_inliers_cv_factor x this is rejected: %.0f with the default factor)\n",
+          report.correct_poses, k.fitted_inliers_p5,
+          std::ceil(btrf::RgbRelocalizerOptions{}.min_inliers_cv_factor * k.fitted_inliers_p5));
+    else
+      std::printf(
+          "btrf_train: %d of them within 5 cm / 5 deg, inlier ratio 5th percentile %.3f (a pose below "
+          "min_inlier_ratio_cv_factor x this is rejected: %.3f with the default factor)\n",
           report.correct_poses, k.fitted_inlier_ratio_p5,
           btrf::RgbdRelocalizerOptions{}.min_inlier_ratio_cv_factor * k.fitted_inlier_ratio_p5);
-    else
-      std::printf("btrf_train: %d of them within 5 cm / 5 deg: too few for a cross-validated inlier ratio\n",
-                  report.correct_poses);
     return k;
   } catch (const Error& e) {
     std::fprintf(stderr, "btrf_train: warning: pose calibration failed (%s); the model gets the default fit\n",
@@ -324,7 +331,7 @@ int run(int argc, char** argv) {
   TrainingSummary summary;
   Forest forest = trainWithProgress(usable, o, quiet, &summary);
   forest.setPoseCalibration(
-      calibrateWithProgress(flags, quiet, PoseCalibration::defaultFit(), CalibrationOptions{},
+      calibrateWithProgress(flags, quiet, false, PoseCalibration::defaultFit(), CalibrationOptions{},
                             [&](const CalibrationOptions& c, auto progress) {
                               return calibrateRgbdByCrossValidation(usable, o, PipelineOptions{}.rgbd, c, progress);
                             }));
@@ -471,7 +478,7 @@ int runRgb(const btrf::cli::Flags& flags) {
                    100.0 * triangulation.median_shift_m);
   }
   const PoseCalibration calibration = calibrateWithProgress(
-      flags, quiet, PoseCalibration::defaultRgbFit(), CalibrationOptions::rgb(),
+      flags, quiet, true, PoseCalibration::defaultRgbFit(), CalibrationOptions::rgb(),
       [&](const CalibrationOptions& c, auto progress) {
         return calibrateRgbByCrossValidation(dataset, depth_camera, o, PipelineOptions{}.rgb, c, progress);
       });

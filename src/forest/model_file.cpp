@@ -97,7 +97,7 @@ Forest deserializeForest(const std::vector<uint8_t>& bytes, const std::string& s
   uint32_t version = 0;
   ByteReader r = openModelPayload(bytes, kMagic, kModelFormatVersion, source, "model", &version);
   const auto header = readModelHeader<TrainingOptions>(r, /*finite_camera=*/false, readOptionFields);
-  const PoseCalibration calibration = version >= 3 ? readPoseCalibration(r, version >= 4) : PoseCalibration::defaultFit();
+  const PoseCalibration calibration = version >= 3 ? readPoseCalibration(r, version) : PoseCalibration::defaultFit();
   Forest forest(readTreesToEnd(r, RgbdTreeFormat{version}), header.options, header.camera);
   forest.setPoseCalibration(calibration);
   return forest;

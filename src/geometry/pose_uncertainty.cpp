@@ -134,7 +134,7 @@ PoseCalibration PoseCalibration::defaultRgbFit() {
 void PoseCalibration::validate() const {
   for (double v :
        {effective_inliers, floor_translation_m, floor_rotation_deg, fitted_median_position_nees, fitted_inside_95_pct,
-        fitted_inlier_ratio_p5})
+        fitted_inlier_ratio_p5, fitted_inliers_p5})
     if (!std::isfinite(v) || v < 0.0)
       throw Error("pose calibration: negative or non-finite value " + std::to_string(v));
   if (fitted_poses < 0) throw Error("pose calibration: negative fitted_poses");

@@ -40,7 +40,7 @@ double lowerPercentile(std::vector<double> values, double p) {
   if (values.size() < kMinCorrectPoses) return 0.0;
   std::sort(values.begin(), values.end());
   const size_t k = static_cast<size_t>(std::floor(p / 100.0 * static_cast<double>(values.size() - 1)));
-  return std::clamp(values[k], 0.0, 1.0);
+  return std::max(values[k], 0.0);
 }
 
 struct Fold {
@@ -74,7 +74,7 @@ CalibrationReport crossValidate(size_t n, const CalibrationOptions& options,
   const auto t0 = std::chrono::steady_clock::now();
   CalibrationReport report;
   std::vector<CalibrationSample> samples;
-  std::vector<double> correct_ratios;  // inlier ratios of the poses within 5 cm / 5 deg
+  std::vector<double> correct_ratios, correct_counts;  // inlier ratios and counts of the poses within 5 cm / 5 deg
   const std::vector<Fold> folds = foldRanges(n, options);
   for (size_t fold = 0; fold < folds.size(); ++fold) {
     const Fold& f = folds[fold];
@@ -89,7 +89,10 @@ CalibrationReport crossValidate(size_t n, const CalibrationOptions& options,
       if (!r.success || !frame.has_pose) continue;
       samples.push_back({r.gauss_newton_covariance, r.inliers, r.world_from_camera, frame.world_from_camera});
       const FrameEvaluation e = evaluateFrame(frame, r);
-      if (e.translation_cm <= 5.0 && e.rotation_deg <= 5.0) correct_ratios.push_back(r.inlier_ratio);
+      if (e.translation_cm <= 5.0 && e.rotation_deg <= 5.0) {
+        correct_ratios.push_back(r.inlier_ratio);
+        correct_counts.push_back(r.inliers);
+      }
       ++poses;
     }
     if (progress)
@@ -100,7 +103,8 @@ CalibrationReport crossValidate(size_t n, const CalibrationOptions& options,
   report.poses = static_cast<int>(samples.size());
   report.calibration = fitPoseCalibration(samples);
   report.correct_poses = static_cast<int>(correct_ratios.size());
-  report.calibration.fitted_inlier_ratio_p5 = lowerPercentile(correct_ratios, 5.0);
+  report.calibration.fitted_inlier_ratio_p5 = std::min(lowerPercentile(correct_ratios, 5.0), 1.0);
+  report.calibration.fitted_inliers_p5 = lowerPercentile(correct_counts, 5.0);
   report.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   return report;
 }

@@ -13,6 +13,7 @@ FrameEvaluation evaluateFrame(const RgbdFrame& frame, const RelocalizationResult
   e.failure_reason = result.failure_reason;
   e.inliers = result.inliers;
   e.inlier_ratio = result.inlier_ratio;
+  e.world_from_camera = result.world_from_camera;
   e.timings = result.timings;
   if (result.success && frame.has_pose) {
     const PoseError err = poseError(result.world_from_camera.matrix(), frame.world_from_camera);

@@ -104,6 +104,10 @@ std::vector<OptionSpec> rgbRows() {
        BTRF_FIELD(int, rgb.pnp.max_refit_points)},
       {"rgb_min_inliers", I, RGB, true, 4, 100000, "", "RGB model: fewer final inliers is a failure", kNone,
        BTRF_FIELD(int, rgb.min_inliers)},
+      {"rgb_min_inliers_cv_factor", D, RGB, true, 0, 1, "",
+       "RGB model: and fewer than this times the model's cross-validated inlier count (5th percentile of its correct "
+       "held-out poses; btrf_train prints it) is a failure; 0: off",
+       kNone, BTRF_FIELD(double, rgb.min_inliers_cv_factor)},
       {"guided_radius_px", D, RGB, false, 0, 1000, "px",
        "RGB model: guided stage, map points matched within this radius of a keypoint at the first pose (0: off; "
        "models of format 2 and older have no map)",

@@ -20,15 +20,16 @@ void checkPrior(const PosePrior* prior, RelocalizationResult* r) {
   r->failure_reason = why;
 }
 
-void acceptByInliers(int min_inliers, double min_inlier_ratio, RelocalizationResult* r, const char* ratio_name) {
+void acceptByInliers(int min_inliers, double min_inlier_ratio, RelocalizationResult* r, const char* ratio_name,
+                     const char* inliers_name) {
   if (r->inliers < min_inliers) {
-    r->failure_reason =
-        "too few inliers (" + std::to_string(r->inliers) + " < min_inliers " + std::to_string(min_inliers) + ")";
+    r->failure_reason = "too few inliers (" + std::to_string(r->inliers) + " < " + inliers_name + " " +
+                        std::to_string(min_inliers) + ")";
     return;
   }
   if (r->inlier_ratio < min_inlier_ratio) {
-    r->failure_reason = "inlier ratio " + std::to_string(r->inlier_ratio) + " below " + ratio_name;
-    if (std::string(ratio_name) != "min_inlier_ratio") r->failure_reason += " (" + std::to_string(min_inlier_ratio) + ")";
+    r->failure_reason = "inlier ratio " + std::to_string(r->inlier_ratio) + " below " + ratio_name + " (" +
+                        std::to_string(min_inlier_ratio) + ")";
     return;
   }
   r->success = true;

@@ -17,6 +17,8 @@ void RgbRelocalizerOptions::validate() const {
   if (max_keypoints < 0) throw Error("max_keypoints must be >= 0");
   if (min_inliers < 4) throw Error("min_inliers must be >= 4");
   if (!(min_inlier_ratio >= 0.0 && min_inlier_ratio <= 1.0)) throw Error("min_inlier_ratio must be in [0, 1]");
+  if (!(min_inliers_cv_factor >= 0.0 && min_inliers_cv_factor <= 1.0))
+    throw Error("min_inliers_cv_factor must be in [0, 1]");
   if (threads < 0) throw Error("threads must be >= 0");
   if (ransac_threads < 0) throw Error("ransac_threads must be >= 0");
   guided.validate();
@@ -193,7 +195,13 @@ RelocalizationResult RgbRelocalizer::relocalize(const RgbdFrame& frame, const Po
   describeInliers(estimator, m, frame.camera, camera_from_world, inliers, forest_->poseCalibration(),
                   guided_ok ? &guided : nullptr, &r);
   r.timings.total_ms = msSince(t_start);
-  acceptByInliers(options_.min_inliers, options_.min_inlier_ratio, &r);
+  const int cv_bar =
+      static_cast<int>(std::ceil(options_.min_inliers_cv_factor * forest_->poseCalibration().fitted_inliers_p5));
+  if (cv_bar > options_.min_inliers)
+    acceptByInliers(cv_bar, options_.min_inlier_ratio, &r, "rgb_min_inlier_ratio",
+                    "rgb_min_inliers_cv_factor x the model's cross-validated inlier count");
+  else
+    acceptByInliers(options_.min_inliers, options_.min_inlier_ratio, &r, "rgb_min_inlier_ratio", "rgb_min_inliers");
   checkPrior(prior, &r);
   return r;
 }

@@ -86,7 +86,7 @@ RgbForest deserializeRgbForest(const std::vector<uint8_t>& bytes, const std::str
   ByteReader r = openModelPayload(bytes, kMagic, kRgbModelFormatVersion, source, "RGB model", &version);
   const auto header = readModelHeader<RgbTrainingOptions>(r, /*finite_camera=*/true, readOptionFields);
   const PoseCalibration calibration =
-      version >= 2 ? readPoseCalibration(r, version >= 4) : PoseCalibration::defaultRgbFit();
+      version >= 2 ? readPoseCalibration(r, version) : PoseCalibration::defaultRgbFit();
   const RgbTrainingOptions& options = header.options;
   const int32_t dims = r.get<int32_t>();
   if (dims < 1 || dims > kSiftSize) r.fail("descriptor size out of range");

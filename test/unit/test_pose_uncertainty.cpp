@@ -183,6 +183,7 @@ TEST(PoseUncertainty, ModelFileKeepsTheCalibrationAndRejectsABadOne) {
   c.fitted_median_position_nees = 2.1;
   c.fitted_inside_95_pct = 93.5;
   c.fitted_inlier_ratio_p5 = 0.345;
+  c.fitted_inliers_p5 = 123.0;
   forest.setPoseCalibration(c);
   std::vector<uint8_t> bytes = serializeForest(forest);
   const Forest loaded = deserializeForest(bytes);
@@ -191,6 +192,7 @@ TEST(PoseUncertainty, ModelFileKeepsTheCalibrationAndRejectsABadOne) {
   EXPECT_EQ(loaded.poseCalibration().fitted_poses, 42);
   EXPECT_EQ(loaded.poseCalibration().fitted_inside_95_pct, 93.5);
   EXPECT_EQ(loaded.poseCalibration().fitted_inlier_ratio_p5, 0.345);
+  EXPECT_EQ(loaded.poseCalibration().fitted_inliers_p5, 123.0);
   // A negative floor in the record (offset: options and camera), re-sealed: a corrupt file, not a crash.
   const size_t at = 24 + 8 * 4 + 8 + 4 + 8 + 8 + 3 * 4 + 4 * 8 + 2 * 4 + 8;
   const double negative = -0.5;
@@ -203,23 +205,31 @@ TEST(PoseUncertainty, ModelFileKeepsTheCalibrationAndRejectsABadOne) {
   } catch (const Error& e) {
     EXPECT_NE(std::string(e.what()).find("pose calibration"), std::string::npos) << e.what();
   }
-  // A format 3 file (the record without fitted_inlier_ratio_p5) loads with it 0 and the rest the same.
-  std::vector<uint8_t> v4 = serializeForest(forest);
-  const size_t ratio_at = 24 + 8 * 4 + 8 + 4 + 8 + 8 + 3 * 4 + 4 * 8 + 2 * 4 + kPoseCalibrationBytesBefore4;
-  std::vector<uint8_t> v3(v4.begin(), v4.begin() + ratio_at);
-  v3.insert(v3.end(), v4.begin() + ratio_at + 8, v4.end());
-  const uint32_t three = 3;
-  const uint64_t size3 = v3.size() - 32;
-  std::memcpy(v3.data() + 8, &three, 4);
-  std::memcpy(v3.data() + 16, &size3, 8);
-  const uint64_t h3 = payloadChecksum(v3.data() + 24, v3.size() - 32);
-  std::memcpy(v3.data() + v3.size() - 8, &h3, 8);
-  const Forest old = deserializeForest(v3, "v3.btrf");
+  // Format 4 (the record without fitted_inliers_p5) and format 3 files (without fitted_inlier_ratio_p5 too) load
+  // with the missing fields 0 and the rest the same.
+  const std::vector<uint8_t> now = serializeForest(forest);
+  const size_t record_at = 24 + 8 * 4 + 8 + 4 + 8 + 8 + 3 * 4 + 4 * 8 + 2 * 4;
+  const auto older = [&](uint32_t version, size_t record_bytes) {
+    std::vector<uint8_t> b(now.begin(), now.begin() + record_at + record_bytes);
+    b.insert(b.end(), now.begin() + record_at + kPoseCalibrationBytes, now.end());
+    const uint64_t size = b.size() - 32;
+    std::memcpy(b.data() + 8, &version, 4);
+    std::memcpy(b.data() + 16, &size, 8);
+    const uint64_t checksum = payloadChecksum(b.data() + 24, b.size() - 32);
+    std::memcpy(b.data() + b.size() - 8, &checksum, 8);
+    return deserializeForest(b, "v" + std::to_string(version) + ".btrf");
+  };
+  const Forest v4 = older(4, kPoseCalibrationBytesBefore5);
+  EXPECT_EQ(v4.poseCalibration().fitted_inlier_ratio_p5, 0.345);
+  EXPECT_EQ(v4.poseCalibration().fitted_inliers_p5, 0.0);
+  const Forest old = older(3, kPoseCalibrationBytesBefore4);
   EXPECT_EQ(old.poseCalibration().fitted_inlier_ratio_p5, 0.0);
+  EXPECT_EQ(old.poseCalibration().fitted_inliers_p5, 0.0);
   EXPECT_EQ(old.poseCalibration().fitted_inside_95_pct, 93.5);
   EXPECT_EQ(old.trees().size(), forest.trees().size());
   Forest expected = forest;
   c.fitted_inlier_ratio_p5 = 0.0;
+  c.fitted_inliers_p5 = 0.0;
   expected.setPoseCalibration(c);
   EXPECT_EQ(serializeForest(old), serializeForest(expected)) << "a format 3 file re-saved is today's file";
 }

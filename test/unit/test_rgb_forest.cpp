@@ -281,6 +281,38 @@ TEST(RgbEndToEnd, SyntheticSceneIsRelocalizedWithoutDepth) {
   EXPECT_LT(s.median_rotation_deg, 1.0);
 }
 
+// The model's cross-validated inlier count raises the RGB acceptance bar to rgb_min_inliers_cv_factor times it:
+// the same pose is kept with the bar just below its inlier count, rejected (naming the bar) just above it, and kept
+// again with the factor 0.
+TEST(RgbRelocalizer, CrossValidatedInlierCountRaisesTheAcceptanceBar) {
+  auto forest = std::make_shared<RgbForest>(syntheticForest());
+  RgbdFrame frame;
+  for (const RgbdFrame& f : synthetic().test) {
+    frame = f;
+    frame.depth = cv::Mat();
+    if (RgbRelocalizer(forest, {}).relocalize(frame).success) break;
+  }
+  const RelocalizationResult result = RgbRelocalizer(forest, {}).relocalize(frame);
+  ASSERT_TRUE(result.success) << result.failure_reason;
+  const double factor = RgbRelocalizerOptions{}.min_inliers_cv_factor;
+  ASSERT_GT(factor, 0.0);
+  PoseCalibration k = forest->poseCalibration();
+  k.fitted_inliers_p5 = (result.inliers - 0.5) / factor;  // the bar: ceil(factor x this) = the pose's inliers
+  forest->setPoseCalibration(k);
+  EXPECT_TRUE(RgbRelocalizer(forest, {}).relocalize(frame).success);
+  k.fitted_inliers_p5 = (result.inliers + 0.5) / factor;  // one inlier more than the pose has
+  forest->setPoseCalibration(k);
+  const RelocalizationResult rejected = RgbRelocalizer(forest, {}).relocalize(frame);
+  EXPECT_FALSE(rejected.success);
+  EXPECT_NE(rejected.failure_reason.find("rgb_min_inliers_cv_factor"), std::string::npos) << rejected.failure_reason;
+  EXPECT_TRUE(rejected.world_from_camera.isApprox(result.world_from_camera)) << "the same pose, rejected";
+  RgbRelocalizerOptions off;
+  off.min_inliers_cv_factor = 0.0;
+  EXPECT_TRUE(RgbRelocalizer(forest, off).relocalize(frame).success);
+  off.min_inliers_cv_factor = 1.5;
+  EXPECT_THROW(RgbRelocalizer(forest, off), Error);
+}
+
 // The COLMAP path end to end: the synthetic scene's training frames exported as a COLMAP text model
 // (btrf_make_synthetic --colmap does the same), read back, keypoints associated with projected 3D points
 // within 1 px, and the test frames relocalized from colour alone.

@@ -69,8 +69,8 @@ TEST_F(Tools, TrainThenEvaluateWritesJsonWithTheDocumentedKeys) {
   EXPECT_NE(train.output.find("2 trees"), std::string::npos) << train.output;
   const CommandResult eval =
       runCommand(tool("btrf_evaluate") + " --model " + model + " --dataset " + scene() + " --split " + scene() +
-                 "/test.txt --json " + json + " --csv " + (dir_ / "r.csv").string() + " --plots " +
-                 (dir_ / "plots").string() + " --sweep 1,4 --quiet");
+                 "/test.txt --json " + json + " --csv " + (dir_ / "r.csv").string() + " --poses " + (dir_ / "r.poses").string() + " --plots " +
+                 (dir_ / "plots").string() + " --sweep 1,4 --min-inlier-ratio 0 --quiet");
   ASSERT_EQ(eval.status, 0) << eval.output;
   EXPECT_NE(eval.output.find("within 5 cm / 5 deg"), std::string::npos);
   std::ifstream in(json);
@@ -83,9 +83,28 @@ TEST_F(Tools, TrainThenEvaluateWritesJsonWithTheDocumentedKeys) {
   EXPECT_TRUE(fs::exists(dir_ / "plots" / "error_cdf.png"));
   EXPECT_TRUE(fs::exists(dir_ / "plots" / "accuracy_vs_nmax.png"));
   std::ifstream csv(dir_ / "r.csv");
-  int lines = 0;
-  for (std::string l; std::getline(csv, l);) ++lines;
+  int lines = 0, successes = 0;
+  for (std::string l; std::getline(csv, l);) {
+    ++lines;
+    if (l.rfind("frame-", 0) == 0 && l.find(",1,") == l.find(',')) ++successes;
+  }
   EXPECT_EQ(lines, 13);  // header + 12 test frames
+  // --poses: one line per frame with a pose (the CSV's successes), its name and a unit quaternion.
+  std::ifstream poses(dir_ / "r.poses");
+  int posed = 0;
+  for (std::string l; std::getline(poses, l);) {
+    if (l.empty() || l[0] == '#') continue;
+    std::istringstream ls(l);
+    std::string name;
+    double v[7];
+    ls >> name >> v[0] >> v[1] >> v[2] >> v[3] >> v[4] >> v[5] >> v[6];
+    ASSERT_TRUE(ls) << l;
+    EXPECT_EQ(name.rfind("frame-", 0), 0u) << l;
+    EXPECT_NEAR(v[3] * v[3] + v[4] * v[4] + v[5] * v[5] + v[6] * v[6], 1.0, 1e-6) << l;
+    ++posed;
+  }
+  EXPECT_EQ(posed, successes);
+  EXPECT_GT(posed, 6);  // 8 of the 12 frames of this small scene with --min-inlier-ratio 0 (their poses are poor)
 }
 
 TEST_F(Tools, BenchmarkTimesEveryStageAndComparesTwoConfigurations) {

@@ -1,11 +1,11 @@
 #pragma once
 // The model file: binary, little-endian, in the container of btrf/io/sealed_file.h.
 //   bytes 0-7   magic "BTRFMODL"
-//   bytes 8-11  format version (uint32, currently 4; 1 to 3 are still read)
+//   bytes 8-11  format version (uint32, currently 5; 1 to 4 are still read)
 //   bytes 12-15 reserved (0)
 //   bytes 16-23 payload size in bytes (uint64)
 //   payload     training options, camera model, pose calibration (version 3: tree_codec.h's record, with
-//               fitted_inlier_ratio_p5 since version 4; older files get PoseCalibration::defaultFit()), trees (nodes, leaves, leaf descriptors: version 2 stores
+//               fitted_inlier_ratio_p5 since version 4, fitted_inliers_p5 since 5; older files get PoseCalibration::defaultFit()), trees (nodes, leaves, leaf descriptors: version 2 stores
 //               the 60 quantized int8 values of tree.h, version 1 stored 60 floats and is quantized on load)
 //   last 8      checksum of the payload (FNV-1a over 64-bit words, see payloadChecksum)
 // Every count is checked against the bytes left before anything is allocated; a truncated, corrupted or
@@ -19,7 +19,7 @@
 
 namespace btrf {
 
-constexpr uint32_t kModelFormatVersion = 4;
+constexpr uint32_t kModelFormatVersion = 5;
 
 std::vector<uint8_t> serializeForest(const Forest& forest);
 Forest deserializeForest(const std::vector<uint8_t>& bytes, const std::string& source = "model");

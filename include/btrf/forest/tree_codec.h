@@ -83,25 +83,28 @@ ModelHeader<Options> readModelHeader(ByteReader& r, bool finite_camera, ReadFiel
 
 // The pose calibration record (RGB-D format 3, RGB format 2), after the header: effective_inliers,
 // floor_translation_m, floor_rotation_deg (f64), fitted_poses (i32), fitted_median_position_nees,
-// fitted_inside_95_pct (f64); since RGB-D format 4 and RGB format 4 also fitted_inlier_ratio_p5 (f64; 0 when
-// read from an older file).
+// fitted_inside_95_pct (f64); since RGB-D format 4 and RGB format 4 also fitted_inlier_ratio_p5 (f64), since format 5
+// of both fitted_inliers_p5 (f64); 0 when read from an older file.
 constexpr size_t kPoseCalibrationBytesBefore4 = 3 * 8 + 4 + 2 * 8;
-constexpr size_t kPoseCalibrationBytes = kPoseCalibrationBytesBefore4 + 8;
+constexpr size_t kPoseCalibrationBytesBefore5 = kPoseCalibrationBytesBefore4 + 8;
+constexpr size_t kPoseCalibrationBytes = kPoseCalibrationBytesBefore5 + 8;
 inline void writePoseCalibration(ByteWriter& w, const PoseCalibration& c) {
   for (double v : {c.effective_inliers, c.floor_translation_m, c.floor_rotation_deg}) w.put<double>(v);
   w.put<int32_t>(c.fitted_poses);
   w.put<double>(c.fitted_median_position_nees);
   w.put<double>(c.fitted_inside_95_pct);
   w.put<double>(c.fitted_inlier_ratio_p5);
+  w.put<double>(c.fitted_inliers_p5);
 }
-// with_inlier_ratio: the record of format 4 (false: formats 3 and 2, without fitted_inlier_ratio_p5).
-inline PoseCalibration readPoseCalibration(ByteReader& r, bool with_inlier_ratio) {
+// format_version: the model file's (RGB-D or RGB: the record's fields were added at the same versions of both).
+inline PoseCalibration readPoseCalibration(ByteReader& r, uint32_t format_version) {
   PoseCalibration c;
   for (double* v : {&c.effective_inliers, &c.floor_translation_m, &c.floor_rotation_deg}) *v = r.getFiniteDouble();
   c.fitted_poses = r.get<int32_t>();
   c.fitted_median_position_nees = r.getFiniteDouble();
   c.fitted_inside_95_pct = r.getFiniteDouble();
-  if (with_inlier_ratio) c.fitted_inlier_ratio_p5 = r.getFiniteDouble();
+  if (format_version >= 4) c.fitted_inlier_ratio_p5 = r.getFiniteDouble();
+  if (format_version >= 5) c.fitted_inliers_p5 = r.getFiniteDouble();
   try {
     c.validate();
   } catch (const Error& e) {

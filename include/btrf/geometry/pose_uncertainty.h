@@ -47,6 +47,9 @@ struct PoseCalibration {
   // The 5th percentile of the inlier ratio of the held-out poses within 5 cm / 5 deg (0: not fitted). The RGB-D
   // pipeline accepts no pose whose inlier ratio is below min_inlier_ratio_cv_factor times this (rgbd_options.h).
   double fitted_inlier_ratio_p5 = 0.0;
+  // The 5th percentile of the inlier count of the same poses (0: not fitted). The RGB-only pipeline accepts no pose
+  // with fewer inliers than rgb_min_inliers_cv_factor times this (rgb_options.h).
+  double fitted_inliers_p5 = 0.0;
 
   // The covariance as computed (Gauss-Newton), nothing added: for fitting and for the tests.
   static PoseCalibration none() { return PoseCalibration{}; }

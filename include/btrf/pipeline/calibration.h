@@ -4,7 +4,8 @@
 // consecutive frames at the block's centre is left out, a forest with the same options is trained on all the
 // other frames and relocalizes the left-out run, and the calibration of geometry/pose_uncertainty.h is fitted to
 // those relocalizations (their NEES against the frames' poses). The 5th percentile of the inlier ratio of the
-// left-out poses within 5 cm / 5 deg is recorded too (fitted_inlier_ratio_p5; 0 with fewer than 20 such poses).
+// left-out poses within 5 cm / 5 deg is recorded too (fitted_inlier_ratio_p5), and of their inlier count
+// (fitted_inliers_p5); both 0 with fewer than 20 such poses.
 // A run, not every other frame: the frames of one recording next to a training frame are nearly the same image,
 // and a relocalizer is asked about views some way from the training ones. A run of 40 frames puts the left-out
 // views 1 to 20 frames from the nearest training frame, as the 7-Scenes interleaved split's test frames are 1 to

@@ -16,6 +16,7 @@ struct FrameEvaluation {
   double rotation_deg = 0.0;
   int inliers = 0;
   double inlier_ratio = 0.0;
+  Pose world_from_camera = Pose::Identity();  // the estimate (meaningful when success)
   // NEES of the pose against the truth under its covariance (geometry/pose_uncertainty.h): 6-dof, position,
   // rotation; infinite when there is no pose.
   PoseNees nees;

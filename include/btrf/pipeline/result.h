@@ -70,9 +70,9 @@ inline constexpr const char* kNoHypothesisWithinPrior = "no RANSAC hypothesis wi
 void checkPrior(const PosePrior* prior, RelocalizationResult* r);
 
 // The last check: r->inliers at least min_inliers, then r->inlier_ratio at least min_inlier_ratio; sets
-// r->success, or the failure reason naming the threshold (ratio_name: what the ratio bar is called; its value is
-// added to the reason when it is not "min_inlier_ratio").
+// r->success, or the failure reason naming the threshold and its value (ratio_name, inliers_name: what the bars
+// are called, e.g. the ROS parameters they come from).
 void acceptByInliers(int min_inliers, double min_inlier_ratio, RelocalizationResult* r,
-                     const char* ratio_name = "min_inlier_ratio");
+                     const char* ratio_name = "min_inlier_ratio", const char* inliers_name = "min_inliers");
 
 }  // namespace btrf

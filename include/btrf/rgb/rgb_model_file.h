@@ -1,11 +1,11 @@
 #pragma once
 // The RGB model file: binary, little-endian, in the container of btrf/io/sealed_file.h (its own magic).
 //   bytes 0-7   magic "BTRFRGBM"
-//   bytes 8-11  format version (uint32, currently 4; 1 to 3 are still read)
+//   bytes 8-11  format version (uint32, currently 5; 1 to 4 are still read)
 //   bytes 12-15 reserved (0)
 //   bytes 16-23 payload size in bytes (uint64)
 //   payload     training options (with the SIFT options), colour camera, pose calibration (version 2: the
-//               record of forest/tree_codec.h, with fitted_inlier_ratio_p5 since version 4; version 1 files get
+//               record of forest/tree_codec.h, with fitted_inlier_ratio_p5 since version 4, fitted_inliers_p5 since 5; version 1 files get
 //               PoseCalibration::defaultFit()), descriptor projection (dims, then
 //               128 means and dims x 128 basis values, or nothing for the 128-d identity), the point map
 //               (version 3: count u64, count x 3 f32 positions, count x dims int8 descriptors; older files
@@ -23,7 +23,7 @@
 
 namespace btrf {
 
-constexpr uint32_t kRgbModelFormatVersion = 4;
+constexpr uint32_t kRgbModelFormatVersion = 5;
 
 std::vector<uint8_t> serializeRgbForest(const RgbForest& forest);
 RgbForest deserializeRgbForest(const std::vector<uint8_t>& bytes, const std::string& source = "model");
