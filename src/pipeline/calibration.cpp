@@ -34,13 +34,10 @@ std::vector<int> heldOutBlocks(const CalibrationOptions& options) {
 
 namespace {
 
-// The p-th percentile (nearest rank, the lower one) of the values; 0 with fewer than kMinCorrectPoses values.
+// The p-th percentile (evaluation.h) of the values; 0 with fewer than kMinCorrectPoses values.
 constexpr size_t kMinCorrectPoses = 20;
-double lowerPercentile(std::vector<double> values, double p) {
-  if (values.size() < kMinCorrectPoses) return 0.0;
-  std::sort(values.begin(), values.end());
-  const size_t k = static_cast<size_t>(std::floor(p / 100.0 * static_cast<double>(values.size() - 1)));
-  return std::max(values[k], 0.0);
+double percentileOfEnough(const std::vector<double>& values, double p) {
+  return values.size() < kMinCorrectPoses ? 0.0 : std::max(percentile(values, p), 0.0);
 }
 
 struct Fold {
@@ -103,8 +100,8 @@ CalibrationReport crossValidate(size_t n, const CalibrationOptions& options,
   report.poses = static_cast<int>(samples.size());
   report.calibration = fitPoseCalibration(samples);
   report.correct_poses = static_cast<int>(correct_ratios.size());
-  report.calibration.fitted_inlier_ratio_p5 = std::min(lowerPercentile(correct_ratios, 5.0), 1.0);
-  report.calibration.fitted_inliers_p5 = lowerPercentile(correct_counts, 5.0);
+  report.calibration.fitted_inlier_ratio_p5 = std::min(percentileOfEnough(correct_ratios, 5.0), 1.0);
+  report.calibration.fitted_inliers_p5 = percentileOfEnough(correct_counts, 5.0);
   report.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   return report;
 }

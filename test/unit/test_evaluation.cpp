@@ -35,3 +35,18 @@ TEST(Evaluation, SummaryCountsWrongPosesAcceptedApartFromFramesWithoutPose) {
 }
 
 }  // namespace
+
+// Nearest rank: the smallest value with at least p % of the values at or below it (btrf_train's acceptance bars
+// and btrf_evaluate_bag's latency percentile).
+TEST(Evaluation, PercentileIsTheNearestRank) {
+  std::vector<double> v;
+  for (int i = 20; i >= 1; --i) v.push_back(i);  // 1..20, unsorted
+  EXPECT_EQ(btrf::percentile(v, 5), 1.0);
+  EXPECT_EQ(btrf::percentile(v, 5.1), 2.0);
+  EXPECT_EQ(btrf::percentile(v, 50), 10.0);
+  EXPECT_EQ(btrf::percentile(v, 95), 19.0);
+  EXPECT_EQ(btrf::percentile(v, 100), 20.0);
+  EXPECT_EQ(btrf::percentile(v, 0), 1.0);
+  EXPECT_EQ(btrf::percentile({}, 50), 0.0);
+  EXPECT_EQ(btrf::percentile({7.0}, 95), 7.0);
+}

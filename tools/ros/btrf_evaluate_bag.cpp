@@ -266,20 +266,12 @@ Report evaluate(const Inputs& in) {
   return rep;
 }
 
-// Nearest-rank percentile (0 for no values).
-double percentile(std::vector<double> values, double p) {
-  if (values.empty()) return 0.0;
-  std::sort(values.begin(), values.end());
-  const size_t rank = size_t(std::ceil(p / 100.0 * double(values.size())));
-  return values[std::min(values.size() - 1, rank == 0 ? 0 : rank - 1)];
-}
-
 void printTable(const Report& rep) {
   std::printf("N_max=%d, %d frames with a result, %d ground-truth frames\n", rep.max_leaves, rep.summary.frames,
               rep.ground_truth_frames);
   btrf::report::printSummaryRows(rep.summary);
   std::printf("  latency median          %6.1f ms\n", btrf::median(rep.latencies_ms));
-  std::printf("  latency 95th percentile %6.1f ms\n", percentile(rep.latencies_ms, 95));
+  std::printf("  latency 95th percentile %6.1f ms\n", btrf::percentile(rep.latencies_ms, 95));
   std::printf("  frames dropped          %6d\n", rep.frames_dropped);
   if (rep.slam) {
     std::printf("frames with the SLAM pose (learned from): %d; without (lost): %d, %d of them with a result:\n",
@@ -299,7 +291,7 @@ std::string jsonSummary(const Report& rep) {
                 ", \"latency_ms_median\": %.3f, \"latency_ms_p95\": %.3f, \"frames_dropped\": %d, "
                 "\"frames_ground_truth\": %d, \"results_without_ground_truth\": %d, "
                 "\"frames_without_ground_truth\": %d}",
-                btrf::median(rep.latencies_ms), percentile(rep.latencies_ms, 95), rep.frames_dropped,
+                btrf::median(rep.latencies_ms), btrf::percentile(rep.latencies_ms, 95), rep.frames_dropped,
                 rep.ground_truth_frames, rep.results_without_ground_truth, rep.frames_without_ground_truth);
   std::string lost;
   if (rep.slam) {

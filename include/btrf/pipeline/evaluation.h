@@ -49,5 +49,8 @@ FrameEvaluation evaluateFrame(const RgbdFrame& frame, const RelocalizationResult
 EvaluationSummary summarize(const std::vector<FrameEvaluation>& frames);
 double percentWithin(const std::vector<FrameEvaluation>& frames, double cm, double deg);
 double median(std::vector<double> values);
+// The p-th percentile by nearest rank (the smallest value with at least p % of the values at or below it; p in
+// [0, 100]); 0 for no values.
+double percentile(std::vector<double> values, double p);
 
 }  // namespace btrf
