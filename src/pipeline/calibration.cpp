@@ -37,7 +37,7 @@ namespace {
 // The p-th percentile (evaluation.h) of the values; 0 with fewer than kMinCorrectPoses values.
 constexpr size_t kMinCorrectPoses = 20;
 double percentileOfEnough(const std::vector<double>& values, double p) {
-  return values.size() < kMinCorrectPoses ? 0.0 : std::max(percentile(values, p), 0.0);
+  return values.size() < kMinCorrectPoses ? 0.0 : percentile(values, p);
 }
 
 struct Fold {
@@ -100,7 +100,7 @@ CalibrationReport crossValidate(size_t n, const CalibrationOptions& options,
   report.poses = static_cast<int>(samples.size());
   report.calibration = fitPoseCalibration(samples);
   report.correct_poses = static_cast<int>(correct_ratios.size());
-  report.calibration.fitted_inlier_ratio_p5 = std::min(percentileOfEnough(correct_ratios, 5.0), 1.0);
+  report.calibration.fitted_inlier_ratio_p5 = percentileOfEnough(correct_ratios, 5.0);
   report.calibration.fitted_inliers_p5 = percentileOfEnough(correct_counts, 5.0);
   report.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   return report;
