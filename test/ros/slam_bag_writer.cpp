@@ -123,7 +123,17 @@ int run(int argc, char** argv) {
     const ros::Time stamp(t0);
     statics.transforms.push_back(stamped(base_from_link, "base_link", "camera_link", stamp));
     statics.transforms.push_back(stamped(link_from_optical, "camera_link", "camera_rgb_optical_frame", stamp));
-    bag.write("/tf_static", stamp, statics);
+    // Latched, as tf2_ros's static broadcaster publishes it (rosbag record keeps the flag, rosbag play honours it):
+    // a subscriber that connects after the one message still gets it. Without it, a recorder that connected late
+    // under load missed the bag's only /tf_static message (documented_commands, 2026-12-21).
+    // A connection header given to Bag::write is stored as it is: the type fields too, as a recorder stores them.
+    const auto header = boost::make_shared<ros::M_string>();
+    (*header)["type"] = ros::message_traits::datatype(statics);
+    (*header)["md5sum"] = ros::message_traits::md5sum(statics);
+    (*header)["message_definition"] = ros::message_traits::definition(statics);
+    (*header)["callerid"] = "/static_transform_publisher";
+    (*header)["latching"] = "1";
+    bag.write("/tf_static", stamp, statics, header);
   }
   // tf: odometry at 50 Hz (7 ms after the image clock), the SLAM's correction at 10 Hz.
   const double duration_s = (n - 1) / rate;
