@@ -15,10 +15,13 @@
 #   e.g. bash scripts/cross_validate.sh rgbd default
 #        bash scripts/cross_validate.sh rgbd px2000 -- --num-pixels 2000
 #        bash scripts/cross_validate.sh rgb no_refinement --triangulate 0
+# @FOLD@ in an evaluation flag becomes the fold's name (A, B, F): a fold's own second model, e.g. the RGB model of
+# scripts/cv_rgb.sh as the SIFT forest of the RGB-D one:
+#        bash scripts/cross_validate.sh rgbd with_sift -- --sift-model out/cv_rgb/model_KEY_@FOLD@.btrf
 # About 1-2 minutes per fold on 2 cores with a new model, seconds with a reused one.
 set -euo pipefail
 cd "$(dirname "$0")/.."
-[ $# -ge 2 ] || { sed -n '2,19p' "$0"; exit 2; }
+[ $# -ge 2 ] || { sed -n '2,22p' "$0"; exit 2; }
 mode=$1 name=$2
 shift 2
 case $mode in rgbd|rgb) ;; *) echo "cross_validate: MODE is rgbd or rgb, not '$mode'" >&2; exit 2 ;; esac
@@ -60,8 +63,9 @@ for fold in $FOLDS; do
       { cat "$OUT/train_${key}_$fold.log"; exit 1; }
     mv "$model.tmp" "$model"
   fi
+  fold_flags=("${eval_flags[@]/@FOLD@/$fold}")
   "$BIN/btrf_evaluate" --model "$model" --dataset "$DATA" --split "$OUT/${fold}_val.txt" "${intrinsics[@]}" \
-    --quiet --csv "$OUT/$name.$fold.csv" "${eval_flags[@]}" >"$OUT/$name.$fold.log"
+    --quiet --csv "$OUT/$name.$fold.csv" "${fold_flags[@]}" >"$OUT/$name.$fold.log"
 done
 /usr/bin/python3 - "$OUT" "$name" "$mode" $FOLDS <<'PY'
 import csv, statistics, sys

@@ -1,5 +1,7 @@
 #include "btrf/pipeline/model_loader.h"
 
+#include <fstream>
+
 #include "btrf/error.h"
 #include "btrf/forest/model_file.h"
 #include "btrf/pipeline/rgb_relocalizer.h"
@@ -12,11 +14,24 @@ const char* toString(ModelKind kind) {
   return kind == ModelKind::kRgbd ? "RGB-D" : "RGB";
 }
 
-std::shared_ptr<const Relocalizer> openRelocalizer(const std::string& path, const PipelineOptions& options) {
+std::shared_ptr<const Relocalizer> openRelocalizer(const std::string& path, const PipelineOptions& options,
+                                                   const std::string& sift_path) {
   options.validate();
-  if (isRgbModelFile(path))
+  if (isRgbModelFile(path)) {
+    if (!sift_path.empty())
+      throw Error(path + " is an RGB model: a SIFT forest (" + sift_path + ") joins an RGB-D model only");
     return std::make_shared<const RgbRelocalizer>(std::make_shared<const RgbForest>(loadRgbForest(path)), options.rgb);
-  return std::make_shared<const RgbdRelocalizer>(std::make_shared<const Forest>(loadForest(path)), options.rgbd);
+  }
+  std::shared_ptr<const RgbForest> sift;
+  if (!sift_path.empty()) {
+    if (!std::ifstream(sift_path, std::ios::binary))
+      throw Error("cannot open " + sift_path + " (the SIFT forest's model)");
+    if (!isRgbModelFile(sift_path))
+      throw Error(sift_path + " is not an RGB model (btrf_train --mode rgb): it has no SIFT forest to join " + path);
+    sift = std::make_shared<const RgbForest>(loadRgbForest(sift_path));
+  }
+  return std::make_shared<const RgbdRelocalizer>(std::make_shared<const Forest>(loadForest(path)), options.rgbd,
+                                                 std::move(sift));
 }
 
 }  // namespace btrf

@@ -1,5 +1,6 @@
 #include "btrf/pipeline/rgbd_relocalizer.h"
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <random>
@@ -8,6 +9,7 @@
 #include "btrf/error.h"
 #include "btrf/geometry/depth.h"
 #include "btrf/ransac/within_prior.h"
+#include "btrf/rgb/sift_features.h"
 
 namespace btrf {
 namespace {
@@ -41,6 +43,7 @@ std::vector<PixelSample> samplePixels(const cv::Mat& depth, int n, uint64_t seed
 void RgbdRelocalizerOptions::validate() const {
   if (num_pixels < 3) throw Error("num_pixels must be >= 3");
   prediction.validate();
+  sift_prediction.validate();
   ransac.validate();
   kabsch.validate();
   if (min_inliers < 3) throw Error("min_inliers must be >= 3");
@@ -72,11 +75,18 @@ Eigen::Matrix<double, 6, 6> rigidPoseCovariance(const Pose& world_from_camera, c
   return 0.5 * (cov + cov.transpose());
 }
 
+RgbdRelocalizer::RgbdRelocalizer(std::shared_ptr<const Forest> forest, const RgbdRelocalizerOptions& options,
+                                 std::shared_ptr<const RgbForest> sift)
+    : ForestRelocalizer(std::move(forest), options), sift_(std::move(sift)) {
+  if (sift_ && sift_->numTrees() == 0) throw Error("the SIFT forest of an RGB-D model has no trees");
+}
+
 std::string RgbdRelocalizer::describe() const {
   const CameraModel& c = forest_->camera();
   std::ostringstream s;
   s << "RGB-D model: " << forest_->numTrees() << " trees, trained with fx " << c.fx << " at " << c.width << "x"
     << c.height;
+  if (sift_) s << ", with a SIFT forest of " << sift_->numTrees() << " trees (" << sift_->dims() << "-d)";
   return s.str();
 }
 
@@ -87,6 +97,7 @@ namespace {
 struct Query {
   std::vector<PixelSample> pixels;
   std::vector<Eigen::Vector3f> camera_points, world_points;
+  int sift_correspondences = 0;  // the last ones (addSiftCorrespondences)
 };
 
 // Validates the frame and samples its pixels; false with r->failure_reason when it cannot give a pose.
@@ -149,6 +160,54 @@ bool keepPredictedPixels(int per_pixel, int min_inliers, Query* q, std::vector<T
     return false;
   }
   return true;
+}
+
+// The SIFT forest's correspondences, appended to the query as pixels of their own: each keypoint with a smooth
+// depth (keypointCameraPoint through the SIFT forest's colour camera, scaled to the frame's size: as its labels
+// were made) and a prediction within the descriptor distance. per_pixel predictions each: the nearest by
+// descriptor distance, the nearest repeated where fewer trees predicted (the Kabsch residual takes the nearest).
+void addSiftCorrespondences(const RgbdFrame& frame, const RgbForest& sift, int per_pixel,
+                            const RgbdRelocalizerOptions& options, Query* q, RelocalizationResult* r) {
+  CameraModel camera = sift.camera();
+  const double sx = static_cast<double>(frame.color.cols) / camera.width;
+  const double sy = static_cast<double>(frame.color.rows) / camera.height;
+  camera.fx *= sx, camera.cx *= sx, camera.fy *= sy, camera.cy *= sy;
+  const auto t0 = std::chrono::steady_clock::now();
+  const SiftKeypoints kp = detectRootSift(frame.color, sift.trainingOptions().sift);
+  const std::vector<float> descriptors = sift.projection().projectAll(kp.root_sift);
+  r->timings.descriptor_ms += msSince(t0);
+  const auto t1 = std::chrono::steady_clock::now();
+  RgbPredictionOptions prediction = options.sift_prediction;
+  prediction.threads = options.threads;
+  std::vector<RgbPrediction> predictions;
+  sift.predict(descriptors, prediction, &predictions);
+  const size_t trees = sift.numTrees();
+  std::vector<const RgbPrediction*> near;
+  for (size_t i = 0; i < kp.pixels.size(); ++i) {
+    near.clear();
+    for (size_t t = 0; t < trees; ++t) {
+      const RgbPrediction& p = predictions[i * trees + t];
+      if (p.distance <= prediction.max_descriptor_distance) near.push_back(&p);
+    }
+    if (near.empty()) continue;
+    Eigen::Vector3d p_camera;
+    if (!keypointCameraPoint(kp.pixels[i], frame.depth, camera, camera, sift.trainingOptions().max_depth_step,
+                             &p_camera))
+      continue;
+    std::sort(near.begin(), near.end(),
+              [](const RgbPrediction* a, const RgbPrediction* b) { return a->distance < b->distance; });
+    PixelSample px;
+    px.u = static_cast<uint16_t>(std::lround(kp.pixels[i].x()));
+    px.v = static_cast<uint16_t>(std::lround(kp.pixels[i].y()));
+    px.depth = static_cast<float>(p_camera.z());
+    q->pixels.push_back(px);
+    q->camera_points.push_back(p_camera.cast<float>());
+    for (int t = 0; t < per_pixel; ++t)
+      q->world_points.push_back(near[std::min(static_cast<size_t>(t), near.size() - 1)]->point);
+    ++q->sift_correspondences;
+  }
+  r->timings.forest_ms += msSince(t1);
+  r->correspondences = static_cast<int>(q->pixels.size());
 }
 
 // The extra refinement stages (refine_thresholds_m), each kept while it leaves at least min_inliers. They move
@@ -220,6 +279,7 @@ RelocalizationResult RgbdRelocalizer::relocalize(const RgbdFrame& frame, const P
   }
   q.world_points.resize(predictions.size());
   for (size_t k = 0; k < predictions.size(); ++k) q.world_points[k] = predictions[k].point;
+  if (sift_) addSiftCorrespondences(frame, *sift_, per_pixel, options_, &q, &r);
 
   const WithinPrior<KabschEstimator> estimator(prior, q.camera_points, q.world_points, per_pixel, options_.kabsch);
   PreemptiveRansacOptions ransac = options_.ransac;

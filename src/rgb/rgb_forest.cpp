@@ -126,6 +126,25 @@ void RgbSampleSet::append(const RgbSampleSet& other) {
   keypoints += other.keypoints;
 }
 
+bool keypointCameraPoint(const Eigen::Vector2f& pixel, const cv::Mat& depth_m, const CameraModel& color_camera,
+                         const CameraModel& depth_camera, double max_depth_step, Eigen::Vector3d* p_camera) {
+  const double xn = (pixel.x() - color_camera.cx) / color_camera.fx;
+  const double yn = (pixel.y() - color_camera.cy) / color_camera.fy;
+  const double uf = depth_camera.fx * xn + depth_camera.cx, vf = depth_camera.fy * yn + depth_camera.cy;
+  // lround(x) lies in [1, n - 2] exactly when x lies in [0.5, n - 1.5) (NaN fails too).
+  if (!(uf >= 0.5 && vf >= 0.5 && uf < depth_m.cols - 1.5 && vf < depth_m.rows - 1.5)) return false;
+  const int ud = static_cast<int>(std::lround(uf)), vd = static_cast<int>(std::lround(vf));
+  const float d = depth_m.at<float>(vd, ud);
+  if (!(d > 0.f) || !std::isfinite(d)) return false;
+  for (int dv = -1; dv <= 1; ++dv)
+    for (int du = -1; du <= 1; ++du) {
+      const float e = depth_m.at<float>(vd + dv, ud + du);
+      if (!(e > 0.f) || !std::isfinite(e) || std::fabs(e - d) > max_depth_step * d) return false;
+    }
+  *p_camera = Eigen::Vector3d(xn * d, yn * d, d);
+  return true;
+}
+
 RgbSampleSet rgbSamplesFromRgbd(const cv::Mat& color, const cv::Mat& depth_m, const CameraModel& color_camera,
                                 const CameraModel& depth_camera, const Eigen::Matrix4d& world_from_camera,
                                 const RgbTrainingOptions& options) {
@@ -139,24 +158,9 @@ RgbSampleSet rgbSamplesFromRgbd(const cv::Mat& color, const cv::Mat& depth_m, co
   const Eigen::Vector3d t = world_from_camera.topRightCorner<3, 1>();
   int kept = 0;
   for (size_t i = 0; i < kp.pixels.size(); ++i) {
-    const double xn = (kp.pixels[i].x() - color_camera.cx) / color_camera.fx;
-    const double yn = (kp.pixels[i].y() - color_camera.cy) / color_camera.fy;
-    const int ud = static_cast<int>(std::lround(depth_camera.fx * xn + depth_camera.cx));
-    const int vd = static_cast<int>(std::lround(depth_camera.fy * yn + depth_camera.cy));
-    if (ud < 1 || vd < 1 || ud >= depth_m.cols - 1 || vd >= depth_m.rows - 1) continue;
-    const float d = depth_m.at<float>(vd, ud);
-    if (!(d > 0.f) || !std::isfinite(d)) continue;
-    bool smooth = true;
-    for (int dv = -1; dv <= 1 && smooth; ++dv)
-      for (int du = -1; du <= 1; ++du) {
-        const float e = depth_m.at<float>(vd + dv, ud + du);
-        if (!(e > 0.f) || !std::isfinite(e) || std::fabs(e - d) > options.max_depth_step * d) {
-          smooth = false;
-          break;
-        }
-      }
-    if (!smooth) continue;
-    const Eigen::Vector3d p_camera(xn * d, yn * d, d);
+    Eigen::Vector3d p_camera;
+    if (!keypointCameraPoint(kp.pixels[i], depth_m, color_camera, depth_camera, options.max_depth_step, &p_camera))
+      continue;
     out.world.push_back((r * p_camera + t).cast<float>());
     out.pixels.push_back(kp.pixels[i]);
     kp.root_sift.row(static_cast<int>(i)).copyTo(out.root_sift.row(kept));

@@ -1,8 +1,10 @@
 // The RGB-only pipeline: RootSIFT and its PCA projection, the descriptor-split forest (determinism,
 // backtracking), the RGB model file, and end-to-end relocalization without depth at test time on the
-// synthetic scene and on a subset of the real 7-Scenes redkitchen frames.
+// synthetic scene and on a subset of the real 7-Scenes redkitchen frames; the SIFT forest beside an RGB-D forest in
+// one RANSAC (RgbdWithSift).
 #include <filesystem>
 #include <fstream>
+#include <functional>
 #include <memory>
 #include <random>
 
@@ -11,12 +13,15 @@
 
 #include "btrf/dataset/colmap.h"
 #include "btrf/dataset/dataset.h"
-#include "btrf/synthetic/synthetic.h"
-#include "btrf/pipeline/evaluation.h"
 #include "btrf/forest/model_file.h"
-#include "btrf/rgb/rgb_model_file.h"
+#include "btrf/forest/trainer.h"
+#include "btrf/pipeline/evaluation.h"
+#include "btrf/pipeline/model_loader.h"
 #include "btrf/pipeline/rgb_relocalizer.h"
+#include "btrf/pipeline/rgbd_relocalizer.h"
+#include "btrf/rgb/rgb_model_file.h"
 #include "btrf/rgb/rgb_sfm.h"
+#include "btrf/synthetic/synthetic.h"
 #include "btrf/synthetic/synthetic_sfm.h"
 #include "rgb_scene.h"
 #include "shared_data.h"
@@ -388,4 +393,97 @@ TEST(RgbEndToEnd, RedkitchenSubsetWithoutDepthBeatsTheFloor) {
   EXPECT_GE(s.pct_10cm_10deg, 85.0);
   EXPECT_LT(s.median_translation_cm, 5.0);
   std::filesystem::remove_all(tmp);
+}
+
+namespace {
+
+// An RGB-D forest of the synthetic scene's training frames (as EndToEnd.SyntheticSceneIsRelocalized's, smaller).
+std::shared_ptr<const Forest> syntheticRgbdForest() {
+  static const std::shared_ptr<const Forest> forest = [] {
+    TrainingOptions t;
+    t.num_trees = 2;
+    t.pixels_per_frame = 1000;
+    t.max_offset_pm = 65.f;
+    t.wht.patch_size_pm = 32.f;
+    return std::make_shared<const Forest>(trainForest(synthetic().train, t));
+  }();
+  return forest;
+}
+
+EvaluationSummary evaluateRgbd(const RgbdRelocalizer& relocalizer, const std::vector<RgbdFrame>& test,
+                               double* mean_correspondences) {
+  std::vector<FrameEvaluation> evals;
+  double sum = 0.0;
+  for (const RgbdFrame& f : test) {
+    const RelocalizationResult r = relocalizer.relocalize(f);
+    sum += r.correspondences;
+    evals.push_back(evaluateFrame(f, r));
+  }
+  *mean_correspondences = sum / test.size();
+  return summarize(evals);
+}
+
+}  // namespace
+
+// Both forests in one RANSAC: the SIFT forest's keypoints, with the query depth, join the RGB-D forest's pixels as
+// 3D-3D correspondences. With 30 forest pixels alone (min_inliers 30: every one would have to be an inlier) the
+// RGB-D forest places few frames; with the SIFT forest beside them the pose comes from the keypoints.
+TEST(RgbdWithSift, KeypointsJoinTheForestCorrespondencesInOneRansac) {
+  auto sift = std::make_shared<const RgbForest>(syntheticForest());
+  RgbdRelocalizerOptions few;
+  few.num_pixels = 30;
+  double alone_n = 0.0, joined_n = 0.0;
+  const EvaluationSummary alone = evaluateRgbd(RgbdRelocalizer(syntheticRgbdForest(), few), synthetic().test, &alone_n);
+  const RgbdRelocalizer joined(syntheticRgbdForest(), few, sift);
+  const EvaluationSummary both = evaluateRgbd(joined, synthetic().test, &joined_n);
+  std::printf(
+      "synthetic, 30 forest pixels: %.1f %% within 5 cm / 5 deg alone (%.0f correspondences), %.1f %% with the "
+      "SIFT forest (%.0f), median %.2f cm %.2f deg\n",
+      alone.pct_5cm_5deg, alone_n, both.pct_5cm_5deg, joined_n, both.median_translation_cm, both.median_rotation_deg);
+  EXPECT_LE(alone_n, 30.0);
+  EXPECT_GT(joined_n, 60.0) << "the keypoints with depth and a prediction join the 30 pixels";
+  // Measured 0.0 % alone, 50.0 % joined (median 5.09 cm / 0.63 deg; 76 keypoints a frame beside the 30 pixels).
+  EXPECT_GE(both.pct_5cm_5deg, alone.pct_5cm_5deg + 20.0);
+  EXPECT_GE(both.pct_5cm_5deg, 35.0);
+  EXPECT_NE(joined.describe().find("SIFT forest"), std::string::npos) << joined.describe();
+  // withOptions keeps the SIFT forest.
+  PipelineOptions o;
+  o.rgbd = few;
+  const auto again = joined.withOptions(o);
+  EXPECT_NE(again->describe().find("SIFT forest"), std::string::npos);
+  // Without depth the joined pipeline fails with the RGB-D pipeline's reason, as without the SIFT forest.
+  RgbdFrame no_depth = synthetic().test.front();
+  no_depth.depth = cv::Mat();
+  const RelocalizationResult r = joined.relocalize(no_depth);
+  EXPECT_FALSE(r.success);
+  EXPECT_NE(r.failure_reason.find("depth"), std::string::npos) << r.failure_reason;
+}
+
+// openRelocalizer takes the SIFT forest from an RGB model file beside an RGB-D one, and says which file is of the
+// wrong kind otherwise.
+TEST(RgbdWithSift, OpenRelocalizerJoinsAnRgbModelToAnRgbdModelOnly) {
+  const std::filesystem::path dir = std::filesystem::temp_directory_path() / "btrf_rgbd_with_sift";
+  std::filesystem::create_directories(dir);
+  const std::string rgbd = (dir / "scene.btrf").string(), rgb = (dir / "scene_rgb.btrf").string();
+  saveForest(*syntheticRgbdForest(), rgbd);
+  saveRgbForest(smallForest(), rgb);
+  const auto joined = openRelocalizer(rgbd, PipelineOptions{}, rgb);
+  EXPECT_EQ(joined->kind(), ModelKind::kRgbd);
+  EXPECT_NE(joined->describe().find("SIFT forest of 2 trees"), std::string::npos) << joined->describe();
+  EXPECT_EQ(openRelocalizer(rgbd, PipelineOptions{})->describe().find("SIFT"), std::string::npos);
+  const auto message = [](const std::function<void()>& f) {
+    try {
+      f();
+    } catch (const Error& e) {
+      return std::string(e.what());
+    }
+    return std::string("no error");
+  };
+  EXPECT_NE(message([&] { openRelocalizer(rgb, PipelineOptions{}, rgb); }).find("is an RGB model"), std::string::npos);
+  EXPECT_NE(message([&] { openRelocalizer(rgbd, PipelineOptions{}, rgbd); }).find("is not an RGB model"),
+            std::string::npos);
+  EXPECT_NE(
+      message([&] { openRelocalizer(rgbd, PipelineOptions{}, (dir / "missing.btrf").string()); }).find("cannot open"),
+      std::string::npos);
+  std::filesystem::remove_all(dir);
 }

@@ -9,6 +9,9 @@
 namespace btrf {
 
 // Throws btrf::Error (missing, corrupt or unknown file; invalid options) with the path in the message.
-std::shared_ptr<const Relocalizer> openRelocalizer(const std::string& path, const PipelineOptions& options);
+// sift_path (optional): an RGB model of the same scene whose SIFT forest joins an RGB-D model's correspondences
+// (RgbdRelocalizer's sift); an error with an RGB model at path or an RGB-D one at sift_path.
+std::shared_ptr<const Relocalizer> openRelocalizer(const std::string& path, const PipelineOptions& options,
+                                                   const std::string& sift_path = "");
 
 }  // namespace btrf

@@ -7,6 +7,7 @@
 #include "btrf/forest/forest.h"
 #include "btrf/ransac/kabsch_estimator.h"
 #include "btrf/ransac/preemptive_ransac.h"
+#include "btrf/rgb/rgb_forest.h"
 
 namespace btrf {
 
@@ -36,6 +37,8 @@ struct RgbdRelocalizerOptions {
   // 0.5 chosen on the far-view cross-validation fold (docs/results.md, "Wrong poses"): the largest correct-pose
   // ratio range kept and the wrong pose rejected.
   double min_inlier_ratio_cv_factor = 0.5;
+  // The SIFT forest's search when the model has one (RgbdRelocalizer's sift): N_max and the descriptor distance.
+  RgbPredictionOptions sift_prediction;
   uint64_t seed = 7;  // pixel sampling (the same frame gives the same pose)
   int threads = 0;    // 0: all; applies to prediction and RANSAC
   void validate() const;

@@ -9,6 +9,7 @@
 #include "btrf/forest/forest.h"
 #include "btrf/pipeline/forest_relocalizer.h"
 #include "btrf/pipeline/rgbd_options.h"
+#include "btrf/rgb/rgb_forest.h"
 
 namespace btrf {
 
@@ -16,12 +17,23 @@ class RgbdRelocalizer : public ForestRelocalizer<RgbdRelocalizer, Forest, RgbdRe
  public:
   static constexpr ModelKind kKind = ModelKind::kRgbd;
   static const RgbdRelocalizerOptions& ownOptions(const PipelineOptions& o) { return o.rgbd; }
-  RgbdRelocalizer(std::shared_ptr<const Forest> forest, const RgbdRelocalizerOptions& options)
-      : ForestRelocalizer(std::move(forest), options) {}
+  // sift (may be null): a SIFT forest of the same scene (an RGB model, trained on the same world frame). Its
+  // keypoints' predictions, with the query depth at the keypoint (keypointCameraPoint, as its labels were made),
+  // join the pixel-comparison forest's correspondences in the same Kabsch RANSAC: scale- and rotation-invariant
+  // keypoints reach views that pixel comparisons do not (docs/results.md, "Both forests in one RANSAC").
+  RgbdRelocalizer(std::shared_ptr<const Forest> forest, const RgbdRelocalizerOptions& options,
+                  std::shared_ptr<const RgbForest> sift = nullptr);
   using Relocalizer::relocalize;
   RelocalizationResult relocalize(const RgbdFrame& frame, const PosePrior* prior) const override;
   bool needsDepth() const override { return true; }
   std::string describe() const override;
+  std::shared_ptr<const Relocalizer> withOptions(const PipelineOptions& options) const override {
+    return std::make_shared<const RgbdRelocalizer>(forest_, ownOptions(options), sift_);
+  }
+  const RgbForest* siftForest() const { return sift_.get(); }
+
+ private:
+  std::shared_ptr<const RgbForest> sift_;
 };
 
 // Covariance of a world_from_camera pose fitted to point pairs (see RelocalizationResult::covariance).

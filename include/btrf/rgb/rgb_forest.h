@@ -149,6 +149,14 @@ RgbSampleSet rgbSamplesFromRgbd(const cv::Mat& color, const cv::Mat& depth_m, co
                                 const CameraModel& depth_camera, const Eigen::Matrix4d& world_from_camera,
                                 const RgbTrainingOptions& options);
 
+// The point of one colour keypoint from a depth image (CV_32FC1, metres), as the samples above take it: the colour
+// ray mapped to depth_camera's pixel grid, at the depth read there, in the colour camera's frame. False outside
+// the image, on invalid depth, or on a depth edge (the 3x3 neighbourhood varies by more than max_depth_step x
+// depth). The RGB-D pipeline's SIFT correspondences (RgbdRelocalizer with a SIFT forest) use it at query time, so
+// their camera points are made as the forest's labels were.
+bool keypointCameraPoint(const Eigen::Vector2f& pixel, const cv::Mat& depth_m, const CameraModel& color_camera,
+                         const CameraModel& depth_camera, double max_depth_step, Eigen::Vector3d* p_camera);
+
 struct RgbTrainingSummary {
   double seconds = 0.0;
   int64_t samples = 0;  // training samples (over all trees, after subsampling)
