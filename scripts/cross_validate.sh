@@ -63,7 +63,7 @@ for fold in $FOLDS; do
       { cat "$OUT/train_${key}_$fold.log"; exit 1; }
     mv "$model.tmp" "$model"
   fi
-  fold_flags=("${eval_flags[@]/@FOLD@/$fold}")
+  fold_flags=("${eval_flags[@]//@FOLD@/$fold}")
   "$BIN/btrf_evaluate" --model "$model" --dataset "$DATA" --split "$OUT/${fold}_val.txt" "${intrinsics[@]}" \
     --quiet --csv "$OUT/$name.$fold.csv" "${fold_flags[@]}" >"$OUT/$name.$fold.log"
 done

@@ -242,6 +242,7 @@ int run(int argc, char** argv) {
     PipelineOptions o = options;
     o.rgbd.prediction.max_leaves = n_max;
     o.rgb.prediction.max_leaves = n_max;
+    o.rgbd.sift_prediction.max_leaves = n_max;  // --sift-model's forest too
     const std::shared_ptr<const Relocalizer> relocalizer = model->withOptions(o);
     return [relocalizer](const RgbdFrame& f) { return relocalizer->relocalize(f); };
   };

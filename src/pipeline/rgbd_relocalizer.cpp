@@ -173,14 +173,23 @@ void addSiftCorrespondences(const RgbdFrame& frame, const RgbForest& sift, int p
   const double sy = static_cast<double>(frame.color.rows) / camera.height;
   camera.fx *= sx, camera.cx *= sx, camera.fy *= sy, camera.cy *= sy;
   const auto t0 = std::chrono::steady_clock::now();
-  const SiftKeypoints kp = detectRootSift(frame.color, sift.trainingOptions().sift);
-  const std::vector<float> descriptors = sift.projection().projectAll(kp.root_sift);
-  r->timings.descriptor_ms += msSince(t0);
-  const auto t1 = std::chrono::steady_clock::now();
+  SiftKeypoints kp;
+  std::vector<float> descriptors;
+  std::vector<RgbPrediction> predictions;
   RgbPredictionOptions prediction = options.sift_prediction;
   prediction.threads = options.threads;
-  std::vector<RgbPrediction> predictions;
-  sift.predict(descriptors, prediction, &predictions);
+  double descriptor_ms = 0.0;
+  auto t1 = t0;
+  try {  // as the RGB-only pipeline's: OpenCV may throw on an odd image; the frame then runs on the forest alone
+    kp = detectRootSift(frame.color, sift.trainingOptions().sift);
+    descriptors = sift.projection().projectAll(kp.root_sift);
+    descriptor_ms = msSince(t0);
+    t1 = std::chrono::steady_clock::now();
+    sift.predict(descriptors, prediction, &predictions);
+  } catch (const std::exception&) {
+    return;
+  }
+  r->timings.descriptor_ms += descriptor_ms;
   const size_t trees = sift.numTrees();
   std::vector<const RgbPrediction*> near;
   for (size_t i = 0; i < kp.pixels.size(); ++i) {
