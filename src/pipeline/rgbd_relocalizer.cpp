@@ -97,7 +97,6 @@ namespace {
 struct Query {
   std::vector<PixelSample> pixels;
   std::vector<Eigen::Vector3f> camera_points, world_points;
-  int sift_correspondences = 0;  // the last ones (addSiftCorrespondences)
 };
 
 // Validates the frame and samples its pixels; false with r->failure_reason when it cannot give a pose.
@@ -213,7 +212,6 @@ void addSiftCorrespondences(const RgbdFrame& frame, const RgbForest& sift, int p
     q->camera_points.push_back(p_camera.cast<float>());
     for (int t = 0; t < per_pixel; ++t)
       q->world_points.push_back(near[std::min(static_cast<size_t>(t), near.size() - 1)]->point);
-    ++q->sift_correspondences;
   }
   r->timings.forest_ms += msSince(t1);
   r->correspondences = static_cast<int>(q->pixels.size());

@@ -30,7 +30,6 @@ class RgbdRelocalizer : public ForestRelocalizer<RgbdRelocalizer, Forest, RgbdRe
   std::shared_ptr<const Relocalizer> withOptions(const PipelineOptions& options) const override {
     return std::make_shared<const RgbdRelocalizer>(forest_, ownOptions(options), sift_);
   }
-  const RgbForest* siftForest() const { return sift_.get(); }
 
  private:
   std::shared_ptr<const RgbForest> sift_;
