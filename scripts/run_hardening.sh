@@ -34,8 +34,16 @@ status=0
 
 # The full stages make their own fixture models and build the tools; the CI stages take build/'s fixture
 # (CMakeLists.txt: BTRF_TEST_FIXTURE_DIR) and build only the targets they run.
-OWN_FIXTURE=(-DBTRF_TEST_FIXTURE_DIR= -DBTRF_UNIT_TESTS_BUILD_TOOLS=ON)
+# The full stages build every unit test file with full UBSan; the CI stages build btrf_unit_tests from the
+# files of the tests they run only (CMakeLists.txt: BTRF_UNIT_TESTS_ONLY / _EXCLUDE) and asan-ci leaves out
+# UBSan's null and alignment checks (BTRF_UBSAN_SKIP: half of gcc's compile time under ASan + UBSan).
+OWN_FIXTURE=(-DBTRF_TEST_FIXTURE_DIR= -DBTRF_UNIT_TESTS_BUILD_TOOLS=ON -DBTRF_UNIT_TESTS_ONLY= -DBTRF_UNIT_TESTS_EXCLUDE=
+  -DBTRF_UBSAN_SKIP=)
 CI_FIXTURE=(-DBTRF_TEST_FIXTURE_DIR="$ROOT/build/test_fixture" -DBTRF_UNIT_TESTS_BUILD_TOOLS=OFF)
+# The test files whose tests the filters below leave out entirely (asan-ci) or select (tsan-ci).
+ASAN_CI_UNIT_EXCLUDE="test_end_to_end;test_tools"
+ASAN_CI_UBSAN_SKIP=${ASAN_CI_UBSAN_SKIP-alignment,null}
+TSAN_CI_UNIT_FILES="test_model_file;test_rgb_forest;test_ransac;test_rgb_pnp;test_forest;test_synthetic"
 ASAN_UNIT_FILTER='-*EndToEnd*:Tools*:ModelCompatibility*:*Redkitchen*:*RedKitchen*:*Rgb*EndToEnd*:*Synthetic*Tool*'
 SANITIZER_REPORT='ERROR: AddressSanitizer|runtime error:|ERROR: LeakSanitizer|WARNING: ThreadSanitizer|ThreadSanitizer:'
 
@@ -51,6 +59,18 @@ no_reports() {  # build folder
 }
 
 mark() { echo "--- $(date +%T) $*"; }  # the time of each step of a stage in the log
+
+# Runs a gtest binary with its flags; fails when it fails or when its filter selected no test (a filter that
+# no longer matches the files built would otherwise pass with 0 tests).
+run_gtest() {
+  local log rc
+  log=$(mktemp)
+  "$@" 2>&1 | tee "$log"
+  rc=${PIPESTATUS[0]}
+  grep -qE '^\[  PASSED  \] [1-9][0-9]* test|^\[  FAILED  \]' "$log" || { echo "$1: no test ran"; rc=1; }
+  rm -f "$log"
+  return "$rc"
+}
 
 configure() {  # folder, then cmake arguments; CC/CXX from the environment
   local dir=$1; shift
@@ -97,18 +117,19 @@ stage_asan-unit() {
 ASAN_ROSTESTS=${ASAN_ROSTESTS:-continuous|bad_input|no_model|odom|on_demand|base_frame|max_rate|reconfigure|rgb_only}
 stage_asan-ci() {
   CC=gcc CXX=g++ configure build_asan -DCATKIN_ENABLE_TESTING=ON -DBTRF_SANITIZE=address -DCMAKE_BUILD_TYPE=None \
-    -DCMAKE_CXX_FLAGS=-O1 "${CI_FIXTURE[@]}" || return 1
+    -DCMAKE_CXX_FLAGS=-O1 "${CI_FIXTURE[@]}" -DBTRF_UNIT_TESTS_ONLY= -DBTRF_UNIT_TESTS_EXCLUDE="$ASAN_CI_UNIT_EXCLUDE" \
+    -DBTRF_UBSAN_SKIP="$ASAN_CI_UBSAN_SKIP" || return 1
   cmake --build build_asan -j"$JOBS" --target btrf_sanitizer_ci_targets >build_asan/build.log 2>&1 || { tail -40 build_asan/build.log; return 1; }
   mark "asan-ci: built; unit tests"
   local rc=0
   ASAN_OPTIONS=detect_leaks=1:strict_string_checks=1:detect_stack_use_after_return=1 \
   LSAN_OPTIONS=suppressions=$ROOT/test/sanitizers/lsan.supp \
   UBSAN_OPTIONS=print_stacktrace=1 \
-    build_asan/devel/lib/btrf_relocalization/btrf_unit_tests --gtest_brief=1 --gtest_filter="$ASAN_UNIT_FILTER" || rc=1
+    run_gtest build_asan/devel/lib/btrf_relocalization/btrf_unit_tests --gtest_brief=1 --gtest_filter="$ASAN_UNIT_FILTER" || rc=1
   ASAN_OPTIONS=detect_leaks=1:strict_string_checks=1:detect_stack_use_after_return=1 \
   LSAN_OPTIONS=suppressions=$ROOT/test/sanitizers/lsan.supp \
   UBSAN_OPTIONS=print_stacktrace=1 \
-    build_asan/devel/lib/btrf_relocalization/btrf_ros_unit_tests --gtest_brief=1 || rc=1
+    run_gtest build_asan/devel/lib/btrf_relocalization/btrf_ros_unit_tests --gtest_brief=1 || rc=1
   mark "asan-ci: rostests"
   rm -rf build_asan/ros_home/log
   UBSAN_OPTIONS=print_stacktrace=1 \
@@ -160,12 +181,13 @@ stage_tsan-ci() (  # a subshell, as stage_tsan
   export ARCHER_OPTIONS=verbose=0 OMP_NUM_THREADS=2
   export TSAN_OPTIONS="halt_on_error=1 second_deadlock_stack=1 ignore_noninstrumented_modules=1 suppressions=$ROOT/test/sanitizers/tsan.supp"
   CC=clang CXX=clang++ configure build_tsan -DCATKIN_ENABLE_TESTING=ON -DBTRF_SANITIZE=thread \
-    -DCMAKE_BUILD_TYPE=None -DCMAKE_CXX_FLAGS=-O1 "${CI_FIXTURE[@]}" || return 1
+    -DCMAKE_BUILD_TYPE=None -DCMAKE_CXX_FLAGS=-O1 "${CI_FIXTURE[@]}" -DBTRF_UNIT_TESTS_ONLY="$TSAN_CI_UNIT_FILES" \
+    -DBTRF_UNIT_TESTS_EXCLUDE= || return 1
   cmake --build build_tsan -j"$JOBS" --target btrf_sanitizer_ci_targets >build_tsan/build.log 2>&1 || { tail -40 build_tsan/build.log; return 1; }
   mark "tsan-ci: built; unit tests"
   rc=0
-  build_tsan/devel/lib/btrf_relocalization/btrf_unit_tests --gtest_brief=1 --gtest_filter="$TSAN_CI_FILTER" || rc=1
-  build_tsan/devel/lib/btrf_relocalization/btrf_ros_unit_tests --gtest_brief=1 || rc=1
+  run_gtest build_tsan/devel/lib/btrf_relocalization/btrf_unit_tests --gtest_brief=1 --gtest_filter="$TSAN_CI_FILTER" || rc=1
+  run_gtest build_tsan/devel/lib/btrf_relocalization/btrf_ros_unit_tests --gtest_brief=1 || rc=1
   mark "tsan-ci: rostest"
   rm -rf build_tsan/ros_home/log
   ctest --test-dir build_tsan --output-on-failure --timeout 600 -R "rostest_.*test_ros_no_model\.test$" || rc=1

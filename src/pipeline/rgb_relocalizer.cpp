@@ -166,7 +166,7 @@ RelocalizationResult RgbRelocalizer::relocalize(const RgbdFrame& frame, const Po
   if (m.pixels.size() < static_cast<size_t>(options_.min_inliers)) {
     r.failure_reason = std::to_string(m.pixels.size()) + " of " + std::to_string(kp.pixels.size()) +
                        " keypoints have a prediction within the descriptor distance " +
-                       std::to_string(options_.prediction.max_descriptor_distance) + ": cannot give min_inliers " +
+                       std::to_string(options_.prediction.max_descriptor_distance) + ": cannot give rgb_min_inliers " +
                        std::to_string(options_.min_inliers);
     r.timings.total_ms = msSince(t_start);
     return r;

@@ -261,6 +261,7 @@ TEST(RgbRelocalizer, BadFramesAreFailuresWithAReason) {
   RgbdFrame empty;
   EXPECT_FALSE(relocalizer.relocalize(empty).success);
   RgbdFrame flat = small().test.front();
+  flat.color = flat.color.clone();  // a cv::Mat copy shares the pixels: the fixture's frame stays as rendered
   flat.color.setTo(cv::Scalar(80, 80, 80));
   const RelocalizationResult r = relocalizer.relocalize(flat);
   EXPECT_FALSE(r.success);
@@ -268,6 +269,13 @@ TEST(RgbRelocalizer, BadFramesAreFailuresWithAReason) {
   RgbdFrame wrong_size = small().test.front();
   wrong_size.camera.width = 640;
   EXPECT_FALSE(relocalizer.relocalize(wrong_size).success);
+  // Too few keypoints with a prediction within the descriptor distance: the reason names the RGB knob.
+  RgbRelocalizerOptions strict;
+  strict.prediction.max_descriptor_distance = 1e-6f;  // no keypoint is that near its leaf
+  const RelocalizationResult unmatched = RgbRelocalizer(forest, strict).relocalize(small().test.front());
+  EXPECT_FALSE(unmatched.success);
+  EXPECT_NE(unmatched.failure_reason.find("cannot give rgb_min_inliers"), std::string::npos)
+      << unmatched.failure_reason;
   RgbRelocalizerOptions bad;
   bad.pnp.reprojection_threshold_px = -1;
   EXPECT_THROW(RgbRelocalizer(forest, bad), Error);
