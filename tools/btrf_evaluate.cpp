@@ -34,6 +34,8 @@ const char* kUsage =
     "  --model MODEL          model file written by btrf_train (RGB-D or RGB, detected from the file)\n"
     "  --sift-model FILE      an RGB model of the same scene whose SIFT forest joins an RGB-D model's\n"
     "                         correspondences (its keypoints with the query depth) in the same RANSAC\n"
+    "  --sift-weight K        with --sift-model: each keypoint counts as K forest pixels in that RANSAC\n"
+    "                         (default 1)\n"
     "  --max-leaves N         N_max of either model (default 16; 1 = no backtracking)\n"
     "  --pixels, --hypotheses, --inlier-threshold, --refine-thresholds, --dc-weight: short names of\n"
     "                         --num-pixels, --num-hypotheses (RGB: --rgb-num-hypotheses), --inlier-threshold-m,\n"
@@ -217,8 +219,8 @@ std::string describeRun(const Relocalizer& model, const PipelineOptions& options
 int run(int argc, char** argv) {
   std::set<std::string> known = cli::datasetFlagNames();
   for (const std::string& f : cli::optionFlagNames()) known.insert(f);
-  for (const char* f : {"model", "sift-model", "sweep", "csv", "poses", "json", "plots", "quiet", "help", "cambridge",
-                        "cambridge-split"})
+  for (const char* f : {"model", "sift-model", "sift-weight", "sweep", "csv", "poses", "json", "plots", "quiet", "help",
+                        "cambridge", "cambridge-split"})
     known.insert(f);
   const cli::Flags flags(argc, argv, known, {"quiet", "help"});
   if (flags.has("help")) {
@@ -230,12 +232,17 @@ int run(int argc, char** argv) {
   std::vector<int> sweep_values = flags.integers("sweep", {});
   for (int v : sweep_values)
     if (v < 1) throw Error("--sweep values must be >= 1");
+  if (flags.has("sift-weight") && flags.str("sift-model").empty()) throw Error("--sift-weight needs --sift-model");
   // One relocalizer of either kind from the file, with the options table's defaults and the flags given.
   const std::shared_ptr<const Relocalizer> model =
       openRelocalizer(model_path, PipelineOptions{}, flags.str("sift-model"));
   const bool rgb = model->kind() == ModelKind::kRgb;
   PipelineOptions options;
   cli::applyOptionFlags(flags, model->kind(), &options);
+  if (flags.has("sift-weight")) {
+    options.rgbd.sift_weight = flags.integer("sift-weight", 1);
+    options.rgbd.validate();
+  }
   if (options.rgbd.threads > 0) omp_set_num_threads(options.rgbd.threads);
   const int max_leaves = rgb ? options.rgb.prediction.max_leaves : options.rgbd.prediction.max_leaves;
   const auto make = [model, options](int n_max) -> RelocalizeFn {

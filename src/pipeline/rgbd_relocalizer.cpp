@@ -44,6 +44,7 @@ void RgbdRelocalizerOptions::validate() const {
   if (num_pixels < 3) throw Error("num_pixels must be >= 3");
   prediction.validate();
   sift_prediction.validate();
+  if (sift_weight < 1 || sift_weight > 100) throw Error("sift_weight must be in [1, 100]");
   ransac.validate();
   kabsch.validate();
   if (min_inliers < 3) throw Error("min_inliers must be >= 3");
@@ -208,10 +209,12 @@ void addSiftCorrespondences(const RgbdFrame& frame, const RgbForest& sift, int p
     px.u = static_cast<uint16_t>(std::lround(kp.pixels[i].x()));
     px.v = static_cast<uint16_t>(std::lround(kp.pixels[i].y()));
     px.depth = static_cast<float>(p_camera.z());
-    q->pixels.push_back(px);
-    q->camera_points.push_back(p_camera.cast<float>());
-    for (int t = 0; t < per_pixel; ++t)
-      q->world_points.push_back(near[std::min(static_cast<size_t>(t), near.size() - 1)]->point);
+    for (int k = 0; k < options.sift_weight; ++k) {  // the same correspondence, sift_weight times
+      q->pixels.push_back(px);
+      q->camera_points.push_back(p_camera.cast<float>());
+      for (int t = 0; t < per_pixel; ++t)
+        q->world_points.push_back(near[std::min(static_cast<size_t>(t), near.size() - 1)]->point);
+    }
   }
   r->timings.forest_ms += msSince(t1);
   r->correspondences = static_cast<int>(q->pixels.size());

@@ -459,6 +459,15 @@ TEST(RgbdWithSift, KeypointsJoinTheForestCorrespondencesInOneRansac) {
   o.rgbd = few;
   const auto again = joined.withOptions(o);
   EXPECT_NE(again->describe().find("SIFT forest"), std::string::npos);
+  // sift_weight 2: every keypoint correspondence twice, the forest pixels once.
+  o.rgbd.sift_weight = 2;
+  double weighted_n = 0.0;
+  const std::shared_ptr<const Relocalizer> weighted = joined.withOptions(o);
+  const auto& weighted_rgbd = static_cast<const RgbdRelocalizer&>(*weighted);
+  evaluateRgbd(weighted_rgbd, synthetic().test, &weighted_n);
+  EXPECT_NEAR(weighted_n - alone_n, 2.0 * (joined_n - alone_n), 1e-6);
+  o.rgbd.sift_weight = 0;
+  EXPECT_THROW(joined.withOptions(o), Error);
   // Without depth the joined pipeline fails with the RGB-D pipeline's reason, as without the SIFT forest.
   RgbdFrame no_depth = synthetic().test.front();
   no_depth.depth = cv::Mat();

@@ -206,6 +206,7 @@ TEST_F(Tools, BadInputExitsOneWithAOneLineMessage) {
       tool("btrf_evaluate") + " --model /no/such/model.btrf --dataset " + scene(),
       tool("btrf_evaluate") + " --model " + scene() + "/train.txt --dataset " + scene(),
       tool("btrf_evaluate") + " --dataset " + scene() + " --model x --max-leaves 0",
+      tool("btrf_evaluate") + " --dataset " + scene() + " --model x --sift-weight 2",
   };
   for (const std::string& c : commands) {
     const CommandResult r = runCommand(c);

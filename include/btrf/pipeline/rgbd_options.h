@@ -39,6 +39,9 @@ struct RgbdRelocalizerOptions {
   double min_inlier_ratio_cv_factor = 0.5;
   // The SIFT forest's search when the model has one (RgbdRelocalizer's sift): N_max and the descriptor distance.
   RgbPredictionOptions sift_prediction;
+  // The SIFT forest's weight against the forest pixels: each keypoint correspondence enters the RANSAC this many
+  // times (in the minimal samples, the inlier counts, the inlier ratio and the refit). 1: one pixel each.
+  int sift_weight = 1;
   uint64_t seed = 7;  // pixel sampling (the same frame gives the same pose)
   int threads = 0;    // 0: all; applies to prediction and RANSAC
   void validate() const;
