@@ -147,17 +147,28 @@ Dataset openDataset(const std::string& dir, const DatasetOptions& options) {
   if (!fs::exists(dir, ec)) throw Error("dataset folder does not exist: " + dir);
   if (!isDirectory(dir)) throw Error("dataset path is not a folder: " + dir);
   const DatasetFormat format = options.format == DatasetFormat::Auto ? detectDatasetFormat(dir) : options.format;
-  if (format == DatasetFormat::Cambridge) return openCambridgeFolder(dir, options);
+  if (format == DatasetFormat::Cambridge) {
+    if (options.register_depth) throw Error("dataset " + dir + ": Cambridge Landmarks has no depth to register");
+    return openCambridgeFolder(dir, options);
+  }
   Dataset dataset = readFormat(format, dir);
   dataset.root = dir;
   dataset.format = format;
+  const CameraModel depth_camera = dataset.camera;
   applyIntrinsicsOverride(options.intrinsics, dataset.camera);
   try {
     dataset.camera.validate();
+    if (options.register_depth) {
+      dataset.registration = DepthRegistration{depth_camera, dataset.camera, *options.register_depth};
+      dataset.registration->validate();
+    }
   } catch (const Error& e) {
     throw Error("dataset " + dir + ": " + e.what());
   }
   if (!options.split_file.empty()) applySplit(dataset, options.split_file);
+  if (dataset.registration)
+    for (FrameRecord& f : dataset.frames)
+      if (f.has_pose) f.world_from_camera = colourPoseFromDepthPose(f.world_from_camera, *dataset.registration);
   return dataset;
 }
 
@@ -174,12 +185,14 @@ RgbdFrame Dataset::load(size_t i) const {
   frame.world_from_camera = record.world_from_camera;
   if (!record.depth_path.empty()) {
     const cv::Mat raw = readRawDepth(record.depth_path);
-    if (raw.cols != camera.width || raw.rows != camera.height) {
+    const CameraModel& depth_camera = registration ? registration->depth_camera : camera;
+    if (raw.cols != depth_camera.width || raw.rows != depth_camera.height) {
       throw Error("depth image " + record.depth_path + " is " + std::to_string(raw.cols) + "x" +
                   std::to_string(raw.rows) + " but the camera of dataset " + root + " is " +
-                  std::to_string(camera.width) + "x" + std::to_string(camera.height));
+                  std::to_string(depth_camera.width) + "x" + std::to_string(depth_camera.height));
     }
     frame.depth = depthToMetres(raw, record.depth_scale_m);
+    if (registration) frame.depth = registerDepth(frame.depth, *registration);
   }
   // The depth image is the reference (the package treats depth as registered to colour): a colour image of
   // another size (12-Scenes: 1296x968 colour, 640x480 depth) is resized to the camera size, INTER_AREA.

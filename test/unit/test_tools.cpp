@@ -207,6 +207,12 @@ TEST_F(Tools, BadInputExitsOneWithAOneLineMessage) {
       tool("btrf_evaluate") + " --model " + scene() + "/train.txt --dataset " + scene(),
       tool("btrf_evaluate") + " --dataset " + scene() + " --model x --max-leaves 0",
       tool("btrf_evaluate") + " --dataset " + scene() + " --model x --sift-weight 2",
+      tool("btrf_train") + " --dataset " + scene() + " --out " + (dir_ / "x.btrf").string() +
+          " --register-depth 0.03,0",
+      tool("btrf_train") + " --dataset " + scene() + " --out " + (dir_ / "x.btrf").string() + " --register-depth 1,0,0",
+      tool("btrf_register_depth") + " --dataset /no/such/dir",
+      tool("btrf_register_depth") + " --dataset " + scene() + " --register-depth 0,0,0",
+      tool("btrf_register_depth") + " --dataset " + scene() + " --frames 0",
   };
   for (const std::string& c : commands) {
     const CommandResult r = runCommand(c);
@@ -219,6 +225,7 @@ TEST_F(Tools, BadInputExitsOneWithAOneLineMessage) {
 TEST_F(Tools, HelpExitsZero) {
   EXPECT_EQ(runCommand(tool("btrf_train") + " --help").status, 0);
   EXPECT_EQ(runCommand(tool("btrf_evaluate") + " --help").status, 0);
+  EXPECT_EQ(runCommand(tool("btrf_register_depth") + " --help").status, 0);
 }
 
 // (Suite ToolsRgb: scripts/run_hardening.sh's Tools* filter leaves it out of asan-ci, which builds no tool.)

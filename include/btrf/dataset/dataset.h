@@ -24,9 +24,10 @@
 
 #include <Eigen/Core>
 
-#include "btrf/geometry/frame.h"
 #include "btrf/geometry/camera.h"
 #include "btrf/geometry/depth.h"
+#include "btrf/geometry/depth_registration.h"
+#include "btrf/geometry/frame.h"
 
 namespace btrf {
 
@@ -44,6 +45,10 @@ struct DatasetOptions {
   DatasetFormat format = DatasetFormat::Auto;
   std::string split_file;         // empty: every frame
   IntrinsicsOverride intrinsics;  // flags override what the dataset says
+  // Depth not registered to colour (7-Scenes): the colour-from-depth translation, metres. The dataset's own
+  // intrinsics are then the depth camera's, the intrinsics after the override the colour camera's; every depth
+  // image is registered to the colour camera (btrf::registerDepth) and every pose moved to it.
+  std::optional<Eigen::Vector3d> register_depth;
 };
 
 struct FrameRecord {
@@ -59,8 +64,9 @@ struct FrameRecord {
 struct Dataset {
   std::string root;
   DatasetFormat format = DatasetFormat::Flat;
-  CameraModel camera;
-  std::vector<FrameRecord> frames;
+  CameraModel camera;  // the camera of the frames load() returns (the colour camera when registering)
+  std::optional<DepthRegistration> registration;  // set by DatasetOptions::register_depth
+  std::vector<FrameRecord> frames;                // poses already moved to the colour camera when registering
 
   // Reads the images of frame i; depth through btrf::depthToMetres. Throws btrf::Error naming the file
   // when an image cannot be read or its size disagrees with the camera model.
