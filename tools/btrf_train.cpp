@@ -289,6 +289,8 @@ int run(int argc, char** argv) {
   if (mode == "rgb") return runRgb(flags);
   if (mode != "rgbd") throw Error("--mode must be rgbd or rgb (got " + mode + ")");
   if (flags.has("bag") && flags.has("dataset")) throw Error("--bag and --dataset exclude each other");
+  if (flags.has("bag") && flags.has("register-depth"))
+    throw Error("--register-depth applies to --dataset only (a driver's depth_registered topic is registered already)");
   if (flags.has("write-dataset") && !flags.has("bag")) throw Error("--write-dataset applies to --bag only");
   const std::string dir = flags.has("bag") ? flags.required("bag") : flags.required("dataset");
   for (const char* f : {"dims", "min-spread", "max-samples", "max-keypoints", "depth-fx", "depth-fy", "depth-cx",
@@ -442,6 +444,8 @@ int runRgb(const btrf::cli::Flags& flags) {
   std::string dir;
   if (flags.has("bag")) {
     if (flags.has("dataset")) throw Error("--bag and --dataset exclude each other");
+    if (flags.has("register-depth"))
+      throw Error("--register-depth applies to --dataset only (a driver's depth_registered topic is registered already)");
     dir = flags.str("write-dataset");
     if (dir.empty()) dir = temporary.make();
     CameraModel camera;

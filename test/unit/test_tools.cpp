@@ -210,6 +210,7 @@ TEST_F(Tools, BadInputExitsOneWithAOneLineMessage) {
       tool("btrf_train") + " --dataset " + scene() + " --out " + (dir_ / "x.btrf").string() +
           " --register-depth 0.03,0",
       tool("btrf_train") + " --dataset " + scene() + " --out " + (dir_ / "x.btrf").string() + " --register-depth 1,0,0",
+      tool("btrf_train") + " --bag x.bag --out " + (dir_ / "x.btrf").string() + " --register-depth 0,0,0",
       tool("btrf_register_depth") + " --dataset /no/such/dir",
       tool("btrf_register_depth") + " --dataset " + scene() + " --register-depth 0,0,0",
       tool("btrf_register_depth") + " --dataset " + scene() + " --frames 0",
