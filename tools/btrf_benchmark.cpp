@@ -177,6 +177,15 @@ void timeDepthConversion(const Dataset& dataset, int repetitions) {
     if (r > 0) ms.push_back(msSince(t0));
   }
   std::printf("depth conversion (%dx%d): %.2f ms median\n", raw.cols, raw.rows, spread(ms).median);
+  if (!dataset.registration) return;
+  const cv::Mat metres = depthToMetres(raw, rec.depth_scale_m);
+  ms.clear();
+  for (int r = 0; r <= repetitions * 4; ++r) {
+    const auto t0 = Clock::now();
+    const cv::Mat d = registerDepth(metres, *dataset.registration);
+    if (r > 0) ms.push_back(msSince(t0));
+  }
+  std::printf("depth registration to colour (--register-depth, at loading): %.2f ms median\n", spread(ms).median);
 }
 
 void timeTraining(const std::string& dir, const cli::Flags& flags, const TrainingOptions& options) {
