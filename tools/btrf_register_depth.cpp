@@ -20,7 +20,9 @@ const char* kUsage =
     "training frames): the colour focal length (fy = fx, the principal point the depth camera's) and the\n"
     "colour-from-depth translation (x, y; z = 0), by the best alignment of depth edges with colour gradients. No\n"
     "pose is read. Prints the flags that register the depth for btrf_train, btrf_evaluate and the other tools.\n"
-    "%s"
+    "  --dataset DIR        dataset folder (any format with depth; detected)\n"
+    "  --format NAME        auto | 7scenes | flat | 12scenes | tum (default auto)\n"
+    "  --split FILE         frames or sequences to use (default: every frame of DIR)\n"
     "  --frames N           frames used (default 50)\n"
     "  --min-fx --max-fx    colour focal lengths searched (default 0.8 and 1.05 x the depth camera's fx)\n"
     "  --max-translation M  |x| and |y| searched, metres (default 0.06)\n";
@@ -31,7 +33,7 @@ int run(int argc, char** argv) {
   for (const char* f : {"frames", "min-fx", "max-fx", "max-translation", "help"}) known.insert(f);
   const cli::Flags flags(argc, argv, known, {"help"});
   if (flags.has("help")) {
-    std::printf(kUsage, cli::datasetFlagsHelp());
+    std::printf("%s", kUsage);
     return 0;
   }
   const std::string dir = flags.required("dataset");
@@ -44,6 +46,8 @@ int run(int argc, char** argv) {
   search.min_fx = flags.number("min-fx", search.min_fx);
   search.max_fx = flags.number("max-fx", search.max_fx);
   search.max_translation_m = flags.number("max-translation", search.max_translation_m);
+  for (const char* f : {"min-fx", "max-fx", "max-translation"})
+    if (flags.has(f) && !(flags.number(f, 0) > 0.0)) throw Error(std::string("--") + f + " must be positive");
   const Dataset dataset = openDataset(dir, cli::datasetOptions(flags));
   std::vector<size_t> with_depth;
   for (size_t i = 0; i < dataset.frames.size(); ++i)

@@ -439,6 +439,14 @@ int runRgb(const btrf::cli::Flags& flags) {
   const bool quiet = flags.has("quiet");
 
   const auto t0 = std::chrono::steady_clock::now();
+  if (flags.has("register-depth")) {
+    if (flags.has("colmap") || flags.has("nvm"))
+      throw Error("--register-depth applies to --dataset only (--colmap and --nvm labels need no depth lookup)");
+    for (const char* f : {"depth-fx", "depth-fy", "depth-cx", "depth-cy"})
+      if (flags.has(f))
+        throw Error(std::string("--") + f + " and --register-depth exclude each other: the registered depth is read at "
+                    "the keypoint's own pixel");
+  }
   if (flags.has("colmap") || flags.has("nvm")) return trainRgbFromSfm(flags, o, out);
   TemporaryFolder temporary;
   std::string dir;

@@ -154,7 +154,17 @@ Dataset openDataset(const std::string& dir, const DatasetOptions& options) {
   Dataset dataset = readFormat(format, dir);
   dataset.root = dir;
   dataset.format = format;
-  const CameraModel depth_camera = dataset.camera;
+  CameraModel depth_camera = dataset.camera;
+  // A flat folder may hold both intrinsics files; the reader takes camera-intrinsics.txt first, the depth
+  // camera is depth-intrinsics.txt's.
+  const fs::path depth_k = fs::path(dir) / "depth-intrinsics.txt";
+  if (options.register_depth && format == DatasetFormat::Flat && isRegularFile(depth_k)) {
+    const Eigen::Matrix3d k = readIntrinsicsFile(depth_k.string());
+    depth_camera.fx = k(0, 0);
+    depth_camera.fy = k(1, 1);
+    depth_camera.cx = k(0, 2);
+    depth_camera.cy = k(1, 2);
+  }
   applyIntrinsicsOverride(options.intrinsics, dataset.camera);
   try {
     dataset.camera.validate();

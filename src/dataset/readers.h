@@ -46,6 +46,9 @@ std::vector<FrameRecord> scanFrameFolder(const fs::path& folder, const std::stri
 // load() resizes colour to), else its colour image.
 void setCameraSizeFromFirstFrame(Dataset& dataset);
 
+// A 3x3 pinhole matrix (last row 0 0 1, positive finite focal lengths); throws btrf::Error naming the file.
+Eigen::Matrix3d readIntrinsicsFile(const std::string& path);
+
 Dataset readSevenScenes(const std::string& root);
 Dataset readFlat(const std::string& root);
 Dataset readTwelveScenes(const std::string& root);

@@ -34,6 +34,9 @@ std::map<long, FrameFiles> findColorFiles(const fs::path& folder) {
   return frames;
 }
 
+
+}  // namespace
+
 Eigen::Matrix3d readIntrinsicsFile(const std::string& path) {
   const Eigen::Matrix3d k = readMatrix3(path);
   if (!(k.row(2) - Eigen::RowVector3d(0, 0, 1)).isZero(1e-9)) {
@@ -45,8 +48,6 @@ Eigen::Matrix3d readIntrinsicsFile(const std::string& path) {
   }
   return k;
 }
-
-}  // namespace
 
 bool isFrameColorFile(const std::string& file_name) {
   return std::regex_match(file_name, kFrameColorFile);

@@ -102,7 +102,8 @@ DepthRegistrationEstimate estimateDepthRegistration(const std::vector<cv::Mat>& 
                 std::to_string(depth_m.size()) + " depth images");
   const double min_fx = search.min_fx > 0.0 ? search.min_fx : 0.8 * depth_camera.fx;
   const double max_fx = search.max_fx > 0.0 ? search.max_fx : 1.05 * depth_camera.fx;
-  if (!(min_fx > 0.0 && max_fx > min_fx && search.max_translation_m >= 0.0 && search.max_translation_m <= 0.5))
+  if (!(min_fx > 0.0 && max_fx > min_fx && max_fx <= 4.0 * depth_camera.fx && search.max_translation_m >= 0.0 &&
+        search.max_translation_m <= 0.2))
     throw Error("estimateDepthRegistration: bad search ranges (focal lengths " + std::to_string(min_fx) + " to " +
                 std::to_string(max_fx) + ", translation up to " + std::to_string(search.max_translation_m) + " m)");
   const cv::Size size(depth_camera.width, depth_camera.height);

@@ -194,6 +194,16 @@ TEST(DepthRegistration, ADatasetRegistersItsDepthAndMovesItsPosesToTheColourCame
   EXPECT_NEAR(f.world_from_camera(0, 3), 0.53, 1e-12);  // the colour centre is 3 cm to the right
   EXPECT_FLOAT_EQ(f.depth.at<float>(60, 76), 1.0f);     // as registerDepth gives it
   EXPECT_TRUE(std::isnan(f.depth.at<float>(60, 86)));
+  // A folder with both intrinsics files: the depth camera is depth-intrinsics.txt's, the colour camera
+  // camera-intrinsics.txt's (which the reader takes first).
+  std::ofstream(dir / "camera-intrinsics.txt") << "132.5 0 80\n0 132.5 60\n0 0 1\n";
+  btrf::DatasetOptions both;
+  both.register_depth = t;
+  const btrf::Dataset d2 = btrf::openDataset(dir.string(), both);
+  EXPECT_EQ(d2.registration->depth_camera.fx, 146.25);
+  EXPECT_EQ(d2.camera.fx, 132.5);
+  EXPECT_FLOAT_EQ(d2.load(0).depth.at<float>(60, 76), 1.0f);
+  fs::remove(dir / "camera-intrinsics.txt");
   // Without the option the frame is as stored.
   const btrf::RgbdFrame raw = btrf::openDataset(dir.string()).load(0);
   EXPECT_EQ(raw.world_from_camera(0, 3), 0.5);

@@ -4,6 +4,7 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -207,13 +208,7 @@ TEST_F(Tools, BadInputExitsOneWithAOneLineMessage) {
       tool("btrf_evaluate") + " --model " + scene() + "/train.txt --dataset " + scene(),
       tool("btrf_evaluate") + " --dataset " + scene() + " --model x --max-leaves 0",
       tool("btrf_evaluate") + " --dataset " + scene() + " --model x --sift-weight 2",
-      tool("btrf_train") + " --dataset " + scene() + " --out " + (dir_ / "x.btrf").string() +
-          " --register-depth 0.03,0",
-      tool("btrf_train") + " --dataset " + scene() + " --out " + (dir_ / "x.btrf").string() + " --register-depth 1,0,0",
-      tool("btrf_train") + " --bag x.bag --out " + (dir_ / "x.btrf").string() + " --register-depth 0,0,0",
       tool("btrf_register_depth") + " --dataset /no/such/dir",
-      tool("btrf_register_depth") + " --dataset " + scene() + " --register-depth 0,0,0",
-      tool("btrf_register_depth") + " --dataset " + scene() + " --frames 0",
   };
   for (const std::string& c : commands) {
     const CommandResult r = runCommand(c);
@@ -221,6 +216,62 @@ TEST_F(Tools, BadInputExitsOneWithAOneLineMessage) {
     EXPECT_EQ(std::count(r.output.begin(), r.output.end(), '\n'), 1) << c << "\n" << r.output;
     EXPECT_NE(r.output.find(": error: "), std::string::npos) << r.output;
   }
+}
+
+TEST_F(Tools, RegisterDepthFlagsAreCheckedWithAMessage) {
+  const std::string train = tool("btrf_train") + " --dataset " + scene() + " --out " + (dir_ / "x.btrf").string();
+  const std::vector<std::pair<std::string, std::string>> cases = {
+      {train + " --register-depth 0.03,0", "expected TX,TY,TZ"},
+      {train + " --register-depth 0.03,0,0,", "expected TX,TY,TZ"},
+      {train + " --register-depth 1,0,0", "at most 0.5 m"},
+      {tool("btrf_train") + " --bag x.bag --out " + (dir_ / "x.btrf").string() + " --register-depth 0,0,0",
+       "applies to --dataset only"},
+      {train + " --mode rgb --register-depth 0,0,0 --depth-fx 585", "exclude each other"},
+      {tool("btrf_register_depth") + " --dataset " + scene() + " --register-depth 0,0,0", "nothing to override"},
+      {tool("btrf_register_depth") + " --dataset " + scene() + " --frames 0", "--frames"},
+      {tool("btrf_register_depth") + " --dataset " + scene() + " --max-fx -3", "must be positive"},
+  };
+  for (const auto& [command, message] : cases) {
+    const CommandResult r = runCommand(command);
+    EXPECT_EQ(r.status, 1) << command << "\n" << r.output;
+    EXPECT_EQ(std::count(r.output.begin(), r.output.end(), '\n'), 1) << command << "\n" << r.output;
+    EXPECT_NE(r.output.find(message), std::string::npos) << command << "\n" << r.output;
+  }
+  EXPECT_FALSE(fs::exists(dir_ / "x.btrf"));
+}
+
+// A synthetic scene's depth is registered: the estimate is the identity (its own focal length, no translation),
+// and the printed flags parse.
+TEST_F(Tools, RegisterDepthFindsARegisteredSceneRegisteredAndPrintsFlagsThatParse) {
+  btrf::SyntheticSceneOptions o;
+  o.width = 320;
+  o.height = 240;
+  o.focal_px = 292.5;
+  o.frames = 30;
+  const fs::path d = dir_ / "scene320";
+  btrf::SyntheticScene(o).writeFlatFolder(d.string());
+  const CommandResult r = runCommand(tool("btrf_register_depth") + " --dataset " + d.string());
+  ASSERT_EQ(r.status, 0) << r.output;
+  const size_t at = r.output.find("flags: ");
+  ASSERT_NE(at, std::string::npos) << r.output;
+  double fx = 0, fy = 0, cx = 0, cy = 0, tx = 1, ty = 1, tz = 1;
+  ASSERT_EQ(std::sscanf(r.output.c_str() + at, "flags: --fx %lf --fy %lf --cx %lf --cy %lf --register-depth %lf,%lf,%lf",
+                        &fx, &fy, &cx, &cy, &tx, &ty, &tz),
+            7)
+      << r.output;
+  EXPECT_NEAR(fx, 292.5, 3.0);
+  EXPECT_EQ(fx, fy);
+  EXPECT_EQ(cx, 160.0);
+  EXPECT_EQ(cy, 120.0);
+  EXPECT_LE(std::abs(tx), 0.004);
+  EXPECT_LE(std::abs(ty), 0.004);
+  EXPECT_EQ(tz, 0.0);
+  // The printed flags are accepted by a dataset tool: it gets as far as the missing model.
+  const std::string flags = r.output.substr(at + 7, r.output.find('\n', at) - at - 7);
+  const CommandResult e = runCommand(tool("btrf_export_map") + " --model none.btrf --dataset " + d.string() + " " +
+                                     flags + " --pcd " + (dir_ / "reg.pcd").string() + " --quiet");
+  EXPECT_EQ(e.status, 1) << e.output;
+  EXPECT_NE(e.output.find("no model"), std::string::npos) << e.output;
 }
 
 TEST_F(Tools, HelpExitsZero) {

@@ -40,10 +40,11 @@ inline const char* datasetFlagsHelp() {
          "  --format NAME        auto | 7scenes | flat | 12scenes | tum | cambridge (default auto)\n"
          "  --split FILE         frames or sequences to use (default: every frame of DIR)\n"
          "  --fx --fy --cx --cy  override the dataset's intrinsics (pixels)\n"
-         "  --register-depth TX,TY,TZ  the depth is not registered to colour (7-Scenes): the colour camera sits at\n"
-         "                       this colour-from-depth translation (metres; btrf_register_depth estimates it), with\n"
-         "                       --fx --fy --cx --cy as its intrinsics and the dataset's as the depth camera's; depth\n"
-         "                       is warped into the colour camera and the poses moved to it (default: as registered)\n";
+         "  --register-depth TX,TY,TZ  the depth is not registered to colour (7-Scenes): a point's colour-camera\n"
+         "                       coordinates are its depth-camera ones + (TX, TY, TZ) metres (btrf_register_depth\n"
+         "                       estimates them); --fx --fy --cx --cy are the colour camera's intrinsics, the\n"
+         "                       dataset's the depth camera's; depth is warped into the colour camera (of the depth\n"
+         "                       image's size) and the poses moved to it (default: depth used as registered)\n";
 }
 
 }  // namespace cli

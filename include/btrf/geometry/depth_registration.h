@@ -41,7 +41,7 @@ struct DepthRegistrationSearch {
   // Colour focal lengths searched (fy = fx, the colour principal point is the depth camera's); 0: 0.8 and 1.05
   // times the depth camera's fx.
   double min_fx = 0.0, max_fx = 0.0;
-  double max_translation_m = 0.06;       // |x| and |y| of the translation searched; z is 0
+  double max_translation_m = 0.06;       // |x| and |y| of the translation searched (at most 0.2); z is 0
   double min_inverse_depth_step = 0.15;  // a depth edge: inverse depth changes by this (1/m) per pixel
 };
 
@@ -55,8 +55,8 @@ struct DepthRegistrationEstimate {
 };
 
 // colour: 8-bit BGR (or grey) images, depth_m: CV_32FC1 metres of the same frames, seen by depth_camera; the
-// colour images must have the depth camera's size. Throws btrf::Error on mismatched inputs or when the frames
-// have fewer than 1000 depth-edge pixels in all.
+// colour images must have the depth camera's size. Throws btrf::Error on mismatched inputs, on search ranges
+// beyond 4 x the depth camera's fx or 0.2 m, or when the frames have fewer than 1000 depth-edge pixels in all.
 DepthRegistrationEstimate estimateDepthRegistration(const std::vector<cv::Mat>& colour,
                                                     const std::vector<cv::Mat>& depth_m,
                                                     const CameraModel& depth_camera,
