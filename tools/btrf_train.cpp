@@ -444,7 +444,8 @@ int runRgb(const btrf::cli::Flags& flags) {
       throw Error("--register-depth applies to --dataset only (--colmap and --nvm labels need no depth lookup)");
     for (const char* f : {"depth-fx", "depth-fy", "depth-cx", "depth-cy"})
       if (flags.has(f))
-        throw Error(std::string("--") + f + " and --register-depth exclude each other: the registered depth is read at "
+        throw Error(std::string("--") + f +
+                    " and --register-depth exclude each other: the registered depth is read at "
                     "the keypoint's own pixel");
   }
   if (flags.has("colmap") || flags.has("nvm")) return trainRgbFromSfm(flags, o, out);

@@ -34,7 +34,6 @@ std::map<long, FrameFiles> findColorFiles(const fs::path& folder) {
   return frames;
 }
 
-
 }  // namespace
 
 Eigen::Matrix3d readIntrinsicsFile(const std::string& path) {

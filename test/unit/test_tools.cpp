@@ -255,9 +255,10 @@ TEST_F(Tools, RegisterDepthFindsARegisteredSceneRegisteredAndPrintsFlagsThatPars
   const size_t at = r.output.find("flags: ");
   ASSERT_NE(at, std::string::npos) << r.output;
   double fx = 0, fy = 0, cx = 0, cy = 0, tx = 1, ty = 1, tz = 1;
-  ASSERT_EQ(std::sscanf(r.output.c_str() + at, "flags: --fx %lf --fy %lf --cx %lf --cy %lf --register-depth %lf,%lf,%lf",
-                        &fx, &fy, &cx, &cy, &tx, &ty, &tz),
-            7)
+  ASSERT_EQ(
+      std::sscanf(r.output.c_str() + at, "flags: --fx %lf --fy %lf --cx %lf --cy %lf --register-depth %lf,%lf,%lf", &fx,
+                  &fy, &cx, &cy, &tx, &ty, &tz),
+      7)
       << r.output;
   EXPECT_NEAR(fx, 292.5, 3.0);
   EXPECT_EQ(fx, fy);
