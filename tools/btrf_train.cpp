@@ -454,7 +454,8 @@ int runRgb(const btrf::cli::Flags& flags) {
   if (flags.has("bag")) {
     if (flags.has("dataset")) throw Error("--bag and --dataset exclude each other");
     if (flags.has("register-depth"))
-      throw Error("--register-depth applies to --dataset only (a driver's depth_registered topic is registered already)");
+      throw Error(
+          "--register-depth applies to --dataset only (a driver's depth_registered topic is registered already)");
     dir = flags.str("write-dataset");
     if (dir.empty()) dir = temporary.make();
     CameraModel camera;
