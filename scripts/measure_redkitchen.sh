@@ -2,7 +2,8 @@
 # Reproduces the README's Results on ../shared/data/7scenes-redkitchen (train.txt / test.txt) with the
 # paper's defaults (T = 5, 5000 pixels per frame, depth 25, N_max = 16 fixed: --max-margin 1000): UBRF, BRF and BTBRF, accuracy
 # against N_max, the variants of this package (leaf mean vs mode, DC in the descriptor distance), training
-# time, model size and peak memory. About 25 minutes on 2 cores. Outputs in out/redkitchen/.
+# time, model size and peak memory. About 25 minutes on 2 cores. Outputs in out/redkitchen/. The depth is read at the
+# colour pixel as in the paper (--register-depth none; the package registers it by default: docs/results.md).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 BIN=build/devel/lib/btrf_relocalization
@@ -14,7 +15,7 @@ mkdir -p "$OUT"
 train() {  # name, extra flags
   local name=$1; shift
   /usr/bin/time -f "peak memory %M KB, wall %e s" "$BIN/btrf_train" --dataset "$DATA" --split "$DATA/train.txt" \
-    --out "$OUT/$name.btrf" --force --seed 1 --pixels 5000 "$@" 2>&1 | grep -v "^  tree" | tee "$OUT/train_$name.txt"
+    --out "$OUT/$name.btrf" --force --seed 1 --pixels 5000 --register-depth none "$@" 2>&1 | grep -v "^  tree" | tee "$OUT/train_$name.txt"
 }
 evaluate() {  # name, model, extra flags
   local name=$1 model=$2; shift 2

@@ -61,7 +61,9 @@ int run(int argc, char** argv) {
 
   const Forest structure = loadForest(flags.required("model"));
   const std::string dir = flags.required("dataset");
-  const Dataset dataset = openDataset(dir, cli::datasetOptions(flags));
+  const Dataset dataset =
+      openDataset(dir, cli::datasetOptionsForModel(flags, structure.depthRegistration(), "btrf_adapt"));
+  cli::checkDepthCamera(dataset, structure.depthRegistration(), "btrf_adapt");
   LeafAdapter adapter(structure, o);
   double add_ms = 0.0, update_ms = 0.0;
   int64_t frames = 0, pixels = 0;
@@ -85,7 +87,9 @@ int run(int argc, char** argv) {
   auto t0 = std::chrono::steady_clock::now();
   adapter.updateLeaves(0);
   const double final_ms = msSince(t0);
-  saveForest(adapter.forest(), out);
+  Forest adapted = adapter.forest();
+  adapted.setDepthRegistration(structure.depthRegistration());  // its frames were registered the same way
+  saveForest(adapted, out);
   const LeafAdaptationStats s = adapter.stats();
   std::printf(
       "btrf_adapt: %s: %lld frames, %lld pixels, addFrame %.2f ms/frame, updateLeaves %.2f ms/frame (+ %.1f ms "

@@ -159,7 +159,9 @@ void writePlots(const std::string& dir, const Run& main_run, const std::vector<R
 
 // The frames to evaluate: --dataset DIR (any format openDataset reads) or --cambridge DIR; an RGB model reads no
 // depth.
-std::vector<RgbdFrame> loadFrames(const cli::Flags& flags, bool rgb, std::string* dir, Dataset* dataset) {
+std::vector<RgbdFrame> loadFrames(const cli::Flags& flags, const Relocalizer& model, std::string* dir,
+                                  Dataset* dataset) {
+  const bool rgb = model.kind() == ModelKind::kRgb;
   if (flags.has("cambridge")) {  // Cambridge Landmarks: --dataset DIR --format cambridge --split dataset_S.txt
     if (flags.has("dataset")) throw Error("--cambridge and --dataset exclude each other");
     *dir = flags.required("cambridge");
@@ -169,7 +171,8 @@ std::vector<RgbdFrame> loadFrames(const cli::Flags& flags, bool rgb, std::string
     *dataset = openDataset(*dir, o);
   } else {
     *dir = flags.required("dataset");
-    *dataset = openDataset(*dir, cli::datasetOptions(flags));
+    *dataset = openDataset(*dir, cli::datasetOptionsForModel(flags, model.depthRegistration(), "btrf_evaluate"));
+    cli::checkDepthCamera(*dataset, model.depthRegistration(), "btrf_evaluate");
   }
   if (rgb)  // RGB only at test time: the depth images are not even read
     for (FrameRecord& f : dataset->frames) f.depth_path.clear();
@@ -255,7 +258,7 @@ int run(int argc, char** argv) {
   };
   std::string dir;
   Dataset dataset;
-  const std::vector<RgbdFrame> with_pose = loadFrames(flags, rgb, &dir, &dataset);
+  const std::vector<RgbdFrame> with_pose = loadFrames(flags, *model, &dir, &dataset);
   std::printf("btrf_evaluate: %s (%s model) on %s (%s), %zu frames\n", model_path.c_str(), rgb ? "RGB" : "RGB-D",
               dir.c_str(), toString(dataset.format).c_str(), with_pose.size());
   const Run main_run = evaluate(make, with_pose, max_leaves, quiet);

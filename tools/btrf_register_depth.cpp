@@ -11,6 +11,7 @@
 #include "btrf/geometry/depth_registration.h"
 #include "common/cli.h"
 #include "common/dataset_flags.h"
+#include "common/registration_estimate.h"
 
 namespace {
 
@@ -49,18 +50,7 @@ int run(int argc, char** argv) {
   for (const char* f : {"min-fx", "max-fx", "max-translation"})
     if (flags.has(f) && !(flags.number(f, 0) > 0.0)) throw Error(std::string("--") + f + " must be positive");
   const Dataset dataset = openDataset(dir, cli::datasetOptions(flags));
-  std::vector<size_t> with_depth;
-  for (size_t i = 0; i < dataset.frames.size(); ++i)
-    if (!dataset.frames[i].depth_path.empty()) with_depth.push_back(i);
-  if (with_depth.empty()) throw Error(dir + ": no frame with a depth image");
-  const size_t n = std::min(with_depth.size(), static_cast<size_t>(want));
-  std::vector<cv::Mat> colour, depth;
-  for (size_t k = 0; k < n; ++k) {
-    const RgbdFrame f = dataset.load(with_depth[k * with_depth.size() / n]);
-    colour.push_back(f.color);
-    depth.push_back(f.depth);
-  }
-  const DepthRegistrationEstimate e = estimateDepthRegistration(colour, depth, dataset.camera, search);
+  const DepthRegistrationEstimate e = cli::estimateDatasetRegistration(dataset, want, search);
   const CameraModel& c = dataset.camera;
   std::printf("btrf_register_depth: %d frames, %ld depth-edge pixels; depth camera fx %.1f fy %.1f cx %.1f cy %.1f\n",
               e.frames, e.edge_pixels, c.fx, c.fy, c.cx, c.cy);
@@ -68,6 +58,9 @@ int run(int argc, char** argv) {
   std::printf("  colour-from-depth       %.3f %.3f %.3f m\n", e.colour_from_depth.x(), e.colour_from_depth.y(),
               e.colour_from_depth.z());
   std::printf("  edge alignment          %.4f (read at the same pixel: %.4f)\n", e.score, e.score_same_pixel);
+  std::printf("  btrf_train --register-depth auto (the default) %s it (a gain of %.2f or more)\n",
+              e.score >= e.score_same_pixel + cli::kMinRegistrationGain ? "adopts" : "does not adopt",
+              cli::kMinRegistrationGain);
   const double lo = search.min_fx > 0 ? search.min_fx : 0.8 * dataset.camera.fx;
   const double hi = search.max_fx > 0 ? search.max_fx : 1.05 * dataset.camera.fx;
   if (e.fx <= lo + 0.5 || e.fx >= hi - 0.5)

@@ -19,12 +19,13 @@
 #include "btrf/map/map_cloud.h"
 #include "btrf/pipeline/calibration.h"
 #include "btrf/pipeline/options.h"
+#include "btrf/rgb/label_triangulation.h"
 #include "btrf/rgb/rgb_forest.h"
 #include "btrf/rgb/rgb_model_file.h"
-#include "btrf/rgb/label_triangulation.h"
 #include "btrf/rgb/rgb_sfm.h"
 #include "common/cli.h"
 #include "common/dataset_flags.h"
+#include "common/registration_estimate.h"
 #ifdef BTRF_HAVE_BAG
 #include "ros/bag_flags.h"
 #endif
@@ -228,6 +229,63 @@ btrf::PoseCalibration calibrateWithProgress(const btrf::cli::Flags& flags, bool 
   }
 }
 
+// --register-depth auto (the default) for the RGB-D forest on --dataset: the registration estimated from
+// kRegistrationFrames training frames (btrf_register_depth's estimate), adopted when it aligns the depth edges
+// with the colour edges clearly better than reading the depth at the same pixel (cli::kMinRegistrationGain).
+// With --fx (and the others) the colour camera is the one given and only the translation is estimated.
+constexpr int kRegistrationFrames = 50;
+
+// *report: one line for stdout, printed once the model is written (an error stays one line).
+btrf::DatasetOptions withAutoRegistration(const std::string& dir, const btrf::cli::Flags& flags, btrf::DatasetOptions o,
+                                          std::string* report) {
+  using namespace btrf;
+  const auto t0 = std::chrono::steady_clock::now();
+  DatasetOptions plain = o;
+  plain.intrinsics = IntrinsicsOverride{};  // the dataset's own intrinsics: the depth camera's
+  const Dataset dataset = openDataset(dir, plain);
+  bool has_depth = false;
+  for (const FrameRecord& f : dataset.frames) has_depth = has_depth || !f.depth_path.empty();
+  if (!has_depth) return o;
+  DepthRegistrationSearch search;
+  const bool given_fx = flags.has("fx");
+  if (given_fx) {
+    search.min_fx = flags.number("fx", 0) - 0.5;
+    search.max_fx = flags.number("fx", 0) + 0.5;
+  }
+  if (!flags.has("quiet"))
+    std::fprintf(stderr, "btrf_train: estimating the depth registration from up to %d training frames\n",
+                 kRegistrationFrames);
+  DepthRegistrationEstimate e;
+  char line[512];
+  try {
+    e = cli::estimateDatasetRegistration(dataset, kRegistrationFrames, search);
+  } catch (const Error& err) {
+    *report = std::string("btrf_train: depth used as registered (no registration estimated: ") + err.what() + ")";
+    return o;
+  }
+  const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  if (e.score < e.score_same_pixel + cli::kMinRegistrationGain) {
+    std::snprintf(
+        line, sizeof(line),
+        "btrf_train: depth used as registered (edge alignment %.3f at the same pixel, %.3f at the best registration "
+        "of %d frames: no clear gain; %.1f s)",
+        e.score_same_pixel, e.score, e.frames, s);
+    *report = line;
+    return o;
+  }
+  o.register_depth = e.colour_from_depth;
+  if (!cli::hasIntrinsicsFlags(flags)) o.intrinsics.fx = o.intrinsics.fy = e.fx;
+  std::snprintf(
+      line, sizeof(line),
+      "btrf_train: depth registered to colour, estimated from %d training frames in %.1f s: colour fx %.1f, "
+      "colour-from-depth %.3f,%.3f,%.3f m (edge alignment %.3f against %.3f at the same pixel); stored in the "
+      "model (--register-depth none: depth used as registered)",
+      e.frames, s, given_fx ? flags.number("fx", 0) : e.fx, e.colour_from_depth.x(), e.colour_from_depth.y(),
+      e.colour_from_depth.z(), e.score, e.score_same_pixel);
+  *report = line;
+  return o;
+}
+
 int run(int argc, char** argv) {
   using namespace btrf;
   std::set<std::string> known = cli::datasetFlagNames();
@@ -286,11 +344,12 @@ int run(int argc, char** argv) {
   const std::string out = flags.required("out");
   if (std::filesystem::exists(out) && !flags.has("force")) throw Error(out + " exists; pass --force to replace it");
   const std::string mode = flags.str("mode", "rgbd");
+  const cli::RegistrationChoice registration = cli::registrationChoice(flags);
+  if (flags.has("bag") && registration == cli::RegistrationChoice::kGiven)
+    throw Error("--register-depth applies to --dataset only (a driver's depth_registered topic is registered already)");
   if (mode == "rgb") return runRgb(flags);
   if (mode != "rgbd") throw Error("--mode must be rgbd or rgb (got " + mode + ")");
   if (flags.has("bag") && flags.has("dataset")) throw Error("--bag and --dataset exclude each other");
-  if (flags.has("bag") && flags.has("register-depth"))
-    throw Error("--register-depth applies to --dataset only (a driver's depth_registered topic is registered already)");
   if (flags.has("write-dataset") && !flags.has("bag")) throw Error("--write-dataset applies to --bag only");
   const std::string dir = flags.has("bag") ? flags.required("bag") : flags.required("dataset");
   for (const char* f : {"dims", "min-spread", "max-samples", "max-keypoints", "depth-fx", "depth-fy", "depth-cx",
@@ -312,14 +371,20 @@ int run(int argc, char** argv) {
   const auto t0 = std::chrono::steady_clock::now();
   std::vector<RgbdFrame> usable;
   std::string format = "bag";
+  std::optional<DepthRegistration> depth_registration;
+  std::string registration_report;
   if (flags.has("bag")) {
     CameraModel camera;
     std::string write_dir = flags.str("write-dataset");
     usable = framesFromBag(flags, &camera, &write_dir);
   } else {
-    const Dataset dataset = openDataset(dir, cli::datasetOptions(flags));
+    DatasetOptions dataset_options = cli::datasetOptions(flags);
+    if (registration == cli::RegistrationChoice::kAuto)
+      dataset_options = withAutoRegistration(dir, flags, dataset_options, &registration_report);
+    const Dataset dataset = openDataset(dir, dataset_options);
     usable = loadFramesWithPose(dataset);
     format = toString(dataset.format);
+    depth_registration = dataset.registration;
   }
   const double load_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   if (!quiet)
@@ -337,6 +402,7 @@ int run(int argc, char** argv) {
                             [&](const CalibrationOptions& c, auto progress) {
                               return calibrateRgbdByCrossValidation(usable, o, PipelineOptions{}.rgbd, c, progress);
                             }));
+  forest.setDepthRegistration(depth_registration);
   saveForest(forest, out);
   const auto size = std::filesystem::file_size(out);
   std::printf(
@@ -344,6 +410,7 @@ int run(int argc, char** argv) {
       "%.1f MB\n",
       out.c_str(), o.num_trees, static_cast<long long>(summary.nodes), static_cast<long long>(summary.leaves),
       summary.max_depth, static_cast<long long>(summary.samples), summary.seconds, size / 1e6);
+  if (!registration_report.empty()) std::printf("%s\n", registration_report.c_str());
   if (write_map) {
     const auto m0 = std::chrono::steady_clock::now();
     MapCloudBuilder builder(map_options);
@@ -439,7 +506,9 @@ int runRgb(const btrf::cli::Flags& flags) {
   const bool quiet = flags.has("quiet");
 
   const auto t0 = std::chrono::steady_clock::now();
-  if (flags.has("register-depth")) {
+  // --register-depth auto: the RGB forest reads the depth at the keypoint's pixel (registering measured worse:
+  // docs/results.md, "Depth registered to colour").
+  if (cli::registrationChoice(flags) == cli::RegistrationChoice::kGiven) {
     if (flags.has("colmap") || flags.has("nvm"))
       throw Error("--register-depth applies to --dataset only (--colmap and --nvm labels need no depth lookup)");
     for (const char* f : {"depth-fx", "depth-fy", "depth-cx", "depth-cy"})
@@ -453,9 +522,6 @@ int runRgb(const btrf::cli::Flags& flags) {
   std::string dir;
   if (flags.has("bag")) {
     if (flags.has("dataset")) throw Error("--bag and --dataset exclude each other");
-    if (flags.has("register-depth"))
-      throw Error(
-          "--register-depth applies to --dataset only (a driver's depth_registered topic is registered already)");
     dir = flags.str("write-dataset");
     if (dir.empty()) dir = temporary.make();
     CameraModel camera;

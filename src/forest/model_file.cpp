@@ -2,6 +2,7 @@
 
 #include <cmath>
 #include <cstring>
+#include <optional>
 
 #include "btrf/error.h"
 #include "btrf/forest/tree_codec.h"
@@ -83,12 +84,37 @@ struct RgbdTreeFormat {
   }
 };
 
+void writeRegistration(ByteWriter& w, const std::optional<DepthRegistration>& registration) {
+  w.put<uint8_t>(registration ? 1 : 0);
+  if (!registration) return;
+  writeCamera(w, registration->depth_camera);
+  for (int k = 0; k < 3; ++k) w.put<double>(registration->colour_from_depth[k]);
+}
+
+// The colour camera of the registration is the forest's (its training frames were the registered ones).
+std::optional<DepthRegistration> readRegistration(ByteReader& r, const CameraModel& colour_camera) {
+  const uint8_t flag = r.get<uint8_t>();
+  if (flag == 0) return std::nullopt;
+  if (flag != 1) r.fail("depth registration flag out of range");
+  DepthRegistration g;
+  readCamera(r, &g.depth_camera, /*finite_only=*/true);
+  for (int k = 0; k < 3; ++k) g.colour_from_depth[k] = r.getFiniteDouble();
+  g.colour_camera = colour_camera;
+  try {
+    g.validate();
+  } catch (const Error& e) {
+    r.fail(e.what());  // "depth registration: ..."
+  }
+  return g;
+}
+
 }  // namespace
 
 std::vector<uint8_t> serializeForest(const Forest& forest) {
   ByteWriter payload;
   writeModelHeader(payload, forest.trainingOptions(), forest.camera(), writeOptionFields);
   writePoseCalibration(payload, forest.poseCalibration());
+  writeRegistration(payload, forest.depthRegistration());
   writeTrees(payload, forest.trees(), RgbdTreeFormat{});
   return sealPayload(kMagic, kModelFormatVersion, payload.bytes);
 }
@@ -98,8 +124,11 @@ Forest deserializeForest(const std::vector<uint8_t>& bytes, const std::string& s
   ByteReader r = openModelPayload(bytes, kMagic, kModelFormatVersion, source, "model", &version);
   const auto header = readModelHeader<TrainingOptions>(r, /*finite_camera=*/false, readOptionFields);
   const PoseCalibration calibration = version >= 3 ? readPoseCalibration(r, version) : PoseCalibration::defaultFit();
+  const std::optional<DepthRegistration> registration =
+      version >= 6 ? readRegistration(r, header.camera) : std::nullopt;
   Forest forest(readTreesToEnd(r, RgbdTreeFormat{version}), header.options, header.camera);
   forest.setPoseCalibration(calibration);
+  forest.setDepthRegistration(registration);
   return forest;
 }
 

@@ -88,6 +88,10 @@ std::string RgbdRelocalizer::describe() const {
   s << "RGB-D model: " << forest_->numTrees() << " trees, trained with fx " << c.fx << " at " << c.width << "x"
     << c.height;
   if (sift_) s << ", with a SIFT forest of " << sift_->numTrees() << " trees (" << sift_->dims() << "-d)";
+  if (const auto& g = forest_->depthRegistration())
+    s << ", on depth registered to colour by btrf_train (depth camera fx " << g->depth_camera.fx
+      << ", colour-from-depth " << g->colour_from_depth.x() << "," << g->colour_from_depth.y() << ","
+      << g->colour_from_depth.z() << " m)";
   return s.str();
 }
 

@@ -24,6 +24,9 @@ bool ModelSlot::load(const std::string& path, std::string* message) {
   std::ostringstream s;
   s << "loaded " << path << ": " << next->describe() << " ("
     << std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count() << " s)";
+  if (next->depthRegistration())
+    s << "; the node does not register depth itself: subscribe depth to a topic registered to the colour camera "
+         "(a driver's depth_registered)";
   *message = s.str();
   std::lock_guard<std::mutex> lock(mutex_);
   relocalizer_ = next;

@@ -53,7 +53,10 @@ grep -A10 "(map frame" "$work/bag_train.log"
 grep -q "keyframes kept" "$work/bag_train.log" || { echo "bag_training: FAIL: no summary"; cat "$work/bag_train.log"; exit 1; }
 python3 "$here/compare_poses.py" --written "$work/keyframes" --dataset "$data" --allowed "$data/train.txt" \
   --kept "$work/keyframes.txt" --min-frames 240 --max-mm 10 --max-deg 0.5
+# --register-depth none: the bag gives the depth as a driver's depth_registered topic would, read at the colour pixel;
+# the folder model reads the same depth the same way (by default btrf_train would register it: 7-Scenes' is raw).
 "$tools/btrf_train" --dataset "$data" --split "$work/keyframes.txt" --out "$work/folder.btrf" --seed 1 --quiet \
+  --register-depth none \
   --calibration-folds 0
 for m in bag folder; do
   "$tools/btrf_evaluate" --model "$work/$m.btrf" --dataset "$data" --split "$data/test.txt" --json "$work/$m.json" \

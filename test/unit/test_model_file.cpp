@@ -126,8 +126,9 @@ TEST(ModelFile, RejectsFutureVersion) {
 TEST(ModelFile, RejectsBillionNodesBeforeAllocating) {
   std::vector<uint8_t> bytes = serializeForest(smallForest());
   // The first tree's node count follows the options (8 int32, double, float, uint64, 3 floats), the camera
-  // (4 doubles, 2 int32), the pose calibration and the tree count (uint32).
-  const size_t at = 24 + 8 * 4 + 8 + 4 + 8 + 8 + 3 * 4 + 4 * 8 + 2 * 4 + kPoseCalibrationBytes + 4;
+  // (4 doubles, 2 int32), the pose calibration, the registration flag and the tree count (uint32).
+  const size_t at =
+      24 + 8 * 4 + 8 + 4 + 8 + 8 + 3 * 4 + 4 * 8 + 2 * 4 + kPoseCalibrationBytes + kNoRegistrationBytes + 4;
   const uint32_t billion = 1000000000u;
   std::memcpy(bytes.data() + at, &billion, 4);
   reseal(&bytes);
@@ -136,7 +137,8 @@ TEST(ModelFile, RejectsBillionNodesBeforeAllocating) {
 
 TEST(ModelFile, RejectsOutOfRangeChildIndex) {
   std::vector<uint8_t> bytes = serializeForest(smallForest());
-  const size_t first_node = 24 + 8 * 4 + 8 + 4 + 8 + 8 + 3 * 4 + 4 * 8 + 2 * 4 + kPoseCalibrationBytes + 4 + 8;
+  const size_t first_node =
+      24 + 8 * 4 + 8 + 4 + 8 + 8 + 3 * 4 + 4 * 8 + 2 * 4 + kPoseCalibrationBytes + kNoRegistrationBytes + 4 + 8;
   const int32_t bad = 1 << 30;
   std::memcpy(bytes.data() + first_node + 14, &bad, 4);  // the root's child index
   reseal(&bytes);
@@ -189,7 +191,7 @@ TEST(ModelFile, VersionOneFloatDescriptorsAreQuantizedOnLoad) {
   const size_t int8_block = leaves * kDescriptorSize;
   std::vector<uint8_t> payload(v2.begin() + 24, v2.begin() + 24 + (payload_size - int8_block));
   const size_t header = 8 * 4 + 8 + 4 + 8 + 8 + 3 * 4 + 4 * 8 + 2 * 4;  // options, camera
-  payload.erase(payload.begin() + header, payload.begin() + header + kPoseCalibrationBytes);
+  payload.erase(payload.begin() + header, payload.begin() + header + kPoseCalibrationBytes + kNoRegistrationBytes);
   const size_t at = payload.size();
   payload.resize(at + values.size() * sizeof(float));
   std::memcpy(payload.data() + at, values.data(), values.size() * sizeof(float));
@@ -218,4 +220,51 @@ TEST(ModelFile, VersionOneFloatDescriptorsAreQuantizedOnLoad) {
   const uint64_t bad_checksum = payloadChecksum(bad.data() + 24, payload.size());
   std::memcpy(bad.data() + bad.size() - 8, &bad_checksum, 8);
   expectRejected(bad, "non-finite");
+}
+
+TEST(ModelFile, DepthRegistrationRoundTripsAndOlderFilesHaveNone) {
+  Forest f = smallForest();
+  EXPECT_FALSE(deserializeForest(serializeForest(f)).depthRegistration());
+  const std::vector<uint8_t> plain = serializeForest(f);
+  DepthRegistration g;
+  g.depth_camera = CameraModel{85, 85, 40, 30, 80, 60};
+  g.colour_camera = f.camera();
+  g.colour_from_depth = Eigen::Vector3d(-0.036, -0.001, 0.002);
+  f.setDepthRegistration(g);
+  const std::vector<uint8_t> bytes = serializeForest(f);
+  const Forest back = deserializeForest(bytes);
+  ASSERT_TRUE(back.depthRegistration());
+  EXPECT_EQ(back.depthRegistration()->depth_camera, g.depth_camera);
+  EXPECT_EQ(back.depthRegistration()->colour_camera, f.camera()) << "the colour camera is the forest's";
+  EXPECT_EQ(back.depthRegistration()->colour_from_depth, g.colour_from_depth);
+  EXPECT_EQ(serializeForest(back), bytes);
+  EXPECT_EQ(bytes.size(), plain.size() + 4 * 8 + 2 * 4 + 3 * 8);
+
+  const size_t flag_at = 24 + 8 * 4 + 8 + 4 + 8 + 8 + 3 * 4 + 4 * 8 + 2 * 4 + kPoseCalibrationBytes;
+  // A version 5 file: no registration record.
+  std::vector<uint8_t> v5(plain.begin(), plain.begin() + flag_at);
+  v5.insert(v5.end(), plain.begin() + flag_at + kNoRegistrationBytes, plain.end());
+  const uint32_t five = 5;
+  const uint64_t size = v5.size() - 32;
+  std::memcpy(v5.data() + 8, &five, 4);
+  std::memcpy(v5.data() + 16, &size, 8);
+  reseal(&v5);
+  const Forest old = deserializeForest(v5, "v5.btrf");
+  EXPECT_FALSE(old.depthRegistration());
+  EXPECT_EQ(old.trees().size(), f.trees().size());
+
+  std::vector<uint8_t> bad_flag = bytes;
+  bad_flag[flag_at] = 7;
+  reseal(&bad_flag);
+  expectRejected(bad_flag, "registration flag");
+  std::vector<uint8_t> far = bytes;
+  const double metre = 1.0;  // the translation's x: longer than 0.5 m
+  std::memcpy(far.data() + flag_at + 1 + 4 * 8 + 2 * 4, &metre, 8);
+  reseal(&far);
+  expectRejected(far, "depth registration");
+  std::vector<uint8_t> nan = bytes;
+  const double not_a_number = std::numeric_limits<double>::quiet_NaN();
+  std::memcpy(nan.data() + flag_at + 1, &not_a_number, 8);
+  reseal(&nan);
+  EXPECT_THROW(deserializeForest(nan, "test.btrf"), Error);
 }

@@ -12,7 +12,9 @@
 
 #include <gtest/gtest.h>
 
+#include "btrf/dataset/flat_writer.h"
 #include "btrf/forest/model_file.h"
+#include "btrf/geometry/depth_registration.h"
 #include "btrf/rgb/rgb_model_file.h"
 #include "btrf/synthetic/synthetic.h"
 
@@ -221,8 +223,8 @@ TEST_F(Tools, BadInputExitsOneWithAOneLineMessage) {
 TEST_F(Tools, RegisterDepthFlagsAreCheckedWithAMessage) {
   const std::string train = tool("btrf_train") + " --dataset " + scene() + " --out " + (dir_ / "x.btrf").string();
   const std::vector<std::pair<std::string, std::string>> cases = {
-      {train + " --register-depth 0.03,0", "expected TX,TY,TZ"},
-      {train + " --register-depth 0.03,0,0,", "expected TX,TY,TZ"},
+      {train + " --register-depth 0.03,0", "or TX,TY,TZ"},
+      {train + " --register-depth 0.03,0,0,", "or TX,TY,TZ"},
       {train + " --register-depth 1,0,0", "at most 0.5 m"},
       {tool("btrf_train") + " --bag x.bag --out " + (dir_ / "x.btrf").string() + " --register-depth 0,0,0",
        "applies to --dataset only"},
@@ -273,6 +275,96 @@ TEST_F(Tools, RegisterDepthFindsARegisteredSceneRegisteredAndPrintsFlagsThatPars
                                      flags + " --pcd " + (dir_ / "reg.pcd").string() + " --quiet");
   EXPECT_EQ(e.status, 1) << e.output;
   EXPECT_NE(e.output.find("no model"), std::string::npos) << e.output;
+}
+
+// btrf_train --register-depth auto (the default) on a synthetic sensor whose depth is not registered (7-Scenes'
+// kind: a depth camera with a 10 % longer focal length, 3 cm from the colour camera) estimates the registration,
+// trains on the registered depth and stores it in the model; btrf_evaluate registers the test frames as the
+// model says. On a registered scene the same default leaves the depth as it is.
+TEST_F(Tools, TrainingRegistersUnregisteredDepthByDefaultAndTheModelCarriesIt) {
+  btrf::SyntheticSceneOptions o;
+  o.width = 320;
+  o.height = 240;
+  o.focal_px = 292.5;
+  o.frames = 30;
+  o.block = 5;
+  const btrf::SyntheticScene synthetic(o);
+  const fs::path d = dir_ / "unregistered";
+  btrf::createFolder(d.string());
+  btrf::CameraModel depth_camera = synthetic.camera();
+  depth_camera.fx = depth_camera.fy = 1.1 * o.focal_px;
+  const Eigen::Vector3d t(-0.03, 0.0, 0.0);  // colour-from-depth
+  const btrf::DepthRegistration to_depth{synthetic.camera(), depth_camera, -t};
+  Eigen::Matrix4d colour_from_depth = Eigen::Matrix4d::Identity();
+  colour_from_depth.block<3, 1>(0, 3) = t;
+  std::string train, test;
+  for (int i = 0; i < o.frames; ++i) {
+    btrf::RgbdFrame f = synthetic.render(i);
+    f.depth = btrf::registerDepth(f.depth, to_depth);  // the colour camera's depth seen from the depth camera
+    f.world_from_camera = f.world_from_camera * colour_from_depth;
+    btrf::writeFlatFrame(d.string(), i, f);
+    ((i / o.block) % 2 ? test : train) += btrf::flatFrameStem(i) + "\n";
+  }
+  Eigen::Matrix3d k = Eigen::Matrix3d::Identity();
+  k << depth_camera.fx, 0, depth_camera.cx, 0, depth_camera.fy, depth_camera.cy, 0, 0, 1;
+  btrf::writeTextFile((d / "depth-intrinsics.txt").string(), btrf::matrixText(k));
+  btrf::writeTextFile((d / "train.txt").string(), train);
+  btrf::writeTextFile((d / "test.txt").string(), test);
+
+  const std::string model = (dir_ / "registered.btrf").string();
+  const std::string common = " --trees 2 --pixels 500 --max-offset 30 --calibration-folds 0 --map-voxel 0 --quiet";
+  const CommandResult r = runCommand(tool("btrf_train") + " --dataset " + d.string() + " --split " + d.string() +
+                                     "/train.txt --out " + model + common);
+  ASSERT_EQ(r.status, 0) << r.output;
+  EXPECT_NE(r.output.find("depth registered to colour, estimated from 15 training frames"), std::string::npos)
+      << r.output;
+  const btrf::Forest forest = btrf::loadForest(model);
+  ASSERT_TRUE(forest.depthRegistration()) << r.output;
+  const btrf::DepthRegistration& g = *forest.depthRegistration();
+  EXPECT_NEAR(g.colour_from_depth.x(), t.x(), 0.004);
+  EXPECT_NEAR(g.colour_from_depth.y(), t.y(), 0.004);
+  EXPECT_EQ(g.depth_camera.fx, depth_camera.fx);
+  EXPECT_NEAR(forest.camera().fx, o.focal_px, 0.02 * o.focal_px) << "the model's camera is the colour camera";
+
+  const std::string eval = tool("btrf_evaluate") + " --model " + model + " --dataset " + d.string() + " --split " +
+                           d.string() + "/test.txt --min-inlier-ratio 0 --quiet";
+  const CommandResult e = runCommand(eval);
+  ASSERT_EQ(e.status, 0) << e.output;
+  EXPECT_NE(e.output.find("depth registered to colour as the model's training frames were"), std::string::npos)
+      << e.output;
+  // The same scene trained and evaluated with the depth read at the same pixel: the registered model is closer.
+  const std::string same_pixel_model = (dir_ / "same_pixel.btrf").string();
+  const CommandResult n = runCommand(tool("btrf_train") + " --dataset " + d.string() + " --split " + d.string() +
+                                     "/train.txt --out " + same_pixel_model + common + " --register-depth none");
+  ASSERT_EQ(n.status, 0) << n.output;
+  EXPECT_EQ(n.output.find("depth registered"), std::string::npos) << n.output;
+  EXPECT_EQ(n.output.find("depth used"), std::string::npos) << n.output;
+  EXPECT_FALSE(btrf::loadForest(same_pixel_model).depthRegistration());
+  const std::string eval_same_pixel = tool("btrf_evaluate") + " --model " + same_pixel_model + " --dataset " +
+                                      d.string() + " --split " + d.string() + "/test.txt --min-inlier-ratio 0 --quiet";
+  const CommandResult plain = runCommand(eval_same_pixel);
+  ASSERT_EQ(plain.status, 0) << plain.output;
+  EXPECT_EQ(plain.output.find("depth registered"), std::string::npos) << plain.output;
+  const auto median_cm = [](const std::string& out) {
+    const size_t at = out.find("median translation");
+    double v = -1;
+    if (at != std::string::npos) std::sscanf(out.c_str() + at, "median translation %lf", &v);
+    return v;
+  };
+  EXPECT_GT(median_cm(e.output), 0.0) << e.output;
+  EXPECT_LT(median_cm(e.output), median_cm(plain.output)) << e.output << plain.output;
+  std::printf("median %.2f cm registered, %.2f cm at the same pixel\n", median_cm(e.output), median_cm(plain.output));
+  // --register-depth none on the registered model: its frames are read at the same pixel, and it says nothing.
+  const CommandResult none = runCommand(eval + " --register-depth none");
+  ASSERT_EQ(none.status, 0) << none.output;
+  EXPECT_EQ(none.output.find("depth registered"), std::string::npos) << none.output;
+
+  const std::string registered_model = (dir_ / "plain.btrf").string();
+  const CommandResult p = runCommand(tool("btrf_train") + " --dataset " + scene() + " --split " + scene() +
+                                     "/train.txt --out " + registered_model + common);
+  ASSERT_EQ(p.status, 0) << p.output;
+  EXPECT_NE(p.output.find("depth used as registered"), std::string::npos) << p.output;
+  EXPECT_FALSE(btrf::loadForest(registered_model).depthRegistration());
 }
 
 TEST_F(Tools, HelpExitsZero) {

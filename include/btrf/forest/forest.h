@@ -2,6 +2,7 @@
 // The regression forest and its prediction with backtracking (Meng et al. 2017, Algorithm 1).
 #include <cstdint>
 #include <limits>
+#include <optional>
 #include <vector>
 
 #include <Eigen/Core>
@@ -11,6 +12,7 @@
 #include "btrf/forest/training_options.h"
 #include "btrf/forest/tree.h"
 #include "btrf/geometry/camera.h"
+#include "btrf/geometry/depth_registration.h"
 #include "btrf/geometry/pose_uncertainty.h"
 
 namespace btrf {
@@ -64,6 +66,11 @@ class Forest {
   // fitted by btrf_train's cross-validation, PoseCalibration::defaultFit() otherwise.
   const PoseCalibration& poseCalibration() const { return calibration_; }
   void setPoseCalibration(const PoseCalibration& c) { calibration_ = c; }
+  // The registration of the training frames' depth to their colour camera (camera()), when btrf_train registered
+  // it (7-Scenes: geometry/depth_registration.h): a query's depth must be registered the same way. nullopt: the
+  // depth was used as registered.
+  const std::optional<DepthRegistration>& depthRegistration() const { return registration_; }
+  void setDepthRegistration(const std::optional<DepthRegistration>& r) { registration_ = r; }
   // True when some leaf has no sample (never for a trained forest: every leaf holds min_samples_leaf).
   bool hasEmptyLeaves() const { return has_empty_leaves_; }
 
@@ -96,6 +103,7 @@ class Forest {
   TrainingOptions options_;
   CameraModel camera_;
   PoseCalibration calibration_ = PoseCalibration::defaultFit();
+  std::optional<DepthRegistration> registration_;
   bool has_empty_leaves_ = false;
 };
 

@@ -1,12 +1,15 @@
 #pragma once
 // The model file: binary, little-endian, in the container of btrf/io/sealed_file.h.
 //   bytes 0-7   magic "BTRFMODL"
-//   bytes 8-11  format version (uint32, currently 5; 1 to 4 are still read)
+//   bytes 8-11  format version (uint32, currently 6; 1 to 5 are still read)
 //   bytes 12-15 reserved (0)
 //   bytes 16-23 payload size in bytes (uint64)
 //   payload     training options, camera model, pose calibration (version 3: tree_codec.h's record, with
-//               fitted_inlier_ratio_p5 since version 4, fitted_inliers_p5 since 5; older files get PoseCalibration::defaultFit()), trees (nodes, leaves, leaf descriptors: version 2 stores
-//               the 60 quantized int8 values of tree.h, version 1 stored 60 floats and is quantized on load)
+//               fitted_inlier_ratio_p5 since version 4, fitted_inliers_p5 since 5; older files get
+//               PoseCalibration::defaultFit()), since version 6 the depth registration (u8 0: none; 1: the depth
+//               camera, tree_codec.h's camera record, then the colour-from-depth translation, 3 x f64), trees (nodes,
+//               leaves, leaf descriptors: version 2 stores the 60 quantized int8 values of tree.h, version 1 stored 60
+//               floats and is quantized on load)
 //   last 8      checksum of the payload (FNV-1a over 64-bit words, see payloadChecksum)
 // Every count is checked against the bytes left before anything is allocated; a truncated, corrupted or
 // future-version file is rejected with a btrf::Error that says which.
@@ -19,7 +22,9 @@
 
 namespace btrf {
 
-constexpr uint32_t kModelFormatVersion = 5;
+constexpr uint32_t kModelFormatVersion = 6;
+// Bytes of the version 6 registration record when the model has none (the u8 flag).
+constexpr size_t kNoRegistrationBytes = 1;
 
 std::vector<uint8_t> serializeForest(const Forest& forest);
 Forest deserializeForest(const std::vector<uint8_t>& bytes, const std::string& source = "model");

@@ -4,9 +4,11 @@
 // (RgbRelocalizer: SIFT forest, P3P in preemptive RANSAC); openRelocalizer (model_loader.h) opens any model
 // file and returns the right one.
 #include <memory>
+#include <optional>
 #include <string>
 
 #include "btrf/geometry/camera.h"
+#include "btrf/geometry/depth_registration.h"
 #include "btrf/geometry/frame.h"
 #include "btrf/pipeline/options.h"
 #include "btrf/pipeline/result.h"
@@ -28,6 +30,9 @@ class Relocalizer {
   // The camera the model was trained with (the query camera may differ: RgbdRelocalizer scales its offsets).
   virtual const CameraModel& camera() const = 0;
   virtual bool needsDepth() const = 0;
+  // How the training frames' depth was registered to camera() (Forest::depthRegistration): a query's depth must
+  // be registered the same way (the tools do it for a dataset). nullopt: depth used as registered.
+  virtual std::optional<DepthRegistration> depthRegistration() const { return std::nullopt; }
   virtual ModelKind kind() const = 0;
   virtual size_t numTrees() const = 0;
   // The same model (shared, not copied) run with other options; throws btrf::Error when they are invalid.

@@ -26,6 +26,7 @@ class RgbdRelocalizer : public ForestRelocalizer<RgbdRelocalizer, Forest, RgbdRe
   using Relocalizer::relocalize;
   RelocalizationResult relocalize(const RgbdFrame& frame, const PosePrior* prior) const override;
   bool needsDepth() const override { return true; }
+  std::optional<DepthRegistration> depthRegistration() const override { return forest().depthRegistration(); }
   std::string describe() const override;
   std::shared_ptr<const Relocalizer> withOptions(const PipelineOptions& options) const override {
     return std::make_shared<const RgbdRelocalizer>(forest_, ownOptions(options), sift_);
