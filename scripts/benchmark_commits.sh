@@ -33,7 +33,8 @@ echo "benchmark_commits: building $ref (${sha:0:12}) in $ref_src and this tree i
 build "$ref_src" "$ref_src/build"
 build . build_benchmark
 model=${2:-$OUT/train.btrf}
-[ -f "$model" ] || build_benchmark/bin/btrf_train --dataset "$DATA" --split "$DATA/train.txt" --calibration-folds 0 \
+# Trained by the reference's btrf_train: this tree reads older model formats, not the other way round.
+[ -f "$model" ] || "$ref_src/build/bin/btrf_train" --dataset "$DATA" --split "$DATA/train.txt" --calibration-folds 0 \
   --quiet --out "$model"
 export OMP_WAIT_POLICY=PASSIVE
 for run in $(seq "$RUNS"); do

@@ -9,8 +9,9 @@
 # Each fold trains a forest with the given btrf_train flags on the rest (once: a model with the same mode and
 # flags is reused) and relocalizes its held-out frames with the given btrf_evaluate flags. Prints one line per
 # fold set: the share within 5 cm / 5 deg and 2 cm / 2 deg, the median error, wrong poses accepted (> 25 cm or
-# 10 deg), frames without a pose, and the median time per frame. MODE rgbd uses the dataset's depth intrinsics;
-# MODE rgb colour intrinsics fx = fy = 525 (FX overrides). FOLDS="A B F" by default. Outputs in out/cv/.
+# 10 deg), frames without a pose, and the median time per frame. MODE rgbd: btrf_train's defaults (the depth
+# registered to colour as each fold's training frames say, docs/tools.md); MODE rgb colour intrinsics fx = fy = 525
+# (FX overrides). FOLDS="A B F" by default. Outputs in out/cv/.
 #   bash scripts/cross_validate.sh MODE NAME [btrf_train flags ...] [-- btrf_evaluate flags ...]
 #   e.g. bash scripts/cross_validate.sh rgbd default
 #        bash scripts/cross_validate.sh rgbd px2000 -- --num-pixels 2000

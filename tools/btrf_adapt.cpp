@@ -88,7 +88,7 @@ int run(int argc, char** argv) {
   adapter.updateLeaves(0);
   const double final_ms = msSince(t0);
   Forest adapted = adapter.forest();
-  adapted.setDepthRegistration(structure.depthRegistration());  // its frames were registered the same way
+  adapted.setDepthRegistration(dataset.registration);  // how the frames that filled its leaves were read
   saveForest(adapted, out);
   const LeafAdaptationStats s = adapter.stats();
   std::printf(

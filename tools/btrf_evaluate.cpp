@@ -240,6 +240,12 @@ int run(int argc, char** argv) {
   const std::shared_ptr<const Relocalizer> model =
       openRelocalizer(model_path, PipelineOptions{}, flags.str("sift-model"));
   const bool rgb = model->kind() == ModelKind::kRgb;
+  if (model->depthRegistration() && flags.has("sift-model") &&
+      cli::registrationChoice(flags) == cli::RegistrationChoice::kAuto)
+    std::fprintf(stderr,
+                 "btrf_evaluate: note: the RGB-D model was trained on registered depth; the SIFT forest's keypoints "
+                 "read the same registered depth, so its labels should too (btrf_train --mode rgb reads the depth "
+                 "at the colour pixel unless given --register-depth TX,TY,TZ with the colour intrinsics)\n");
   PipelineOptions options;
   cli::applyOptionFlags(flags, model->kind(), &options);
   if (flags.has("sift-weight")) {

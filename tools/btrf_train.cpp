@@ -241,16 +241,29 @@ btrf::DatasetOptions withAutoRegistration(const std::string& dir, const btrf::cl
   using namespace btrf;
   const auto t0 = std::chrono::steady_clock::now();
   DatasetOptions plain = o;
-  plain.intrinsics = IntrinsicsOverride{};  // the dataset's own intrinsics: the depth camera's
-  const Dataset dataset = openDataset(dir, plain);
+  plain.intrinsics = IntrinsicsOverride{};  // the dataset's own intrinsics
+  Dataset dataset = openDataset(dir, plain);
   bool has_depth = false;
   for (const FrameRecord& f : dataset.frames) has_depth = has_depth || !f.depth_path.empty();
   if (!has_depth) return o;
+  // The depth camera openDataset registers from (a flat folder's depth-intrinsics.txt even beside
+  // camera-intrinsics.txt): the raw frames are read as seen by it.
+  DatasetOptions probe = plain;
+  probe.register_depth = Eigen::Vector3d::Zero();
+  const CameraModel depth_camera = openDataset(dir, probe).registration->depth_camera;
+  // A flat folder that states both cameras: its colour camera is known, only the translation is estimated.
+  std::optional<CameraModel> stated_colour;
+  if (!(depth_camera == dataset.camera)) {
+    stated_colour = dataset.camera;
+    plain.intrinsics = IntrinsicsOverride{depth_camera.fx, depth_camera.fy, depth_camera.cx, depth_camera.cy};
+    dataset = openDataset(dir, plain);
+  }
   DepthRegistrationSearch search;
-  const bool given_fx = flags.has("fx");
+  const bool given_fx = flags.has("fx") || stated_colour;
+  const double known_fx = flags.has("fx") ? flags.number("fx", 0) : stated_colour ? stated_colour->fx : 0.0;
   if (given_fx) {
-    search.min_fx = flags.number("fx", 0) - 0.5;
-    search.max_fx = flags.number("fx", 0) + 0.5;
+    search.min_fx = known_fx - 0.5;
+    search.max_fx = known_fx + 0.5;
   }
   if (!flags.has("quiet"))
     std::fprintf(stderr, "btrf_train: estimating the depth registration from up to %d training frames\n",
@@ -274,14 +287,23 @@ btrf::DatasetOptions withAutoRegistration(const std::string& dir, const btrf::cl
     return o;
   }
   o.register_depth = e.colour_from_depth;
-  if (!cli::hasIntrinsicsFlags(flags)) o.intrinsics.fx = o.intrinsics.fy = e.fx;
+  // The colour camera: the values given, else those the folder states, else the estimate for the focal lengths
+  // (fy = fx, as searched) and the depth camera's principal point.
+  const auto colour = [&](const char* flag, double stated, double estimated) {
+    return flags.has(flag) ? flags.number(flag, 0) : stated_colour ? stated : estimated;
+  };
+  const double fx = colour("fx", stated_colour ? stated_colour->fx : 0.0, e.fx);
+  o.intrinsics.fx = fx;
+  o.intrinsics.fy = colour("fy", stated_colour ? stated_colour->fy : 0.0, fx);
+  o.intrinsics.cx = colour("cx", stated_colour ? stated_colour->cx : 0.0, depth_camera.cx);
+  o.intrinsics.cy = colour("cy", stated_colour ? stated_colour->cy : 0.0, depth_camera.cy);
   std::snprintf(
       line, sizeof(line),
       "btrf_train: depth registered to colour, estimated from %d training frames in %.1f s: colour fx %.1f, "
       "colour-from-depth %.3f,%.3f,%.3f m (edge alignment %.3f against %.3f at the same pixel); stored in the "
       "model (--register-depth none: depth used as registered)",
-      e.frames, s, given_fx ? flags.number("fx", 0) : e.fx, e.colour_from_depth.x(), e.colour_from_depth.y(),
-      e.colour_from_depth.z(), e.score, e.score_same_pixel);
+      e.frames, s, fx, e.colour_from_depth.x(), e.colour_from_depth.y(), e.colour_from_depth.z(), e.score,
+      e.score_same_pixel);
   *report = line;
   return o;
 }

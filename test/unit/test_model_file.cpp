@@ -242,8 +242,8 @@ TEST(ModelFile, DepthRegistrationRoundTripsAndOlderFilesHaveNone) {
 
   const size_t flag_at = 24 + 8 * 4 + 8 + 4 + 8 + 8 + 3 * 4 + 4 * 8 + 2 * 4 + kPoseCalibrationBytes;
   // A version 5 file: no registration record.
-  std::vector<uint8_t> v5(plain.begin(), plain.begin() + flag_at);
-  v5.insert(v5.end(), plain.begin() + flag_at + kNoRegistrationBytes, plain.end());
+  std::vector<uint8_t> v5 = plain;
+  v5.erase(v5.begin() + flag_at, v5.begin() + flag_at + kNoRegistrationBytes);
   const uint32_t five = 5;
   const uint64_t size = v5.size() - 32;
   std::memcpy(v5.data() + 8, &five, 4);

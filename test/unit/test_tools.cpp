@@ -359,6 +359,36 @@ TEST_F(Tools, TrainingRegistersUnregisteredDepthByDefaultAndTheModelCarriesIt) {
   ASSERT_EQ(none.status, 0) << none.output;
   EXPECT_EQ(none.output.find("depth registered"), std::string::npos) << none.output;
 
+  // btrf_adapt refills the leaves from frames registered as the model says, and its model says so; with
+  // --register-depth none its frames are read at the same pixel and its model carries no registration.
+  const std::string adapt = tool("btrf_adapt") + " --model " + model + " --dataset " + d.string() + " --split " +
+                            d.string() + "/train.txt --quiet --out ";
+  const CommandResult a = runCommand(adapt + (dir_ / "unregistered_scene_adapted.btrf").string());
+  ASSERT_EQ(a.status, 0) << a.output;
+  EXPECT_NE(a.output.find("depth registered to colour as the model's training frames were"), std::string::npos)
+      << a.output;
+  ASSERT_TRUE(btrf::loadForest((dir_ / "unregistered_scene_adapted.btrf").string()).depthRegistration());
+  EXPECT_EQ(
+      btrf::loadForest((dir_ / "unregistered_scene_adapted.btrf").string()).depthRegistration()->colour_from_depth,
+      g.colour_from_depth);
+  const CommandResult an =
+      runCommand(adapt + (dir_ / "unregistered_scene_adapted_none.btrf").string() + " --register-depth none");
+  ASSERT_EQ(an.status, 0) << an.output;
+  EXPECT_FALSE(btrf::loadForest((dir_ / "unregistered_scene_adapted_none.btrf").string()).depthRegistration());
+
+  // The folder states the colour camera too (camera-intrinsics.txt beside depth-intrinsics.txt): it is kept, and
+  // only the translation is estimated.
+  btrf::writeFlatIntrinsics(d.string(), synthetic.camera());
+  const std::string stated = (dir_ / "stated_colour.btrf").string();
+  const CommandResult sc = runCommand(tool("btrf_train") + " --dataset " + d.string() + " --split " + d.string() +
+                                      "/train.txt --out " + stated + common);
+  ASSERT_EQ(sc.status, 0) << sc.output;
+  const btrf::Forest stated_forest = btrf::loadForest(stated);
+  ASSERT_TRUE(stated_forest.depthRegistration()) << sc.output;
+  EXPECT_EQ(stated_forest.camera().fx, o.focal_px) << sc.output;
+  EXPECT_EQ(stated_forest.depthRegistration()->depth_camera.fx, depth_camera.fx);
+  EXPECT_NEAR(stated_forest.depthRegistration()->colour_from_depth.x(), t.x(), 0.004) << sc.output;
+
   const std::string registered_model = (dir_ / "plain.btrf").string();
   const CommandResult p = runCommand(tool("btrf_train") + " --dataset " + scene() + " --split " + scene() +
                                      "/train.txt --out " + registered_model + common);

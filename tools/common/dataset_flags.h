@@ -35,10 +35,6 @@ inline RegistrationChoice registrationChoice(const Flags& flags, Eigen::Vector3d
   return RegistrationChoice::kGiven;
 }
 
-inline bool hasIntrinsicsFlags(const Flags& flags) {
-  return flags.has("fx") || flags.has("fy") || flags.has("cx") || flags.has("cy");
-}
-
 // The dataset options of the flags; --register-depth only when given as TX,TY,TZ.
 inline DatasetOptions datasetOptions(const Flags& flags) {
   DatasetOptions o;
@@ -55,18 +51,17 @@ inline DatasetOptions datasetOptions(const Flags& flags) {
 
 // The dataset options of a tool that runs a model on a dataset: with --register-depth auto (the default) and a
 // model trained on registered depth (btrf_train's estimate), the dataset's depth is registered the same way and
-// its colour camera is the model's (unless --fx --fy --cx --cy say otherwise); a line on stdout says so.
+// its colour camera is the model's (each of --fx --fy --cx --cy given overrides its value); a line on stdout says so.
 inline DatasetOptions datasetOptionsForModel(const Flags& flags, const std::optional<DepthRegistration>& model,
                                              const char* tool) {
   DatasetOptions o = datasetOptions(flags);
   if (!model || registrationChoice(flags) != RegistrationChoice::kAuto) return o;
   o.register_depth = model->colour_from_depth;
-  if (!hasIntrinsicsFlags(flags)) {
-    o.intrinsics.fx = model->colour_camera.fx;
-    o.intrinsics.fy = model->colour_camera.fy;
-    o.intrinsics.cx = model->colour_camera.cx;
-    o.intrinsics.cy = model->colour_camera.cy;
-  }
+  // Each colour intrinsic not given is the model's (not the dataset's: those are the depth camera's).
+  if (!flags.has("fx")) o.intrinsics.fx = model->colour_camera.fx;
+  if (!flags.has("fy")) o.intrinsics.fy = model->colour_camera.fy;
+  if (!flags.has("cx")) o.intrinsics.cx = model->colour_camera.cx;
+  if (!flags.has("cy")) o.intrinsics.cy = model->colour_camera.cy;
   const Eigen::Vector3d& t = model->colour_from_depth;
   std::printf(
       "%s: depth registered to colour as the model's training frames were: colour fx %.1f, colour-from-depth "
