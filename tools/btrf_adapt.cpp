@@ -61,9 +61,7 @@ int run(int argc, char** argv) {
 
   const Forest structure = loadForest(flags.required("model"));
   const std::string dir = flags.required("dataset");
-  const Dataset dataset =
-      openDataset(dir, cli::datasetOptionsForModel(flags, structure.depthRegistration(), "btrf_adapt"));
-  cli::checkDepthCamera(dataset, structure.depthRegistration(), "btrf_adapt");
+  const Dataset dataset = cli::openDatasetForModel(dir, flags, structure.depthRegistration(), "btrf_adapt");
   LeafAdapter adapter(structure, o);
   double add_ms = 0.0, update_ms = 0.0;
   int64_t frames = 0, pixels = 0;

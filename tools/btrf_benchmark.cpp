@@ -249,9 +249,7 @@ int run(int argc, char** argv) {
   const std::shared_ptr<const Relocalizer> model = openRelocalizer(model_path, PipelineOptions{});
   PipelineOptions options;
   cli::applyOptionFlags(flags, model->kind(), &options, {"threads"});
-  const Dataset dataset =
-      openDataset(dir, cli::datasetOptionsForModel(flags, model->depthRegistration(), "btrf_benchmark"));
-  cli::checkDepthCamera(dataset, model->depthRegistration(), "btrf_benchmark");
+  const Dataset dataset = cli::openDatasetForModel(dir, flags, model->depthRegistration(), "btrf_benchmark");
   timeDepthConversion(dataset, repetitions);
   const std::vector<RgbdFrame> frames = pickFrames(dataset, flags.integer("frames", 20));
   const bool rgb = model->kind() == ModelKind::kRgb;

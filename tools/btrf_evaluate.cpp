@@ -171,8 +171,7 @@ std::vector<RgbdFrame> loadFrames(const cli::Flags& flags, const Relocalizer& mo
     *dataset = openDataset(*dir, o);
   } else {
     *dir = flags.required("dataset");
-    *dataset = openDataset(*dir, cli::datasetOptionsForModel(flags, model.depthRegistration(), "btrf_evaluate"));
-    cli::checkDepthCamera(*dataset, model.depthRegistration(), "btrf_evaluate");
+    *dataset = cli::openDatasetForModel(*dir, flags, model.depthRegistration(), "btrf_evaluate");
   }
   if (rgb)  // RGB only at test time: the depth images are not even read
     for (FrameRecord& f : dataset->frames) f.depth_path.clear();

@@ -84,6 +84,14 @@ inline void checkDepthCamera(const Dataset& dataset, const std::optional<DepthRe
         tool, a.fx, a.cx, a.cy, a.width, a.height, b.fx, b.cx, b.cy, b.width, b.height);
 }
 
+// openDataset with datasetOptionsForModel, and checkDepthCamera on what it opened.
+inline Dataset openDatasetForModel(const std::string& dir, const Flags& flags,
+                                   const std::optional<DepthRegistration>& model, const char* tool) {
+  Dataset dataset = openDataset(dir, datasetOptionsForModel(flags, model, tool));
+  checkDepthCamera(dataset, model, tool);
+  return dataset;
+}
+
 inline const char* datasetFlagsHelp() {
   return "  --dataset DIR        dataset folder (7-Scenes, flat folder, 12-Scenes, TUM or Cambridge; detected)\n"
          "  --format NAME        auto | 7scenes | flat | 12scenes | tum | cambridge (default auto)\n"
