@@ -188,8 +188,11 @@ void timeDepthConversion(const Dataset& dataset, int repetitions) {
   std::printf("depth registration to colour (--register-depth, at loading): %.2f ms median\n", spread(ms).median);
 }
 
-void timeTraining(const std::string& dir, const cli::Flags& flags, const TrainingOptions& options) {
-  DatasetOptions o = cli::datasetOptions(flags);
+// The training frames are read as the model's were (registered when its training registered them); the estimate of
+// the registration (btrf_train: 4-5 s on redkitchen) is not timed.
+void timeTraining(const std::string& dir, const cli::Flags& flags, const Forest& model) {
+  const TrainingOptions& options = model.trainingOptions();
+  DatasetOptions o = cli::datasetOptionsForModel(flags, model.depthRegistration(), "btrf_benchmark");
   o.split_file = flags.str("train-split");
   const std::vector<RgbdFrame> frames = loadFramesWithPose(openDataset(dir, o));
   TrainingSummary summary;
@@ -272,7 +275,7 @@ int run(int argc, char** argv) {
   if (flags.has("train-split")) {
     const auto* rgbd = dynamic_cast<const RgbdRelocalizer*>(model.get());
     if (!rgbd) throw Error("--train-split times RGB-D training: give an RGB-D model");
-    timeTraining(dir, flags, rgbd->forest().trainingOptions());
+    timeTraining(dir, flags, rgbd->forest());
   }
   struct rusage usage;
   ::getrusage(RUSAGE_SELF, &usage);

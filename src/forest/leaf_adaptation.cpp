@@ -40,6 +40,7 @@ LeafAdapter::LeafAdapter(const Forest& structure, const LeafAdaptationOptions& o
     : trees_(structure.trees()),
       training_(structure.trainingOptions()),
       camera_(structure.camera()),
+      calibration_(structure.poseCalibration()),
       options_(options) {
   options_.validate();
   if (trees_.empty()) throw Error("leaf adaptation needs a forest with at least one tree");
@@ -152,7 +153,9 @@ int64_t LeafAdapter::updateLeaves(int64_t max_leaves) {
 }
 
 Forest LeafAdapter::forest() const {
-  return Forest(trees_, training_, camera_);
+  Forest out(trees_, training_, camera_);
+  out.setPoseCalibration(calibration_);
+  return out;
 }
 
 LeafAdaptationStats LeafAdapter::stats() const {

@@ -230,6 +230,24 @@ TEST(LeafAdaptation, AdaptedForestRoundTripsThroughTheModelFile) {
   EXPECT_EQ(serializeForest(back), bytes);
 }
 
+TEST(LeafAdaptation, AdaptedForestKeepsTheStructuresPoseCalibration) {
+  Forest structure = trainedForest();
+  PoseCalibration fitted;
+  fitted.effective_inliers = 7.5;
+  fitted.floor_translation_m = 0.004;
+  fitted.fitted_poses = 40;
+  fitted.fitted_inlier_ratio_p5 = 0.31;
+  structure.setPoseCalibration(fitted);
+  LeafAdapter adapter(structure, LeafAdaptationOptions{});
+  adapter.addFrame(syntheticFrames()[0], syntheticFrames()[0].world_from_camera);
+  adapter.updateLeaves(0);
+  const Forest back = deserializeForest(serializeForest(adapter.forest()), "adapted.btrf");
+  EXPECT_EQ(back.poseCalibration().effective_inliers, 7.5);
+  EXPECT_EQ(back.poseCalibration().floor_translation_m, 0.004);
+  EXPECT_EQ(back.poseCalibration().fitted_poses, 40);
+  EXPECT_EQ(back.poseCalibration().fitted_inlier_ratio_p5, 0.31);  // the wrong-pose bar survives adaptation
+}
+
 TEST(LeafAdaptation, BadInputThrows) {
   LeafAdaptationOptions bad;
   bad.reservoir_size = 0;

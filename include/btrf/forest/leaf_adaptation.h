@@ -53,7 +53,9 @@ class LeafAdapter {
   int64_t updateLeaves(int64_t max_leaves);
 
   // The structure with the leaves as last computed: what RgbdRelocalizer and saveForest take. Leaves without
-  // samples (or not yet updated) have count 0 and are never predicted (TreePrediction).
+  // samples (or not yet updated) have count 0 and are never predicted (TreePrediction). It keeps the structure's
+  // pose calibration (the covariance fit and the wrong-pose acceptance bars its training cross-validated), not its
+  // depth registration: the frames that fill the leaves say how their depth was read (btrf_adapt sets it).
   Forest forest() const;
   LeafAdaptationStats stats() const;
   // Empties every leaf again (and restarts the seed's random streams).
@@ -72,6 +74,7 @@ class LeafAdapter {
   std::vector<Tree> trees_;
   TrainingOptions training_;
   CameraModel camera_;
+  PoseCalibration calibration_;
   LeafAdaptationOptions options_;
   std::vector<std::vector<Reservoir>> reservoirs_;  // [tree][leaf]
   std::deque<std::pair<int, int32_t>> dirty_;       // (tree, leaf), in the order they became dirty
