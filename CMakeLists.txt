@@ -153,6 +153,9 @@ if(BTRF_WITH_ROS)
   file(GLOB BTRF_ROS_SOURCES CONFIGURE_DEPENDS src/ros/*.cpp)
   list(REMOVE_ITEM BTRF_ROS_SOURCES ${CMAKE_CURRENT_SOURCE_DIR}/src/ros/relocalizer_node.cpp)
   add_library(btrf_ros ${BTRF_ROS_SOURCES})
+  # Never in a unity build (the sanitizer stages of CI build the rest as one, docs/testing.md): namespace btrf::ros
+  # beside ::ros in one translation unit makes the generated dynamic_reconfigure header's ros:: ambiguous.
+  set_target_properties(btrf_ros PROPERTIES UNITY_BUILD OFF)
   target_include_directories(btrf_ros PUBLIC
     $<BUILD_INTERFACE:${CATKIN_DEVEL_PREFIX}/${CATKIN_GLOBAL_INCLUDE_DESTINATION}>)
   target_include_directories(btrf_ros SYSTEM PUBLIC ${catkin_INCLUDE_DIRS})
@@ -279,6 +282,7 @@ if(CATKIN_ENABLE_TESTING AND BTRF_WITH_ROS)
   add_executable(btrf_ros_unit_tests test/ros/test_ros_units.cpp test/ros/test_reconfigure_defaults.cpp
                  test/ros/test_live_learner.cpp)
   target_link_libraries(btrf_ros_unit_tests btrf_ros btrf_synthetic GTest::gtest_main)
+  set_target_properties(btrf_ros_unit_tests PROPERTIES UNITY_BUILD OFF)  # as btrf_ros
   target_include_directories(btrf_ros_unit_tests PRIVATE src/ros)  # live_learner.h
   gtest_discover_tests(btrf_ros_unit_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 120)
 

@@ -117,7 +117,7 @@ stage_asan-unit() {
 ASAN_ROSTESTS=${ASAN_ROSTESTS:-continuous|bad_input|no_model|odom|on_demand|base_frame|max_rate|reconfigure|rgb_only}
 stage_asan-ci() {
   CC=gcc CXX=g++ configure build_asan -DCATKIN_ENABLE_TESTING=ON -DBTRF_SANITIZE=address -DCMAKE_BUILD_TYPE=None \
-    -DCMAKE_CXX_FLAGS=-O1 "${CI_FIXTURE[@]}" -DBTRF_UNIT_TESTS_ONLY= -DBTRF_UNIT_TESTS_EXCLUDE="$ASAN_CI_UNIT_EXCLUDE" \
+    -DCMAKE_CXX_FLAGS=-O1 -DCMAKE_UNITY_BUILD=ON "${CI_FIXTURE[@]}" -DBTRF_UNIT_TESTS_ONLY= -DBTRF_UNIT_TESTS_EXCLUDE="$ASAN_CI_UNIT_EXCLUDE" \
     -DBTRF_UBSAN_SKIP="$ASAN_CI_UBSAN_SKIP" || return 1
   cmake --build build_asan -j"$JOBS" --target btrf_sanitizer_ci_targets >build_asan/build.log 2>&1 || { tail -40 build_asan/build.log; return 1; }
   mark "asan-ci: built; unit tests"
@@ -181,7 +181,7 @@ stage_tsan-ci() (  # a subshell, as stage_tsan
   export ARCHER_OPTIONS=verbose=0 OMP_NUM_THREADS=2
   export TSAN_OPTIONS="halt_on_error=1 second_deadlock_stack=1 ignore_noninstrumented_modules=1 suppressions=$ROOT/test/sanitizers/tsan.supp"
   CC=clang CXX=clang++ configure build_tsan -DCATKIN_ENABLE_TESTING=ON -DBTRF_SANITIZE=thread \
-    -DCMAKE_BUILD_TYPE=None -DCMAKE_CXX_FLAGS=-O1 "${CI_FIXTURE[@]}" -DBTRF_UNIT_TESTS_ONLY="$TSAN_CI_UNIT_FILES" \
+    -DCMAKE_BUILD_TYPE=None -DCMAKE_CXX_FLAGS=-O1 -DCMAKE_UNITY_BUILD=ON "${CI_FIXTURE[@]}" -DBTRF_UNIT_TESTS_ONLY="$TSAN_CI_UNIT_FILES" \
     -DBTRF_UNIT_TESTS_EXCLUDE= || return 1
   cmake --build build_tsan -j"$JOBS" --target btrf_sanitizer_ci_targets >build_tsan/build.log 2>&1 || { tail -40 build_tsan/build.log; return 1; }
   mark "tsan-ci: built; unit tests"

@@ -37,7 +37,7 @@
 namespace btrf {
 namespace ros {
 using Config = btrf_relocalization::RelocalizerConfig;
-inline double secondsSince(std::chrono::steady_clock::time_point t) {
+inline double ageSeconds(std::chrono::steady_clock::time_point t) {
   return std::chrono::duration<double>(std::chrono::steady_clock::now() - t).count();
 }
 
@@ -75,7 +75,7 @@ class RelocalizerNodelet : public nodelet::Nodelet {
   void checkCameraOnce(const sensor_msgs::CameraInfo& info, const CameraModel& frame_camera, const Relocalizer& r);
   // A warning (once per pair) when depth and colour frame_ids differ: unregistered depth is a likely cause.
   void warnUnregisteredOnce(const std::string& color_frame, const std::string& depth_frame);
-  bool isFresh(const Slot::Entry& e) const { return secondsSince(e.received) <= options_.max_frame_age; }
+  bool isFresh(const Slot::Entry& e) const { return ageSeconds(e.received) <= options_.max_frame_age; }
   void forgetOutcome() {
     std::lock_guard<std::mutex> lock(cache_mutex_);
     last_outcome_.reset();  // a frame relocalized with the old model or knobs is no answer for the new ones

@@ -52,7 +52,7 @@ class ScratchDir {
   fs::path path_;
 };
 
-std::string sharedData(const std::string& sub) {
+std::string sharedDataPath(const std::string& sub) {
   return std::string(BTRF_SHARED_DATA_DIR) + "/" + sub;
 }
 
@@ -63,8 +63,8 @@ testing::AssertionResult sharedDataPresent(const std::string& path) {
                                      << " does not exist (see shared/data/README.md)";
 }
 
-const std::string kSevenScenesStairs = sharedData("7scenes-layout-fixture/stairs");
-const std::string kRedKitchen = sharedData("7scenes-redkitchen");
+const std::string kSevenScenesStairs = sharedDataPath("7scenes-layout-fixture/stairs");
+const std::string kRedKitchen = sharedDataPath("7scenes-redkitchen");
 
 // Runs fn; success when it throws btrf::Error whose message contains every needle.
 testing::AssertionResult throwsErrorWith(const std::function<void()>& fn, const std::vector<std::string>& needles) {

@@ -80,7 +80,7 @@ const RgbForest& syntheticForest() {
   return forest;
 }
 
-const RgbForest& smallForest() {
+const RgbForest& smallRgbForest() {
   static const RgbForest forest = trainRgbForest(small().samples, small().camera, smallOptions());
   return forest;
 }
@@ -158,7 +158,7 @@ TEST(RgbForest, TrainingLabelsComeFromValidDepthOnly) {
 }
 
 TEST(RgbForest, BacktrackingWithOneLeafIsDescentAndWithAllLeavesIsBruteForce) {
-  const RgbForest& forest = smallForest();
+  const RgbForest& forest = smallRgbForest();
   const RgbTree& tree = forest.trees().front();
   const int dims = forest.dims();
   const std::vector<float> q = forest.projection().projectAll(small().samples.root_sift.rowRange(0, 40));
@@ -208,7 +208,7 @@ TEST(RgbForest, SameSeedSameBytesWhateverTheThreadCountAndAnotherSeedDiffers) {
 }
 
 TEST(RgbModelFile, RoundTripKeepsEveryByteAndPrediction) {
-  const RgbForest& forest = smallForest();
+  const RgbForest& forest = smallRgbForest();
   const std::vector<uint8_t> bytes = serializeRgbForest(forest);
   const RgbForest back = deserializeRgbForest(bytes);
   EXPECT_EQ(serializeRgbForest(back), bytes);
@@ -228,7 +228,7 @@ TEST(RgbModelFile, RoundTripKeepsEveryByteAndPrediction) {
 }
 
 TEST(RgbModelFile, RejectsTruncatedCorruptedFutureAndForeignFiles) {
-  const std::vector<uint8_t> bytes = serializeRgbForest(smallForest());
+  const std::vector<uint8_t> bytes = serializeRgbForest(smallRgbForest());
   auto expectError = [](const std::vector<uint8_t>& b, const std::string& fragment) {
     try {
       deserializeRgbForest(b, "test.btrf");
@@ -256,7 +256,7 @@ TEST(RgbModelFile, RejectsTruncatedCorruptedFutureAndForeignFiles) {
 }
 
 TEST(RgbRelocalizer, BadFramesAreFailuresWithAReason) {
-  auto forest = std::make_shared<const RgbForest>(smallForest());
+  auto forest = std::make_shared<const RgbForest>(smallRgbForest());
   const RgbRelocalizer relocalizer(forest, {});
   RgbdFrame empty;
   EXPECT_FALSE(relocalizer.relocalize(empty).success);
@@ -483,7 +483,7 @@ TEST(RgbdWithSift, OpenRelocalizerJoinsAnRgbModelToAnRgbdModelOnly) {
   std::filesystem::create_directories(dir);
   const std::string rgbd = (dir / "scene.btrf").string(), rgb = (dir / "scene_rgb.btrf").string();
   saveForest(*syntheticRgbdForest(), rgbd);
-  saveRgbForest(smallForest(), rgb);
+  saveRgbForest(smallRgbForest(), rgb);
   const auto joined = openRelocalizer(rgbd, PipelineOptions{}, rgb);
   EXPECT_EQ(joined->kind(), ModelKind::kRgbd);
   EXPECT_NE(joined->describe().find("SIFT forest of 2 trees"), std::string::npos) << joined->describe();
