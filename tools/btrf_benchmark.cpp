@@ -188,11 +188,9 @@ void timeDepthConversion(const Dataset& dataset, int repetitions) {
   std::printf("depth registration to colour (--register-depth, at loading): %.2f ms median\n", spread(ms).median);
 }
 
-// The training frames are read as the model's were (registered when its training registered them); the estimate of
-// the registration (btrf_train: 4-5 s on redkitchen) is not timed.
-void timeTraining(const std::string& dir, const cli::Flags& flags, const Forest& model) {
-  const TrainingOptions& options = model.trainingOptions();
-  DatasetOptions o = cli::datasetOptionsForModel(flags, model.depthRegistration(), "btrf_benchmark");
+// o: the options the benchmark's frames were opened with (registered when the model's training registered them); the
+// estimate of the registration (btrf_train: 4-5 s on redkitchen) is not timed.
+void timeTraining(const std::string& dir, const cli::Flags& flags, DatasetOptions o, const TrainingOptions& options) {
   o.split_file = flags.str("train-split");
   const std::vector<RgbdFrame> frames = loadFramesWithPose(openDataset(dir, o));
   TrainingSummary summary;
@@ -252,7 +250,9 @@ int run(int argc, char** argv) {
   const std::shared_ptr<const Relocalizer> model = openRelocalizer(model_path, PipelineOptions{});
   PipelineOptions options;
   cli::applyOptionFlags(flags, model->kind(), &options, {"threads"});
-  const Dataset dataset = cli::openDatasetForModel(dir, flags, model->depthRegistration(), "btrf_benchmark");
+  DatasetOptions dataset_options;
+  const Dataset dataset =
+      cli::openDatasetForModel(dir, flags, model->depthRegistration(), "btrf_benchmark", &dataset_options);
   timeDepthConversion(dataset, repetitions);
   const std::vector<RgbdFrame> frames = pickFrames(dataset, flags.integer("frames", 20));
   const bool rgb = model->kind() == ModelKind::kRgb;
@@ -275,7 +275,7 @@ int run(int argc, char** argv) {
   if (flags.has("train-split")) {
     const auto* rgbd = dynamic_cast<const RgbdRelocalizer*>(model.get());
     if (!rgbd) throw Error("--train-split times RGB-D training: give an RGB-D model");
-    timeTraining(dir, flags, rgbd->forest());
+    timeTraining(dir, flags, dataset_options, rgbd->forest().trainingOptions());
   }
   struct rusage usage;
   ::getrusage(RUSAGE_SELF, &usage);

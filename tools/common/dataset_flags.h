@@ -84,10 +84,14 @@ inline void checkDepthCamera(const Dataset& dataset, const std::optional<DepthRe
         tool, a.fx, a.cx, a.cy, a.width, a.height, b.fx, b.cx, b.cy, b.width, b.height);
 }
 
-// openDataset with datasetOptionsForModel, and checkDepthCamera on what it opened.
+// openDataset with datasetOptionsForModel, and checkDepthCamera on what it opened; *used (if given) receives the
+// options, to open another split of the same dataset the same way.
 inline Dataset openDatasetForModel(const std::string& dir, const Flags& flags,
-                                   const std::optional<DepthRegistration>& model, const char* tool) {
-  Dataset dataset = openDataset(dir, datasetOptionsForModel(flags, model, tool));
+                                   const std::optional<DepthRegistration>& model, const char* tool,
+                                   DatasetOptions* used = nullptr) {
+  const DatasetOptions options = datasetOptionsForModel(flags, model, tool);
+  if (used) *used = options;
+  Dataset dataset = openDataset(dir, options);
   checkDepthCamera(dataset, model, tool);
   return dataset;
 }
