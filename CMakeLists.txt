@@ -153,7 +153,7 @@ if(BTRF_WITH_ROS)
   file(GLOB BTRF_ROS_SOURCES CONFIGURE_DEPENDS src/ros/*.cpp)
   list(REMOVE_ITEM BTRF_ROS_SOURCES ${CMAKE_CURRENT_SOURCE_DIR}/src/ros/relocalizer_node.cpp)
   add_library(btrf_ros ${BTRF_ROS_SOURCES})
-  # Never in a unity build (the sanitizer stages of CI build the rest as one, docs/testing.md): namespace btrf::ros
+  # Never in a unity build (the sanitizer stages of CI build the rest as one, docs/reliability.md): namespace btrf::ros
   # beside ::ros in one translation unit makes the generated dynamic_reconfigure header's ros:: ambiguous.
   set_target_properties(btrf_ros PROPERTIES UNITY_BUILD OFF)
   target_include_directories(btrf_ros PUBLIC
