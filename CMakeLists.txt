@@ -52,7 +52,7 @@ endforeach()
 option(BTRF_WITH_ROS "Build the ROS 1 wrapper (nodelet, node, messages, bag tools, rostests)" ON)
 
 find_package(Eigen3 REQUIRED NO_MODULE)
-find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs features2d calib3d)
+find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs features2d flann calib3d)
 find_package(OpenMP REQUIRED)
 # PCL (Debian libpcl-dev): the map cloud (btrf_map: voxel filter, PCD files) and its ROS conversion. Debian's
 # pcl_io carries VTK in its link interface, and VTK's VTK::mpi needs the MPI::MPI_C target: find MPI (C) first.
@@ -117,7 +117,7 @@ btrf_module(btrf_io io)
 btrf_module(btrf_forest forest btrf_geometry btrf_io opencv_imgproc OpenMP::OpenMP_CXX)
 btrf_module(btrf_ransac ransac btrf_geometry opencv_calib3d OpenMP::OpenMP_CXX)
 btrf_module(btrf_dataset dataset btrf_geometry opencv_imgcodecs opencv_imgproc OpenMP::OpenMP_CXX)
-btrf_module(btrf_rgb rgb btrf_forest btrf_dataset btrf_ransac opencv_features2d OpenMP::OpenMP_CXX)
+btrf_module(btrf_rgb rgb btrf_forest btrf_dataset btrf_ransac opencv_features2d opencv_flann OpenMP::OpenMP_CXX)
 btrf_module(btrf_pipeline pipeline btrf_forest btrf_rgb btrf_ransac)
 btrf_module(btrf_map map btrf_geometry ${PCL_COMMON_LIBRARIES} ${PCL_IO_LIBRARIES} ${PCL_FILTERS_LIBRARIES})
 target_include_directories(btrf_map SYSTEM PUBLIC ${PCL_INCLUDE_DIRS})

@@ -19,6 +19,7 @@
 #include "btrf/map/map_cloud.h"
 #include "btrf/pipeline/calibration.h"
 #include "btrf/pipeline/options.h"
+#include "btrf/rgb/keypoint_matching.h"
 #include "btrf/rgb/label_triangulation.h"
 #include "btrf/rgb/rgb_forest.h"
 #include "btrf/rgb/rgb_model_file.h"
@@ -59,6 +60,9 @@ const char* kUsage =
     "  --seed S             master seed (default 1); same seed, same model bytes\n"
     "  --threads N          threads (default: all cores)\n"
     "  --write-dataset DIR  with --bag: also write the keyframes as a flat dataset folder (btrf_bag_to_dataset)\n"
+    "  --keypoint-map 0|1   RGB-D: keep the SIFT keypoints of the training keyframes (5 cm or 5 deg apart) with\n"
+    "                       their scene points in the model, for the keypoint stage of far views (default 1;\n"
+    "                       docs/results.md, \"Keypoints matched to the training keyframes\")\n"
     "  --map-voxel M        also write the scene as a point cloud beside the model (MODEL without .btrf +\n"
     "                       .map.pcd: the training frames' depth, voxel-filtered to M metres; the node publishes it "
     "on\n"
@@ -342,6 +346,7 @@ int run(int argc, char** argv) {
                         "nvm",
                         "write-dataset",
                         "map-voxel",
+                        "keypoint-map",
                         "calibration-folds",
                         "calibration-blocks",
                         "calibration-run",
@@ -380,6 +385,9 @@ int run(int argc, char** argv) {
     if (flags.has(f)) throw Error(std::string("--") + f + " applies to --mode rgb only");
 
   const TrainingOptions o = rgbdTrainingOptions(flags);
+  const int keypoint_flag = flags.integer("keypoint-map", 1);
+  if (keypoint_flag != 0 && keypoint_flag != 1) throw Error("--keypoint-map must be 0 or 1");
+  const bool keypoint_map = keypoint_flag == 1;
   if (o.threads > 0) omp_set_num_threads(o.threads);
   const bool quiet = flags.has("quiet");
   MapCloudOptions map_options;
@@ -425,6 +433,17 @@ int run(int argc, char** argv) {
                               return calibrateRgbdByCrossValidation(usable, o, PipelineOptions{}.rgbd, c, progress);
                             }));
   forest.setDepthRegistration(depth_registration);
+  if (keypoint_map) {
+    const auto k0 = std::chrono::steady_clock::now();
+    KeypointMap map = buildKeypointMap(usable, KeypointMapOptions{}, [&](size_t done, size_t all) {
+      if (!quiet && (done % 50 == 0 || done == all))
+        std::fprintf(stderr, "btrf_train: keypoint map, frame %zu of %zu\r%s", done, all, done == all ? "\n" : "");
+    });
+    if (!quiet)
+      std::fprintf(stderr, "btrf_train: keypoint map: %zu keypoints of the keyframes, %.1f s\n", map.size(),
+                   std::chrono::duration<double>(std::chrono::steady_clock::now() - k0).count());
+    forest.setKeypointMap(std::make_shared<const KeypointMap>(std::move(map)));
+  }
   saveForest(forest, out);
   const auto size = std::filesystem::file_size(out);
   std::printf(

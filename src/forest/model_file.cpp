@@ -108,6 +108,30 @@ std::optional<DepthRegistration> readRegistration(ByteReader& r, const CameraMod
   return g;
 }
 
+// Since version 7: the keypoint map (u32 count, then count x (3 x f32 position, 128 x u8 descriptor)).
+void writeKeypointMap(ByteWriter& w, const std::shared_ptr<const KeypointMap>& map) {
+  const uint32_t n = map ? static_cast<uint32_t>(map->size()) : 0u;
+  w.put<uint32_t>(n);
+  for (uint32_t i = 0; i < n; ++i) {
+    for (int k = 0; k < 3; ++k) w.put<float>(map->positions[i][k]);
+    w.putBytes(map->descriptors.data() + static_cast<size_t>(i) * kKeypointDescriptorSize, kKeypointDescriptorSize);
+  }
+}
+
+std::shared_ptr<const KeypointMap> readKeypointMap(ByteReader& r) {
+  const uint32_t n = r.get<uint32_t>();
+  if (n == 0) return nullptr;
+  r.need(static_cast<size_t>(n) * (3 * sizeof(float) + kKeypointDescriptorSize), "keypoint map points");
+  auto map = std::make_shared<KeypointMap>();
+  map->positions.resize(n);
+  map->descriptors.resize(static_cast<size_t>(n) * kKeypointDescriptorSize);
+  for (uint32_t i = 0; i < n; ++i) {
+    for (int k = 0; k < 3; ++k) map->positions[i][k] = r.getFinite();
+    r.getBytes(map->descriptors.data() + static_cast<size_t>(i) * kKeypointDescriptorSize, kKeypointDescriptorSize);
+  }
+  return map;
+}
+
 }  // namespace
 
 std::vector<uint8_t> serializeForest(const Forest& forest) {
@@ -115,6 +139,7 @@ std::vector<uint8_t> serializeForest(const Forest& forest) {
   writeModelHeader(payload, forest.trainingOptions(), forest.camera(), writeOptionFields);
   writePoseCalibration(payload, forest.poseCalibration());
   writeRegistration(payload, forest.depthRegistration());
+  writeKeypointMap(payload, forest.keypointMap());
   writeTrees(payload, forest.trees(), RgbdTreeFormat{});
   return sealPayload(kMagic, kModelFormatVersion, payload.bytes);
 }
@@ -126,9 +151,11 @@ Forest deserializeForest(const std::vector<uint8_t>& bytes, const std::string& s
   const PoseCalibration calibration = version >= 3 ? readPoseCalibration(r, version) : PoseCalibration::defaultFit();
   const std::optional<DepthRegistration> registration =
       version >= 6 ? readRegistration(r, header.camera) : std::nullopt;
+  std::shared_ptr<const KeypointMap> keypoints = version >= 7 ? readKeypointMap(r) : nullptr;
   Forest forest(readTreesToEnd(r, RgbdTreeFormat{version}), header.options, header.camera);
   forest.setPoseCalibration(calibration);
   forest.setDepthRegistration(registration);
+  forest.setKeypointMap(std::move(keypoints));
   return forest;
 }
 

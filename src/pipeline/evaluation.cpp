@@ -15,6 +15,8 @@ FrameEvaluation evaluateFrame(const RgbdFrame& frame, const RelocalizationResult
   e.inlier_ratio = result.inlier_ratio;
   e.world_from_camera = result.world_from_camera;
   e.timings = result.timings;
+  e.keypoint_matches = result.keypoint_matches;
+  e.from_keypoints = result.from_keypoints;
   if (result.success && frame.has_pose) {
     const PoseError err = poseError(result.world_from_camera.matrix(), frame.world_from_camera);
     e.translation_cm = err.translation_m * 100.0;
@@ -55,7 +57,7 @@ double percentWithin(const std::vector<FrameEvaluation>& frames, double cm, doub
 EvaluationSummary summarize(const std::vector<FrameEvaluation>& frames) {
   EvaluationSummary s;
   s.frames = static_cast<int>(frames.size());
-  std::vector<double> t, r, prep, desc, forest, ransac, refine, total, nees, position_nees;
+  std::vector<double> t, r, prep, desc, forest, ransac, refine, total, keypoint, nees, position_nees;
   int inside = 0;
   for (const FrameEvaluation& f : frames) {
     if (f.success && std::isfinite(f.translation_cm)) {
@@ -75,6 +77,7 @@ EvaluationSummary summarize(const std::vector<FrameEvaluation>& frames) {
     ransac.push_back(f.timings.ransac_ms);
     refine.push_back(f.timings.refine_ms);
     total.push_back(f.timings.total_ms);
+    keypoint.push_back(f.timings.keypoint_ms);
   }
   s.pct_5cm_5deg = percentWithin(frames, 5.0, 5.0);
   s.pct_2cm_2deg = percentWithin(frames, 2.0, 2.0);
@@ -84,7 +87,8 @@ EvaluationSummary summarize(const std::vector<FrameEvaluation>& frames) {
   s.median_nees = median(nees);
   s.median_position_nees = median(position_nees);
   s.inside_95_pct = nees.empty() ? 0.0 : 100.0 * inside / static_cast<double>(nees.size());
-  s.median_timings = {median(prep), median(desc), median(forest), median(ransac), median(refine), median(total)};
+  s.median_timings = {median(prep),   median(desc),  median(forest),  median(ransac),
+                      median(refine), median(total), median(keypoint)};
   return s;
 }
 

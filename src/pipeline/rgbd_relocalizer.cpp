@@ -20,6 +20,10 @@ Eigen::Matrix3d skew(const Eigen::Vector3d& v) {
   return m;
 }
 
+// A keypoint whose 3x3 depth neighbourhood varies more than this (relative) has no depth (keypointCameraPoint), as
+// when the keypoint map was built (KeypointMapOptions::max_depth_step).
+constexpr double kKeypointDepthStep = 0.05;
+
 // Up to n distinct pixels with valid depth, uniformly at random (deterministic for the seed).
 std::vector<PixelSample> samplePixels(const cv::Mat& depth, int n, uint64_t seed) {
   std::vector<PixelSample> out;
@@ -40,11 +44,23 @@ std::vector<PixelSample> samplePixels(const cv::Mat& depth, int n, uint64_t seed
 
 }  // namespace
 
+void KeypointStageOptions::validate() const {
+  if (!(below_inlier_ratio >= 0.0 && below_inlier_ratio <= 1.01))
+    throw Error("keypoint_below_inlier_ratio must be in [0, 1.01]");
+  if (!(ratio > 0.f && ratio <= 1.f)) throw Error("keypoint_ratio must be in (0, 1]");
+  if (!(distinct_m >= 0.0) || !std::isfinite(distinct_m)) throw Error("keypoint distinct_m must be >= 0");
+  if (!(inlier_threshold_m > 0.0) || !std::isfinite(inlier_threshold_m))
+    throw Error("keypoint_inlier_threshold_m must be positive");
+  if (min_inliers < 3) throw Error("keypoint_min_inliers must be >= 3");
+  if (hypotheses < 1) throw Error("keypoint hypotheses must be >= 1");
+}
+
 void RgbdRelocalizerOptions::validate() const {
   if (num_pixels < 3) throw Error("num_pixels must be >= 3");
   prediction.validate();
   sift_prediction.validate();
   if (sift_weight < 1 || sift_weight > 100) throw Error("sift_weight must be in [1, 100]");
+  keypoints.validate();
   ransac.validate();
   kabsch.validate();
   if (min_inliers < 3) throw Error("min_inliers must be >= 3");
@@ -77,9 +93,12 @@ Eigen::Matrix<double, 6, 6> rigidPoseCovariance(const Pose& world_from_camera, c
 }
 
 RgbdRelocalizer::RgbdRelocalizer(std::shared_ptr<const Forest> forest, const RgbdRelocalizerOptions& options,
-                                 std::shared_ptr<const RgbForest> sift)
-    : ForestRelocalizer(std::move(forest), options), sift_(std::move(sift)) {
+                                 std::shared_ptr<const RgbForest> sift,
+                                 std::shared_ptr<const KeypointMatcher> keypoints)
+    : ForestRelocalizer(std::move(forest), options), sift_(std::move(sift)), keypoints_(std::move(keypoints)) {
   if (sift_ && sift_->numTrees() == 0) throw Error("the SIFT forest of an RGB-D model has no trees");
+  if (!keypoints_ && forest_->hasKeypointMap())
+    keypoints_ = std::make_shared<const KeypointMatcher>(forest_->keypointMap());
 }
 
 std::string RgbdRelocalizer::describe() const {
@@ -87,6 +106,7 @@ std::string RgbdRelocalizer::describe() const {
   std::ostringstream s;
   s << "RGB-D model: " << forest_->numTrees() << " trees, trained with fx " << c.fx << " at " << c.width << "x"
     << c.height;
+  if (keypoints_) s << ", with a keypoint map of " << keypoints_->map().size() << " points";
   if (sift_) s << ", with a SIFT forest of " << sift_->numTrees() << " trees (" << sift_->dims() << "-d)";
   if (const auto& g = forest_->depthRegistration())
     s << ", on depth registered to colour by btrf_train (depth camera fx " << g->depth_camera.fx
@@ -269,6 +289,81 @@ void describeInliers(const Query& q, const KabschEstimator& estimator, int per_p
   if (r->inliers >= 3) setPoseCovariance(rigidPoseCovariance(pose, c, w), calibration, r);
 }
 
+// The keypoint stage: the frame's SIFT keypoints matched to the keypoint map, each with a smooth depth at its
+// pixel a 3-D correspondence, Kabsch in preemptive RANSAC (options.keypoints.inlier_threshold_m), refined on its
+// inliers. False (r->failure_reason saying why) when it gives no pose with keypoint_min_inliers inliers;
+// r->keypoint_matches and r->timings.keypoint_ms are set either way.
+bool keypointStage(const RgbdFrame& frame, const KeypointMatcher& matcher, const RgbdRelocalizerOptions& options,
+                   const PoseCalibration& calibration, const PosePrior* prior, const SiftOptions& sift,
+                   RelocalizationResult* r) {
+  const auto t0 = std::chrono::steady_clock::now();
+  const KeypointStageOptions& o = options.keypoints;
+  const auto fail = [&](const std::string& why) {
+    r->failure_reason = why;
+    r->timings.keypoint_ms = msSince(t0);
+    return false;
+  };
+  SiftKeypoints kp;
+  std::vector<KeypointMatch> matches;
+  try {  // OpenCV may throw on an odd image: the frame keeps the forest's outcome
+    kp = detectRootSift(frame.color, sift);
+    matches = matcher.match(kp.root_sift, o.ratio, o.distinct_m);
+  } catch (const std::exception& e) {
+    return fail(std::string("keypoint stage: ") + e.what());
+  }
+  std::vector<Eigen::Vector3f> camera_points, world_points;
+  for (const KeypointMatch& m : matches) {
+    Eigen::Vector3d p;
+    if (!keypointCameraPoint(kp.pixels[m.keypoint], frame.depth, frame.camera, frame.camera, kKeypointDepthStep, &p))
+      continue;
+    camera_points.push_back(p.cast<float>());
+    world_points.push_back(matcher.map().positions[m.point]);
+  }
+  r->keypoint_matches = static_cast<int>(camera_points.size());
+  if (camera_points.size() < static_cast<size_t>(o.min_inliers))
+    return fail("keypoint stage: " + std::to_string(camera_points.size()) +
+                " keypoints matched with depth, fewer than keypoint_min_inliers " + std::to_string(o.min_inliers));
+  KabschEstimatorOptions kabsch = options.kabsch;
+  kabsch.inlier_threshold_m = o.inlier_threshold_m;
+  const WithinPrior<KabschEstimator> estimator(prior, camera_points, world_points, 1, kabsch);
+  PreemptiveRansacOptions ransac = options.ransac;
+  ransac.num_hypotheses = o.hypotheses;
+  ransac.threads = options.threads;
+  const auto result = preemptiveRansac(estimator, ransac);
+  if (!result.success) return fail("keypoint stage: " + result.failure_reason);
+  if (result.inliers.size() < static_cast<size_t>(o.min_inliers))
+    return fail("keypoint stage: " + std::to_string(result.inliers.size()) +
+                " inliers, fewer than keypoint_min_inliers " + std::to_string(o.min_inliers));
+  RelocalizationResult k;
+  k.world_from_camera = result.model;
+  k.inliers = static_cast<int>(result.inliers.size());
+  k.correspondences = static_cast<int>(camera_points.size());
+  k.inlier_ratio = static_cast<double>(k.inliers) / static_cast<double>(camera_points.size());
+  k.hypotheses = result.hypotheses;
+  Eigen::Matrix3Xd c(3, k.inliers), w(3, k.inliers);
+  double err = 0.0;
+  for (int i = 0; i < k.inliers; ++i) {
+    c.col(i) = camera_points[result.inliers[i]].cast<double>();
+    w.col(i) = world_points[result.inliers[i]].cast<double>();
+    err += (result.model * c.col(i) - w.col(i)).norm();
+  }
+  k.mean_inlier_error_m = err / k.inliers;
+  k.inlier_world_points.resize(k.inliers);
+  for (int i = 0; i < k.inliers; ++i) k.inlier_world_points[i] = w.col(i).cast<float>();
+  setPoseCovariance(rigidPoseCovariance(result.model, c, w), calibration, &k);
+  k.success = true;
+  checkPrior(prior, &k);
+  if (!k.success) return fail("keypoint stage: " + k.failure_reason);
+  // The stage's figures replace the forest's; the forest's timings and leaf count stay.
+  k.timings = r->timings;
+  k.leaves_examined = r->leaves_examined;
+  k.keypoint_matches = r->keypoint_matches;
+  k.from_keypoints = true;
+  k.timings.keypoint_ms = msSince(t0);
+  *r = std::move(k);
+  return true;
+}
+
 }  // namespace
 
 RelocalizationResult RgbdRelocalizer::relocalize(const RgbdFrame& frame, const PosePrior* prior) const {
@@ -288,6 +383,7 @@ RelocalizationResult RgbdRelocalizer::relocalize(const RgbdFrame& frame, const P
   r.leaves_examined = stats.leaves_examined;
   const int per_pixel = static_cast<int>(forest_->numTrees());
   if (forest_->hasEmptyLeaves() && !keepPredictedPixels(per_pixel, options_.min_inliers, &q, &predictions, &r)) {
+    runKeypointStage(frame, prior, &r);
     r.timings.total_ms = msSince(t_start);
     return r;
   }
@@ -301,6 +397,8 @@ RelocalizationResult RgbdRelocalizer::relocalize(const RgbdFrame& frame, const P
   const auto result = preemptiveRansac(estimator, ransac);
   if (!takeRansacOutcome(result, t_start, &r)) {
     if (prior && result.hypotheses == 0) r.failure_reason = kNoHypothesisWithinPrior;
+    runKeypointStage(frame, prior, &r);
+    r.timings.total_ms = msSince(t_start);
     return r;
   }
   Pose pose = result.model;
@@ -318,7 +416,25 @@ RelocalizationResult RgbdRelocalizer::relocalize(const RgbdFrame& frame, const P
   else
     acceptByInliers(options_.min_inliers, options_.min_inlier_ratio, &r);
   checkPrior(prior, &r);
+  runKeypointStage(frame, prior, &r);
+  r.timings.total_ms = msSince(t_start);
   return r;
+}
+
+void RgbdRelocalizer::runKeypointStage(const RgbdFrame& frame, const PosePrior* prior, RelocalizationResult* r) const {
+  const KeypointStageOptions& o = options_.keypoints;
+  if (!keypoints_ || o.below_inlier_ratio <= 0.0) return;
+  if (r->success && r->inlier_ratio >= o.below_inlier_ratio) return;
+  RelocalizationResult forest = *r;
+  if (keypointStage(frame, *keypoints_, options_, forest_->poseCalibration(), prior, SiftOptions{}, r)) return;
+  // No keypoint pose: the forest's outcome stands, with the stage's figures beside it.
+  const std::string why = r->failure_reason;
+  const int matches = r->keypoint_matches;
+  const double ms = r->timings.keypoint_ms;
+  *r = std::move(forest);
+  r->keypoint_matches = matches;
+  r->timings.keypoint_ms = ms;
+  if (!r->success) r->failure_reason += "; " + why;
 }
 
 }  // namespace btrf

@@ -126,9 +126,9 @@ TEST(ModelFile, RejectsFutureVersion) {
 TEST(ModelFile, RejectsBillionNodesBeforeAllocating) {
   std::vector<uint8_t> bytes = serializeForest(smallForest());
   // The first tree's node count follows the options (8 int32, double, float, uint64, 3 floats), the camera
-  // (4 doubles, 2 int32), the pose calibration, the registration flag and the tree count (uint32).
-  const size_t at =
-      24 + 8 * 4 + 8 + 4 + 8 + 8 + 3 * 4 + 4 * 8 + 2 * 4 + kPoseCalibrationBytes + kNoRegistrationBytes + 4;
+  // (4 doubles, 2 int32), the pose calibration, the registration flag, the keypoint count and the tree count (uint32).
+  const size_t at = 24 + 8 * 4 + 8 + 4 + 8 + 8 + 3 * 4 + 4 * 8 + 2 * 4 + kPoseCalibrationBytes + kNoRegistrationBytes +
+                    kNoKeypointMapBytes + 4;
   const uint32_t billion = 1000000000u;
   std::memcpy(bytes.data() + at, &billion, 4);
   reseal(&bytes);
@@ -137,8 +137,8 @@ TEST(ModelFile, RejectsBillionNodesBeforeAllocating) {
 
 TEST(ModelFile, RejectsOutOfRangeChildIndex) {
   std::vector<uint8_t> bytes = serializeForest(smallForest());
-  const size_t first_node =
-      24 + 8 * 4 + 8 + 4 + 8 + 8 + 3 * 4 + 4 * 8 + 2 * 4 + kPoseCalibrationBytes + kNoRegistrationBytes + 4 + 8;
+  const size_t first_node = 24 + 8 * 4 + 8 + 4 + 8 + 8 + 3 * 4 + 4 * 8 + 2 * 4 + kPoseCalibrationBytes +
+                            kNoRegistrationBytes + kNoKeypointMapBytes + 4 + 8;
   const int32_t bad = 1 << 30;
   std::memcpy(bytes.data() + first_node + 14, &bad, 4);  // the root's child index
   reseal(&bytes);
@@ -191,7 +191,8 @@ TEST(ModelFile, VersionOneFloatDescriptorsAreQuantizedOnLoad) {
   const size_t int8_block = leaves * kDescriptorSize;
   std::vector<uint8_t> payload(v2.begin() + 24, v2.begin() + 24 + (payload_size - int8_block));
   const size_t header = 8 * 4 + 8 + 4 + 8 + 8 + 3 * 4 + 4 * 8 + 2 * 4;  // options, camera
-  payload.erase(payload.begin() + header, payload.begin() + header + kPoseCalibrationBytes + kNoRegistrationBytes);
+  payload.erase(payload.begin() + header,
+                payload.begin() + header + kPoseCalibrationBytes + kNoRegistrationBytes + kNoKeypointMapBytes);
   const size_t at = payload.size();
   payload.resize(at + values.size() * sizeof(float));
   std::memcpy(payload.data() + at, values.data(), values.size() * sizeof(float));
@@ -243,7 +244,7 @@ TEST(ModelFile, DepthRegistrationRoundTripsAndOlderFilesHaveNone) {
   const size_t flag_at = 24 + 8 * 4 + 8 + 4 + 8 + 8 + 3 * 4 + 4 * 8 + 2 * 4 + kPoseCalibrationBytes;
   // A version 5 file: no registration record.
   std::vector<uint8_t> v5 = plain;
-  v5.erase(v5.begin() + flag_at, v5.begin() + flag_at + kNoRegistrationBytes);
+  v5.erase(v5.begin() + flag_at, v5.begin() + flag_at + kNoRegistrationBytes + kNoKeypointMapBytes);
   const uint32_t five = 5;
   const uint64_t size = v5.size() - 32;
   std::memcpy(v5.data() + 8, &five, 4);
@@ -267,4 +268,50 @@ TEST(ModelFile, DepthRegistrationRoundTripsAndOlderFilesHaveNone) {
   std::memcpy(nan.data() + flag_at + 1, &not_a_number, 8);
   reseal(&nan);
   EXPECT_THROW(deserializeForest(nan, "test.btrf"), Error);
+}
+
+TEST(ModelFile, KeypointMapRoundTripsAndOlderFilesHaveNone) {
+  Forest f = smallForest();
+  const std::vector<uint8_t> plain = serializeForest(f);
+  EXPECT_FALSE(deserializeForest(plain).hasKeypointMap());
+  auto map = std::make_shared<KeypointMap>();
+  for (int i = 0; i < 3; ++i) {
+    map->positions.emplace_back(0.1f * i, -0.2f, 1.5f + i);
+    for (int k = 0; k < kKeypointDescriptorSize; ++k)
+      map->descriptors.push_back(static_cast<uint8_t>((i * 37 + k) % 256));
+  }
+  f.setKeypointMap(map);
+  const std::vector<uint8_t> bytes = serializeForest(f);
+  EXPECT_EQ(bytes.size(), plain.size() + 3 * (3 * 4 + kKeypointDescriptorSize));
+  const Forest back = deserializeForest(bytes);
+  ASSERT_TRUE(back.hasKeypointMap());
+  EXPECT_EQ(back.keypointMap()->positions, map->positions);
+  EXPECT_EQ(back.keypointMap()->descriptors, map->descriptors);
+  EXPECT_EQ(serializeForest(back), bytes);
+
+  // The count is checked against the bytes left before anything is allocated.
+  const size_t count_at =
+      24 + 8 * 4 + 8 + 4 + 8 + 8 + 3 * 4 + 4 * 8 + 2 * 4 + kPoseCalibrationBytes + kNoRegistrationBytes;
+  std::vector<uint8_t> huge = bytes;
+  const uint32_t billion = 1000000000u;
+  std::memcpy(huge.data() + count_at, &billion, 4);
+  reseal(&huge);
+  expectRejected(huge, "keypoint map");
+  // A non-finite position is rejected.
+  std::vector<uint8_t> nan = bytes;
+  const float bad = std::numeric_limits<float>::quiet_NaN();
+  std::memcpy(nan.data() + count_at + 4, &bad, 4);
+  reseal(&nan);
+  expectRejected(nan, "non-finite");
+  // A version 6 file: no keypoint map record.
+  std::vector<uint8_t> v6 = plain;
+  v6.erase(v6.begin() + count_at, v6.begin() + count_at + kNoKeypointMapBytes);
+  const uint32_t six = 6;
+  const uint64_t size = v6.size() - 32;
+  std::memcpy(v6.data() + 8, &six, 4);
+  std::memcpy(v6.data() + 16, &size, 8);
+  reseal(&v6);
+  const Forest old = deserializeForest(v6, "v6.btrf");
+  EXPECT_FALSE(old.hasKeypointMap());
+  EXPECT_EQ(old.trees().size(), f.trees().size());
 }

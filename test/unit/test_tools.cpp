@@ -438,7 +438,7 @@ TEST(ToolsRgb, TrainingFitsThePoseCalibrationByCrossValidationByDefault) {
 // code loads them, evaluates them, and trains the very same forest from the same scene and seed (the same bytes
 // once the old file is re-saved in today's format, which adds the pose calibration: the default fit for both, the
 // trainings without their cross-validation; and for RGB an empty point map, the training without the label
-// refinement, which c40fb43 did not have).
+// refinement, which c40fb43 did not have; for RGB-D no keypoint map, which it did not have either).
 TEST(ModelCompatibility, FilesOfC40fb43LoadAndTrainingGivesTheSameBytes) {
   const fs::path dir = fs::temp_directory_path() / ("btrf_compat_" + std::to_string(::getpid()));
   fs::remove_all(dir);
@@ -456,8 +456,9 @@ TEST(ModelCompatibility, FilesOfC40fb43LoadAndTrainingGivesTheSameBytes) {
   struct Case {
     std::string golden, flags;
   };
-  for (const Case& c : {Case{"rgbd_c40fb43.btrf", "--trees 1 --pixels 150 --calibration-folds 0"},
-                        Case{"rgb_c40fb43.btrf", "--mode rgb --trees 1 --dims 16 --triangulate 0 --calibration-folds 0"}}) {
+  for (const Case& c :
+       {Case{"rgbd_c40fb43.btrf", "--trees 1 --pixels 150 --calibration-folds 0 --keypoint-map 0"},
+        Case{"rgb_c40fb43.btrf", "--mode rgb --trees 1 --dims 16 --triangulate 0 --calibration-folds 0"}}) {
     const std::string out = (dir / c.golden).string();
     const CommandResult t = runCommand(train + c.flags + " --out " + out + " --quiet");
     ASSERT_EQ(t.status, 0) << t.output;

@@ -20,8 +20,8 @@ void printSummaryRows(const EvaluationSummary& s) {
               s.median_nees, s.median_position_nees, s.inside_95_pct);
   std::printf(
       "  median ms per frame     %6.1f  (prepare %.1f, descriptors %.1f, forest %.1f, ransac %.1f, "
-      "refine %.1f)\n",
-      t.total_ms, t.prepare_ms, t.descriptor_ms, t.forest_ms, t.ransac_ms, t.refine_ms);
+      "refine %.1f, keypoint stage %.1f)\n",
+      t.total_ms, t.prepare_ms, t.descriptor_ms, t.forest_ms, t.ransac_ms, t.refine_ms, t.keypoint_ms);
 }
 
 std::string summaryJsonFields(const EvaluationSummary& s, int max_leaves) {

@@ -2,6 +2,7 @@
 // The regression forest and its prediction with backtracking (Meng et al. 2017, Algorithm 1).
 #include <cstdint>
 #include <limits>
+#include <memory>
 #include <optional>
 #include <vector>
 
@@ -9,6 +10,7 @@
 #include <opencv2/core.hpp>
 
 #include "btrf/forest/features.h"
+#include "btrf/forest/keypoint_map.h"
 #include "btrf/forest/training_options.h"
 #include "btrf/forest/tree.h"
 #include "btrf/geometry/camera.h"
@@ -71,6 +73,11 @@ class Forest {
   // depth was used as registered.
   const std::optional<DepthRegistration>& depthRegistration() const { return registration_; }
   void setDepthRegistration(const std::optional<DepthRegistration>& r) { registration_ = r; }
+  // The training keyframes' SIFT keypoints (forest/keypoint_map.h); null or empty: none (models before format 7,
+  // trained with --keypoint-map 0, adapted or learned live).
+  const std::shared_ptr<const KeypointMap>& keypointMap() const { return keypoint_map_; }
+  void setKeypointMap(std::shared_ptr<const KeypointMap> m) { keypoint_map_ = std::move(m); }
+  bool hasKeypointMap() const { return keypoint_map_ && !keypoint_map_->empty(); }
   // True when some leaf has no sample (never for a trained forest: every leaf holds min_samples_leaf).
   bool hasEmptyLeaves() const { return has_empty_leaves_; }
 
@@ -104,6 +111,7 @@ class Forest {
   CameraModel camera_;
   PoseCalibration calibration_ = PoseCalibration::defaultFit();
   std::optional<DepthRegistration> registration_;
+  std::shared_ptr<const KeypointMap> keypoint_map_;
   bool has_empty_leaves_ = false;
 };
 

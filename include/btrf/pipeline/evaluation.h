@@ -21,6 +21,8 @@ struct FrameEvaluation {
   // rotation; infinite when there is no pose.
   PoseNees nees;
   StageTimings timings;
+  int keypoint_matches = -1;  // RelocalizationResult's
+  bool from_keypoints = false;
 };
 
 constexpr double kWrongTranslationCm = 25.0;

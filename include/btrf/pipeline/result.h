@@ -21,6 +21,7 @@ struct StageTimings {
   double ransac_ms = 0.0;      // hypotheses + preemptive rounds
   double refine_ms = 0.0;      // final refinement on all inliers
   double total_ms = 0.0;
+  double keypoint_ms = 0.0;  // RGB-D keypoint stage: SIFT, matching and its RANSAC (0 when it did not run)
 };
 
 struct RelocalizationResult {
@@ -43,6 +44,10 @@ struct RelocalizationResult {
   double mean_inlier_error_m = 0.0;
   int hypotheses = 0;
   int64_t leaves_examined = 0;
+  // RGB-D models with a keypoint map: the query keypoints matched to it when the keypoint stage ran (-1: it did
+  // not run), and whether the pose (and the inlier figures above) came from that stage rather than the forest.
+  int keypoint_matches = -1;
+  bool from_keypoints = false;
   StageTimings timings;
 };
 

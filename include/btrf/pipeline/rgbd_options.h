@@ -11,6 +11,21 @@
 
 namespace btrf {
 
+// The keypoint stage of models with a keypoint map (forest/keypoint_map.h; docs/results.md, "Keypoints matched
+// to the training keyframes"): the query's SIFT keypoints matched to the map, lifted with the query depth, Kabsch
+// in RANSAC. Its pose replaces the forest's when it has at least min_inliers inliers.
+struct KeypointStageOptions {
+  // The stage runs when the forest gives no pose, or one with an inlier ratio below this (near views, whose
+  // forest poses are the more precise, skip it and its SIFT time); 0: never.
+  double below_inlier_ratio = 0.5;
+  float ratio = 0.8f;        // Lowe's ratio test, against the nearest descriptor of another point
+  double distinct_m = 0.05;  // map points this close to the nearest are the same point
+  double inlier_threshold_m = 0.05;
+  int min_inliers = 15;
+  int hypotheses = 1024;  // preemptive RANSAC's K (valid, rigid minimal samples)
+  void validate() const;  // throws btrf::Error naming the bad field
+};
+
 struct RgbdRelocalizerOptions {
   // Query pixels with valid depth per frame. 3000 (5000 before 2026-12-18): chosen by cross-validation on training
   // frames (scripts/cross_validate.sh; docs/results.md, "Choosing num_pixels"): the same share within 5 cm / 5 deg
@@ -42,6 +57,7 @@ struct RgbdRelocalizerOptions {
   // The SIFT forest's weight against the forest pixels: each keypoint correspondence enters the RANSAC this many
   // times (in the minimal samples, the inlier counts, the inlier ratio and the refit). 1: one pixel each.
   int sift_weight = 1;
+  KeypointStageOptions keypoints;
   uint64_t seed = 7;  // pixel sampling (the same frame gives the same pose)
   int threads = 0;    // 0: all; applies to prediction and RANSAC
   void validate() const;

@@ -9,6 +9,7 @@
 #include "btrf/forest/forest.h"
 #include "btrf/pipeline/forest_relocalizer.h"
 #include "btrf/pipeline/rgbd_options.h"
+#include "btrf/rgb/keypoint_matching.h"
 #include "btrf/rgb/rgb_forest.h"
 
 namespace btrf {
@@ -21,19 +22,26 @@ class RgbdRelocalizer : public ForestRelocalizer<RgbdRelocalizer, Forest, RgbdRe
   // keypoints' predictions, with the query depth at the keypoint (keypointCameraPoint, as its labels were made),
   // join the pixel-comparison forest's correspondences in the same Kabsch RANSAC: scale- and rotation-invariant
   // keypoints reach views that pixel comparisons do not (docs/results.md, "Both forests in one RANSAC").
+  // keypoints: the kd-tree over the forest's keypoint map (forest/keypoint_map.h); null: built here when the
+  // forest has a map (withOptions passes its own on, so that a change of options does not rebuild it).
   RgbdRelocalizer(std::shared_ptr<const Forest> forest, const RgbdRelocalizerOptions& options,
-                  std::shared_ptr<const RgbForest> sift = nullptr);
+                  std::shared_ptr<const RgbForest> sift = nullptr,
+                  std::shared_ptr<const KeypointMatcher> keypoints = nullptr);
   using Relocalizer::relocalize;
   RelocalizationResult relocalize(const RgbdFrame& frame, const PosePrior* prior) const override;
   bool needsDepth() const override { return true; }
   std::optional<DepthRegistration> depthRegistration() const override { return forest().depthRegistration(); }
   std::string describe() const override;
   std::shared_ptr<const Relocalizer> withOptions(const PipelineOptions& options) const override {
-    return std::make_shared<const RgbdRelocalizer>(forest_, ownOptions(options), sift_);
+    return std::make_shared<const RgbdRelocalizer>(forest_, ownOptions(options), sift_, keypoints_);
   }
 
  private:
+  // After the forest: the keypoint stage when the model has a map and the forest's outcome calls for it
+  // (options.keypoints.below_inlier_ratio); its pose replaces *r's when it has one, else *r stays.
+  void runKeypointStage(const RgbdFrame& frame, const PosePrior* prior, RelocalizationResult* r) const;
   std::shared_ptr<const RgbForest> sift_;
+  std::shared_ptr<const KeypointMatcher> keypoints_;
 };
 
 // Covariance of a world_from_camera pose fitted to point pairs (see RelocalizationResult::covariance).
