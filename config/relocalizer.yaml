@@ -105,11 +105,13 @@ min_inliers: 30            # int: fewer final inliers is a failure (on ~result o
 min_inlier_ratio: 0.08     # double in [0, 1]: a lower inliers / correspondences is a failure
 min_inlier_ratio_cv_factor: 0.5  # double in [0, 1]: and lower than this x the model's cross-validated inlier
                            # ratio (btrf_train prints it; docs/method.md, "Accepting a pose"); 0: off
-keypoint_below_inlier_ratio: 0.5  # double in [0, 1.01]: models with a keypoint map (btrf_train's default): the keypoint
-                           # stage runs when the forest gives no pose or an inlier ratio below this (0: never)
+keypoint_stage: 1          # int: models with a keypoint map (btrf_train's default): 1, the keypoint stage runs
+                           # when the forest gives no pose (docs/method.md, "Keypoint stage"); 0: never
+keypoint_below_inlier_ratio: 0.0  # double in [0, 1.01]: and also after a forest pose with an inlier ratio below this
+                           # (0: only when the forest gives no pose)
 keypoint_ratio: 0.8        # float: keypoint stage, best / second best descriptor distance (a distinct map point)
 keypoint_inlier_threshold_m: 0.05  # double, m: keypoint stage, a matched keypoint within this 3-D distance is an inlier
-keypoint_min_inliers: 15   # int: keypoint stage, its pose replaces the forest's with at least this many inliers
+keypoint_min_inliers: 30   # int: keypoint stage, its pose replaces the forest's outcome with at least this many inliers
 seed: 7                    # int: pixel sampling seed
 threads: 0                 # int: threads for prediction and RANSAC (both pipelines); 0: all cores
 

@@ -52,9 +52,9 @@ awk 'NF { f[n++] = $1 } END {
          print f[i] > (held && b % 2 == 1 ? "'"$OUT"'/B_val.txt" : "'"$OUT"'/B_train.txt")
        } }' "$DATA/train.txt"
 awk 'NF { print $1 > (n++ < 200 ? "'"$OUT"'/F_train.txt" : "'"$OUT"'/F_val.txt") }' "$DATA/train_far.txt"
-# One model per mode, training flags and fold: the flags' hash names it ("registered-by-default": btrf_train's
-# defaults since 2026-12-23, so that a model cached before is not reused).
-key=$(printf '%s\n' registered-by-default "$mode" "${intrinsics[@]}" "${train_flags[@]}" | md5sum | cut -c1-10)
+# One model per mode, training flags and fold: the flags' hash names it ("keypoint-map-by-default": btrf_train's
+# defaults since 2026-12-23, the registration and the keypoint map, so that a model cached before is not reused).
+key=$(printf '%s\n' keypoint-map-by-default "$mode" "${intrinsics[@]}" "${train_flags[@]}" | md5sum | cut -c1-10)
 for fold in $FOLDS; do
   model=$OUT/model_${key}_$fold.btrf
   if [ ! -f "$model" ]; then

@@ -66,9 +66,12 @@ std::vector<OptionSpec> rgbdRows() {
        "and lower than this times the model's cross-validated inlier ratio (5th percentile of its correct held-out "
        "poses; btrf_train prints it) is a failure; 0: off",
        BTRF_FIELD(double, rgbd.min_inlier_ratio_cv_factor), kNone},
+      {"keypoint_stage", I, RGBD, false, 0, 1, "",
+       "models with a keypoint map: 1, the keypoint stage runs when the forest gives no pose (see "
+       "keypoint_below_inlier_ratio); 0: never",
+       BTRF_FIELD(int, rgbd.keypoints.enabled), kNone},
       {"keypoint_below_inlier_ratio", D, RGBD, false, 0, 1.01, "",
-       "models with a keypoint map: the keypoint stage runs when the forest gives no pose or one with an inlier ratio "
-       "below this (0: never)",
+       "and also after a forest pose with an inlier ratio below this (0: only when the forest gives no pose)",
        BTRF_FIELD(double, rgbd.keypoints.below_inlier_ratio), kNone},
       {"keypoint_ratio", F, RGBD, false, 0.01, 1, "",
        "keypoint stage: best / second best descriptor distance (a distinct map point)",
@@ -77,7 +80,7 @@ std::vector<OptionSpec> rgbdRows() {
        "keypoint stage: a matched keypoint within this 3-D distance is an inlier",
        BTRF_FIELD(double, rgbd.keypoints.inlier_threshold_m), kNone},
       {"keypoint_min_inliers", I, RGBD, false, 3, 100000, "",
-       "keypoint stage: its pose replaces the forest's with at least this many inliers",
+       "keypoint stage: its pose replaces the forest's outcome with at least this many inliers",
        BTRF_FIELD(int, rgbd.keypoints.min_inliers), kNone},
       {"seed", U, RGBD, false, 0, kBig, "", "pixel sampling seed", BTRF_FIELD(uint64_t, rgbd.seed), kNone},
   };

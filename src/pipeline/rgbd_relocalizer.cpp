@@ -24,6 +24,14 @@ Eigen::Matrix3d skew(const Eigen::Vector3d& v) {
 // when the keypoint map was built (KeypointMapOptions::max_depth_step).
 constexpr double kKeypointDepthStep = 0.05;
 
+// The keypoint stage's covariance is the rigid fit's, calibrated as the forest's, times this. The stage runs on the
+// views the forest cannot place, and there its poses carry a bias of a degree or two that the fit's residuals do
+// not show: on the far cross-validation fold (F, every held-out frame through the stage) the median 6-dof NEES
+// was 37.6 against the 5.35 of a calibrated covariance (interleaved folds: 2.8 and 10.0). 7 makes fold F's median
+// about calibrated; nearer views get a conservative covariance (docs/results.md, "Keypoints matched to the
+// training keyframes").
+constexpr double kKeypointCovarianceScale = 7.0;
+
 // Up to n distinct pixels with valid depth, uniformly at random (deterministic for the seed).
 std::vector<PixelSample> samplePixels(const cv::Mat& depth, int n, uint64_t seed) {
   std::vector<PixelSample> out;
@@ -45,6 +53,7 @@ std::vector<PixelSample> samplePixels(const cv::Mat& depth, int n, uint64_t seed
 }  // namespace
 
 void KeypointStageOptions::validate() const {
+  if (enabled != 0 && enabled != 1) throw Error("keypoint_stage must be 0 or 1");
   if (!(below_inlier_ratio >= 0.0 && below_inlier_ratio <= 1.01))
     throw Error("keypoint_below_inlier_ratio must be in [0, 1.01]");
   if (!(ratio > 0.f && ratio <= 1.f)) throw Error("keypoint_ratio must be in (0, 1]");
@@ -351,6 +360,7 @@ bool keypointStage(const RgbdFrame& frame, const KeypointMatcher& matcher, const
   k.inlier_world_points.resize(k.inliers);
   for (int i = 0; i < k.inliers; ++i) k.inlier_world_points[i] = w.col(i).cast<float>();
   setPoseCovariance(rigidPoseCovariance(result.model, c, w), calibration, &k);
+  k.covariance *= kKeypointCovarianceScale;
   k.success = true;
   checkPrior(prior, &k);
   if (!k.success) return fail("keypoint stage: " + k.failure_reason);
@@ -423,8 +433,8 @@ RelocalizationResult RgbdRelocalizer::relocalize(const RgbdFrame& frame, const P
 
 void RgbdRelocalizer::runKeypointStage(const RgbdFrame& frame, const PosePrior* prior, RelocalizationResult* r) const {
   const KeypointStageOptions& o = options_.keypoints;
-  if (!keypoints_ || o.below_inlier_ratio <= 0.0) return;
-  if (r->success && r->inlier_ratio >= o.below_inlier_ratio) return;
+  if (!keypoints_ || o.enabled == 0) return;
+  if (r->success && !(r->inlier_ratio < o.below_inlier_ratio)) return;
   RelocalizationResult forest = *r;
   if (keypointStage(frame, *keypoints_, options_, forest_->poseCalibration(), prior, SiftOptions{}, r)) return;
   // No keypoint pose: the forest's outcome stands, with the stage's figures beside it.

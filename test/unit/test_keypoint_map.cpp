@@ -94,10 +94,11 @@ TEST(KeypointMap, MatchesATrainingFrameToItsOwnPoints) {
 
 TEST(KeypointMap, StageGivesPosesFromTheMatchesAndKeepsTheForestsOutcomeWithoutOne) {
   const Scene& s = scene();
-  RgbdRelocalizerOptions always, never;
+  RgbdRelocalizerOptions always, never, defaults;
   always.keypoints.below_inlier_ratio = 1.01;  // after every forest outcome
-  never.keypoints.below_inlier_ratio = 0.0;
-  const RgbdRelocalizer with_stage(s.forest, always), without_stage(s.forest, never);
+  always.keypoints.min_inliers = 15;           // the 320 x 240 frames have few keypoints
+  never.keypoints.enabled = 0;
+  const RgbdRelocalizer with_stage(s.forest, always), without_stage(s.forest, never), by_default(s.forest, defaults);
   EXPECT_NE(with_stage.describe().find("keypoint map"), std::string::npos) << with_stage.describe();
   std::vector<FrameEvaluation> keypoint_poses;
   for (const RgbdFrame& f : s.test) {
@@ -113,6 +114,14 @@ TEST(KeypointMap, StageGivesPosesFromTheMatchesAndKeepsTheForestsOutcomeWithoutO
     EXPECT_EQ(b.keypoint_matches, -1);
     EXPECT_FALSE(b.from_keypoints);
     EXPECT_EQ(b.timings.keypoint_ms, 0.0);
+    // By default the stage runs only where the forest gives no pose: a forest pose stands as it was.
+    const RelocalizationResult c = by_default.relocalize(f);
+    if (b.success) {
+      EXPECT_EQ(c.keypoint_matches, -1);
+      EXPECT_TRUE(c.world_from_camera.isApprox(b.world_from_camera));
+    } else {
+      EXPECT_GE(c.keypoint_matches, 0) << "the stage ran after the forest's failure";
+    }
   }
   ASSERT_GE(keypoint_poses.size(), s.test.size() / 2) << "the stage gave a pose for most test frames";
   // Measured: 26 keypoint poses of 40 test frames, 76.9 % of them within 5 cm / 5 deg (the 320 x 240 frames have
@@ -146,5 +155,8 @@ TEST(KeypointMap, BadStageOptionsAreErrors) {
   EXPECT_THROW(o.validate(), Error);
   o = RgbdRelocalizerOptions{};
   o.keypoints.below_inlier_ratio = 2.0;
+  EXPECT_THROW(o.validate(), Error);
+  o = RgbdRelocalizerOptions{};
+  o.keypoints.enabled = 2;
   EXPECT_THROW(o.validate(), Error);
 }

@@ -13,15 +13,20 @@ namespace btrf {
 
 // The keypoint stage of models with a keypoint map (forest/keypoint_map.h; docs/results.md, "Keypoints matched
 // to the training keyframes"): the query's SIFT keypoints matched to the map, lifted with the query depth, Kabsch
-// in RANSAC. Its pose replaces the forest's when it has at least min_inliers inliers.
+// in RANSAC. Its pose replaces the forest's outcome when it has at least min_inliers inliers.
 struct KeypointStageOptions {
-  // The stage runs when the forest gives no pose, or one with an inlier ratio below this (near views, whose
-  // forest poses are the more precise, skip it and its SIFT time); 0: never.
-  double below_inlier_ratio = 0.5;
+  int enabled = 1;  // 0: never
+  // The stage runs when the forest gives no pose, or one with an inlier ratio below this. 0 (the default): only
+  // when it gives none. Chosen by cross-validation on training frames: on the far fold (F), where the forest's
+  // accepted poses have ratios of 0.26-0.59 and are all within 5 cm / 5 deg, the stage's own poses are 81 %
+  // within (a 2 deg bias), so replacing accepted forest poses (0.5) loses 19 points there.
+  double below_inlier_ratio = 0.0;
   float ratio = 0.8f;        // Lowe's ratio test, against the nearest descriptor of another point
   double distinct_m = 0.05;  // map points this close to the nearest are the same point
   double inlier_threshold_m = 0.05;
-  int min_inliers = 15;
+  // Fewer inliers: no keypoint pose. The correct keypoint poses of the cross-validation folds had 35 or more
+  // (A 41, B 54, F 35); 30 keeps them all.
+  int min_inliers = 30;
   int hypotheses = 1024;  // preemptive RANSAC's K (valid, rigid minimal samples)
   void validate() const;  // throws btrf::Error naming the bad field
 };
