@@ -75,6 +75,7 @@ double processCpuMs() {
 
 struct StageSamples {
   std::vector<double> prepare, descriptor, forest, ransac, refine, total, cpu;
+  std::vector<double> keypoint;  // the keypoint stage, of the runs where it ran (RGB-D models with a keypoint map)
   std::vector<double> leaves_per_query;  // leaves examined per pixel and tree
   std::vector<double> descent;           // forest time of the same frame at N_max = 1: the greedy descent alone
   void add(const StageTimings& t) {
@@ -84,6 +85,7 @@ struct StageSamples {
     ransac.push_back(t.ransac_ms);
     refine.push_back(t.refine_ms);
     total.push_back(t.total_ms);
+    if (t.keypoint_ms > 0.0) keypoint.push_back(t.keypoint_ms);
   }
 };
 
@@ -139,6 +141,10 @@ void printMeasurement(const Measurement& m) {
               spread(m.stages.forest).median - spread(m.stages.descent).median);
   row("preemptive RANSAC", m.stages.ransac);
   row("refinement", m.stages.refine);
+  if (!m.stages.keypoint.empty()) {
+    row("keypoint stage, where it ran", m.stages.keypoint);
+    std::printf("    %-28s %8zu of %zu runs\n", "  it ran in", m.stages.keypoint.size(), m.stages.total.size());
+  }
   row("end to end", m.stages.total);
   row("end to end, CPU time", m.stages.cpu);
   std::printf("    %-28s %8.2f\n", "leaves examined per tree", spread(m.stages.leaves_per_query).median);
