@@ -16,6 +16,11 @@ float64 inlier_ratio           # inliers / correspondences
 int32 correspondences          # query pixels with valid depth used
 float64 mean_inlier_error_m    # mean 3-D distance of the inliers to their scene coordinates, metres
 int64 leaves_examined          # forest leaves examined, all pixels and trees (pixels x trees when N_max is 1)
+# RGB-D models with a keypoint map (docs/method.md, "Keypoint stage"): whether the pose came from the keypoint
+# stage (then inliers and correspondences count keypoint matches), and the keypoints it matched with a depth
+# (-1: the stage did not run; it runs where the forest gives no pose).
+bool from_keypoints
+int32 keypoint_matches
 
 # Stage timings of the core, milliseconds.
 float64 prepare_ms
@@ -24,6 +29,7 @@ float64 forest_ms
 float64 ransac_ms
 float64 refine_ms
 float64 total_ms
+float64 keypoint_ms            # the keypoint stage (0 when it did not run)
 float64 latency_ms             # from the image stamp to the publication of this message (ROS time)
 
 uint32 frames_dropped          # synchronized frames dropped so far because the worker was busy

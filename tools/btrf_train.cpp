@@ -539,7 +539,7 @@ class TemporaryFolder {
 // --mode rgb: SIFT samples with depth labels from every training frame, then the RGB forest.
 int runRgb(const btrf::cli::Flags& flags) {
   using namespace btrf;
-  for (const char* f : {"frames-per-tree", "pixels", "thresholds", "max-offset", "leaf-mode"})
+  for (const char* f : {"frames-per-tree", "pixels", "thresholds", "max-offset", "leaf-mode", "keypoint-map"})
     if (flags.has(f)) throw Error(std::string("--") + f + " applies to the RGB-D forest only");
   const std::string out = flags.required("out");
   const RgbTrainingOptions o = rgbTrainingOptions(flags);

@@ -2,6 +2,7 @@
 
 #include <cmath>
 #include <cstring>
+#include <limits>
 #include <optional>
 
 #include "btrf/error.h"
@@ -110,6 +111,11 @@ std::optional<DepthRegistration> readRegistration(ByteReader& r, const CameraMod
 
 // Since version 7: the keypoint map (u32 count, then count x (3 x f32 position, 128 x u8 descriptor)).
 void writeKeypointMap(ByteWriter& w, const std::shared_ptr<const KeypointMap>& map) {
+  if (map) {
+    map->validate();  // the descriptors read below are size() x 128
+    if (map->size() > std::numeric_limits<uint32_t>::max())
+      throw Error("keypoint map: " + std::to_string(map->size()) + " points do not fit the model file");
+  }
   const uint32_t n = map ? static_cast<uint32_t>(map->size()) : 0u;
   w.put<uint32_t>(n);
   for (uint32_t i = 0; i < n; ++i) {

@@ -77,7 +77,7 @@ EvaluationSummary summarize(const std::vector<FrameEvaluation>& frames) {
     ransac.push_back(f.timings.ransac_ms);
     refine.push_back(f.timings.refine_ms);
     total.push_back(f.timings.total_ms);
-    keypoint.push_back(f.timings.keypoint_ms);
+    if (f.keypoint_matches >= 0) keypoint.push_back(f.timings.keypoint_ms);  // where the stage ran
   }
   s.pct_5cm_5deg = percentWithin(frames, 5.0, 5.0);
   s.pct_2cm_2deg = percentWithin(frames, 2.0, 2.0);

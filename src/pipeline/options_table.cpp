@@ -66,7 +66,7 @@ std::vector<OptionSpec> rgbdRows() {
        "and lower than this times the model's cross-validated inlier ratio (5th percentile of its correct held-out "
        "poses; btrf_train prints it) is a failure; 0: off",
        BTRF_FIELD(double, rgbd.min_inlier_ratio_cv_factor), kNone},
-      {"keypoint_stage", I, RGBD, false, 0, 1, "",
+      {"keypoint_stage", I, RGBD, true, 0, 1, "",
        "models with a keypoint map: 1, the keypoint stage runs when the forest gives no pose (see "
        "keypoint_below_inlier_ratio); 0: never",
        BTRF_FIELD(int, rgbd.keypoints.enabled), kNone},
@@ -79,7 +79,7 @@ std::vector<OptionSpec> rgbdRows() {
       {"keypoint_inlier_threshold_m", D, RGBD, false, 0.001, 10, "m",
        "keypoint stage: a matched keypoint within this 3-D distance is an inlier",
        BTRF_FIELD(double, rgbd.keypoints.inlier_threshold_m), kNone},
-      {"keypoint_min_inliers", I, RGBD, false, 3, 100000, "",
+      {"keypoint_min_inliers", I, RGBD, true, 3, 100000, "",
        "keypoint stage: its pose replaces the forest's outcome with at least this many inliers",
        BTRF_FIELD(int, rgbd.keypoints.min_inliers), kNone},
       {"seed", U, RGBD, false, 0, kBig, "", "pixel sampling seed", BTRF_FIELD(uint64_t, rgbd.seed), kNone},

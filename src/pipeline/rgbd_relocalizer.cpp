@@ -307,6 +307,7 @@ bool keypointStage(const RgbdFrame& frame, const KeypointMatcher& matcher, const
                    RelocalizationResult* r) {
   const auto t0 = std::chrono::steady_clock::now();
   const KeypointStageOptions& o = options.keypoints;
+  r->keypoint_matches = 0;  // it runs
   const auto fail = [&](const std::string& why) {
     r->failure_reason = why;
     r->timings.keypoint_ms = msSince(t0);

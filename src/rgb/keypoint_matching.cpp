@@ -23,6 +23,7 @@ KeypointMap buildKeypointMap(const std::vector<RgbdFrame>& frames, const Keypoin
     const RgbdFrame& frame = frames[f];
     if (progress) progress(f, frames.size());
     if (!frame.has_pose || frame.depth.empty() || !frame.world_from_camera.allFinite()) continue;
+    frame.validate();  // 8-bit BGR colour, CV_32FC1 depth of its size: else a btrf::Error naming what is wrong
     if (!keyframes.accept(frame.world_from_camera)) continue;
     const SiftKeypoints kp = detectRootSift(frame.color, options.sift);
     const Eigen::Matrix3d r = frame.world_from_camera.topLeftCorner<3, 3>();
@@ -48,13 +49,18 @@ KeypointMatcher::KeypointMatcher(std::shared_ptr<const KeypointMap> map) : map_(
   cv::Mat(static_cast<int>(map_->size()), kKeypointDescriptorSize, CV_8U,
           const_cast<uint8_t*>(map_->descriptors.data()))
       .convertTo(descriptors_, CV_32F, 1.0 / kKeypointDescriptorScale);
+  // The randomized kd-trees draw from this thread's cv::theRNG(): a fixed seed for the build, so that the same
+  // model gives the same matches in every process (and the caller's generator is left as it was).
+  const cv::RNG caller = cv::theRNG();
+  cv::theRNG() = cv::RNG(0x6b657970u);
   index_ = std::make_unique<cv::flann::Index>(descriptors_, cv::flann::KDTreeIndexParams(4), cvflann::FLANN_DIST_L2);
+  cv::theRNG() = caller;
 }
 
 std::vector<KeypointMatch> KeypointMatcher::match(const cv::Mat& root_sift, float ratio, double distinct_m,
                                                   int neighbours) const {
   std::vector<KeypointMatch> out;
-  if (root_sift.empty()) return out;
+  if (root_sift.empty() || map_->size() < 2) return out;  // a ratio test needs a second point
   if (root_sift.type() != CV_32F || root_sift.cols != kKeypointDescriptorSize)
     throw Error("keypoint matcher: the query descriptors must be N x 128 CV_32F");
   const int k = std::max(2, std::min<int>(neighbours, static_cast<int>(map_->size())));

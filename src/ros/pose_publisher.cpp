@@ -63,6 +63,9 @@ void PosePublisher::fill(RelocalizationResult r, Outcome* out) const {
   msg.forest_ms = r.timings.forest_ms;
   msg.ransac_ms = r.timings.ransac_ms;
   msg.refine_ms = r.timings.refine_ms;
+  msg.keypoint_ms = r.timings.keypoint_ms;
+  msg.from_keypoints = r.from_keypoints;
+  msg.keypoint_matches = r.keypoint_matches;
   msg.total_ms = r.timings.total_ms;
   if (r.inliers == 0) return;
   out->map_from_camera = map_from_model_ * r.world_from_camera;  // the model's world frame placed in the map

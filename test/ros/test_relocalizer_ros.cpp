@@ -874,16 +874,21 @@ TEST_F(Reconfigure, RuntimeChangesTakeEffectOnTheNextFrame) {
   const int64_t per_pixel_descent = static_cast<int64_t>(before.correspondences) * btrf_test::kFixtureTrees;
   EXPECT_GT(before.leaves_examined, per_pixel_descent) << "N_max 16 must backtrack beyond the first leaf";
 
-  // min_inliers above any possible inlier count: the next frame fails, naming the threshold.
+  // min_inliers above any possible inlier count, and no keypoint stage (it has its own bar, keypoint_min_inliers):
+  // the next frame fails, naming the threshold.
   config.min_inliers = 100000;
+  config.keypoint_stage = 0;
   ASSERT_TRUE(client.setConfiguration(config));
   EXPECT_EQ(config.min_inliers, 100000) << "the server answers with the configuration in use";
+  EXPECT_EQ(config.keypoint_stage, 0);
   const RelocalizationResult strict = relocalizeFrame(11);
   EXPECT_FALSE(strict.success);
   EXPECT_NE(strict.failure_reason.find("min_inliers 100000"), std::string::npos) << strict.failure_reason;
+  EXPECT_EQ(strict.keypoint_matches, -1) << "keypoint_stage 0: the stage did not run";
 
   // Back to 30, and N_max 1: plain descent, exactly one leaf per pixel and tree.
   config.min_inliers = 30;
+  config.keypoint_stage = 1;
   config.max_leaves = 1;
   ASSERT_TRUE(client.setConfiguration(config));
   const RelocalizationResult descent = relocalizeFrame(12);

@@ -43,7 +43,9 @@ struct EvaluationSummary {
   double median_nees = 0.0;
   double median_position_nees = 0.0;
   double inside_95_pct = 0.0;
-  StageTimings median_timings;  // per-stage medians; total_ms is the median time per frame
+  // Per-stage medians; total_ms is the median time per frame, keypoint_ms the median over the frames where the
+  // keypoint stage ran (0 when it ran on none).
+  StageTimings median_timings;
 };
 
 // Evaluates one relocalization against the frame's ground truth (rotations projected onto SO(3)).

@@ -44,8 +44,9 @@ struct RelocalizationResult {
   double mean_inlier_error_m = 0.0;
   int hypotheses = 0;
   int64_t leaves_examined = 0;
-  // RGB-D models with a keypoint map: the query keypoints matched to it when the keypoint stage ran (-1: it did
-  // not run), and whether the pose (and the inlier figures above) came from that stage rather than the forest.
+  // RGB-D models with a keypoint map: the query keypoints matched to it, with a depth, when the keypoint stage ran
+  // (-1: it did not run), and whether the pose (and the inlier figures above) came from that stage rather than
+  // the forest (then inliers and correspondences count keypoint matches, not pixels).
   int keypoint_matches = -1;
   bool from_keypoints = false;
   StageTimings timings;
