@@ -17,14 +17,14 @@ using namespace btrf;
 
 namespace {
 
-struct Scene {
+struct KeypointScene {
   std::vector<RgbdFrame> train, test;
   std::shared_ptr<const Forest> forest;  // a small forest with the training frames' keypoint map
 };
 
-const Scene& scene() {
-  static const Scene s = [] {
-    Scene out;
+const KeypointScene& keypointScene() {
+  static const KeypointScene s = [] {
+    KeypointScene out;
     const SyntheticScene synthetic(test::rgbSceneOptions());
     for (int i = 0; i < synthetic.frameCount(); ++i)
       (synthetic.isTraining(i) ? out.train : out.test).push_back(synthetic.render(i));
@@ -47,7 +47,7 @@ const Scene& scene() {
 }  // namespace
 
 TEST(KeypointMap, BuiltFromKeyframesOnly) {
-  const Scene& s = scene();
+  const KeypointScene& s = keypointScene();
   ASSERT_TRUE(s.forest->hasKeypointMap());
   const KeypointMap& all = *s.forest->keypointMap();
   EXPECT_GT(all.size(), 10u * s.train.size()) << "keypoints with depth in every training frame";
@@ -68,7 +68,7 @@ TEST(KeypointMap, BuiltFromKeyframesOnly) {
 }
 
 TEST(KeypointMap, MatchesATrainingFrameToItsOwnPoints) {
-  const Scene& s = scene();
+  const KeypointScene& s = keypointScene();
   const KeypointMatcher matcher(s.forest->keypointMap());
   const RgbdFrame& f = s.train[5];
   const SiftKeypoints kp = detectRootSift(f.color, SiftOptions{});
@@ -93,7 +93,7 @@ TEST(KeypointMap, MatchesATrainingFrameToItsOwnPoints) {
 }
 
 TEST(KeypointMap, StageGivesPosesFromTheMatchesAndKeepsTheForestsOutcomeWithoutOne) {
-  const Scene& s = scene();
+  const KeypointScene& s = keypointScene();
   RgbdRelocalizerOptions always, never, defaults;
   always.keypoints.below_inlier_ratio = 1.01;  // after every forest outcome
   always.keypoints.min_inliers = 15;           // the 320 x 240 frames have few keypoints
