@@ -435,10 +435,8 @@ int run(int argc, char** argv) {
   forest.setDepthRegistration(depth_registration);
   if (keypoint_map) {
     const auto k0 = std::chrono::steady_clock::now();
-    KeypointMap map = buildKeypointMap(usable, KeypointMapOptions{}, [&](size_t done, size_t all) {
-      if (!quiet && (done % 50 == 0 || done == all))
-        std::fprintf(stderr, "btrf_train: keypoint map, frame %zu of %zu\r%s", done, all, done == all ? "\n" : "");
-    });
+    // A few seconds (SIFT on the keyframes only): the line below is its progress.
+    KeypointMap map = buildKeypointMap(usable, KeypointMapOptions{});
     if (!quiet)
       std::fprintf(stderr, "btrf_train: keypoint map: %zu keypoints of the keyframes, %.1f s\n", map.size(),
                    std::chrono::duration<double>(std::chrono::steady_clock::now() - k0).count());

@@ -21,8 +21,8 @@ Eigen::Matrix3d skew(const Eigen::Vector3d& v) {
 }
 
 // A keypoint whose 3x3 depth neighbourhood varies more than this (relative) has no depth (keypointCameraPoint), as
-// when the keypoint map was built (KeypointMapOptions::max_depth_step).
-constexpr double kKeypointDepthStep = 0.05;
+// when the keypoint map was built.
+const double kKeypointDepthStep = KeypointMapOptions{}.max_depth_step;
 
 // The keypoint stage's covariance is the rigid fit's, calibrated as the forest's, times this. The stage runs on the
 // views the forest cannot place, and there its poses carry a bias of a degree or two that the fit's residuals do
