@@ -58,7 +58,9 @@ find_package(OpenMP REQUIRED)
 # pcl_io carries VTK in its link interface, and VTK's VTK::mpi needs the MPI::MPI_C target: find MPI (C) first.
 enable_language(C)
 find_package(MPI COMPONENTS C REQUIRED)
-find_package(PCL REQUIRED COMPONENTS common io filters)
+find_package(PCL REQUIRED COMPONENTS common io filters kdtree search features)
+# nanoflann (Debian libnanoflann-dev, header only): the map refinement's nearest map points.
+find_path(NANOFLANN_INCLUDE_DIR nanoflann.hpp REQUIRED)
 
 # ROS packages of the wrapper only (btrf_ros, relocalizer_node); the core never uses catkin_INCLUDE_DIRS or
 # catkin_LIBRARIES.
@@ -118,9 +120,11 @@ btrf_module(btrf_forest forest btrf_geometry btrf_io opencv_imgproc OpenMP::Open
 btrf_module(btrf_ransac ransac btrf_geometry opencv_calib3d OpenMP::OpenMP_CXX)
 btrf_module(btrf_dataset dataset btrf_geometry opencv_imgcodecs opencv_imgproc OpenMP::OpenMP_CXX)
 btrf_module(btrf_rgb rgb btrf_forest btrf_dataset btrf_ransac opencv_features2d opencv_flann OpenMP::OpenMP_CXX)
-btrf_module(btrf_pipeline pipeline btrf_forest btrf_rgb btrf_ransac)
-btrf_module(btrf_map map btrf_geometry ${PCL_COMMON_LIBRARIES} ${PCL_IO_LIBRARIES} ${PCL_FILTERS_LIBRARIES})
+btrf_module(btrf_map map btrf_geometry ${PCL_COMMON_LIBRARIES} ${PCL_IO_LIBRARIES} ${PCL_FILTERS_LIBRARIES}
+            ${PCL_KDTREE_LIBRARIES} ${PCL_SEARCH_LIBRARIES} ${PCL_FEATURES_LIBRARIES} OpenMP::OpenMP_CXX)
 target_include_directories(btrf_map SYSTEM PUBLIC ${PCL_INCLUDE_DIRS})
+target_include_directories(btrf_map SYSTEM PRIVATE ${NANOFLANN_INCLUDE_DIR})
+btrf_module(btrf_pipeline pipeline btrf_forest btrf_rgb btrf_ransac btrf_map)
 btrf_module(btrf_synthetic synthetic btrf_dataset btrf_rgb)
 # Everything of the core, for the tools and tests.
 add_library(btrf_core INTERFACE)

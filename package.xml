@@ -36,6 +36,8 @@
        libpcl-conversions-dev) -->
   <depend>libpcl-all-dev</depend>
   <depend>pcl_conversions</depend>
+  <!-- the map refinement's nearest map points (Debian libnanoflann-dev, header only) -->
+  <build_depend>libnanoflann-dev</build_depend>
   <build_depend>message_generation</build_depend>
   <exec_depend>message_runtime</exec_depend>
 

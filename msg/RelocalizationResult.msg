@@ -21,6 +21,10 @@ int64 leaves_examined          # forest leaves examined, all pixels and trees (p
 # (-1: the stage did not run; it runs where the forest gives no pose).
 bool from_keypoints
 int32 keypoint_matches
+# RGB-D models with a map beside them (MODEL.map.pcd; docs/method.md, "Map refinement"): the query points matched
+# to the map's surfaces (-1: the refinement did not run), and whether it moved the pose.
+int32 map_points
+bool map_refined
 
 # Stage timings of the core, milliseconds.
 float64 prepare_ms
@@ -30,6 +34,7 @@ float64 ransac_ms
 float64 refine_ms
 float64 total_ms
 float64 keypoint_ms            # the keypoint stage (0 when it did not run)
+float64 map_ms                 # the map refinement (0 when it did not run)
 float64 latency_ms             # from the image stamp to the publication of this message (ROS time)
 
 uint32 frames_dropped          # synchronized frames dropped so far because the worker was busy

@@ -52,17 +52,20 @@ awk 'NF { f[n++] = $1 } END {
          print f[i] > (held && b % 2 == 1 ? "'"$OUT"'/B_val.txt" : "'"$OUT"'/B_train.txt")
        } }' "$DATA/train.txt"
 awk 'NF { print $1 > (n++ < 200 ? "'"$OUT"'/F_train.txt" : "'"$OUT"'/F_val.txt") }' "$DATA/train_far.txt"
-# One model per mode, training flags and fold: the flags' hash names it ("keypoint-map-by-default": btrf_train's
-# defaults since 2026-12-23, the registration and the keypoint map, so that a model cached before is not reused).
-key=$(printf '%s\n' keypoint-map-by-default "$mode" "${intrinsics[@]}" "${train_flags[@]}" | md5sum | cut -c1-10)
+# One model per mode, training flags and fold: the flags' hash names it ("map-beside-the-model": btrf_train's
+# defaults since 2026-12-23, the registration, the keypoint map and the map the poses are refined against, so that a
+# model cached before is not reused).
+key=$(printf '%s\n' map-beside-the-model "$mode" "${intrinsics[@]}" "${train_flags[@]}" | md5sum | cut -c1-10)
 for fold in $FOLDS; do
   model=$OUT/model_${key}_$fold.btrf
   if [ ! -f "$model" ]; then
     extra=()
     [ "$mode" = rgb ] && extra=(--mode rgb)
     "$BIN/btrf_train" "${extra[@]}" --dataset "$DATA" --split "$OUT/${fold}_train.txt" "${intrinsics[@]}" \
-      --calibration-folds 0 --map-voxel 0 --quiet --force --out "$model.tmp" "${train_flags[@]}" >"$OUT/train_${key}_$fold.log" 2>&1 ||
+      --calibration-folds 0 --quiet --force --out "$model.tmp" "${train_flags[@]}" >"$OUT/train_${key}_$fold.log" 2>&1 ||
       { cat "$OUT/train_${key}_$fold.log"; exit 1; }
+    # The map (RGB-D: the poses are refined against it) goes with the model: model.btrf.tmp -> model.btrf.tmp.map.pcd.
+    if [ -f "$model.tmp.map.pcd" ]; then mv "$model.tmp.map.pcd" "$(dirname "$model")/$(basename "$model" .btrf).map.pcd"; fi
     mv "$model.tmp" "$model"
   fi
   fold_flags=("${eval_flags[@]//@FOLD@/$fold}")

@@ -18,6 +18,8 @@ PACKAGES=(
   ros-geometry-msgs ros-std-msgs ros-sensor-msgs ros-std-srvs librosbag-dev python3-rosbag
   # the map cloud (voxel filter, PCD files) and its ROS message
   libpcl-dev libpcl-conversions-dev
+  # nearest map points of the map refinement (exact kd-tree, header only)
+  libnanoflann-dev
   # the command-line tools the docs use (rosrun, rospack, rosservice call, rostopic pub/echo, rosnode) and the Python message
   # classes they need to load the package's and the standard types
   rosbash rospack-tools python3-rosservice python3-rostopic python3-rosnode python3-geometry-msgs python3-sensor-msgs python3-std-msgs

@@ -107,6 +107,17 @@ MapCloud loadMapCloud(const std::string& path) {
   if (!std::filesystem::is_regular_file(path, ec)) throw Error("no map file " + path);
   pcl::PCLPointCloud2 blob;
   pcl::PCDReader reader;
+  {
+    // The header first: PCL's read() crashes on a file whose header gives no points (e.g. any text file).
+    pcl::PCLPointCloud2 header;
+    Eigen::Vector4f origin;
+    Eigen::Quaternionf orientation;
+    int version = 0, data_type = 0;
+    unsigned int data_index = 0;
+    if (reader.readHeader(path, header, origin, orientation, version, data_type, data_index) != 0 ||
+        header.fields.empty() || static_cast<uint64_t>(header.width) * header.height == 0)
+      throw Error(path + ": not a readable PCD file (no PCD header with points)");
+  }
   if (reader.read(path, blob) != 0) throw Error(path + ": not a readable PCD file");
   bool has_rgb = false, has_xyz = false;
   int xyz = 0;

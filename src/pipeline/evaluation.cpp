@@ -17,6 +17,8 @@ FrameEvaluation evaluateFrame(const RgbdFrame& frame, const RelocalizationResult
   e.timings = result.timings;
   e.keypoint_matches = result.keypoint_matches;
   e.from_keypoints = result.from_keypoints;
+  e.map_points = result.map_points;
+  e.map_refined = result.map_refined;
   if (result.success && frame.has_pose) {
     const PoseError err = poseError(result.world_from_camera.matrix(), frame.world_from_camera);
     e.translation_cm = err.translation_m * 100.0;
@@ -57,7 +59,7 @@ double percentWithin(const std::vector<FrameEvaluation>& frames, double cm, doub
 EvaluationSummary summarize(const std::vector<FrameEvaluation>& frames) {
   EvaluationSummary s;
   s.frames = static_cast<int>(frames.size());
-  std::vector<double> t, r, prep, desc, forest, ransac, refine, total, keypoint, nees, position_nees;
+  std::vector<double> t, r, prep, desc, forest, ransac, refine, total, keypoint, map, nees, position_nees;
   int inside = 0;
   for (const FrameEvaluation& f : frames) {
     if (f.success && std::isfinite(f.translation_cm)) {
@@ -78,6 +80,7 @@ EvaluationSummary summarize(const std::vector<FrameEvaluation>& frames) {
     refine.push_back(f.timings.refine_ms);
     total.push_back(f.timings.total_ms);
     if (f.keypoint_matches >= 0) keypoint.push_back(f.timings.keypoint_ms);  // where the stage ran
+    if (f.map_points >= 0) map.push_back(f.timings.map_ms);                  // where the refinement ran
   }
   s.pct_5cm_5deg = percentWithin(frames, 5.0, 5.0);
   s.pct_2cm_2deg = percentWithin(frames, 2.0, 2.0);
@@ -87,8 +90,8 @@ EvaluationSummary summarize(const std::vector<FrameEvaluation>& frames) {
   s.median_nees = median(nees);
   s.median_position_nees = median(position_nees);
   s.inside_95_pct = nees.empty() ? 0.0 : 100.0 * inside / static_cast<double>(nees.size());
-  s.median_timings = {median(prep),   median(desc),  median(forest),  median(ransac),
-                      median(refine), median(total), median(keypoint)};
+  s.median_timings = {median(prep),   median(desc),  median(forest),   median(ransac),
+                      median(refine), median(total), median(keypoint), median(map)};
   return s;
 }
 

@@ -4,6 +4,7 @@
 
 #include "btrf/error.h"
 #include "btrf/forest/model_file.h"
+#include "btrf/map/map_refinement.h"
 #include "btrf/pipeline/rgb_relocalizer.h"
 #include "btrf/pipeline/rgbd_relocalizer.h"
 #include "btrf/rgb/rgb_model_file.h"
@@ -30,8 +31,9 @@ std::shared_ptr<const Relocalizer> openRelocalizer(const std::string& path, cons
       throw Error(sift_path + " is not an RGB model (btrf_train --mode rgb): it has no SIFT forest to join " + path);
     sift = std::make_shared<const RgbForest>(loadRgbForest(sift_path));
   }
-  return std::make_shared<const RgbdRelocalizer>(std::make_shared<const Forest>(loadForest(path)), options.rgbd,
-                                                 std::move(sift));
+  auto forest = std::make_shared<const Forest>(loadForest(path));
+  return std::make_shared<const RgbdRelocalizer>(std::move(forest), options.rgbd, std::move(sift), nullptr,
+                                                 openMapRefiner(path));
 }
 
 }  // namespace btrf

@@ -82,6 +82,19 @@ std::vector<OptionSpec> rgbdRows() {
       {"keypoint_min_inliers", I, RGBD, true, 3, 100000, "",
        "keypoint stage: its pose replaces the forest's outcome with at least this many inliers",
        BTRF_FIELD(int, rgbd.keypoints.min_inliers), kNone},
+      {"map_refinement", I, RGBD, true, 0, 1, "",
+       "models with a map beside them (MODEL.map.pcd): 1, every accepted pose is refined against the map's surfaces "
+       "(point-to-plane, the pose as a prior); 0: never",
+       BTRF_FIELD(int, rgbd.map_refinement.enabled), kNone},
+      {"map_refinement_prior_weight", D, RGBD, false, 0, 1e6, "",
+       "map refinement: the pose's weight against the map (times its Gauss-Newton information); 0: the map alone",
+       BTRF_FIELD(double, rgbd.map_refinement.prior_weight), kNone},
+      {"map_refinement_pixel_stride", I, RGBD, false, 1, 64, "px",
+       "map refinement: every stride-th query depth pixel in u and v",
+       BTRF_FIELD(int, rgbd.map_refinement.pixel_stride), kNone},
+      {"map_refinement_iterations", I, RGBD, false, 1, 100, "",
+       "map refinement: Gauss-Newton steps at most (the map's nearest points found again at each)",
+       BTRF_FIELD(int, rgbd.map_refinement.iterations), kNone},
       {"seed", U, RGBD, false, 0, kBig, "", "pixel sampling seed", BTRF_FIELD(uint64_t, rgbd.seed), kNone},
   };
 }

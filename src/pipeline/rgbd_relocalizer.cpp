@@ -8,6 +8,7 @@
 
 #include "btrf/error.h"
 #include "btrf/geometry/depth.h"
+#include "btrf/map/map_refinement.h"
 #include "btrf/ransac/within_prior.h"
 #include "btrf/rgb/sift_features.h"
 
@@ -70,6 +71,7 @@ void RgbdRelocalizerOptions::validate() const {
   sift_prediction.validate();
   if (sift_weight < 1 || sift_weight > 100) throw Error("sift_weight must be in [1, 100]");
   keypoints.validate();
+  map_refinement.validate();
   ransac.validate();
   kabsch.validate();
   if (min_inliers < 3) throw Error("min_inliers must be >= 3");
@@ -103,8 +105,12 @@ Eigen::Matrix<double, 6, 6> rigidPoseCovariance(const Pose& world_from_camera, c
 
 RgbdRelocalizer::RgbdRelocalizer(std::shared_ptr<const Forest> forest, const RgbdRelocalizerOptions& options,
                                  std::shared_ptr<const RgbForest> sift,
-                                 std::shared_ptr<const KeypointMatcher> keypoints)
-    : ForestRelocalizer(std::move(forest), options), sift_(std::move(sift)), keypoints_(std::move(keypoints)) {
+                                 std::shared_ptr<const KeypointMatcher> keypoints,
+                                 std::shared_ptr<const MapRefiner> map)
+    : ForestRelocalizer(std::move(forest), options),
+      sift_(std::move(sift)),
+      keypoints_(std::move(keypoints)),
+      map_(std::move(map)) {
   if (sift_ && sift_->numTrees() == 0) throw Error("the SIFT forest of an RGB-D model has no trees");
   if (!keypoints_ && forest_->hasKeypointMap())
     keypoints_ = std::make_shared<const KeypointMatcher>(forest_->keypointMap());
@@ -395,6 +401,7 @@ RelocalizationResult RgbdRelocalizer::relocalize(const RgbdFrame& frame, const P
   const int per_pixel = static_cast<int>(forest_->numTrees());
   if (forest_->hasEmptyLeaves() && !keepPredictedPixels(per_pixel, options_.min_inliers, &q, &predictions, &r)) {
     runKeypointStage(frame, prior, &r);
+    runMapRefinement(frame, &r);
     r.timings.total_ms = msSince(t_start);
     return r;
   }
@@ -409,6 +416,7 @@ RelocalizationResult RgbdRelocalizer::relocalize(const RgbdFrame& frame, const P
   if (!takeRansacOutcome(result, t_start, &r)) {
     if (prior && result.hypotheses == 0) r.failure_reason = kNoHypothesisWithinPrior;
     runKeypointStage(frame, prior, &r);
+    runMapRefinement(frame, &r);
     r.timings.total_ms = msSince(t_start);
     return r;
   }
@@ -428,8 +436,19 @@ RelocalizationResult RgbdRelocalizer::relocalize(const RgbdFrame& frame, const P
     acceptByInliers(options_.min_inliers, options_.min_inlier_ratio, &r);
   checkPrior(prior, &r);
   runKeypointStage(frame, prior, &r);
+  runMapRefinement(frame, &r);
   r.timings.total_ms = msSince(t_start);
   return r;
+}
+
+void RgbdRelocalizer::runMapRefinement(const RgbdFrame& frame, RelocalizationResult* r) const {
+  if (!map_ || options_.map_refinement.enabled == 0 || !r->success) return;
+  const auto t0 = std::chrono::steady_clock::now();
+  const MapRefinementOutcome o = map_->refine(frame.depth, frame.camera, r->gauss_newton_covariance,
+                                              options_.map_refinement, &r->world_from_camera, options_.threads);
+  r->map_points = o.points;
+  r->map_refined = o.applied;
+  r->timings.map_ms = msSince(t0);
 }
 
 void RgbdRelocalizer::runKeypointStage(const RgbdFrame& frame, const PosePrior* prior, RelocalizationResult* r) const {

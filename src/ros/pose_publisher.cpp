@@ -66,6 +66,9 @@ void PosePublisher::fill(RelocalizationResult r, Outcome* out) const {
   msg.keypoint_ms = r.timings.keypoint_ms;
   msg.from_keypoints = r.from_keypoints;
   msg.keypoint_matches = r.keypoint_matches;
+  msg.map_ms = r.timings.map_ms;
+  msg.map_points = r.map_points;
+  msg.map_refined = r.map_refined;
   msg.total_ms = r.timings.total_ms;
   if (r.inliers == 0) return;
   out->map_from_camera = map_from_model_ * r.world_from_camera;  // the model's world frame placed in the map

@@ -20,8 +20,8 @@ void printSummaryRows(const EvaluationSummary& s) {
               s.median_nees, s.median_position_nees, s.inside_95_pct);
   std::printf(
       "  median ms per frame     %6.1f  (prepare %.1f, descriptors %.1f, forest %.1f, ransac %.1f, "
-      "refine %.1f; keypoint stage %.1f where it ran)\n",
-      t.total_ms, t.prepare_ms, t.descriptor_ms, t.forest_ms, t.ransac_ms, t.refine_ms, t.keypoint_ms);
+      "refine %.1f; keypoint stage %.1f, map refinement %.1f where they ran)\n",
+      t.total_ms, t.prepare_ms, t.descriptor_ms, t.forest_ms, t.ransac_ms, t.refine_ms, t.keypoint_ms, t.map_ms);
 }
 
 std::string summaryJsonFields(const EvaluationSummary& s, int max_leaves) {
@@ -35,11 +35,11 @@ std::string summaryJsonFields(const EvaluationSummary& s, int max_leaves) {
                 "\"ms_prepare_median\": %.3f, "
                 "\"ms_descriptor_median\": %.3f, \"ms_forest_median\": %.3f, \"ms_ransac_median\": %.3f, "
                 "\"ms_refine_median\": %.3f, \"median_nees\": %.4f, \"median_position_nees\": %.4f, "
-                "\"inside_95_pct\": %.3f, \"ms_keypoint_median\": %.3f",
+                "\"inside_95_pct\": %.3f, \"ms_keypoint_median\": %.3f, \"ms_map_median\": %.3f",
                 max_leaves, s.frames, s.pct_5cm_5deg, s.pct_2cm_2deg, s.pct_10cm_10deg, finite(s.median_translation_cm),
                 finite(s.median_rotation_deg), s.frames_without_pose, s.wrong_accepted, t.total_ms, t.prepare_ms,
                 t.descriptor_ms, t.forest_ms, t.ransac_ms, t.refine_ms, finite(s.median_nees),
-                finite(s.median_position_nees), s.inside_95_pct, t.keypoint_ms);
+                finite(s.median_position_nees), s.inside_95_pct, t.keypoint_ms, t.map_ms);
   return buf;
 }
 

@@ -188,8 +188,11 @@ FrameEvaluation evaluateResult(const RelocalizationResult& r, const Eigen::Matri
   e.failure_reason = r.failure_reason;
   e.inliers = r.inliers;
   e.inlier_ratio = r.inlier_ratio;
-  e.timings = {r.prepare_ms, r.descriptor_ms, r.forest_ms, r.ransac_ms, r.refine_ms, r.total_ms, r.keypoint_ms};
+  e.timings = {r.prepare_ms, r.descriptor_ms, r.forest_ms,   r.ransac_ms,
+               r.refine_ms,  r.total_ms,      r.keypoint_ms, r.map_ms};
   e.keypoint_matches = r.keypoint_matches;
+  e.map_points = r.map_points;
+  e.map_refined = r.map_refined;
   e.from_keypoints = r.from_keypoints;
   e.translation_cm = e.rotation_deg = std::numeric_limits<double>::infinity();
   e.nees.full = e.nees.position = e.nees.rotation = std::numeric_limits<double>::infinity();

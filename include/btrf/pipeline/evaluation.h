@@ -23,6 +23,8 @@ struct FrameEvaluation {
   StageTimings timings;
   int keypoint_matches = -1;  // RelocalizationResult's
   bool from_keypoints = false;
+  int map_points = -1;  // RelocalizationResult's
+  bool map_refined = false;
 };
 
 constexpr double kWrongTranslationCm = 25.0;
@@ -44,7 +46,7 @@ struct EvaluationSummary {
   double median_position_nees = 0.0;
   double inside_95_pct = 0.0;
   // Per-stage medians; total_ms is the median time per frame, keypoint_ms the median over the frames where the
-  // keypoint stage ran (0 when it ran on none).
+  // keypoint stage ran (0 when it ran on none), map_ms the same for the map refinement.
   StageTimings median_timings;
 };
 

@@ -22,6 +22,7 @@ struct StageTimings {
   double refine_ms = 0.0;      // final refinement on all inliers
   double total_ms = 0.0;
   double keypoint_ms = 0.0;  // RGB-D keypoint stage: SIFT, matching and its RANSAC (0 when it did not run)
+  double map_ms = 0.0;       // RGB-D refinement against the model's map (0 when it did not run)
 };
 
 struct RelocalizationResult {
@@ -49,6 +50,10 @@ struct RelocalizationResult {
   // the forest (then inliers and correspondences count keypoint matches, not pixels).
   int keypoint_matches = -1;
   bool from_keypoints = false;
+  // RGB-D models with a map beside them: the query points matched to the map's surfaces in the refinement's last
+  // step (-1: it did not run), and whether it moved the pose (the covariance stays the forest's or the stage's).
+  int map_points = -1;
+  bool map_refined = false;
   StageTimings timings;
 };
 

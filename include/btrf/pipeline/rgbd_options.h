@@ -5,6 +5,7 @@
 #include <vector>
 
 #include "btrf/forest/forest.h"
+#include "btrf/map/map_refinement_options.h"
 #include "btrf/ransac/kabsch_estimator.h"
 #include "btrf/ransac/preemptive_ransac.h"
 #include "btrf/rgb/rgb_forest.h"
@@ -63,6 +64,9 @@ struct RgbdRelocalizerOptions {
   // times (in the minimal samples, the inlier counts, the inlier ratio and the refit). 1: one pixel each.
   int sift_weight = 1;
   KeypointStageOptions keypoints;
+  // Models with a map beside them (MODEL.map.pcd, btrf_train's default): every accepted pose, the forest's or the
+  // keypoint stage's, refined against the map's surfaces with the pose as a prior (map/map_refinement.h).
+  MapRefinementOptions map_refinement;
   uint64_t seed = 7;  // pixel sampling (the same frame gives the same pose)
   int threads = 0;    // 0: all; applies to prediction and RANSAC
   void validate() const;

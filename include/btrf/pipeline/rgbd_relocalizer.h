@@ -14,6 +14,8 @@
 
 namespace btrf {
 
+class MapRefiner;  // btrf/map/map_refinement.h
+
 class RgbdRelocalizer : public ForestRelocalizer<RgbdRelocalizer, Forest, RgbdRelocalizerOptions> {
  public:
   static constexpr ModelKind kKind = ModelKind::kRgbd;
@@ -22,26 +24,32 @@ class RgbdRelocalizer : public ForestRelocalizer<RgbdRelocalizer, Forest, RgbdRe
   // keypoints' predictions, with the query depth at the keypoint (keypointCameraPoint, as its labels were made),
   // join the pixel-comparison forest's correspondences in the same Kabsch RANSAC: scale- and rotation-invariant
   // keypoints reach views that pixel comparisons do not (docs/results.md, "Both forests in one RANSAC").
+  // map (may be null): the scene's map (openMapRefiner: the map file beside the model); every accepted pose is
+  // refined against it (options.map_refinement).
   // keypoints: the kd-tree over the forest's keypoint map (forest/keypoint_map.h); null: built here when the
   // forest has a map (withOptions passes its own on, so that a change of options does not rebuild it).
   RgbdRelocalizer(std::shared_ptr<const Forest> forest, const RgbdRelocalizerOptions& options,
                   std::shared_ptr<const RgbForest> sift = nullptr,
-                  std::shared_ptr<const KeypointMatcher> keypoints = nullptr);
+                  std::shared_ptr<const KeypointMatcher> keypoints = nullptr,
+                  std::shared_ptr<const MapRefiner> map = nullptr);
   using Relocalizer::relocalize;
   RelocalizationResult relocalize(const RgbdFrame& frame, const PosePrior* prior) const override;
   bool needsDepth() const override { return true; }
   std::optional<DepthRegistration> depthRegistration() const override { return forest().depthRegistration(); }
   std::string describe() const override;
   std::shared_ptr<const Relocalizer> withOptions(const PipelineOptions& options) const override {
-    return std::make_shared<const RgbdRelocalizer>(forest_, ownOptions(options), sift_, keypoints_);
+    return std::make_shared<const RgbdRelocalizer>(forest_, ownOptions(options), sift_, keypoints_, map_);
   }
 
  private:
   // After the forest: the keypoint stage when the model has a map and the forest's outcome calls for it
   // (options.keypoints.below_inlier_ratio); its pose replaces *r's when it has one, else *r stays.
   void runKeypointStage(const RgbdFrame& frame, const PosePrior* prior, RelocalizationResult* r) const;
+  // Last: an accepted pose refined against the map (when there is one and options.map_refinement.enabled).
+  void runMapRefinement(const RgbdFrame& frame, RelocalizationResult* r) const;
   std::shared_ptr<const RgbForest> sift_;
   std::shared_ptr<const KeypointMatcher> keypoints_;
+  std::shared_ptr<const MapRefiner> map_;
 };
 
 // Covariance of a world_from_camera pose fitted to point pairs (see RelocalizationResult::covariance).

@@ -1,0 +1,52 @@
+#pragma once
+// The pose refined against the scene's geometry: the query depth's points, moved by the pose, are pulled onto the
+// surfaces of the model's map (map_cloud.h: the training frames' depth) by point-to-plane Gauss-Newton, with the
+// pose the forest (or the keypoint stage) found as a Gaussian prior. Where the map pins the pose (surfaces facing
+// several ways) the geometry decides; where it lets the pose slide (one plane, a corridor), the prior keeps it
+// (docs/results.md, "Refined against the training map").
+#include <memory>
+
+#include <Eigen/Core>
+#include <opencv2/core.hpp>
+
+#include "btrf/geometry/camera.h"
+#include "btrf/geometry/pose.h"
+#include "btrf/geometry/pose_uncertainty.h"
+#include "btrf/map/map_cloud.h"
+#include "btrf/map/map_refinement_options.h"
+
+namespace btrf {
+
+struct MapRefinementOutcome {
+  int points = 0;         // query points matched to the map in the last step (0: none)
+  bool applied = false;   // the pose was moved
+  double shift_m = 0.0;   // how far it moved (camera centre), metres
+  double turn_deg = 0.0;  // and turned
+};
+
+class MapRefiner {
+ public:
+  // cloud: world points of the scene (a model's map). Normals from the neighbours within normal_radius_m. Throws
+  // btrf::Error with fewer than 100 finite points.
+  explicit MapRefiner(const MapCloud& cloud, double normal_radius_m = 0.06);
+  ~MapRefiner();
+  MapRefiner(const MapRefiner&) = delete;
+  MapRefiner& operator=(const MapRefiner&) = delete;
+  size_t size() const;
+
+  // depth_m: CV_32FC1 metres seen by camera (NaN or <= 0 invalid); *world_from_camera: the pose to refine, in
+  // place; prior_covariance: its 6x6 world-side covariance (x, y, z, rot x, rot y, rot z); threads: OpenMP threads
+  // (0: all). Thread-safe.
+  MapRefinementOutcome refine(const cv::Mat& depth_m, const CameraModel& camera, const Covariance6d& prior_covariance,
+                              const MapRefinementOptions& options, Pose* world_from_camera, int threads = 0) const;
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+// The refiner of the map beside a model (mapPathFor), or null when there is none. Throws btrf::Error naming the
+// file when it exists but cannot be read.
+std::shared_ptr<const MapRefiner> openMapRefiner(const std::string& model_path);
+
+}  // namespace btrf

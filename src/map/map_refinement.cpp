@@ -1,0 +1,176 @@
+#include "btrf/map/map_refinement.h"
+
+#include <cmath>
+#include <filesystem>
+#include <string>
+#include <vector>
+
+#include <omp.h>
+
+#include <pcl/features/normal_3d_omp.h>
+#include <Eigen/Cholesky>
+#include <Eigen/Geometry>
+#include <nanoflann.hpp>
+
+#include "btrf/error.h"
+
+namespace btrf {
+
+void MapRefinementOptions::validate() const {
+  if (enabled != 0 && enabled != 1) throw Error("map_refinement must be 0 or 1");
+  if (!(prior_weight >= 0.0) || !std::isfinite(prior_weight)) throw Error("map_refinement_prior_weight must be >= 0");
+  if (pixel_stride < 1) throw Error("map refinement pixel stride must be >= 1");
+  if (!(max_distance_m > 0.0) || !std::isfinite(max_distance_m)) throw Error("map refinement max distance must be > 0");
+  if (!(sigma_m > 0.0) || !std::isfinite(sigma_m)) throw Error("map refinement sigma must be > 0");
+  if (iterations < 1) throw Error("map refinement iterations must be >= 1");
+  if (min_points < 6) throw Error("map refinement min points must be >= 6");
+  if (!(max_shift_m > 0.0) || !(max_turn_deg > 0.0)) throw Error("map refinement max shift and turn must be > 0");
+}
+
+// The points as nanoflann's dataset adaptor wants them.
+struct MapPoints {
+  std::vector<Eigen::Vector3f> points;
+  size_t kdtree_get_point_count() const { return points.size(); }
+  float kdtree_get_pt(size_t i, size_t d) const { return points[i][static_cast<Eigen::Index>(d)]; }
+  template <class Box>
+  bool kdtree_get_bbox(Box&) const {
+    return false;
+  }
+};
+
+// nanoflann (Debian libnanoflann-dev): exact nearest neighbours, about 7x faster than PCL's FLANN kd-tree on the
+// redkitchen map (48 000 searches: 20 against 146 ms on one core); searches on a built index are const and run
+// concurrently.
+using MapTree = nanoflann::KDTreeSingleIndexAdaptor<nanoflann::L2_Simple_Adaptor<float, MapPoints>, MapPoints, 3>;
+
+struct MapRefiner::Impl {
+  MapPoints cloud;
+  std::vector<Eigen::Vector3d> normals;  // unit, one per point (points without a normal are dropped)
+  std::unique_ptr<MapTree> tree;
+};
+
+MapRefiner::MapRefiner(const MapCloud& cloud, double normal_radius_m) : impl_(std::make_unique<Impl>()) {
+  pcl::PointCloud<pcl::PointXYZ>::Ptr all(new pcl::PointCloud<pcl::PointXYZ>);
+  for (const auto& p : cloud.points)
+    if (std::isfinite(p.x) && std::isfinite(p.y) && std::isfinite(p.z)) all->push_back(pcl::PointXYZ(p.x, p.y, p.z));
+  if (all->size() < 100) throw Error("the map has " + std::to_string(all->size()) + " points; refining needs 100");
+  pcl::NormalEstimationOMP<pcl::PointXYZ, pcl::Normal> estimation;  // all cores; the same normals as NormalEstimation
+  estimation.setInputCloud(all);
+  estimation.setRadiusSearch(normal_radius_m);
+  pcl::PointCloud<pcl::Normal> normals;
+  estimation.compute(normals);
+  for (size_t i = 0; i < all->size(); ++i) {
+    const Eigen::Vector3d n(normals[i].normal_x, normals[i].normal_y, normals[i].normal_z);
+    if (!n.allFinite() || n.norm() < 0.5) continue;
+    impl_->cloud.points.push_back((*all)[i].getVector3fMap());
+    impl_->normals.push_back(n.normalized());
+  }
+  if (impl_->cloud.points.size() < 100)
+    throw Error("the map has " + std::to_string(impl_->cloud.points.size()) +
+                " points with a surface normal; refining needs 100");
+  impl_->tree = std::make_unique<MapTree>(3, impl_->cloud, nanoflann::KDTreeSingleIndexAdaptorParams(10));
+  impl_->tree->buildIndex();
+}
+
+MapRefiner::~MapRefiner() = default;
+
+size_t MapRefiner::size() const {
+  return impl_->cloud.points.size();
+}
+
+MapRefinementOutcome MapRefiner::refine(const cv::Mat& depth_m, const CameraModel& camera,
+                                        const Covariance6d& prior_covariance, const MapRefinementOptions& o,
+                                        Pose* world_from_camera, int threads) const {
+  o.validate();
+  if (depth_m.empty() || depth_m.type() != CV_32FC1) throw Error("map refinement: the depth must be CV_32FC1 metres");
+  MapRefinementOutcome out;
+  std::vector<Eigen::Vector3d> camera_points;
+  for (int v = 0; v < depth_m.rows; v += o.pixel_stride)
+    for (int u = 0; u < depth_m.cols; u += o.pixel_stride) {
+      const float z = depth_m.at<float>(v, u);
+      if (std::isfinite(z) && z > 0.0f) camera_points.push_back(camera.unproject(u, v, z));
+    }
+  if (static_cast<int>(camera_points.size()) < o.min_points) return out;
+  Covariance6d information = Covariance6d::Zero();
+  if (o.prior_weight > 0.0) {
+    const Eigen::LDLT<Covariance6d> ldlt(prior_covariance);
+    if (ldlt.info() != Eigen::Success || !prior_covariance.allFinite()) return out;
+    information = o.prior_weight * ldlt.solve(Covariance6d::Identity());
+    if (!information.allFinite()) return out;
+  }
+  const Pose start = *world_from_camera;
+  Pose pose = start;
+  using Vector6d = Eigen::Matrix<double, 6, 1>;
+  Vector6d offset = Vector6d::Zero();  // world side, from the start: x -> x + dt + dtheta x x
+  const double inv_var = 1.0 / (o.sigma_m * o.sigma_m);
+  const float max_d2 = static_cast<float>(o.max_distance_m * o.max_distance_m);
+  for (int it = 0; it < o.iterations; ++it) {
+    Covariance6d h = information;
+    Vector6d g = information * offset;
+    int used = 0;
+    const int n = static_cast<int>(camera_points.size());
+#pragma omp parallel num_threads(threads > 0 ? threads : omp_get_max_threads())
+    {
+      Covariance6d h_local = Covariance6d::Zero();
+      Vector6d g_local = Vector6d::Zero();
+      int used_local = 0;
+#pragma omp for schedule(static)
+      for (int i = 0; i < n; ++i) {
+        const Eigen::Vector3d w = pose * camera_points[i];
+        const float q[3] = {static_cast<float>(w.x()), static_cast<float>(w.y()), static_cast<float>(w.z())};
+        size_t nearest = 0;
+        float d2 = 0.0f;
+        nanoflann::KNNResultSet<float> found(1);
+        found.init(&nearest, &d2);
+        impl_->tree->findNeighbors(found, q, nanoflann::SearchParams());
+        if (found.size() < 1 || d2 > max_d2) continue;
+        const Eigen::Vector3d m = impl_->cloud.points[nearest].cast<double>();
+        const Eigen::Vector3d& nrm = impl_->normals[nearest];
+        const double residual = nrm.dot(w - m);
+        const double huber = std::abs(residual) <= o.sigma_m ? 1.0 : o.sigma_m / std::abs(residual);
+        Vector6d j;
+        j << nrm, w.cross(nrm);
+        h_local.noalias() += (huber * inv_var) * j * j.transpose();
+        g_local.noalias() += (huber * inv_var * residual) * j;
+        ++used_local;
+      }
+#pragma omp critical(btrf_map_refinement)
+      {
+        h += h_local;
+        g += g_local;
+        used += used_local;
+      }
+    }
+    out.points = used;
+    if (used < o.min_points) return MapRefinementOutcome{used, false, 0.0, 0.0};
+    const Vector6d step = -h.ldlt().solve(g);
+    if (!step.allFinite()) return MapRefinementOutcome{used, false, 0.0, 0.0};
+    Pose delta = Pose::Identity();
+    const double angle = step.tail<3>().norm();
+    if (angle > 0.0) delta.linear() = Eigen::AngleAxisd(angle, step.tail<3>() / angle).toRotationMatrix();
+    delta.translation() = step.head<3>();
+    pose = delta * pose;
+    offset += step;
+    if (step.norm() < 1e-5) break;  // 0.01 mm, 0.01 mrad
+  }
+  out.shift_m = (pose.translation() - start.translation()).norm();
+  out.turn_deg = Eigen::AngleAxisd(Eigen::Matrix3d(pose.linear() * start.linear().transpose())).angle() * 180.0 / M_PI;
+  if (out.shift_m > o.max_shift_m || out.turn_deg > o.max_turn_deg) return out;
+  out.applied = true;
+  *world_from_camera = pose;
+  return out;
+}
+
+std::shared_ptr<const MapRefiner> openMapRefiner(const std::string& model_path) {
+  const std::string path = mapPathFor(model_path);
+  std::error_code ec;
+  if (!std::filesystem::exists(path, ec)) return nullptr;
+  try {
+    return std::make_shared<const MapRefiner>(loadMapCloud(path));
+  } catch (const Error& e) {
+    throw Error(std::string(e.what()) + " (the map beside the model " + model_path +
+                ", read for the map refinement: remove it to run without the refinement, or train again)");
+  }
+}
+
+}  // namespace btrf
