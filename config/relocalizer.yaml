@@ -112,13 +112,13 @@ keypoint_below_inlier_ratio: 0.0  # double in [0, 1.01]: and also after a forest
 keypoint_ratio: 0.8        # float: keypoint stage, best / second best descriptor distance (a distinct map point)
 keypoint_inlier_threshold_m: 0.05  # double, m: keypoint stage, a matched keypoint within this 3-D distance is an inlier
 keypoint_min_inliers: 30   # int: keypoint stage, its pose replaces the forest's outcome with at least this many inliers
-map_refinement: 1          # int: models with a map beside them (MODEL.map.pcd, btrf_train's default): 1, every
+map_refinement: 0          # int: models with a map beside them (MODEL.map.pcd, btrf_train's default): 1, every
                            # accepted pose is refined against the map's surfaces (docs/method.md, "Map refinement")
 map_refinement_prior_weight: 0.3  # double: the pose's weight against the map (x its Gauss-Newton information); 0: map alone
 map_refinement_pixel_stride: 8  # int, px: every stride-th query depth pixel in u and v
 map_refinement_iterations: 10  # int: Gauss-Newton steps at most
 seed: 7                    # int: pixel sampling seed
-threads: 0                 # int: threads for prediction and RANSAC (both pipelines); 0: all cores
+threads: 0                 # int: threads for prediction, RANSAC and the map refinement (both pipelines); 0: all cores
 
 # ---------------------------------------------------------------- RGB-only pipeline (an RGB model: btrf_train --mode rgb)
 rgb_max_leaves: 16         # int: N_max, leaves examined per tree at most

@@ -146,6 +146,7 @@ std::vector<uint8_t> serializeForest(const Forest& forest) {
   writePoseCalibration(payload, forest.poseCalibration());
   writeRegistration(payload, forest.depthRegistration());
   writeKeypointMap(payload, forest.keypointMap());
+  payload.put<uint8_t>(forest.calibratedWithMapRefinement() ? 1 : 0);  // since version 8
   writeTrees(payload, forest.trees(), RgbdTreeFormat{});
   return sealPayload(kMagic, kModelFormatVersion, payload.bytes);
 }
@@ -158,10 +159,17 @@ Forest deserializeForest(const std::vector<uint8_t>& bytes, const std::string& s
   const std::optional<DepthRegistration> registration =
       version >= 6 ? readRegistration(r, header.camera) : std::nullopt;
   std::shared_ptr<const KeypointMap> keypoints = version >= 7 ? readKeypointMap(r) : nullptr;
+  bool map_refinement_calibrated = false;
+  if (version >= 8) {
+    const uint8_t flag = r.get<uint8_t>();
+    if (flag > 1) r.fail("the map refinement calibration flag is " + std::to_string(flag) + ", not 0 or 1");
+    map_refinement_calibrated = flag == 1;
+  }
   Forest forest(readTreesToEnd(r, RgbdTreeFormat{version}), header.options, header.camera);
   forest.setPoseCalibration(calibration);
   forest.setDepthRegistration(registration);
   forest.setKeypointMap(std::move(keypoints));
+  forest.setCalibratedWithMapRefinement(map_refinement_calibrated);
   return forest;
 }
 

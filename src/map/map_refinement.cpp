@@ -1,6 +1,8 @@
 #include "btrf/map/map_refinement.h"
 
+#include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <filesystem>
 #include <string>
 #include <vector>
@@ -19,13 +21,15 @@ namespace btrf {
 void MapRefinementOptions::validate() const {
   if (enabled != 0 && enabled != 1) throw Error("map_refinement must be 0 or 1");
   if (!(prior_weight >= 0.0) || !std::isfinite(prior_weight)) throw Error("map_refinement_prior_weight must be >= 0");
-  if (pixel_stride < 1) throw Error("map refinement pixel stride must be >= 1");
+  if (pixel_stride < 1) throw Error("map_refinement_pixel_stride must be >= 1");
   if (!(max_distance_m > 0.0) || !std::isfinite(max_distance_m)) throw Error("map refinement max distance must be > 0");
   if (!(sigma_m > 0.0) || !std::isfinite(sigma_m)) throw Error("map refinement sigma must be > 0");
-  if (iterations < 1) throw Error("map refinement iterations must be >= 1");
+  if (iterations < 1) throw Error("map_refinement_iterations must be >= 1");
   if (min_points < 6) throw Error("map refinement min points must be >= 6");
   if (!(max_shift_m > 0.0) || !(max_turn_deg > 0.0)) throw Error("map refinement max shift and turn must be > 0");
 }
+
+namespace {
 
 // The points as nanoflann's dataset adaptor wants them.
 struct MapPoints {
@@ -42,6 +46,8 @@ struct MapPoints {
 // redkitchen map (48 000 searches: 20 against 146 ms on one core); searches on a built index are const and run
 // concurrently.
 using MapTree = nanoflann::KDTreeSingleIndexAdaptor<nanoflann::L2_Simple_Adaptor<float, MapPoints>, MapPoints, 3>;
+
+}  // namespace
 
 struct MapRefiner::Impl {
   MapPoints cloud;
@@ -68,8 +74,8 @@ MapRefiner::MapRefiner(const MapCloud& cloud, double normal_radius_m) : impl_(st
   if (impl_->cloud.points.size() < 100)
     throw Error("the map has " + std::to_string(impl_->cloud.points.size()) +
                 " points with a surface normal; refining needs 100");
+  // nanoflann 1.4's constructor builds the index.
   impl_->tree = std::make_unique<MapTree>(3, impl_->cloud, nanoflann::KDTreeSingleIndexAdaptorParams(10));
-  impl_->tree->buildIndex();
 }
 
 MapRefiner::~MapRefiner() = default;
@@ -93,8 +99,12 @@ MapRefinementOutcome MapRefiner::refine(const cv::Mat& depth_m, const CameraMode
   if (static_cast<int>(camera_points.size()) < o.min_points) return out;
   Covariance6d information = Covariance6d::Zero();
   if (o.prior_weight > 0.0) {
+    if (!prior_covariance.allFinite()) return out;
     const Eigen::LDLT<Covariance6d> ldlt(prior_covariance);
-    if (ldlt.info() != Eigen::Success || !prior_covariance.allFinite()) return out;
+    // LDLT "succeeds" on a semidefinite matrix and its solve zeroes the null directions: a prior without
+    // information there would let the pose slide freely. Such a covariance is no prior: the pose stays.
+    const Eigen::Matrix<double, 6, 1> d = ldlt.vectorD();
+    if (ldlt.info() != Eigen::Success || !(d.minCoeff() > 1e-12 * d.cwiseAbs().maxCoeff())) return out;
     information = o.prior_weight * ldlt.solve(Covariance6d::Identity());
     if (!information.allFinite()) return out;
   }
@@ -104,12 +114,19 @@ MapRefinementOutcome MapRefiner::refine(const cv::Mat& depth_m, const CameraMode
   Vector6d offset = Vector6d::Zero();  // world side, from the start: x -> x + dt + dtheta x x
   const double inv_var = 1.0 / (o.sigma_m * o.sigma_m);
   const float max_d2 = static_cast<float>(o.max_distance_m * o.max_distance_m);
+  const int team = std::max(1, threads > 0 ? threads : omp_get_max_threads());
+  Covariance6d last_h = Covariance6d::Identity();
   for (int it = 0; it < o.iterations; ++it) {
     Covariance6d h = information;
     Vector6d g = information * offset;
     int used = 0;
     const int n = static_cast<int>(camera_points.size());
-#pragma omp parallel num_threads(threads > 0 ? threads : omp_get_max_threads())
+    // Per-thread sums added in thread order after the loop: the same frame gives the same pose (for a thread
+    // count).
+    std::vector<Covariance6d> h_parts(static_cast<size_t>(team), Covariance6d::Zero());
+    std::vector<Vector6d> g_parts(static_cast<size_t>(team), Vector6d::Zero());
+    std::vector<int> used_parts(static_cast<size_t>(team), 0);
+#pragma omp parallel num_threads(team)
     {
       Covariance6d h_local = Covariance6d::Zero();
       Vector6d g_local = Vector6d::Zero();
@@ -134,15 +151,19 @@ MapRefinementOutcome MapRefiner::refine(const cv::Mat& depth_m, const CameraMode
         g_local.noalias() += (huber * inv_var * residual) * j;
         ++used_local;
       }
-#pragma omp critical(btrf_map_refinement)
-      {
-        h += h_local;
-        g += g_local;
-        used += used_local;
-      }
+      const size_t slot = static_cast<size_t>(omp_get_thread_num());
+      h_parts[slot] = h_local;
+      g_parts[slot] = g_local;
+      used_parts[slot] = used_local;
+    }
+    for (int t = 0; t < team; ++t) {
+      h += h_parts[static_cast<size_t>(t)];
+      g += g_parts[static_cast<size_t>(t)];
+      used += used_parts[static_cast<size_t>(t)];
     }
     out.points = used;
     if (used < o.min_points) return MapRefinementOutcome{used, false, 0.0, 0.0};
+    last_h = h;
     const Vector6d step = -h.ldlt().solve(g);
     if (!step.allFinite()) return MapRefinementOutcome{used, false, 0.0, 0.0};
     Pose delta = Pose::Identity();
@@ -156,6 +177,8 @@ MapRefinementOutcome MapRefiner::refine(const cv::Mat& depth_m, const CameraMode
   out.shift_m = (pose.translation() - start.translation()).norm();
   out.turn_deg = Eigen::AngleAxisd(Eigen::Matrix3d(pose.linear() * start.linear().transpose())).angle() * 180.0 / M_PI;
   if (out.shift_m > o.max_shift_m || out.turn_deg > o.max_turn_deg) return out;
+  out.covariance = last_h.ldlt().solve(Covariance6d::Identity());
+  if (!out.covariance.allFinite()) return out;
   out.applied = true;
   *world_from_camera = pose;
   return out;
@@ -165,11 +188,19 @@ std::shared_ptr<const MapRefiner> openMapRefiner(const std::string& model_path) 
   const std::string path = mapPathFor(model_path);
   std::error_code ec;
   if (!std::filesystem::exists(path, ec)) return nullptr;
+  MapCloud cloud;
   try {
-    return std::make_shared<const MapRefiner>(loadMapCloud(path));
-  } catch (const Error& e) {
+    cloud = loadMapCloud(path);
+  } catch (const std::exception& e) {
     throw Error(std::string(e.what()) + " (the map beside the model " + model_path +
                 ", read for the map refinement: remove it to run without the refinement, or train again)");
+  }
+  try {
+    return std::make_shared<const MapRefiner>(cloud);
+  } catch (const Error& e) {  // a readable map too small or too coarse for surface normals: the forest's poses
+    std::fprintf(stderr, "btrf: warning: %s: not used for the map refinement (%s); the poses are not refined\n",
+                 path.c_str(), e.what());
+    return nullptr;
   }
 }
 

@@ -102,7 +102,8 @@ std::vector<OptionSpec> rgbdRows() {
 // threads (both pipelines), then the RGB-only pipeline's own rows.
 std::vector<OptionSpec> rgbRows() {
   return {
-      {"threads", I, BOTH, false, 0, 1024, "", "threads for prediction and RANSAC (RGB: SIFT and prediction); 0: all",
+      {"threads", I, BOTH, false, 0, 1024, "",
+       "threads for prediction, RANSAC and the map refinement (RGB: SIFT and prediction); 0: all",
        BTRF_FIELD(int, rgbd.threads), BTRF_FIELD(int, rgb.threads)},
       // ---- RGB-only pipeline
       {"rgb_max_leaves", I, RGB, true, 1, 256, "leaves", "RGB model: N_max, leaves examined per tree at most", kNone,

@@ -122,6 +122,7 @@ std::string RgbdRelocalizer::describe() const {
   s << "RGB-D model: " << forest_->numTrees() << " trees, trained with fx " << c.fx << " at " << c.width << "x"
     << c.height;
   if (keypoints_) s << ", with a keypoint map of " << keypoints_->map().size() << " points";
+  if (map_) s << ", with a map of " << map_->size() << " points to refine against";
   if (sift_) s << ", with a SIFT forest of " << sift_->numTrees() << " trees (" << sift_->dims() << "-d)";
   if (const auto& g = forest_->depthRegistration())
     s << ", on depth registered to colour by btrf_train (depth camera fx " << g->depth_camera.fx
@@ -401,7 +402,7 @@ RelocalizationResult RgbdRelocalizer::relocalize(const RgbdFrame& frame, const P
   const int per_pixel = static_cast<int>(forest_->numTrees());
   if (forest_->hasEmptyLeaves() && !keepPredictedPixels(per_pixel, options_.min_inliers, &q, &predictions, &r)) {
     runKeypointStage(frame, prior, &r);
-    runMapRefinement(frame, &r);
+    runMapRefinement(frame, prior, &r);
     r.timings.total_ms = msSince(t_start);
     return r;
   }
@@ -416,7 +417,7 @@ RelocalizationResult RgbdRelocalizer::relocalize(const RgbdFrame& frame, const P
   if (!takeRansacOutcome(result, t_start, &r)) {
     if (prior && result.hypotheses == 0) r.failure_reason = kNoHypothesisWithinPrior;
     runKeypointStage(frame, prior, &r);
-    runMapRefinement(frame, &r);
+    runMapRefinement(frame, prior, &r);
     r.timings.total_ms = msSince(t_start);
     return r;
   }
@@ -436,18 +437,31 @@ RelocalizationResult RgbdRelocalizer::relocalize(const RgbdFrame& frame, const P
     acceptByInliers(options_.min_inliers, options_.min_inlier_ratio, &r);
   checkPrior(prior, &r);
   runKeypointStage(frame, prior, &r);
-  runMapRefinement(frame, &r);
+  runMapRefinement(frame, prior, &r);
   r.timings.total_ms = msSince(t_start);
   return r;
 }
 
-void RgbdRelocalizer::runMapRefinement(const RgbdFrame& frame, RelocalizationResult* r) const {
+void RgbdRelocalizer::runMapRefinement(const RgbdFrame& frame, const PosePrior* prior, RelocalizationResult* r) const {
   if (!map_ || options_.map_refinement.enabled == 0 || !r->success) return;
   const auto t0 = std::chrono::steady_clock::now();
+  const Pose before = r->world_from_camera;
   const MapRefinementOutcome o = map_->refine(frame.depth, frame.camera, r->gauss_newton_covariance,
                                               options_.map_refinement, &r->world_from_camera, options_.threads);
   r->map_points = o.points;
   r->map_refined = o.applied;
+  if (o.applied && prior) {  // the pose passed the prior before the refinement: a move out of it is undone
+    RelocalizationResult moved = *r;
+    checkPrior(prior, &moved);
+    if (!moved.success) {
+      r->world_from_camera = before;
+      r->map_refined = false;
+    }
+  }
+  // The refinement's own covariance where the model's calibration was fitted on refined poses (btrf_train with a
+  // map, format 8); otherwise the forest's stands (conservative: the refined pose is nearer the truth).
+  if (r->map_refined && forest_->calibratedWithMapRefinement())
+    setPoseCovariance(o.covariance, forest_->poseCalibration(), r);
   r->timings.map_ms = msSince(t0);
 }
 

@@ -6,10 +6,16 @@
 #include <filesystem>
 #include <fstream>
 
+#include <unistd.h>
+
 #include <Eigen/Geometry>
 
 #include "btrf/error.h"
+#include "btrf/forest/trainer.h"
 #include "btrf/map/map_refinement.h"
+#include "btrf/pipeline/evaluation.h"
+#include "btrf/pipeline/rgbd_relocalizer.h"
+#include "btrf/synthetic/synthetic.h"
 
 namespace btrf {
 namespace {
@@ -134,8 +140,18 @@ TEST(MapRefinement, BadOptionsAndMapsAreErrors) {
   bad([](MapRefinementOptions* o) { o->iterations = 0; });
   EXPECT_NO_THROW(MapRefinementOptions{}.validate());
   EXPECT_THROW(MapRefiner(MapCloud{}), Error);
+  Covariance6d singular = Covariance6d::Identity();
+  singular(2, 2) = 0.0;  // no information about z: no prior, the pose stays
+  const MapRefiner corner(cornerMapForMapRefinement());
+  Pose pose = offsetPose();
+  EXPECT_FALSE(
+      corner
+          .refine(cornerDepthForMapRefinement(cornerCamera()), cornerCamera(), singular, MapRefinementOptions{}, &pose)
+          .applied);
+  EXPECT_TRUE(pose.isApprox(offsetPose()));
 
-  const std::filesystem::path dir = std::filesystem::temp_directory_path() / "btrf_map_refinement_test";
+  const std::filesystem::path dir =
+      std::filesystem::temp_directory_path() / ("btrf_map_refinement_test_" + std::to_string(::getpid()));
   std::filesystem::create_directories(dir);
   const std::string model = (dir / "scene.btrf").string();
   std::filesystem::remove(mapPathFor(model));
@@ -147,11 +163,100 @@ TEST(MapRefinement, BadOptionsAndMapsAreErrors) {
   } catch (const Error& e) {
     EXPECT_NE(std::string(e.what()).find("scene.map.pcd"), std::string::npos) << e.what();
   }
+  MapCloud sparse;  // readable, but 10 cm apart: no point has the neighbours for a normal
+  for (int i = 0; i < 200; ++i) {
+    pcl::PointXYZRGB p;
+    p.x = 0.1f * static_cast<float>(i % 20);
+    p.y = 0.1f * static_cast<float>(i / 20);
+    p.z = 2.0f;
+    sparse.push_back(p);
+  }
+  saveMapCloud(mapPathFor(model), sparse);
+  EXPECT_EQ(openMapRefiner(model), nullptr) << "a map too coarse for normals: a warning, the model still loads";
   saveMapCloud(mapPathFor(model), cornerMapForMapRefinement());
   const auto refiner = openMapRefiner(model);
   ASSERT_NE(refiner, nullptr);
   EXPECT_GT(refiner->size(), 1000u);
   std::filesystem::remove_all(dir);
+}
+
+// The pipeline with a map: a small forest of the synthetic scene and the map of its training frames.
+struct MapRefinementScene {
+  std::vector<RgbdFrame> train, test;
+  std::shared_ptr<const Forest> forest;
+  std::shared_ptr<const MapRefiner> map;
+};
+
+const MapRefinementScene& mapRefinementScene() {
+  static const MapRefinementScene s = [] {
+    MapRefinementScene out;
+    SyntheticSceneOptions so;  // the end-to-end test's scene and forest (about 55 % within 5 cm / 5 deg)
+    so.width = 320;
+    so.height = 240;
+    so.focal_px = 292.5;
+    so.frames = 120;
+    so.block = 20;
+    const SyntheticScene synthetic(so);
+    for (int i = 0; i < synthetic.frameCount(); ++i)
+      (synthetic.isTraining(i) ? out.train : out.test).push_back(synthetic.render(i));
+    TrainingOptions t;
+    t.num_trees = 3;
+    t.pixels_per_frame = 2000;
+    t.max_offset_pm = 65.f;
+    t.wht.patch_size_pm = 32.f;
+    out.forest = std::make_shared<const Forest>(trainForest(out.train, t));
+    MapCloudBuilder builder;
+    for (const RgbdFrame& f : out.train) builder.add(f, f.world_from_camera);
+    out.map = std::make_shared<const MapRefiner>(builder.cloud());
+    return out;
+  }();
+  return s;
+}
+
+TEST(MapRefinement, ThePipelineRefinesEveryAcceptedPoseAndKeepsTheMapAcrossOptions) {
+  const MapRefinementScene& s = mapRefinementScene();
+  RgbdRelocalizerOptions on, off;
+  on.map_refinement.enabled = 1;  // opt-in
+  off.map_refinement.enabled = 0;
+  const RgbdRelocalizer refined(s.forest, on, nullptr, nullptr, s.map);
+  const RgbdRelocalizer switched_off(s.forest, off, nullptr, nullptr, s.map);
+  const RgbdRelocalizer without_map(s.forest, on);
+  EXPECT_NE(refined.describe().find("map of"), std::string::npos) << refined.describe();
+  std::vector<FrameEvaluation> with, before;
+  int moved = 0, lost = 0;
+  for (const RgbdFrame& f : s.test) {
+    const RelocalizationResult a = refined.relocalize(f), b = switched_off.relocalize(f), c = without_map.relocalize(f);
+    EXPECT_EQ(b.map_points, -1);
+    EXPECT_EQ(c.map_points, -1);
+    EXPECT_FALSE(b.map_refined);
+    EXPECT_TRUE(b.world_from_camera.isApprox(c.world_from_camera)) << "map_refinement 0 is a model without a map";
+    EXPECT_EQ(a.success, b.success) << "the refinement moves poses; it does not accept or reject them";
+    if (a.success) {
+      EXPECT_GE(a.map_points, 0);
+      moved += a.map_refined;
+      EXPECT_GE(a.timings.map_ms, 0.0);
+    } else {
+      EXPECT_EQ(a.map_points, -1);
+    }
+    with.push_back(evaluateFrame(f, a));
+    before.push_back(evaluateFrame(f, b));
+    if (before.back().translation_cm < 5.0 && before.back().rotation_deg < 5.0 &&
+        !(with.back().translation_cm < 10.0 && with.back().rotation_deg < 10.0))
+      ++lost;
+  }
+  const EvaluationSummary sa = summarize(with), sb = summarize(before);
+  std::printf(
+      "map refinement on the synthetic scene: %d poses moved; median %.2f -> %.2f cm, within 5 cm / 5 deg "
+      "%.1f -> %.1f %%\n",
+      moved, sb.median_translation_cm, sa.median_translation_cm, sb.pct_5cm_5deg, sa.pct_5cm_5deg);
+  // Measured: 40 poses moved, 61.7 -> 63.3 % within 5 cm / 5 deg (median 2.40 -> 2.62 cm). On this scene of repeated
+  // tiles on a few large planes the median barely moves: the planes let poses slide, the prior holds them.
+  EXPECT_GT(moved, static_cast<int>(s.test.size()) / 4);
+  EXPECT_GE(sa.pct_5cm_5deg, sb.pct_5cm_5deg);
+  EXPECT_EQ(lost, 0) << "a pose within 5 cm / 5 deg moved more than 10 cm / 10 deg away";
+  PipelineOptions p;
+  p.rgbd = on;
+  EXPECT_NE(refined.withOptions(p)->describe().find("map of"), std::string::npos) << "withOptions keeps the map";
 }
 
 }  // namespace

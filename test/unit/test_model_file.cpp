@@ -128,7 +128,7 @@ TEST(ModelFile, RejectsBillionNodesBeforeAllocating) {
   // The first tree's node count follows the options (8 int32, double, float, uint64, 3 floats), the camera
   // (4 doubles, 2 int32), the pose calibration, the registration flag, the keypoint count and the tree count (uint32).
   const size_t at = 24 + 8 * 4 + 8 + 4 + 8 + 8 + 3 * 4 + 4 * 8 + 2 * 4 + kPoseCalibrationBytes + kNoRegistrationBytes +
-                    kNoKeypointMapBytes + 4;
+                    kNoKeypointMapBytes + kMapRefinementFlagBytes + 4;
   const uint32_t billion = 1000000000u;
   std::memcpy(bytes.data() + at, &billion, 4);
   reseal(&bytes);
@@ -138,7 +138,7 @@ TEST(ModelFile, RejectsBillionNodesBeforeAllocating) {
 TEST(ModelFile, RejectsOutOfRangeChildIndex) {
   std::vector<uint8_t> bytes = serializeForest(smallForest());
   const size_t first_node = 24 + 8 * 4 + 8 + 4 + 8 + 8 + 3 * 4 + 4 * 8 + 2 * 4 + kPoseCalibrationBytes +
-                            kNoRegistrationBytes + kNoKeypointMapBytes + 4 + 8;
+                            kNoRegistrationBytes + kNoKeypointMapBytes + kMapRefinementFlagBytes + 4 + 8;
   const int32_t bad = 1 << 30;
   std::memcpy(bytes.data() + first_node + 14, &bad, 4);  // the root's child index
   reseal(&bytes);
@@ -191,8 +191,8 @@ TEST(ModelFile, VersionOneFloatDescriptorsAreQuantizedOnLoad) {
   const size_t int8_block = leaves * kDescriptorSize;
   std::vector<uint8_t> payload(v2.begin() + 24, v2.begin() + 24 + (payload_size - int8_block));
   const size_t header = 8 * 4 + 8 + 4 + 8 + 8 + 3 * 4 + 4 * 8 + 2 * 4;  // options, camera
-  payload.erase(payload.begin() + header,
-                payload.begin() + header + kPoseCalibrationBytes + kNoRegistrationBytes + kNoKeypointMapBytes);
+  payload.erase(payload.begin() + header, payload.begin() + header + kPoseCalibrationBytes + kNoRegistrationBytes +
+                                              kNoKeypointMapBytes + kMapRefinementFlagBytes);
   const size_t at = payload.size();
   payload.resize(at + values.size() * sizeof(float));
   std::memcpy(payload.data() + at, values.data(), values.size() * sizeof(float));
@@ -244,7 +244,8 @@ TEST(ModelFile, DepthRegistrationRoundTripsAndOlderFilesHaveNone) {
   const size_t flag_at = 24 + 8 * 4 + 8 + 4 + 8 + 8 + 3 * 4 + 4 * 8 + 2 * 4 + kPoseCalibrationBytes;
   // A version 5 file: no registration record.
   std::vector<uint8_t> v5 = plain;
-  v5.erase(v5.begin() + flag_at, v5.begin() + flag_at + kNoRegistrationBytes + kNoKeypointMapBytes);
+  v5.erase(v5.begin() + flag_at,
+           v5.begin() + flag_at + kNoRegistrationBytes + kNoKeypointMapBytes + kMapRefinementFlagBytes);
   const uint32_t five = 5;
   const uint64_t size = v5.size() - 32;
   std::memcpy(v5.data() + 8, &five, 4);
@@ -305,7 +306,7 @@ TEST(ModelFile, KeypointMapRoundTripsAndOlderFilesHaveNone) {
   expectRejected(nan, "non-finite");
   // A version 6 file: no keypoint map record.
   std::vector<uint8_t> v6 = plain;
-  v6.erase(v6.begin() + count_at, v6.begin() + count_at + kNoKeypointMapBytes);
+  v6.erase(v6.begin() + count_at, v6.begin() + count_at + kNoKeypointMapBytes + kMapRefinementFlagBytes);
   const uint32_t six = 6;
   const uint64_t size = v6.size() - 32;
   std::memcpy(v6.data() + 8, &six, 4);
@@ -314,4 +315,28 @@ TEST(ModelFile, KeypointMapRoundTripsAndOlderFilesHaveNone) {
   const Forest old = deserializeForest(v6, "v6.btrf");
   EXPECT_FALSE(old.hasKeypointMap());
   EXPECT_EQ(old.trees().size(), f.trees().size());
+
+  // Format 8's flag after the keypoint map: whether the calibration was fitted on map-refined poses.
+  Forest calibrated = smallForest();  // no keypoint map: the flag follows the count
+  calibrated.setCalibratedWithMapRefinement(true);
+  const std::vector<uint8_t> v8 = serializeForest(calibrated);
+  EXPECT_TRUE(deserializeForest(v8).calibratedWithMapRefinement());
+  EXPECT_FALSE(deserializeForest(plain).calibratedWithMapRefinement());
+  const size_t flag_of_plain = count_at + kNoKeypointMapBytes;
+  ASSERT_EQ(v8[flag_of_plain], 1);
+  std::vector<uint8_t> bad_flag = v8;
+  bad_flag[flag_of_plain] = 2;
+  reseal(&bad_flag);
+  expectRejected(bad_flag, "map refinement calibration flag");
+  // A version 7 file: no flag; its calibration was fitted on unrefined poses.
+  std::vector<uint8_t> v7 = v8;
+  v7.erase(v7.begin() + flag_of_plain, v7.begin() + flag_of_plain + kMapRefinementFlagBytes);
+  const uint32_t seven = 7;
+  const uint64_t size7 = v7.size() - 32;
+  std::memcpy(v7.data() + 8, &seven, 4);
+  std::memcpy(v7.data() + 16, &size7, 8);
+  reseal(&v7);
+  const Forest older = deserializeForest(v7, "v7.btrf");
+  EXPECT_FALSE(older.calibratedWithMapRefinement());
+  EXPECT_EQ(older.trees().size(), f.trees().size());
 }

@@ -211,7 +211,9 @@ TEST(PoseUncertainty, ModelFileKeepsTheCalibrationAndRejectsABadOne) {
   const size_t record_at = 24 + 8 * 4 + 8 + 4 + 8 + 8 + 3 * 4 + 4 * 8 + 2 * 4;
   const auto older = [&](uint32_t version, size_t record_bytes) {
     std::vector<uint8_t> b(now.begin(), now.begin() + record_at + record_bytes);
-    b.insert(b.end(), now.begin() + record_at + kPoseCalibrationBytes + kNoRegistrationBytes + kNoKeypointMapBytes,
+    b.insert(b.end(),
+             now.begin() + record_at + kPoseCalibrationBytes + kNoRegistrationBytes + kNoKeypointMapBytes +
+                 kMapRefinementFlagBytes,
              now.end());
     const uint64_t size = b.size() - 32;
     std::memcpy(b.data() + 8, &version, 4);

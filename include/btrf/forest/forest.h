@@ -78,6 +78,11 @@ class Forest {
   const std::shared_ptr<const KeypointMap>& keypointMap() const { return keypoint_map_; }
   void setKeypointMap(std::shared_ptr<const KeypointMap> m) { keypoint_map_ = std::move(m); }
   bool hasKeypointMap() const { return keypoint_map_ && !keypoint_map_->empty(); }
+  // True when poseCalibration() was fitted on poses refined against the map of the training frames (btrf_train
+  // with its map, since model format 8): the pipeline then gives a refined pose the calibrated covariance of the
+  // refinement. False (older files, no map, adapted or learned live): a refined pose keeps the forest's covariance.
+  bool calibratedWithMapRefinement() const { return calibrated_with_map_refinement_; }
+  void setCalibratedWithMapRefinement(bool b) { calibrated_with_map_refinement_ = b; }
   // True when some leaf has no sample (never for a trained forest: every leaf holds min_samples_leaf).
   bool hasEmptyLeaves() const { return has_empty_leaves_; }
 
@@ -111,6 +116,7 @@ class Forest {
   CameraModel camera_;
   PoseCalibration calibration_ = PoseCalibration::defaultFit();
   std::optional<DepthRegistration> registration_;
+  bool calibrated_with_map_refinement_ = false;
   std::shared_ptr<const KeypointMap> keypoint_map_;
   bool has_empty_leaves_ = false;
 };

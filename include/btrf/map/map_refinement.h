@@ -22,6 +22,9 @@ struct MapRefinementOutcome {
   bool applied = false;   // the pose was moved
   double shift_m = 0.0;   // how far it moved (camera centre), metres
   double turn_deg = 0.0;  // and turned
+  // (J^T W J / sigma^2 + prior information)^-1 at the refined pose: its Gauss-Newton covariance (world side, every
+  // matched point counted as an independent measurement), when applied.
+  Covariance6d covariance = Covariance6d::Identity();
 };
 
 class MapRefiner {
@@ -46,7 +49,9 @@ class MapRefiner {
 };
 
 // The refiner of the map beside a model (mapPathFor), or null when there is none. Throws btrf::Error naming the
-// file when it exists but cannot be read.
+// file when it exists but cannot be read. A readable map too small or too coarse for surface normals (fewer than
+// 100 points with a normal from their neighbours within 6 cm, e.g. btrf_train --map-voxel 0.1) gives a warning on
+// stderr and null: the model loads and its poses are not refined.
 std::shared_ptr<const MapRefiner> openMapRefiner(const std::string& model_path);
 
 }  // namespace btrf

@@ -5,7 +5,11 @@
 namespace btrf {
 
 struct MapRefinementOptions {
-  int enabled = 1;  // 0: never (a model without a map file never refines either)
+  // 1: refine. 0 (the default): never, until a refined pose's covariance passes the package's calibration checks
+  // (docs/results.md, "Refined against the training map": the far view gains 12.5 points, but the covariance
+  // fitted on refined poses is too confident for the odometry gate on the synthetic fixture, and the forest's too
+  // conservative on test.txt). A model without a map file never refines either.
+  int enabled = 0;
   // The prior's information is this times the inverse of the pose's Gauss-Newton covariance (every inlier counted
   // as an independent measurement, RelocalizationResult::gauss_newton_covariance). 0: the geometry alone (plain
   // point-to-plane ICP). 0.3 (the default): the smallest of 0.1, 0.2, 0.3, 0.5, 0.7, 1 and 10 that loses no pose

@@ -24,6 +24,8 @@
 
 namespace btrf {
 
+struct MapCloudOptions;  // btrf/map/map_cloud.h
+
 struct CalibrationOptions {
   int blocks = 5;                // contiguous blocks the training frames are cut into
   int folds = 3;                 // blocks that give a fold, spread evenly over the recording (0: no cross-validation)
@@ -55,11 +57,14 @@ std::vector<int> heldOutBlocks(const CalibrationOptions& options);
 
 // Fits the calibration of an RGB-D model trained on `frames` with `training`, relocalizing with `relocalizer`.
 // progress(message) after each fold. Throws btrf::Error when the folds give fewer than 5 poses or a block
-// is too small to train on.
+// is too small to train on. map (may be null): the model will have a map of its frames made with these options
+// (btrf_train --map-voxel), so each fold's poses are refined against the map of the fold's training frames
+// (relocalizer.map_refinement), as the model's will be: the covariance is fitted to the poses the model gives.
 CalibrationReport calibrateRgbdByCrossValidation(const std::vector<RgbdFrame>& frames, const TrainingOptions& training,
                                                  const RgbdRelocalizerOptions& relocalizer,
                                                  const CalibrationOptions& options,
-                                                 const std::function<void(const std::string&)>& progress = {});
+                                                 const std::function<void(const std::string&)>& progress = {},
+                                                 const MapCloudOptions* map = nullptr);
 
 // The same for an RGB-only model: the folds cut the dataset's frames with a pose, each fold's forest is trained from
 // the other frames' SIFT samples (rgbSamplesFromDataset with depth_camera) and relocalizes the left-out frames from

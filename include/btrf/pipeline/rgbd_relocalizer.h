@@ -45,8 +45,9 @@ class RgbdRelocalizer : public ForestRelocalizer<RgbdRelocalizer, Forest, RgbdRe
   // After the forest: the keypoint stage when the model has a map and the forest's outcome calls for it
   // (options.keypoints.below_inlier_ratio); its pose replaces *r's when it has one, else *r stays.
   void runKeypointStage(const RgbdFrame& frame, const PosePrior* prior, RelocalizationResult* r) const;
-  // Last: an accepted pose refined against the map (when there is one and options.map_refinement.enabled).
-  void runMapRefinement(const RgbdFrame& frame, RelocalizationResult* r) const;
+  // Last: an accepted pose refined against the map (when there is one and options.map_refinement.enabled); a
+  // refined pose outside the prior (which the pose before it passed) goes back to the pose before it.
+  void runMapRefinement(const RgbdFrame& frame, const PosePrior* prior, RelocalizationResult* r) const;
   std::shared_ptr<const RgbForest> sift_;
   std::shared_ptr<const KeypointMatcher> keypoints_;
   std::shared_ptr<const MapRefiner> map_;
