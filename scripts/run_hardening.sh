@@ -210,7 +210,7 @@ stage_noros() (
   cmake -S . -B build_noros -DBTRF_WITH_ROS=OFF -DCMAKE_BUILD_TYPE=Release -DCMAKE_CXX_COMPILER_LAUNCHER=ccache \
     >build_noros/build.log 2>&1 ||
     { cat build_noros/build.log; exit 1; }
-  ! grep -i catkin build_noros/CMakeCache.txt | grep -v "^//" | grep -q "catkin_DIR:PATH=/" ||
+  ! grep -i catkin build_noros/CMakeCache.txt | grep -v "^//" | grep "catkin_DIR:PATH=/" >/dev/null ||
     { echo "noros: the configure found catkin"; exit 1; }
   local targets=(btrf_make_synthetic btrf_train btrf_evaluate)
   [ "${NOROS_UNIT:-0}" = 1 ] && targets+=(btrf_unit_tests)

@@ -72,13 +72,14 @@ done
 step "the install space"
 install=$ws/install
 [ -f "$install/setup.bash" ] || fail "no install/setup.bash"
-# From the install space alone: a fresh shell that sources only install/setup.bash.
+# From the install space alone: a fresh shell that sources only install/setup.bash. No `| grep -q` under pipefail:
+# grep -q leaving at the first match gives the writer (ldd, rospack) a broken pipe, and the pipeline fails at random.
 env -i HOME="$HOME" PATH=/usr/bin:/bin bash -c "
   source '$install/setup.bash'
   set -euo pipefail
   [ \"\$(rospack find btrf_relocalization)\" = '$install/share/btrf_relocalization' ] ||
     { echo \"rospack finds \$(rospack find btrf_relocalization), not the install space\"; exit 1; }
-  rospack plugins --attrib=plugin nodelet | grep -q '$install/share/btrf_relocalization/nodelet_plugins.xml' ||
+  rospack plugins --attrib=plugin nodelet | grep '$install/share/btrf_relocalization/nodelet_plugins.xml' >/dev/null ||
     { echo 'the nodelet plugin is not exported from the install space'; exit 1; }
   [ -f '$install/share/btrf_relocalization/launch/relocalizer.launch' ] || { echo 'no launch files installed'; exit 1; }
   [ -f '$install/share/btrf_relocalization/config/relocalizer.yaml' ] || { echo 'no config installed'; exit 1; }
@@ -87,7 +88,7 @@ env -i HOME="$HOME" PATH=/usr/bin:/bin bash -c "
   rosrun btrf_relocalization btrf_make_synthetic --out room --frames 60 --width 320 --height 240 --block 10 --seed 1 >/dev/null
   rosrun btrf_relocalization btrf_train --dataset room --split room/train.txt --out room.btrf --trees 3 --pixels 1500 --seed 1 --quiet
   rosrun btrf_relocalization btrf_evaluate --model room.btrf --dataset room --split room/test.txt --json room.json --quiet >/dev/null
-  ldd \"\$(rospack find btrf_relocalization)/../../lib/btrf_relocalization/btrf_train\" | grep -q '$install/lib/libbtrf_forest.so' ||
+  ldd \"\$(rospack find btrf_relocalization)/../../lib/btrf_relocalization/btrf_train\" | grep '$install/lib/libbtrf_forest.so' >/dev/null ||
     { echo 'the installed btrf_train does not link the installed core'; exit 1; }
 " >"$work/install_space.log" 2>&1 || { cat "$work/install_space.log"; fail "the install space"; }
 /usr/bin/python3 -c "
