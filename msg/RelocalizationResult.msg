@@ -25,6 +25,7 @@ int32 keypoint_matches
 # to the map's surfaces (-1: the refinement did not run), and whether it moved the pose.
 int32 map_points
 bool map_refined
+float64 map_residual_mm        # RMS point-to-plane distance of the matched points, mm (-1: did not run)
 
 # Stage timings of the core, milliseconds.
 float64 prepare_ms

@@ -94,15 +94,15 @@ void writeCsv(const std::string& path, const Run& run) {
   if (!out) throw Error("cannot write " + path);
   out << "frame,success,translation_cm,rotation_deg,inliers,inlier_ratio,ms_total,ms_prepare,ms_descriptor,"
          "ms_forest,ms_ransac,ms_refine,nees,nees_position,nees_rotation,ms_keypoint,keypoint_matches,from_keypoints,"
-         "ms_map,map_points,map_refined,failure_reason\n";
+         "ms_map,map_points,map_refined,map_residual_mm,failure_reason\n";
   for (const FrameEvaluation& f : run.frames) {
     out << f.name << ',' << (f.success ? 1 : 0) << ',' << f.translation_cm << ',' << f.rotation_deg << ',' << f.inliers
         << ',' << f.inlier_ratio << ',' << f.timings.total_ms << ',' << f.timings.prepare_ms << ','
         << f.timings.descriptor_ms << ',' << f.timings.forest_ms << ',' << f.timings.ransac_ms << ','
         << f.timings.refine_ms << ',' << f.nees.full << ',' << f.nees.position << ',' << f.nees.rotation << ','
         << f.timings.keypoint_ms << ',' << f.keypoint_matches << ',' << (f.from_keypoints ? 1 : 0) << ','
-        << f.timings.map_ms << ',' << f.map_points << ',' << (f.map_refined ? 1 : 0) << ",\"" << f.failure_reason
-        << "\"\n";
+        << f.timings.map_ms << ',' << f.map_points << ',' << (f.map_refined ? 1 : 0) << ',' << f.map_residual_mm
+        << ",\"" << f.failure_reason << "\"\n";
   }
   if (!out) throw Error("cannot write " + path);
 }

@@ -427,15 +427,11 @@ int run(int argc, char** argv) {
                  usable.size() * static_cast<size_t>(1 + o.augmentation.views));
   TrainingSummary summary;
   Forest forest = trainWithProgress(usable, o, quiet, &summary);
-  bool calibrated_with_map = false;  // the cross-validation ran, with each fold's poses refined against its map
   forest.setPoseCalibration(
       calibrateWithProgress(flags, quiet, false, PoseCalibration::defaultFit(), CalibrationOptions{},
                             [&](const CalibrationOptions& c, auto progress) {
-                              calibrated_with_map = write_map && PipelineOptions{}.rgbd.map_refinement.enabled != 0;
-                              return calibrateRgbdByCrossValidation(usable, o, PipelineOptions{}.rgbd, c, progress,
-                                                                    calibrated_with_map ? &map_options : nullptr);
+                              return calibrateRgbdByCrossValidation(usable, o, PipelineOptions{}.rgbd, c, progress);
                             }));
-  forest.setCalibratedWithMapRefinement(calibrated_with_map);
   forest.setDepthRegistration(depth_registration);
   if (keypoint_map) {
     const auto k0 = std::chrono::steady_clock::now();

@@ -21,6 +21,10 @@ namespace btrf {
 void MapRefinementOptions::validate() const {
   if (enabled != 0 && enabled != 1) throw Error("map_refinement must be 0 or 1");
   if (!(prior_weight >= 0.0) || !std::isfinite(prior_weight)) throw Error("map_refinement_prior_weight must be >= 0");
+  if (!(max_residual_m >= 0.0) || !std::isfinite(max_residual_m))
+    throw Error("map_refinement_max_residual_m must be >= 0");
+  if (!(covariance_scale > 0.0) || !std::isfinite(covariance_scale))
+    throw Error("map_refinement_covariance_scale must be > 0");
   if (pixel_stride < 1) throw Error("map_refinement_pixel_stride must be >= 1");
   if (!(max_distance_m > 0.0) || !std::isfinite(max_distance_m)) throw Error("map refinement max distance must be > 0");
   if (!(sigma_m > 0.0) || !std::isfinite(sigma_m)) throw Error("map refinement sigma must be > 0");
@@ -120,17 +124,20 @@ MapRefinementOutcome MapRefiner::refine(const cv::Mat& depth_m, const CameraMode
     Covariance6d h = information;
     Vector6d g = information * offset;
     int used = 0;
+    double r2 = 0.0;
     const int n = static_cast<int>(camera_points.size());
     // Per-thread sums added in thread order after the loop: the same frame gives the same pose (for a thread
     // count).
     std::vector<Covariance6d> h_parts(static_cast<size_t>(team), Covariance6d::Zero());
     std::vector<Vector6d> g_parts(static_cast<size_t>(team), Vector6d::Zero());
     std::vector<int> used_parts(static_cast<size_t>(team), 0);
+    std::vector<double> r2_parts(static_cast<size_t>(team), 0.0);
 #pragma omp parallel num_threads(team)
     {
       Covariance6d h_local = Covariance6d::Zero();
       Vector6d g_local = Vector6d::Zero();
       int used_local = 0;
+      double r2_local = 0.0;
 #pragma omp for schedule(static)
       for (int i = 0; i < n; ++i) {
         const Eigen::Vector3d w = pose * camera_points[i];
@@ -150,17 +157,21 @@ MapRefinementOutcome MapRefiner::refine(const cv::Mat& depth_m, const CameraMode
         h_local.noalias() += (huber * inv_var) * j * j.transpose();
         g_local.noalias() += (huber * inv_var * residual) * j;
         ++used_local;
+        r2_local += residual * residual;
       }
       const size_t slot = static_cast<size_t>(omp_get_thread_num());
       h_parts[slot] = h_local;
       g_parts[slot] = g_local;
       used_parts[slot] = used_local;
+      r2_parts[slot] = r2_local;
     }
     for (int t = 0; t < team; ++t) {
       h += h_parts[static_cast<size_t>(t)];
       g += g_parts[static_cast<size_t>(t)];
       used += used_parts[static_cast<size_t>(t)];
+      r2 += r2_parts[static_cast<size_t>(t)];
     }
+    if (used > 0) out.residual_rms_m = std::sqrt(r2 / used);
     out.points = used;
     if (used < o.min_points) return MapRefinementOutcome{used, false, 0.0, 0.0};
     last_h = h;
@@ -177,6 +188,7 @@ MapRefinementOutcome MapRefiner::refine(const cv::Mat& depth_m, const CameraMode
   out.shift_m = (pose.translation() - start.translation()).norm();
   out.turn_deg = Eigen::AngleAxisd(Eigen::Matrix3d(pose.linear() * start.linear().transpose())).angle() * 180.0 / M_PI;
   if (out.shift_m > o.max_shift_m || out.turn_deg > o.max_turn_deg) return out;
+  if (o.max_residual_m > 0.0 && out.residual_rms_m > o.max_residual_m) return out;
   out.covariance = last_h.ldlt().solve(Covariance6d::Identity());
   if (!out.covariance.allFinite()) return out;
   out.applied = true;

@@ -7,7 +7,6 @@
 
 #include "btrf/error.h"
 #include "btrf/forest/trainer.h"
-#include "btrf/map/map_refinement.h"
 #include "btrf/pipeline/evaluation.h"
 #include "btrf/pipeline/rgb_relocalizer.h"
 #include "btrf/pipeline/rgbd_relocalizer.h"
@@ -112,8 +111,7 @@ CalibrationReport crossValidate(size_t n, const CalibrationOptions& options,
 CalibrationReport calibrateRgbdByCrossValidation(const std::vector<RgbdFrame>& frames, const TrainingOptions& training,
                                                  const RgbdRelocalizerOptions& relocalizer,
                                                  const CalibrationOptions& options,
-                                                 const std::function<void(const std::string&)>& progress,
-                                                 const MapCloudOptions* map) {
+                                                 const std::function<void(const std::string&)>& progress) {
   const auto model = [&](size_t fold, const Fold& f) {
     std::vector<RgbdFrame> train;
     for (size_t i = 0; i < frames.size(); ++i)
@@ -122,18 +120,7 @@ CalibrationReport calibrateRgbdByCrossValidation(const std::vector<RgbdFrame>& f
     o.seed = mixSeed(training.seed ^ (0xca1b00u + fold));
     auto forest = std::make_shared<Forest>(trainForest(train, o));
     forest->setPoseCalibration(PoseCalibration::none());
-    std::shared_ptr<const MapRefiner> refiner;
-    if (map && relocalizer.map_refinement.enabled != 0) {
-      MapCloudBuilder builder(*map);
-      for (const RgbdFrame& x : train) builder.add(x, x.world_from_camera);
-      try {
-        refiner = std::make_shared<const MapRefiner>(builder.cloud());
-        forest->setCalibratedWithMapRefinement(true);  // the samples are the refinement's poses and covariances
-      } catch (const Error&) {  // too few points with a normal: the model's map will not be used either
-      }
-    }
-    const auto relocalizer_of_fold =
-        std::make_shared<const RgbdRelocalizer>(forest, relocalizer, nullptr, nullptr, std::move(refiner));
+    const auto relocalizer_of_fold = std::make_shared<const RgbdRelocalizer>(forest, relocalizer);
     return [relocalizer_of_fold](const RgbdFrame& x) { return relocalizer_of_fold->relocalize(x); };
   };
   return crossValidate(frames.size(), options, progress, model, [&](size_t i) { return frames[i]; });

@@ -18,6 +18,7 @@ FrameEvaluation evaluateFrame(const RgbdFrame& frame, const RelocalizationResult
   e.keypoint_matches = result.keypoint_matches;
   e.from_keypoints = result.from_keypoints;
   e.map_points = result.map_points;
+  e.map_residual_mm = result.map_residual_mm;
   e.map_refined = result.map_refined;
   if (result.success && frame.has_pose) {
     const PoseError err = poseError(result.world_from_camera.matrix(), frame.world_from_camera);

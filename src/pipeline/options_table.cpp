@@ -89,6 +89,13 @@ std::vector<OptionSpec> rgbdRows() {
       {"map_refinement_prior_weight", D, RGBD, false, 0, 1e6, "",
        "map refinement: the pose's weight against the map (times its Gauss-Newton information); 0: the map alone",
        BTRF_FIELD(double, rgbd.map_refinement.prior_weight), kNone},
+      {"map_refinement_max_residual_m", D, RGBD, false, 0, 1, "m",
+       "map refinement: dropped when the matched points' RMS distance to the map's surfaces exceeds this (the map "
+       "does not explain the view); 0: never",
+       BTRF_FIELD(double, rgbd.map_refinement.max_residual_m), kNone},
+      {"map_refinement_covariance_scale", D, RGBD, false, 1e-3, 1e3, "",
+       "map refinement: a refined pose's covariance is the forest's calibrated one times this",
+       BTRF_FIELD(double, rgbd.map_refinement.covariance_scale), kNone},
       {"map_refinement_pixel_stride", I, RGBD, false, 1, 64, "px",
        "map refinement: every stride-th query depth pixel in u and v",
        BTRF_FIELD(int, rgbd.map_refinement.pixel_stride), kNone},

@@ -449,6 +449,7 @@ void RgbdRelocalizer::runMapRefinement(const RgbdFrame& frame, const PosePrior* 
   const MapRefinementOutcome o = map_->refine(frame.depth, frame.camera, r->gauss_newton_covariance,
                                               options_.map_refinement, &r->world_from_camera, options_.threads);
   r->map_points = o.points;
+  r->map_residual_mm = o.points > 0 ? o.residual_rms_m * 1000.0 : -1.0;
   r->map_refined = o.applied;
   if (o.applied && prior) {  // the pose passed the prior before the refinement: a move out of it is undone
     RelocalizationResult moved = *r;
@@ -458,10 +459,10 @@ void RgbdRelocalizer::runMapRefinement(const RgbdFrame& frame, const PosePrior* 
       r->map_refined = false;
     }
   }
-  // The refinement's own covariance where the model's calibration was fitted on refined poses (btrf_train with a
-  // map, format 8); otherwise the forest's stands (conservative: the refined pose is nearer the truth).
-  if (r->map_refined && forest_->calibratedWithMapRefinement())
-    setPoseCovariance(o.covariance, forest_->poseCalibration(), r);
+  // The refined pose's covariance: the forest's (or the keypoint stage's) calibrated covariance, scaled. The
+  // refinement's own, (J^T W J / sigma^2 + prior)^-1, is too confident where the map misses part of the view, with
+  // any count of effective points (docs/results.md, "Refined against the training map", the covariance).
+  if (r->map_refined) r->covariance *= options_.map_refinement.covariance_scale;
   r->timings.map_ms = msSince(t0);
 }
 

@@ -69,6 +69,7 @@ void PosePublisher::fill(RelocalizationResult r, Outcome* out) const {
   msg.map_ms = r.timings.map_ms;
   msg.map_points = r.map_points;
   msg.map_refined = r.map_refined;
+  msg.map_residual_mm = r.map_residual_mm;
   msg.total_ms = r.timings.total_ms;
   if (r.inliers == 0) return;
   out->map_from_camera = map_from_model_ * r.world_from_camera;  // the model's world frame placed in the map

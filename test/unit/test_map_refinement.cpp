@@ -88,6 +88,29 @@ TEST(MapRefinement, PullsAPoseOntoTheMapsSurfaces) {
   EXPECT_LT(pose.translation().norm(), 0.004) << "started 2.2 cm off";
   EXPECT_LT(Eigen::AngleAxisd(pose.linear()).angle() * 180.0 / M_PI, 0.15) << "started 0.5 deg off";
   EXPECT_NEAR(out.shift_m, offsetPose().translation().norm(), 0.005);
+  EXPECT_LT(out.residual_rms_m, 0.003) << "exact depth against a 2 cm grid of the same planes";
+}
+
+TEST(MapRefinement, AViewTheMapDoesNotExplainIsNotRefined) {
+  // The back wall seen as a checkerboard of tiles 3 cm before and behind the map's (something the map never saw,
+  // that no rigid motion fits): its points lie about 3 cm from the map's surfaces, above max_residual_m (1.2 cm),
+  // and the pose stays; with the check off it moves.
+  const MapRefiner refiner(cornerMapForMapRefinement());
+  const CameraModel camera = cornerCamera();
+  cv::Mat depth = cornerDepthForMapRefinement(camera);
+  for (int v = 0; v < depth.rows; ++v)
+    for (int u = 0; u < depth.cols; ++u)
+      if (depth.at<float>(v, u) > 1.999f) depth.at<float>(v, u) = ((u / 8 + v / 8) % 2 == 0) ? 1.97f : 2.03f;
+  MapRefinementOptions o;
+  o.prior_weight = 1e-3;
+  Pose pose = offsetPose();
+  MapRefinementOutcome out = refiner.refine(depth, camera, Covariance6d::Identity() * 1e-4, o, &pose, 1);
+  EXPECT_FALSE(out.applied);
+  EXPECT_GT(out.residual_rms_m, o.max_residual_m);
+  EXPECT_TRUE(pose.isApprox(offsetPose()));
+  o.max_residual_m = 0.0;
+  out = refiner.refine(depth, camera, Covariance6d::Identity() * 1e-4, o, &pose, 1);
+  EXPECT_TRUE(out.applied) << "max_residual_m 0: no such check";
 }
 
 TEST(MapRefinement, AStrongPriorKeepsThePose) {
@@ -136,6 +159,9 @@ TEST(MapRefinement, BadOptionsAndMapsAreErrors) {
   bad([](MapRefinementOptions* o) { o->prior_weight = -1.0; });
   bad([](MapRefinementOptions* o) { o->prior_weight = std::nan(""); });
   bad([](MapRefinementOptions* o) { o->pixel_stride = 0; });
+  bad([](MapRefinementOptions* o) { o->max_residual_m = -0.01; });
+  bad([](MapRefinementOptions* o) { o->covariance_scale = 0.0; });
+  bad([](MapRefinementOptions* o) { o->covariance_scale = std::nan(""); });
   bad([](MapRefinementOptions* o) { o->sigma_m = 0.0; });
   bad([](MapRefinementOptions* o) { o->iterations = 0; });
   EXPECT_NO_THROW(MapRefinementOptions{}.validate());
@@ -216,7 +242,11 @@ const MapRefinementScene& mapRefinementScene() {
 TEST(MapRefinement, ThePipelineRefinesEveryAcceptedPoseAndKeepsTheMapAcrossOptions) {
   const MapRefinementScene& s = mapRefinementScene();
   RgbdRelocalizerOptions on, off;
-  on.map_refinement.enabled = 1;  // opt-in
+  EXPECT_EQ(on.map_refinement.enabled, 1) << "the default";
+  // The test frames are this scene's unseen blocks: the map (of the training frames) explains none of them within
+  // max_residual_m (the RMS distances are 14-17 mm, against about 2 mm in trained views; below), so by default none
+  // is refined. Without that check the refinement runs on every accepted pose.
+  on.map_refinement.max_residual_m = 0.0;
   off.map_refinement.enabled = 0;
   const RgbdRelocalizer refined(s.forest, on, nullptr, nullptr, s.map);
   const RgbdRelocalizer switched_off(s.forest, off, nullptr, nullptr, s.map);
@@ -228,11 +258,22 @@ TEST(MapRefinement, ThePipelineRefinesEveryAcceptedPoseAndKeepsTheMapAcrossOptio
     const RelocalizationResult a = refined.relocalize(f), b = switched_off.relocalize(f), c = without_map.relocalize(f);
     EXPECT_EQ(b.map_points, -1);
     EXPECT_EQ(c.map_points, -1);
+    EXPECT_EQ(b.map_residual_mm, -1.0);
     EXPECT_FALSE(b.map_refined);
     EXPECT_TRUE(b.world_from_camera.isApprox(c.world_from_camera)) << "map_refinement 0 is a model without a map";
     EXPECT_EQ(a.success, b.success) << "the refinement moves poses; it does not accept or reject them";
     if (a.success) {
       EXPECT_GE(a.map_points, 0);
+      if (a.map_points > 0) {  // the RMS of distances to matches within max_distance_m
+        EXPECT_GE(a.map_residual_mm, 0.0);
+        EXPECT_LE(a.map_residual_mm, 50.0);
+      }
+      if (a.map_refined) {  // the covariance of a refined pose is the forest's, scaled (runMapRefinement)
+        const RelocalizationResult forest_only = without_map.relocalize(f);
+        EXPECT_TRUE(a.covariance.isApprox(on.map_refinement.covariance_scale * forest_only.covariance));
+      } else if (a.map_points > 0) {
+        EXPECT_TRUE(a.covariance.isApprox(b.covariance)) << "not refined: the forest's covariance as it is";
+      }
       moved += a.map_refined;
       EXPECT_GE(a.timings.map_ms, 0.0);
     } else {
@@ -257,6 +298,26 @@ TEST(MapRefinement, ThePipelineRefinesEveryAcceptedPoseAndKeepsTheMapAcrossOptio
   PipelineOptions p;
   p.rgbd = on;
   EXPECT_NE(refined.withOptions(p)->describe().find("map of"), std::string::npos) << "withOptions keeps the map";
+
+  // The defaults: a view the map explains (training frames) is refined; a pose is refined exactly when its matched
+  // points' RMS distance is within max_residual_m.
+  const RgbdRelocalizerOptions defaults;
+  const RgbdRelocalizer by_default(s.forest, defaults, nullptr, nullptr, s.map);
+  int trained_refined = 0, trained = 0;
+  for (size_t i = 0; i < s.train.size(); i += 6, ++trained) {
+    const RelocalizationResult a = by_default.relocalize(s.train[i]);
+    ASSERT_TRUE(a.success) << "training frame " << i << ": " << a.failure_reason;
+    EXPECT_LT(a.map_residual_mm, 5.0) << "training frame " << i;
+    trained_refined += a.map_refined;
+  }
+  EXPECT_EQ(trained_refined, trained) << "every trained view is refined";
+  for (size_t i = 0; i < s.test.size(); i += 4) {
+    const RelocalizationResult a = by_default.relocalize(s.test[i]);
+    if (a.map_points > 0 && a.map_refined)
+      EXPECT_LE(a.map_residual_mm, 1000.0 * defaults.map_refinement.max_residual_m);
+    if (a.map_points > 0 && a.map_residual_mm > 1000.0 * defaults.map_refinement.max_residual_m)
+      EXPECT_FALSE(a.map_refined) << "test frame " << i << ": " << a.map_residual_mm << " mm";
+  }
 }
 
 }  // namespace

@@ -193,6 +193,7 @@ FrameEvaluation evaluateResult(const RelocalizationResult& r, const Eigen::Matri
   e.keypoint_matches = r.keypoint_matches;
   e.map_points = r.map_points;
   e.map_refined = r.map_refined;
+  e.map_residual_mm = r.map_residual_mm;
   e.from_keypoints = r.from_keypoints;
   e.translation_cm = e.rotation_deg = std::numeric_limits<double>::infinity();
   e.nees.full = e.nees.position = e.nees.rotation = std::numeric_limits<double>::infinity();

@@ -78,9 +78,9 @@ class Forest {
   const std::shared_ptr<const KeypointMap>& keypointMap() const { return keypoint_map_; }
   void setKeypointMap(std::shared_ptr<const KeypointMap> m) { keypoint_map_ = std::move(m); }
   bool hasKeypointMap() const { return keypoint_map_ && !keypoint_map_->empty(); }
-  // True when poseCalibration() was fitted on poses refined against the map of the training frames (btrf_train
-  // with its map, since model format 8): the pipeline then gives a refined pose the calibrated covariance of the
-  // refinement. False (older files, no map, adapted or learned live): a refined pose keeps the forest's covariance.
+  // The model format 8 flag: true when poseCalibration() was fitted on poses refined against the map of the training
+  // frames. Kept in the file and read back; nothing sets it now (btrf_train fits the calibration on the forest's
+  // poses, and a refined pose keeps that covariance) and the pipeline does not read it.
   bool calibratedWithMapRefinement() const { return calibrated_with_map_refinement_; }
   void setCalibratedWithMapRefinement(bool b) { calibrated_with_map_refinement_ = b; }
   // True when some leaf has no sample (never for a trained forest: every leaf holds min_samples_leaf).

@@ -9,9 +9,9 @@
 //               PoseCalibration::defaultFit()), since version 6 the depth registration (u8 0: none; 1: the depth
 //               camera, tree_codec.h's camera record, then the colour-from-depth translation, 3 x f64), since version 7
 //               the keypoint map (forest/keypoint_map.h: u32 count, then per point 3 x f32 and 128 x u8), since version
-//               8 a u8 (1: the calibration was fitted on map-refined poses, Forest::calibratedWithMapRefinement), trees
-//               (nodes, leaves, leaf descriptors: version 2 stores the 60 quantized int8 values of tree.h, version 1
-//               stored 60 floats and is quantized on load)
+//               8 a u8 (1: the calibration was fitted on map-refined poses, Forest::calibratedWithMapRefinement;
+//               written 0), trees (nodes, leaves, leaf descriptors: version 2 stores the 60 quantized int8 values of
+//               tree.h, version 1 stored 60 floats and is quantized on load)
 //   last 8      checksum of the payload (FNV-1a over 64-bit words, see payloadChecksum)
 // Every count is checked against the bytes left before anything is allocated; a truncated, corrupted or
 // future-version file is rejected with a btrf::Error that says which.

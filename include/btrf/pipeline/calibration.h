@@ -57,14 +57,12 @@ std::vector<int> heldOutBlocks(const CalibrationOptions& options);
 
 // Fits the calibration of an RGB-D model trained on `frames` with `training`, relocalizing with `relocalizer`.
 // progress(message) after each fold. Throws btrf::Error when the folds give fewer than 5 poses or a block
-// is too small to train on. map (may be null): the model will have a map of its frames made with these options
-// (btrf_train --map-voxel), so each fold's poses are refined against the map of the fold's training frames
-// (relocalizer.map_refinement), as the model's will be: the covariance is fitted to the poses the model gives.
+// is too small to train on. The folds have no map: their poses are the forest's (and the keypoint stage's), not
+// refined, and a refined pose keeps that covariance (RgbdRelocalizer::runMapRefinement).
 CalibrationReport calibrateRgbdByCrossValidation(const std::vector<RgbdFrame>& frames, const TrainingOptions& training,
                                                  const RgbdRelocalizerOptions& relocalizer,
                                                  const CalibrationOptions& options,
-                                                 const std::function<void(const std::string&)>& progress = {},
-                                                 const MapCloudOptions* map = nullptr);
+                                                 const std::function<void(const std::string&)>& progress = {});
 
 // The same for an RGB-only model: the folds cut the dataset's frames with a pose, each fold's forest is trained from
 // the other frames' SIFT samples (rgbSamplesFromDataset with depth_camera) and relocalizes the left-out frames from

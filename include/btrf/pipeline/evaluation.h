@@ -24,6 +24,7 @@ struct FrameEvaluation {
   int keypoint_matches = -1;  // RelocalizationResult's
   bool from_keypoints = false;
   int map_points = -1;  // RelocalizationResult's
+  double map_residual_mm = -1.0;
   bool map_refined = false;
 };
 
