@@ -173,10 +173,10 @@ MapRefinementOutcome MapRefiner::refine(const cv::Mat& depth_m, const CameraMode
     }
     if (used > 0) out.residual_rms_m = std::sqrt(r2 / used);
     out.points = used;
-    if (used < o.min_points) return MapRefinementOutcome{used, false, 0.0, 0.0};
+    if (used < o.min_points) return out;  // not applied; the points and their residual reported
     last_h = h;
     const Vector6d step = -h.ldlt().solve(g);
-    if (!step.allFinite()) return MapRefinementOutcome{used, false, 0.0, 0.0};
+    if (!step.allFinite()) return out;
     Pose delta = Pose::Identity();
     const double angle = step.tail<3>().norm();
     if (angle > 0.0) delta.linear() = Eigen::AngleAxisd(angle, step.tail<3>() / angle).toRotationMatrix();

@@ -451,18 +451,26 @@ void RgbdRelocalizer::runMapRefinement(const RgbdFrame& frame, const PosePrior* 
   r->map_points = o.points;
   r->map_residual_mm = o.points > 0 ? o.residual_rms_m * 1000.0 : -1.0;
   r->map_refined = o.applied;
-  if (o.applied && prior) {  // the pose passed the prior before the refinement: a move out of it is undone
-    RelocalizationResult moved = *r;
-    checkPrior(prior, &moved);
-    if (!moved.success) {
+  // The refined pose's covariance: the forest's (or the keypoint stage's) calibrated covariance, scaled. The
+  // refinement's own, (J^T W J / sigma^2 + prior)^-1, is too confident where the map misses part of the view, with
+  // any count of effective points (docs/results.md, "Refined against the training map", the covariance).
+  if (o.applied) {
+    const Covariance6d scaled = options_.map_refinement.covariance_scale * r->covariance;
+    bool keep = true;
+    if (prior) {  // the pose passed the prior before the refinement: a move out of it (under its new covariance) is
+                  // undone
+      RelocalizationResult moved = *r;
+      moved.covariance = scaled;
+      checkPrior(prior, &moved);
+      keep = moved.success;
+    }
+    if (keep) {
+      r->covariance = scaled;
+    } else {
       r->world_from_camera = before;
       r->map_refined = false;
     }
   }
-  // The refined pose's covariance: the forest's (or the keypoint stage's) calibrated covariance, scaled. The
-  // refinement's own, (J^T W J / sigma^2 + prior)^-1, is too confident where the map misses part of the view, with
-  // any count of effective points (docs/results.md, "Refined against the training map", the covariance).
-  if (r->map_refined) r->covariance *= options_.map_refinement.covariance_scale;
   r->timings.map_ms = msSince(t0);
 }
 

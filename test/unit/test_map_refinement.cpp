@@ -89,6 +89,18 @@ TEST(MapRefinement, PullsAPoseOntoTheMapsSurfaces) {
   EXPECT_LT(Eigen::AngleAxisd(pose.linear()).angle() * 180.0 / M_PI, 0.15) << "started 0.5 deg off";
   EXPECT_NEAR(out.shift_m, offsetPose().translation().norm(), 0.005);
   EXPECT_LT(out.residual_rms_m, 0.003) << "exact depth against a 2 cm grid of the same planes";
+  // The right half of the view 5 m away, beyond the map: about half the points match, fewer than min_points; the
+  // pose stays, and the matched points and their residual are reported.
+  cv::Mat half = depth.clone();
+  half.colRange(half.cols / 2, half.cols).setTo(5.0f);
+  o.min_points = static_cast<int>(0.75 * out.points);
+  Pose stays = offsetPose();
+  const MapRefinementOutcome few = refiner.refine(half, camera, Covariance6d::Identity() * 1e-4, o, &stays, 1);
+  EXPECT_FALSE(few.applied);
+  EXPECT_GT(few.points, 100);
+  EXPECT_LT(few.points, o.min_points);
+  EXPECT_GT(few.residual_rms_m, 0.003) << "the residual at the start, 2.2 cm off";
+  EXPECT_TRUE(stays.isApprox(offsetPose()));
 }
 
 TEST(MapRefinement, AViewTheMapDoesNotExplainIsNotRefined) {
@@ -264,10 +276,8 @@ TEST(MapRefinement, ThePipelineRefinesEveryAcceptedPoseAndKeepsTheMapAcrossOptio
     EXPECT_EQ(a.success, b.success) << "the refinement moves poses; it does not accept or reject them";
     if (a.success) {
       EXPECT_GE(a.map_points, 0);
-      if (a.map_points > 0) {  // the RMS of distances to matches within max_distance_m
-        EXPECT_GE(a.map_residual_mm, 0.0);
-        EXPECT_LE(a.map_residual_mm, 50.0);
-      }
+      if (a.map_points > 0)  // unseen views: the map does not explain them (why the defaults refine none, below)
+        EXPECT_GT(a.map_residual_mm, 1000.0 * RgbdRelocalizerOptions{}.map_refinement.max_residual_m);
       if (a.map_refined) {  // the covariance of a refined pose is the forest's, scaled (runMapRefinement)
         const RelocalizationResult forest_only = without_map.relocalize(f);
         EXPECT_TRUE(a.covariance.isApprox(on.map_refinement.covariance_scale * forest_only.covariance));
@@ -311,13 +321,16 @@ TEST(MapRefinement, ThePipelineRefinesEveryAcceptedPoseAndKeepsTheMapAcrossOptio
     trained_refined += a.map_refined;
   }
   EXPECT_EQ(trained_refined, trained) << "every trained view is refined";
+  int checked = 0;
   for (size_t i = 0; i < s.test.size(); i += 4) {
     const RelocalizationResult a = by_default.relocalize(s.test[i]);
-    if (a.map_points > 0 && a.map_refined)
-      EXPECT_LE(a.map_residual_mm, 1000.0 * defaults.map_refinement.max_residual_m);
-    if (a.map_points > 0 && a.map_residual_mm > 1000.0 * defaults.map_refinement.max_residual_m)
-      EXPECT_FALSE(a.map_refined) << "test frame " << i << ": " << a.map_residual_mm << " mm";
+    if (!a.success) continue;
+    ++checked;
+    EXPECT_GT(a.map_points, 0) << "test frame " << i;
+    EXPECT_FALSE(a.map_refined) << "test frame " << i << ": " << a.map_residual_mm << " mm";
+    EXPECT_TRUE(a.covariance.isApprox(without_map.relocalize(s.test[i]).covariance)) << "not refined, not scaled";
   }
+  EXPECT_GT(checked, 5);
 }
 
 }  // namespace

@@ -22,7 +22,7 @@ struct MapRefinementOutcome {
   bool applied = false;   // the pose was moved
   double shift_m = 0.0;   // how far it moved (camera centre), metres
   double turn_deg = 0.0;  // and turned
-  double residual_rms_m = 0.0;  // RMS point-to-plane distance of the matched points in the last step
+  double residual_rms_m = 0.0;  // RMS point-to-plane distance of the matched points in the last step (at its start)
   // (J^T W J / sigma^2 + prior information)^-1 at the refined pose: its Gauss-Newton covariance (world side, every
   // matched point counted as an independent measurement), when applied. Not the pose's covariance in the pipeline
   // (too confident where the map misses part of the view: RgbdRelocalizer::runMapRefinement); a non-finite one

@@ -23,8 +23,9 @@ struct MapRefinementOptions {
   double max_turn_deg = 5.0;
   // ... and so is one whose matched points lie farther than this from the map's surfaces (RMS of the point-to-plane
   // distances, metres): the map does not explain the view (a part of the scene the training never saw), and the
-  // refinement there moves the pose away as often as nearer. 0.012: above every refined frame of redkitchen's
-  // test lists (4.6-11.5 mm) and below the synthetic scene's unseen views (14-17 mm against 2 mm; docs/results.md).
+  // refinement there moves the pose away as often as nearer. 0.012: above every fold pose of btrf_train's
+  // cross-validation on redkitchen's train.txt, train_far.txt and the SLAM bag (at most 7.6 mm) and below the
+  // synthetic scene's unseen views (14-17 mm against 2 mm in trained ones; docs/results.md).
   double max_residual_m = 0.012;
   // The covariance of a refined pose: the forest's (or the keypoint stage's) calibrated covariance times this.
   // 0.5: the calibration's loss on the refined poses of btrf_train's folds fits 0.31-0.74 over redkitchen's

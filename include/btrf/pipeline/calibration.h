@@ -24,8 +24,6 @@
 
 namespace btrf {
 
-struct MapCloudOptions;  // btrf/map/map_cloud.h
-
 struct CalibrationOptions {
   int blocks = 5;                // contiguous blocks the training frames are cut into
   int folds = 3;                 // blocks that give a fold, spread evenly over the recording (0: no cross-validation)

@@ -52,7 +52,7 @@ struct RelocalizationResult {
   bool from_keypoints = false;
   // RGB-D models with a map beside them: the query points matched to the map's surfaces in the refinement's last
   // step (-1: it did not run), their RMS point-to-plane distance (mm; -1: did not run), and whether it moved the
-  // pose (RgbdRelocalizer::runMapRefinement: the covariance then combines the forest's and the map's).
+  // pose (RgbdRelocalizer::runMapRefinement: the covariance is then the forest's times covariance_scale).
   int map_points = -1;
   double map_residual_mm = -1.0;
   bool map_refined = false;
