@@ -6,10 +6,11 @@
 #include <gtest/gtest.h>
 
 #include "btrf/dataset/dataset.h"
-#include "btrf/synthetic/synthetic.h"
-#include "btrf/pipeline/evaluation.h"
 #include "btrf/forest/trainer.h"
+#include "btrf/pipeline/evaluation.h"
 #include "btrf/pipeline/rgbd_relocalizer.h"
+#include "btrf/synthetic/synthetic.h"
+#include "rgb_scene.h"
 #include "shared_data.h"
 
 using namespace btrf;
@@ -51,20 +52,10 @@ using btrf::test::sharedData;
 }  // namespace
 
 TEST(EndToEnd, SyntheticSceneIsRelocalized) {
-  SyntheticSceneOptions so;
-  so.width = 320;
-  so.height = 240;
-  so.focal_px = 292.5;
-  so.frames = 120;
-  so.block = 20;
-  const SyntheticScene scene(so);
+  const SyntheticScene scene(btrf::test::endToEndSceneOptions());
   std::vector<RgbdFrame> train, test;
   for (int i = 0; i < scene.frameCount(); ++i) (scene.isTraining(i) ? train : test).push_back(scene.render(i));
-  TrainingOptions t;
-  t.num_trees = 3;
-  t.pixels_per_frame = 2000;
-  t.max_offset_pm = 65.f;  // half the image size: offsets scale with the focal length
-  t.wht.patch_size_pm = 32.f;
+  const TrainingOptions t = btrf::test::endToEndTrainingOptions();
   const Outcome o = trainAndEvaluate(train, test, t);
   report("synthetic, N_max=16", o.backtracking);
   report("synthetic, N_max=1", o.descent);

@@ -16,6 +16,7 @@
 #include "btrf/pipeline/evaluation.h"
 #include "btrf/pipeline/rgbd_relocalizer.h"
 #include "btrf/synthetic/synthetic.h"
+#include "rgb_scene.h"
 
 namespace btrf {
 namespace {
@@ -228,21 +229,11 @@ struct MapRefinementScene {
 const MapRefinementScene& mapRefinementScene() {
   static const MapRefinementScene s = [] {
     MapRefinementScene out;
-    SyntheticSceneOptions so;  // the end-to-end test's scene and forest (about 55 % within 5 cm / 5 deg)
-    so.width = 320;
-    so.height = 240;
-    so.focal_px = 292.5;
-    so.frames = 120;
-    so.block = 20;
-    const SyntheticScene synthetic(so);
+    // The end-to-end test's scene and forest (about 55 % within 5 cm / 5 deg).
+    const SyntheticScene synthetic(test::endToEndSceneOptions());
     for (int i = 0; i < synthetic.frameCount(); ++i)
       (synthetic.isTraining(i) ? out.train : out.test).push_back(synthetic.render(i));
-    TrainingOptions t;
-    t.num_trees = 3;
-    t.pixels_per_frame = 2000;
-    t.max_offset_pm = 65.f;
-    t.wht.patch_size_pm = 32.f;
-    out.forest = std::make_shared<const Forest>(trainForest(out.train, t));
+    out.forest = std::make_shared<const Forest>(trainForest(out.train, test::endToEndTrainingOptions()));
     MapCloudBuilder builder;
     for (const RgbdFrame& f : out.train) builder.add(f, f.world_from_camera);
     out.map = std::make_shared<const MapRefiner>(builder.cloud());
