@@ -450,7 +450,7 @@ TEST(SyntheticScene, WriteFlatFolderThrowsNamingThePath) {
 
 #ifdef BTRF_TOOL_DIR
 // Runs a shell command; its exit status.
-int runCommand(const std::string& command) {
+int runSyntheticToolCommand(const std::string& command) {
   const int status = std::system((command + " >/dev/null 2>&1").c_str());
   return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
 }
@@ -460,15 +460,15 @@ TEST(SyntheticTool, WritesAFolderAndRefusesToOverwrite) {
   ASSERT_TRUE(fs::exists(tool)) << tool << " not built (it is a dependency of btrf_unit_tests)";
   const fs::path dir = freshFolder("tool");
   const std::string base = tool + " --out " + dir.string() + " --frames 3 --width 64 --height 48 --block 1";
-  EXPECT_EQ(runCommand(base), 0);
+  EXPECT_EQ(runSyntheticToolCommand(base), 0);
   EXPECT_TRUE(fs::exists(dir / "frame-000002.depth.png"));
   EXPECT_EQ(readLines(dir / "test.txt"), std::vector<std::string>{"frame-000001"});
-  EXPECT_EQ(runCommand(base), 1);  // not empty
-  EXPECT_EQ(runCommand(base + " --force"), 0);
-  EXPECT_EQ(runCommand(base + " --force --frames x"), 1);
-  EXPECT_EQ(runCommand(tool + " --bogus 3"), 1);
-  EXPECT_EQ(runCommand(tool + " --frames 3"), 1);  // no --out
-  EXPECT_EQ(runCommand(tool + " --help"), 0);
+  EXPECT_EQ(runSyntheticToolCommand(base), 1);  // not empty
+  EXPECT_EQ(runSyntheticToolCommand(base + " --force"), 0);
+  EXPECT_EQ(runSyntheticToolCommand(base + " --force --frames x"), 1);
+  EXPECT_EQ(runSyntheticToolCommand(tool + " --bogus 3"), 1);
+  EXPECT_EQ(runSyntheticToolCommand(tool + " --frames 3"), 1);  // no --out
+  EXPECT_EQ(runSyntheticToolCommand(tool + " --help"), 0);
   fs::remove_all(dir);
 }
 #endif
