@@ -14,6 +14,7 @@
 #   VOCAB_WORDS [65536]   vocab_tree_builder --num_visual_words (tree built on training images)
 #   FROM_STAGE [all]      'retrieval': reuse the split's features/map/vocab tree from a previous
 #                         run and redo retrieval, query matching, registration, evaluation
+#   RETR_TMP [the split folder]  where the retrieval's scratch copy of the database goes (about 200 MB)
 #
 # Per split, everything is written to $OUT/<split>/ (fresh every run):
 #   database.db (train+test features, map + query matches), train_only.db, images/ (symlinks),
@@ -25,6 +26,8 @@ export QT_QPA_PLATFORM=offscreen
 HERE="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
 REPO="$(cd "$HERE/.." && pwd)"
 DATA="${DATA:-$REPO/../shared/data/7scenes-redkitchen}"
+[[ -d $DATA ]] || { echo "no data folder $DATA (DATA=...)" >&2; exit 1; }
+DATA=$(realpath "$DATA")  # the image symlinks need an absolute target
 OUT="${OUT:-$REPO/out/colmap}"
 MAX_FEATURES="${MAX_FEATURES:-4096}"
 K_MAP="${K_MAP:-20}"
@@ -150,8 +153,9 @@ PYEOF
     # pre-inserted `matches` rows, so vocab_tree_matcher does no descriptor matching and just
     # records each retrieved pair (in rank order, 1 thread) through an SQLite trigger. The
     # first NUM_RETR training images per query are then matched for real by matches_importer
-    # on the main DB. Scratch DB lives on tmpfs (tens of thousands of tiny commits).
-    local rdb="${RETR_TMP:-/dev/shm}/colmap_retr_${split}_$$.db"
+    # on the main DB. The scratch DB (tens of thousands of tiny commits) goes in RETR_TMP: a tmpfs such as
+    # /dev/shm is faster where it has room for it.
+    local rdb="${RETR_TMP:-$D}/colmap_retr_${split}_$$.db"  # a copy of the database (about 200 MB)
     $PY "$EV" retr-prep --db "$D/database.db" --queries "$D/test_list.txt" --out "$rdb"
     local nimg; nimg=$(( 1 + NUM_RETR + ntest ))
     timed retrieval "$L/retrieval.log" colmap vocab_tree_matcher \
@@ -163,6 +167,7 @@ PYEOF
       --pairs "$D/pairs_query.txt" | tee "$D/retrieval.info"
     rm -f "$rdb" "$rdb-wal" "$rdb-shm"
   elif [[ $RETRIEVAL == oracle ]]; then
+    rm -f "$D/retrieval.info"  # a vocabulary-tree run's, when resumed
     $PY "$EV" pose-pairs --data "$DATA" --from "$D/test_list.txt" --to "$D/train_list.txt" \
       --k "$NUM_RETR" --deg-per-m "$DEG_PER_M" --out "$D/pairs_query.txt"
   else
