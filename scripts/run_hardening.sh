@@ -72,27 +72,6 @@ run_gtest() {
   return "$rc"
 }
 
-# run_gtest in $JOBS shards at once (gtest's GTEST_TOTAL_SHARDS / GTEST_SHARD_INDEX: each shard runs every JOBS-th
-# test), for a suite that runs its tests one after another on one core; each shard's output after it ends. The
-# tests are safe to run side by side: ctest runs the same tests as separate processes, two at a time.
-run_gtest_sharded() {
-  local i rc=0 logs=() pids=()
-  for ((i = 0; i < JOBS; ++i)); do
-    logs[i]=$(mktemp)
-    GTEST_TOTAL_SHARDS=$JOBS GTEST_SHARD_INDEX=$i "$@" >"${logs[i]}" 2>&1 &
-    pids[i]=$!
-  done
-  for ((i = 0; i < JOBS; ++i)); do
-    wait "${pids[i]}" || rc=1
-    echo "--- $(basename "$1"): shard $((i + 1)) of $JOBS"
-    cat "${logs[i]}"
-    grep -E '^\[  PASSED  \] [1-9][0-9]* test|^\[  FAILED  \]' "${logs[i]}" >/dev/null ||
-      { echo "$1: no test ran in shard $((i + 1)) of $JOBS"; rc=1; }
-    rm -f "${logs[i]}"
-  done
-  return "$rc"
-}
-
 configure() {  # folder, then cmake arguments; CC/CXX from the environment
   local dir=$1; shift
   mkdir -p "$dir"
@@ -146,7 +125,7 @@ stage_asan-ci() {
   ASAN_OPTIONS=detect_leaks=1:strict_string_checks=1:detect_stack_use_after_return=1 \
   LSAN_OPTIONS=suppressions=$ROOT/test/sanitizers/lsan.supp \
   UBSAN_OPTIONS=print_stacktrace=1 \
-    run_gtest_sharded build_asan/devel/lib/btrf_relocalization/btrf_unit_tests --gtest_brief=1 --gtest_filter="$ASAN_UNIT_FILTER" || rc=1
+    run_gtest build_asan/devel/lib/btrf_relocalization/btrf_unit_tests --gtest_brief=1 --gtest_filter="$ASAN_UNIT_FILTER" || rc=1
   ASAN_OPTIONS=detect_leaks=1:strict_string_checks=1:detect_stack_use_after_return=1 \
   LSAN_OPTIONS=suppressions=$ROOT/test/sanitizers/lsan.supp \
   UBSAN_OPTIONS=print_stacktrace=1 \
