@@ -39,8 +39,9 @@ FROM_STAGE="${FROM_STAGE:-all}"
 PY=/usr/bin/python3
 EV="$HERE/colmap_eval.py"
 NICE=(nice -n 5)
+PARAMS=525,525,320,240  # fx,fy,cx,cy: the colour camera, as the RGB-only forest's
 CAM=(--ImageReader.single_camera 1 --ImageReader.camera_model PINHOLE
-     --ImageReader.camera_params 525,525,320,240)
+     --ImageReader.camera_params "$PARAMS")
 
 command -v colmap >/dev/null || { echo "colmap missing: apt-get install -y colmap" >&2; exit 1; }
 
@@ -122,7 +123,7 @@ PYEOF
 
     # 3. map from known training poses
     $PY "$EV" known-model --data "$DATA" --db "$D/database.db" --train-list "$D/train_list.txt" \
-      --out "$D/known"
+      --params "$PARAMS" --out "$D/known"
     $PY "$EV" pose-pairs --data "$DATA" --from "$D/train_list.txt" --to "$D/train_list.txt" \
       --k "$K_MAP" --deg-per-m "$DEG_PER_M" --out "$D/pairs_map.txt" | tee "$D/pairs_map.info"
     timed match_map "$L/match_map.log" colmap matches_importer --database_path "$D/database.db" \

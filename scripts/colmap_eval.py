@@ -101,10 +101,6 @@ def read_split(path):
         return [l.strip() for l in f if l.strip() and not l.startswith('#')]
 
 
-def read_list(path):
-    return read_split(path)
-
-
 def load_gt(data, stem):
     """Returns (R_wc, c) : world_from_camera rotation and camera centre."""
     with open(os.path.join(data, stem + '.pose.txt')) as f:
@@ -164,7 +160,7 @@ def cmd_lists(a):
 
 
 def cmd_known_model(a):
-    names = set(read_list(a.train_list))
+    names = set(read_split(a.train_list))
     rows = db_images(a.db)
     cams = sorted({cid for (_, n, cid) in rows if n in names})
     assert len(cams) == 1, 'expected one shared camera, got %s' % cams
@@ -202,8 +198,8 @@ def pose_score(pa, pb, deg_per_m):
 
 
 def cmd_pose_pairs(a):
-    src = read_list(a.frm)
-    dst = read_list(a.to)
+    src = read_split(a.frm)
+    dst = read_split(a.to)
     poses = {n: load_gt(a.data, stem_of(n)) for n in set(src) | set(dst)}
     pairs, seen = [], set()
     for s in src:
@@ -228,7 +224,7 @@ def cmd_retr_prep(a):
     insertion order; with one matcher/verifier thread this is the retrieval rank order."""
     import shutil
     shutil.copyfile(a.db, a.out)
-    queries = read_list(a.queries)
+    queries = read_split(a.queries)
     con = sqlite3.connect(a.out)
     con.execute('DELETE FROM matches')
     con.execute('DELETE FROM two_view_geometries')
@@ -256,7 +252,7 @@ def cmd_retr_prep(a):
 def cmd_retr_read(a):
     """Write '<query> <train>' for the first --num TRAINING images of each query's ranked
     retrieval list (other query images in the list are skipped)."""
-    queries = read_list(a.queries)
+    queries = read_split(a.queries)
     qset = set(queries)
     con = sqlite3.connect(a.rdb)
     names = dict(con.execute('SELECT image_id, name FROM images'))
@@ -283,7 +279,7 @@ def cmd_retr_read(a):
 
 
 def cmd_check_map(a):
-    names = read_list(a.train_list)
+    names = read_split(a.train_list)
     imgs = read_images_txt(os.path.join(a.model, 'images.txt'))
     max_dt, max_dr, missing = 0.0, 0.0, 0
     for n in names:
@@ -313,7 +309,7 @@ def median(v):
 
 
 def cmd_eval(a):
-    tests = read_list(a.test_list)
+    tests = read_split(a.test_list)
     imgs = read_images_txt(os.path.join(a.model, 'images.txt'))
     inf = float('inf')
     per = []
@@ -372,7 +368,7 @@ def main():
     s.add_argument('--data', required=True)
     s.add_argument('--db', required=True)
     s.add_argument('--train-list', required=True)
-    s.add_argument('--params', default='525,525,320,240')
+    s.add_argument('--params', required=True, help='fx,fy,cx,cy of the PINHOLE camera')
     s.add_argument('--out', required=True)
     s.set_defaults(f=cmd_known_model)
     s = sp.add_parser('pose-pairs')
