@@ -3,7 +3,11 @@
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
+#include <limits>
+#include <vector>
 
+#include <pcl/common/io.h>
+#include <pcl/features/normal_3d_omp.h>
 #include <pcl/filters/voxel_grid.h>
 #include <pcl/io/pcd_io.h>
 
@@ -89,10 +93,48 @@ std::string mapPathFor(const std::string& model_path) {
   return model_path + ".map.pcd";
 }
 
+MapNormals computeMapNormals(const MapCloud& cloud, double radius_m) {
+  const float nan = std::numeric_limits<float>::quiet_NaN();
+  MapNormals out;
+  pcl::Normal none;
+  none.normal_x = none.normal_y = none.normal_z = none.curvature = nan;
+  out.points.assign(cloud.size(), none);
+  out.width = static_cast<uint32_t>(cloud.size());
+  out.height = 1;
+  out.is_dense = false;
+  pcl::PointCloud<pcl::PointXYZ>::Ptr finite(new pcl::PointCloud<pcl::PointXYZ>);
+  std::vector<size_t> index;
+  for (size_t i = 0; i < cloud.size(); ++i) {
+    const pcl::PointXYZRGB& p = cloud[i];
+    if (!std::isfinite(p.x) || !std::isfinite(p.y) || !std::isfinite(p.z)) continue;
+    finite->push_back(pcl::PointXYZ(p.x, p.y, p.z));
+    index.push_back(i);
+  }
+  if (finite->empty()) return out;
+  pcl::NormalEstimationOMP<pcl::PointXYZ, pcl::Normal> estimation;  // all cores; the same normals as NormalEstimation
+  estimation.setInputCloud(finite);
+  estimation.setRadiusSearch(radius_m);
+  MapNormals normals;
+  estimation.compute(normals);
+  for (size_t k = 0; k < index.size(); ++k) out[index[k]] = normals[k];
+  return out;
+}
+
 void saveMapCloud(const std::string& path, const MapCloud& cloud) {
+  saveMapCloud(path, cloud, computeMapNormals(cloud));
+}
+
+void saveMapCloud(const std::string& path, const MapCloud& cloud, const MapNormals& normals) {
   if (cloud.empty()) throw Error("map: no point to write to " + path);
+  if (normals.size() != cloud.size())
+    throw Error("map: " + std::to_string(normals.size()) + " normals for " + std::to_string(cloud.size()) +
+                " points (" + path + ")");
+  pcl::PointCloud<pcl::PointXYZRGBNormal> out;
+  pcl::concatenateFields(cloud, normals, out);
+  out.width = static_cast<uint32_t>(out.size());
+  out.height = 1;
   const std::string partial = path + ".partial";
-  if (pcl::io::savePCDFileBinary(partial, cloud) != 0) {
+  if (pcl::io::savePCDFileBinary(partial, out) != 0) {
     std::remove(partial.c_str());
     throw Error("cannot write " + path);
   }
@@ -102,7 +144,7 @@ void saveMapCloud(const std::string& path, const MapCloud& cloud) {
   }
 }
 
-MapCloud loadMapCloud(const std::string& path) {
+MapCloud loadMapCloud(const std::string& path, MapNormals* normals) {
   std::error_code ec;
   if (!std::filesystem::is_regular_file(path, ec)) throw Error("no map file " + path);
   pcl::PCLPointCloud2 blob;
@@ -120,10 +162,11 @@ MapCloud loadMapCloud(const std::string& path) {
   }
   if (reader.read(path, blob) != 0) throw Error(path + ": not a readable PCD file");
   bool has_rgb = false, has_xyz = false;
-  int xyz = 0;
+  int xyz = 0, normal = 0;
   for (const pcl::PCLPointField& f : blob.fields) {
     if (f.name == "rgb" || f.name == "rgba") has_rgb = true;
     if (f.name == "x" || f.name == "y" || f.name == "z") ++xyz;
+    if (f.name == "normal_x" || f.name == "normal_y" || f.name == "normal_z") ++normal;
   }
   has_xyz = xyz == 3;
   if (!has_xyz) throw Error(path + ": the PCD file has no x y z fields");
@@ -132,6 +175,13 @@ MapCloud loadMapCloud(const std::string& path) {
   if (!has_rgb)
     for (pcl::PointXYZRGB& p : cloud) p.r = p.g = p.b = 200;
   if (cloud.empty()) throw Error(path + ": the map holds no point");
+  if (normals) {
+    normals->clear();
+    if (normal == 3) {
+      pcl::fromPCLPointCloud2(blob, *normals);
+      if (normals->size() != cloud.size()) normals->clear();
+    }
+  }
   return cloud;
 }
 

@@ -4,12 +4,12 @@
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
+#include <future>
 #include <string>
 #include <vector>
 
 #include <omp.h>
 
-#include <pcl/features/normal_3d_omp.h>
 #include <Eigen/Cholesky>
 #include <Eigen/Geometry>
 #include <nanoflann.hpp>
@@ -56,30 +56,44 @@ using MapTree = nanoflann::KDTreeSingleIndexAdaptor<nanoflann::L2_Simple_Adaptor
 struct MapRefiner::Impl {
   MapPoints cloud;
   std::vector<Eigen::Vector3d> normals;  // unit, one per point (points without a normal are dropped)
-  std::unique_ptr<MapTree> tree;
+  std::unique_ptr<MapTree> tree;         // set by the build
+  // The kd-tree is built in a thread of its own (0.15-0.25 s for the demo's 1.1 million points): a model loads
+  // without waiting for it, and the first refine() waits for it instead.
+  std::shared_future<void> built;
+  ~Impl() {
+    if (built.valid()) built.wait();
+  }
 };
 
-MapRefiner::MapRefiner(const MapCloud& cloud, double normal_radius_m) : impl_(std::make_unique<Impl>()) {
-  pcl::PointCloud<pcl::PointXYZ>::Ptr all(new pcl::PointCloud<pcl::PointXYZ>);
-  for (const auto& p : cloud.points)
-    if (std::isfinite(p.x) && std::isfinite(p.y) && std::isfinite(p.z)) all->push_back(pcl::PointXYZ(p.x, p.y, p.z));
-  if (all->size() < 100) throw Error("the map has " + std::to_string(all->size()) + " points; refining needs 100");
-  pcl::NormalEstimationOMP<pcl::PointXYZ, pcl::Normal> estimation;  // all cores; the same normals as NormalEstimation
-  estimation.setInputCloud(all);
-  estimation.setRadiusSearch(normal_radius_m);
-  pcl::PointCloud<pcl::Normal> normals;
-  estimation.compute(normals);
-  for (size_t i = 0; i < all->size(); ++i) {
+MapRefiner::MapRefiner(const MapCloud& cloud, double normal_radius_m)
+    : MapRefiner(cloud, MapNormals(), normal_radius_m) {}
+
+MapRefiner::MapRefiner(const MapCloud& cloud, const MapNormals& given, double normal_radius_m)
+    : impl_(std::make_unique<Impl>()) {
+  size_t finite = 0;
+  for (const auto& p : cloud.points) finite += std::isfinite(p.x) && std::isfinite(p.y) && std::isfinite(p.z);
+  if (finite < 100) throw Error("the map has " + std::to_string(finite) + " points; refining needs 100");
+  const MapNormals computed = given.size() == cloud.size() ? MapNormals() : computeMapNormals(cloud, normal_radius_m);
+  const MapNormals& normals = given.size() == cloud.size() ? given : computed;
+  impl_->cloud.points.reserve(finite);
+  impl_->normals.reserve(finite);
+  for (size_t i = 0; i < cloud.size(); ++i) {
+    const auto& p = cloud[i];
+    if (!std::isfinite(p.x) || !std::isfinite(p.y) || !std::isfinite(p.z)) continue;
     const Eigen::Vector3d n(normals[i].normal_x, normals[i].normal_y, normals[i].normal_z);
     if (!n.allFinite() || n.norm() < 0.5) continue;
-    impl_->cloud.points.push_back((*all)[i].getVector3fMap());
+    impl_->cloud.points.push_back(p.getVector3fMap());
     impl_->normals.push_back(n.normalized());
   }
   if (impl_->cloud.points.size() < 100)
     throw Error("the map has " + std::to_string(impl_->cloud.points.size()) +
                 " points with a surface normal; refining needs 100");
   // nanoflann 1.4's constructor builds the index.
-  impl_->tree = std::make_unique<MapTree>(3, impl_->cloud, nanoflann::KDTreeSingleIndexAdaptorParams(10));
+  Impl* impl = impl_.get();
+  impl->built = std::async(std::launch::async, [impl] {
+                  impl->tree =
+                      std::make_unique<MapTree>(3, impl->cloud, nanoflann::KDTreeSingleIndexAdaptorParams(10));
+                }).share();
 }
 
 MapRefiner::~MapRefiner() = default;
@@ -112,6 +126,7 @@ MapRefinementOutcome MapRefiner::refine(const cv::Mat& depth_m, const CameraMode
     information = o.prior_weight * ldlt.solve(Covariance6d::Identity());
     if (!information.allFinite()) return out;
   }
+  impl_->built.get();  // the kd-tree (waits while it is being built)
   const Pose start = *world_from_camera;
   Pose pose = start;
   using Vector6d = Eigen::Matrix<double, 6, 1>;
@@ -201,14 +216,15 @@ std::shared_ptr<const MapRefiner> openMapRefiner(const std::string& model_path) 
   std::error_code ec;
   if (!std::filesystem::exists(path, ec)) return nullptr;
   MapCloud cloud;
+  MapNormals normals;
   try {
-    cloud = loadMapCloud(path);
+    cloud = loadMapCloud(path, &normals);
   } catch (const std::exception& e) {
     throw Error(std::string(e.what()) + " (the map beside the model " + model_path +
                 ", read for the map refinement: remove it to run without the refinement, or train again)");
   }
   try {
-    return std::make_shared<const MapRefiner>(cloud);
+    return std::make_shared<const MapRefiner>(cloud, normals);
   } catch (const Error& e) {  // a readable map too small or too coarse for surface normals: the forest's poses
     std::fprintf(stderr, "btrf: warning: %s: not used for the map refinement (%s); the poses are not refined\n",
                  path.c_str(), e.what());

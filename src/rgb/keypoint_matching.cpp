@@ -49,12 +49,17 @@ KeypointMatcher::KeypointMatcher(std::shared_ptr<const KeypointMap> map) : map_(
   cv::Mat(static_cast<int>(map_->size()), kKeypointDescriptorSize, CV_8U,
           const_cast<uint8_t*>(map_->descriptors.data()))
       .convertTo(descriptors_, CV_32F, 1.0 / kKeypointDescriptorScale);
-  // The randomized kd-trees draw from this thread's cv::theRNG(): a fixed seed for the build, so that the same
-  // model gives the same matches in every process (and the caller's generator is left as it was).
-  const cv::RNG caller = cv::theRNG();
-  cv::theRNG() = cv::RNG(0x6b657970u);
-  index_ = std::make_unique<cv::flann::Index>(descriptors_, cv::flann::KDTreeIndexParams(4), cvflann::FLANN_DIST_L2);
-  cv::theRNG() = caller;
+  built_ = std::async(std::launch::async, [this] {
+             // The randomized kd-trees draw from this thread's cv::theRNG(): a fixed seed for the build, so that the
+             // same model gives the same matches in every process.
+             cv::theRNG() = cv::RNG(0x6b657970u);
+             index_ = std::make_unique<cv::flann::Index>(descriptors_, cv::flann::KDTreeIndexParams(4),
+                                                         cvflann::FLANN_DIST_L2);
+           }).share();
+}
+
+KeypointMatcher::~KeypointMatcher() {
+  if (built_.valid()) built_.wait();
 }
 
 std::vector<KeypointMatch> KeypointMatcher::match(const cv::Mat& root_sift, float ratio, double distinct_m,
@@ -64,6 +69,7 @@ std::vector<KeypointMatch> KeypointMatcher::match(const cv::Mat& root_sift, floa
   if (root_sift.type() != CV_32F || root_sift.cols != kKeypointDescriptorSize)
     throw Error("keypoint matcher: the query descriptors must be N x 128 CV_32F");
   const int k = std::max(2, std::min<int>(neighbours, static_cast<int>(map_->size())));
+  built_.get();  // the kd-tree (waits while it is being built)
   cv::Mat indices, distances;  // FLANN's L2 distances are squared
   {
     std::lock_guard<std::mutex> lock(mutex_);

@@ -9,6 +9,7 @@
 #include <unistd.h>
 
 #include <Eigen/Geometry>
+#include <pcl/io/pcd_io.h>
 
 #include "btrf/error.h"
 #include "btrf/forest/trainer.h"
@@ -216,6 +217,53 @@ TEST(MapRefinement, BadOptionsAndMapsAreErrors) {
   const auto refiner = openMapRefiner(model);
   ASSERT_NE(refiner, nullptr);
   EXPECT_GT(refiner->size(), 1000u);
+  std::filesystem::remove_all(dir);
+}
+
+// The map file stores the normals (computing them took 4.7 s of a demo model's 4.9 s load): read back, they give
+// the refiner the same points and the same refined pose as normals computed at loading; an old map file (x y z rgb
+// only) still loads, its normals computed.
+TEST(MapRefinement, StoredNormalsGiveTheSameRefinementAsComputedOnes) {
+  const std::filesystem::path dir =
+      std::filesystem::temp_directory_path() / ("btrf_map_normals_test_" + std::to_string(::getpid()));
+  std::filesystem::create_directories(dir);
+  const MapCloud corner = cornerMapForMapRefinement();
+  const std::string path = (dir / "corner.map.pcd").string();
+  saveMapCloud(path, corner);
+  MapNormals stored;
+  const MapCloud back = loadMapCloud(path, &stored);
+  ASSERT_EQ(back.size(), corner.size());
+  ASSERT_EQ(stored.size(), corner.size());
+  const MapNormals computed = computeMapNormals(corner);
+  int finite = 0;
+  for (size_t i = 0; i < corner.size(); ++i) {
+    const Eigen::Vector3f a = stored[i].getNormalVector3fMap(), b = computed[i].getNormalVector3fMap();
+    if (!a.allFinite()) {
+      EXPECT_FALSE(b.allFinite()) << i;
+      continue;
+    }
+    ++finite;
+    EXPECT_EQ(a, b) << i;  // the same floats, as written
+  }
+  EXPECT_GT(finite, static_cast<int>(corner.size()) * 9 / 10);
+  const MapRefiner from_file(back, stored), from_points(corner);
+  EXPECT_EQ(from_file.size(), from_points.size());
+  Pose a = offsetPose(), b = offsetPose();
+  const Covariance6d prior = 1e-4 * Covariance6d::Identity();
+  const MapRefinementOutcome ra =
+      from_file.refine(cornerDepthForMapRefinement(cornerCamera()), cornerCamera(), prior, MapRefinementOptions{}, &a, 1);
+  const MapRefinementOutcome rb = from_points.refine(cornerDepthForMapRefinement(cornerCamera()), cornerCamera(), prior,
+                                                     MapRefinementOptions{}, &b, 1);
+  EXPECT_TRUE(ra.applied);
+  EXPECT_EQ(ra.points, rb.points);
+  EXPECT_TRUE(a.isApprox(b, 1e-12)) << a.matrix() << "\n" << b.matrix();
+  // A map file without normals (written before 2026-12-25): no normals read, the refiner computes them.
+  const std::string old_path = (dir / "old.map.pcd").string();
+  ASSERT_EQ(pcl::io::savePCDFileBinary(old_path, corner), 0);
+  MapNormals none;
+  const MapCloud old = loadMapCloud(old_path, &none);
+  EXPECT_TRUE(none.empty());
+  EXPECT_EQ(MapRefiner(old, none).size(), from_points.size());
   std::filesystem::remove_all(dir);
 }
 

@@ -14,6 +14,10 @@
 namespace btrf {
 
 using MapCloud = pcl::PointCloud<pcl::PointXYZRGB>;
+// One surface normal per map point (unit; NaN where the neighbourhood gives none), for the map refinement.
+using MapNormals = pcl::PointCloud<pcl::Normal>;
+// The neighbourhood of a map point's normal (the map refinement's; 3 voxels of the default filter).
+constexpr double kMapNormalRadiusM = 0.06;
 
 struct MapCloudOptions {
   double voxel_m = 0.02;  // voxel edge of the filter (one point per voxel: the centroid of its points)
@@ -44,9 +48,18 @@ class MapCloudBuilder {
 // The map file of a model: scene.btrf -> scene.map.pcd (same folder; any other name gets .map.pcd appended).
 std::string mapPathFor(const std::string& model_path);
 
-// Binary PCD, written to PATH.partial and renamed (an existing file is replaced only by a complete one).
+// The points' surface normals from their neighbours within radius_m (pcl::NormalEstimationOMP, all cores); NaN for a
+// non-finite point or one without enough neighbours. The costly part of opening a map (about 6 s for 1.1 million
+// points on 2 cores): saveMapCloud stores them so that loading does not compute them again.
+MapNormals computeMapNormals(const MapCloud& cloud, double radius_m = kMapNormalRadiusM);
+
+// Binary PCD with x y z rgb and the points' normals (normal_x normal_y normal_z curvature: computeMapNormals when
+// not given), written to PATH.partial and renamed (an existing file is replaced only by a complete one).
 void saveMapCloud(const std::string& path, const MapCloud& cloud);
-// Throws btrf::Error naming the file when it cannot be read or holds no x y z rgb points.
-MapCloud loadMapCloud(const std::string& path);
+void saveMapCloud(const std::string& path, const MapCloud& cloud, const MapNormals& normals);
+// Throws btrf::Error naming the file when it cannot be read or holds no x y z rgb points. normals, when given,
+// receives the stored normals, one per point, or is left empty when the file has none (maps written before
+// 2026-12-25, or by another program).
+MapCloud loadMapCloud(const std::string& path, MapNormals* normals = nullptr);
 
 }  // namespace btrf

@@ -34,7 +34,10 @@ class MapRefiner {
  public:
   // cloud: world points of the scene (a model's map). Normals from the neighbours within normal_radius_m. Throws
   // btrf::Error with fewer than 100 finite points.
-  explicit MapRefiner(const MapCloud& cloud, double normal_radius_m = 0.06);
+  explicit MapRefiner(const MapCloud& cloud, double normal_radius_m = kMapNormalRadiusM);
+  // With the points' normals given (computeMapNormals, or as loadMapCloud read them: one per point; a point whose
+  // normal is not finite is dropped); normals of another size than the cloud are computed instead.
+  MapRefiner(const MapCloud& cloud, const MapNormals& normals, double normal_radius_m = kMapNormalRadiusM);
   ~MapRefiner();
   MapRefiner(const MapRefiner&) = delete;
   MapRefiner& operator=(const MapRefiner&) = delete;
@@ -51,7 +54,8 @@ class MapRefiner {
   std::unique_ptr<Impl> impl_;
 };
 
-// The refiner of the map beside a model (mapPathFor), or null when there is none. Throws btrf::Error naming the
+// The refiner of the map beside a model (mapPathFor), or null when there is none; the map's stored normals are used
+// (computed when the file has none: a map written before 2026-12-25). Throws btrf::Error naming the
 // file when it exists but cannot be read. A readable map too small or too coarse for surface normals (fewer than
 // 100 points with a normal from their neighbours within 6 cm, e.g. btrf_train --map-voxel 0.1) gives a warning on
 // stderr and null: the model loads and its poses are not refined.

@@ -5,6 +5,7 @@
 // as in Sattler et al. (Active Search) and COLMAP's localizer; here each match is lifted to 3-D with the query
 // depth and the pose comes from Kabsch in RANSAC (pipeline/rgbd_relocalizer.h).
 #include <functional>
+#include <future>
 #include <memory>
 #include <mutex>
 #include <vector>
@@ -41,8 +42,13 @@ struct KeypointMatch {
 
 class KeypointMatcher {
  public:
-  // Builds the kd-tree (about a second for 100 000 points). Throws btrf::Error for an empty or invalid map.
+  // Starts building the kd-tree in a thread of its own (about a second for 100 000 points, 0.25 s for the demo's
+  // 25 000): a model loads without waiting for it, and the first match() waits for it instead (the keypoint stage
+  // runs only where the forest gives no pose). Throws btrf::Error for an empty or invalid map.
   explicit KeypointMatcher(std::shared_ptr<const KeypointMap> map);
+  ~KeypointMatcher();  // waits for the build
+  KeypointMatcher(const KeypointMatcher&) = delete;
+  KeypointMatcher& operator=(const KeypointMatcher&) = delete;
   const KeypointMap& map() const { return *map_; }
   // Each query descriptor (N x 128 CV_32F RootSIFT rows) against the map: the nearest map descriptor is a match
   // when it is nearer than `ratio` times the nearest one of a point more than `distinct_m` away (among the
@@ -52,7 +58,8 @@ class KeypointMatcher {
  private:
   std::shared_ptr<const KeypointMap> map_;
   cv::Mat descriptors_;  // size x 128 CV_32F, the kd-tree's data
-  std::unique_ptr<cv::flann::Index> index_;
+  std::unique_ptr<cv::flann::Index> index_;  // set by the build
+  std::shared_future<void> built_;           // the build; get() rethrows what it threw
   mutable std::mutex mutex_;  // cv::flann::Index::knnSearch is not documented thread-safe
 };
 
