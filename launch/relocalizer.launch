@@ -31,7 +31,9 @@
   <arg name="image_transport" default="raw" doc="transport of the colour image (raw, compressed, ...)"/>
   <arg name="rviz" default="false" doc="true: start RViz with config/relocalizer.rviz"/>
   <arg name="map_frame" default="map"/>
-  <arg name="odom_frame" default="odom" doc="empty: publish map -> camera directly"/>
+  <arg name="odom_frame" default="odom"
+       doc="none (or empty in an include): publish map -> camera directly; roslaunch drops an empty value given on
+            the command line (odom_frame:= leaves odom), so say odom_frame:=none there"/>
   <arg name="base_frame" default="" doc="report this frame's pose instead of the camera's"/>
   <arg name="map_from_model" default="[0, 0, 0, 0, 0, 0, 1]"
        doc="x y z qx qy qz qw of the model's world frame in map_frame, as a YAML list"/>
@@ -66,7 +68,7 @@
     <param name="learn_structure" value="$(arg learn_structure_path)"/>
     <param name="mode" value="$(arg mode)"/>
     <param name="map_frame" value="$(arg map_frame)"/>
-    <param name="odom_frame" value="$(arg odom_frame)"/>
+    <param name="odom_frame" value="$(eval '' if arg('odom_frame') == 'none' else arg('odom_frame'))"/>
     <param name="base_frame" value="$(arg base_frame)"/>
     <rosparam param="map_from_model" subst_value="true">$(arg map_from_model)</rosparam>
     <param name="use_depth" value="$(arg use_depth)"/>

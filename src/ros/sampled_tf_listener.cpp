@@ -79,7 +79,10 @@ geometry_msgs::TransformStamped SampledTfListener::lookupWithGap(const std::stri
                                                                  const ::ros::Duration& timeout, double* gap_s) {
   // Wait (without the lock, which the callback needs to add what we wait for), then look up again under it:
   // the transform and the samples it came from are then one state.
-  if (timeout > ::ros::Duration(0)) buffer_->lookupTransform(target, source, stamp, timeout);
+  // Only frames connected now can become connected at the stamp within the timeout; waiting on others costs the
+  // whole timeout every frame.
+  if (timeout > ::ros::Duration(0) && buffer_->canTransform(target, source, ::ros::Time(0)))
+    buffer_->lookupTransform(target, source, stamp, timeout);
   std::lock_guard<std::mutex> lock(mutex_);
   geometry_msgs::TransformStamped t = buffer_->lookupTransform(target, source, stamp);
   *gap_s = interpolationGap(*buffer_, samples_, target, source, stamp);

@@ -55,7 +55,10 @@ class SampledTfListener {
   SampledTfListener(const SampledTfListener&) = delete;
   SampledTfListener& operator=(const SampledTfListener&) = delete;
 
-  // target <- source at `stamp`, waiting up to `timeout` for it (tf2_ros::Buffer::lookupTransform); *gap_s
+  // target <- source at `stamp`, waiting up to `timeout` for it (tf2_ros::Buffer::lookupTransform) when the two
+  // frames are connected in tf now (a later sample may still come: odometry a little behind the image); frames
+  // that are not (no SLAM or odometry publishes them) fail at once, never after the timeout, so that a relocalizer
+  // beside no odometry keeps the camera's rate (2026-12-25: 7.5 Hz at a 0.1 s timeout before). *gap_s
   // receives the widest spacing of the samples interpolated between over the chain's dynamic links (0 when
   // every link has a sample at the stamp or is static). Throws tf2::TransformException as tf2 does.
   geometry_msgs::TransformStamped lookupWithGap(const std::string& target, const std::string& source,
