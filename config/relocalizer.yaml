@@ -52,6 +52,8 @@ relocalize_timeout: 1.0    # double, s: how long the service waits for a frame w
 
 # ---------------------------------------------------------------- diagnostics
 diagnostics_window: 10.0   # double, s: processing rate, latency and success ratio over this window
+startup_delay: 0.0         # double, s: wait this long before loading the model (tests: a node slow to start;
+                           # whatever feeds it waits for ~ready); 0: none
 
 # ---------------------------------------------------------------- live learning (docs/learning.md, "Learning live")
 learn: false               # bool: empty the leaves of learn_structure and refill them from the frames whose SLAM

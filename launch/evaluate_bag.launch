@@ -2,8 +2,8 @@
   Accuracy and latency of the relocalizer on a bag written by btrf_dataset_to_bag (or any bag with the camera
   topics and the ground truth as tf map_gt -> camera_gt):
     roslaunch btrf_relocalization evaluate_bag.launch model:=scene.btrf bag:=scene.bag result_json:=result.json
-  Plays the bag on simulated time (rosbag play publishes /clock; playback starts after `delay` seconds, for
-  the model to load), runs the relocalizer nodelet in continuous mode (map -> camera, no odometry, no tf
+  Plays the bag on simulated time (rosbag play publishes /clock) as soon as the relocalizer says it is ready
+  (its latched ~ready: model loaded, cameras subscribed; play_when_ready waits up to ready_timeout), runs the relocalizer nodelet in continuous mode (map -> camera, no odometry, no tf
   published: the ground truth map_gt -> camera_gt never meets the relocalizer's frames), and btrf_evaluate_bag
   in live mode, which matches every ~result to the ground truth read from the bag at the same stamp, writes
   result_json (and result_csv, plot when given) after the last frame, and ends the launch. record:=FILE also records the results and /tf for
@@ -32,7 +32,14 @@
   <arg name="plot" default="" doc="PNG: trajectory (FILE.png) and error over time (FILE_error.png); empty: none"/>
   <arg name="record" default="" doc="also record the results and /tf into this bag; empty: no recording"/>
   <arg name="rate" default="1.0" doc="rosbag play rate factor (1: the bag's own frame rate)"/>
-  <arg name="delay" default="3" doc="seconds between start-up and playback (model loading)"/>
+  <arg name="delay" default="1"
+       doc="seconds between rosbag play advertising the topics and playing (the subscribers connect meanwhile)"/>
+  <arg name="ready_timeout" default="120"
+       doc="seconds to wait for the relocalizer's ~ready before failing (the bag is then not played)"/>
+  <arg name="startup_delay" default="0"
+       doc="(tests) seconds the relocalizer waits before loading its model: the bag must still be played whole"/>
+  <arg name="min_results" default="0.5"
+       doc="btrf_evaluate_bag exits 1 when fewer than this share of the frames got a result"/>
   <arg name="camera" default="/camera"/>
   <arg name="config" default="$(find btrf_relocalization)/config/relocalizer.yaml"/>
   <arg name="idle_timeout" default="3" doc="seconds without a result after the last frame before finishing"/>
@@ -75,6 +82,7 @@
     <param name="learn_structure" value="$(arg learn_structure_path)"/>
     <param if="$(eval arg('slam_parent') != '')" name="map_frame" value="$(arg slam_parent)"/>
     <param name="mode" value="continuous"/>
+    <param name="startup_delay" value="$(arg startup_delay)"/>
     <param name="odom_frame" value=""/>
     <param name="publish_tf" value="false"/>
     <!-- every frame of the bag from its first: subscribed from the start, not when the evaluator subscribes -->
@@ -84,7 +92,8 @@
     <remap from="depth/image" to="$(arg camera)/depth_registered/image_raw"/>
   </node>
 
-  <node pkg="rosbag" type="play" name="play" args="--clock --hz=1000 -q -d $(arg delay) -r $(arg rate) $(arg bag_path)"/>
+  <node pkg="btrf_relocalization" type="play_when_ready" name="play" output="screen"
+        args="--ready-topic /relocalizer/ready --timeout $(arg ready_timeout) -- --clock --hz=1000 -q -d $(arg delay) -r $(arg rate) $(arg bag_path)"/>
   <node if="$(eval arg('record') != '')" pkg="rosbag" type="record" name="record"
         args="-O $(arg record_path) /relocalizer/result /tf"/>
 
@@ -92,6 +101,8 @@
         required="$(arg required)"
         args="$(eval '--live --ground-truth ' + arg('bag_path') + ' --json ' + arg('result_json_path')
               + ' --idle-timeout ' + str(arg('idle_timeout'))
+              + ' --ready-topic /relocalizer/ready --ready-timeout ' + str(arg('ready_timeout'))
+              + ' --min-results ' + str(arg('min_results'))
               + ' --gt-parent ' + arg('gt_parent') + ' --gt-child ' + arg('gt_child')
               + ((' --gt-image-topic ' + arg('gt_image_topic')) if arg('gt_image_topic') else '')
               + ((' --tum ' + arg('tum_path')) if arg('tum') else '')

@@ -210,6 +210,7 @@ void NodeOptions::validate() const {
   requireNonNegative(max_frame_age, "max_frame_age");
   requirePositive(relocalize_timeout, "relocalize_timeout");
   requirePositive(diagnostics_window, "diagnostics_window");
+  requireNonNegative(startup_delay, "startup_delay");
   requireNonNegative(learn_max_tf_gap, "learn_max_tf_gap");
   requireNonNegative(learn_keyframe_distance, "learn_keyframe_distance");
   requireNonNegative(learn_keyframe_angle, "learn_keyframe_angle");
@@ -260,6 +261,7 @@ void readParameters(const ::ros::NodeHandle& private_nh, NodeOptions* node, Pipe
   r.read("max_frame_age", &node->max_frame_age, check);
   r.read("relocalize_timeout", &node->relocalize_timeout, check);
   r.read("diagnostics_window", &node->diagnostics_window, check);
+  r.read("startup_delay", &node->startup_delay, check);
   r.read("learn", &node->learn, check);
   r.read("learn_structure", &node->learn_structure, check);
   r.read("learn_max_tf_gap", &node->learn_max_tf_gap, check);

@@ -19,6 +19,7 @@
 #include <btrf_relocalization/Relocalize.h>
 #include <btrf_relocalization/RelocalizerConfig.h>
 #include <btrf_relocalization/SaveModel.h>
+#include <std_msgs/Bool.h>
 #include <std_srvs/Trigger.h>
 
 #include "btrf/error.h"
@@ -54,6 +55,9 @@ class RelocalizerNodelet : public nodelet::Nodelet {
 
   void onInit() override;
   void loadInitialModel();
+  // ~ready (latched std_msgs/Bool): true once a frame that arrives now is used (a model loaded, or learning, and
+  // the cameras set up); what feeds the node (evaluate_bag.launch's player, the rostests) waits for it.
+  void publishReady();
   void advertiseServices();
   void startDiagnostics();
   void onFrame(const InputFrame& frame);
@@ -103,6 +107,11 @@ class RelocalizerNodelet : public nodelet::Nodelet {
   ::ros::CallbackQueue service_queue_;
   std::unique_ptr<::ros::AsyncSpinner> service_spinner_;
   ::ros::ServiceServer relocalize_srv_, load_model_srv_, save_model_srv_, reset_model_srv_;
+  ::ros::Publisher ready_pub_;
+  std::thread map_thread_;                // the first ~map_cloud (onInit)
+  std::mutex map_mutex_;                  // one ~map_cloud at a time
+  std::atomic<int> map_generation_{0};    // ~load_model calls: a later model's map is not replaced by an older one
+  std::atomic<bool> initialized_{false};  // onInit has set everything up (~ready may say true)
   // Live learning (~learn): null when off.
   std::unique_ptr<LiveLearner> learner_;
   std::string learn_structure_;               // the structure's path
@@ -136,6 +145,7 @@ RelocalizerNodelet::~RelocalizerNodelet() {
   slot_.stop();
   if (service_spinner_) service_spinner_->stop();
   if (worker_.joinable()) worker_.join();
+  if (map_thread_.joinable()) map_thread_.join();
   // The learner's training thread installs into the members below (model_, learn_structure_, ...): it ends while
   // they all still exist.
   if (learner_) learner_->stop();
@@ -154,6 +164,13 @@ void RelocalizerNodelet::onInit() {
   }
   for (const std::string& name : unknown) NODELET_WARN("unknown parameter ~%s ignored (a typo?)", name.c_str());
   statistics_.setWindow(options_.diagnostics_window);
+  // Advertised first (false), so that a client that waits for true connects while the model loads.
+  ready_pub_ = getPrivateNodeHandle().advertise<std_msgs::Bool>("ready", 1, /*latch=*/true);
+  publishReady();
+  if (options_.startup_delay > 0.0) {
+    NODELET_WARN("startup_delay: waiting %g s before loading the model (~ready stays false)", options_.startup_delay);
+    std::this_thread::sleep_for(std::chrono::duration<double>(options_.startup_delay));
+  }
   model_ = std::make_unique<ModelSlot>(pipeline);
   rate_ = std::make_unique<RateLimiter>(options_.max_rate_hz);
   if (options_.learn)
@@ -161,7 +178,6 @@ void RelocalizerNodelet::onInit() {
   else
     loadInitialModel();
   publisher_ = std::make_unique<PosePublisher>(getMTNodeHandle(), getMTPrivateNodeHandle(), options_);
-  if (model_->relocalizer()) NODELET_INFO("%s", publisher_->publishMap(model_->path()).c_str());
   reconfigure_server_ =
       std::make_unique<dynamic_reconfigure::Server<Config>>(reconfigure_mutex_, getPrivateNodeHandle());
   // The server starts from the cfg's defaults overridden by the parameter server (and clamped to the cfg's
@@ -202,6 +218,25 @@ void RelocalizerNodelet::onInit() {
   NODELET_INFO("relocalizer ready: mode %s, %s, tf %s", modeName(options_.mode), input_->describe().c_str(),
                tf.c_str());
   NODELET_INFO("options: %s", describeOptions(pipeline, r ? r->kind() : ModelKind::kRgbd).c_str());
+  initialized_ = true;
+  publishReady();
+  // ~map_cloud off the start-up path (reading the map again takes about 0.5 s for 1.1 million points): frames are
+  // relocalized meanwhile. A ~load_model meanwhile publishes its own map, and this one is then not sent.
+  if (model_->relocalizer())
+    map_thread_ = std::thread([this, path = model_->path(), generation = map_generation_.load()] {
+      try {
+        std::lock_guard<std::mutex> lock(map_mutex_);
+        if (map_generation_ == generation) NODELET_INFO("%s", publisher_->publishMap(path).c_str());
+      } catch (const std::exception& e) {
+        NODELET_WARN("~map_cloud: %s", e.what());
+      }
+    });
+}
+
+void RelocalizerNodelet::publishReady() {
+  std_msgs::Bool ready;
+  ready.data = initialized_ && model_ && input_ && (learner_ || model_->relocalizer() != nullptr);
+  ready_pub_.publish(ready);
 }
 
 void RelocalizerNodelet::loadInitialModel() {
@@ -506,7 +541,12 @@ bool RelocalizerNodelet::loadModelService(btrf_relocalization::LoadModel::Reques
       if (r && !r->needsDepth() && input_->depthSubscribed()) res.message += " (depth is subscribed to but not used)";
       camera_checked_ = false;
       forgetOutcome();
-      NODELET_INFO("%s", publisher_->publishMap(req.path).c_str());
+      {
+        std::lock_guard<std::mutex> lock(map_mutex_);
+        ++map_generation_;
+        NODELET_INFO("%s", publisher_->publishMap(req.path).c_str());
+      }
+      publishReady();
     }
   } catch (const std::exception& e) {
     res.success = false;

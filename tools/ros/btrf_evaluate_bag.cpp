@@ -6,9 +6,12 @@
 // image stamps and the ground truth is --gt-parent <- --gt-child interpolated at each (BagTf), or the pose of a
 // TUM groundtruth.txt (--tum) interpolated at each; frames without one (a gap, before or after) are counted.
 //  - offline: --bag REC.bag, a recording holding the results and /tf (ground truth from it, or --ground-truth);
-//  - live (--live, a ROS node): subscribes to the results and takes the ground truth from --ground-truth (the
-//    bag being played); ends when every frame has a result, or when the clock reached the last frame and no
-//    result came for --idle-timeout seconds, or after --timeout seconds; then writes the outputs.
+//  - live (--live, a ROS node): waits for the relocalizer's ~ready, subscribes to the results and takes the ground
+//    truth from --ground-truth (the bag being played); ends when every frame has a result, or when the bag has
+//    ended (the clock reached the last frame, or stopped) and no result came for --idle-timeout seconds, or after
+//    --timeout seconds; then writes the outputs.
+// Exits 1, naming the cause, when the relocalizer never became ready, the bag never started, or fewer than
+// --min-results of the frames got a result (the outputs are written first).
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
@@ -27,6 +30,7 @@
 #include <rosbag/view.h>
 #include <sensor_msgs/CompressedImage.h>
 #include <sensor_msgs/Image.h>
+#include <std_msgs/Bool.h>
 #include <tf2_msgs/TFMessage.h>
 
 #include <btrf_relocalization/RelocalizationResult.h>
@@ -68,8 +72,16 @@ const char* kUsage =
     "                         where SLAM could not help\n"
     "  --max-leaves N         N_max of the run, recorded in the JSON (default: the relocalizer's ~max_leaves\n"
     "                         parameter when live, else the default, 16)\n"
-    "  --idle-timeout S       live: end S wall seconds after the last frame without a new result (default 3)\n"
+    "  --idle-timeout S       live: end S wall seconds after the bag ended (its clock reached the last frame,\n"
+    "                         or stopped: the player exited) without a new result (default 3)\n"
     "  --timeout S            live: end after S wall seconds in any case (default 600)\n"
+    "  --ready-topic T        live: first wait for the relocalizer's latched std_msgs/Bool T to say true\n"
+    "                         (default: the result topic's namespace + /ready, /relocalizer/ready); '' : no wait\n"
+    "  --ready-timeout S      live: fail (exit 1) when it is not ready within S wall seconds (default 120)\n"
+    "  --start-timeout S      live: fail when the bag's /clock has not started S wall seconds after that (default 60)\n"
+    "  --min-results F        fail (exit 1, after writing the outputs) when fewer than this share of the\n"
+    "                         ground-truth frames (with --slam-parent: of the lost frames) got a result\n"
+    "                         (default 0.5; 0: never)\n"
     "  --json FILE            summary as one JSON object (btrf_evaluate's keys + latency_ms_median,\n"
     "                         latency_ms_p95, frames_dropped, frames_ground_truth)\n"
     "  --csv FILE             per frame (dropped frames included)\n"
@@ -405,10 +417,48 @@ void readBagFile(const std::string& path, const std::string& result_topic, const
   if (!source.slam_parent.empty()) markSlamTracked(bag_tf, source, in);
 }
 
-// Live: results from the topic until every frame has one, or the clock passed the last frame and none came for
-// idle_timeout seconds, or timeout seconds passed.
-void collectLive(const std::string& topic, double idle_timeout, double timeout, Inputs* in) {
+// Live mode's waits (kUsage).
+struct LiveOptions {
+  std::string ready_topic;     // empty: no wait for the relocalizer
+  double ready_timeout = 120;  // wall s for ~ready to say true
+  double start_timeout = 60;   // wall s, after ready, for the bag's clock to start
+  double idle_timeout = 3;     // wall s without a result after the bag ended
+  double timeout = 600;        // wall s in all
+};
+
+// Waits until the relocalizer's latched ~ready says true; throws btrf::Error after timeout wall seconds.
+void waitForReady(const std::string& topic, double timeout) {
   ::ros::NodeHandle nh;
+  bool ready = false, heard = false;
+  ::ros::Subscriber sub = nh.subscribe<std_msgs::Bool>(topic, 1, [&](const std_msgs::Bool::ConstPtr& m) {
+    heard = true;
+    ready = m->data;
+  });
+  const ::ros::WallTime start = ::ros::WallTime::now();
+  ::ros::WallRate rate(50);
+  while (::ros::ok() && !ready) {
+    if ((::ros::WallTime::now() - start).toSec() > timeout) {
+      char why[400];
+      std::snprintf(why, sizeof why,
+                    "the relocalizer did not say it is ready on %s within %.0f s (%s): nothing was evaluated; see "
+                    "its log (model loading, a wrong model path)",
+                    topic.c_str(), timeout, heard ? "it says false: no model loaded" : "nobody publishes it");
+      throw btrf::Error(why);
+    }
+    ::ros::spinOnce();
+    rate.sleep();
+  }
+  if (!ready) throw btrf::Error("shut down while waiting for " + topic);
+  ROS_INFO("btrf_evaluate_bag: the relocalizer is ready (%s) after %.1f s", topic.c_str(),
+           (::ros::WallTime::now() - start).toSec());
+}
+
+// Live: results from the topic until every frame has one, or the bag has ended (the clock reached the last frame,
+// or it stopped: the player exited) and no result came for idle_timeout seconds, or timeout seconds passed. Throws
+// btrf::Error when the clock never starts (the bag is not played).
+void collectLive(const std::string& topic, const LiveOptions& o, Inputs* in) {
+  ::ros::NodeHandle nh;
+  if (!o.ready_topic.empty()) waitForReady(o.ready_topic, o.ready_timeout);
   ::ros::WallTime last_result = ::ros::WallTime::now();
   const ::ros::WallTime start = last_result;
   const Stamp last_stamp = in->ground_truth.empty() ? 0 : in->ground_truth.rbegin()->first;
@@ -416,22 +466,60 @@ void collectLive(const std::string& topic, double idle_timeout, double timeout, 
     in->results[r->header.stamp.toNSec()] = *r;
     last_result = ::ros::WallTime::now();
   });
-  ::ros::WallTime end_reached;
+  // The player publishes /clock (rosbag play --clock) at 1 kHz while it plays; a clock that stands still this long
+  // means that it exited (or was paused).
+  const double stall_s = std::max(2.0, o.idle_timeout);
+  ::ros::Time clock;
+  ::ros::WallTime clock_moved = start, end_reached;
   ::ros::WallRate rate(100);
   while (::ros::ok()) {
     ::ros::spinOnce();
     const ::ros::WallTime now = ::ros::WallTime::now();
-    if ((now - start).toSec() > timeout) {
-      ROS_WARN("btrf_evaluate_bag: --timeout %.0f s reached", timeout);
+    if ((now - start).toSec() > o.timeout) {
+      ROS_WARN("btrf_evaluate_bag: --timeout %.0f s reached", o.timeout);
       break;
     }
     if (!in->results.empty() && in->results.rbegin()->first >= last_stamp) break;  // the last frame has a result
-    if (end_reached.isZero() && !::ros::Time::now().isZero() && ::ros::Time::now().toNSec() >= last_stamp)
-      end_reached = now;
-    if (!end_reached.isZero() && (now - std::max(end_reached, last_result)).toSec() > idle_timeout) break;
+    const ::ros::Time t = ::ros::Time::now();
+    if (t != clock) {
+      clock = t;
+      clock_moved = now;
+    }
+    if (clock.isZero()) {
+      if ((now - start).toSec() > o.start_timeout) {
+        char why[300];
+        std::snprintf(why, sizeof why,
+                      "the bag did not start within %.0f s (no /clock; with use_sim_time true, rosbag play --clock "
+                      "publishes it): nothing was evaluated",
+                      o.start_timeout);
+        throw btrf::Error(why);
+      }
+    } else if (end_reached.isZero()) {
+      if (clock.toNSec() >= last_stamp) {
+        end_reached = now;
+      } else if ((now - clock_moved).toSec() > stall_s) {
+        ROS_WARN("btrf_evaluate_bag: the clock stopped %.1f s before the last ground-truth frame (the player "
+                 "exited?)",
+                 double(last_stamp - clock.toNSec()) * 1e-9);
+        end_reached = clock_moved;
+      }
+    }
+    if (!end_reached.isZero() && (now - std::max(end_reached, last_result)).toSec() > o.idle_timeout) break;
     rate.sleep();
   }
   ::ros::spinOnce();
+}
+
+// The share of the frames that got a result (the lost frames' when SLAM frames are summarized apart).
+double evaluatedShare(const Report& rep, int* got, int* of) {
+  if (rep.slam && rep.frames_lost > 0) {
+    *of = rep.frames_lost;
+    *got = rep.frames_lost - rep.lost_dropped;
+  } else {
+    *of = rep.ground_truth_frames;
+    *got = rep.ground_truth_frames - rep.frames_dropped;
+  }
+  return *of > 0 ? double(*got) / *of : 0.0;
 }
 
 int run(int argc, char** argv) {
@@ -442,7 +530,8 @@ int run(int argc, char** argv) {
   const btrf::cli::Flags flags(
       int(clean.size()), clean.data(),
       {"bag", "live", "ground-truth", "result-topic", "gt-parent", "gt-child", "gt-image-topic", "tum", "gt-max-gap",
-       "slam-parent", "slam-child", "max-leaves", "idle-timeout", "timeout", "json", "csv", "plot", "help"},
+       "slam-parent", "slam-child", "max-leaves", "idle-timeout", "timeout", "ready-topic", "ready-timeout",
+       "start-timeout", "min-results", "json", "csv", "plot", "help"},
       {"live", "help"});
   if (flags.has("help")) {
     std::printf("%s", kUsage);
@@ -462,6 +551,8 @@ int run(int argc, char** argv) {
   if (!(source.max_gap_s > 0.0)) throw btrf::Error("--gt-max-gap must be > 0");
   const std::string what = source.tum.empty() ? source.parent + " -> " + source.child : source.tum;
   const bool live = flags.has("live");
+  const double min_results = flags.number("min-results", 0.5);
+  if (!(min_results >= 0.0 && min_results <= 1.0)) throw btrf::Error("--min-results must be in [0, 1]");
   Inputs in;
   Report rep;
   rep.max_leaves = flags.integer("max-leaves", btrf::PredictionOptions{}.max_leaves);
@@ -475,7 +566,13 @@ int run(int argc, char** argv) {
     if (!flags.has("max-leaves"))
       ::ros::param::param<int>(topic.substr(0, topic.rfind('/')) + "/max_leaves", rep.max_leaves,
                                btrf::PredictionOptions{}.max_leaves);
-    collectLive(topic, flags.number("idle-timeout", 3.0), flags.number("timeout", 600.0), &in);
+    LiveOptions live_options;
+    live_options.ready_topic = flags.str("ready-topic", topic.substr(0, topic.rfind('/')) + "/ready");
+    live_options.ready_timeout = flags.number("ready-timeout", 120.0);
+    live_options.start_timeout = flags.number("start-timeout", 60.0);
+    live_options.idle_timeout = flags.number("idle-timeout", 3.0);
+    live_options.timeout = flags.number("timeout", 600.0);
+    collectLive(topic, live_options, &in);
   } else {
     const std::string bag = flags.required("bag");
     const bool own_gt = !flags.has("ground-truth");
@@ -491,6 +588,17 @@ int run(int argc, char** argv) {
   if (flags.has("csv")) writeText(flags.str("csv"), csvText(rep));
   if (flags.has("plot")) writePlots(flags.str("plot"), rep);
   if (flags.has("json")) writeText(flags.str("json"), jsonSummary(rep) + "\n");
+  int got = 0, of = 0;
+  if (evaluatedShare(rep, &got, &of) < min_results) {
+    char why[400];
+    std::snprintf(why, sizeof why,
+                  "only %d of %d %sframes got a result (--min-results %.2f): the relocalizer %s; the figures above "
+                  "are not an evaluation",
+                  got, of, rep.slam && rep.frames_lost > 0 ? "lost " : "", min_results,
+                  got == 0 ? "published nothing for them (not running, no model, or the wrong --result-topic?)"
+                           : "dropped most of them (too slow for the bag's rate? try rate:=0.5)");
+    throw btrf::Error(why);
+  }
   return 0;
 }
 

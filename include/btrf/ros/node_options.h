@@ -53,6 +53,9 @@ struct NodeOptions {
   double max_frame_age = 0.5;        // s: ~relocalize uses the last frame when it is at most this old
   double relocalize_timeout = 1.0;   // s: ~relocalize waits this long for a frame when the request says 0
   double diagnostics_window = 10.0;  // s: rate, latency and success ratio over this window
+  // s: wait this long before loading the model (a node that is slow to start, for testing that whatever feeds it
+  // waits for ~ready instead of a fixed delay); 0: none
+  double startup_delay = 0.0;
 
   // Live learning (docs/learning.md, "Learning live"): the leaves of learn_structure (empty: model) are emptied
   // and refilled from the frames whose SLAM pose map_frame <- camera is in tf at the image stamp; the other
