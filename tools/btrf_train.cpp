@@ -233,85 +233,6 @@ btrf::PoseCalibration calibrateWithProgress(const btrf::cli::Flags& flags, bool 
   }
 }
 
-// --register-depth auto (the default) for the RGB-D forest on --dataset: the registration estimated from
-// kRegistrationFrames training frames (btrf_register_depth's estimate), adopted when it aligns the depth edges
-// with the colour edges clearly better than reading the depth at the same pixel (cli::kMinRegistrationGain).
-// With --fx (and the others) the colour camera is the one given and only the translation is estimated.
-constexpr int kRegistrationFrames = 50;
-
-// *report: one line for stdout, printed once the model is written (an error stays one line).
-btrf::DatasetOptions withAutoRegistration(const std::string& dir, const btrf::cli::Flags& flags, btrf::DatasetOptions o,
-                                          std::string* report) {
-  using namespace btrf;
-  const auto t0 = std::chrono::steady_clock::now();
-  DatasetOptions plain = o;
-  plain.intrinsics = IntrinsicsOverride{};  // the dataset's own intrinsics
-  Dataset dataset = openDataset(dir, plain);
-  bool has_depth = false;
-  for (const FrameRecord& f : dataset.frames) has_depth = has_depth || !f.depth_path.empty();
-  if (!has_depth) return o;
-  // The depth camera openDataset registers from (a flat folder's depth-intrinsics.txt even beside
-  // camera-intrinsics.txt): the raw frames are read as seen by it.
-  DatasetOptions probe = plain;
-  probe.register_depth = Eigen::Vector3d::Zero();
-  const CameraModel depth_camera = openDataset(dir, probe).registration->depth_camera;
-  // A flat folder that states both cameras: its colour camera is known, only the translation is estimated.
-  std::optional<CameraModel> stated_colour;
-  if (!(depth_camera == dataset.camera)) {
-    stated_colour = dataset.camera;
-    plain.intrinsics = IntrinsicsOverride{depth_camera.fx, depth_camera.fy, depth_camera.cx, depth_camera.cy};
-    dataset = openDataset(dir, plain);
-  }
-  DepthRegistrationSearch search;
-  const bool given_fx = flags.has("fx") || stated_colour;
-  const double known_fx = flags.has("fx") ? flags.number("fx", 0) : stated_colour ? stated_colour->fx : 0.0;
-  if (given_fx) {
-    search.min_fx = known_fx - 0.5;
-    search.max_fx = known_fx + 0.5;
-  }
-  if (!flags.has("quiet"))
-    std::fprintf(stderr, "btrf_train: estimating the depth registration from up to %d training frames\n",
-                 kRegistrationFrames);
-  DepthRegistrationEstimate e;
-  char line[512];
-  try {
-    e = cli::estimateDatasetRegistration(dataset, kRegistrationFrames, search);
-  } catch (const Error& err) {
-    *report = std::string("btrf_train: depth used as registered (no registration estimated: ") + err.what() + ")";
-    return o;
-  }
-  const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-  if (e.score < e.score_same_pixel + cli::kMinRegistrationGain) {
-    std::snprintf(
-        line, sizeof(line),
-        "btrf_train: depth used as registered (edge alignment %.3f at the same pixel, %.3f at the best registration "
-        "of %d frames: no clear gain; %.1f s)",
-        e.score_same_pixel, e.score, e.frames, s);
-    *report = line;
-    return o;
-  }
-  o.register_depth = e.colour_from_depth;
-  // The colour camera: the values given, else those the folder states, else the estimate for the focal lengths
-  // (fy = fx, as searched) and the depth camera's principal point.
-  const auto colour = [&](const char* flag, double stated, double estimated) {
-    return flags.has(flag) ? flags.number(flag, 0) : stated_colour ? stated : estimated;
-  };
-  const double fx = colour("fx", stated_colour ? stated_colour->fx : 0.0, e.fx);
-  o.intrinsics.fx = fx;
-  o.intrinsics.fy = colour("fy", stated_colour ? stated_colour->fy : 0.0, fx);
-  o.intrinsics.cx = colour("cx", stated_colour ? stated_colour->cx : 0.0, depth_camera.cx);
-  o.intrinsics.cy = colour("cy", stated_colour ? stated_colour->cy : 0.0, depth_camera.cy);
-  std::snprintf(
-      line, sizeof(line),
-      "btrf_train: depth registered to colour, estimated from %d training frames in %.1f s: colour fx %.1f, "
-      "colour-from-depth %.3f,%.3f,%.3f m (edge alignment %.3f against %.3f at the same pixel); stored in the "
-      "model (--register-depth none: depth used as registered)",
-      e.frames, s, fx, e.colour_from_depth.x(), e.colour_from_depth.y(), e.colour_from_depth.z(), e.score,
-      e.score_same_pixel);
-  *report = line;
-  return o;
-}
-
 int run(int argc, char** argv) {
   using namespace btrf;
   std::set<std::string> known = cli::datasetFlagNames();
@@ -410,7 +331,10 @@ int run(int argc, char** argv) {
   } else {
     DatasetOptions dataset_options = cli::datasetOptions(flags);
     if (registration == cli::RegistrationChoice::kAuto)
-      dataset_options = withAutoRegistration(dir, flags, dataset_options, &registration_report);
+      dataset_options =
+          cli::withAutoRegistration("btrf_train", "training frames", dir, flags, dataset_options, &registration_report);
+    if (dataset_options.register_depth && registration == cli::RegistrationChoice::kAuto)
+      registration_report += "; stored in the model (--register-depth none: depth used as registered)";
     const Dataset dataset = openDataset(dir, dataset_options);
     usable = loadFramesWithPose(dataset);
     format = toString(dataset.format);

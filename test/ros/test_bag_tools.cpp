@@ -6,6 +6,7 @@
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <iomanip>
 #include <map>
 #include <regex>
 #include <sstream>
@@ -153,6 +154,59 @@ TEST_F(BagTools, DatasetToBagDepthIsMillimetresWithZeroInvalid) {
     }
   EXPECT_GT(valid, 160 * 120 / 2);
   EXPECT_GT(zeros, 0);
+}
+
+// 7-Scenes depth is not registered to colour: the bag carries it registered, as a driver's depth_registered topic
+// does, with the colour camera's intrinsics and poses (the registration estimated by default, or given), and says so.
+TEST_F(BagTools, DatasetToBagRegistersUnregisteredDepthAsADriverDoes) {
+  const fs::path data = fs::path(BTRF_SHARED_DATA_DIR) / "7scenes-redkitchen";
+  ASSERT_TRUE(fs::exists(data / "train.txt"))
+      << data << " is missing: the shared data (../shared/data beside the repository, see README) is needed";
+  const fs::path split = dir_ / "redkitchen_20.txt";
+  {
+    std::ofstream out(split);
+    for (int i = 0; i < 500; i += 25) out << "frame-" << std::setw(6) << std::setfill('0') << i << "\n";
+  }
+  const std::string scene = " --dataset " + data.string() + " --split " + split.string();
+  const auto infoAndDepth = [](const std::string& path, sensor_msgs::CameraInfo* info, sensor_msgs::Image* depth,
+                               geometry_msgs::Transform* pose) {
+    rosbag::Bag bag(path, rosbag::bagmode::Read);
+    for (const rosbag::MessageInstance& m : rosbag::View(bag)) {
+      if (auto i = m.instantiate<sensor_msgs::CameraInfo>()) *info = *i;
+      if (auto d = m.instantiate<sensor_msgs::Image>())
+        if (m.getTopic() == "/camera/depth_registered/image_raw") *depth = *d;
+      if (auto t = m.instantiate<tf2_msgs::TFMessage>()) *pose = t->transforms.at(0).transform;
+    }
+  };
+  const std::string raw_bag = (dir_ / "raw.bag").string(), auto_bag = (dir_ / "auto.bag").string(),
+                    given_bag = (dir_ / "given.bag").string();
+  Command c = runTool("btrf_dataset_to_bag", scene + " --out " + raw_bag + " --register-depth none");
+  ASSERT_EQ(c.status, 0) << c.output;
+  EXPECT_NE(c.output.find("depth as registered (--register-depth none)"), std::string::npos) << c.output;
+  c = runTool("btrf_dataset_to_bag", scene + " --out " + auto_bag);
+  ASSERT_EQ(c.status, 0) << c.output;
+  EXPECT_NE(c.output.find("depth registered to colour (estimated) (colour-from-depth"), std::string::npos) << c.output;
+  c = runTool("btrf_dataset_to_bag", scene + " --out " + given_bag + " --register-depth -0.030,0,0 --fx 524 --fy 524");
+  ASSERT_EQ(c.status, 0) << c.output;
+  EXPECT_NE(c.output.find("colour-from-depth -0.030,0.000,0.000 m), camera_info fx 524.0 fy 524.0"), std::string::npos)
+      << c.output;
+  sensor_msgs::CameraInfo raw_info, auto_info, given_info;
+  sensor_msgs::Image raw_depth, auto_depth, given_depth;
+  geometry_msgs::Transform raw_pose, auto_pose, given_pose;
+  infoAndDepth(raw_bag, &raw_info, &raw_depth, &raw_pose);
+  infoAndDepth(auto_bag, &auto_info, &auto_depth, &auto_pose);
+  infoAndDepth(given_bag, &given_info, &given_depth, &given_pose);
+  EXPECT_DOUBLE_EQ(raw_info.K[0], 585.0);  // the depth camera's (7-Scenes' depth-intrinsics.txt)
+  EXPECT_GT(auto_info.K[0], 515.0);        // the colour camera's (redkitchen: about 525-535)
+  EXPECT_LT(auto_info.K[0], 545.0);
+  EXPECT_DOUBLE_EQ(given_info.K[0], 524.0);
+  // The depth was warped: another image; the colour camera's pose is a few cm beside the depth camera's.
+  ASSERT_EQ(raw_depth.data.size(), given_depth.data.size());
+  EXPECT_NE(raw_depth.data, given_depth.data);
+  const double moved = std::hypot(given_pose.translation.x - raw_pose.translation.x,
+                                  given_pose.translation.y - raw_pose.translation.y,
+                                  given_pose.translation.z - raw_pose.translation.z);
+  EXPECT_NEAR(moved, 0.030, 0.002);
 }
 
 TEST_F(BagTools, DatasetToBagRefusesOverwriteAndBadInput) {

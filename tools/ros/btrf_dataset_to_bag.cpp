@@ -1,9 +1,13 @@
 // btrf_dataset_to_bag: writes a dataset sequence (any layout btrf::openDataset reads) into a rosbag, as an
 // RGB-D driver would publish it, with the ground-truth camera pose as tf map_gt -> camera_gt:
 //   /camera/rgb/image_rect_color       sensor_msgs/Image bgr8
-//   /camera/depth_registered/image_raw sensor_msgs/Image 16UC1 millimetres, 0 invalid
-//   /camera/rgb/camera_info            sensor_msgs/CameraInfo (K of the dataset camera, no distortion)
-//   /tf                                tf2_msgs/TFMessage map_gt -> camera_gt (frames with a pose only)
+//   /camera/depth_registered/image_raw sensor_msgs/Image 16UC1 millimetres, 0 invalid, registered to colour
+//   /camera/rgb/camera_info            sensor_msgs/CameraInfo (K of the colour camera, no distortion)
+//   /tf                                tf2_msgs/TFMessage map_gt -> camera_gt (the colour camera's pose; frames
+//                                      with a pose only)
+// Depth that is not registered to colour (7-Scenes) is registered as a driver's depth_registered topic is: by the
+// registration btrf_train estimates (--register-depth auto, the default), a model's (--model), or one given
+// (--register-depth TX,TY,TZ with the colour --fx --fy); the camera_info and the poses are then the colour camera's.
 // Frame i is stamped start + i / rate; every message is recorded at its stamp.
 #include <cmath>
 #include <cstdio>
@@ -20,8 +24,10 @@
 #include "btrf/error.h"
 #include "btrf/geometry/pose.h"
 #include "btrf/ros/conversions.h"
+#include "btrf/forest/model_file.h"
 #include "common/cli.h"
 #include "common/dataset_flags.h"
+#include "common/registration_estimate.h"
 
 namespace {
 
@@ -34,6 +40,9 @@ const char* kUsage =
     "  --rate HZ            frame rate of the stamps (default 30)\n"
     "  --start SECONDS      stamp of the first frame (default 1600000000)\n"
     "  --frame-id NAME      frame_id of the images (default camera_rgb_optical_frame)\n"
+    "  --model FILE         with --register-depth auto: register the depth as this model's training frames were\n"
+    "                       (its stored registration and colour camera; a model without one: as registered)\n"
+    "                       instead of estimating it from the frames\n"
     "  --force              overwrite BAG\n";
 
 constexpr char kColorTopic[] = "/camera/rgb/image_rect_color";
@@ -81,8 +90,8 @@ void writeBag(const Dataset& dataset, const std::string& path, double rate, doub
 
 int run(int argc, char** argv) {
   std::set<std::string> known = cli::datasetFlagNames();
-  for (const char* f : {"out", "rate", "start", "frame-id", "force", "help"}) known.insert(f);
-  const cli::Flags flags(argc, argv, known, {"force", "help"});
+  for (const char* f : {"out", "rate", "start", "frame-id", "model", "force", "help", "quiet"}) known.insert(f);
+  const cli::Flags flags(argc, argv, known, {"force", "help", "quiet"});
   if (flags.has("help")) {
     std::printf(kUsage, cli::datasetFlagsHelp());
     return 0;
@@ -96,12 +105,38 @@ int run(int argc, char** argv) {
   if (frame_id.empty()) throw Error("--frame-id must not be empty");
   if (std::filesystem::exists(out) && !flags.has("force"))
     throw Error(out + " exists (use --force to overwrite)");
+  const std::filesystem::path out_dir = std::filesystem::absolute(out).parent_path();
+  if (!std::filesystem::is_directory(out_dir)) throw Error("cannot write " + out + ": no folder " + out_dir.string());
   const std::string dir = flags.required("dataset");
-  const Dataset dataset = openDataset(dir, cli::datasetOptions(flags));
+  // Depth as a driver's depth_registered topic carries it: registered to colour.
+  std::string registration;
+  DatasetOptions options = cli::datasetOptions(flags);
+  const cli::RegistrationChoice choice = cli::registrationChoice(flags);
+  if (flags.has("model") && choice != cli::RegistrationChoice::kAuto)
+    throw Error("--model and --register-depth " + flags.str("register-depth") + " exclude each other");
+  if (flags.has("model")) {
+    const std::optional<DepthRegistration> g = loadForest(flags.str("model")).depthRegistration();
+    options = cli::datasetOptionsForModel(flags, g, "btrf_dataset_to_bag");
+    registration = g ? "registered as the model's training frames" : "as registered (the model's training frames were)";
+  } else if (choice == cli::RegistrationChoice::kAuto) {
+    std::string report;
+    options = cli::withAutoRegistration("btrf_dataset_to_bag", "frames", dir, flags, options, &report);
+    if (!flags.has("quiet")) std::printf("%s\n", report.c_str());
+    registration = options.register_depth ? "registered to colour (estimated)" : "as registered";
+  } else {
+    registration = choice == cli::RegistrationChoice::kNone ? "as registered (--register-depth none)"
+                                                            : "registered to colour (--register-depth)";
+  }
+  const Dataset dataset = openDataset(dir, options);
   if (dataset.frames.empty()) throw Error(dir + ": no frames");
   writeBag(dataset, out, rate, start, frame_id);
-  std::printf("btrf_dataset_to_bag: %zu frames of %s (%s) at %g Hz -> %s\n", dataset.frames.size(), dir.c_str(),
-              toString(dataset.format).c_str(), rate, out.c_str());
+  const Eigen::Vector3d t = dataset.registration ? dataset.registration->colour_from_depth : Eigen::Vector3d::Zero();
+  std::printf("btrf_dataset_to_bag: %zu frames of %s (%s) at %g Hz -> %s; depth %s", dataset.frames.size(),
+              dir.c_str(), toString(dataset.format).c_str(), rate, out.c_str(), registration.c_str());
+  if (dataset.registration)
+    std::printf(" (colour-from-depth %.3f,%.3f,%.3f m)", t.x(), t.y(), t.z());
+  std::printf(", camera_info fx %.1f fy %.1f cx %.1f cy %.1f\n", dataset.camera.fx, dataset.camera.fy,
+              dataset.camera.cx, dataset.camera.cy);
   return 0;
 }
 
