@@ -212,6 +212,8 @@ if(BTRF_WITH_ROS)
     ARCHIVE DESTINATION ${BTRF_LIB_DESTINATION}
     LIBRARY DESTINATION ${BTRF_LIB_DESTINATION}
     RUNTIME DESTINATION ${BTRF_BIN_DESTINATION})
+  # evaluate_bag.launch's player (a script: in the devel space roslaunch finds it in the package's source folder)
+  install(PROGRAMS tools/ros/play_when_ready DESTINATION ${BTRF_BIN_DESTINATION})
   install(DIRECTORY launch config DESTINATION ${CATKIN_PACKAGE_SHARE_DESTINATION})
   install(FILES nodelet_plugins.xml DESTINATION ${CATKIN_PACKAGE_SHARE_DESTINATION})
 endif()
@@ -370,7 +372,8 @@ if(CATKIN_ENABLE_TESTING AND BTRF_WITH_ROS)
   target_include_directories(btrf_bag_tools_tests SYSTEM PRIVATE ${rosbag_INCLUDE_DIRS} ${tf2_msgs_INCLUDE_DIRS})
   target_link_libraries(btrf_bag_tools_tests btrf_ros btrf_bag_reader btrf_synthetic ${rosbag_LIBRARIES}
                         GTest::gtest_main)
-  target_compile_definitions(btrf_bag_tools_tests PRIVATE BTRF_TOOL_DIR="${BTRF_TOOL_DIR}")
+  target_compile_definitions(btrf_bag_tools_tests PRIVATE BTRF_TOOL_DIR="${BTRF_TOOL_DIR}"
+                             BTRF_SHARED_DATA_DIR="${BTRF_SHARED_DATA_DIR}")
   add_dependencies(btrf_bag_tools_tests ${BTRF_BAG_TOOLS})
   gtest_discover_tests(btrf_bag_tools_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 120)
 
@@ -420,6 +423,18 @@ if(CATKIN_ENABLE_TESTING AND BTRF_WITH_ROS)
     BTRF_BAG_BASELINE_JSON="${BTRF_BAG_BASELINE_JSON}" BTRF_BAG_FRAMES=${BTRF_BAG_FRAMES})
   set_target_properties(test_evaluate_bag PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${BTRF_TOOL_DIR})
   add_dependencies(test_evaluate_bag btrf_bag_test_fixture btrf_evaluate_bag btrf_ros)
+  # btrf_evaluate_bag --live with no relocalizer, with no result while the bag plays, with no bag: exits 1 with
+  # the cause, never hangs (test/ros/evaluate_bag_failures.sh).
+  add_test(NAME evaluate_bag_failures
+           COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test/ros/evaluate_bag_failures.sh ${BTRF_TOOL_DIR}
+                   ${BTRF_BAG_FIXTURE} ${CMAKE_CURRENT_BINARY_DIR}/test/evaluate_bag_failures)
+  set_tests_properties(evaluate_bag_failures PROPERTIES TIMEOUT 180)
+  # relocalizer.launch on its defaults (tf on) keeps a 30 Hz replay's rate as with tf off: without odometry, with
+  # odom_frame:=none and beside a simulated odometry (test/ros/tf_rate.sh; the fixture scene's 60 frames).
+  add_test(NAME tf_rate
+           COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test/ros/tf_rate.sh ${BTRF_TOOL_DIR} ${BTRF_ROS_FIXTURE_MODEL}
+                   ${BTRF_ROS_FIXTURE_DIR}/scene ${CMAKE_CURRENT_BINARY_DIR}/test/tf_rate 30 all)
+  set_tests_properties(tf_rate PROPERTIES TIMEOUT 300)
 
   # Every command block of README.md and docs/*.md runs as written (roslaunch, rosservice call, rostopic pub,
   # rosbag record, rosrun, the tools), against the fixture model and a driver + SLAM recording of the fixture

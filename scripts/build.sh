@@ -1,6 +1,8 @@
 #!/usr/bin/env bash
 # Installs the Debian packages (scripts/install_deps.sh) and builds the package without a catkin workspace
 # into build/ (tools in build/devel/lib/btrf_relocalization/), through ccache, with the tests and their fixtures.
+# usage: build.sh [--no-tests]   (--no-tests: the library, the nodelet, the node and the tools only, what
+#                                 scripts/demo.sh runs: about half the build)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/install_deps.sh
@@ -14,5 +16,6 @@ if ! cmake -S . -B build -DCATKIN_ENABLE_TESTING=ON -DCMAKE_BUILD_TYPE=Release -
   exit 1
 fi
 cmake --build build -j"$(nproc)"
+[ "${1:-}" = "--no-tests" ] && exit 0
 # The tests and their fixture models: not in `all` (catkin's convention), in `tests`.
 cmake --build build -j"$(nproc)" --target tests
