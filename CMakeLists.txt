@@ -464,6 +464,9 @@ if(CATKIN_ENABLE_TESTING AND BTRF_WITH_ROS)
   add_custom_target(btrf_sanitizer_ci_targets)
   add_dependencies(btrf_sanitizer_ci_targets btrf_unit_tests btrf_ros_unit_tests test_relocalizer_ros relocalizer_node
                    btrf_ros)
+  # The same less btrf_unit_tests (CI's asan-ci with ASAN_CI_UNIT=0: the nodelet and its rostests only).
+  add_custom_target(btrf_sanitizer_ros_targets)
+  add_dependencies(btrf_sanitizer_ros_targets btrf_ros_unit_tests test_relocalizer_ros relocalizer_node btrf_ros)
 
   foreach(_test continuous on_demand bad_input no_model odom base_frame max_rate reconfigure evaluate_bag slam_drift
           rgb_only learn learn_on_demand)

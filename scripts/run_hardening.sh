@@ -20,7 +20,8 @@
 #
 #   bash scripts/run_hardening.sh [asan] [asan-unit] [asan-ci] [tsan] [tsan-ci] [fuzz] [soak] [noros]
 #   default: asan tsan fuzz soak
-#   (.ci/run runs asan-ci tsan-ci fuzz soak noros: the full asan and tsan stages do not fit CI's time on 2 cores)
+#   (.ci/run runs ASAN_CI_UNIT=0 asan-ci, fuzz and noros: the others do not fit CI's 30 minutes on 2 cores; a
+#   session that changes what they cover runs asan-ci (with its unit tests), tsan-ci and soak, or asan tsan)
 # Exit status: 1 when any stage fails (every stage runs); a summary with the time of each stage at the end.
 set -uo pipefail
 cd "$(dirname "$0")/.."
@@ -119,13 +120,19 @@ stage_asan-ci() {
   CC=gcc CXX=g++ configure build_asan -DCATKIN_ENABLE_TESTING=ON -DBTRF_SANITIZE=address -DCMAKE_BUILD_TYPE=None \
     -DCMAKE_CXX_FLAGS=-O1 -DCMAKE_UNITY_BUILD=ON "${CI_FIXTURE[@]}" -DBTRF_UNIT_TESTS_ONLY= -DBTRF_UNIT_TESTS_EXCLUDE="$ASAN_CI_UNIT_EXCLUDE" \
     -DBTRF_UBSAN_SKIP="$ASAN_CI_UBSAN_SKIP" || return 1
-  cmake --build build_asan -j"$JOBS" --target btrf_sanitizer_ci_targets >build_asan/build.log 2>&1 || { tail -40 build_asan/build.log; return 1; }
+  # ASAN_CI_UNIT=0 (.ci/run): the nodelet's unit tests and rostests only, not btrf_unit_tests (CI's time,
+  # docs/reliability.md; the fuzz stage runs the file parsers under ASan + UBSan, the rostests the pipeline).
+  local targets=btrf_sanitizer_ci_targets
+  [ "${ASAN_CI_UNIT:-1}" = 0 ] && targets=btrf_sanitizer_ros_targets
+  cmake --build build_asan -j"$JOBS" --target "$targets" >build_asan/build.log 2>&1 || { tail -40 build_asan/build.log; return 1; }
   mark "asan-ci: built; unit tests"
   local rc=0
+  if [ "${ASAN_CI_UNIT:-1}" != 0 ]; then
   ASAN_OPTIONS=detect_leaks=1:strict_string_checks=1:detect_stack_use_after_return=1 \
   LSAN_OPTIONS=suppressions=$ROOT/test/sanitizers/lsan.supp \
   UBSAN_OPTIONS=print_stacktrace=1 \
     run_gtest build_asan/devel/lib/btrf_relocalization/btrf_unit_tests --gtest_brief=1 --gtest_filter="$ASAN_UNIT_FILTER" || rc=1
+  fi
   ASAN_OPTIONS=detect_leaks=1:strict_string_checks=1:detect_stack_use_after_return=1 \
   LSAN_OPTIONS=suppressions=$ROOT/test/sanitizers/lsan.supp \
   UBSAN_OPTIONS=print_stacktrace=1 \

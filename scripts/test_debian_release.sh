@@ -9,6 +9,9 @@
 #    and /dev mounted;
 # 3. bash scripts/run_tests.sh there (which installs the Debian packages of that release), its log in
 #    ROOT/root/btrf/run_tests.log and the last lines printed. Exit status: run_tests.sh's.
+#    RUN=demo: bash scripts/demo.sh instead (the README's first command on a fresh machine: its last line splits
+#    its time into installing, building and running), log in ROOT/root/btrf/demo.log. With FRESH=1 and a new ROOT
+#    (ROOT=/var/tmp/btrf-demo-bookworm, say) that is the demo from nothing but g++, make, cmake and git.
 # Root only (debootstrap, chroot, mounts); about 1.5 GB of packages and 20-30 min on 2 cores per release.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -62,13 +65,15 @@ else
 fi
 [ -d ../shared ] && bind "$(cd ../shared && pwd)" "$root/root/btrf/shared" ro
 
-echo "test_debian_release: scripts/run_tests.sh on $release ($(date +%T)); log: $root/root/btrf/run_tests.log"
+run=${RUN:-run_tests}
+case "$run" in run_tests | demo) ;; *) echo "test_debian_release: RUN must be run_tests or demo"; exit 1 ;; esac
+echo "test_debian_release: scripts/$run.sh on $release ($(date +%T)); log: $root/root/btrf/$run.log"
 start=$(date +%s)
 rc=0
 chroot "$root" /usr/bin/env -i HOME=/root PATH=/usr/local/sbin:/usr/local/bin:/usr/sbin:/usr/bin:/sbin:/bin \
-  LANG=C.UTF-8 HOSTNAME="$host" bash -c "cd /root/btrf/main && bash scripts/run_tests.sh" \
-  >"$root/root/btrf/run_tests.log" 2>&1 || rc=$?
-tail -25 "$root/root/btrf/run_tests.log"
-echo "test_debian_release: $release: run_tests.sh exit status $rc after $(( $(date +%s) - start )) s" \
+  LANG=C.UTF-8 HOSTNAME="$host" bash -c "cd /root/btrf/main && bash scripts/$run.sh" \
+  >"$root/root/btrf/$run.log" 2>&1 || rc=$?
+tail -25 "$root/root/btrf/$run.log"
+echo "test_debian_release: $release: $run.sh exit status $rc after $(( $(date +%s) - start )) s" \
   "(gcc $(chroot "$root" g++ -dumpfullversion 2>/dev/null), cmake $(chroot "$root" cmake --version | head -1 | awk '{ print $3 }'))"
 exit $rc

@@ -114,6 +114,14 @@ void PosePublisher::publish(Outcome* outcome, uint64_t frames_dropped) {
       }
     }
   }
+  // tf first: whoever reacts to ~result or ~pose (a test, a SLAM stack asking tf for map -> odom at the stamp) finds
+  // the transform of this frame sent already, not the previous one re-sent (resendLoop).
+  if (msg.success && options_.publish_tf) {
+    if (options_.odom_frame.empty())
+      sendMapToChild(*outcome);
+    else if (odom_from_camera)
+      sendMapToOdom(*outcome, *odom_from_camera);
+  }
   msg.latency_ms = (::ros::Time::now() - msg.header.stamp).toSec() * 1e3;
   result_pub_.publish(msg);
   if (!msg.success) {
@@ -125,9 +133,6 @@ void PosePublisher::publish(Outcome* outcome, uint64_t frames_dropped) {
     inliers_pub_.publish(pointsToCloud(outcome->inlier_points, msg.header));
     outcome->inlier_points.clear();  // not kept in the cache
   }
-  if (!options_.publish_tf) return;
-  if (options_.odom_frame.empty()) return sendMapToChild(*outcome);
-  if (odom_from_camera) sendMapToOdom(*outcome, *odom_from_camera);
 }
 
 void PosePublisher::onInitialPose(const geometry_msgs::PoseWithCovarianceStamped::ConstPtr& msg) {

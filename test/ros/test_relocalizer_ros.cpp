@@ -594,6 +594,9 @@ TEST_F(Odom, GateHoldsMapToOdomAgainstOneWrongPoseAndFollowsAKidnapping) {
     return r.value_or(RelocalizationResult{});
   };
   const auto expectMapToOdom = [&](const btrf::Pose& expected, const std::string& when) {
+    // The node sends map -> odom before ~result, but on another connection: give it time to arrive. Until it has,
+    // canTransform would succeed at once from the previous map -> odom that the node re-sends at tf_rate_hz.
+    ros::WallDuration(0.3).sleep();
     std::string error;
     ASSERT_TRUE(tf.canTransform("map", "odom", stamp + ros::Duration(0.1), ros::Duration(2.0), &error)) << error;
     const btrf::Pose map_from_odom =
