@@ -43,7 +43,7 @@ roslaunch -p "$PORT" btrf_relocalization evaluate_bag.launch model:="$PWD/$OUT/s
   tail -20 "$OUT/roslaunch.log"
   exit 1
 }
-grep -A12 "within 5 cm" "$OUT/roslaunch.log" || cat "$OUT/bag_results.json"
+{ grep -A12 "within 5 cm" "$OUT/roslaunch.log" | grep -v "REQUIRED process"; } || cat "$OUT/bag_results.json"
 # The replay must have evaluated the frames (a node that was not ready, or too slow, evaluates few or none).
 python3 - "$OUT/bag_results.json" <<'PY' || { tail -20 "$OUT/roslaunch.log"; exit 1; }
 import json, sys
