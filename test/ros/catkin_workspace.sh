@@ -112,7 +112,7 @@ git clone -q "$src" "$ws/src/btrf_relocalization"
 # The merged devel layout: devel/include (the generated message headers) lies where catkin_make puts it, so the
 # compiler sees the same relative include paths as in step 1 and ccache hits (the linked layout's
 # devel/.private/btrf_relocalization/include made every file that includes a message header a miss: 69 hits of 155).
-(cd "$ws" && catkin init >/dev/null && catkin config --devel-layout merged --cmake-args "${cmake_args[@]}" >/dev/null &&
+(cd "$ws" && catkin init >/dev/null && catkin config --merge-devel --cmake-args "${cmake_args[@]}" >/dev/null &&
   catkin build --no-status -j"$jobs" >"$work/catkin_build.log" 2>&1) || { tail -40 "$work/catkin_build.log"; fail "catkin build"; }
 for t in btrf_train relocalizer_node; do
   [ -x "$ws/devel/lib/btrf_relocalization/$t" ] || fail "catkin build did not build $t"
