@@ -6,7 +6,8 @@
 //   /tf                                tf2_msgs/TFMessage map_gt -> camera_gt (the colour camera's pose; frames
 //                                      with a pose only)
 // Depth that is not registered to colour (7-Scenes) is registered as a driver's depth_registered topic is: by the
-// registration btrf_train estimates (--register-depth auto, the default), a model's (--model), or one given
+// registration btrf_train estimates (--register-depth auto, the default: from the folder's train.txt frames when it
+// has one, else from the frames written), a model's (--model), or one given
 // (--register-depth TX,TY,TZ with the colour --fx --fy); the camera_info and the poses are then the colour camera's.
 // Frame i is stamped start + i / rate; every message is recorded at its stamp.
 #include <cmath>
@@ -119,8 +120,18 @@ int run(int argc, char** argv) {
     options = cli::datasetOptionsForModel(flags, g, "btrf_dataset_to_bag");
     registration = g ? "registered as the model's training frames" : "as registered (the model's training frames were)";
   } else if (choice == cli::RegistrationChoice::kAuto) {
+    // From the frames btrf_train estimates it from (the folder's train.txt, when there is one), so that a bag of
+    // the test frames carries the registration of the model trained on the folder (estimates from other frames
+    // of the same camera differ by a few pixels of focal length: 4 points at 2 cm / 2 deg on redkitchen).
     std::string report;
-    options = cli::withAutoRegistration("btrf_dataset_to_bag", "frames", dir, flags, options, &report);
+    DatasetOptions probe = options;
+    const std::filesystem::path train = std::filesystem::path(dir) / "train.txt";
+    const bool from_train = std::filesystem::is_regular_file(train);
+    if (from_train) probe.split_file = train.string();
+    probe = cli::withAutoRegistration("btrf_dataset_to_bag", from_train ? "frames of train.txt" : "frames", dir, flags,
+                                      probe, &report);
+    options.register_depth = probe.register_depth;
+    options.intrinsics = probe.intrinsics;
     if (!flags.has("quiet")) std::printf("%s\n", report.c_str());
     registration = options.register_depth ? "registered to colour (estimated)" : "as registered";
   } else {
