@@ -50,6 +50,12 @@ struct MapPoints {
 // redkitchen map (48 000 searches: 20 against 146 ms on one core); searches on a built index are const and run
 // concurrently.
 using MapTree = nanoflann::KDTreeSingleIndexAdaptor<nanoflann::L2_Simple_Adaptor<float, MapPoints>, MapPoints, 3>;
+// nanoflann 1.5 (Debian 13) renamed SearchParams to SearchParameters; Debian 12 has 1.4.2.
+#if NANOFLANN_VERSION >= 0x150
+const nanoflann::SearchParameters kSearchParameters;
+#else
+const nanoflann::SearchParams kSearchParameters;
+#endif
 
 }  // namespace
 
@@ -161,7 +167,7 @@ MapRefinementOutcome MapRefiner::refine(const cv::Mat& depth_m, const CameraMode
         float d2 = 0.0f;
         nanoflann::KNNResultSet<float> found(1);
         found.init(&nearest, &d2);
-        impl_->tree->findNeighbors(found, q, nanoflann::SearchParams());
+        impl_->tree->findNeighbors(found, q, kSearchParameters);
         if (found.size() < 1 || d2 > max_d2) continue;
         const Eigen::Vector3d m = impl_->cloud.points[nearest].cast<double>();
         const Eigen::Vector3d& nrm = impl_->normals[nearest];
