@@ -12,33 +12,15 @@ work=$3
 rm -rf "$work"
 mkdir -p "$work"
 [ -f "$bag" ] || { echo "evaluate_bag_failures: FAIL: no fixture bag $bag (built by the tests target)"; exit 1; }
-set +u  # setup.bash reads unset variables
-source "$tools/../../setup.bash"
-set -u
-export ROS_HOME="$work/ros_home" ROS_HOSTNAME=localhost
-port=$((12400 + RANDOM % 400))
-export ROS_MASTER_URI="http://localhost:$port"
-pids=()
-cleanup() {
-  for p in "${pids[@]}"; do kill "$p" 2>/dev/null || true; done
-  pkill -f "rosmaster.*$port" 2>/dev/null || true
-}
-trap cleanup EXIT
-roscore -p "$port" >"$work/roscore.log" 2>&1 &
-pids+=($!)
-for _ in $(seq 100); do rosparam set /use_sim_time true 2>/dev/null && break; sleep 0.2; done
+# shellcheck source=test/ros/sim_master.sh
+source "$(dirname "$0")/sim_master.sh"
+start_sim_master "$tools" "$work" 12400
 fail() { echo "evaluate_bag_failures: FAIL: $*"; exit 1; }
 
 # 1. Nobody says ready.
-t0=$(date +%s.%N)
-if "$tools/btrf_evaluate_bag" --live --ground-truth "$bag" --ready-timeout 3 --json "$work/1.json" \
-    >"$work/1.log" 2>&1; then
-  fail "1: exit 0 with no relocalizer running"
-fi
-t=$(python3 -c "print(round($(date +%s.%N) - $t0, 1))")
-grep -q "did not say it is ready on /relocalizer/ready within 3 s" "$work/1.log" || { cat "$work/1.log"; fail "1: no message"; }
-python3 -c "import sys; sys.exit(0 if $t < 20 else 1)" || fail "1: took $t s (ready timeout 3 s)"
-echo "evaluate_bag_failures: 1 (no relocalizer): exit 1 after $t s: $(grep -o 'error: .*' "$work/1.log" | cut -c1-160)"
+expect_failure "evaluate_bag_failures: 1 (no relocalizer)" "$work/1.log" \
+  "did not say it is ready on /relocalizer/ready within 3 s" 20 \
+  "$tools/btrf_evaluate_bag" --live --ground-truth "$bag" --ready-timeout 3 --json "$work/1.json"
 
 # 2. The bag plays (30 frames at 5 Hz: 6 s), nothing publishes a result.
 t0=$(date +%s.%N)
@@ -62,13 +44,6 @@ echo "evaluate_bag_failures: 2 (no result): exit $rc, $after s after the bag end
 # 3. Ready, but no bag.
 rostopic pub -l /relocalizer/ready std_msgs/Bool true >"$work/pub.log" 2>&1 &
 pids+=($!)
-t0=$(date +%s.%N)
-if "$tools/btrf_evaluate_bag" --live --ground-truth "$bag" --start-timeout 3 --json "$work/3.json" \
-    >"$work/3.log" 2>&1; then
-  fail "3: exit 0 with no bag played"
-fi
-t=$(python3 -c "print(round($(date +%s.%N) - $t0, 1))")
-grep -q "the bag did not start within 3 s" "$work/3.log" || { cat "$work/3.log"; fail "3: no message"; }
-python3 -c "import sys; sys.exit(0 if $t < 30 else 1)" || fail "3: took $t s (start timeout 3 s)"
-echo "evaluate_bag_failures: 3 (no bag): exit 1 after $t s: $(grep -o 'error: .*' "$work/3.log" | cut -c1-160)"
+expect_failure "evaluate_bag_failures: 3 (no bag)" "$work/3.log" "the bag did not start within 3 s" 30 \
+  "$tools/btrf_evaluate_bag" --live --ground-truth "$bag" --start-timeout 3 --json "$work/3.json"
 echo "evaluate_bag_failures: passed"

@@ -20,18 +20,10 @@ split=${6:-test.txt}
 here=$(cd "$(dirname "$0")" && pwd)
 rm -rf "$work"
 mkdir -p "$work"
-set +u  # setup.bash reads unset variables
-source "$tools/../../setup.bash"
-set -u
-export ROS_HOME="$work/ros_home" ROS_HOSTNAME=localhost OMP_WAIT_POLICY=PASSIVE
-port=$((12800 + RANDOM % 400))
-export ROS_MASTER_URI="http://localhost:$port"
-pids=()
-cleanup() {
-  for p in "${pids[@]}"; do kill "$p" 2>/dev/null || true; done
-  pkill -f "rosmaster.*$port" 2>/dev/null || true
-}
-trap cleanup EXIT
+# shellcheck source=test/ros/sim_master.sh
+source "$here/sim_master.sh"
+start_sim_master "$tools" "$work" 12800
+export OMP_WAIT_POLICY=PASSIVE
 fail() { echo "tf_rate: FAIL: $*"; exit 1; }
 if [ "$split" = all ]; then
   sort "$scene/train.txt" "$scene/test.txt" >"$work/all.txt"
@@ -42,9 +34,6 @@ fi
 "$tools/btrf_dataset_to_bag" --dataset "$scene" --split "$split_file" --out "$work/replay.bag" --rate "$rate" \
   --model "$model" --force >"$work/bag.log"
 frames=$(grep -c . "$split_file" || true)
-roscore -p "$port" >"$work/roscore.log" 2>&1 &
-pids+=($!)
-for _ in $(seq 100); do rosparam set /use_sim_time true 2>/dev/null && break; sleep 0.2; done
 
 # replay NAME [launch args...]: relocalizer.launch as the README starts it, the bag played once it is ready.
 replay() {
