@@ -26,6 +26,7 @@ int32 keypoint_matches
 int32 map_points
 bool map_refined
 float64 map_residual_mm        # RMS point-to-plane distance of the matched points, mm (-1: did not run)
+float64 map_share              # the verifier: share of the frame's depth the map explains at the pose (-1: no verifier)
 
 # Stage timings of the core, milliseconds.
 float64 prepare_ms
@@ -36,6 +37,7 @@ float64 refine_ms
 float64 total_ms
 float64 keypoint_ms            # the keypoint stage (0 when it did not run)
 float64 map_ms                 # the map refinement (0 when it did not run)
+float64 verify_ms              # the verifier's scoring of the candidate poses (0 when it did not run)
 float64 latency_ms             # from the image stamp to the publication of this message (ROS time)
 
 uint32 frames_dropped          # synchronized frames dropped so far because the worker was busy

@@ -43,6 +43,8 @@ const char* kUsage =
     "  --threads N            threads (default: all cores)\n"
     "  --sweep LIST           also evaluate these N_max values, e.g. 1,2,4,8,16,32\n"
     "  --csv FILE             per-frame results (for the --max-leaves run)\n"
+    "  --candidates FILE      RGB-D with a map: every candidate pose the verifier weighed, per frame (source,\n"
+    "                         share of the frame the map explains, error, given or not)\n"
     "  --poses FILE           estimated poses (for the --max-leaves run), one line per frame with a pose:\n"
     "                         name tx ty tz qx qy qz qw (world_from_camera, metres; TUM's order)\n"
     "  --json FILE            summary as one JSON object\n"
@@ -94,7 +96,7 @@ void writeCsv(const std::string& path, const Run& run) {
   if (!out) throw Error("cannot write " + path);
   out << "frame,success,translation_cm,rotation_deg,inliers,inlier_ratio,ms_total,ms_prepare,ms_descriptor,"
          "ms_forest,ms_ransac,ms_refine,nees,nees_position,nees_rotation,ms_keypoint,keypoint_matches,from_keypoints,"
-         "ms_map,map_points,map_refined,map_residual_mm,failure_reason\n";
+         "ms_map,map_points,map_refined,map_residual_mm,map_share,ms_verify,failure_reason\n";
   for (const FrameEvaluation& f : run.frames) {
     out << f.name << ',' << (f.success ? 1 : 0) << ',' << f.translation_cm << ',' << f.rotation_deg << ',' << f.inliers
         << ',' << f.inlier_ratio << ',' << f.timings.total_ms << ',' << f.timings.prepare_ms << ','
@@ -102,8 +104,24 @@ void writeCsv(const std::string& path, const Run& run) {
         << f.timings.refine_ms << ',' << f.nees.full << ',' << f.nees.position << ',' << f.nees.rotation << ','
         << f.timings.keypoint_ms << ',' << f.keypoint_matches << ',' << (f.from_keypoints ? 1 : 0) << ','
         << f.timings.map_ms << ',' << f.map_points << ',' << (f.map_refined ? 1 : 0) << ',' << f.map_residual_mm
-        << ",\"" << f.failure_reason << "\"\n";
+        << ',' << f.map_share << ',' << f.timings.verify_ms << ",\"" << f.failure_reason << "\"\n";
   }
+  if (!out) throw Error("cannot write " + path);
+}
+
+// One row per candidate pose the verifier weighed (RGB-D models with a map): its source, the share of the frame the
+// map explains at it, its error, and whether it was given.
+void writeCandidates(const std::string& path, const Run& run) {
+  std::ofstream out(path);
+  if (!out) throw Error("cannot write " + path);
+  out << "frame,source,map_share,fine_share,visibility,seen_through,inliers,inlier_ratio,translation_cm,rotation_deg,chosen\n";
+  for (const FrameEvaluation& f : run.frames)
+    for (const FrameEvaluation::Candidate& c : f.candidates)
+      out << f.name << ',' << c.pose.source << ',' << c.pose.map_share << ',' << c.pose.fine_share << ','
+          << c.pose.visibility << ','
+          << c.pose.seen_through << ',' << c.pose.inliers << ','
+          << c.pose.inlier_ratio << ',' << c.translation_cm << ',' << c.rotation_deg << ',' << (c.pose.chosen ? 1 : 0)
+          << '\n';
   if (!out) throw Error("cannot write " + path);
 }
 
@@ -194,6 +212,7 @@ void printSweep(const std::vector<Run>& sweep) {
 
 void writeOutputs(const cli::Flags& flags, const Run& main_run, const std::vector<Run>& sweep) {
   if (flags.has("csv")) writeCsv(flags.str("csv"), main_run);
+  if (flags.has("candidates")) writeCandidates(flags.str("candidates"), main_run);
   if (flags.has("poses")) writePoses(flags.str("poses"), main_run);
   if (flags.has("json")) {
     std::ofstream out(flags.str("json"));
@@ -224,7 +243,7 @@ std::string describeRun(const Relocalizer& model, const PipelineOptions& options
 int run(int argc, char** argv) {
   std::set<std::string> known = cli::datasetFlagNames();
   for (const std::string& f : cli::optionFlagNames()) known.insert(f);
-  for (const char* f : {"model", "sift-model", "sift-weight", "sweep", "csv", "poses", "json", "plots", "quiet", "help",
+  for (const char* f : {"model", "sift-model", "sift-weight", "sweep", "csv", "candidates", "poses", "json", "plots", "quiet", "help",
                         "cambridge", "cambridge-split"})
     known.insert(f);
   const cli::Flags flags(argc, argv, known, {"quiet", "help"});

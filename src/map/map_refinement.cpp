@@ -5,6 +5,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <future>
+#include <limits>
 #include <string>
 #include <vector>
 
@@ -31,6 +32,26 @@ void MapRefinementOptions::validate() const {
   if (iterations < 1) throw Error("map_refinement_iterations must be >= 1");
   if (min_points < 6) throw Error("map refinement min points must be >= 6");
   if (!(max_shift_m > 0.0) || !(max_turn_deg > 0.0)) throw Error("map refinement max shift and turn must be > 0");
+  if (!(correspondence_sigma_m >= 0.0) || !std::isfinite(correspondence_sigma_m))
+    throw Error("map_refinement_correspondence_sigma_m must be >= 0");
+}
+
+void PoseVerifierOptions::validate() const {
+  if (enabled != 0 && enabled != 1) throw Error("verifier must be 0 or 1");
+  if (pixel_stride < 1) throw Error("verifier_pixel_stride must be >= 1");
+  if (!(inlier_m > 0.0) || !std::isfinite(inlier_m)) throw Error("verifier_inlier_m must be > 0");
+  if (!(min_normal_cos >= 0.0 && min_normal_cos <= 1.0)) throw Error("verifier_min_normal_cos must be in [0, 1]");
+  if (!(min_share >= 0.0 && min_share <= 1.0)) throw Error("verifier_min_share must be in [0, 1]");
+  if (!(disagree_m > 0.0) || !std::isfinite(disagree_m) || !(disagree_deg > 0.0) || !std::isfinite(disagree_deg))
+    throw Error("verifier_disagree_m and verifier_disagree_deg must be > 0");
+  if (!(disagree_share >= 0.0 && disagree_share <= 1.0)) throw Error("verifier_disagree_share must be in [0, 1]");
+  if (!(refine_margin >= -1.0 && refine_margin <= 1.0)) throw Error("verifier_refine_margin must be in [-1, 1]");
+  if (!(refine_above_fine_share >= 0.0 && refine_above_fine_share <= 1.01))
+    throw Error("verifier_refine_above_fine_share must be in [0, 1.01]");
+  if (!(fine_m > 0.0 && fine_m <= inlier_m)) throw Error("verifier_fine_m must be in (0, verifier_inlier_m]");
+  if (!(keypoints_below_share >= 0.0 && keypoints_below_share <= 1.01))
+    throw Error("verifier_keypoints_below_share must be in [0, 1.01]");
+  if (!(covariance_share >= 0.0 && covariance_share <= 1.0)) throw Error("verifier_covariance_share must be in [0, 1]");
 }
 
 namespace {
@@ -56,6 +77,28 @@ const nanoflann::SearchParameters kSearchParameters;
 #else
 const nanoflann::SearchParams kSearchParameters;
 #endif
+
+Eigen::Matrix3d skewOf(const Eigen::Vector3d& v) {
+  Eigen::Matrix3d m;
+  m << 0, -v.z(), v.y(), v.z(), 0, -v.x(), -v.y(), v.x(), 0;
+  return m;
+}
+
+// The camera point of pixel (u, v) and its surface normal from the points `step` pixels right and down; false
+// without depth there or across a depth edge (neighbours more than 5 % nearer or farther).
+bool pointWithNormal(const cv::Mat& depth, const CameraModel& camera, int u, int v, int step, Eigen::Vector3d* p,
+                     Eigen::Vector3d* n) {
+  if (u + step >= depth.cols || v + step >= depth.rows) return false;
+  const float z = depth.at<float>(v, u), zu = depth.at<float>(v, u + step), zv = depth.at<float>(v + step, u);
+  const auto ok = [z](float d) { return std::isfinite(d) && d > 0.0f && std::abs(d - z) < 0.05f * z; };
+  if (!(std::isfinite(z) && z > 0.0f) || !ok(zu) || !ok(zv)) return false;
+  *p = camera.unproject(u, v, z);
+  const Eigen::Vector3d c = (camera.unproject(u + step, v, zu) - *p).cross(camera.unproject(u, v + step, zv) - *p);
+  const double len = c.norm();
+  if (!(len > 0.0)) return false;
+  *n = c / len;
+  return true;
+}
 
 }  // namespace
 
@@ -110,7 +153,7 @@ size_t MapRefiner::size() const {
 
 MapRefinementOutcome MapRefiner::refine(const cv::Mat& depth_m, const CameraModel& camera,
                                         const Covariance6d& prior_covariance, const MapRefinementOptions& o,
-                                        Pose* world_from_camera, int threads) const {
+                                        Pose* world_from_camera, int threads, const PointPairs* pairs) const {
   o.validate();
   if (depth_m.empty() || depth_m.type() != CV_32FC1) throw Error("map refinement: the depth must be CV_32FC1 metres");
   MapRefinementOutcome out;
@@ -192,6 +235,20 @@ MapRefinementOutcome MapRefiner::refine(const cv::Mat& depth_m, const CameraMode
       used += used_parts[static_cast<size_t>(t)];
       r2 += r2_parts[static_cast<size_t>(t)];
     }
+    if (pairs && o.correspondence_sigma_m > 0.0) {  // 3-D residuals w - m, d(w + dt + dtheta x w) = [I, -[w]x]
+      const double sigma = o.correspondence_sigma_m, inv = 1.0 / (sigma * sigma);
+      const size_t m = std::min(pairs->camera.size(), pairs->world.size());
+      for (size_t i = 0; i < m; ++i) {
+        const Eigen::Vector3d w = pose * pairs->camera[i].cast<double>();
+        const Eigen::Vector3d r = w - pairs->world[i].cast<double>();
+        const double norm = r.norm();
+        const double huber = norm <= sigma ? 1.0 : sigma / norm;
+        Eigen::Matrix<double, 3, 6> j;
+        j << Eigen::Matrix3d::Identity(), -skewOf(w);
+        h.noalias() += (huber * inv) * j.transpose() * j;
+        g.noalias() += (huber * inv) * j.transpose() * r;
+      }
+    }
     if (used > 0) out.residual_rms_m = std::sqrt(r2 / used);
     out.points = used;
     if (used < o.min_points) return out;  // not applied; the points and their residual reported
@@ -215,6 +272,86 @@ MapRefinementOutcome MapRefiner::refine(const cv::Mat& depth_m, const CameraMode
   out.applied = true;
   *world_from_camera = pose;
   return out;
+}
+
+// Pixels between a point and the neighbours its normal comes from: Kinect depth is quantized to about 1 cm at 3 m,
+// so neighbours 2 pixels apart (1 cm) give a noisy normal; 6 pixels apart about 3 cm.
+constexpr int kNormalStep = 6;
+
+MapAgreement MapRefiner::agreement(const cv::Mat& depth_m, const CameraModel& camera, const Pose& world_from_camera,
+                                   const PoseVerifierOptions& o, int threads) const {
+  o.validate();
+  if (depth_m.empty() || depth_m.type() != CV_32FC1) throw Error("map agreement: the depth must be CV_32FC1 metres");
+  impl_->built.get();
+  const int team = std::max(1, threads > 0 ? threads : omp_get_max_threads());
+  const float max_d2 = static_cast<float>(4.0 * o.inlier_m * o.inlier_m);  // the nearest map point within 2 x inlier_m
+  const Eigen::Matrix3d rotation = world_from_camera.linear();
+  int valid = 0, explained = 0, fine = 0;
+  const int rows = (depth_m.rows + o.pixel_stride - 1) / o.pixel_stride;
+#pragma omp parallel for num_threads(team) schedule(static) reduction(+ : valid, explained, fine)
+  for (int row = 0; row < rows; ++row) {
+    const int v = row * o.pixel_stride;
+    for (int u = 0; u < depth_m.cols; u += o.pixel_stride) {
+      Eigen::Vector3d p, n = Eigen::Vector3d::Zero();
+      if (o.min_normal_cos > 0.0) {
+        if (!pointWithNormal(depth_m, camera, u, v, kNormalStep, &p, &n)) continue;
+      } else {
+        const float z = depth_m.at<float>(v, u);
+        if (!(std::isfinite(z) && z > 0.0f)) continue;
+        p = camera.unproject(u, v, z);
+      }
+      ++valid;
+      const Eigen::Vector3d w = world_from_camera * p;
+      const float q[3] = {static_cast<float>(w.x()), static_cast<float>(w.y()), static_cast<float>(w.z())};
+      size_t nearest = 0;
+      float d2 = 0.0f;
+      nanoflann::KNNResultSet<float> found(1);
+      found.init(&nearest, &d2);
+      impl_->tree->findNeighbors(found, q, kSearchParameters);
+      if (found.size() < 1 || d2 > max_d2) continue;
+      const Eigen::Vector3d& nrm = impl_->normals[nearest];
+      const double distance = std::abs(nrm.dot(w - impl_->cloud.points[nearest].cast<double>()));
+      if (distance > o.inlier_m) continue;
+      if (o.min_normal_cos > 0.0 && std::abs(nrm.dot(rotation * n)) < o.min_normal_cos) continue;
+      ++explained;
+      fine += distance <= o.fine_m;
+    }
+  }
+  MapAgreement a;
+  a.valid = valid;
+  a.explained = explained;
+  a.explained_fine = fine;
+  // The map rendered from the pose: at most about 200 000 of its points, the nearest per cell.
+  const int s = o.render_stride, cols = (depth_m.cols + s - 1) / s, cells_rows = (depth_m.rows + s - 1) / s;
+  std::vector<float> zbuffer(static_cast<size_t>(cols) * cells_rows, std::numeric_limits<float>::infinity());
+  const Eigen::Matrix3f rt = rotation.transpose().cast<float>();
+  const Eigen::Vector3f t = world_from_camera.translation().cast<float>();
+  const size_t n = impl_->cloud.points.size(), step = std::max<size_t>(1, n / 200000);
+  const float fx = static_cast<float>(camera.fx / s), fy = static_cast<float>(camera.fy / s),
+              cx = static_cast<float>(camera.cx / s), cy = static_cast<float>(camera.cy / s);
+  for (size_t i = 0; i < n; i += step) {
+    const Eigen::Vector3f c = rt * (impl_->cloud.points[i] - t);
+    if (!(c.z() > 0.1f)) continue;
+    const float u = fx * c.x() / c.z() + cx, v = fy * c.y() / c.z() + cy;
+    if (!(u >= 0.0f && v >= 0.0f && u < cols && v < cells_rows)) continue;
+    float& z = zbuffer[static_cast<size_t>(v) * cols + static_cast<size_t>(u)];
+    z = std::min(z, c.z());
+  }
+  for (int cv = 0; cv < cells_rows; ++cv)
+    for (int cu = 0; cu < cols; ++cu) {
+      const float zm = zbuffer[static_cast<size_t>(cv) * cols + cu];
+      if (!std::isfinite(zm)) continue;
+      const int u = std::min(depth_m.cols - 1, cu * s + s / 2), v = std::min(depth_m.rows - 1, cv * s + s / 2);
+      const float z = depth_m.at<float>(v, u);
+      if (!(std::isfinite(z) && z > 0.0f)) continue;
+      ++a.rendered;
+      const float tol = std::max(0.05f, 0.03f * zm);
+      if (std::abs(z - zm) <= tol)
+        ++a.consistent;
+      else if (z > zm + tol)
+        ++a.behind;
+    }
+  return a;
 }
 
 std::shared_ptr<const MapRefiner> openMapRefiner(const std::string& model_path) {

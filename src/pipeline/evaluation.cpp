@@ -20,6 +20,16 @@ FrameEvaluation evaluateFrame(const RgbdFrame& frame, const RelocalizationResult
   e.map_points = result.map_points;
   e.map_residual_mm = result.map_residual_mm;
   e.map_refined = result.map_refined;
+  e.map_share = result.map_share;
+  for (const PoseCandidate& c : result.candidates) {
+    FrameEvaluation::Candidate k{c, std::numeric_limits<double>::infinity(), std::numeric_limits<double>::infinity()};
+    if (frame.has_pose) {
+      const PoseError err = poseError(c.world_from_camera.matrix(), frame.world_from_camera);
+      k.translation_cm = err.translation_m * 100.0;
+      k.rotation_deg = err.rotation_deg;
+    }
+    e.candidates.push_back(k);
+  }
   if (result.success && frame.has_pose) {
     const PoseError err = poseError(result.world_from_camera.matrix(), frame.world_from_camera);
     e.translation_cm = err.translation_m * 100.0;

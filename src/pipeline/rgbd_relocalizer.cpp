@@ -72,6 +72,7 @@ void RgbdRelocalizerOptions::validate() const {
   if (sift_weight < 1 || sift_weight > 100) throw Error("sift_weight must be in [1, 100]");
   keypoints.validate();
   map_refinement.validate();
+  verifier.validate();
   ransac.validate();
   kabsch.validate();
   if (min_inliers < 3) throw Error("min_inliers must be >= 3");
@@ -287,7 +288,8 @@ void refineTighter(const Query& q, int per_pixel, const RgbdRelocalizerOptions& 
 
 // Inlier counts, mean error, inlier scene points and covariance of the final pose.
 void describeInliers(const Query& q, const KabschEstimator& estimator, int per_pixel, const Pose& pose,
-                     const std::vector<size_t>& inliers, const PoseCalibration& calibration, RelocalizationResult* r) {
+                     const std::vector<size_t>& inliers, const PoseCalibration& calibration, RelocalizationResult* r,
+                     PointPairs* pairs) {
   r->world_from_camera = pose;
   r->inliers = static_cast<int>(inliers.size());
   r->inlier_ratio = static_cast<double>(r->inliers) / static_cast<double>(q.pixels.size());
@@ -302,6 +304,9 @@ void describeInliers(const Query& q, const KabschEstimator& estimator, int per_p
   r->mean_inlier_error_m = r->inliers > 0 ? err / r->inliers : 0.0;
   r->inlier_world_points.resize(r->inliers);
   for (int k = 0; k < r->inliers; ++k) r->inlier_world_points[k] = w.col(k).cast<float>();
+  pairs->world = r->inlier_world_points;
+  pairs->camera.resize(r->inliers);
+  for (int k = 0; k < r->inliers; ++k) pairs->camera[k] = c.col(k).cast<float>();
   if (r->inliers >= 3) setPoseCovariance(rigidPoseCovariance(pose, c, w), calibration, r);
 }
 
@@ -311,7 +316,7 @@ void describeInliers(const Query& q, const KabschEstimator& estimator, int per_p
 // r->keypoint_matches and r->timings.keypoint_ms are set either way.
 bool keypointStage(const RgbdFrame& frame, const KeypointMatcher& matcher, const RgbdRelocalizerOptions& options,
                    const PoseCalibration& calibration, const PosePrior* prior, const SiftOptions& sift,
-                   RelocalizationResult* r) {
+                   RelocalizationResult* r, PointPairs* pairs) {
   const auto t0 = std::chrono::steady_clock::now();
   const KeypointStageOptions& o = options.keypoints;
   r->keypoint_matches = 0;  // it runs
@@ -367,6 +372,9 @@ bool keypointStage(const RgbdFrame& frame, const KeypointMatcher& matcher, const
   k.mean_inlier_error_m = err / k.inliers;
   k.inlier_world_points.resize(k.inliers);
   for (int i = 0; i < k.inliers; ++i) k.inlier_world_points[i] = w.col(i).cast<float>();
+  pairs->world = k.inlier_world_points;
+  pairs->camera.resize(k.inliers);
+  for (int i = 0; i < k.inliers; ++i) pairs->camera[i] = c.col(i).cast<float>();
   setPoseCovariance(rigidPoseCovariance(result.model, c, w), calibration, &k);
   k.covariance *= kKeypointCovarianceScale;
   k.success = true;
@@ -401,8 +409,7 @@ RelocalizationResult RgbdRelocalizer::relocalize(const RgbdFrame& frame, const P
   r.leaves_examined = stats.leaves_examined;
   const int per_pixel = static_cast<int>(forest_->numTrees());
   if (forest_->hasEmptyLeaves() && !keepPredictedPixels(per_pixel, options_.min_inliers, &q, &predictions, &r)) {
-    runKeypointStage(frame, prior, &r);
-    runMapRefinement(frame, prior, &r);
+    finishWithoutForestPose(frame, prior, &r);
     r.timings.total_ms = msSince(t_start);
     return r;
   }
@@ -416,8 +423,7 @@ RelocalizationResult RgbdRelocalizer::relocalize(const RgbdFrame& frame, const P
   const auto result = preemptiveRansac(estimator, ransac);
   if (!takeRansacOutcome(result, t_start, &r)) {
     if (prior && result.hypotheses == 0) r.failure_reason = kNoHypothesisWithinPrior;
-    runKeypointStage(frame, prior, &r);
-    runMapRefinement(frame, prior, &r);
+    finishWithoutForestPose(frame, prior, &r);
     r.timings.total_ms = msSince(t_start);
     return r;
   }
@@ -428,7 +434,8 @@ RelocalizationResult RgbdRelocalizer::relocalize(const RgbdFrame& frame, const P
   if (ransac_ratio < options_.refine_below_inlier_ratio)
     refineTighter(q, per_pixel, options_, ransac, estimator, &pose, &inliers);
   r.timings.refine_ms += msSince(t_refine);
-  describeInliers(q, estimator, per_pixel, pose, inliers, forest_->poseCalibration(), &r);
+  PointPairs pairs;
+  describeInliers(q, estimator, per_pixel, pose, inliers, forest_->poseCalibration(), &r, &pairs);
   r.timings.total_ms = msSince(t_start);
   const double cv_bar = options_.min_inlier_ratio_cv_factor * forest_->poseCalibration().fitted_inlier_ratio_p5;
   if (cv_bar > options_.min_inlier_ratio)
@@ -436,8 +443,12 @@ RelocalizationResult RgbdRelocalizer::relocalize(const RgbdFrame& frame, const P
   else
     acceptByInliers(options_.min_inliers, options_.min_inlier_ratio, &r);
   checkPrior(prior, &r);
-  runKeypointStage(frame, prior, &r);
-  runMapRefinement(frame, prior, &r);
+  if (verifies()) {
+    verify(frame, prior, &r, &pairs);
+  } else {
+    runKeypointStage(frame, prior, &r);
+    runMapRefinement(frame, prior, &r);
+  }
   r.timings.total_ms = msSince(t_start);
   return r;
 }
@@ -479,7 +490,8 @@ void RgbdRelocalizer::runKeypointStage(const RgbdFrame& frame, const PosePrior* 
   if (!keypoints_ || o.enabled == 0) return;
   if (r->success && !(r->inlier_ratio < o.below_inlier_ratio)) return;
   RelocalizationResult forest = *r;
-  if (keypointStage(frame, *keypoints_, options_, forest_->poseCalibration(), prior, SiftOptions{}, r)) return;
+  PointPairs pairs;
+  if (keypointStage(frame, *keypoints_, options_, forest_->poseCalibration(), prior, SiftOptions{}, r, &pairs)) return;
   // No keypoint pose: the forest's outcome stands, with the stage's figures beside it.
   const std::string why = r->failure_reason;
   const int matches = r->keypoint_matches;
@@ -488,6 +500,167 @@ void RgbdRelocalizer::runKeypointStage(const RgbdFrame& frame, const PosePrior* 
   r->keypoint_matches = matches;
   r->timings.keypoint_ms = ms;
   if (!r->success) r->failure_reason += "; " + why;
+}
+
+bool RgbdRelocalizer::verifies() const {
+  return map_ && options_.verifier.enabled == 1;
+}
+
+void RgbdRelocalizer::finishWithoutForestPose(const RgbdFrame& frame, const PosePrior* prior,
+                                              RelocalizationResult* r) const {
+  if (verifies()) {
+    PointPairs none;
+    verify(frame, prior, r, &none);
+  } else {
+    runKeypointStage(frame, prior, r);
+    runMapRefinement(frame, prior, r);
+  }
+}
+
+namespace {
+
+double rotationBetweenDeg(const Pose& a, const Pose& b) {
+  return Eigen::AngleAxisd(Eigen::Matrix3d(a.linear() * b.linear().transpose())).angle() * 180.0 / M_PI;
+}
+
+}  // namespace
+
+void RgbdRelocalizer::verify(const RgbdFrame& frame, const PosePrior* prior, RelocalizationResult* r,
+                             PointPairs* forest_pairs) const {
+  const PoseVerifierOptions& v = options_.verifier;
+  double verify_ms = 0.0;
+  const auto agree = [&](const Pose& pose) {
+    const auto t = std::chrono::steady_clock::now();
+    const MapAgreement a = map_->agreement(frame.depth, frame.camera, pose, v, options_.threads);
+    verify_ms += msSince(t);
+    return a;
+  };
+  struct Candidate {
+    RelocalizationResult r;
+    PointPairs pairs;
+    std::string source;
+    MapAgreement agreement;
+    double score() const { return agreement.share(); }
+  };
+  std::vector<Candidate> candidates;
+  const RelocalizationResult forest = *r;
+  if (forest.success)
+    candidates.push_back({forest, std::move(*forest_pairs), "forest", agree(forest.world_from_camera)});
+  // The keypoint stage: as KeypointStageOptions says, and also when the forest's pose explains too little.
+  const KeypointStageOptions& ko = options_.keypoints;
+  int keypoint_matches = r->keypoint_matches;
+  double keypoint_ms = 0.0;
+  std::string keypoint_failure;
+  if (keypoints_ && ko.enabled == 1 &&
+      (!forest.success || forest.inlier_ratio < ko.below_inlier_ratio ||
+       candidates[0].score() < v.keypoints_below_share)) {
+    RelocalizationResult k = forest;
+    PointPairs pairs;
+    const bool ok = keypointStage(frame, *keypoints_, options_, forest_->poseCalibration(), prior, SiftOptions{}, &k,
+                                  &pairs);
+    keypoint_matches = k.keypoint_matches;
+    keypoint_ms = k.timings.keypoint_ms;
+    if (ok) {
+      const MapAgreement a = agree(k.world_from_camera);
+      candidates.push_back({std::move(k), std::move(pairs), "keypoints", a});
+    } else {
+      keypoint_failure = k.failure_reason;
+    }
+  }
+  const auto weigh = [](const std::string& source, const Pose& pose, const MapAgreement& a,
+                        const RelocalizationResult& c) {
+    PoseCandidate w;
+    w.source = source;
+    w.world_from_camera = pose;
+    w.map_share = a.share();
+    w.fine_share = a.fineShare();
+    w.visibility = a.visibility();
+    w.seen_through = a.seenThrough();
+    w.inliers = c.inliers;
+    w.inlier_ratio = c.inlier_ratio;
+    return w;
+  };
+  // Each candidate refined against the map (its inliers held beside the geometry); the refined pose replaces the
+  // unrefined one only when the map explains more of the frame at it.
+  const auto t_map = std::chrono::steady_clock::now();
+  const double verify_before_map = verify_ms;
+  std::vector<PoseCandidate> weighed;
+  for (Candidate& c : candidates) {
+    weighed.push_back(weigh(c.source, c.r.world_from_camera, c.agreement, c.r));
+    if (options_.map_refinement.enabled == 0 || c.agreement.fineShare() < v.refine_above_fine_share) continue;
+    Pose refined = c.r.world_from_camera;
+    const MapRefinementOutcome o = map_->refine(frame.depth, frame.camera, c.r.gauss_newton_covariance,
+                                                options_.map_refinement, &refined, options_.threads, &c.pairs);
+    c.r.map_points = o.points;
+    c.r.map_residual_mm = o.points > 0 ? o.residual_rms_m * 1000.0 : -1.0;
+    if (!o.applied) continue;
+    const MapAgreement a = agree(refined);
+    weighed.push_back(weigh(c.source + " refined", refined, a, c.r));
+    if (!(a.fineShare() >= c.agreement.fineShare() + v.refine_margin)) continue;
+    RelocalizationResult moved = c.r;
+    moved.world_from_camera = refined;
+    moved.covariance = options_.map_refinement.covariance_scale * c.r.covariance;
+    if (prior) {  // a refinement out of the prior (which the pose before it passed) is not taken
+      checkPrior(prior, &moved);
+      if (!moved.success) continue;
+    }
+    moved.map_refined = true;
+    c.r = std::move(moved);
+    c.agreement = a;
+  }
+  const double map_ms = msSince(t_map) - (verify_ms - verify_before_map);
+  // The best candidate, refused when it explains too little or one that disagrees with it explains nearly as much.
+  const Candidate* best = nullptr;
+  for (const Candidate& c : candidates)
+    if (!best || c.score() > best->score()) best = &c;
+  std::string refusal;
+  if (best && best->score() < v.min_share) {
+    std::ostringstream m;
+    m.precision(2);
+    m << "the verifier: the map explains " << 100.0 * best->score() << " % of the frame at the best pose ("
+      << best->source << "), below verifier_min_share " << 100.0 * v.min_share << " %";
+    refusal = m.str();
+  } else if (best) {
+    for (const Candidate& c : candidates) {
+      if (&c == best) continue;
+      const double dt = (c.r.world_from_camera.translation() - best->r.world_from_camera.translation()).norm();
+      const double dr = rotationBetweenDeg(c.r.world_from_camera, best->r.world_from_camera);
+      if ((dt > v.disagree_m || dr > v.disagree_deg) && c.score() >= v.disagree_share * best->score()) {
+        std::ostringstream m;
+        m.precision(3);
+        m << "the verifier: the " << best->source << " and " << c.source << " poses disagree (" << 100.0 * dt
+          << " cm, " << dr << " deg) and the map explains both (" << 100.0 * best->score() << " and "
+          << 100.0 * c.score() << " % of the frame)";
+        refusal = m.str();
+      }
+    }
+  }
+  const StageTimings timings = r->timings;
+  const int64_t leaves = r->leaves_examined;
+  if (best) {
+    const double best_share = best->score();
+    const std::string best_source = best->source + (best->r.map_refined ? " refined" : "");
+    *r = best->r;
+    r->map_share = best_share;
+    for (PoseCandidate& w : weighed) w.chosen = w.source == best_source && refusal.empty();
+    if (!refusal.empty()) {
+      r->success = false;
+      r->failure_reason = refusal;
+    } else if (v.covariance_share > 0.0 && best_share < v.covariance_share) {
+      const double f = v.covariance_share / std::max(best_share, 1e-3);
+      r->covariance *= f * f;
+    }
+  } else {
+    r->success = false;
+    if (!keypoint_failure.empty()) r->failure_reason += "; " + keypoint_failure;
+  }
+  r->candidates = std::move(weighed);
+  r->timings = timings;
+  r->leaves_examined = leaves;
+  r->keypoint_matches = keypoint_matches;
+  r->timings.keypoint_ms = keypoint_ms;
+  r->timings.map_ms = std::max(0.0, map_ms);
+  r->timings.verify_ms = verify_ms;
 }
 
 }  // namespace btrf

@@ -127,6 +127,90 @@ TEST(MapRefinement, AViewTheMapDoesNotExplainIsNotRefined) {
   EXPECT_TRUE(out.applied) << "max_residual_m 0: no such check";
 }
 
+// The verifier's evidence: at the true pose the map explains nearly every point of the corner and its rendering
+// agrees with the depth; 10 cm or 10 degrees off, much less; the right half of the view replaced by a wall 5 m away
+// (unseen by the map) halves the share and leaves the rendered cells consistent where the map is.
+TEST(MapRefinement, AgreementSaysHowMuchOfTheFrameTheMapExplains) {
+  const MapRefiner refiner(cornerMapForMapRefinement());
+  const CameraModel camera = cornerCamera();
+  const cv::Mat depth = cornerDepthForMapRefinement(camera);
+  PoseVerifierOptions o;
+  o.pixel_stride = 2;
+  o.render_stride = 4;
+  const MapAgreement at_truth = refiner.agreement(depth, camera, Pose::Identity(), o, 1);
+  EXPECT_GT(at_truth.valid, 3000);
+  EXPECT_GT(at_truth.share(), 0.95);
+  EXPECT_GT(at_truth.visibility(), 0.9);
+  EXPECT_LT(at_truth.seenThrough(), 0.1) << "cells on the corner's edges";
+  Pose shifted = Pose::Identity();
+  shifted.translation() = Eigen::Vector3d(0.1, -0.1, 0.1);
+  Pose turned = Pose::Identity();
+  turned.linear() = Eigen::AngleAxisd(10.0 * M_PI / 180.0, Eigen::Vector3d(0.2, 1.0, 0.1).normalized()).toRotationMatrix();
+  for (const Pose& off : {shifted, turned}) {
+    const MapAgreement a = refiner.agreement(depth, camera, off, o, 1);
+    EXPECT_EQ(a.valid, at_truth.valid) << "the frame's points do not depend on the pose";
+    EXPECT_LT(a.share(), 0.6 * at_truth.share());
+  }
+  PoseVerifierOptions normals = o;  // exact depth: the normals from depth neighbours agree with the map's
+  normals.min_normal_cos = 0.9;
+  const MapAgreement with_normals = refiner.agreement(depth, camera, Pose::Identity(), normals, 1);
+  EXPECT_GT(with_normals.share(), 0.9);
+  EXPECT_LT(with_normals.valid, at_truth.valid) << "points without neighbours for a normal (edges) are left out";
+  EXPECT_GT(at_truth.fineShare(), 0.9) << "exact depth: within fine_m too";
+  EXPECT_LE(at_truth.fineShare(), at_truth.share());
+  cv::Mat half = depth.clone();
+  half.colRange(half.cols / 2, half.cols).setTo(5.0f);
+  const MapAgreement a = refiner.agreement(half, camera, Pose::Identity(), o, 2);
+  EXPECT_NEAR(a.share(), 0.5 * at_truth.share(), 0.08);
+  EXPECT_GT(a.seenThrough(), 0.3) << "the wall 5 m away lies behind the map's surfaces";
+  const cv::Mat nan(camera.height, camera.width, CV_32FC1, cv::Scalar(std::nanf("")));
+  EXPECT_EQ(refiner.agreement(nan, camera, Pose::Identity(), o).valid, 0);
+  EXPECT_EQ(refiner.agreement(nan, camera, Pose::Identity(), o).share(), 0.0);
+  EXPECT_THROW(refiner.agreement(cv::Mat(camera.height, camera.width, CV_16UC1), camera, Pose::Identity(), o), Error);
+  PoseVerifierOptions bad = o;
+  bad.min_share = 1.5;
+  EXPECT_THROW(refiner.agreement(depth, camera, Pose::Identity(), bad), Error);
+}
+
+// Only the back wall: the geometry pins z and the two rotations off its normal, and lets the pose slide in x and
+// y. Without a prior (weight 0) nothing holds the slide but the correspondences: with the pose's inlier pairs in
+// the objective the refinement lands on the truth; without them it stays wherever the start put it in x, y.
+TEST(MapRefinement, CorrespondencesHoldThePoseWhereThePlanesLetItSlide) {
+  MapCloud wall;
+  for (double x = -1.5; x <= 1.5; x += 0.02)
+    for (double y = -1.2; y <= 1.2; y += 0.02) {
+      pcl::PointXYZRGB p;
+      p.x = static_cast<float>(x);
+      p.y = static_cast<float>(y);
+      p.z = 2.0f;
+      wall.push_back(p);
+    }
+  const MapRefiner refiner(wall);
+  const CameraModel camera = cornerCamera();
+  const cv::Mat depth(camera.height, camera.width, CV_32FC1, cv::Scalar(2.0f));
+  PointPairs pairs;  // exact correspondences at the truth (identity)
+  for (int v = 5; v < camera.height; v += 10)
+    for (int u = 5; u < camera.width; u += 10) {
+      const Eigen::Vector3f c = camera.unproject(u, v, 2.0).cast<float>();
+      pairs.camera.push_back(c);
+      pairs.world.push_back(c);
+    }
+  MapRefinementOptions o;
+  o.prior_weight = 0.0;
+  o.iterations = 20;
+  Pose start = Pose::Identity();
+  start.translation() = Eigen::Vector3d(0.04, -0.03, 0.02);
+  Pose with = start, without = start;
+  EXPECT_TRUE(refiner.refine(depth, camera, Covariance6d::Identity(), o, &with, 1, &pairs).applied);
+  EXPECT_LT(with.translation().norm(), 0.002) << with.translation().transpose();
+  o.correspondence_sigma_m = 0.0;  // the geometry alone
+  refiner.refine(depth, camera, Covariance6d::Identity(), o, &without, 1, &pairs);
+  EXPECT_LT(std::abs(without.translation().z()), 0.002) << "the wall pins z";
+  EXPECT_GT(std::hypot(without.translation().x(), without.translation().y()), 0.03) << "and not x, y";
+  o.correspondence_sigma_m = -1.0;
+  EXPECT_THROW(o.validate(), Error);
+}
+
 TEST(MapRefinement, AStrongPriorKeepsThePose) {
   const MapRefiner refiner(cornerMapForMapRefinement());
   const CameraModel camera = cornerCamera();
@@ -290,10 +374,12 @@ const MapRefinementScene& mapRefinementScene() {
   return s;
 }
 
+// The refinement without the verifier (verifier 0): every accepted pose refined, kept as it comes.
 TEST(MapRefinement, ThePipelineRefinesEveryAcceptedPoseAndKeepsTheMapAcrossOptions) {
   const MapRefinementScene& s = mapRefinementScene();
   RgbdRelocalizerOptions on, off;
   EXPECT_EQ(on.map_refinement.enabled, 1) << "the default";
+  on.verifier.enabled = off.verifier.enabled = 0;
   // The test frames are this scene's unseen blocks: the map (of the training frames) explains none of them within
   // max_residual_m (the RMS distances are 14-17 mm, against about 2 mm in trained views; below), so by default none
   // is refined. Without that check the refinement runs on every accepted pose.
@@ -350,7 +436,8 @@ TEST(MapRefinement, ThePipelineRefinesEveryAcceptedPoseAndKeepsTheMapAcrossOptio
 
   // The defaults: a view the map explains (training frames) is refined; a pose is refined exactly when its matched
   // points' RMS distance is within max_residual_m.
-  const RgbdRelocalizerOptions defaults;
+  RgbdRelocalizerOptions defaults;
+  defaults.verifier.enabled = 0;
   const RgbdRelocalizer by_default(s.forest, defaults, nullptr, nullptr, s.map);
   int trained_refined = 0, trained = 0;
   for (size_t i = 0; i < s.train.size(); i += 6, ++trained) {
@@ -370,6 +457,75 @@ TEST(MapRefinement, ThePipelineRefinesEveryAcceptedPoseAndKeepsTheMapAcrossOptio
     EXPECT_TRUE(a.covariance.isApprox(without_map.relocalize(s.test[i]).covariance)) << "not refined, not scaled";
   }
   EXPECT_GT(checked, 5);
+}
+
+// The verifier (the default with a map): each frame's candidates are weighed by the map's agreement; the pose given
+// is the candidate the map explains best, a refined pose only where it explains more than its unrefined one, and
+// no pose where the best explains less than verifier_min_share or a disagreeing candidate nearly as much.
+TEST(MapRefinement, TheVerifierGivesTheCandidateTheMapExplainsBestOrNone) {
+  const MapRefinementScene& s = mapRefinementScene();
+  const RgbdRelocalizerOptions defaults;
+  EXPECT_EQ(defaults.verifier.enabled, 1) << "the default";
+  const RgbdRelocalizer verified(s.forest, defaults, nullptr, nullptr, s.map);
+  RgbdRelocalizerOptions never = defaults;
+  never.verifier.min_share = 1.0;
+  const RgbdRelocalizer refusing(s.forest, never, nullptr, nullptr, s.map);
+  RgbdRelocalizerOptions off = defaults;
+  off.verifier.enabled = 0;
+  off.map_refinement.enabled = 0;
+  const RgbdRelocalizer forest_only(s.forest, off, nullptr, nullptr, s.map);
+  int given = 0, refined = 0, refused_low = 0, forest_poses = 0;
+  std::vector<RgbdFrame> frames = s.test;
+  for (size_t i = 0; i < s.train.size(); i += 5) frames.push_back(s.train[i]);
+  for (const RgbdFrame& f : frames) {
+    const RelocalizationResult r = verified.relocalize(f), plain = forest_only.relocalize(f);
+    EXPECT_EQ(plain.map_share, -1.0) << "no verifier: no share";
+    EXPECT_TRUE(plain.candidates.empty());
+    forest_poses += plain.success;
+    if (!plain.success) {
+      EXPECT_FALSE(r.success && r.candidates.empty());
+      continue;
+    }
+    ASSERT_FALSE(r.candidates.empty()) << "the forest's pose is a candidate";
+    EXPECT_EQ(r.candidates[0].source, "forest");
+    EXPECT_TRUE(r.candidates[0].world_from_camera.isApprox(plain.world_from_camera));
+    EXPECT_GE(r.timings.verify_ms, 0.0);
+    const PoseCandidate* chosen = nullptr;
+    double best = -1.0;
+    for (const PoseCandidate& c : r.candidates) {
+      EXPECT_GE(c.map_share, 0.0);
+      EXPECT_LE(c.map_share, 1.0);
+      if (c.chosen) {
+        EXPECT_EQ(chosen, nullptr) << "one candidate is given";
+        chosen = &c;
+      }
+      best = std::max(best, c.map_share);
+    }
+    if (r.success) {
+      ++given;
+      ASSERT_NE(chosen, nullptr);
+      EXPECT_TRUE(chosen->world_from_camera.isApprox(r.world_from_camera));
+      EXPECT_DOUBLE_EQ(chosen->map_share, r.map_share);
+      EXPECT_GE(r.map_share, defaults.verifier.min_share);
+      if (r.map_refined) {
+        ++refined;
+        EXPECT_GE(chosen->fine_share, r.candidates[0].fine_share + defaults.verifier.refine_margin)
+            << "a refined pose explains at least as much within fine_m as the forest's";
+        EXPECT_EQ(chosen->source, "forest refined");
+      }
+    } else {
+      EXPECT_EQ(chosen, nullptr);
+      EXPECT_NE(r.failure_reason.find("the verifier"), std::string::npos) << r.failure_reason;
+      refused_low += r.map_share < defaults.verifier.min_share;
+    }
+    const RelocalizationResult none = refusing.relocalize(f);
+    EXPECT_FALSE(none.success) << "verifier_min_share 1: no pose is explained enough";
+    EXPECT_NE(none.failure_reason.find("verifier_min_share"), std::string::npos) << none.failure_reason;
+  }
+  std::printf("verifier on the synthetic scene: %d of %d forest poses given (%d refined), %d refused below the share\n",
+              given, forest_poses, refined, refused_low);
+  EXPECT_GT(given, forest_poses / 2);
+  EXPECT_GT(refined, 0);
 }
 
 }  // namespace

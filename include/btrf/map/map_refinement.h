@@ -5,6 +5,7 @@
 // several ways) the geometry decides; where it lets the pose slide (one plane, a corridor), the prior keeps it
 // (docs/results.md, "Refined against the training map").
 #include <memory>
+#include <vector>
 
 #include <Eigen/Core>
 #include <opencv2/core.hpp>
@@ -30,6 +31,26 @@ struct MapRefinementOutcome {
   Covariance6d covariance = Covariance6d::Identity();
 };
 
+// How much of a frame the map explains at a pose (MapRefiner::agreement).
+struct MapAgreement {
+  int valid = 0;      // query points with depth and a surface normal from their depth neighbours
+  int explained = 0;  // of them: within inlier_m of the map's surface, the normals agreeing
+  int explained_fine = 0;  // and within fine_m
+  // The map seen from the pose (its points splatted into a coarse depth image, options.render_stride pixels a
+  // cell) against the frame's depth at each cell's centre: cells where both have depth, the two agree (within
+  // 5 cm or 3 %), or the frame sees through a surface of the map (farther than it).
+  int rendered = 0, consistent = 0, behind = 0;
+  double share() const { return valid > 0 ? static_cast<double>(explained) / valid : 0.0; }
+  double fineShare() const { return valid > 0 ? static_cast<double>(explained_fine) / valid : 0.0; }
+  double visibility() const { return rendered > 0 ? static_cast<double>(consistent) / rendered : 0.0; }
+  double seenThrough() const { return rendered > 0 ? static_cast<double>(behind) / rendered : 0.0; }
+};
+
+// Point pairs the refinement holds beside the geometry: camera point i should land on world point i.
+struct PointPairs {
+  std::vector<Eigen::Vector3f> camera, world;
+};
+
 class MapRefiner {
  public:
   // cloud: world points of the scene (a model's map). Normals from the neighbours within normal_radius_m. Throws
@@ -46,8 +67,16 @@ class MapRefiner {
   // depth_m: CV_32FC1 metres seen by camera (NaN or <= 0 invalid); *world_from_camera: the pose to refine, in
   // place; prior_covariance: its 6x6 world-side covariance (x, y, z, rot x, rot y, rot z); threads: OpenMP threads
   // (0: all). Thread-safe.
+  // pairs (may be null): correspondences (the pose's inliers) in the objective beside the point-to-plane terms,
+  // each a 3-D residual of noise options.correspondence_sigma_m (0: not used).
   MapRefinementOutcome refine(const cv::Mat& depth_m, const CameraModel& camera, const Covariance6d& prior_covariance,
-                              const MapRefinementOptions& options, Pose* world_from_camera, int threads = 0) const;
+                              const MapRefinementOptions& options, Pose* world_from_camera, int threads = 0,
+                              const PointPairs* pairs = nullptr) const;
+
+  // The share of the frame's points (every options.pixel_stride-th pixel with depth and a normal) that lie, moved
+  // by world_from_camera, within options.inlier_m of the map's surface with normals agreeing. Thread-safe.
+  MapAgreement agreement(const cv::Mat& depth_m, const CameraModel& camera, const Pose& world_from_camera,
+                         const PoseVerifierOptions& options, int threads = 0) const;
 
  private:
   struct Impl;

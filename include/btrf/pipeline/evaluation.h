@@ -26,6 +26,14 @@ struct FrameEvaluation {
   int map_points = -1;  // RelocalizationResult's
   double map_residual_mm = -1.0;
   bool map_refined = false;
+  double map_share = -1.0;  // RelocalizationResult's
+  // The verifier's candidates (RelocalizationResult::candidates) with their errors against the truth (infinite
+  // without one).
+  struct Candidate {
+    PoseCandidate pose;
+    double translation_cm = 0.0, rotation_deg = 0.0;
+  };
+  std::vector<Candidate> candidates;
 };
 
 constexpr double kWrongTranslationCm = 25.0;

@@ -23,6 +23,20 @@ struct StageTimings {
   double total_ms = 0.0;
   double keypoint_ms = 0.0;  // RGB-D keypoint stage: SIFT, matching and its RANSAC (0 when it did not run)
   double map_ms = 0.0;       // RGB-D refinement against the model's map (0 when it did not run)
+  double verify_ms = 0.0;    // RGB-D verifier: the map's agreement with each candidate (0 when it did not run)
+};
+
+// A pose the RGB-D verifier weighed (RelocalizationResult::candidates).
+struct PoseCandidate {
+  std::string source;  // "forest" or "keypoints", + " refined" when refined against the map
+  Pose world_from_camera = Pose::Identity();
+  double map_share = 0.0;  // share of the frame the map explains at this pose (MapRefiner::agreement)
+  double fine_share = 0.0;  // and within the verifier's fine_m
+  double visibility = 0.0;  // the map rendered at the pose: share of the cells where it agrees with the depth
+  double seen_through = 0.0;  // and share where the frame sees through the map's surfaces
+  int inliers = 0;
+  double inlier_ratio = 0.0;
+  bool chosen = false;
 };
 
 struct RelocalizationResult {
@@ -56,6 +70,10 @@ struct RelocalizationResult {
   int map_points = -1;
   double map_residual_mm = -1.0;
   bool map_refined = false;
+  // RGB-D models with a map and the verifier on: the share of the frame's points the map explains at the pose
+  // given (or at the best candidate of a refused frame; -1: no verifier), and every candidate it weighed.
+  double map_share = -1.0;
+  std::vector<PoseCandidate> candidates;
   StageTimings timings;
 };
 

@@ -67,6 +67,9 @@ struct RgbdRelocalizerOptions {
   // Models with a map beside them (MODEL.map.pcd, btrf_train's default): every accepted pose, the forest's or the
   // keypoint stage's, refined against the map's surfaces with the pose as a prior (map/map_refinement.h).
   MapRefinementOptions map_refinement;
+  // Models with a map: the verifier that weighs every candidate pose against the frame's depth and picks or
+  // refuses (map/map_refinement_options.h).
+  PoseVerifierOptions verifier;
   uint64_t seed = 7;  // pixel sampling (the same frame gives the same pose)
   int threads = 0;    // 0: all; applies to prediction and RANSAC
   void validate() const;

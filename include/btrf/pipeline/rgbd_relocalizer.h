@@ -15,6 +15,7 @@
 namespace btrf {
 
 class MapRefiner;  // btrf/map/map_refinement.h
+struct PointPairs;
 
 class RgbdRelocalizer : public ForestRelocalizer<RgbdRelocalizer, Forest, RgbdRelocalizerOptions> {
  public:
@@ -48,6 +49,12 @@ class RgbdRelocalizer : public ForestRelocalizer<RgbdRelocalizer, Forest, RgbdRe
   // Last: an accepted pose refined against the map (when there is one and options.map_refinement.enabled); a
   // refined pose outside the prior (which the pose before it passed) goes back to the pose before it.
   void runMapRefinement(const RgbdFrame& frame, const PosePrior* prior, RelocalizationResult* r) const;
+  // With a map and options.verifier.enabled: the verifier replaces the two steps above. *r is the forest's outcome
+  // (forest_pairs its inlier correspondences); the keypoint stage adds its candidate, each candidate is refined,
+  // and the one the map explains best is given, or none (options.verifier).
+  bool verifies() const;
+  void verify(const RgbdFrame& frame, const PosePrior* prior, RelocalizationResult* r, PointPairs* forest_pairs) const;
+  void finishWithoutForestPose(const RgbdFrame& frame, const PosePrior* prior, RelocalizationResult* r) const;
   std::shared_ptr<const RgbForest> sift_;
   std::shared_ptr<const KeypointMatcher> keypoints_;
   std::shared_ptr<const MapRefiner> map_;
