@@ -28,7 +28,10 @@ ALL_TARGETS=(fuzz_model_file fuzz_rgb_model_file fuzz_pose_text fuzz_flat_datase
 BUILD=${BTRF_FUZZ_BUILD:-build_fuzz}
 mkdir -p "$BUILD"
 if [ ! -f "$BUILD/Makefile" ]; then  # configured, and the generation finished
-  if ! CC=clang CXX=clang++ cmake -S . -B "$BUILD" -DBTRF_FUZZ=ON -DCMAKE_BUILD_TYPE=None -DCMAKE_CXX_FLAGS=-O1 -DCMAKE_UNITY_BUILD=ON \
+  launcher=()  # through ccache (CCACHE_DIR, default build_ccache/) when it is there
+  command -v ccache >/dev/null && launcher=(-DCMAKE_C_COMPILER_LAUNCHER=ccache -DCMAKE_CXX_COMPILER_LAUNCHER=ccache)
+  export CCACHE_DIR=${CCACHE_DIR:-$PWD/build_ccache}
+  if ! CC=clang CXX=clang++ cmake -S . -B "$BUILD" "${launcher[@]}" -DBTRF_FUZZ=ON -DCMAKE_BUILD_TYPE=None -DCMAKE_CXX_FLAGS=-O1 -DCMAKE_UNITY_BUILD=ON \
       >"$BUILD/cmake.log" 2>&1; then
     cat "$BUILD/cmake.log"; exit 1
   fi

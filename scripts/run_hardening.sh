@@ -73,10 +73,13 @@ run_gtest() {
   return "$rc"
 }
 
-configure() {  # folder, then cmake arguments; CC/CXX from the environment
+configure() {  # folder, then cmake arguments; CC/CXX from the environment; through ccache (CCACHE_DIR) when it is there
   local dir=$1; shift
   mkdir -p "$dir"
-  if ! cmake -S . -B "$dir" "$@" >"$dir/cmake.log" 2>&1; then cat "$dir/cmake.log"; return 1; fi
+  local launcher=()
+  command -v ccache >/dev/null && launcher=(-DCMAKE_C_COMPILER_LAUNCHER=ccache -DCMAKE_CXX_COMPILER_LAUNCHER=ccache)
+  export CCACHE_DIR=${CCACHE_DIR:-$ROOT/build_ccache}
+  if ! cmake -S . -B "$dir" "${launcher[@]}" "$@" >"$dir/cmake.log" 2>&1; then cat "$dir/cmake.log"; return 1; fi
 }
 
 # Left out of the ASan run: evaluate_bag.test, whose pass criterion is throughput (at most 3 of 30 frames
