@@ -77,6 +77,7 @@ struct StageSamples {
   std::vector<double> prepare, descriptor, forest, ransac, refine, total, cpu;
   std::vector<double> keypoint;  // the keypoint stage, of the runs where it ran (RGB-D models with a keypoint map)
   std::vector<double> map;       // the map refinement, of the runs where it ran (RGB-D models with a map)
+  std::vector<double> verify;    // the verifier, of the runs where it ran (RGB-D models with a map)
   std::vector<double> leaves_per_query;  // leaves examined per pixel and tree
   std::vector<double> descent;           // forest time of the same frame at N_max = 1: the greedy descent alone
   void add(const StageTimings& t) {
@@ -87,7 +88,8 @@ struct StageSamples {
     refine.push_back(t.refine_ms);
     total.push_back(t.total_ms);
     if (t.keypoint_ms > 0.0) keypoint.push_back(t.keypoint_ms);
-    if (t.map_ms > 0.0) map.push_back(t.map_ms);
+    if (t.map_ms > 0.001) map.push_back(t.map_ms);
+    if (t.verify_ms > 0.0) verify.push_back(t.verify_ms);
   }
 };
 
@@ -150,6 +152,10 @@ void printMeasurement(const Measurement& m) {
   if (!m.stages.map.empty()) {
     row("map refinement, where it ran", m.stages.map);
     std::printf("    %-28s %8zu of %zu runs\n", "  it ran in", m.stages.map.size(), m.stages.total.size());
+  }
+  if (!m.stages.verify.empty()) {
+    row("verifier, where it ran", m.stages.verify);
+    std::printf("    %-28s %8zu of %zu runs\n", "  it ran in", m.stages.verify.size(), m.stages.total.size());
   }
   row("end to end", m.stages.total);
   row("end to end, CPU time", m.stages.cpu);

@@ -42,6 +42,9 @@ void PoseVerifierOptions::validate() const {
   if (!(inlier_m > 0.0) || !std::isfinite(inlier_m)) throw Error("verifier_inlier_m must be > 0");
   if (!(min_normal_cos >= 0.0 && min_normal_cos <= 1.0)) throw Error("verifier_min_normal_cos must be in [0, 1]");
   if (!(min_share >= 0.0 && min_share <= 1.0)) throw Error("verifier_min_share must be in [0, 1]");
+  if (!(weak_share >= 0.0 && weak_share <= 1.01)) throw Error("verifier_weak_share must be in [0, 1.01]");
+  if (!(weak_inlier_ratio >= 0.0 && weak_inlier_ratio <= 1.0))
+    throw Error("verifier_weak_inlier_ratio must be in [0, 1]");
   if (!(disagree_m > 0.0) || !std::isfinite(disagree_m) || !(disagree_deg > 0.0) || !std::isfinite(disagree_deg))
     throw Error("verifier_disagree_m and verifier_disagree_deg must be > 0");
   if (!(disagree_share >= 0.0 && disagree_share <= 1.0)) throw Error("verifier_disagree_share must be in [0, 1]");

@@ -620,6 +620,13 @@ void RgbdRelocalizer::verify(const RgbdFrame& frame, const PosePrior* prior, Rel
     m << "the verifier: the map explains " << 100.0 * best->score() << " % of the frame at the best pose ("
       << best->source << "), below verifier_min_share " << 100.0 * v.min_share << " %";
     refusal = m.str();
+  } else if (best && best->score() < v.weak_share && best->r.inlier_ratio < v.weak_inlier_ratio) {
+    std::ostringstream m;
+    m.precision(2);
+    m << "the verifier: the map explains " << 100.0 * best->score() << " % of the frame at the best pose ("
+      << best->source << "), below verifier_weak_share " << 100.0 * v.weak_share << " %, and its inlier ratio "
+      << best->r.inlier_ratio << " is below verifier_weak_inlier_ratio " << v.weak_inlier_ratio;
+    refusal = m.str();
   } else if (best) {
     for (const Candidate& c : candidates) {
       if (&c == best) continue;

@@ -61,6 +61,12 @@ struct PoseVerifierOptions {
   // six cross-validation folds of both scenes (0.489, TUM fold A; redkitchen's least 0.634, fold F); with the
   // inlier bars off it refuses 5 of the 11 wrong forest poses of TUM folds A and F.
   double min_share = 0.45;
+  // And a best candidate the map explains less than weak_share of needs an inlier ratio of at least
+  // weak_inlier_ratio: the geometry alone does not vouch for it. 0.65 and 0.25: on TUM far fold G the six wrong
+  // poses the inlier bars let through (55-175 cm off, 7-178 deg) had shares of 0.49-0.64 and ratios of 0.22-0.23;
+  // no correct pose of the eight folds of both scenes (724 poses) had both below, except two already below min_share.
+  double weak_share = 0.65;
+  double weak_inlier_ratio = 0.25;
   // A candidate farther than these from the best one disagrees with it; one that explains at least
   // disagree_share x the best's share then leaves the frame without a pose (the evidence cannot tell them apart).
   double disagree_m = 0.10;
