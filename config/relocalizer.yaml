@@ -119,9 +119,28 @@ map_refinement: 1          # int: models with a map beside them (MODEL.map.pcd, 
 map_refinement_prior_weight: 0.3  # double: the pose's weight against the map (x its Gauss-Newton information); 0: map alone
 map_refinement_max_residual_m: 0.012  # double, m: the refinement is dropped where its matched points lie farther
                            # than this (RMS) from the map's surfaces; 0: never
-map_refinement_covariance_scale: 0.5  # double: a refined pose's covariance is the forest's calibrated one times this
+map_refinement_covariance_scale: 1.0  # double: a refined pose's covariance is the forest's calibrated one times this
 map_refinement_pixel_stride: 8  # int, px: every stride-th query depth pixel in u and v
 map_refinement_iterations: 10  # int: Gauss-Newton steps at most
+map_refinement_correspondence_sigma_m: 0.03  # double, m: the pose's inlier correspondences in the refinement's
+                           # objective with this noise; 0: the map alone
+verifier: 1                # int: models with a map: 1, every candidate pose (forest, keypoint stage, each refined) is
+                           # scored by the share of the frame's depth the map explains at it; the best is given or the
+                           # frame refused (docs/method.md, "The verifier"); 0: the inlier bars alone
+verifier_min_share: 0.45   # double: a best pose the map explains less of the frame than this is refused
+verifier_weak_share: 0.65  # double: ... and one explained less than this needs verifier_weak_inlier_ratio
+verifier_weak_inlier_ratio: 0.25  # double
+verifier_inlier_m: 0.03    # double, m: a depth point within this of the map's surface is explained
+verifier_min_normal_cos: 0.0  # double: normals must agree this much (0: no normal test)
+verifier_pixel_stride: 8   # int, px: every stride-th depth pixel in u and v
+verifier_disagree_m: 0.1   # double, m: candidates farther apart disagree ...
+verifier_disagree_deg: 5.0  # double, deg: ... or turned more than this
+verifier_disagree_share: 0.9  # double: a disagreeing candidate explaining this share of the best's: no pose
+verifier_fine_m: 0.01      # double, m: the finer bar, between a refined pose and its unrefined one
+verifier_refine_margin: 0.0  # double: a refined pose is kept at a fine share of at least the unrefined one's + this
+verifier_refine_above_fine_share: 0.95  # double: only a pose with at least this fine share is refined
+verifier_keypoints_below_share: 0.45  # double: the keypoint stage also runs below this share of the forest's pose
+verifier_covariance_share: 0.0  # double: below this share the covariance grows by (this / share)^2; 0: never
 seed: 7                    # int: pixel sampling seed
 threads: 0                 # int: threads for prediction, RANSAC and the map refinement (both pipelines); 0: all cores
 

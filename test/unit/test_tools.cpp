@@ -73,7 +73,7 @@ TEST_F(Tools, TrainThenEvaluateWritesJsonWithTheDocumentedKeys) {
   const CommandResult eval =
       runCommand(tool("btrf_evaluate") + " --model " + model + " --dataset " + scene() + " --split " + scene() +
                  "/test.txt --json " + json + " --csv " + (dir_ / "r.csv").string() + " --poses " + (dir_ / "r.poses").string() + " --plots " +
-                 (dir_ / "plots").string() + " --sweep 1,4 --min-inlier-ratio 0 --verifier-min-share 0 --quiet");
+                 (dir_ / "plots").string() + " --sweep 1,4 --min-inlier-ratio 0 --verifier-min-share 0 --verifier-weak-share 0 --quiet");
   ASSERT_EQ(eval.status, 0) << eval.output;
   EXPECT_NE(eval.output.find("within 5 cm / 5 deg"), std::string::npos);
   std::ifstream in(json);
@@ -107,7 +107,7 @@ TEST_F(Tools, TrainThenEvaluateWritesJsonWithTheDocumentedKeys) {
     ++posed;
   }
   EXPECT_EQ(posed, successes);
-  EXPECT_GT(posed, 6);  // 8 of the 12 frames of this small scene with --min-inlier-ratio 0 and --verifier-min-share 0 (their poses are poor)
+  EXPECT_GT(posed, 6);  // 8 of the 12 frames of this small scene with --min-inlier-ratio 0 and the verifier's bars at 0 (their poses are poor)
 }
 
 TEST_F(Tools, BenchmarkTimesEveryStageAndComparesTwoConfigurations) {
