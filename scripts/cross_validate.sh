@@ -8,6 +8,7 @@
 #         test.txt's are from theirs)
 #   F     the far-view fold: train_far.txt's first two thirds train, its last third is held out (views farther
 #         from the training trajectory, as test_far.txt's)
+#   G     the other far-view fold: train_far.txt's first third held out, the rest trains (FOLDS="A B F G")
 #   test, test_far  reported, never used to choose: a model trained on train.txt (train_far.txt) with btrf_train's
 #         defaults (its calibration folds too), evaluated on test.txt (test_far.txt)
 # Each fold trains a forest with the given btrf_train flags on the rest (once: a model with the same scene, mode and
@@ -70,6 +71,8 @@ awk 'NF { f[n++] = $1 } END {
        } }' "$DATA/train.txt"
 awk 'NF { f[n++] = $1 } END { for (i = 0; i < n; ++i) print f[i] > (3 * i < 2 * n ? "'"$OUT"'/F_train.txt" : "'"$OUT"'/F_val.txt") }' \
   "$DATA/train_far.txt"
+awk 'NF { f[n++] = $1 } END { for (i = 0; i < n; ++i) print f[i] > (3 * i >= n ? "'"$OUT"'/G_train.txt" : "'"$OUT"'/G_val.txt") }' \
+  "$DATA/train_far.txt"
 cp "$DATA/train.txt" "$OUT/test_train.txt"
 cp "$DATA/test.txt" "$OUT/test_val.txt"
 cp "$DATA/train_far.txt" "$OUT/test_far_train.txt"
@@ -119,6 +122,7 @@ def summary(label, fs):
           f"inside 95 % {inside:.1f} %, {ms:.1f} ms per frame")
 summary("interleaved (A+B)", [f for f in folds if f in ("A", "B")])
 summary("far (F)", [f for f in folds if f == "F"])
+summary("far (G)", [f for f in folds if f == "G"])
 summary("test.txt", [f for f in folds if f == "test"])
 summary("test_far.txt", [f for f in folds if f == "test_far"])
 PY
