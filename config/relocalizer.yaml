@@ -114,8 +114,9 @@ keypoint_below_inlier_ratio: 0.0  # double in [0, 1.01]: and also after a forest
 keypoint_ratio: 0.8        # float: keypoint stage, best / second best descriptor distance (a distinct map point)
 keypoint_inlier_threshold_m: 0.05  # double, m: keypoint stage, a matched keypoint within this 3-D distance is an inlier
 keypoint_min_inliers: 30   # int: keypoint stage, its pose replaces the forest's outcome with at least this many inliers
-map_refinement: 1          # int: models with a map beside them (MODEL.map.pcd, btrf_train's default): 1, every
-                           # accepted pose is refined against the map's surfaces (docs/method.md, "Map refinement")
+map_refinement: 1          # int: models with a map beside them (MODEL.map.pcd, btrf_train's default): 1, poses are
+                           # refined against the map's surfaces where the verifier lets them (docs/method.md, "Map
+                           # refinement"; verifier 0: every accepted pose)
 map_refinement_prior_weight: 0.3  # double: the pose's weight against the map (x its Gauss-Newton information); 0: map alone
 map_refinement_max_residual_m: 0.012  # double, m: the refinement is dropped where its matched points lie farther
                            # than this (RMS) from the map's surfaces; 0: never

@@ -115,6 +115,15 @@ struct MapRefiner::Impl {
   ~Impl() {
     if (built.valid()) built.wait();
   }
+  // The map point nearest w within sqrt(max_d2) (false: none); the kd-tree must be built.
+  bool nearest(const Eigen::Vector3d& w, float max_d2, size_t* index) const {
+    const float q[3] = {static_cast<float>(w.x()), static_cast<float>(w.y()), static_cast<float>(w.z())};
+    float d2 = 0.0f;
+    nanoflann::KNNResultSet<float> found(1);
+    found.init(index, &d2);
+    tree->findNeighbors(found, q, kSearchParameters);
+    return found.size() >= 1 && d2 <= max_d2;
+  }
 };
 
 MapRefiner::MapRefiner(const MapCloud& cloud, double normal_radius_m)
@@ -208,13 +217,8 @@ MapRefinementOutcome MapRefiner::refine(const cv::Mat& depth_m, const CameraMode
 #pragma omp for schedule(static)
       for (int i = 0; i < n; ++i) {
         const Eigen::Vector3d w = pose * camera_points[i];
-        const float q[3] = {static_cast<float>(w.x()), static_cast<float>(w.y()), static_cast<float>(w.z())};
         size_t nearest = 0;
-        float d2 = 0.0f;
-        nanoflann::KNNResultSet<float> found(1);
-        found.init(&nearest, &d2);
-        impl_->tree->findNeighbors(found, q, kSearchParameters);
-        if (found.size() < 1 || d2 > max_d2) continue;
+        if (!impl_->nearest(w, max_d2, &nearest)) continue;
         const Eigen::Vector3d m = impl_->cloud.points[nearest].cast<double>();
         const Eigen::Vector3d& nrm = impl_->normals[nearest];
         const double residual = nrm.dot(w - m);
@@ -305,13 +309,8 @@ MapAgreement MapRefiner::agreement(const cv::Mat& depth_m, const CameraModel& ca
       }
       ++valid;
       const Eigen::Vector3d w = world_from_camera * p;
-      const float q[3] = {static_cast<float>(w.x()), static_cast<float>(w.y()), static_cast<float>(w.z())};
       size_t nearest = 0;
-      float d2 = 0.0f;
-      nanoflann::KNNResultSet<float> found(1);
-      found.init(&nearest, &d2);
-      impl_->tree->findNeighbors(found, q, kSearchParameters);
-      if (found.size() < 1 || d2 > max_d2) continue;
+      if (!impl_->nearest(w, max_d2, &nearest)) continue;
       const Eigen::Vector3d& nrm = impl_->normals[nearest];
       const double distance = std::abs(nrm.dot(w - impl_->cloud.points[nearest].cast<double>()));
       if (distance > o.inlier_m) continue;

@@ -83,8 +83,9 @@ std::vector<OptionSpec> rgbdRows() {
        "keypoint stage: its pose replaces the forest's outcome with at least this many inliers",
        BTRF_FIELD(int, rgbd.keypoints.min_inliers), kNone},
       {"map_refinement", I, RGBD, true, 0, 1, "",
-       "models with a map beside them (MODEL.map.pcd): 1, every accepted pose is refined against the map's surfaces "
-       "(point-to-plane, the pose as a prior); 0: never",
+       "models with a map beside them (MODEL.map.pcd): 1, poses are refined against the map's surfaces "
+       "(point-to-plane, the pose as a prior): with the verifier those it lets through "
+       "(verifier_refine_above_fine_share), without it every accepted pose; 0: never",
        BTRF_FIELD(int, rgbd.map_refinement.enabled), kNone},
       {"map_refinement_prior_weight", D, RGBD, false, 0, 1e6, "",
        "map refinement: the pose's weight against the map (times its Gauss-Newton information); 0: the map alone",
