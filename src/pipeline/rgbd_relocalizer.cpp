@@ -409,7 +409,8 @@ RelocalizationResult RgbdRelocalizer::relocalize(const RgbdFrame& frame, const P
   r.leaves_examined = stats.leaves_examined;
   const int per_pixel = static_cast<int>(forest_->numTrees());
   if (forest_->hasEmptyLeaves() && !keepPredictedPixels(per_pixel, options_.min_inliers, &q, &predictions, &r)) {
-    finishWithoutForestPose(frame, prior, &r);
+    PointPairs none;
+    finish(frame, prior, &r, &none);
     r.timings.total_ms = msSince(t_start);
     return r;
   }
@@ -423,7 +424,8 @@ RelocalizationResult RgbdRelocalizer::relocalize(const RgbdFrame& frame, const P
   const auto result = preemptiveRansac(estimator, ransac);
   if (!takeRansacOutcome(result, t_start, &r)) {
     if (prior && result.hypotheses == 0) r.failure_reason = kNoHypothesisWithinPrior;
-    finishWithoutForestPose(frame, prior, &r);
+    PointPairs none;
+    finish(frame, prior, &r, &none);
     r.timings.total_ms = msSince(t_start);
     return r;
   }
@@ -443,12 +445,7 @@ RelocalizationResult RgbdRelocalizer::relocalize(const RgbdFrame& frame, const P
   else
     acceptByInliers(options_.min_inliers, options_.min_inlier_ratio, &r);
   checkPrior(prior, &r);
-  if (verifies()) {
-    verify(frame, prior, &r, &pairs);
-  } else {
-    runKeypointStage(frame, prior, &r);
-    runMapRefinement(frame, prior, &r);
-  }
+  finish(frame, prior, &r, &pairs);
   r.timings.total_ms = msSince(t_start);
   return r;
 }
@@ -506,11 +503,10 @@ bool RgbdRelocalizer::verifies() const {
   return map_ && options_.verifier.enabled == 1;
 }
 
-void RgbdRelocalizer::finishWithoutForestPose(const RgbdFrame& frame, const PosePrior* prior,
-                                              RelocalizationResult* r) const {
+void RgbdRelocalizer::finish(const RgbdFrame& frame, const PosePrior* prior, RelocalizationResult* r,
+                             PointPairs* forest_pairs) const {
   if (verifies()) {
-    PointPairs none;
-    verify(frame, prior, r, &none);
+    verify(frame, prior, r, forest_pairs);
   } else {
     runKeypointStage(frame, prior, r);
     runMapRefinement(frame, prior, r);

@@ -54,7 +54,9 @@ class RgbdRelocalizer : public ForestRelocalizer<RgbdRelocalizer, Forest, RgbdRe
   // and the one the map explains best is given, or none (options.verifier).
   bool verifies() const;
   void verify(const RgbdFrame& frame, const PosePrior* prior, RelocalizationResult* r, PointPairs* forest_pairs) const;
-  void finishWithoutForestPose(const RgbdFrame& frame, const PosePrior* prior, RelocalizationResult* r) const;
+  // The steps after the forest: verify, or the keypoint stage and the refinement (forest_pairs: the forest pose's
+  // inlier correspondences, empty without one).
+  void finish(const RgbdFrame& frame, const PosePrior* prior, RelocalizationResult* r, PointPairs* forest_pairs) const;
   std::shared_ptr<const RgbForest> sift_;
   std::shared_ptr<const KeypointMatcher> keypoints_;
   std::shared_ptr<const MapRefiner> map_;
