@@ -141,6 +141,8 @@ verifier_fine_m: 0.01      # double, m: the finer bar, between a refined pose an
 verifier_refine_margin: 0.0  # double: a refined pose is kept at a fine share of at least the unrefined one's + this
 verifier_refine_above_fine_share: 0.95  # double: only a pose with at least this fine share is refined
 verifier_keypoints_below_share: 0.45  # double: the keypoint stage also runs below this share of the forest's pose
+verifier_sift_below_share: 0.45  # double: the SIFT forest's candidate (a model with one) runs below this share
+sift_candidate: 1  # int: with the verifier, the SIFT forest's own pose is a candidate (1 Kabsch, 2 PnP; 0 joins RANSAC)
 verifier_covariance_share: 0.0  # double: below this share the covariance grows by (this / share)^2; 0: never
 seed: 7                    # int: pixel sampling seed
 threads: 0                 # int: threads for prediction, RANSAC and the map refinement (both pipelines); 0: all cores

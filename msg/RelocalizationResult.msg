@@ -38,6 +38,7 @@ float64 total_ms
 float64 keypoint_ms            # the keypoint stage (0 when it did not run)
 float64 map_ms                 # the map refinement (0 when it did not run)
 float64 verify_ms              # the verifier's scoring of the candidate poses (0 when it did not run)
+float64 sift_ms                # the SIFT forest's candidate pose, SIFT to PnP (0 when it did not run)
 float64 latency_ms             # from the image stamp to the publication of this message (ROS time)
 
 uint32 frames_dropped          # synchronized frames dropped so far because the worker was busy

@@ -94,6 +94,8 @@ for fold in $FOLDS; do
       { cat "$OUT/train_${key}_$fold.log"; exit 1; }
     # The map (RGB-D: the poses are refined against it) goes with the model: model.btrf.tmp -> model.btrf.tmp.map.pcd.
     if [ -f "$model.tmp.map.pcd" ]; then mv "$model.tmp.map.pcd" "$(dirname "$model")/$(basename "$model" .btrf).map.pcd"; fi
+    # So does the SIFT forest of --sift-forest 1 (model.btrf.tmp.sift.btrf).
+    if [ -f "$model.tmp.sift.btrf" ]; then mv "$model.tmp.sift.btrf" "$(dirname "$model")/$(basename "$model" .btrf).sift.btrf"; fi
     mv "$model.tmp" "$model"
   fi
   fold_flags=("${eval_flags[@]//@FOLD@/$fold}")

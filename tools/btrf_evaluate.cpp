@@ -96,7 +96,7 @@ void writeCsv(const std::string& path, const Run& run) {
   if (!out) throw Error("cannot write " + path);
   out << "frame,success,translation_cm,rotation_deg,inliers,inlier_ratio,ms_total,ms_prepare,ms_descriptor,"
          "ms_forest,ms_ransac,ms_refine,nees,nees_position,nees_rotation,ms_keypoint,keypoint_matches,from_keypoints,"
-         "ms_map,map_points,map_refined,map_residual_mm,map_share,ms_verify,failure_reason\n";
+         "ms_map,map_points,map_refined,map_residual_mm,map_share,ms_verify,ms_sift,failure_reason\n";
   for (const FrameEvaluation& f : run.frames) {
     out << f.name << ',' << (f.success ? 1 : 0) << ',' << f.translation_cm << ',' << f.rotation_deg << ',' << f.inliers
         << ',' << f.inlier_ratio << ',' << f.timings.total_ms << ',' << f.timings.prepare_ms << ','
@@ -104,7 +104,7 @@ void writeCsv(const std::string& path, const Run& run) {
         << f.timings.refine_ms << ',' << f.nees.full << ',' << f.nees.position << ',' << f.nees.rotation << ','
         << f.timings.keypoint_ms << ',' << f.keypoint_matches << ',' << (f.from_keypoints ? 1 : 0) << ','
         << f.timings.map_ms << ',' << f.map_points << ',' << (f.map_refined ? 1 : 0) << ',' << f.map_residual_mm
-        << ',' << f.map_share << ',' << f.timings.verify_ms << ",\"" << f.failure_reason << "\"\n";
+        << ',' << f.map_share << ',' << f.timings.verify_ms << "," << f.timings.sift_ms << ",\"" << f.failure_reason << "\"\n";
   }
   if (!out) throw Error("cannot write " + path);
 }
@@ -234,7 +234,13 @@ void writeOutputs(const cli::Flags& flags, const Run& main_run, const std::vecto
 
 // "5000 pixels" or "RGB only, 64-d SIFT, all keypoints": the configuration line of the table.
 std::string describeRun(const Relocalizer& model, const PipelineOptions& options) {
-  if (model.kind() == ModelKind::kRgbd) return std::to_string(options.rgbd.num_pixels) + " pixels";
+  if (model.kind() == ModelKind::kRgbd) {
+    std::string d = std::to_string(options.rgbd.num_pixels) + " pixels";
+    const std::string m = model.describe();
+    const size_t sift = m.find("with a SIFT forest of ");
+    if (sift != std::string::npos) d += ", " + m.substr(sift, m.find(')', sift) + 1 - sift);
+    return d;
+  }
   return "RGB only, " + std::to_string(static_cast<const RgbRelocalizer&>(model).forest().dims()) + "-d SIFT, " +
          (options.rgb.max_keypoints > 0 ? std::to_string(options.rgb.max_keypoints) : std::string("all")) +
          " keypoints";

@@ -6,6 +6,7 @@
 #include <filesystem>
 #include <functional>
 #include <iostream>
+#include <memory>
 
 #include <omp.h>
 #include <unistd.h>
@@ -18,6 +19,7 @@
 #include "btrf/forest/trainer.h"
 #include "btrf/map/map_cloud.h"
 #include "btrf/pipeline/calibration.h"
+#include "btrf/pipeline/model_loader.h"
 #include "btrf/pipeline/options.h"
 #include "btrf/rgb/keypoint_matching.h"
 #include "btrf/rgb/label_triangulation.h"
@@ -63,6 +65,10 @@ const char* kUsage =
     "  --keypoint-map 0|1   RGB-D: keep the SIFT keypoints of the training keyframes (5 cm or 5 deg apart) with\n"
     "                       their scene points in the model, for the keypoint stage of far views (default 1;\n"
     "                       docs/results.md, \"Keypoints matched to the training keyframes\")\n"
+    "  --sift-forest 0|1    RGB-D: also train the RGB-only pipeline's SIFT forest on the same frames (their depth at\n"
+    "                       the keypoints, registered as the model's) and write it beside the model (MODEL without\n"
+    "                       .btrf + .sift.btrf): the verifier weighs its pose too (sift_candidate; default 0; 1-3 min\n"
+    "                       more on 2 cores; docs/method.md, \"The verifier\")\n"
     "  --map-voxel M        also write the scene as a point cloud beside the model (MODEL without .btrf +\n"
     "                       .map.pcd: the training frames' depth, voxel-filtered to M metres; the node publishes it "
     "on\n"
@@ -268,6 +274,7 @@ int run(int argc, char** argv) {
                         "write-dataset",
                         "map-voxel",
                         "keypoint-map",
+                        "sift-forest",
                         "calibration-folds",
                         "calibration-blocks",
                         "calibration-run",
@@ -309,6 +316,11 @@ int run(int argc, char** argv) {
   const int keypoint_flag = flags.integer("keypoint-map", 1);
   if (keypoint_flag != 0 && keypoint_flag != 1) throw Error("--keypoint-map must be 0 or 1");
   const bool keypoint_map = keypoint_flag == 1;
+  const int sift_flag = flags.integer("sift-forest", 0);
+  if (sift_flag != 0 && sift_flag != 1) throw Error("--sift-forest must be 0 or 1");
+  const std::string sift_path = siftForestPathFor(out);
+  if (sift_flag == 1 && std::filesystem::exists(sift_path) && !flags.has("force"))
+    throw Error(sift_path + " (the SIFT forest beside the model) exists; pass --force to replace it");
   if (o.threads > 0) omp_set_num_threads(o.threads);
   const bool quiet = flags.has("quiet");
   MapCloudOptions map_options;
@@ -366,7 +378,34 @@ int run(int argc, char** argv) {
                    std::chrono::duration<double>(std::chrono::steady_clock::now() - k0).count());
     forest.setKeypointMap(std::make_shared<const KeypointMap>(std::move(map)));
   }
+  // The SIFT forest before anything is written: a failure leaves no model without it.
+  std::unique_ptr<RgbForest> sift_forest;
+  long long sift_leaves = 0;
+  double sift_s = 0.0;
+  if (sift_flag == 1) {
+    const auto s0 = std::chrono::steady_clock::now();
+    RgbTrainingOptions ro;
+    ro.seed = o.seed;
+    ro.threads = o.threads;
+    ro.validate();
+    LabelTriangulationStats triangulation;
+    const RgbSampleSet samples = rgbSamplesFromFrames(usable, ro, &triangulation);
+    if (!quiet)
+      std::fprintf(stderr, "btrf_train: SIFT forest: %lld keypoints of %zu frames, %zu with depth, %.1f s\n",
+                   static_cast<long long>(samples.keypoints), usable.size(), samples.world.size(),
+                   std::chrono::duration<double>(std::chrono::steady_clock::now() - s0).count());
+    RgbTrainingSummary rs;
+    sift_forest = std::make_unique<RgbForest>(trainRgbForest(samples, usable.front().camera, ro, &rs));
+    sift_leaves = rs.leaves;
+    sift_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - s0).count();
+  }
   saveForest(forest, out);
+  if (sift_forest) {
+    saveRgbForest(*sift_forest, sift_path);
+    std::printf("btrf_train: %s: SIFT forest, %d trees, %d-d descriptors, %lld leaves, %.1f s, %.1f MB\n",
+                sift_path.c_str(), sift_forest->numTrees(), sift_forest->dims(), sift_leaves, sift_s,
+                std::filesystem::file_size(sift_path) / 1e6);
+  }
   const auto size = std::filesystem::file_size(out);
   std::printf(
       "btrf_train: %s: %d trees, %lld nodes, %lld leaves, max depth %d, %lld samples, %.1f s training, "

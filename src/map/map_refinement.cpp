@@ -54,6 +54,8 @@ void PoseVerifierOptions::validate() const {
   if (!(fine_m > 0.0 && fine_m <= inlier_m)) throw Error("verifier_fine_m must be in (0, verifier_inlier_m]");
   if (!(keypoints_below_share >= 0.0 && keypoints_below_share <= 1.01))
     throw Error("verifier_keypoints_below_share must be in [0, 1.01]");
+  if (!(sift_below_share >= 0.0 && sift_below_share <= 1.01))
+    throw Error("verifier_sift_below_share must be in [0, 1.01]");
   if (!(covariance_share >= 0.0 && covariance_share <= 1.0)) throw Error("verifier_covariance_share must be in [0, 1]");
 }
 

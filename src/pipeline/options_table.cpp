@@ -150,6 +150,14 @@ std::vector<OptionSpec> rgbdRows() {
       {"verifier_keypoints_below_share", D, RGBD, false, 0, 1.01, "",
        "verifier: the keypoint stage also runs when the forest's pose explains less than this of the frame",
        BTRF_FIELD(double, rgbd.verifier.keypoints_below_share), kNone},
+      {"verifier_sift_below_share", D, RGBD, false, 0, 1.01, "",
+       "verifier: the SIFT forest's candidate (a model with one) runs when the forest's pose explains less than this "
+       "of the frame, or there is none",
+       BTRF_FIELD(double, rgbd.verifier.sift_below_share), kNone},
+      {"sift_candidate", I, RGBD, false, 0, 2, "",
+       "with the verifier, the SIFT forest (a model with one) gives a candidate pose of its own: 1, Kabsch on its "
+       "keypoints with depth; 2, PnP (the RGB-only pipeline); 0: its correspondences join the forest's RANSAC",
+       BTRF_FIELD(int, rgbd.sift_candidate), kNone},
       {"verifier_covariance_share", D, RGBD, false, 0, 1, "",
        "verifier: below this share the pose's covariance grows by (this / share)^2; 0: never",
        BTRF_FIELD(double, rgbd.verifier.covariance_share), kNone},

@@ -10,6 +10,7 @@
 #include "btrf/geometry/depth.h"
 #include "btrf/map/map_refinement.h"
 #include "btrf/ransac/within_prior.h"
+#include "btrf/pipeline/rgb_relocalizer.h"
 #include "btrf/rgb/sift_features.h"
 
 namespace btrf {
@@ -70,6 +71,7 @@ void RgbdRelocalizerOptions::validate() const {
   prediction.validate();
   sift_prediction.validate();
   if (sift_weight < 1 || sift_weight > 100) throw Error("sift_weight must be in [1, 100]");
+  if (sift_candidate < 0 || sift_candidate > 2) throw Error("sift_candidate must be 0, 1 or 2");
   keypoints.validate();
   map_refinement.validate();
   verifier.validate();
@@ -113,6 +115,12 @@ RgbdRelocalizer::RgbdRelocalizer(std::shared_ptr<const Forest> forest, const Rgb
       keypoints_(std::move(keypoints)),
       map_(std::move(map)) {
   if (sift_ && sift_->numTrees() == 0) throw Error("the SIFT forest of an RGB-D model has no trees");
+  if (sift_) {
+    RgbRelocalizerOptions rgb;
+    rgb.prediction = options_.sift_prediction;
+    rgb.threads = options_.threads;
+    sift_stage_ = std::make_shared<const RgbRelocalizer>(sift_, rgb);
+  }
   if (!keypoints_ && forest_->hasKeypointMap())
     keypoints_ = std::make_shared<const KeypointMatcher>(forest_->keypointMap());
 }
@@ -310,6 +318,71 @@ void describeInliers(const Query& q, const KabschEstimator& estimator, int per_p
   if (r->inliers >= 3) setPoseCovariance(rigidPoseCovariance(pose, c, w), calibration, r);
 }
 
+// Kabsch in preemptive RANSAC (inlier_threshold_m, hypotheses) on 3-D correspondences (per_pixel world points per
+// camera point, the residual takes the nearest), refined on its inliers: the keypoint stage's and the SIFT forest's
+// candidate. False (r->failure_reason: stage, then why) without a pose of min_inliers inliers; else *r becomes the
+// pose (its figures; r's timings, leaf count and keypoint matches stay) and *pairs its inlier correspondences.
+bool kabschStage(const std::string& stage, const std::vector<Eigen::Vector3f>& camera_points,
+                 const std::vector<Eigen::Vector3f>& world_points, int per_pixel, double inlier_threshold_m,
+                 int hypotheses, int min_inliers, const RgbdRelocalizerOptions& options,
+                 const PoseCalibration& calibration, const PosePrior* prior, RelocalizationResult* r,
+                 PointPairs* pairs) {
+  if (camera_points.size() < static_cast<size_t>(min_inliers)) {
+    r->failure_reason = stage + ": " + std::to_string(camera_points.size()) + " correspondences with depth, fewer than " +
+                        std::to_string(min_inliers) + " inliers";
+    return false;
+  }
+  KabschEstimatorOptions kabsch = options.kabsch;
+  kabsch.inlier_threshold_m = inlier_threshold_m;
+  const WithinPrior<KabschEstimator> estimator(prior, camera_points, world_points, per_pixel, kabsch);
+  PreemptiveRansacOptions ransac = options.ransac;
+  ransac.num_hypotheses = hypotheses;
+  ransac.threads = options.threads;
+  const auto result = preemptiveRansac(estimator, ransac);
+  if (!result.success) {
+    r->failure_reason = stage + ": " + result.failure_reason;
+    return false;
+  }
+  if (result.inliers.size() < static_cast<size_t>(min_inliers)) {
+    r->failure_reason = stage + ": " + std::to_string(result.inliers.size()) + " inliers, fewer than " +
+                        std::to_string(min_inliers);
+    return false;
+  }
+  RelocalizationResult k;
+  k.world_from_camera = result.model;
+  k.inliers = static_cast<int>(result.inliers.size());
+  k.correspondences = static_cast<int>(camera_points.size());
+  k.inlier_ratio = static_cast<double>(k.inliers) / static_cast<double>(camera_points.size());
+  k.hypotheses = result.hypotheses;
+  Eigen::Matrix3Xd c(3, k.inliers), w(3, k.inliers);
+  double err = 0.0;
+  for (int i = 0; i < k.inliers; ++i) {
+    int which = 0;
+    err += std::sqrt(estimator.residual2(result.model, result.inliers[i], &which));
+    c.col(i) = camera_points[result.inliers[i]].cast<double>();
+    w.col(i) = world_points[result.inliers[i] * per_pixel + which].cast<double>();
+  }
+  k.mean_inlier_error_m = err / k.inliers;
+  k.inlier_world_points.resize(k.inliers);
+  for (int i = 0; i < k.inliers; ++i) k.inlier_world_points[i] = w.col(i).cast<float>();
+  pairs->world = k.inlier_world_points;
+  pairs->camera.resize(k.inliers);
+  for (int i = 0; i < k.inliers; ++i) pairs->camera[i] = c.col(i).cast<float>();
+  setPoseCovariance(rigidPoseCovariance(result.model, c, w), calibration, &k);
+  k.covariance *= kKeypointCovarianceScale;
+  k.success = true;
+  checkPrior(prior, &k);
+  if (!k.success) {
+    r->failure_reason = stage + ": " + k.failure_reason;
+    return false;
+  }
+  k.timings = r->timings;
+  k.leaves_examined = r->leaves_examined;
+  k.keypoint_matches = r->keypoint_matches;
+  *r = std::move(k);
+  return true;
+}
+
 // The keypoint stage: the frame's SIFT keypoints matched to the keypoint map, each with a smooth depth at its
 // pixel a 3-D correspondence, Kabsch in preemptive RANSAC (options.keypoints.inlier_threshold_m), refined on its
 // inliers. False (r->failure_reason saying why) when it gives no pose with keypoint_min_inliers inliers;
@@ -345,45 +418,10 @@ bool keypointStage(const RgbdFrame& frame, const KeypointMatcher& matcher, const
   if (camera_points.size() < static_cast<size_t>(o.min_inliers))
     return fail("keypoint stage: " + std::to_string(camera_points.size()) +
                 " keypoints matched with depth, fewer than keypoint_min_inliers " + std::to_string(o.min_inliers));
-  KabschEstimatorOptions kabsch = options.kabsch;
-  kabsch.inlier_threshold_m = o.inlier_threshold_m;
-  const WithinPrior<KabschEstimator> estimator(prior, camera_points, world_points, 1, kabsch);
-  PreemptiveRansacOptions ransac = options.ransac;
-  ransac.num_hypotheses = o.hypotheses;
-  ransac.threads = options.threads;
-  const auto result = preemptiveRansac(estimator, ransac);
-  if (!result.success) return fail("keypoint stage: " + result.failure_reason);
-  if (result.inliers.size() < static_cast<size_t>(o.min_inliers))
-    return fail("keypoint stage: " + std::to_string(result.inliers.size()) +
-                " inliers, fewer than keypoint_min_inliers " + std::to_string(o.min_inliers));
-  RelocalizationResult k;
-  k.world_from_camera = result.model;
-  k.inliers = static_cast<int>(result.inliers.size());
-  k.correspondences = static_cast<int>(camera_points.size());
-  k.inlier_ratio = static_cast<double>(k.inliers) / static_cast<double>(camera_points.size());
-  k.hypotheses = result.hypotheses;
-  Eigen::Matrix3Xd c(3, k.inliers), w(3, k.inliers);
-  double err = 0.0;
-  for (int i = 0; i < k.inliers; ++i) {
-    c.col(i) = camera_points[result.inliers[i]].cast<double>();
-    w.col(i) = world_points[result.inliers[i]].cast<double>();
-    err += (result.model * c.col(i) - w.col(i)).norm();
-  }
-  k.mean_inlier_error_m = err / k.inliers;
-  k.inlier_world_points.resize(k.inliers);
-  for (int i = 0; i < k.inliers; ++i) k.inlier_world_points[i] = w.col(i).cast<float>();
-  pairs->world = k.inlier_world_points;
-  pairs->camera.resize(k.inliers);
-  for (int i = 0; i < k.inliers; ++i) pairs->camera[i] = c.col(i).cast<float>();
-  setPoseCovariance(rigidPoseCovariance(result.model, c, w), calibration, &k);
-  k.covariance *= kKeypointCovarianceScale;
-  k.success = true;
-  checkPrior(prior, &k);
-  if (!k.success) return fail("keypoint stage: " + k.failure_reason);
-  // The stage's figures replace the forest's; the forest's timings and leaf count stay.
-  k.timings = r->timings;
-  k.leaves_examined = r->leaves_examined;
-  k.keypoint_matches = r->keypoint_matches;
+  RelocalizationResult k = *r;
+  if (!kabschStage("keypoint stage", camera_points, world_points, 1, o.inlier_threshold_m, o.hypotheses,
+                   o.min_inliers, options, calibration, prior, &k, pairs))
+    return fail(k.failure_reason);
   k.from_keypoints = true;
   k.timings.keypoint_ms = msSince(t0);
   *r = std::move(k);
@@ -416,7 +454,7 @@ RelocalizationResult RgbdRelocalizer::relocalize(const RgbdFrame& frame, const P
   }
   q.world_points.resize(predictions.size());
   for (size_t k = 0; k < predictions.size(); ++k) q.world_points[k] = predictions[k].point;
-  if (sift_) addSiftCorrespondences(frame, *sift_, per_pixel, options_, &q, &r);
+  if (sift_ && !siftCandidate()) addSiftCorrespondences(frame, *sift_, per_pixel, options_, &q, &r);
 
   const WithinPrior<KabschEstimator> estimator(prior, q.camera_points, q.world_points, per_pixel, options_.kabsch);
   PreemptiveRansacOptions ransac = options_.ransac;
@@ -503,6 +541,10 @@ bool RgbdRelocalizer::verifies() const {
   return map_ && options_.verifier.enabled == 1;
 }
 
+bool RgbdRelocalizer::siftCandidate() const {
+  return sift_stage_ && verifies() && options_.sift_candidate != 0;
+}
+
 void RgbdRelocalizer::finish(const RgbdFrame& frame, const PosePrior* prior, RelocalizationResult* r,
                              PointPairs* forest_pairs) const {
   if (verifies()) {
@@ -561,6 +603,64 @@ void RgbdRelocalizer::verify(const RgbdFrame& frame, const PosePrior* prior, Rel
       candidates.push_back({std::move(k), std::move(pairs), "keypoints", a});
     } else {
       keypoint_failure = k.failure_reason;
+    }
+  }
+  // The SIFT forest's own pose, when the forest gives none or a weak one: its keypoints with depth and predictions
+  // (as addSiftCorrespondences makes them) in a Kabsch RANSAC of their own, with the keypoint stage's threshold and
+  // counts (sift_candidate 1); or the RGB-only pipeline, PnP on its keypoints through its colour camera scaled to the
+  // frame's size (2).
+  double sift_ms = 0.0;
+  std::string sift_failure;
+  if (siftCandidate() && (!forest.success || candidates[0].score() < v.sift_below_share)) {
+    const auto t = std::chrono::steady_clock::now();
+    RelocalizationResult s = forest;
+    PointPairs pairs;
+    bool ok = false;
+    if (options_.sift_candidate == 2) {
+      RgbdFrame colour = frame;
+      CameraModel camera = sift_->camera();
+      const double sx = static_cast<double>(frame.color.cols) / camera.width;
+      const double sy = static_cast<double>(frame.color.rows) / camera.height;
+      camera.fx *= sx, camera.cx *= sx, camera.fy *= sy, camera.cy *= sy;
+      camera.width = frame.color.cols, camera.height = frame.color.rows;
+      colour.camera = camera;
+      s = sift_stage_->relocalize(colour, prior);
+      ok = s.success;
+      if (ok) {  // the frame's depth at the keypoints must agree: a reprojection slides where depth does not
+        Query sq;
+        RelocalizationResult figures;
+        RgbdRelocalizerOptions once = options_;
+        once.sift_weight = 1;
+        const int trees = static_cast<int>(sift_->numTrees());
+        addSiftCorrespondences(frame, *sift_, trees, once, &sq, &figures);
+        KabschEstimatorOptions kabsch = options_.kabsch;
+        kabsch.inlier_threshold_m = ko.inlier_threshold_m;
+        const KabschEstimator estimator(sq.camera_points, sq.world_points, trees, kabsch);
+        int in_3d = 0;
+        for (size_t i = 0; i < estimator.numData(); ++i) in_3d += estimator.isInlier(s.world_from_camera, i);
+        if (in_3d < ko.min_inliers) {
+          ok = false;
+          s.failure_reason = "its PnP pose has " + std::to_string(in_3d) + " keypoints whose depth agrees within " +
+                             std::to_string(ko.inlier_threshold_m) + " m, fewer than " +
+                             std::to_string(ko.min_inliers);
+        }
+      }
+    } else {
+      Query sq;
+      RelocalizationResult figures;
+      RgbdRelocalizerOptions once = options_;
+      once.sift_weight = 1;
+      const int trees = static_cast<int>(sift_->numTrees());
+      addSiftCorrespondences(frame, *sift_, trees, once, &sq, &figures);
+      ok = kabschStage("SIFT forest", sq.camera_points, sq.world_points, trees, ko.inlier_threshold_m, ko.hypotheses,
+                       ko.min_inliers, options_, forest_->poseCalibration(), prior, &s, &pairs);
+    }
+    sift_ms = msSince(t);
+    if (ok) {
+      const MapAgreement a = agree(s.world_from_camera);
+      candidates.push_back({std::move(s), std::move(pairs), "sift", a});
+    } else {
+      sift_failure = (options_.sift_candidate == 2 ? "SIFT forest: " : "") + s.failure_reason;
     }
   }
   const auto weigh = [](const std::string& source, const Pose& pose, const MapAgreement& a,
@@ -656,12 +756,14 @@ void RgbdRelocalizer::verify(const RgbdFrame& frame, const PosePrior* prior, Rel
   } else {
     r->success = false;
     if (!keypoint_failure.empty()) r->failure_reason += "; " + keypoint_failure;
+    if (!sift_failure.empty()) r->failure_reason += "; " + sift_failure;
   }
   r->candidates = std::move(weighed);
   r->timings = timings;
   r->leaves_examined = leaves;
   r->keypoint_matches = keypoint_matches;
   r->timings.keypoint_ms = keypoint_ms;
+  r->timings.sift_ms = sift_ms;
   r->timings.map_ms = std::max(0.0, map_ms);
   r->timings.verify_ms = verify_ms;
 }

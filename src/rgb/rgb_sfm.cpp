@@ -121,4 +121,31 @@ RgbSampleSet rgbSamplesFromDataset(const Dataset& dataset, const CameraModel& de
   return samples;
 }
 
+RgbSampleSet rgbSamplesFromFrames(const std::vector<RgbdFrame>& frames, const RgbTrainingOptions& options,
+                                  LabelTriangulationStats* triangulation) {
+  if (frames.empty()) throw Error("no frame with a pose to train the SIFT forest on");
+  std::vector<RgbSampleSet> per_frame(frames.size());
+  std::vector<Eigen::Matrix4d> poses(frames.size(), Eigen::Matrix4d::Identity());
+  std::vector<std::string> errors(frames.size());
+#pragma omp parallel for schedule(dynamic, 1)
+  for (long k = 0; k < static_cast<long>(frames.size()); ++k) {
+    const RgbdFrame& frame = frames[k];
+    try {
+      if (frame.depth.empty()) throw Error(frame.name + ": RGB training from RGB-D frames needs depth");
+      per_frame[k] = rgbSamplesFromRgbd(frame.color, frame.depth, frame.camera, frame.camera, frame.world_from_camera,
+                                        options);
+      poses[k] = frame.world_from_camera;
+    } catch (const std::exception& e) {
+      errors[k] = e.what();
+    }
+  }
+  for (const std::string& e : errors)
+    if (!e.empty()) throw Error(e);
+  const LabelTriangulationStats t = triangulateLabels(&per_frame, poses, frames.front().camera, options.triangulation);
+  if (triangulation) *triangulation = t;
+  RgbSampleSet samples;
+  for (const RgbSampleSet& s : per_frame) samples.append(s);
+  return samples;
+}
+
 }  // namespace btrf

@@ -72,6 +72,7 @@ void PosePublisher::fill(RelocalizationResult r, Outcome* out) const {
   msg.map_residual_mm = r.map_residual_mm;
   msg.map_share = r.map_share;
   msg.verify_ms = r.timings.verify_ms;
+  msg.sift_ms = r.timings.sift_ms;
   msg.total_ms = r.timings.total_ms;
   if (r.inliers == 0) return;
   out->map_from_camera = map_from_model_ * r.world_from_camera;  // the model's world frame placed in the map

@@ -15,6 +15,8 @@
 #include "btrf/dataset/dataset.h"
 #include "btrf/forest/model_file.h"
 #include "btrf/forest/trainer.h"
+#include "btrf/map/map_cloud.h"
+#include "btrf/map/map_refinement.h"
 #include "btrf/pipeline/evaluation.h"
 #include "btrf/pipeline/model_loader.h"
 #include "btrf/pipeline/rgb_relocalizer.h"
@@ -476,6 +478,81 @@ TEST(RgbdWithSift, KeypointsJoinTheForestCorrespondencesInOneRansac) {
   EXPECT_NE(r.failure_reason.find("depth"), std::string::npos) << r.failure_reason;
 }
 
+// With a map (the verifier), the SIFT forest gives a pose of its own, a candidate the verifier weighs beside the
+// forest's: it runs where the forest gives no pose or a weak one (verifier_sift_below_share), and its correspondences
+// stay out of the forest's RANSAC. sift_candidate 0 joins them as without a map.
+TEST(RgbdWithSift, TheSiftForestIsACandidateOfTheVerifier) {
+  auto sift = std::make_shared<const RgbForest>(syntheticForest());
+  MapCloudBuilder builder;
+  for (const RgbdFrame& f : synthetic().train) builder.add(f, f.world_from_camera);
+  const auto map = std::make_shared<const MapRefiner>(builder.cloud());
+  RgbdRelocalizerOptions few;  // 30 forest pixels: the forest alone places few frames (the test above)
+  few.num_pixels = 30;
+  EXPECT_EQ(few.sift_candidate, 1) << "the default";
+  const RgbdRelocalizer verified(syntheticRgbdForest(), few, sift, nullptr, map);
+  RgbdRelocalizerOptions joined_options = few;
+  joined_options.sift_candidate = 0;
+  const RgbdRelocalizer joined(syntheticRgbdForest(), joined_options, sift, nullptr, map);
+  RgbdRelocalizerOptions never = few;
+  never.verifier.sift_below_share = 0.0;
+  const RgbdRelocalizer forest_first(syntheticRgbdForest(), never, sift, nullptr, map);
+  std::vector<FrameEvaluation> evals;
+  int from_sift = 0, sift_ran = 0;
+  for (const RgbdFrame& f : synthetic().test) {
+    const RelocalizationResult r = verified.relocalize(f);
+    const PoseCandidate* forest_candidate = nullptr;
+    bool sift_candidate = false;
+    for (const PoseCandidate& c : r.candidates) {
+      if (c.source == "forest") forest_candidate = &c;
+      if (c.source.rfind("sift", 0) == 0) {
+        sift_candidate = true;
+        if (c.chosen) ++from_sift;
+      }
+    }
+    if (forest_candidate) EXPECT_LE(forest_candidate->inliers, 30) << "the keypoints do not join the forest's pixels";
+    if (r.timings.sift_ms > 0.0) ++sift_ran;
+    if (sift_candidate) {
+      EXPECT_GT(r.timings.sift_ms, 0.0);
+      EXPECT_TRUE(forest_candidate == nullptr || forest_candidate->map_share < few.verifier.sift_below_share)
+          << "the SIFT forest runs only where the forest's pose is weak";
+    }
+    if (r.success) EXPECT_GE(r.map_share, few.verifier.min_share);
+    evals.push_back(evaluateFrame(f, r));
+    EXPECT_GT(joined.relocalize(f).correspondences, 30) << "sift_candidate 0: the keypoints join the RANSAC";
+    const RelocalizationResult first = forest_first.relocalize(f);
+    if (first.candidates.empty() || first.candidates[0].source != "forest") continue;  // no forest pose: it runs
+    for (const PoseCandidate& c : first.candidates) EXPECT_NE(c.source.rfind("sift", 0), 0u) << "below share 0";
+  }
+  const EvaluationSummary s = summarize(evals);
+  std::printf("synthetic, 30 forest pixels, SIFT candidate: %.1f %% within 5 cm / 5 deg, %d frames from the SIFT "
+              "forest, it ran on %d of %zu, %d wrong\n",
+              s.pct_5cm_5deg, from_sift, sift_ran, synthetic().test.size(), s.wrong_accepted);
+  // Measured 32.5 % (18 poses from the SIFT forest, 0 wrong; 0 % from the 30 pixels alone, the test above). PnP on
+  // its keypoints (sift_candidate 2) placed 82.5 % of these frames but accepted 3 poses 28-36 cm off, slid along the
+  // scene's tiled planes, with as much of the frame explained as the right ones (0.66-0.72): depth at the keypoints
+  // holds what the reprojection lets slide.
+  EXPECT_GT(from_sift, 5);
+  EXPECT_GE(s.pct_5cm_5deg, 25.0);
+  EXPECT_EQ(s.wrong_accepted, 0);
+  RgbdRelocalizerOptions pnp = few;
+  pnp.sift_candidate = 2;
+  const RgbdRelocalizer by_pnp(syntheticRgbdForest(), pnp, sift, nullptr, map);
+  int pnp_candidates = 0;
+  std::vector<FrameEvaluation> pnp_evals;
+  for (const RgbdFrame& f : synthetic().test) {
+    const RelocalizationResult r = by_pnp.relocalize(f);
+    for (const PoseCandidate& c : r.candidates) pnp_candidates += c.source.rfind("sift", 0) == 0;
+    pnp_evals.push_back(evaluateFrame(f, r));
+  }
+  const EvaluationSummary ps = summarize(pnp_evals);
+  std::printf("synthetic, 30 forest pixels, SIFT candidate by PnP: %.1f %% within 5 cm / 5 deg, %d candidates, %d wrong\n",
+              ps.pct_5cm_5deg, pnp_candidates, ps.wrong_accepted);
+  EXPECT_GT(pnp_candidates, 0) << "sift_candidate 2: the RGB-only pipeline's pose is a candidate";
+  EXPECT_EQ(ps.wrong_accepted, 0) << "the depth at the keypoints refuses the poses that slid";
+  pnp.sift_candidate = 3;
+  EXPECT_THROW(pnp.validate(), Error);
+}
+
 // openRelocalizer takes the SIFT forest from an RGB model file beside an RGB-D one, and says which file is of the
 // wrong kind otherwise.
 TEST(RgbdWithSift, OpenRelocalizerJoinsAnRgbModelToAnRgbdModelOnly) {
@@ -502,5 +579,19 @@ TEST(RgbdWithSift, OpenRelocalizerJoinsAnRgbModelToAnRgbdModelOnly) {
   EXPECT_NE(
       message([&] { openRelocalizer(rgbd, PipelineOptions{}, (dir / "missing.btrf").string()); }).find("cannot open"),
       std::string::npos);
+  // The SIFT forest beside the model (btrf_train --sift-forest 1 writes scene.sift.btrf) joins it without a flag.
+  EXPECT_EQ(siftForestPathFor(rgbd), (dir / "scene.sift.btrf").string());
+  EXPECT_EQ(siftForestPathFor("/x/model"), "/x/model.sift.btrf");
+  saveRgbForest(smallRgbForest(), siftForestPathFor(rgbd));
+  EXPECT_NE(openRelocalizer(rgbd, PipelineOptions{})->describe().find("SIFT forest of 2 trees"), std::string::npos);
+  {  // a corrupt one is an error that names it, not a model silently without it
+    std::fstream f(siftForestPathFor(rgbd), std::ios::in | std::ios::out | std::ios::binary);
+    f.seekp(40);
+    f.put('\x5a').put('\x5a').put('\x5a');
+  }
+  const std::string corrupt = message([&] { openRelocalizer(rgbd, PipelineOptions{}); });
+  EXPECT_NE(corrupt.find("the SIFT forest beside the model"), std::string::npos) << corrupt;
+  std::filesystem::remove(siftForestPathFor(rgbd));
+  EXPECT_EQ(openRelocalizer(rgbd, PipelineOptions{})->describe().find("SIFT"), std::string::npos);
   std::filesystem::remove_all(dir);
 }

@@ -187,6 +187,36 @@ TEST_F(Tools, TrainWritesTheMapBesideTheModelAndExportMapWritesPcd) {
   EXPECT_EQ(fs::file_size(dir_ / "other.map.pcd"), 4u);
 }
 
+// --sift-forest 1: the SIFT forest of the same frames beside the model (MODEL.sift.btrf), taken by btrf_evaluate
+// without a flag (its describe line says so); an existing one is never replaced without --force.
+TEST_F(Tools, TrainWritesTheSiftForestBesideTheModelAndEvaluateTakesIt) {
+  const std::string textured = (dir_ / "textured").string();  // btrf_make_synthetic's scene: SIFT keypoints on it
+  ASSERT_EQ(runCommand(tool("btrf_make_synthetic") + " --out " + textured + " --frames 24 --width 160 --height 120 "
+                       "--block 6 --force").status, 0);
+  const fs::path model = dir_ / "with_sift.btrf";
+  const std::string train = tool("btrf_train") + " --dataset " + textured + " --split " + textured + "/train.txt --out " +
+                            model.string() + " --trees 1 --pixels 200 --calibration-folds 0 --sift-forest 1";
+  const CommandResult r = runCommand(train + " --quiet");
+  ASSERT_EQ(r.status, 0) << r.output;
+  const fs::path sift = dir_ / "with_sift.sift.btrf";
+  ASSERT_TRUE(fs::exists(sift)) << r.output;
+  EXPECT_NE(r.output.find("SIFT forest, 5 trees"), std::string::npos) << r.output;
+  const CommandResult eval = runCommand(tool("btrf_evaluate") + " --model " + model.string() + " --dataset " +
+                                        textured + " --split " + textured + "/test.txt");
+  ASSERT_EQ(eval.status, 0) << eval.output;
+  EXPECT_NE(eval.output.find("with a SIFT forest of 5 trees"), std::string::npos) << eval.output;
+  const auto size = fs::file_size(sift);
+  fs::remove(model);
+  const CommandResult again = runCommand(train + " --quiet");  // the model is gone, the SIFT forest is not
+  EXPECT_EQ(again.status, 1);
+  EXPECT_NE(again.output.find("--force"), std::string::npos) << again.output;
+  EXPECT_EQ(fs::file_size(sift), size);
+  EXPECT_FALSE(fs::exists(model));
+  const CommandResult bad = runCommand(train + " --sift-forest 2 --force --quiet");
+  EXPECT_EQ(bad.status, 1);
+  EXPECT_NE(bad.output.find("--sift-forest must be 0 or 1"), std::string::npos) << bad.output;
+}
+
 TEST_F(Tools, TrainRefusesToOverwriteWithoutForce) {
   const fs::path model = dir_ / "existing.btrf";
   std::ofstream(model) << "keep me";

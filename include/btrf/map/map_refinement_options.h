@@ -88,6 +88,9 @@ struct PoseVerifierOptions {
   // The keypoint stage (models with a keypoint map) also runs when the forest's pose explains less than this (0: only
   // as KeypointStageOptions says), and its pose competes with the forest's.
   double keypoints_below_share = 0.45;  // min_share: where the forest's pose would be refused
+  // The SIFT forest's candidate (a model with one, RgbdRelocalizerOptions::sift_candidate) runs when the forest
+  // gives no pose or one the map explains less than this of the frame (above 1: on every frame).
+  double sift_below_share = 0.45;
   // The covariance of the pose given is multiplied by (covariance_share / share)^2 when the map explains less than
   // covariance_share of the frame (0: never): a pose on a half-seen view says so.
   double covariance_share = 0.0;

@@ -24,11 +24,12 @@ struct StageTimings {
   double keypoint_ms = 0.0;  // RGB-D keypoint stage: SIFT, matching and its RANSAC (0 when it did not run)
   double map_ms = 0.0;       // RGB-D refinement against the model's map (0 when it did not run)
   double verify_ms = 0.0;    // RGB-D verifier: the map's agreement with each candidate (0 when it did not run)
+  double sift_ms = 0.0;      // RGB-D verifier: the SIFT forest's candidate, SIFT to PnP (0 when it did not run)
 };
 
 // A pose the RGB-D verifier weighed (RelocalizationResult::candidates).
 struct PoseCandidate {
-  std::string source;  // "forest" or "keypoints", + " refined" when refined against the map
+  std::string source;  // "forest", "keypoints" or "sift", + " refined" when refined against the map
   Pose world_from_camera = Pose::Identity();
   double map_share = 0.0;  // share of the frame the map explains at this pose (MapRefiner::agreement)
   double fine_share = 0.0;  // and within the verifier's fine_m

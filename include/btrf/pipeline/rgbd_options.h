@@ -63,6 +63,11 @@ struct RgbdRelocalizerOptions {
   // The SIFT forest's weight against the forest pixels: each keypoint correspondence enters the RANSAC this many
   // times (in the minimal samples, the inlier counts, the inlier ratio and the refit). 1: one pixel each.
   int sift_weight = 1;
+  // With the verifier (a model with a map), the SIFT forest gives a pose of its own, a candidate beside the forest's
+  // and the keypoint stage's, run where verifier.sift_below_share says, and its correspondences stay out of the
+  // forest's RANSAC: 1, Kabsch on its keypoints with depth (the keypoint stage's RANSAC settings); 2, PnP on its
+  // keypoints (the RGB-only pipeline). 0: they join the forest's RANSAC (sift_weight), as always without a verifier.
+  int sift_candidate = 1;
   KeypointStageOptions keypoints;
   // Models with a map beside them (MODEL.map.pcd, btrf_train's default): every accepted pose, the forest's or the
   // keypoint stage's, refined against the map's surfaces with the pose as a prior (map/map_refinement.h).

@@ -15,6 +15,7 @@
 namespace btrf {
 
 class MapRefiner;  // btrf/map/map_refinement.h
+class RgbRelocalizer;  // btrf/pipeline/rgb_relocalizer.h
 struct PointPairs;
 
 class RgbdRelocalizer : public ForestRelocalizer<RgbdRelocalizer, Forest, RgbdRelocalizerOptions> {
@@ -24,7 +25,8 @@ class RgbdRelocalizer : public ForestRelocalizer<RgbdRelocalizer, Forest, RgbdRe
   // sift (may be null): a SIFT forest of the same scene (an RGB model, trained on the same world frame). Its
   // keypoints' predictions, with the query depth at the keypoint (keypointCameraPoint, as its labels were made),
   // join the pixel-comparison forest's correspondences in the same Kabsch RANSAC: scale- and rotation-invariant
-  // keypoints reach views that pixel comparisons do not (docs/results.md, "Both forests in one RANSAC").
+  // keypoints reach views that pixel comparisons do not (docs/results.md, "Both forests in one RANSAC"). With the
+  // verifier and options.sift_candidate, it gives a candidate pose of its own instead (the RGB-only pipeline on it).
   // map (may be null): the scene's map (openMapRefiner: the map file beside the model); every accepted pose is
   // refined against it (options.map_refinement).
   // keypoints: the kd-tree over the forest's keypoint map (forest/keypoint_map.h); null: built here when the
@@ -57,7 +59,10 @@ class RgbdRelocalizer : public ForestRelocalizer<RgbdRelocalizer, Forest, RgbdRe
   // The steps after the forest: verify, or the keypoint stage and the refinement (forest_pairs: the forest pose's
   // inlier correspondences, empty without one).
   void finish(const RgbdFrame& frame, const PosePrior* prior, RelocalizationResult* r, PointPairs* forest_pairs) const;
+  // The SIFT forest's own pose as a verifier candidate: true with a SIFT forest, the verifier and sift_candidate.
+  bool siftCandidate() const;
   std::shared_ptr<const RgbForest> sift_;
+  std::shared_ptr<const RgbRelocalizer> sift_stage_;  // the RGB-only pipeline on sift_ (null without one)
   std::shared_ptr<const KeypointMatcher> keypoints_;
   std::shared_ptr<const MapRefiner> map_;
 };

@@ -29,4 +29,10 @@ struct LabelTriangulationStats;
 RgbSampleSet rgbSamplesFromDataset(const Dataset& dataset, const CameraModel& depth_camera,
                                    const RgbTrainingOptions& options, LabelTriangulationStats* triangulation = nullptr);
 
+// The same from frames already loaded (each with its pose, depth and camera, the depth read at the keypoint's own
+// pixel: registered to colour), as btrf_train --sift-forest trains the SIFT forest beside an RGB-D model. Throws on
+// a frame without depth or no frame.
+RgbSampleSet rgbSamplesFromFrames(const std::vector<RgbdFrame>& frames, const RgbTrainingOptions& options,
+                                  LabelTriangulationStats* triangulation = nullptr);
+
 }  // namespace btrf
