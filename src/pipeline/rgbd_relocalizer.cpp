@@ -211,16 +211,22 @@ bool keepPredictedPixels(int per_pixel, int min_inliers, Query* q, std::vector<T
   return true;
 }
 
+// A camera's intrinsics scaled to an image's size (the SIFT forest's colour camera on the frame's colour image).
+CameraModel scaledTo(CameraModel camera, const cv::Mat& image) {
+  const double sx = static_cast<double>(image.cols) / camera.width;
+  const double sy = static_cast<double>(image.rows) / camera.height;
+  camera.fx *= sx, camera.cx *= sx, camera.fy *= sy, camera.cy *= sy;
+  camera.width = image.cols, camera.height = image.rows;
+  return camera;
+}
+
 // The SIFT forest's correspondences, appended to the query as pixels of their own: each keypoint with a smooth
 // depth (keypointCameraPoint through the SIFT forest's colour camera, scaled to the frame's size: as its labels
 // were made) and a prediction within the descriptor distance. per_pixel predictions each: the nearest by
 // descriptor distance, the nearest repeated where fewer trees predicted (the Kabsch residual takes the nearest).
 void addSiftCorrespondences(const RgbdFrame& frame, const RgbForest& sift, int per_pixel,
                             const RgbdRelocalizerOptions& options, Query* q, RelocalizationResult* r) {
-  CameraModel camera = sift.camera();
-  const double sx = static_cast<double>(frame.color.cols) / camera.width;
-  const double sy = static_cast<double>(frame.color.rows) / camera.height;
-  camera.fx *= sx, camera.cx *= sx, camera.fy *= sy, camera.cy *= sy;
+  const CameraModel camera = scaledTo(sift.camera(), frame.color);
   const auto t0 = std::chrono::steady_clock::now();
   SiftKeypoints kp;
   std::vector<float> descriptors;
@@ -615,24 +621,20 @@ void RgbdRelocalizer::verify(const RgbdFrame& frame, const PosePrior* prior, Rel
     const auto t = std::chrono::steady_clock::now();
     RelocalizationResult s = forest;
     PointPairs pairs;
+    // The SIFT forest's keypoints with depth and their predictions (once each).
+    Query sq;
+    RelocalizationResult figures;
+    RgbdRelocalizerOptions once = options_;
+    once.sift_weight = 1;
+    const int trees = static_cast<int>(sift_->numTrees());
+    addSiftCorrespondences(frame, *sift_, trees, once, &sq, &figures);
     bool ok = false;
     if (options_.sift_candidate == 2) {
       RgbdFrame colour = frame;
-      CameraModel camera = sift_->camera();
-      const double sx = static_cast<double>(frame.color.cols) / camera.width;
-      const double sy = static_cast<double>(frame.color.rows) / camera.height;
-      camera.fx *= sx, camera.cx *= sx, camera.fy *= sy, camera.cy *= sy;
-      camera.width = frame.color.cols, camera.height = frame.color.rows;
-      colour.camera = camera;
+      colour.camera = scaledTo(sift_->camera(), frame.color);
       s = sift_stage_->relocalize(colour, prior);
       ok = s.success;
       if (ok) {  // the frame's depth at the keypoints must agree: a reprojection slides where depth does not
-        Query sq;
-        RelocalizationResult figures;
-        RgbdRelocalizerOptions once = options_;
-        once.sift_weight = 1;
-        const int trees = static_cast<int>(sift_->numTrees());
-        addSiftCorrespondences(frame, *sift_, trees, once, &sq, &figures);
         KabschEstimatorOptions kabsch = options_.kabsch;
         kabsch.inlier_threshold_m = ko.inlier_threshold_m;
         const KabschEstimator estimator(sq.camera_points, sq.world_points, trees, kabsch);
@@ -646,12 +648,6 @@ void RgbdRelocalizer::verify(const RgbdFrame& frame, const PosePrior* prior, Rel
         }
       }
     } else {
-      Query sq;
-      RelocalizationResult figures;
-      RgbdRelocalizerOptions once = options_;
-      once.sift_weight = 1;
-      const int trees = static_cast<int>(sift_->numTrees());
-      addSiftCorrespondences(frame, *sift_, trees, once, &sq, &figures);
       ok = kabschStage("SIFT forest", sq.camera_points, sq.world_points, trees, ko.inlier_threshold_m, ko.hypotheses,
                        ko.min_inliers, options_, forest_->poseCalibration(), prior, &s, &pairs);
     }
