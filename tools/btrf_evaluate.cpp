@@ -17,6 +17,7 @@
 #include "btrf/dataset/dataset.h"
 #include "btrf/pipeline/evaluation.h"
 #include "btrf/pipeline/model_loader.h"
+#include "btrf/pipeline/model_set.h"
 #include "btrf/pipeline/rgb_relocalizer.h"
 #include "common/cli.h"
 #include "common/dataset_flags.h"
@@ -31,7 +32,11 @@ using namespace btrf;
 const char* kUsage =
     "usage: btrf_evaluate --model MODEL --dataset DIR [--split FILE] [options]\n"
     "%s"
-    "  --model MODEL          model file written by btrf_train (RGB-D or RGB, detected from the file)\n"
+    "  --model MODEL          model file written by btrf_train (RGB-D or RGB, detected from the file); given\n"
+    "                         more than once, one set of models (docs/tools.md, \"Several models\"): each frame\n"
+    "                         is placed in the model that explains it, or none\n"
+    "  --true-model N         with several --model: the index (from 0) of the one trained on this dataset's\n"
+    "                         scene (default 0); a pose in another is counted as wrong_model, not in the figures\n"
     "  --sift-model FILE      an RGB model of the same scene whose SIFT forest joins an RGB-D model's\n"
     "                         correspondences (its keypoints with the query depth) in the same RANSAC\n"
     "  --sift-weight K        with --sift-model: each keypoint counts as K forest pixels in that RANSAC\n"
@@ -62,18 +67,42 @@ struct Run {
   int max_leaves = PredictionOptions{}.max_leaves;
   std::vector<FrameEvaluation> frames;
   EvaluationSummary summary;
+  // Several --model: the accepted poses per model (before the wrong ones are taken out of the figures), those in
+  // another model than --true-model, and each frame's model (-1: none).
+  std::vector<std::string> model_names;
+  std::vector<int> frames_per_model;
+  int wrong_model = 0;
+  std::vector<int> frame_model;
+};
+
+// With several models: the index of the one trained on the dataset's scene (-1: one model, nothing to check).
+struct TrueModel {
+  int index = -1;
+  std::vector<std::string> names;
 };
 
 // make(max_leaves) gives the relocalizer of one run.
 using RelocalizeFn = std::function<RelocalizationResult(const RgbdFrame&)>;
 
 Run evaluate(const std::function<RelocalizeFn(int)>& make, const std::vector<RgbdFrame>& frames, int max_leaves,
-             bool quiet) {
+             bool quiet, const TrueModel& truth = {}) {
   const RelocalizeFn relocalize = make(max_leaves);
   Run run;
   run.max_leaves = max_leaves;
+  run.model_names = truth.names;
+  run.frames_per_model.assign(truth.names.size(), 0);
   for (size_t i = 0; i < frames.size(); ++i) {
-    run.frames.push_back(evaluateFrame(frames[i], relocalize(frames[i])));
+    RelocalizationResult r = relocalize(frames[i]);
+    if (truth.index >= 0) {
+      run.frame_model.push_back(r.success ? r.model : -1);
+      if (r.success && r.model >= 0) ++run.frames_per_model[r.model];
+      if (r.success && r.model != truth.index) {  // a pose in another room: not a pose of this scene's figures
+        ++run.wrong_model;
+        r.success = false;
+        r.failure_reason = "placed in model " + r.model_name + ", not the true model " + truth.names[truth.index];
+      }
+    }
+    run.frames.push_back(evaluateFrame(frames[i], r));
     if (!quiet && ::isatty(2) && (i + 1) % 10 == 0)
       std::fprintf(stderr, "\r  N_max=%d: %zu/%zu frames   ", max_leaves, i + 1, frames.size());
   }
@@ -85,10 +114,24 @@ Run evaluate(const std::function<RelocalizeFn(int)>& make, const std::vector<Rgb
 void printTable(const Run& run, const std::string& what) {
   std::printf("N_max=%d, %s, %d frames\n", run.max_leaves, what.c_str(), run.summary.frames);
   report::printSummaryRows(run.summary);
+  if (run.model_names.empty()) return;
+  std::printf("  wrong model              %4d  (poses accepted in another model than the true one; not counted above)\n",
+              run.wrong_model);
+  std::printf("  poses per model         ");
+  for (size_t i = 0; i < run.model_names.size(); ++i)
+    std::printf("%s %s %d", i ? "," : "", run.model_names[i].c_str(), run.frames_per_model[i]);
+  std::printf("\n");
 }
 
 std::string jsonSummary(const Run& run) {
-  return "{" + report::summaryJsonFields(run.summary, run.max_leaves) + "}";
+  std::string json = "{" + report::summaryJsonFields(run.summary, run.max_leaves);
+  if (!run.model_names.empty()) {
+    json += ", \"wrong_model\": " + std::to_string(run.wrong_model) + ", \"frames_per_model\": {";
+    for (size_t i = 0; i < run.model_names.size(); ++i)
+      json += (i ? ", \"" : "\"") + run.model_names[i] + "\": " + std::to_string(run.frames_per_model[i]);
+    json += "}";
+  }
+  return json + "}";
 }
 
 void writeCsv(const std::string& path, const Run& run) {
@@ -96,15 +139,18 @@ void writeCsv(const std::string& path, const Run& run) {
   if (!out) throw Error("cannot write " + path);
   out << "frame,success,translation_cm,rotation_deg,inliers,inlier_ratio,ms_total,ms_prepare,ms_descriptor,"
          "ms_forest,ms_ransac,ms_refine,nees,nees_position,nees_rotation,ms_keypoint,keypoint_matches,from_keypoints,"
-         "ms_map,map_points,map_refined,map_residual_mm,map_share,ms_verify,ms_sift,failure_reason\n";
-  for (const FrameEvaluation& f : run.frames) {
+         "ms_map,map_points,map_refined,map_residual_mm,map_share,ms_verify,ms_sift,model,failure_reason\n";
+  for (size_t k = 0; k < run.frames.size(); ++k) {
+    const FrameEvaluation& f = run.frames[k];
+    const std::string model =
+        run.frame_model.empty() || run.frame_model[k] < 0 ? std::string() : run.model_names[run.frame_model[k]];
     out << f.name << ',' << (f.success ? 1 : 0) << ',' << f.translation_cm << ',' << f.rotation_deg << ',' << f.inliers
         << ',' << f.inlier_ratio << ',' << f.timings.total_ms << ',' << f.timings.prepare_ms << ','
         << f.timings.descriptor_ms << ',' << f.timings.forest_ms << ',' << f.timings.ransac_ms << ','
         << f.timings.refine_ms << ',' << f.nees.full << ',' << f.nees.position << ',' << f.nees.rotation << ','
         << f.timings.keypoint_ms << ',' << f.keypoint_matches << ',' << (f.from_keypoints ? 1 : 0) << ','
         << f.timings.map_ms << ',' << f.map_points << ',' << (f.map_refined ? 1 : 0) << ',' << f.map_residual_mm
-        << ',' << f.map_share << ',' << f.timings.verify_ms << "," << f.timings.sift_ms << ",\"" << f.failure_reason << "\"\n";
+        << ',' << f.map_share << ',' << f.timings.verify_ms << "," << f.timings.sift_ms << "," << model << ",\"" << f.failure_reason << "\"\n";
   }
   if (!out) throw Error("cannot write " + path);
 }
@@ -249,7 +295,7 @@ std::string describeRun(const Relocalizer& model, const PipelineOptions& options
 int run(int argc, char** argv) {
   std::set<std::string> known = cli::datasetFlagNames();
   for (const std::string& f : cli::optionFlagNames()) known.insert(f);
-  for (const char* f : {"model", "sift-model", "sift-weight", "sweep", "csv", "candidates", "poses", "json", "plots", "quiet", "help",
+  for (const char* f : {"model", "true-model", "sift-model", "sift-weight", "sweep", "csv", "candidates", "poses", "json", "plots", "quiet", "help",
                         "cambridge", "cambridge-split"})
     known.insert(f);
   const cli::Flags flags(argc, argv, known, {"quiet", "help"});
@@ -259,13 +305,37 @@ int run(int argc, char** argv) {
   }
   const bool quiet = flags.has("quiet");
   const std::string model_path = flags.required("model");
+  const std::vector<std::string> model_paths = flags.all("model");
+  if (flags.has("true-model") && model_paths.size() < 2) throw Error("--true-model needs --model given more than once");
   std::vector<int> sweep_values = flags.integers("sweep", {});
   for (int v : sweep_values)
     if (v < 1) throw Error("--sweep values must be >= 1");
   if (flags.has("sift-weight") && flags.str("sift-model").empty()) throw Error("--sift-weight needs --sift-model");
   // One relocalizer of either kind from the file, with the options table's defaults and the flags given.
-  const std::shared_ptr<const Relocalizer> model =
-      openRelocalizer(model_path, PipelineOptions{}, flags.str("sift-model"));
+  // Several --model: one set (pipeline/model_set.h), each model in its own frame (offline, the set's map frame is
+  // every model's), named by its file; --true-model says which one was trained on this dataset's scene.
+  TrueModel truth;
+  std::shared_ptr<const Relocalizer> true_model;
+  std::shared_ptr<const Relocalizer> model;
+  if (model_paths.size() > 1) {
+    if (flags.has("sift-model")) throw Error("--sift-model applies to one --model only");
+    std::vector<ModelEntry> entries;
+    for (const std::string& path : model_paths) {
+      std::string name = std::filesystem::path(path).stem().string();
+      for (const ModelEntry& e : entries)
+        if (e.name == name) name += "_" + std::to_string(entries.size());
+      entries.push_back({name, openRelocalizer(path, PipelineOptions{}), Pose::Identity()});
+      truth.names.push_back(name);
+    }
+    truth.index = flags.integer("true-model", 0);
+    if (truth.index < 0 || truth.index >= static_cast<int>(entries.size()))
+      throw Error("--true-model must be an index of the --model list, 0 to " + std::to_string(entries.size() - 1));
+    true_model = entries[truth.index].relocalizer;
+    model = std::make_shared<const ModelSet>(std::move(entries));
+  } else {
+    model = openRelocalizer(model_path, PipelineOptions{}, flags.str("sift-model"));
+    true_model = model;
+  }
   const bool rgb = model->kind() == ModelKind::kRgb;
   if (model->depthRegistration() && flags.has("sift-model") &&
       cli::registrationChoice(flags) == cli::RegistrationChoice::kAuto)
@@ -291,13 +361,22 @@ int run(int argc, char** argv) {
   };
   std::string dir;
   Dataset dataset;
-  const std::vector<RgbdFrame> with_pose = loadFrames(flags, *model, &dir, &dataset);
-  std::printf("btrf_evaluate: %s (%s model) on %s (%s), %zu frames\n", model_path.c_str(), rgb ? "RGB" : "RGB-D",
+  // The frames as the true model reads them (its depth registration: the dataset's sensor).
+  const std::vector<RgbdFrame> with_pose = loadFrames(flags, *true_model, &dir, &dataset);
+  std::string models = model_path;
+  if (truth.index >= 0) {
+    models = std::to_string(model_paths.size()) + " models (";
+    for (size_t i = 0; i < truth.names.size(); ++i)
+      models += (i ? ", " : "") + truth.names[i] + (static_cast<int>(i) == truth.index ? " [true]" : "");
+    models += ")";
+  }
+  std::printf("btrf_evaluate: %s (%s model) on %s (%s), %zu frames\n", models.c_str(), rgb ? "RGB" : "RGB-D",
               dir.c_str(), toString(dataset.format).c_str(), with_pose.size());
-  const Run main_run = evaluate(make, with_pose, max_leaves, quiet);
+  const Run main_run = evaluate(make, with_pose, max_leaves, quiet, truth);
   printTable(main_run, describeRun(*model, options));
   std::vector<Run> sweep;
-  for (int v : sweep_values) sweep.push_back(v == max_leaves ? main_run : evaluate(make, with_pose, v, quiet));
+  for (int v : sweep_values)
+    sweep.push_back(v == max_leaves ? main_run : evaluate(make, with_pose, v, quiet, truth));
   printSweep(sweep);
   writeOutputs(flags, main_run, sweep);
   return 0;

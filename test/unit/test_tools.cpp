@@ -217,6 +217,34 @@ TEST_F(Tools, TrainWritesTheSiftForestBesideTheModelAndEvaluateTakesIt) {
   EXPECT_NE(bad.output.find("--sift-forest must be 0 or 1"), std::string::npos) << bad.output;
 }
 
+// --model twice: one set; --true-model names the scene's own; the table and --json say how many poses went to the
+// wrong model and how many to each. A second copy of the same model: every pose of it is in a wrong model or none.
+TEST_F(Tools, EvaluateTakesSeveralModelsAndCountsPosesInTheWrongOne) {
+  const std::string a = (dir_ / "room_a.btrf").string(), b = (dir_ / "room_b.btrf").string();
+  for (const std::string& m : {a, b})
+    ASSERT_EQ(runCommand(tool("btrf_train") + " --dataset " + scene() + " --split " + scene() + "/train.txt --out " +
+                         m + " --trees 1 --pixels 200 --max-offset 30 --calibration-folds 0 --quiet")
+                  .status,
+              0);
+  const std::string json = (dir_ / "set.json").string();
+  const std::string eval = tool("btrf_evaluate") + " --model " + a + " --model " + b + " --dataset " + scene() +
+                           " --split " + scene() + "/test.txt --min-inlier-ratio 0 --min-inlier-ratio-cv-factor 0";
+  const CommandResult r = runCommand(eval + " --true-model 1 --json " + json);
+  ASSERT_EQ(r.status, 0) << r.output;
+  EXPECT_NE(r.output.find("2 models (room_a, room_b [true])"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("wrong model"), std::string::npos) << r.output;
+  std::ifstream in(json);
+  const std::string text((std::istreambuf_iterator<char>(in)), {});
+  EXPECT_NE(text.find("\"wrong_model\": "), std::string::npos) << text;
+  EXPECT_NE(text.find("\"frames_per_model\": {\"room_a\": "), std::string::npos) << text;
+  for (const std::string& bad : {eval + " --true-model 2", tool("btrf_evaluate") + " --model " + a + " --dataset " +
+                                                              scene() + " --true-model 0"}) {
+    const CommandResult e = runCommand(bad);
+    EXPECT_EQ(e.status, 1) << bad;
+    EXPECT_NE(e.output.find("--true-model"), std::string::npos) << e.output;
+  }
+}
+
 TEST_F(Tools, TrainRefusesToOverwriteWithoutForce) {
   const fs::path model = dir_ / "existing.btrf";
   std::ofstream(model) << "keep me";

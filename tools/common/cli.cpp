@@ -29,7 +29,13 @@ Flags::Flags(int argc, char** argv, const std::set<std::string>& known, const st
       value = argv[++i];
     }
     values_[name] = value;
+    all_[name].push_back(value);
   }
+}
+
+std::vector<std::string> Flags::all(const std::string& name) const {
+  auto it = all_.find(name);
+  return it == all_.end() ? std::vector<std::string>{} : it->second;
 }
 
 std::string Flags::str(const std::string& name, const std::string& fallback) const {

@@ -18,9 +18,12 @@ class Flags {
   int integer(const std::string& name, int fallback) const;
   double number(const std::string& name, double fallback) const;
   std::vector<int> integers(const std::string& name, const std::vector<int>& fallback) const;  // "1,2,4"
+  // Every value of a flag given more than once, in order (str gives the last).
+  std::vector<std::string> all(const std::string& name) const;
 
  private:
   std::map<std::string, std::string> values_;
+  std::map<std::string, std::vector<std::string>> all_;
 };
 
 // Runs main_body, turning exceptions into "TOOL: error: message" on stderr and exit status 1.

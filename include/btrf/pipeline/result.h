@@ -76,6 +76,10 @@ struct RelocalizationResult {
   double map_share = -1.0;
   std::vector<PoseCandidate> candidates;
   StageTimings timings;
+  // A set of models (ModelSet, pipeline/model_set.h): the index and name of the model the pose is in (-1 and
+  // empty for a single model, and for a frame no model placed), the pose and covariance in the set's map frame.
+  int model = -1;
+  std::string model_name;
 };
 
 // Copies RANSAC's timings and hypothesis count into *r; false, with RANSAC's failure reason and the total time
