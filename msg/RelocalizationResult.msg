@@ -27,6 +27,7 @@ int32 map_points
 bool map_refined
 float64 map_residual_mm        # RMS point-to-plane distance of the matched points, mm (-1: did not run)
 float64 map_share              # the verifier: share of the frame's depth the map explains at the pose (-1: no verifier)
+string model                   # several models (model: "a.btrf,b.btrf"): the one the pose is in (empty: one model, or none)
 
 # Stage timings of the core, milliseconds.
 float64 prepare_ms

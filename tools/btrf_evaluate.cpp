@@ -312,26 +312,21 @@ int run(int argc, char** argv) {
     if (v < 1) throw Error("--sweep values must be >= 1");
   if (flags.has("sift-weight") && flags.str("sift-model").empty()) throw Error("--sift-weight needs --sift-model");
   // One relocalizer of either kind from the file, with the options table's defaults and the flags given.
-  // Several --model: one set (pipeline/model_set.h), each model in its own frame (offline, the set's map frame is
-  // every model's), named by its file; --true-model says which one was trained on this dataset's scene.
+  // Several --model: one set (pipeline/model_set.h, openModels: named by its file, placed by the placement file
+  // beside it, else in the set's map frame as it is); --true-model says which one was trained on this dataset's
+  // scene. The poses are compared with the dataset's ground truth as they come: offline, place none.
   TrueModel truth;
   std::shared_ptr<const Relocalizer> true_model;
   std::shared_ptr<const Relocalizer> model;
   if (model_paths.size() > 1) {
     if (flags.has("sift-model")) throw Error("--sift-model applies to one --model only");
-    std::vector<ModelEntry> entries;
-    for (const std::string& path : model_paths) {
-      std::string name = std::filesystem::path(path).stem().string();
-      for (const ModelEntry& e : entries)
-        if (e.name == name) name += "_" + std::to_string(entries.size());
-      entries.push_back({name, openRelocalizer(path, PipelineOptions{}), Pose::Identity()});
-      truth.names.push_back(name);
-    }
     truth.index = flags.integer("true-model", 0);
-    if (truth.index < 0 || truth.index >= static_cast<int>(entries.size()))
-      throw Error("--true-model must be an index of the --model list, 0 to " + std::to_string(entries.size() - 1));
-    true_model = entries[truth.index].relocalizer;
-    model = std::make_shared<const ModelSet>(std::move(entries));
+    if (truth.index < 0 || truth.index >= static_cast<int>(model_paths.size()))
+      throw Error("--true-model must be an index of the --model list, 0 to " + std::to_string(model_paths.size() - 1));
+    model = openModels(model_paths, PipelineOptions{});
+    const auto& set = static_cast<const ModelSet&>(*model);
+    for (size_t i = 0; i < set.size(); ++i) truth.names.push_back(set.model(i).name);
+    true_model = set.model(truth.index).relocalizer;
   } else {
     model = openRelocalizer(model_path, PipelineOptions{}, flags.str("sift-model"));
     true_model = model;

@@ -3,23 +3,36 @@
 #include <pcl_conversions/pcl_conversions.h>
 #include <sensor_msgs/PointCloud2.h>
 
+#include <filesystem>
+
 #include "btrf/map/map_cloud.h"
+#include "btrf/pipeline/model_loader.h"
 #include "pose_publisher.h"
 
 namespace btrf {
 namespace ros {
 
 std::string PosePublisher::publishMap(const std::string& model_path) {
-  const std::string path = mapPathFor(model_path);
+  // Several models ("a.btrf,b.btrf"): every map, each moved by its placement (pipeline/model_loader.h).
+  const std::vector<std::string> models = splitModelList(model_path);
   MapCloud cloud;
   std::string line;
   try {
-    cloud = loadMapCloud(path);
-    if (!model_is_map_) {
-      const Eigen::Affine3f m = map_from_model_.cast<float>();
-      for (pcl::PointXYZRGB& p : cloud) p.getVector3fMap() = m * p.getVector3fMap();
+    for (const std::string& model : models) {
+      const std::string path = mapPathFor(model);
+      MapCloud one = loadMapCloud(path);
+      Eigen::Affine3f m = Eigen::Affine3f::Identity();
+      if (models.size() > 1) {
+        std::error_code ec;
+        const std::string placement = placementPathFor(model);
+        if (std::filesystem::exists(placement, ec)) m = Eigen::Affine3f(readPlacement(placement).matrix().cast<float>());
+      }
+      if (!model_is_map_) m = map_from_model_.cast<float>() * m;
+      for (pcl::PointXYZRGB& p : one) p.getVector3fMap() = m * p.getVector3fMap();
+      cloud += one;
+      line += (line.empty() ? "" : ", ") + std::to_string(one.size()) + " points from " + path;
     }
-    line = "~map_cloud: " + std::to_string(cloud.size()) + " points from " + path;
+    line = "~map_cloud: " + line;
   } catch (const std::exception& e) {
     cloud.clear();
     line = "~map_cloud empty: " + std::string(e.what());

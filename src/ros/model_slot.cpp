@@ -14,7 +14,7 @@ bool ModelSlot::load(const std::string& path, std::string* message) {
   const auto t0 = std::chrono::steady_clock::now();
   std::shared_ptr<const Relocalizer> next;
   try {
-    next = openRelocalizer(path, options());
+    next = openModels(splitModelList(path), options());  // "a.btrf,b.btrf": a set of models
   } catch (const std::exception& e) {
     std::lock_guard<std::mutex> lock(mutex_);
     *message = "cannot load model '" + path + "': " + e.what() +

@@ -71,6 +71,7 @@ void PosePublisher::fill(RelocalizationResult r, Outcome* out) const {
   msg.map_refined = r.map_refined;
   msg.map_residual_mm = r.map_residual_mm;
   msg.map_share = r.map_share;
+  msg.model = r.model_name;
   msg.verify_ms = r.timings.verify_ms;
   msg.sift_ms = r.timings.sift_ms;
   msg.total_ms = r.timings.total_ms;

@@ -7,6 +7,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <cstring>
 #include <fstream>
 #include <functional>
@@ -1104,6 +1105,71 @@ TEST_F(BadInput, CorruptModelIsRejectedAndTheOldOneKept) {
   const std::optional<RelocalizationResult> good = waitResult(publishFrame(14));
   ASSERT_TRUE(good);
   expectAccurate(*good, 14);
+}
+
+// Two copies of one model, 5 m apart (the copy's placement file beside it), loaded as one set by ~load_model
+// ("a.btrf,b.btrf"): without a prior the node says it cannot tell them apart rather than guess; with a prior near
+// the copy the pose is there (~result names the model), near the original it is there; then the model alone again.
+TEST_F(BadInput, TwoCopiesOfAModelAreRefusedWithoutAPriorAndToldApartByOne) {
+  const std::string model = ros::param::param<std::string>("~model", "");
+  ASSERT_FALSE(model.empty()) << "the .test file must set ~model";
+  const std::string dir = "/tmp/btrf_rostest_copies_" + std::to_string(::getpid());
+  ASSERT_EQ(std::system(("mkdir -p " + dir).c_str()), 0);
+  const std::string copy = dir + "/copy.btrf";
+  const auto copyFile = [](const std::string& from, const std::string& to) {
+    std::ifstream in(from, std::ios::binary);
+    std::ofstream(to, std::ios::binary) << in.rdbuf();
+  };
+  copyFile(model, copy);
+  copyFile(btrf::mapPathFor(model), btrf::mapPathFor(copy));  // the verifier's map
+  {
+    std::ofstream placement(dir + "/copy.placement.yaml");
+    placement << "map_from_model: [5, 0, 0, 0, 0, 0, 1]\n";
+  }
+  const auto loaded = loadModel(model + "," + copy);
+  ASSERT_TRUE(loaded.success) << loaded.message;
+  EXPECT_NE(loaded.message.find("2 models"), std::string::npos) << loaded.message;
+  ros::Publisher prior_pub = nh_.advertise<PoseWithCovarianceStamped>("/initialpose", 1);
+  const ros::WallTime deadline = ros::WallTime::now() + ros::WallDuration(10.0);
+  while (prior_pub.getNumSubscribers() == 0 && ros::WallTime::now() < deadline) ros::WallDuration(0.05).sleep();
+  const auto sendPrior = [&](const btrf::Pose& pose) {
+    PoseWithCovarianceStamped m;
+    m.header.frame_id = "map";
+    m.header.stamp = ros::Time::now();
+    m.pose.pose = btrf::ros::poseToMsg(pose);
+    for (int i = 0; i < 3; ++i) {
+      m.pose.covariance[i * 7] = 0.2 * 0.2;                            // 20 cm
+      m.pose.covariance[(i + 3) * 7] = std::pow(10.0 * M_PI / 180.0, 2);  // 10 deg
+    }
+    prior_pub.publish(m);
+    ros::WallDuration(0.3).sleep();
+  };
+  const std::string original = model.substr(model.find_last_of('/') + 1, model.size() - model.find_last_of('/') - 6);
+  const btrf::Pose truth = btrf::poseFromMatrix(frame(20).world_from_camera);
+  std::optional<RelocalizationResult> r = waitResult(publishFrame(20));
+  ASSERT_TRUE(r);
+  EXPECT_FALSE(r->success) << "two copies: a guess";
+  EXPECT_NE(r->failure_reason.find("cannot tell the models apart"), std::string::npos) << r->failure_reason;
+  btrf::Pose there = truth;
+  there.translation() += Eigen::Vector3d(5.0, 0.0, 0.0);
+  sendPrior(there);
+  r = waitResult(publishFrame(20));
+  ASSERT_TRUE(r);
+  ASSERT_TRUE(r->success) << r->failure_reason;
+  EXPECT_EQ(r->model, "copy");
+  EXPECT_NEAR(r->pose.pose.position.x, there.translation().x(), 0.1);
+  sendPrior(truth);
+  r = waitResult(publishFrame(20));
+  ASSERT_TRUE(r);
+  ASSERT_TRUE(r->success) << r->failure_reason;
+  EXPECT_EQ(r->model, original);
+  expectAccurate(*r, 20);
+  ASSERT_TRUE(loadModel(model).success);
+  r = waitResult(publishFrame(20));
+  ASSERT_TRUE(r);
+  expectAccurate(*r, 20);
+  EXPECT_EQ(r->model, "") << "one model: no name";
+  std::system(("rm -rf " + dir).c_str());
 }
 
 TEST_F(NoModel, ServiceSaysWhyThenLoadModelWorks) {

@@ -4,15 +4,21 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <filesystem>
+#include <fstream>
 #include <memory>
+
+#include <unistd.h>
 
 #include <Eigen/Geometry>
 
 #include "btrf/error.h"
+#include "btrf/forest/model_file.h"
 #include "btrf/forest/trainer.h"
 #include "btrf/map/map_cloud.h"
 #include "btrf/map/map_refinement.h"
 #include "btrf/pipeline/evaluation.h"
+#include "btrf/pipeline/model_loader.h"
 #include "btrf/pipeline/model_set.h"
 #include "btrf/pipeline/rgbd_relocalizer.h"
 #include "btrf/synthetic/synthetic.h"
@@ -150,6 +156,42 @@ TEST(ModelSet, RefusesBadSetsAndTransformsPriorsBothWays) {
   q.translation() += Eigen::Vector3d(0.1, -0.05, 0.02);
   const PosePrior moved = transformPrior(p, m);
   EXPECT_NEAR(priorDistance2(p, q, Covariance6d::Zero()), priorDistance2(moved, m * q, Covariance6d::Zero()), 1e-6);
+}
+
+// openModels: the model files of a set, each named by its file and placed by the placement file beside it (written
+// and read back; a malformed one is an error naming it); one file is that model alone.
+TEST(ModelSet, OpensModelFilesWithTheirPlacements) {
+  const std::filesystem::path dir =
+      std::filesystem::temp_directory_path() / ("btrf_model_set_" + std::to_string(::getpid()));
+  std::filesystem::create_directories(dir);
+  const std::string a = (dir / "kitchen.btrf").string(), b = (dir / "office.btrf").string();
+  saveForest(static_cast<const RgbdRelocalizer&>(*roomA().relocalizer).forest(), a);
+  saveForest(static_cast<const RgbdRelocalizer&>(*roomB().relocalizer).forest(), b);
+  EXPECT_EQ(placementPathFor(b), (dir / "office.placement.yaml").string());
+  Pose m = Pose::Identity();
+  m.linear() = Eigen::AngleAxisd(M_PI / 2, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+  m.translation() = Eigen::Vector3d(12.0, -3.5, 0.0);
+  writePlacement(placementPathFor(b), m);
+  EXPECT_TRUE(readPlacement(placementPathFor(b)).isApprox(m, 1e-6));
+  EXPECT_EQ(splitModelList(" " + a + ", " + b + ","), (std::vector<std::string>{a, b}));
+  const auto set = openModels({a, b}, PipelineOptions{});
+  ASSERT_NE(dynamic_cast<const ModelSet*>(set.get()), nullptr);
+  const auto& models = static_cast<const ModelSet&>(*set);
+  ASSERT_EQ(models.size(), 2u);
+  EXPECT_EQ(models.model(0).name, "kitchen");
+  EXPECT_EQ(models.model(1).name, "office");
+  EXPECT_TRUE(models.model(0).map_from_model.isApprox(Pose::Identity()));
+  EXPECT_TRUE(models.model(1).map_from_model.isApprox(m, 1e-6));
+  EXPECT_EQ(dynamic_cast<const ModelSet*>(openModels({a}, PipelineOptions{}).get()), nullptr) << "one model: itself";
+  std::ofstream(placementPathFor(b)) << "map_from_model: [1, 2, 3]\n";
+  try {
+    openModels({a, b}, PipelineOptions{});
+    ADD_FAILURE() << "a malformed placement is an error";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("office.placement.yaml"), std::string::npos) << e.what();
+  }
+  EXPECT_THROW(openModels({}, PipelineOptions{}), Error);
+  std::filesystem::remove_all(dir);
 }
 
 }  // namespace

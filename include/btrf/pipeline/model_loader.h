@@ -3,6 +3,9 @@
 // pipeline that runs it.
 #include <memory>
 #include <string>
+#include <vector>
+
+#include "btrf/geometry/pose.h"
 
 #include "btrf/pipeline/relocalizer.h"
 
@@ -17,5 +20,19 @@ std::string siftForestPathFor(const std::string& model_path);
 
 std::shared_ptr<const Relocalizer> openRelocalizer(const std::string& path, const PipelineOptions& options,
                                                    const std::string& sift_path = "");
+
+// Several models as one relocalizer (pipeline/model_set.h): each opened by openRelocalizer, named by its file name
+// without .btrf, placed in the set's map frame by the placement file beside it (placementPathFor; identity without
+// one). One path: that model alone, as openRelocalizer. Throws btrf::Error naming the file at fault.
+std::shared_ptr<const Relocalizer> openModels(const std::vector<std::string>& paths, const PipelineOptions& options);
+// "a.btrf,b.btrf" -> {"a.btrf", "b.btrf"} (the node's model parameter; empty parts dropped).
+std::vector<std::string> splitModelList(const std::string& list);
+
+// The placement beside a model: MODEL without .btrf + .placement.yaml, one line
+//   map_from_model: [x, y, z, qx, qy, qz, qw]
+// (metres, the quaternion of the rotation; '#' starts a comment). Throws btrf::Error on a malformed file.
+std::string placementPathFor(const std::string& model_path);
+Pose readPlacement(const std::string& path);
+void writePlacement(const std::string& path, const Pose& map_from_model);
 
 }  // namespace btrf
