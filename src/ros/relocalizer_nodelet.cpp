@@ -3,6 +3,7 @@
 // a SLAM pose in tf to a LiveLearner and swaps its refilled forest into the ModelSlot (~save_model, ~reset_model).
 #include <atomic>
 #include <iomanip>
+#include <map>
 #include <optional>
 #include <sstream>
 #include <thread>
@@ -102,6 +103,7 @@ class RelocalizerNodelet : public nodelet::Nodelet {
   std::optional<Outcome> last_outcome_;
   std::thread worker_;
   ProcessingStatistics statistics_;
+  std::map<std::string, long> poses_per_model_;  // several models: the accepted poses of each (cache_mutex_)
   // The services wait for frames: they run on a queue and thread of their own, so that a waiting call never
   // holds a thread that the image callbacks need.
   ::ros::CallbackQueue service_queue_;
@@ -643,6 +645,7 @@ Outcome RelocalizerNodelet::process(const Slot::Entry& entry, bool learn) {
   publisher_->publish(&outcome, slot_.dropped());
   statistics_.add(outcome.result.success, outcome.result.latency_ms, outcome.result.total_ms);
   std::lock_guard<std::mutex> lock(cache_mutex_);
+  if (outcome.result.success && !outcome.result.model.empty()) ++poses_per_model_[outcome.result.model];
   last_outcome_ = outcome;
   return outcome;
 }
@@ -678,6 +681,15 @@ void RelocalizerNodelet::diagnose(diagnostic_updater::DiagnosticStatusWrapper& s
   status.add("input", input);
   addToStatus(s, &status);
   status.add("frames dropped", slot_.dropped());
+  {
+    std::lock_guard<std::mutex> lock(cache_mutex_);
+    long all = 0;
+    for (const auto& [name, n] : poses_per_model_) all += n;
+    std::string per;
+    for (const auto& [name, n] : poses_per_model_)
+      per += (per.empty() ? "" : ", ") + name + " " + std::to_string(n) + " (" + std::to_string(100 * n / all) + " %)";
+    if (all > 0) status.add("poses per model", per);
+  }
   if (learner_) {
     const LiveLearner::Status l = learner_->status();
     bool learning = false;

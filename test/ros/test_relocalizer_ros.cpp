@@ -1164,6 +1164,30 @@ TEST_F(BadInput, TwoCopiesOfAModelAreRefusedWithoutAPriorAndToldApartByOne) {
   ASSERT_TRUE(r->success) << r->failure_reason;
   EXPECT_EQ(r->model, original);
   expectAccurate(*r, 20);
+  {  // /diagnostics: each model's accepted poses (one each so far)
+    std::mutex mutex;
+    std::string per_model;
+    const ros::Subscriber sub = nh_.subscribe<diagnostic_msgs::DiagnosticArray>(
+        "/diagnostics", 10, [&](const diagnostic_msgs::DiagnosticArray::ConstPtr& msg) {
+          for (const diagnostic_msgs::DiagnosticStatus& st : msg->status)
+            for (const diagnostic_msgs::KeyValue& kv : st.values)
+              if (kv.key == "poses per model") {
+                std::lock_guard<std::mutex> lock(mutex);
+                per_model = kv.value;
+              }
+        });
+    const ros::WallTime until = ros::WallTime::now() + ros::WallDuration(5.0);
+    while (ros::WallTime::now() < until) {
+      {
+        std::lock_guard<std::mutex> lock(mutex);
+        if (!per_model.empty()) break;
+      }
+      ros::WallDuration(0.05).sleep();
+    }
+    std::lock_guard<std::mutex> lock(mutex);
+    EXPECT_NE(per_model.find("copy 1 (50 %)"), std::string::npos) << per_model;
+    EXPECT_NE(per_model.find(original + " 1 (50 %)"), std::string::npos) << per_model;
+  }
   ASSERT_TRUE(loadModel(model).success);
   r = waitResult(publishFrame(20));
   ASSERT_TRUE(r);
