@@ -1,6 +1,8 @@
 <!--
   The relocalizer beside a camera driver (and a SLAM stack):
     roslaunch btrf_relocalization relocalizer.launch model:=/path/scene.btrf camera:=/camera
+  or with several models (rooms), each frame in the one that explains it:
+    roslaunch btrf_relocalization relocalizer.launch models:=/path/kitchen.btrf,/path/office.btrf
   or, without a model, learning from the SLAM that runs beside it (map -> camera on tf):
     roslaunch btrf_relocalization relocalizer.launch learn:=true camera:=/camera
   Starts a nodelet manager of its own, or joins a running one with manager:=NAME (e.g. the camera driver's,
@@ -8,6 +10,9 @@
 -->
 <launch>
   <arg name="model" default="" doc="model file written by btrf_train (with learn: the structure, optional)"/>
+  <arg name="models" default=""
+       doc="several model files, comma-separated, in place of model: each frame is relocalized in the model that
+            explains it, each model placed by MODEL.placement.yaml beside it (docs/ros.md, Several models)"/>
   <arg name="learn" default="false"
        doc="true: learn live from the SLAM pose on tf (map_frame -> the image's frame) and relocalize with what
             was learnt when it is missing (docs/learning.md); no model needed"/>
@@ -46,7 +51,7 @@
 
   <!-- Relative paths are taken from the directory roslaunch runs in (the nodelet runs in ROS_HOME). -->
   <arg name="model_path" doc="(derived) model relative to the directory roslaunch was started in"
-       value="$(eval arg('model') if arg('model')[:1] in ('/', '') else optenv('PWD', '.') + '/' + arg('model'))"/>
+       value="$(eval ','.join(map(lambda p, d=optenv('PWD', '.'): p if p[:1] in ('/', '') else d + '/' + p, (arg('models') or arg('model')).split(','))))"/>
   <arg name="learn_structure_path" doc="(derived) learn_structure relative to the directory roslaunch was started in"
        value="$(eval arg('learn_structure') if arg('learn_structure')[:1] in ('/', '') else optenv('PWD', '.') + '/' + arg('learn_structure'))"/>
   <arg name="own_manager" value="$(eval arg('manager') == '')"/>

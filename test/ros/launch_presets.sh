@@ -30,6 +30,10 @@ params=$(roslaunch --dump-params btrf_relocalization relocalizer.launch model:=/
 for want in "/relocalizer/use_depth: false" "/relocalizer/publish_tf: false" "/relocalizer/image_transport: compressed"; do
   grep -q -- "$want" <<<"$params" || { echo "FAILED: no '$want' in the parameters"; fail=1; }
 done
+# models:= several files, relative ones taken from the directory roslaunch runs in, as model:= is.
+params=$(cd /tmp && roslaunch --dump-params btrf_relocalization relocalizer.launch models:=/a/kitchen.btrf,rooms/office.btrf 2>&1)
+grep -q -- "/relocalizer/model: /a/kitchen.btrf,/tmp/rooms/office.btrf" <<<"$params" ||
+  { echo "FAILED: models:= gave $(grep relocalizer/model: <<<"$params")"; fail=1; }
 if roslaunch --args /relocalizer btrf_relocalization relocalizer.launch model:=/tmp/m.btrf driver:=nosuch >/dev/null 2>&1; then
   echo "FAILED: an unknown driver preset was accepted"; fail=1
 fi
