@@ -78,6 +78,7 @@ struct StageSamples {
   std::vector<double> keypoint;  // the keypoint stage, of the runs where it ran (RGB-D models with a keypoint map)
   std::vector<double> map;       // the map refinement, of the runs where it ran (RGB-D models with a map)
   std::vector<double> verify;    // the verifier, of the runs where it ran (RGB-D models with a map)
+  std::vector<double> sift;      // the SIFT forest's candidate, of the runs where it ran (a SIFT forest beside)
   std::vector<double> leaves_per_query;  // leaves examined per pixel and tree
   std::vector<double> descent;           // forest time of the same frame at N_max = 1: the greedy descent alone
   void add(const StageTimings& t) {
@@ -90,6 +91,7 @@ struct StageSamples {
     if (t.keypoint_ms > 0.0) keypoint.push_back(t.keypoint_ms);
     if (t.map_ms > 0.001) map.push_back(t.map_ms);
     if (t.verify_ms > 0.0) verify.push_back(t.verify_ms);
+    if (t.sift_ms > 0.0) sift.push_back(t.sift_ms);
   }
 };
 
@@ -145,18 +147,16 @@ void printMeasurement(const Measurement& m) {
               spread(m.stages.forest).median - spread(m.stages.descent).median);
   row("preemptive RANSAC", m.stages.ransac);
   row("refinement", m.stages.refine);
-  if (!m.stages.keypoint.empty()) {
-    row("keypoint stage, where it ran", m.stages.keypoint);
-    std::printf("    %-28s %8zu of %zu runs\n", "  it ran in", m.stages.keypoint.size(), m.stages.total.size());
-  }
-  if (!m.stages.map.empty()) {
-    row("map refinement, where it ran", m.stages.map);
-    std::printf("    %-28s %8zu of %zu runs\n", "  it ran in", m.stages.map.size(), m.stages.total.size());
-  }
-  if (!m.stages.verify.empty()) {
-    row("verifier, where it ran", m.stages.verify);
-    std::printf("    %-28s %8zu of %zu runs\n", "  it ran in", m.stages.verify.size(), m.stages.total.size());
-  }
+  // A stage that runs on some frames only: its time where it ran, and on how many runs.
+  const auto where = [&](const char* label, const std::vector<double>& samples) {
+    if (samples.empty()) return;
+    row(label, samples);
+    std::printf("    %-28s %8zu of %zu runs\n", "  it ran in", samples.size(), m.stages.total.size());
+  };
+  where("keypoint stage, where it ran", m.stages.keypoint);
+  where("map refinement, where it ran", m.stages.map);
+  where("verifier, where it ran", m.stages.verify);
+  where("SIFT forest, where it ran", m.stages.sift);
   row("end to end", m.stages.total);
   row("end to end, CPU time", m.stages.cpu);
   std::printf("    %-28s %8.2f\n", "leaves examined per tree", spread(m.stages.leaves_per_query).median);
