@@ -106,6 +106,12 @@ Pose readPlacement(const std::string& path) {
   throw Error(path + ": no map_from_model line (map_from_model: [x, y, z, qx, qy, qz, qw])");
 }
 
+Pose placementOf(const std::string& model_path) {
+  const std::string placement = placementPathFor(model_path);
+  std::error_code ec;
+  return std::filesystem::exists(placement, ec) ? readPlacement(placement) : Pose::Identity();
+}
+
 void writePlacement(const std::string& path, const Pose& m) {
   const Eigen::Quaterniond q(m.linear());
   const std::string tmp = path + ".tmp";
@@ -128,10 +134,7 @@ std::shared_ptr<const Relocalizer> openModels(const std::vector<std::string>& pa
     std::string name = std::filesystem::path(path).stem().string();
     for (const ModelEntry& e : entries)
       if (e.name == name) name += "_" + std::to_string(entries.size());
-    const std::string placement = placementPathFor(path);
-    std::error_code ec;
-    const Pose m = std::filesystem::exists(placement, ec) ? readPlacement(placement) : Pose::Identity();
-    entries.push_back({name, openRelocalizer(path, options), m});
+    entries.push_back({name, openRelocalizer(path, options), placementOf(path)});
   }
   return std::make_shared<const ModelSet>(std::move(entries));
 }

@@ -3,8 +3,6 @@
 #include <pcl_conversions/pcl_conversions.h>
 #include <sensor_msgs/PointCloud2.h>
 
-#include <filesystem>
-
 #include "btrf/map/map_cloud.h"
 #include "btrf/pipeline/model_loader.h"
 #include "pose_publisher.h"
@@ -21,12 +19,8 @@ std::string PosePublisher::publishMap(const std::string& model_path) {
     for (const std::string& model : models) {
       const std::string path = mapPathFor(model);
       MapCloud one = loadMapCloud(path);
-      Eigen::Affine3f m = Eigen::Affine3f::Identity();
-      if (models.size() > 1) {
-        std::error_code ec;
-        const std::string placement = placementPathFor(model);
-        if (std::filesystem::exists(placement, ec)) m = Eigen::Affine3f(readPlacement(placement).matrix().cast<float>());
-      }
+      Eigen::Affine3f m = Eigen::Affine3f::Identity();  // one model: as it is (openModels places sets only)
+      if (models.size() > 1) m = Eigen::Affine3f(placementOf(model).matrix().cast<float>());
       if (!model_is_map_) m = map_from_model_.cast<float>() * m;
       for (pcl::PointXYZRGB& p : one) p.getVector3fMap() = m * p.getVector3fMap();
       cloud += one;

@@ -33,6 +33,8 @@ std::vector<std::string> splitModelList(const std::string& list);
 // (metres, the quaternion of the rotation; '#' starts a comment). Throws btrf::Error on a malformed file.
 std::string placementPathFor(const std::string& model_path);
 Pose readPlacement(const std::string& path);
+// The placement of a model: readPlacement of the file beside it, identity without one.
+Pose placementOf(const std::string& model_path);
 void writePlacement(const std::string& path, const Pose& map_from_model);
 
 }  // namespace btrf
