@@ -64,7 +64,8 @@ find_path(NANOFLANN_INCLUDE_DIR nanoflann.hpp REQUIRED)
 
 # ROS packages of the wrapper only (btrf_ros, relocalizer_node); the core never uses catkin_INCLUDE_DIRS or
 # catkin_LIBRARIES.
-set(BTRF_CORE_MODULES btrf_geometry btrf_io btrf_forest btrf_ransac btrf_dataset btrf_rgb btrf_pipeline btrf_map)
+set(BTRF_CORE_MODULES btrf_geometry btrf_io btrf_forest btrf_ransac btrf_dataset btrf_rgb btrf_pipeline btrf_map
+    btrf_learning)
 if(BTRF_WITH_ROS)
   set(BTRF_ROS_DEPENDS roscpp nodelet pluginlib message_filters image_transport cv_bridge image_geometry tf2 tf2_ros tf2_msgs
       diagnostic_updater diagnostic_msgs std_msgs std_srvs geometry_msgs sensor_msgs dynamic_reconfigure)
@@ -125,6 +126,8 @@ btrf_module(btrf_map map btrf_geometry ${PCL_COMMON_LIBRARIES} ${PCL_IO_LIBRARIE
 target_include_directories(btrf_map SYSTEM PUBLIC ${PCL_INCLUDE_DIRS})
 target_include_directories(btrf_map SYSTEM PRIVATE ${NANOFLANN_INCLUDE_DIR})
 btrf_module(btrf_pipeline pipeline btrf_forest btrf_rgb btrf_ransac btrf_map)
+# Making models: the one recipe and builder (btrf_train and live learning), the live learner, the model slot.
+btrf_module(btrf_learning learning btrf_pipeline btrf_dataset)
 btrf_module(btrf_synthetic synthetic btrf_dataset btrf_rgb)
 # Everything of the core, for the tools and tests.
 add_library(btrf_core INTERFACE)
@@ -166,7 +169,7 @@ if(BTRF_WITH_ROS)
   # pcl_conversions (Debian libpcl-conversions-dev, header-only): ~map_cloud (src/ros/map_publisher.cpp).
   find_package(pcl_conversions REQUIRED)
   target_include_directories(btrf_ros SYSTEM PRIVATE ${pcl_conversions_INCLUDE_DIRS})
-  target_link_libraries(btrf_ros PUBLIC btrf_pipeline btrf_map ${catkin_LIBRARIES})
+  target_link_libraries(btrf_ros PUBLIC btrf_learning btrf_pipeline btrf_map ${catkin_LIBRARIES})
   target_compile_options(btrf_ros PRIVATE -Wall -Wextra)
   add_dependencies(btrf_ros ${PROJECT_NAME}_generate_messages_cpp ${catkin_EXPORTED_TARGETS})
   add_dependencies(btrf_ros ${PROJECT_NAME}_gencfg)
@@ -284,12 +287,10 @@ endif()
 if(CATKIN_ENABLE_TESTING AND BTRF_WITH_ROS)
 
   # -------------------------------------------------------------- ROS wrapper tests (test/ros)
-  # Without a master: conversions, covariance, latest-frame hand-over, statistics, live learning (LiveLearner).
-  add_executable(btrf_ros_unit_tests test/ros/test_ros_units.cpp test/ros/test_reconfigure_defaults.cpp
-                 test/ros/test_live_learner.cpp)
+  # Without a master: conversions, covariance, latest-frame hand-over, statistics.
+  add_executable(btrf_ros_unit_tests test/ros/test_ros_units.cpp test/ros/test_reconfigure_defaults.cpp)
   target_link_libraries(btrf_ros_unit_tests btrf_ros btrf_synthetic GTest::gtest_main)
   set_target_properties(btrf_ros_unit_tests PROPERTIES UNITY_BUILD OFF)  # as btrf_ros
-  target_include_directories(btrf_ros_unit_tests PRIVATE src/ros)  # live_learner.h
   gtest_discover_tests(btrf_ros_unit_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 120)
 
   # rostests. Fixture: a small model trained at build time by the package's own tools on the synthetic scene

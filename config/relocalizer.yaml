@@ -82,8 +82,14 @@ learn_retrain_min_keyframes: 3  # int: the first training waits for this many ke
 learn_stored_keyframes: 250  # int: keyframes kept for retraining (random replacement beyond; colour + depth:
                            # 2.1 MB each at 640 x 480, so about 530 MB); 0: none kept, no retraining
 learn_retrain_threads: 1   # int: OpenMP threads of the training (the thread runs at nice 10)
-learn_retrain_validation: 10  # int: kept keyframes (half the newest, half at random) relocalized by the new and
-                           # the old forest before the new one is adopted
+learn_retrain_validation: 10  # int: the newest kept keyframes, relocalized by the new and the old forest before
+                           # the new one is adopted; their poses also fit the model's pose calibration
+learn_keypoint_map: true   # bool: each retraining builds the kept keyframes' keypoint map (the far-view stage)
+learn_map_voxel: 0.02      # m: the map cloud of every keyframe, voxel-filtered to this (~map_cloud, the verifier,
+                           # the refinement), rebuilt in a thread of its own; 0: no map
+learn_map_growth: 1.2      # the map is rebuilt when the keyframes are this many times those of the last map (and
+                           # when learning stops)
+learn_calibration_samples: 200  # int: held-out poses pooled over the retrainings for the pose calibration's fit
 
 # ---------------------------------------------------------------- RGB-D pipeline (the options table:
 # src/pipeline/options_table.cpp; the same names are the tools' flags, e.g. --num-pixels)

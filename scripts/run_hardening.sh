@@ -44,7 +44,7 @@ CI_FIXTURE=(-DBTRF_TEST_FIXTURE_DIR="$ROOT/build/test_fixture" -DBTRF_UNIT_TESTS
 # The test files whose tests the filters below leave out entirely (asan-ci) or select (tsan-ci).
 ASAN_CI_UNIT_EXCLUDE="test_end_to_end;test_tools"
 ASAN_CI_UBSAN_SKIP=${ASAN_CI_UBSAN_SKIP-alignment,null}
-TSAN_CI_UNIT_FILES="test_model_file;test_rgb_forest;test_ransac;test_rgb_pnp;test_forest;test_synthetic"
+TSAN_CI_UNIT_FILES="test_model_file;test_rgb_forest;test_ransac;test_rgb_pnp;test_forest;test_synthetic;test_live_learner"
 ASAN_UNIT_FILTER='-*EndToEnd*:Tools*:ModelCompatibility*:*Redkitchen*:*RedKitchen*:*Rgb*EndToEnd*:*Synthetic*Tool*'
 SANITIZER_REPORT='ERROR: AddressSanitizer|runtime error:|ERROR: LeakSanitizer|WARNING: ThreadSanitizer|ThreadSanitizer:'
 
@@ -173,12 +173,13 @@ stage_tsan() (  # a subshell: the exports below stay in this stage
 
 # CI's TSan stage: the unit tests that run OpenMP training (1 and 2 threads, depth and RGB forests), RANSAC
 # (Kabsch and PnP, 1 and 2 threads), backtracking, the model files and the synthetic renderer (TSAN_CI_FILTER),
+# the live learner (its training and map threads against the frames that feed it, learning/live_learner.h),
 # btrf_ros_unit_tests (the latest-frame slot between a callback and the worker, the statistics) and the
 # no_model rostest: the TSan relocalizer_node (worker thread, service and subscriber callbacks, ~load_model, the
 # OpenMP forest prediction and RANSAC of each frame) against the TSan test node. Not here: the end-to-end
 # trainings (EndToEnd.SyntheticSceneIsRelocalized: 80 s in the release build; RgbEndToEnd.* over a minute under
 # TSan) and the tool tests.
-TSAN_CI_FILTER=${TSAN_CI_FILTER:-ModelFile.*:Kabsch.*:PreemptiveRansac.*:PnpRansac.*:RgbForest.*:*Backtracking.*:Forest.*:SyntheticScene.*:-*Tool*}
+TSAN_CI_FILTER=${TSAN_CI_FILTER:-ModelFile.*:Kabsch.*:PreemptiveRansac.*:PnpRansac.*:RgbForest.*:*Backtracking.*:Forest.*:SyntheticScene.*:LiveLearner.*:-*Tool*}
 # ignore_noninstrumented_modules=1: calls into the TSan runtime from uninstrumented libraries (roscpp, OpenCV
 # and its TBB threads, libomp) are not checked; without it roscpp alone gave a new lock-order or race report
 # inside roscpp in each run (its TCP transport's locks, its timers), and OpenCV's SIFT one on TBB's threads. The

@@ -17,9 +17,11 @@
 #include "btrf/error.h"
 #include "btrf/forest/model_file.h"
 #include "btrf/forest/trainer.h"
+#include "btrf/learning/model_builder.h"
 #include "btrf/map/map_cloud.h"
 #include "btrf/pipeline/calibration.h"
 #include "btrf/pipeline/model_loader.h"
+#include "btrf/pipeline/model.h"
 #include "btrf/pipeline/options.h"
 #include "btrf/rgb/keypoint_matching.h"
 #include "btrf/rgb/label_triangulation.h"
@@ -170,71 +172,63 @@ btrf::TrainingOptions rgbdTrainingOptions(const btrf::cli::Flags& flags) {
   return o;
 }
 
-// Trains with progress on stderr: on a terminal the current level is rewritten in place; in a log, one line per
-// finished tree.
-btrf::Forest trainWithProgress(const std::vector<btrf::RgbdFrame>& frames, const btrf::TrainingOptions& o, bool quiet,
-                               btrf::TrainingSummary* summary) {
-  using namespace btrf;
-  const bool tty = ::isatty(2);
-  return trainForest(
-      frames, o,
-      [&](const TrainingProgress& p) {
-        if (quiet) return;
-        if (p.stage == "level" && tty)
-          std::fprintf(stderr, "\r  tree %d/%d: depth %2d, %8lld nodes, %.1f s   ", p.tree + 1, p.num_trees, p.depth,
-                       static_cast<long long>(p.nodes), p.seconds);
-        else if (p.stage == "leaves")
-          std::fprintf(stderr, "%s  tree %d/%d: done, %lld nodes, %lld samples, depth %d, %.1f s          \n",
-                       tty ? "\r" : "", p.tree + 1, p.num_trees, static_cast<long long>(p.nodes),
-                       static_cast<long long>(p.samples), p.depth, p.seconds);
-      },
-      summary);
+// The --calibration-* flags over `defaults`.
+btrf::CalibrationOptions calibrationOptions(const btrf::cli::Flags& flags, const btrf::CalibrationOptions& defaults) {
+  btrf::CalibrationOptions c = defaults;
+  c.folds = flags.integer("calibration-folds", c.folds);
+  c.blocks = flags.integer("calibration-blocks", c.blocks);
+  c.run = flags.integer("calibration-run", c.run);
+  c.validate();
+  return c;
 }
 
-// --calibration-folds: the pose calibration by cross-validation (pipeline/calibration.h), run(options, progress);
-// the default fit when it is off or finds too few poses (with a warning: the model is still written).
-// `fallback`: the calibration of a model without cross-validation; `defaults`: the --calibration-* defaults.
+void printCalibration(const btrf::CalibrationReport& report, bool rgb) {
+  const btrf::PoseCalibration& k = report.calibration;
+  std::printf(
+      "btrf_train: pose calibration from %d held-out poses (%.1f s): effective inliers %.1f, rotation floor %.2f "
+      "deg; on them median position NEES %.2f (calibrated: 2.37), %.1f %% inside the 95 %% ellipsoid\n",
+      report.poses, report.seconds, k.effective_inliers, k.floor_rotation_deg, k.fitted_median_position_nees,
+      k.fitted_inside_95_pct);
+  if (k.fitted_inlier_ratio_p5 <= 0.0)
+    std::printf("btrf_train: %d of them within 5 cm / 5 deg: too few for a cross-validated acceptance bar\n",
+                report.correct_poses);
+  else if (rgb)
+    std::printf(
+        "btrf_train: %d of them within 5 cm / 5 deg, inlier count 5th percentile %.0f (a pose with fewer inliers "
+        "than rgb_min_inliers_cv_factor x this is rejected: %.0f with the default factor)\n",
+        report.correct_poses, k.fitted_inliers_p5,
+        std::ceil(btrf::RgbRelocalizerOptions{}.min_inliers_cv_factor * k.fitted_inliers_p5));
+  else
+    std::printf(
+        "btrf_train: %d of them within 5 cm / 5 deg, inlier ratio 5th percentile %.3f (a pose below "
+        "min_inlier_ratio_cv_factor x this is rejected: %.3f with the default factor)\n",
+        report.correct_poses, k.fitted_inlier_ratio_p5,
+        btrf::RgbdRelocalizerOptions{}.min_inlier_ratio_cv_factor * k.fitted_inlier_ratio_p5);
+}
+
+void warnCalibrationFailed(const std::string& why) {
+  std::fprintf(stderr, "btrf_train: warning: pose calibration failed (%s); the model gets the default fit\n",
+               why.c_str());
+}
+
+// The RGB-only model's calibration by cross-validation, run(options, progress) (pipeline/calibration.h); the
+// default fit when it is off or finds too few poses (with a warning: the model is still written).
 template <typename Run>
 btrf::PoseCalibration calibrateWithProgress(const btrf::cli::Flags& flags, bool quiet, bool rgb,
                                             const btrf::PoseCalibration& fallback,
                                             const btrf::CalibrationOptions& defaults, const Run& run) {
   using namespace btrf;
-  CalibrationOptions c = defaults;
-  c.folds = flags.integer("calibration-folds", c.folds);
-  c.blocks = flags.integer("calibration-blocks", c.blocks);
-  c.run = flags.integer("calibration-run", c.run);
-  c.validate();
+  const CalibrationOptions c = calibrationOptions(flags, defaults);
   if (c.folds == 0) return fallback;
   try {
     const std::function<void(const std::string&)> progress = [&](const std::string& m) {
       if (!quiet) std::fprintf(stderr, "btrf_train: calibration %s\n", m.c_str());
     };
     const CalibrationReport report = run(c, progress);
-    const PoseCalibration& k = report.calibration;
-    std::printf(
-        "btrf_train: pose calibration from %d held-out poses (%.1f s): effective inliers %.1f, rotation floor %.2f "
-        "deg; on them median position NEES %.2f (calibrated: 2.37), %.1f %% inside the 95 %% ellipsoid\n",
-        report.poses, report.seconds, k.effective_inliers, k.floor_rotation_deg, k.fitted_median_position_nees,
-        k.fitted_inside_95_pct);
-    if (k.fitted_inlier_ratio_p5 <= 0.0)
-      std::printf("btrf_train: %d of them within 5 cm / 5 deg: too few for a cross-validated acceptance bar\n",
-                  report.correct_poses);
-    else if (rgb)
-      std::printf(
-          "btrf_train: %d of them within 5 cm / 5 deg, inlier count 5th percentile %.0f (a pose with fewer inliers "
-          "than rgb_min_inliers_cv_factor x this is rejected: %.0f with the default factor)\n",
-          report.correct_poses, k.fitted_inliers_p5,
-          std::ceil(btrf::RgbRelocalizerOptions{}.min_inliers_cv_factor * k.fitted_inliers_p5));
-    else
-      std::printf(
-          "btrf_train: %d of them within 5 cm / 5 deg, inlier ratio 5th percentile %.3f (a pose below "
-          "min_inlier_ratio_cv_factor x this is rejected: %.3f with the default factor)\n",
-          report.correct_poses, k.fitted_inlier_ratio_p5,
-          btrf::RgbdRelocalizerOptions{}.min_inlier_ratio_cv_factor * k.fitted_inlier_ratio_p5);
-    return k;
+    printCalibration(report, rgb);
+    return report.calibration;
   } catch (const Error& e) {
-    std::fprintf(stderr, "btrf_train: warning: pose calibration failed (%s); the model gets the default fit\n",
-                 e.what());
+    warnCalibrationFailed(e.what());
     return fallback;
   }
 }
@@ -312,29 +306,33 @@ int run(int argc, char** argv) {
                         "triangulate-depth-sigma", "point-map"})
     if (flags.has(f)) throw Error(std::string("--") + f + " applies to --mode rgb only");
 
-  const TrainingOptions o = rgbdTrainingOptions(flags);
+  // Flags -> recipe -> builder (learning/model_builder.h), as live learning builds its models.
+  ModelRecipe recipe;
+  recipe.training = rgbdTrainingOptions(flags);
+  const TrainingOptions& o = recipe.training;
   const int keypoint_flag = flags.integer("keypoint-map", 1);
   if (keypoint_flag != 0 && keypoint_flag != 1) throw Error("--keypoint-map must be 0 or 1");
-  const bool keypoint_map = keypoint_flag == 1;
+  recipe.keypoint_map = keypoint_flag == 1;
   const int sift_flag = flags.integer("sift-forest", 0);
   if (sift_flag != 0 && sift_flag != 1) throw Error("--sift-forest must be 0 or 1");
+  recipe.sift_forest = sift_flag == 1;
   const std::string sift_path = siftForestPathFor(out);
-  if (sift_flag == 1 && std::filesystem::exists(sift_path) && !flags.has("force"))
+  if (recipe.sift_forest && std::filesystem::exists(sift_path) && !flags.has("force"))
     throw Error(sift_path + " (the SIFT forest beside the model) exists; pass --force to replace it");
   if (o.threads > 0) omp_set_num_threads(o.threads);
   const bool quiet = flags.has("quiet");
-  MapCloudOptions map_options;
-  map_options.voxel_m = flags.number("map-voxel", map_options.voxel_m);
-  const bool write_map = map_options.voxel_m != 0.0;
-  if (write_map) map_options.validate();
+  recipe.map.voxel_m = flags.number("map-voxel", recipe.map.voxel_m);
+  const bool write_map = recipe.map.voxel_m != 0.0;
   const std::string map_path = mapPathFor(out);
   if (write_map && std::filesystem::exists(map_path) && !flags.has("force"))
     throw Error(map_path + " (the map beside the model) exists; pass --force to replace it, or --map-voxel 0");
+  recipe.calibration = calibrationOptions(flags, CalibrationOptions{});
+  recipe.relocalizer = PipelineOptions{}.rgbd;
+  recipe.validate();
 
   const auto t0 = std::chrono::steady_clock::now();
   std::vector<RgbdFrame> usable;
   std::string format = "bag";
-  std::optional<DepthRegistration> depth_registration;
   std::string registration_report;
   if (flags.has("bag")) {
     CameraModel camera;
@@ -350,7 +348,7 @@ int run(int argc, char** argv) {
     const Dataset dataset = openDataset(dir, dataset_options);
     usable = loadFramesWithPose(dataset);
     format = toString(dataset.format);
-    depth_registration = dataset.registration;
+    recipe.depth_registration = dataset.registration;
   }
   const double load_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   if (!quiet)
@@ -361,68 +359,51 @@ int run(int argc, char** argv) {
     std::fprintf(stderr, "btrf_train: %d rotated views of each frame (roll within %.0f deg, tilt within %.0f deg): "
                  "%zu frames in all\n", o.augmentation.views, o.augmentation.roll_deg, o.augmentation.tilt_deg,
                  usable.size() * static_cast<size_t>(1 + o.augmentation.views));
-  TrainingSummary summary;
-  Forest forest = trainWithProgress(usable, o, quiet, &summary);
-  forest.setPoseCalibration(
-      calibrateWithProgress(flags, quiet, false, PoseCalibration::defaultFit(), CalibrationOptions{},
-                            [&](const CalibrationOptions& c, auto progress) {
-                              return calibrateRgbdByCrossValidation(usable, o, PipelineOptions{}.rgbd, c, progress);
-                            }));
-  forest.setDepthRegistration(depth_registration);
-  if (keypoint_map) {
-    const auto k0 = std::chrono::steady_clock::now();
-    // A few seconds (SIFT on the keyframes only): the line below is its progress.
-    KeypointMap map = buildKeypointMap(usable, KeypointMapOptions{});
-    if (!quiet)
-      std::fprintf(stderr, "btrf_train: keypoint map: %zu keypoints of the keyframes, %.1f s\n", map.size(),
-                   std::chrono::duration<double>(std::chrono::steady_clock::now() - k0).count());
-    forest.setKeypointMap(std::make_shared<const KeypointMap>(std::move(map)));
-  }
-  // The SIFT forest before anything is written: a failure leaves no model without it.
-  std::unique_ptr<RgbForest> sift_forest;
-  long long sift_leaves = 0;
-  double sift_s = 0.0;
-  if (sift_flag == 1) {
-    const auto s0 = std::chrono::steady_clock::now();
-    RgbTrainingOptions ro;
-    ro.seed = o.seed;
-    ro.threads = o.threads;
-    ro.validate();
-    LabelTriangulationStats triangulation;
-    const RgbSampleSet samples = rgbSamplesFromFrames(usable, ro, &triangulation);
-    if (!quiet)
-      std::fprintf(stderr, "btrf_train: SIFT forest: %lld keypoints of %zu frames, %zu with depth, %.1f s\n",
-                   static_cast<long long>(samples.keypoints), usable.size(), samples.world.size(),
-                   std::chrono::duration<double>(std::chrono::steady_clock::now() - s0).count());
-    RgbTrainingSummary rs;
-    sift_forest = std::make_unique<RgbForest>(trainRgbForest(samples, usable.front().camera, ro, &rs));
-    sift_leaves = rs.leaves;
-    sift_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - s0).count();
-  }
-  saveForest(forest, out);
-  if (sift_forest) {
-    saveRgbForest(*sift_forest, sift_path);
+  // Progress on stderr: on a terminal the current tree level is rewritten in place; in a log, one line per
+  // finished tree; a line per later stage.
+  const bool tty = ::isatty(2);
+  BuildHooks hooks;
+  hooks.progress = [&](const BuildProgress& b) {
+    if (quiet || b.stage == "done") return;
+    if (b.stage != "forest") {
+      std::fprintf(stderr, "btrf_train: %s\n", b.message.c_str());
+      return;
+    }
+    const TrainingProgress& p = b.training;
+    if (p.stage == "level" && tty)
+      std::fprintf(stderr, "\r  tree %d/%d: depth %2d, %8lld nodes, %.1f s   ", p.tree + 1, p.num_trees, p.depth,
+                   static_cast<long long>(p.nodes), p.seconds);
+    else if (p.stage == "leaves")
+      std::fprintf(stderr, "%s  tree %d/%d: done, %lld nodes, %lld samples, depth %d, %.1f s          \n",
+                   tty ? "\r" : "", p.tree + 1, p.num_trees, static_cast<long long>(p.nodes),
+                   static_cast<long long>(p.samples), p.depth, p.seconds);
+  };
+  BuildReport report;
+  // Every part is built before anything is written: a failure leaves no model without its companions.
+  const Model model = buildModel(usable, recipe, hooks, &report);
+  if (report.calibration)
+    printCalibration(*report.calibration, false);
+  else if (!report.calibration_error.empty())
+    warnCalibrationFailed(report.calibration_error);
+  saveModel(model, out, flags.has("force"));
+  if (model.sift)
     std::printf("btrf_train: %s: SIFT forest, %d trees, %d-d descriptors, %lld leaves, %.1f s, %.1f MB\n",
-                sift_path.c_str(), sift_forest->numTrees(), sift_forest->dims(), sift_leaves, sift_s,
-                std::filesystem::file_size(sift_path) / 1e6);
-  }
-  const auto size = std::filesystem::file_size(out);
+                sift_path.c_str(), model.sift->numTrees(), model.sift->dims(),
+                static_cast<long long>(report.sift.leaves), report.sift_s, std::filesystem::file_size(sift_path) / 1e6);
+  const TrainingSummary& summary = report.training;
   std::printf(
       "btrf_train: %s: %d trees, %lld nodes, %lld leaves, max depth %d, %lld samples, %.1f s training, "
       "%.1f MB\n",
       out.c_str(), o.num_trees, static_cast<long long>(summary.nodes), static_cast<long long>(summary.leaves),
-      summary.max_depth, static_cast<long long>(summary.samples), summary.seconds, size / 1e6);
+      summary.max_depth, static_cast<long long>(summary.samples), summary.seconds,
+      std::filesystem::file_size(out) / 1e6);
   if (!registration_report.empty()) std::printf("%s\n", registration_report.c_str());
-  if (write_map) {
-    const auto m0 = std::chrono::steady_clock::now();
-    MapCloudBuilder builder(map_options);
-    for (const RgbdFrame& f : usable) builder.add(f, f.world_from_camera);
-    const MapCloud cloud = builder.cloud();
-    saveMapCloud(map_path, cloud);
-    std::printf("btrf_train: %s: %zu points (voxel %.3f m) from %lld frames, %.1f s\n", map_path.c_str(), cloud.size(),
-                map_options.voxel_m, static_cast<long long>(builder.frames()),
-                std::chrono::duration<double>(std::chrono::steady_clock::now() - m0).count());
-  }
+  if (model.map)
+    std::printf("btrf_train: %s: %zu points (voxel %.3f m) from %lld frames, %.1f s\n", map_path.c_str(),
+                report.map_points, recipe.map.voxel_m, static_cast<long long>(report.map_frames), report.map_s);
+  if (!report.map_warning.empty())
+    std::fprintf(stderr, "btrf: warning: %s: not used for the map refinement (%s); the poses are not refined\n",
+                 map_path.c_str(), report.map_warning.c_str());
   return 0;
 }
 

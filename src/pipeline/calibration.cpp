@@ -33,12 +33,43 @@ std::vector<int> heldOutBlocks(const CalibrationOptions& options) {
 }
 
 namespace {
-
 // The p-th percentile (evaluation.h) of the values; 0 with fewer than kMinCorrectPoses values.
 constexpr size_t kMinCorrectPoses = 20;
 double percentileOfEnough(const std::vector<double>& values, double p) {
   return values.size() < kMinCorrectPoses ? 0.0 : percentile(values, p);
 }
+}  // namespace
+
+HeldOutPose heldOutPose(const RgbdFrame& frame, const RelocalizationResult& r) {
+  HeldOutPose h;
+  h.sample = {r.gauss_newton_covariance, r.inliers, r.world_from_camera, frame.world_from_camera};
+  h.inlier_ratio = r.inlier_ratio;
+  const FrameEvaluation e = evaluateFrame(frame, r);
+  h.correct = e.translation_cm <= 5.0 && e.rotation_deg <= 5.0;
+  return h;
+}
+
+CalibrationReport calibrationFromHeldOut(const std::vector<HeldOutPose>& poses) {
+  CalibrationReport report;
+  std::vector<CalibrationSample> samples;
+  std::vector<double> correct_ratios, correct_counts;  // inlier ratios and counts of the poses within 5 cm / 5 deg
+  for (const HeldOutPose& h : poses) {
+    samples.push_back(h.sample);
+    if (h.correct) {
+      correct_ratios.push_back(h.inlier_ratio);
+      correct_counts.push_back(h.sample.inliers);
+    }
+  }
+  report.frames_relocalized = static_cast<int>(poses.size());
+  report.poses = static_cast<int>(samples.size());
+  report.calibration = fitPoseCalibration(samples);
+  report.correct_poses = static_cast<int>(correct_ratios.size());
+  report.calibration.fitted_inlier_ratio_p5 = percentileOfEnough(correct_ratios, 5.0);
+  report.calibration.fitted_inliers_p5 = percentileOfEnough(correct_counts, 5.0);
+  return report;
+}
+
+namespace {
 
 struct Fold {
   size_t begin = 0, end = 0;  // left-out positions [begin, end) of the frame list
@@ -70,8 +101,7 @@ CalibrationReport crossValidate(size_t n, const CalibrationOptions& options,
   options.validate();
   const auto t0 = std::chrono::steady_clock::now();
   CalibrationReport report;
-  std::vector<CalibrationSample> samples;
-  std::vector<double> correct_ratios, correct_counts;  // inlier ratios and counts of the poses within 5 cm / 5 deg
+  std::vector<HeldOutPose> held_out;
   const std::vector<Fold> folds = foldRanges(n, options);
   for (size_t fold = 0; fold < folds.size(); ++fold) {
     const Fold& f = folds[fold];
@@ -84,12 +114,7 @@ CalibrationReport crossValidate(size_t n, const CalibrationOptions& options,
       const RelocalizationResult r = relocalize(frame);
       ++report.frames_relocalized;
       if (!r.success || !frame.has_pose) continue;
-      samples.push_back({r.gauss_newton_covariance, r.inliers, r.world_from_camera, frame.world_from_camera});
-      const FrameEvaluation e = evaluateFrame(frame, r);
-      if (e.translation_cm <= 5.0 && e.rotation_deg <= 5.0) {
-        correct_ratios.push_back(r.inlier_ratio);
-        correct_counts.push_back(r.inliers);
-      }
+      held_out.push_back(heldOutPose(frame, r));
       ++poses;
     }
     if (progress)
@@ -97,11 +122,9 @@ CalibrationReport crossValidate(size_t n, const CalibrationOptions& options,
                std::to_string(f.begin) + "-" + std::to_string(f.end - 1) + " left out, " + std::to_string(poses) +
                " of " + std::to_string(count) + " relocalized");
   }
-  report.poses = static_cast<int>(samples.size());
-  report.calibration = fitPoseCalibration(samples);
-  report.correct_poses = static_cast<int>(correct_ratios.size());
-  report.calibration.fitted_inlier_ratio_p5 = percentileOfEnough(correct_ratios, 5.0);
-  report.calibration.fitted_inliers_p5 = percentileOfEnough(correct_counts, 5.0);
+  const int relocalized = report.frames_relocalized;
+  report = calibrationFromHeldOut(held_out);
+  report.frames_relocalized = relocalized;
   report.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   return report;
 }

@@ -31,6 +31,22 @@ std::string PosePublisher::publishMap(const std::string& model_path) {
     cloud.clear();
     line = "~map_cloud empty: " + std::string(e.what());
   }
+  send(&cloud);
+  return line;
+}
+
+std::string PosePublisher::publishMap(const MapCloud& model_cloud, const std::string& what) {
+  MapCloud cloud = model_cloud;
+  if (!model_is_map_) {
+    const Eigen::Affine3f m(map_from_model_.cast<float>());
+    for (pcl::PointXYZRGB& p : cloud) p.getVector3fMap() = m * p.getVector3fMap();
+  }
+  send(&cloud);
+  return "~map_cloud: " + std::to_string(cloud.size()) + " points of " + what;
+}
+
+void PosePublisher::send(MapCloud* cloud_ptr) {
+  MapCloud& cloud = *cloud_ptr;
   cloud.width = static_cast<uint32_t>(cloud.size());
   cloud.height = 1;
   sensor_msgs::PointCloud2 msg;
@@ -38,7 +54,6 @@ std::string PosePublisher::publishMap(const std::string& model_path) {
   msg.header.frame_id = options_.map_frame;
   msg.header.stamp = ::ros::Time::now();
   map_pub_.publish(msg);
-  return line;
 }
 
 }  // namespace ros

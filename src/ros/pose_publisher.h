@@ -19,6 +19,7 @@
 
 #include <btrf_relocalization/RelocalizationResult.h>
 
+#include "btrf/map/map_cloud.h"
 #include "btrf/pipeline/result.h"
 #include "btrf/ros/node_options.h"
 #include "btrf/ros/sampled_tf_listener.h"
@@ -65,6 +66,8 @@ class PosePublisher {
   // ~map_cloud (latched): the map beside the model file (btrf::mapPathFor), in map_frame (map_from_model
   // applied), or an empty cloud when the model has none. Returns a line for the log. Never throws.
   std::string publishMap(const std::string& model_path);
+  // The same for a map in memory (live learning's), in the model's frame; `what` names it in the line.
+  std::string publishMap(const MapCloud& cloud, const std::string& what);
   // Live learning: the SLAM pose map_frame <- camera_frame at `stamp` through tf (any chain), waiting up to
   // tf_lookup_timeout. Empty, with the reason in *why, when tf has none, when its newest is more than max_gap
   // older than the stamp (stale: no wait), when it interpolates across samples further apart than max_gap, or
@@ -73,6 +76,7 @@ class PosePublisher {
                                std::string* why) const;
 
  private:
+  void send(MapCloud* cloud);  // ~map_cloud: the cloud (width, height set here) in map_frame, stamped now
   // odom_frame <- camera at the image stamp, or nothing (with a warning) when tf has none.
   std::optional<Pose> odomFromCamera(const Outcome& outcome) const;
   void sendMapToOdom(const Outcome& outcome, const Pose& odom_from_camera);

@@ -24,7 +24,7 @@
 #include <std_srvs/Trigger.h>
 
 #include "btrf/error.h"
-#include "btrf/forest/model_file.h"
+#include "btrf/learning/model_slot.h"
 #include "btrf/pipeline/options_table.h"
 #include "btrf/ros/conversions.h"
 #include "btrf/util/allocator.h"
@@ -32,8 +32,7 @@
 #include "btrf/ros/relocalizer_nodelet.h"
 #include "btrf/ros/statistics.h"
 #include "frame_input.h"
-#include "live_learner.h"
-#include "model_slot.h"
+#include "node_learning.h"
 #include "pose_publisher.h"
 
 namespace btrf {
@@ -63,11 +62,6 @@ class RelocalizerNodelet : public nodelet::Nodelet {
   void startDiagnostics();
   void onFrame(const InputFrame& frame);
   void onTrackingLost(bool lost);
-  void startLearning();
-  // Live learning: true when the frame was a learning frame (SLAM pose in tf, tracking not lost), fed to the
-  // learner; false (with the reason in *why) when it is to be relocalized.
-  bool learnFrom(const InputFrame& in, std::string* why);
-  void installLearned(std::shared_ptr<const Forest> forest, LiveLearner& learner);
   bool saveModelService(btrf_relocalization::SaveModel::Request& req, btrf_relocalization::SaveModel::Response& res);
   bool resetModelService(std_srvs::Trigger::Request& req, std_srvs::Trigger::Response& res);
   bool relocalizeService(btrf_relocalization::Relocalize::Request& req, btrf_relocalization::Relocalize::Response& res);
@@ -115,14 +109,8 @@ class RelocalizerNodelet : public nodelet::Nodelet {
   std::atomic<int> map_generation_{0};    // ~load_model calls: a later model's map is not replaced by an older one
   std::atomic<bool> initialized_{false};  // onInit has set everything up (~ready may say true)
   // Live learning (~learn): null when off.
-  std::unique_ptr<LiveLearner> learner_;
-  std::string learn_structure_;               // the structure's path
-  std::atomic<bool> tracking_lost_{false};    // the last tracking_lost value
-  std::atomic<bool> relocalize_next_{false};  // on_demand: tracking_lost asked for a relocalization
-  std::mutex learn_mutex_;                    // why_not_learning_, learning_
-  std::string why_not_learning_ = "no frame yet";
-  bool learning_ = false;
-  std::atomic<bool> first_keyframe_logged_{false};
+  std::unique_ptr<NodeLearning> learning_;
+  std::atomic<bool> relocalize_next_{false};  // on_demand and learning: tracking_lost asked for a relocalization
   // Lazy subscription: on when ~lazy_subscribe and not learning. The cameras are needed while a ~relocalize call
   // waits (service_waiting_), a tracking_lost trigger waits for its frame (trigger_pending_), until
   // linger_until_s_ after either ended, and in continuous mode while tf is published or an output is subscribed.
@@ -148,9 +136,8 @@ RelocalizerNodelet::~RelocalizerNodelet() {
   if (service_spinner_) service_spinner_->stop();
   if (worker_.joinable()) worker_.join();
   if (map_thread_.joinable()) map_thread_.join();
-  // The learner's training thread installs into the members below (model_, learn_structure_, ...): it ends while
-  // they all still exist.
-  if (learner_) learner_->stop();
+  // The learner's training thread installs into model_ and publishes with publisher_: it ends while they exist.
+  if (learning_) learning_->stop();
 }
 
 void RelocalizerNodelet::onInit() {
@@ -175,11 +162,11 @@ void RelocalizerNodelet::onInit() {
   }
   model_ = std::make_unique<ModelSlot>(pipeline);
   rate_ = std::make_unique<RateLimiter>(options_.max_rate_hz);
+  publisher_ = std::make_unique<PosePublisher>(getMTNodeHandle(), getMTPrivateNodeHandle(), options_);
   if (options_.learn)
-    startLearning();
+    learning_ = std::make_unique<NodeLearning>(options_, *model_, *publisher_, process_mutex_, [this] { forgetOutcome(); });
   else
     loadInitialModel();
-  publisher_ = std::make_unique<PosePublisher>(getMTNodeHandle(), getMTPrivateNodeHandle(), options_);
   reconfigure_server_ =
       std::make_unique<dynamic_reconfigure::Server<Config>>(reconfigure_mutex_, getPrivateNodeHandle());
   // The server starts from the cfg's defaults overridden by the parameter server (and clamped to the cfg's
@@ -190,7 +177,7 @@ void RelocalizerNodelet::onInit() {
   // The RGB-only pipeline needs no depth: with ~use_depth false or an RGB model at start, depth is not
   // subscribed to and colour + camera_info are synchronized alone.
   const std::shared_ptr<const Relocalizer> r = model_->relocalizer();
-  const bool lazy = options_.lazy_subscribe && !learner_;
+  const bool lazy = options_.lazy_subscribe && !learning_;
   input_ = std::make_unique<FrameInput>(
       getMTNodeHandle(), getMTPrivateNodeHandle(), options_, options_.use_depth && !(r && !r->needsDepth()),
       /*subscribe_now=*/!lazy || camerasNeeded(), [this](const InputFrame& f) { onFrame(f); },
@@ -224,7 +211,7 @@ void RelocalizerNodelet::onInit() {
   publishReady();
   // ~map_cloud off the start-up path (reading the map again takes about 0.5 s for 1.1 million points): frames are
   // relocalized meanwhile. A ~load_model meanwhile publishes its own map, and this one is then not sent.
-  if (model_->relocalizer())
+  if (model_->relocalizer() && !learning_)  // learning: the learnt map, each time a retraining builds it
     map_thread_ = std::thread([this, path = model_->path(), generation = map_generation_.load()] {
       try {
         std::lock_guard<std::mutex> lock(map_mutex_);
@@ -237,7 +224,7 @@ void RelocalizerNodelet::onInit() {
 
 void RelocalizerNodelet::publishReady() {
   std_msgs::Bool ready;
-  ready.data = initialized_ && model_ && input_ && (learner_ || model_->relocalizer() != nullptr);
+  ready.data = initialized_ && model_ && input_ && (learning_ || model_->relocalizer() != nullptr);
   ready_pub_.publish(ready);
 }
 
@@ -254,124 +241,12 @@ void RelocalizerNodelet::loadInitialModel() {
   }
 }
 
-void RelocalizerNodelet::startLearning() {
-  learn_structure_ = options_.learn_structure.empty() ? options_.model : options_.learn_structure;
-  if (learn_structure_.empty() && !options_.learn_retrain) {
-    NODELET_FATAL("~learn is true, ~learn_retrain false and neither ~learn_structure nor ~model names a structure");
-    throw Error("~learn_structure: empty (and ~model too): live learning without retraining needs a structure");
-  }
-  if (!options_.learn_structure.empty() && !options_.model.empty())
-    NODELET_WARN("~learn: ~model %s is not used (the relocalizer uses what it learns on %s)", options_.model.c_str(),
-                 learn_structure_.c_str());
-  size_t trees = 0;
-  try {
-    std::optional<Forest> structure;
-    if (!learn_structure_.empty()) {
-      structure = loadForest(learn_structure_);
-      trees = structure->numTrees();
-    }
-    // Called from the learner's training thread: not between a frame's learning and its swap.
-    auto installer = [this](LiveLearner& learner, const LiveLearner::Retrained& r) {
-      std::lock_guard<std::mutex> processing(process_mutex_);
-      std::shared_ptr<const Forest> forest = learner.commit(r);  // null: not adopted, or a reset meanwhile
-      if (forest) installLearned(std::move(forest), learner);
-      NODELET_INFO("learning: %s", r.message.c_str());
-    };
-    learner_ =
-        std::make_unique<LiveLearner>(structure ? &*structure : nullptr, options_, model_->options().rgbd, installer);
-  } catch (const std::exception& e) {
-    NODELET_FATAL("~learn_structure: cannot use %s: %s", learn_structure_.c_str(), e.what());
-    throw;
-  }
-  const LiveLearner::Status s = learner_->status();
-  installLearned(learner_->reset(), *learner_);
-  if (learn_structure_.empty()) {
-    NODELET_INFO(
-        "learning live without a structure: the first forest is trained from the first %d keyframes, "
-        "retrained as they grow by %.2fx (at most %d kept; their images take about 2.1 MB each at "
-        "640 x 480)",
-        options_.learn_retrain_min_keyframes, options_.learn_retrain_growth, options_.learn_stored_keyframes);
-    return;
-  }
-  NODELET_INFO(
-      "learning live on the structure %s: %zu trees, %ld leaves; reservoirs at most %.1f MB (%d samples a "
-      "leaf, %ld B a sample)%s",
-      learn_structure_.c_str(), trees, static_cast<long>(s.adapter.leaves_total),
-      1e-6 * static_cast<double>(s.adapter.leaves_total) * options_.learn_reservoir_size *
-          static_cast<double>(LeafAdapter::kBytesPerSample),
-      options_.learn_reservoir_size, static_cast<long>(LeafAdapter::kBytesPerSample),
-      options_.learn_retrain ? "; retrained in the background from the kept keyframes" : "");
-}
-
-void RelocalizerNodelet::installLearned(std::shared_ptr<const Forest> forest, LiveLearner& learner) {
-  const LiveLearner::Status s = learner.status();
-  const std::string what = learn_structure_.empty() ? std::string("the keyframes") : learn_structure_;
-  std::ostringstream status;
-  if (!forest) {
-    status << "no forest yet: learning from the first " << options_.learn_retrain_min_keyframes
-           << " keyframes (SLAM pose in tf), " << s.keyframes << " so far";
-  } else if (s.retrained_in_use) {
-    status << "learnt live: a structure retrained on the kept keyframes, refilled from " << s.adapter.frames << " of "
-           << s.keyframes << " keyframes, " << s.adapter.leaves_filled << " of " << s.adapter.leaves_total
-           << " leaves filled";
-  } else {
-    status << "learnt live on " << what << ": " << s.keyframes << " keyframes, " << s.adapter.leaves_filled << " of "
-           << s.adapter.leaves_total << " leaves filled";
-  }
-  model_->install(std::move(forest), "(learnt live on " + what + ")", status.str());
-  forgetOutcome();
-}
-
-bool RelocalizerNodelet::learnFrom(const InputFrame& in, std::string* why) {
-  const std::string camera_frame = in.color->header.frame_id;
-  std::optional<Pose> map_from_camera;
-  if (tracking_lost_) {
-    *why = "tracking_lost is true";
-  } else if (camera_frame.empty()) {
-    *why = "the colour image has an empty frame_id";
-  } else {
-    map_from_camera = publisher_->slamPose(camera_frame, in.color->header.stamp, options_.learn_max_tf_gap, why);
-  }
-  {
-    std::lock_guard<std::mutex> lock(learn_mutex_);
-    learning_ = map_from_camera.has_value();
-    if (!learning_) why_not_learning_ = *why;
-  }
-  if (!map_from_camera) {
-    // Relocalizing from now on: what is learnt so far goes into the model first.
-    if (std::shared_ptr<const Forest> forest = learner_->flush()) installLearned(std::move(forest), *learner_);
-    return false;
-  }
-  // The learnt forest's world is the model's frame (map_from_model places it in map_frame).
-  const Pose model_from_camera = options_.mapFromModel().inverse() * *map_from_camera;
-  bool keyframe = false;
-  const auto make_frame = [&in, this] {
-    return frameFromMessages(*in.color, *in.info, in.depth.get(), input_->colorRectified());
-  };
-  if (std::shared_ptr<const Forest> forest = learner_->addFrame(make_frame, model_from_camera.matrix(), &keyframe))
-    installLearned(std::move(forest), *learner_);
-  if (keyframe) {
-    NODELET_DEBUG("learning: keyframe at %f", in.color->header.stamp.toSec());
-    if (!first_keyframe_logged_.exchange(true))
-      NODELET_INFO("learning: first keyframe (image of %.3f)", in.color->header.stamp.toSec());
-  }
-  return true;
-}
-
 bool RelocalizerNodelet::saveModelService(btrf_relocalization::SaveModel::Request& req,
                                           btrf_relocalization::SaveModel::Response& res) {
   try {
-    if (!learner_) throw Error("~learn is false: there is no learnt model to save (the model in use is a file)");
-    if (req.path.empty()) throw Error("the path is empty");
-    const Forest forest = learner_->snapshot();
-    saveForest(forest, req.path);  // atomic: temporary file, then rename
-    const LiveLearner::Status s = learner_->status();
-    std::ostringstream m;
-    m << "saved " << req.path << ": " << s.keyframes << " keyframes, ";
-    m << s.adapter.leaves_filled << " of " << s.adapter.leaves_total << " leaves filled"
-      << (s.retrained_in_use ? " (a structure retrained on the kept keyframes)" : "");
+    if (!learning_) throw Error("~learn is false: there is no learnt model to save (the model in use is a file)");
+    res.message = learning_->save(req.path);
     res.success = true;
-    res.message = m.str();
     NODELET_INFO("~save_model: %s", res.message.c_str());
   } catch (const std::exception& e) {
     res.success = false;
@@ -383,16 +258,9 @@ bool RelocalizerNodelet::saveModelService(btrf_relocalization::SaveModel::Reques
 
 bool RelocalizerNodelet::resetModelService(std_srvs::Trigger::Request&, std_srvs::Trigger::Response& res) {
   try {
-    if (!learner_) throw Error("~learn is false: nothing learnt to reset");
-    const LiveLearner::Status before = learner_->status();
-    {
-      std::lock_guard<std::mutex> processing(process_mutex_);  // not between a frame's learning and its swap
-      installLearned(learner_->reset(), *learner_);
-    }
-    std::ostringstream m;
-    m << "emptied " << before.adapter.leaves_filled << " leaves (" << before.keyframes << " keyframes forgotten)";
+    if (!learning_) throw Error("~learn is false: nothing learnt to reset");
+    res.message = learning_->reset();
     res.success = true;
-    res.message = m.str();
     NODELET_INFO("~reset_model: %s", res.message.c_str());
   } catch (const std::exception& e) {
     res.success = false;
@@ -406,7 +274,7 @@ void RelocalizerNodelet::advertiseServices() {
   services.setCallbackQueue(&service_queue_);
   relocalize_srv_ = services.advertiseService("relocalize", &RelocalizerNodelet::relocalizeService, this);
   load_model_srv_ = services.advertiseService("load_model", &RelocalizerNodelet::loadModelService, this);
-  if (learner_) {
+  if (learning_) {
     save_model_srv_ = services.advertiseService("save_model", &RelocalizerNodelet::saveModelService, this);
     reset_model_srv_ = services.advertiseService("reset_model", &RelocalizerNodelet::resetModelService, this);
   }
@@ -437,12 +305,12 @@ void RelocalizerNodelet::onFrame(const InputFrame& frame) {
   job.relocalize = continuous && have_model && rate_->allows(frame.color->header.stamp);
   // Learning: every frame goes to the worker (which learns from it or, without a SLAM pose, relocalizes it when
   // job.relocalize says so); it only looks up tf and adds the keyframes, so it keeps up.
-  slot_.offer(job, job.relocalize || learner_);
+  slot_.offer(job, job.relocalize || learning_);
 }
 
 void RelocalizerNodelet::onTrackingLost(bool lost) {
-  if (learner_) {
-    if (tracking_lost_.exchange(lost) != lost)
+  if (learning_) {
+    if (learning_->setTrackingLost(lost))
       NODELET_INFO("tracking_lost %s: %s", lost ? "true" : "false",
                    lost ? "learning stops, relocalizing with what was learnt" : "learning from the SLAM pose again");
     if (lost && options_.mode == Mode::kOnDemand) relocalize_next_ = true;
@@ -607,10 +475,10 @@ Outcome RelocalizerNodelet::process(const Slot::Entry& entry, bool learn) {
   const InputFrame& in = entry.job;
   const std::string camera_frame = in.color->header.frame_id;
   Outcome outcome = publisher_->failed(entry.seq, in.color->header.stamp, camera_frame, "");
-  if (learner_ && learn) {
+  if (learning_ && learn) {
     std::string why;
     try {
-      if (learnFrom(in, &why)) {  // a learning frame: not relocalized, nothing published
+      if (learning_->learnFrom(in, input_->colorRectified(), &why)) {  // a learning frame: not relocalized, nothing published
         outcome.result.failure_reason = "learning frame";
         return outcome;
       }
@@ -625,9 +493,7 @@ Outcome RelocalizerNodelet::process(const Slot::Entry& entry, bool learn) {
       return outcome;
     }
   }
-  if (learner_ && !learn) {  // ~relocalize: with everything learnt so far
-    if (std::shared_ptr<const Forest> forest = learner_->flush()) installLearned(std::move(forest), *learner_);
-  }
+  if (learning_ && !learn) learning_->flush();  // ~relocalize: with everything learnt so far
   const std::shared_ptr<const Relocalizer> relocalizer = model_->relocalizer();
   try {
     if (!relocalizer) throw Error("no model loaded: " + model_->status());
@@ -690,37 +556,7 @@ void RelocalizerNodelet::diagnose(diagnostic_updater::DiagnosticStatusWrapper& s
       per += (per.empty() ? "" : ", ") + name + " " + std::to_string(n) + " (" + std::to_string(100 * n / all) + " %)";
     if (all > 0) status.add("poses per model", per);
   }
-  if (learner_) {
-    const LiveLearner::Status l = learner_->status();
-    bool learning = false;
-    std::string why;
-    {
-      std::lock_guard<std::mutex> lock(learn_mutex_);
-      learning = learning_;
-      why = why_not_learning_;
-    }
-    status.add("learning", learning ? std::string("yes (SLAM pose in tf)") : "no: " + why);
-    status.add("learn structure",
-               learn_structure_.empty() ? std::string("(trained from the keyframes)") : learn_structure_);
-    status.add("keyframes added", l.keyframes);
-    status.add("keyframe cap reached", l.capped);
-    status.add("leaves filled", l.adapter.leaves_filled);
-    status.add("leaves total", l.adapter.leaves_total);
-    status.add("leaves waiting for an update", l.adapter.leaves_dirty);
-    status.add("samples held", l.adapter.samples);
-    status.add("reservoir MB", 1e-6 * static_cast<double>(l.adapter.bytes));
-    status.add("model swaps", l.swaps);
-    status.add("last swap age s", l.last_swap_age_s);
-    status.add("keyframes kept for retraining", l.stored_keyframes);
-    status.add("kept keyframes MB", 1e-6 * static_cast<double>(l.stored_bytes));
-    status.add("retraining", l.retraining);
-    status.add("retrains", l.retrains);
-    status.add("retrains adopted", l.retrains_adopted);
-    status.add("retrained structure in use", l.retrained_in_use);
-    status.add("last retrain s", l.last_retrain_s);
-    status.add("last retrain age s", l.last_retrain_age_s);
-    status.add("last retrain", l.last_retrain);
-  }
+  if (learning_) learning_->diagnose(status);
   status.add("subscribed to the cameras", input_->subscribed());
   if (loaded && !input_->subscribed())
     status.summary(diagnostic_msgs::DiagnosticStatus::OK,

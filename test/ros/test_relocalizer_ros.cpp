@@ -1467,13 +1467,25 @@ TEST(Parameters, ConfigFileEqualsTheCompiledDefaults) {
   EXPECT_EQ(node.learn, n0.learn);
   EXPECT_EQ(node.learn_structure, n0.learn_structure);
   EXPECT_EQ(node.learn_max_tf_gap, n0.learn_max_tf_gap);
-  EXPECT_EQ(node.learn_keyframe_distance, n0.learn_keyframe_distance);
-  EXPECT_EQ(node.learn_keyframe_angle, n0.learn_keyframe_angle);
-  EXPECT_EQ(node.learn_leaves_per_frame, n0.learn_leaves_per_frame);
-  EXPECT_EQ(node.learn_swap_period, n0.learn_swap_period);
-  EXPECT_EQ(node.learn_max_keyframes, n0.learn_max_keyframes);
-  EXPECT_EQ(node.learn_reservoir_size, n0.learn_reservoir_size);
-  EXPECT_EQ(node.learn_pixels_per_frame, n0.learn_pixels_per_frame);
+  const btrf::LiveLearningOptions& l = node.learning;
+  const btrf::LiveLearningOptions& l0 = n0.learning;
+  EXPECT_EQ(l.keyframes.distance_m, l0.keyframes.distance_m);
+  EXPECT_EQ(l.keyframes.angle_deg, l0.keyframes.angle_deg);
+  EXPECT_EQ(l.leaves_per_frame, l0.leaves_per_frame);
+  EXPECT_EQ(l.swap_period_s, l0.swap_period_s);
+  EXPECT_EQ(l.max_keyframes, l0.max_keyframes);
+  EXPECT_EQ(l.adaptation.reservoir_size, l0.adaptation.reservoir_size);
+  EXPECT_EQ(l.adaptation.pixels_per_frame, l0.adaptation.pixels_per_frame);
+  EXPECT_EQ(l.retrain, l0.retrain);
+  EXPECT_EQ(l.retrain_growth, l0.retrain_growth);
+  EXPECT_EQ(l.retrain_min_keyframes, l0.retrain_min_keyframes);
+  EXPECT_EQ(l.stored_keyframes, l0.stored_keyframes);
+  EXPECT_EQ(l.retrain_threads, l0.retrain_threads);
+  EXPECT_EQ(l.retrain_validation, l0.retrain_validation);
+  EXPECT_EQ(l.keypoint_map, l0.keypoint_map);
+  EXPECT_EQ(l.map_voxel_m, l0.map_voxel_m);
+  EXPECT_EQ(l.map_growth, l0.map_growth);
+  EXPECT_EQ(l.calibration_samples, l0.calibration_samples);
   // Every row of the options table is in the file, with the struct's default.
   const btrf::PipelineOptions defaults;
   for (const btrf::OptionSpec& spec : btrf::optionsTable()) {

@@ -18,6 +18,7 @@
 #include "btrf/forest/training_options.h"
 #include "btrf/geometry/frame.h"
 #include "btrf/geometry/pose_uncertainty.h"
+#include "btrf/pipeline/result.h"
 #include "btrf/pipeline/rgb_options.h"
 #include "btrf/pipeline/rgbd_options.h"
 #include "btrf/rgb/rgb_forest.h"
@@ -49,6 +50,18 @@ struct CalibrationReport {
   int correct_poses = 0;       // of those, within 5 cm / 5 deg (calibration.fitted_inlier_ratio_p5 is theirs)
   double seconds = 0.0;
 };
+
+// One held-out relocalization with a pose: the fit's sample, its inlier ratio, and whether it was within 5 cm / 5 deg.
+struct HeldOutPose {
+  CalibrationSample sample;
+  double inlier_ratio = 0.0;
+  bool correct = false;
+};
+// r: a successful relocalization of `frame` (which has a pose) by a model that did not train on it.
+HeldOutPose heldOutPose(const RgbdFrame& frame, const RelocalizationResult& r);
+// The calibration fitted on held-out poses (crossValidate's fit; live learning's on the keyframes each retraining
+// holds out), with the acceptance bars' percentiles when 20 or more were right. Throws btrf::Error with fewer than 5.
+CalibrationReport calibrationFromHeldOut(const std::vector<HeldOutPose>& poses);
 
 // The indices of the blocks left out, in order (folds of blocks, evenly spread: 2 of 5 are blocks 1 and 3).
 std::vector<int> heldOutBlocks(const CalibrationOptions& options);

@@ -10,6 +10,7 @@
 #include <btrf_relocalization/RelocalizerConfig.h>
 
 #include "btrf/geometry/pose.h"
+#include "btrf/learning/live_learner.h"
 #include "btrf/pipeline/options.h"
 
 namespace btrf {
@@ -63,21 +64,9 @@ struct NodeOptions {
   bool learn = false;
   std::string learn_structure;          // RGB-D model file whose split nodes are kept; empty: ~model
   double learn_max_tf_gap = 0.25;       // s: no learning from a pose interpolated across a wider gap, or older
-  double learn_keyframe_distance = 0.0;  // m: a keyframe when the camera moved this far since the last one
-  double learn_keyframe_angle = 0.0;     // deg: ... or turned this much (both 0: every learning frame)
-  int learn_leaves_per_frame = 20000;   // leaves recomputed after each keyframe at most; 0: every changed leaf
-  double learn_swap_period = 1.0;       // s: the refilled forest replaces the model at most this often
-  int learn_max_keyframes = 0;          // keyframes added at most (then the leaves stay as they are); 0: no limit
-  int learn_reservoir_size = 64;        // samples kept per leaf (the memory: 132 B a sample)
-  int learn_pixels_per_frame = 1000;    // pixels of each keyframe added to the leaves
-  // Background retraining (docs/learning.md): a forest trained on the kept keyframes whenever they grew by
-  // learn_retrain_growth, adopted when it relocalizes learn_retrain_validation kept keyframes at least as well.
-  bool learn_retrain = true;
-  double learn_retrain_growth = 1.5;     // retrain when the keyframes are this many times those of the last one
-  int learn_retrain_min_keyframes = 3;   // the first training waits for this many
-  int learn_stored_keyframes = 250;      // kept for retraining (images: 2.1 MB each at 640 x 480); 0: none
-  int learn_retrain_threads = 1;         // the training thread's OpenMP threads (at a lower priority)
-  int learn_retrain_validation = 10;     // kept keyframes relocalized by the old and the new forest
+  // The learn_* parameters of the learner itself (keyframes, refilling, retraining, the complete model), one
+  // field each in btrf::LiveLearningOptions (learning/live_learner.h) under the name in its comment.
+  LiveLearningOptions learning;
 
   void validate() const;  // throws btrf::Error naming the parameter
   Pose mapFromModel() const;  // map_from_model as a transform (quaternion normalized); validate() first

@@ -1,16 +1,16 @@
 #pragma once
-// The nodelet's model: the relocalizer of the loaded model file (any kind, btrf::openRelocalizer) with the
-// options in use. ~load_model swaps in another model, dynamic_reconfigure other options over the same model;
-// one change at a time, and a frame being processed finishes with what it started with.
+// The node's model: the relocalizer of the loaded model file (any kind, btrf::openModels) or of the model learnt
+// live (learning/live_learner.h), with the options in use. ~load_model swaps in another model, dynamic_reconfigure
+// other options over the same model, live learning the model it refilled or retrained; one change at a time, and
+// a frame being processed finishes with what it started with.
 #include <memory>
 #include <mutex>
 #include <string>
 
-#include "btrf/forest/forest.h"
+#include "btrf/pipeline/model.h"
 #include "btrf/pipeline/relocalizer.h"
 
 namespace btrf {
-namespace ros {
 
 class ModelSlot {
  public:
@@ -22,9 +22,11 @@ class ModelSlot {
   // Validates the options and swaps in a relocalizer with them over the same model (throws btrf::Error; the
   // options in use are then unchanged).
   void setOptions(const PipelineOptions& options);
-  // Swaps in an RGB-D relocalizer over `forest` (live learning) with the options in use; `path` names it.
-  // A null forest leaves no relocalizer (status says why).
-  void install(std::shared_ptr<const Forest> forest, const std::string& path, const std::string& status);
+  // Swaps in the relocalizer of `model` (live learning: openRelocalizer(Model)) with the options in use; `path`
+  // names it. A null model leaves no relocalizer (status says why).
+  void install(std::shared_ptr<const Model> model, const std::string& path, const std::string& status);
+  // The model installed last (null: none, or a model file loaded by load()).
+  std::shared_ptr<const Model> installed() const;
 
   std::shared_ptr<const Relocalizer> relocalizer() const;  // null: none loaded
   PipelineOptions options() const;
@@ -37,8 +39,8 @@ class ModelSlot {
   mutable std::mutex mutex_;
   PipelineOptions options_;
   std::shared_ptr<const Relocalizer> relocalizer_;
+  std::shared_ptr<const Model> installed_;
   std::string path_, status_;
 };
 
-}  // namespace ros
 }  // namespace btrf

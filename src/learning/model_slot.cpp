@@ -1,13 +1,11 @@
-#include "model_slot.h"
+#include "btrf/learning/model_slot.h"
 
 #include <chrono>
 #include <sstream>
 
 #include "btrf/pipeline/model_loader.h"
-#include "btrf/pipeline/rgbd_relocalizer.h"
 
 namespace btrf {
-namespace ros {
 
 bool ModelSlot::load(const std::string& path, std::string* message) {
   std::lock_guard<std::mutex> changing(change_mutex_);
@@ -30,6 +28,7 @@ bool ModelSlot::load(const std::string& path, std::string* message) {
   *message = s.str();
   std::lock_guard<std::mutex> lock(mutex_);
   relocalizer_ = next;
+  installed_.reset();
   path_ = path;
   status_ = std::string(toString(next->kind())) + " model " + path + " loaded";
   return true;
@@ -46,16 +45,21 @@ void ModelSlot::setOptions(const PipelineOptions& options) {
   relocalizer_ = next;
 }
 
-void ModelSlot::install(std::shared_ptr<const Forest> forest, const std::string& path, const std::string& status) {
+void ModelSlot::install(std::shared_ptr<const Model> model, const std::string& path, const std::string& status) {
   std::lock_guard<std::mutex> changing(change_mutex_);
   // A frame being processed keeps the relocalizer it started with (shared_ptr).
-  // No forest (live learning before the first one is trained): no relocalizer, the status says why.
-  const std::shared_ptr<const Relocalizer> next =
-      forest ? std::make_shared<const RgbdRelocalizer>(std::move(forest), options().rgbd) : nullptr;
+  // No model (live learning before the first forest is trained): no relocalizer, the status says why.
+  const std::shared_ptr<const Relocalizer> next = model ? openRelocalizer(*model, options()) : nullptr;
   std::lock_guard<std::mutex> lock(mutex_);
   relocalizer_ = next;
+  installed_ = std::move(model);
   path_ = path;
   status_ = status;
+}
+
+std::shared_ptr<const Model> ModelSlot::installed() const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  return installed_;
 }
 
 std::shared_ptr<const Relocalizer> ModelSlot::relocalizer() const {
@@ -83,5 +87,4 @@ void ModelSlot::setStatus(const std::string& status) {
   status_ = status;
 }
 
-}  // namespace ros
 }  // namespace btrf

@@ -1,18 +1,22 @@
-// LiveLearner (the nodelet's ~learn, src/ros/live_learner.h) without a master: keyframes by motion, frames made
-// only for keyframes, the keyframe cap, the swap period, flush and reset; background retraining without a
-// structure (trained from the first keyframes, validated, committed, then retrained as the keyframes grow).
+// LiveLearner (learning/live_learner.h, the node's ~learn) without ROS: keyframes by motion, frames made only for
+// keyframes, the keyframe cap, the swap period, flush and reset; background retraining without a structure (trained
+// from the first keyframes, validated, committed, then retrained as the keyframes grow), and the complete model it
+// hands out (calibration fitted on held-out keyframes, keypoint map, map), saved and opened as a model file.
 #include <gtest/gtest.h>
 
 #include <atomic>
 #include <chrono>
 #include <mutex>
+#include <filesystem>
 #include <thread>
 
 #include "btrf/forest/trainer.h"
 #include "btrf/geometry/pose.h"
 #include "btrf/pipeline/rgbd_relocalizer.h"
 #include "btrf/synthetic/synthetic.h"
-#include "live_learner.h"
+#include "btrf/learning/live_learner.h"
+#include "btrf/pipeline/model.h"
+#include "btrf/pipeline/model_loader.h"
 
 namespace {
 
@@ -45,16 +49,15 @@ const btrf::Forest& structure() {
 }  // namespace
 
 TEST(LiveLearner, KeyframesByMotionCapSwapPeriodFlushAndReset) {
-  btrf::ros::NodeOptions o;
-  o.learn = true;
-  o.learn_retrain = false;  // refilling only
-  o.learn_keyframe_distance = 0.05;  // keyframes by motion (the defaults, 0 and 0, take every frame)
-  o.learn_keyframe_angle = 5.0;
-  o.learn_max_keyframes = 3;
-  o.learn_swap_period = 1000.0;  // only the first keyframe (none swapped before) and flush() hand out a forest
-  o.learn_pixels_per_frame = 200;
-  btrf::ros::LiveLearner learner(&structure(), o, {}, {});
-  EXPECT_EQ(learner.reset()->numTrees(), 2u);
+  btrf::LiveLearningOptions o;
+  o.retrain = false;  // refilling only
+  o.keyframes.distance_m = 0.05;  // keyframes by motion (the defaults, 0 and 0, take every frame)
+  o.keyframes.angle_deg = 5.0;
+  o.max_keyframes = 3;
+  o.swap_period_s = 1000.0;  // only the first keyframe (none swapped before) and flush() hand out a forest
+  o.adaptation.pixels_per_frame = 200;
+  btrf::LiveLearner learner(&structure(), o, {}, {});
+  EXPECT_EQ(learner.reset()->forest->numTrees(), 2u);
   EXPECT_EQ(learner.status().adapter.leaves_filled, 0);
   int made = 0;
   const auto add = [&](int i, const Eigen::Matrix4d& pose, bool* keyframe) {
@@ -79,13 +82,13 @@ TEST(LiveLearner, KeyframesByMotionCapSwapPeriodFlushAndReset) {
   moved(0, 3) += 0.06;
   add(3, moved, &keyframe);
   EXPECT_FALSE(keyframe) << "learn_max_keyframes 3 reached";
-  btrf::ros::LiveLearner::Status s = learner.status();
+  btrf::LiveLearner::Status s = learner.status();
   EXPECT_EQ(s.keyframes, 3);
   EXPECT_TRUE(s.capped);
   EXPECT_EQ(s.swaps, 2);
   EXPECT_GT(s.adapter.leaves_filled, 0);
   EXPECT_GE(s.last_swap_age_s, 0.0);
-  EXPECT_LE(s.adapter.samples, s.adapter.leaves_total * o.learn_reservoir_size);
+  EXPECT_LE(s.adapter.samples, s.adapter.leaves_total * o.adaptation.reservoir_size);
   learner.reset();
   s = learner.status();
   EXPECT_EQ(s.keyframes, 0);
@@ -100,14 +103,13 @@ TEST(LiveLearner, KeyframesByMotionCapSwapPeriodFlushAndReset) {
 }
 
 TEST(LiveLearner, SwapPeriodZeroHandsOutEveryKeyframe) {
-  btrf::ros::NodeOptions o;
-  o.learn = true;
-  o.learn_retrain = false;
-  o.learn_swap_period = 0.0;
-  o.learn_pixels_per_frame = 100;
-  o.learn_keyframe_distance = 0.0;
-  o.learn_keyframe_angle = 0.0;  // every frame
-  btrf::ros::LiveLearner learner(&structure(), o, {}, {});
+  btrf::LiveLearningOptions o;
+  o.retrain = false;
+  o.swap_period_s = 0.0;
+  o.adaptation.pixels_per_frame = 100;
+  o.keyframes.distance_m = 0.0;
+  o.keyframes.angle_deg = 0.0;  // every frame
+  btrf::LiveLearner learner(&structure(), o, {}, {});
   for (int i = 0; i < 3; ++i) {
     bool keyframe = false;
     EXPECT_TRUE(learner.addFrame([i] { return scene().render(i); }, scene().pose(i), &keyframe)) << i;
@@ -117,30 +119,29 @@ TEST(LiveLearner, SwapPeriodZeroHandsOutEveryKeyframe) {
 }
 
 TEST(LiveLearner, WithoutAStructureNeedsRetraining) {
-  btrf::ros::NodeOptions o;
-  o.learn = true;
-  o.learn_retrain = false;
-  EXPECT_THROW(btrf::ros::LiveLearner(nullptr, o, {}, {}), std::exception);
-  o.learn_retrain = true;
-  EXPECT_THROW(btrf::ros::LiveLearner(nullptr, o, {}, {}), std::exception) << "retraining needs an installer";
+  btrf::LiveLearningOptions o;
+  o.retrain = false;
+  EXPECT_THROW(btrf::LiveLearner(nullptr, o, {}, {}), std::exception);
+  o.retrain = true;
+  EXPECT_THROW(btrf::LiveLearner(nullptr, o, {}, {}), std::exception) << "retraining needs an installer";
 }
 
 TEST(LiveLearner, RetrainsFromTheKeyframesWithoutAStructureAndCommitsTheForest) {
-  btrf::ros::NodeOptions o;
-  o.learn = true;
-  o.learn_keyframe_distance = 0.0;
-  o.learn_keyframe_angle = 0.0;  // every frame
-  o.learn_retrain_min_keyframes = 4;
-  o.learn_retrain_growth = 2.0;
-  o.learn_retrain_validation = 4;
-  o.learn_swap_period = 1000.0;  // the refilled forest only from flush()
+  btrf::LiveLearningOptions o;
+  o.keyframes.distance_m = 0.0;
+  o.keyframes.angle_deg = 0.0;  // every frame
+  o.retrain_min_keyframes = 4;
+  o.retrain_growth = 2.0;
+  o.retrain_validation = 4;
+  o.swap_period_s = 1000.0;  // the refilled forest only from flush()
+  o.map_voxel_m = 0.0;       // no map thread: every install below is a retraining's
   btrf::RgbdRelocalizerOptions r;
   r.threads = 1;
   std::mutex m;
-  std::vector<std::pair<std::string, std::shared_ptr<const btrf::Forest>>> installed;
-  btrf::ros::LiveLearner learner(nullptr, o, r, [&](btrf::ros::LiveLearner& l, const auto& retrained) {
+  std::vector<std::pair<std::string, std::shared_ptr<const btrf::Model>>> installed;
+  btrf::LiveLearner learner(nullptr, o, r, [&](btrf::LiveLearner& l, const auto& retrained) {
     std::lock_guard<std::mutex> lock(m);
-    if (std::shared_ptr<const btrf::Forest> f = l.commit(retrained)) installed.emplace_back(retrained.message, f);
+    if (std::shared_ptr<const btrf::Model> f = l.commit(retrained)) installed.emplace_back(retrained.message, f);
   });
   EXPECT_EQ(learner.reset(), nullptr) << "no structure: nothing to relocalize with yet";
   EXPECT_THROW(learner.snapshot(), std::exception);
@@ -157,7 +158,7 @@ TEST(LiveLearner, RetrainsFromTheKeyframesWithoutAStructureAndCommitsTheForest) 
   EXPECT_EQ(learner.status().retrains, 0) << "fewer than learn_retrain_min_keyframes";
   EXPECT_FALSE(learner.addFrame([] { return scene().render(3); }, scene().pose(3), &keyframe));
   ASSERT_TRUE(wait_for(1)) << "no training within 120 s";
-  btrf::ros::LiveLearner::Status s = learner.status();
+  btrf::LiveLearner::Status s = learner.status();
   {
     std::lock_guard<std::mutex> lock(m);
     ASSERT_EQ(installed.size(), 1u) << s.last_retrain;
@@ -168,9 +169,9 @@ TEST(LiveLearner, RetrainsFromTheKeyframesWithoutAStructureAndCommitsTheForest) 
   EXPECT_EQ(s.retrains_adopted, 1);
   EXPECT_EQ(s.stored_keyframes, 4);
   EXPECT_EQ(s.stored_bytes, 4 * 160 * 120 * (3 + 4));
-  EXPECT_EQ(learner.snapshot().numTrees(), 5u) << "the structure in use is the retrained one";
+  EXPECT_EQ(learner.snapshot().forest->numTrees(), 5u) << "the structure in use is the retrained one";
   // It relocalizes a kept keyframe.
-  const btrf::RgbdRelocalizer relocalizer(installed[0].second, r);
+  const btrf::RgbdRelocalizer relocalizer(installed[0].second->forest, r);
   const btrf::RelocalizationResult result = relocalizer.relocalize(scene().render(1));
   ASSERT_TRUE(result.success) << result.failure_reason;
   EXPECT_LT(btrf::poseError(result.world_from_camera.matrix(), scene().pose(1)).translation_m, 0.05);
@@ -185,11 +186,11 @@ TEST(LiveLearner, RetrainsFromTheKeyframesWithoutAStructureAndCommitsTheForest) 
   s = learner.status();
   EXPECT_TRUE(s.retrained_in_use);
   EXPECT_EQ(s.adapter.frames, 7);
-  const std::shared_ptr<const btrf::Forest> refilled = learner.flush();
+  const std::shared_ptr<const btrf::Model> refilled = learner.flush();
   ASSERT_TRUE(refilled) << "the refilled forest with the three new keyframes";
-  EXPECT_EQ(refilled->numTrees(), 5u);
+  EXPECT_EQ(refilled->forest->numTrees(), 5u);
   for (int i : {1, 2}) {  // keyframes refilled at the rebase (a 4-frame structure: new views are not its strength)
-    const btrf::RelocalizationResult rr = btrf::RgbdRelocalizer(refilled, r).relocalize(scene().render(i));
+    const btrf::RelocalizationResult rr = btrf::RgbdRelocalizer(refilled->forest, r).relocalize(scene().render(i));
     ASSERT_TRUE(rr.success) << i << ": " << rr.failure_reason;
     EXPECT_LT(btrf::poseError(rr.world_from_camera.matrix(), scene().pose(i)).translation_m, 0.05) << i;
   }
@@ -210,14 +211,13 @@ TEST(LiveLearner, RetrainsFromTheKeyframesWithoutAStructureAndCommitsTheForest) 
 }
 
 TEST(LiveLearner, StopEndsTheTrainingThreadAndNoTrainingStartsAfter) {
-  btrf::ros::NodeOptions o;
-  o.learn = true;
-  o.learn_keyframe_distance = 0.0;
-  o.learn_keyframe_angle = 0.0;
+  btrf::LiveLearningOptions o;
+  o.keyframes.distance_m = 0.0;
+  o.keyframes.angle_deg = 0.0;
   btrf::RgbdRelocalizerOptions r;
   r.threads = 1;
   std::atomic<int> installs{0};
-  btrf::ros::LiveLearner learner(nullptr, o, r, [&](btrf::ros::LiveLearner& l, const auto& retrained) {
+  btrf::LiveLearner learner(nullptr, o, r, [&](btrf::LiveLearner& l, const auto& retrained) {
     if (l.commit(retrained)) ++installs;
   });
   bool keyframe = false;
@@ -231,4 +231,93 @@ TEST(LiveLearner, StopEndsTheTrainingThreadAndNoTrainingStartsAfter) {
   EXPECT_EQ(installs, after_stop);
   EXPECT_EQ(learner.status().keyframes, 12) << "keyframes are still taken";
   learner.stop();  // idempotent
+}
+
+// The model a retraining hands out is complete: a calibration fitted on the pooled held-out keyframes, the kept
+// keyframes' keypoint map and map (so that the verifier and ~map_cloud have them); saved with saveModel it opens as a
+// model file and relocalizes as it did live.
+TEST(LiveLearner, RetrainedModelIsCompleteAndReopensFromItsFilesWithTheSameResults) {
+  btrf::LiveLearningOptions o;
+  o.retrain_min_keyframes = 4;
+  o.retrain_validation = 10;
+  o.swap_period_s = 1000.0;
+  o.map_voxel_m = 0.02;
+  o.map_growth = 1.5;
+  btrf::RgbdRelocalizerOptions r;
+  r.threads = 1;
+  std::mutex m;
+  std::shared_ptr<const btrf::Model> last;
+  btrf::LiveLearner learner(nullptr, o, r, [&](btrf::LiveLearner& l, const auto& retrained) {
+    std::lock_guard<std::mutex> lock(m);
+    if (std::shared_ptr<const btrf::Model> f = l.commit(retrained)) last = f;
+  });
+  const auto wait_for = [&](int64_t retrains) {
+    const auto t0 = std::chrono::steady_clock::now();
+    while (learner.status().retrains < retrains && std::chrono::steady_clock::now() - t0 < std::chrono::seconds(180))
+      std::this_thread::sleep_for(std::chrono::milliseconds(20));
+    return learner.status().retrains >= retrains;
+  };
+  bool keyframe = false;
+  // The scene's frames over and over (each a keyframe), five at a time, each time until no training runs: the
+  // retrainings come as the keyframes grow by 1.5x, and each holds out the newest (at most 10) and pools their poses.
+  int fed = 0;
+  while (!learner.status().calibrated && fed < 200) {
+    for (int k = 0; k < 5; ++k, ++fed)
+      learner.addFrame([i = fed % 20] { return scene().render(i); }, scene().pose(fed % 20), &keyframe);
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    const auto t0 = std::chrono::steady_clock::now();
+    while (learner.status().retraining && std::chrono::steady_clock::now() - t0 < std::chrono::seconds(120))
+      std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  }
+  ASSERT_TRUE(wait_for(1));
+  const btrf::LiveLearner::Status s = learner.status();
+  EXPECT_GE(s.calibration_samples, 5) << s.last_retrain;
+  EXPECT_TRUE(s.calibrated) << s.last_retrain;
+  EXPECT_GT(s.keypoints, 0u) << s.last_retrain;
+  EXPECT_GT(s.map_points, 100u) << s.last_retrain;
+  // The map thread's last map has every keyframe once learning stops (flush), whatever the growth since.
+  learner.flush();
+  const auto t0 = std::chrono::steady_clock::now();
+  while (learner.status().mapped_keyframes < fed && std::chrono::steady_clock::now() - t0 < std::chrono::seconds(60))
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  EXPECT_EQ(learner.status().mapped_keyframes, fed);
+  EXPECT_GE(learner.status().map_builds, 3) << "built as the keyframes grew";
+  EXPECT_NE(s.last_retrain.find("calibration fitted on"), std::string::npos) << s.last_retrain;
+  {
+    std::lock_guard<std::mutex> lock(m);
+    ASSERT_TRUE(last);
+    EXPECT_TRUE(last->map) << "the model handed out has the map";
+    EXPECT_TRUE(last->forest->keypointMap()) << "and the keypoint map";
+    EXPECT_GT(last->forest->poseCalibration().fitted_poses, 0) << "and the fitted calibration";
+  }
+  const btrf::Model live = learner.snapshot();
+  ASSERT_TRUE(live.map);
+  ASSERT_TRUE(live.refiner) << "a map to verify and refine against";
+  const std::string dir = ::testing::TempDir() + "btrf_live_model";
+  std::filesystem::remove_all(dir);
+  std::filesystem::create_directories(dir);
+  const std::string path = dir + "/live.btrf";
+  btrf::saveModel(live, path, false);
+  EXPECT_TRUE(std::filesystem::exists(btrf::mapPathFor(path)));
+  EXPECT_THROW(btrf::saveModel(live, path, false), std::exception) << "an existing model is never replaced silently";
+  const btrf::Model reopened = btrf::loadModel(path);
+  EXPECT_EQ(reopened.forest->poseCalibration().fitted_poses, live.forest->poseCalibration().fitted_poses);
+  ASSERT_TRUE(reopened.forest->keypointMap());
+  EXPECT_EQ(reopened.forest->keypointMap()->size(), live.forest->keypointMap()->size());
+  EXPECT_EQ(reopened.map->size(), live.map->size());
+  btrf::PipelineOptions p;
+  p.rgbd.threads = 1;
+  const auto a = btrf::openRelocalizer(live, p), b = btrf::openRelocalizer(path, p);
+  int placed = 0;
+  for (int i : {2, 7, 13, 18}) {
+    const btrf::RgbdFrame f = scene().render(i);
+    const btrf::RelocalizationResult ra = a->relocalize(f), rb = b->relocalize(f);
+    ASSERT_EQ(ra.success, rb.success) << i << ": " << ra.failure_reason << " / " << rb.failure_reason;
+    if (!ra.success) continue;
+    ++placed;
+    EXPECT_LT((ra.world_from_camera.matrix() - rb.world_from_camera.matrix()).norm(), 1e-6) << i;
+    EXPECT_LT(btrf::poseError(ra.world_from_camera.matrix(), scene().pose(i)).translation_m, 0.05) << i;
+  }
+  EXPECT_GE(placed, 3);
+  std::filesystem::remove_all(dir);
 }
