@@ -90,6 +90,7 @@ learn_map_voxel: 0.02      # m: the map cloud of every keyframe, voxel-filtered 
 learn_map_growth: 1.2      # the map is rebuilt when the keyframes are this many times those of the last map (and
                            # when learning stops)
 learn_calibration_samples: 200  # int: held-out poses pooled over the retrainings for the pose calibration's fit
+learn_calibration_gap: 20  # int: keyframes between the held-out ones and the training ones (left out, then refilled)
 
 # ---------------------------------------------------------------- RGB-D pipeline (the options table:
 # src/pipeline/options_table.cpp; the same names are the tools' flags, e.g. --num-pixels)

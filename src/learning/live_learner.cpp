@@ -82,6 +82,7 @@ void LiveLearningOptions::validate() const {
   }
   if (!(map_growth > 1.0)) throw Error("learn_map_growth must be > 1");
   if (calibration_samples < 0) throw Error("learn_calibration_samples must be >= 0");
+  if (calibration_gap < 0) throw Error("learn_calibration_gap must be >= 0");
 }
 
 LiveLearner::LiveLearner(const Forest* structure, const LiveLearningOptions& options,
@@ -89,6 +90,7 @@ LiveLearner::LiveLearner(const Forest* structure, const LiveLearningOptions& opt
     : options_(options), relocalizer_(relocalizer), installer_(std::move(installer)),
       keyframes_(options.keyframes), map_builder_(mapOptions(options)) {
   options_.validate();
+  fallback_ = structure ? structure->poseCalibration() : PoseCalibration::defaultFit();
   if (structure) {
     Forest bare = *structure;
     bare.setKeypointMap(nullptr);  // another scene's (the structure's training frames), not the live one's
@@ -163,6 +165,12 @@ std::shared_ptr<const Model> LiveLearner::addFrame(const std::function<RgbdFrame
     if (map_thread_.joinable()) {
       map_builder_.add(frame, model_from_camera);
       ++map_keyframes_;
+      if (options_.keypoint_map && keypoint_keyframes_.accept(model_from_camera)) {
+        RgbdFrame k = frame;  // the keypoint map's keyframes (5 cm or 5 deg apart), for the map thread's SIFT
+        if (!k.color.empty() && !k.color.u) k.color = k.color.clone();
+        if (!k.depth.empty() && !k.depth.u) k.depth = k.depth.clone();
+        keypoint_pending_.push_back(std::move(k));
+      }
       wake_.notify_all();
     }
     store(std::move(frame));
@@ -228,6 +236,9 @@ std::shared_ptr<const Model> LiveLearner::reset() {
   map_builder_ = MapCloudBuilder(mapOptions(options_));
   map_keyframes_ = mapped_keyframes_ = 0;
   map_wanted_ = false;
+  keypoint_keyframes_.reset();
+  keypoint_pending_.clear();
+  keypoint_growing_ = KeypointMap();
   pool_.clear();
   calibration_.reset();
   ++generation_;  // retrained_in_use_ stays: the structure does
@@ -320,13 +331,20 @@ void LiveLearner::retrainLoop() {
           current ? std::min<size_t>(static_cast<size_t>(options_.retrain_validation), frames.size() / 3) : 0;
       if (held < 3) held = 0;
       std::vector<RgbdFrame> training, check;
-      for (size_t i = 0; i < by_time.size(); ++i) (i < held ? check : training).push_back(frames[by_time[i].second]);
+      // Between them and the training keyframes, a gap (left out of the comparison's refill, put back after): the
+      // held-out views then lie some way off the training path, as a relocalization's do, and not one frame from a
+      // training frame (newest keyframes held out next to the training ones fitted a covariance too confident).
+      const size_t gap = held > 0 ? std::min<size_t>(static_cast<size_t>(options_.calibration_gap),
+                                                     frames.size() > 2 * held ? (frames.size() - 2 * held) / 2 : 0)
+                                  : 0;
+      std::vector<RgbdFrame> gap_frames;
+      for (size_t i = 0; i < by_time.size(); ++i)
+        (i < held ? check : i < held + gap ? gap_frames : training).push_back(frames[by_time[i].second]);
       std::reverse(training.begin(), training.end());  // time order
       ModelRecipe recipe;
       recipe.training.threads = options_.retrain_threads;
       recipe.training.seed = static_cast<uint64_t>(keyframes);
       recipe.calibration.folds = 0;  // fitted below on the held-out keyframes
-      recipe.keypoint_map = options_.keypoint_map;
       recipe.relocalizer = relocalizer_;
       Forest trained = trainForest(training, recipe.training, [&](const TrainingProgress&) {
         if (stopped()) throw Abandoned();
@@ -357,8 +375,8 @@ void LiveLearner::retrainLoop() {
       message << "trained on " << training.size() << " of " << keyframes << " keyframes in " << secondsSince(t0)
               << " s; ";
       if (held > 0)
-        message << "refilled from them, " << new_good << " of " << held
-                << " held-out newest keyframes within 5 cm / 5 deg against " << old_good
+        message << "refilled from them, " << new_good << " of " << held << " held-out newest keyframes (" << gap
+                << " keyframes before them left out) within 5 cm / 5 deg against " << old_good
                 << " with the structure in use";
       else
         message << (current ? "too few keyframes to hold 3 out" : "no forest yet");
@@ -370,31 +388,27 @@ void LiveLearner::retrainLoop() {
       if (pool.size() >= 5) {
         try {
           const CalibrationReport k = calibrationFromHeldOut(pool);
-          result.calibration = k.calibration;
+          // Never more confident than the calibration the model had before one was fitted: the held-out keyframes
+          // lie next to the training path, nearer than the views a relocalization meets, and alone they fitted a
+          // covariance that held 21-34 % of the lost frames' poses (docs/learning.md).
+          PoseCalibration c = k.calibration;
+          if (fallback_.effective_inliers > 0.0)
+            c.effective_inliers = c.effective_inliers > 0.0 ? std::min(c.effective_inliers, fallback_.effective_inliers)
+                                                            : fallback_.effective_inliers;
+          c.floor_translation_m = std::max(c.floor_translation_m, fallback_.floor_translation_m);
+          c.floor_rotation_deg = std::max(c.floor_rotation_deg, fallback_.floor_rotation_deg);
+          result.calibration = c;
           message << "; calibration fitted on " << k.poses << " held-out poses (" << k.calibration.fitted_inside_95_pct
                   << " % inside the 95 % ellipsoid)";
         } catch (const Error& e) {
           message << "; calibration not fitted: " << e.what();
         }
       }
-      // The keypoint map of every kept keyframe (held-out ones included); the map is the map thread's.
-      if (options_.keypoint_map) {
-        const auto b0 = std::chrono::steady_clock::now();
-        std::vector<RgbdFrame> all = training;
-        for (auto it = check.rbegin(); it != check.rend(); ++it) all.push_back(*it);
-        Model parts;
-        parts.forest = std::make_shared<const Forest>(std::move(trained));
-        recipe.map.voxel_m = 0.0;
-        BuildReport built;
-        completeModel(all, recipe, hooks, &parts, &built);
-        message << "; " << built.keypoints << " keypoints (" << secondsSince(b0) << " s)";
-        result.has_keypoints = true;
-        result.keypoints = parts.forest->keypointMap();
-        result.matcher = parts.matcher;
-      }
       if (adopt) {
         // The held-out keyframes and those that arrived meanwhile too (in rounds outside the lock; commit() adds
         // the last few).
+        for (auto it = gap_frames.rbegin(); it != gap_frames.rend(); ++it)
+          result.adapter->addFrame(*it, it->world_from_camera);
         for (const RgbdFrame& f : check) result.adapter->addFrame(f, f.world_from_camera);
         result.refilled_until = keyframes;
         for (int round = 0; round < 3; ++round) {
@@ -452,10 +466,31 @@ void LiveLearner::mapLoop() {
     const uint64_t generation = generation_;
     const int64_t keyframes = map_keyframes_;
     const MapCloudBuilder builder = map_builder_;  // a copy: the keyframes go on being added meanwhile
+    std::vector<RgbdFrame> keypoint_frames = std::move(keypoint_pending_);
+    keypoint_pending_.clear();
     lock.unlock();
     Retrained result;
     result.generation = generation;
     try {
+      // The keypoints of the keyframes that came since the last map (SIFT: the costly part, once per keyframe),
+      // added to the keypoint map of the earlier ones.
+      if (!keypoint_frames.empty()) {
+        KeypointMapOptions k;
+        k.keyframes = KeyframeOptions{0.0, 0.0};  // chosen already (keypoint_keyframes_)
+        const KeypointMap part = buildKeypointMap(keypoint_frames, k);
+        std::lock_guard<std::mutex> l(mutex_);
+        if (generation == generation_) {
+          keypoint_growing_.positions.insert(keypoint_growing_.positions.end(), part.positions.begin(),
+                                             part.positions.end());
+          keypoint_growing_.descriptors.insert(keypoint_growing_.descriptors.end(), part.descriptors.begin(),
+                                               part.descriptors.end());
+          result.keypoints = std::make_shared<const KeypointMap>(keypoint_growing_);
+        }
+      }
+      if (result.keypoints && result.keypoints->size() >= 2) {
+        result.matcher = std::make_shared<const KeypointMatcher>(result.keypoints);
+        result.has_keypoints = true;
+      }
       auto cloud = std::make_shared<const MapCloud>(builder.cloud());
       std::shared_ptr<const MapNormals> normals;
       std::string why;

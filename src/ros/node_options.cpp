@@ -271,6 +271,7 @@ void readParameters(const ::ros::NodeHandle& private_nh, NodeOptions* node, Pipe
   r.read("learn_map_voxel", &node->learning.map_voxel_m, check);
   r.read("learn_map_growth", &node->learning.map_growth, check);
   r.read("learn_calibration_samples", &node->learning.calibration_samples, check);
+  r.read("learn_calibration_gap", &node->learning.calibration_gap, check);
   readPipeline(r, pipeline);
   node->validate();
   pipeline->validate();

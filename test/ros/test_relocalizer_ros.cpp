@@ -1486,6 +1486,7 @@ TEST(Parameters, ConfigFileEqualsTheCompiledDefaults) {
   EXPECT_EQ(l.map_voxel_m, l0.map_voxel_m);
   EXPECT_EQ(l.map_growth, l0.map_growth);
   EXPECT_EQ(l.calibration_samples, l0.calibration_samples);
+  EXPECT_EQ(l.calibration_gap, l0.calibration_gap);
   // Every row of the options table is in the file, with the struct's default.
   const btrf::PipelineOptions defaults;
   for (const btrf::OptionSpec& spec : btrf::optionsTable()) {

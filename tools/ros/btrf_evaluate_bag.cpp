@@ -313,14 +313,14 @@ std::string jsonSummary(const Report& rep) {
                 rep.ground_truth_frames, rep.results_without_ground_truth, rep.frames_without_ground_truth);
   std::string lost;
   if (rep.slam) {
-    char buf[320];
+    char buf[400];
     auto finite = [](double v) { return std::isfinite(v) ? v : -1.0; };
     std::snprintf(buf, sizeof(buf),
                   ", \"frames_learned\": %d, \"frames_lost\": %d, \"frames_lost_evaluated\": %d, "
                   "\"pct_5cm_5deg_lost\": %.3f, \"pct_2cm_2deg_lost\": %.3f, \"median_translation_cm_lost\": %.4f, "
-                  "\"wrong_accepted_lost\": %d",
+                  "\"wrong_accepted_lost\": %d, \"inside_95_pct_lost\": %.3f",
                   rep.frames_learned, rep.frames_lost, rep.lost.frames, rep.lost.pct_5cm_5deg, rep.lost.pct_2cm_2deg,
-                  finite(rep.lost.median_translation_cm), rep.lost.wrong_accepted);
+                  finite(rep.lost.median_translation_cm), rep.lost.wrong_accepted, rep.lost.inside_95_pct);
     lost = buf;
   }
   std::string fields = btrf::report::summaryJsonFields(rep.summary, rep.max_leaves) + lost;

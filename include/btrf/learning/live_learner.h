@@ -10,10 +10,11 @@
 //   keyframe, the held-out ones and those that arrived meanwhile too) replaces the one in use. Without a structure
 //   the first forest is trained from the first retrain_min_keyframes keyframes and adopted as it is.
 // - a complete model: every retraining also fits the pose calibration on the held-out relocalizations of the
-//   structure it keeps (pooled over the last calibration_samples of them: each retraining holds out few), and
-//   builds the keypoint map of the kept keyframes (model_builder.h's completeModel); a second thread keeps the map
-//   cloud of every keyframe (MapCloudBuilder, fed as they come) and rebuilds the map and its refiner from it each
-//   time the keyframes grew by map_growth (and when learning stops), so that the map keeps up with the leaves. The
+//   structure it keeps (pooled over the last calibration_samples of them: each retraining holds out few);
+//   a second thread keeps the map cloud of every keyframe (MapCloudBuilder, fed as they come) and the keypoint map
+//   (SIFT once per keyframe 5 cm or 5 deg from the last, as buildKeypointMap chooses them), and rebuilds the map,
+//   its refiner and the keypoints' kd-tree each time the keyframes grew by map_growth (and when learning stops),
+//   so that both keep up with the leaves. The
 //   model handed out has what a model trained offline has (but a SIFT forest): the verifier, the refinement and
 //   ~map_cloud work on it, and a saved one opens as any model file.
 // Thread-safe (one lock for the state; training, validation and building run outside it).
@@ -55,10 +56,11 @@ struct LiveLearningOptions {
   int stored_keyframes = 250;      // learn_stored_keyframes: kept for retraining (2.1 MB each at 640 x 480); 0: none
   int retrain_threads = 1;         // learn_retrain_threads: the training thread's OpenMP threads (lower priority)
   int retrain_validation = 10;     // learn_retrain_validation: kept keyframes relocalized by the old and new forest
-  bool keypoint_map = true;        // learn_keypoint_map: each retraining builds the kept keyframes' keypoint map
+  bool keypoint_map = true;        // learn_keypoint_map: the map thread keeps the keyframes' keypoint map
   double map_voxel_m = 0.02;       // learn_map_voxel: every keyframe's map cloud (0: none: no verifier, no refinement)
   double map_growth = 1.2;         // learn_map_growth: the map is rebuilt when the keyframes grew this many times
   int calibration_samples = 200;   // learn_calibration_samples: held-out poses pooled for the calibration fit
+  int calibration_gap = 20;        // learn_calibration_gap: keyframes between the held-out and the training ones
   void validate() const;           // throws btrf::Error naming the parameter
 
   static LeafAdaptationOptions defaultAdaptation() {
@@ -170,6 +172,7 @@ class LiveLearner {
   std::optional<std::chrono::steady_clock::time_point> last_swap_;
   // What the model has beside the refilled forest.
   std::optional<PoseCalibration> calibration_;  // fitted; empty: the structure's
+  PoseCalibration fallback_;                    // the structure's, or the default fit: no fit is more confident
   std::shared_ptr<const KeypointMap> keypoints_;
   std::shared_ptr<const KeypointMatcher> matcher_;
   std::shared_ptr<const MapCloud> map_;
@@ -180,6 +183,10 @@ class LiveLearner {
   MapCloudBuilder map_builder_;
   int64_t map_keyframes_ = 0, mapped_keyframes_ = 0, map_builds_ = 0;
   bool map_wanted_ = false, mapping_ = false;
+  // The keypoint map grows in the map thread too: the keyframes 5 cm or 5 deg apart wait in keypoint_pending_.
+  KeyframeSelector keypoint_keyframes_{KeypointMapOptions{}.keyframes};
+  std::vector<RgbdFrame> keypoint_pending_;
+  KeypointMap keypoint_growing_;
   std::thread map_thread_;
 
   // Retraining.

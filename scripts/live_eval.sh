@@ -1,0 +1,50 @@
+#!/usr/bin/env bash
+# Live learning measured as docs/learning.md measures it: a driver + SLAM recording of a shared scene in time order
+# (test/ros/slam_bag_writer: SLAM poses on tf except over the frames of LOST, the ground truth at every image),
+# replayed through `evaluate_bag.launch learn:=true` with no model and no structure, at RATE.
+# usage: scripts/live_eval.sh SCENE RATE NAME [PARAM=VALUE ...]
+#   SCENE  redkitchen (../shared/data/7scenes-redkitchen, lost over test.txt) or tum (tum-fr1-rpy, lost over test.txt)
+#   RATE   the bag's play rate (1.0: its own frame rate)
+#   NAME   out/live/SCENE_NAME.json (and .log); PARAM=VALUE: relocalizer parameters over config/relocalizer.yaml
+# The bags are written once (out/live/SCENE.bag). Prints one markdown row: lost frames evaluated, within 5 cm / 5 deg
+# (of the evaluated, and of all lost), 2 cm / 2 deg, median, wrong accepted, inside the 95 % ellipsoid.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+scene=$1 rate=$2 name=$3
+shift 3
+case $scene in
+  redkitchen) data=$(cd ../shared/data/7scenes-redkitchen && pwd) ;;
+  tum) data=$(cd ../shared/data/tum-fr1-rpy && pwd) ;;
+  *) echo "live_eval: SCENE must be redkitchen or tum" >&2; exit 2 ;;
+esac
+[ -f "$data/test.txt" ] || { echo "live_eval: no $data/test.txt (../shared/data beside the repository)" >&2; exit 1; }
+tools=build/devel/lib/btrf_relocalization
+out=out/live
+mkdir -p "$out"
+bag=$out/$scene.bag
+[ -f "$bag" ] || "$tools/slam_bag_writer" --dataset "$data" --lost "$data/test.txt" --out "$bag" --gt-tf
+config=$out/${scene}_$name.yaml
+cp config/relocalizer.yaml "$config"
+for kv in "$@"; do echo "${kv%%=*}: ${kv#*=}" >> "$config"; done
+export ROS_HOME=$PWD/$out/ros_home ROS_HOSTNAME=localhost OMP_WAIT_POLICY=PASSIVE
+port=$((12400 + RANDOM % 400))
+export ROS_MASTER_URI=http://localhost:$port
+json=$PWD/$out/${scene}_$name.json
+rm -f "$json"
+set +u  # the ROS setup scripts read unset variables
+# shellcheck disable=SC1091
+source build/devel/setup.bash
+set -u
+timeout 900 roslaunch -p "$port" btrf_relocalization evaluate_bag.launch learn:=true bag:="$PWD/$bag" \
+  result_json:="$json" rate:="$rate" config:="$PWD/$config" > "$out/${scene}_$name.log" 2>&1 || true
+pkill -f "rosmaster.*$port" 2>/dev/null || true
+[ -f "$json" ] || { echo "live_eval: no result (see $out/${scene}_$name.log)" >&2; tail -20 "$out/${scene}_$name.log" >&2; exit 1; }
+/usr/bin/python3 - "$json" "$scene" "$rate" "$name" <<'PY'
+import json, sys
+r = json.load(open(sys.argv[1]))
+ev, lost = r["frames_lost_evaluated"], r["frames_lost"]
+print("| %s | %s | %s | %d of %d (%.1f %%) | %.1f %% (%.1f %% of all) | %.1f %% | %.2f | %d | %.1f %% |" % (
+    sys.argv[2], sys.argv[3], sys.argv[4], ev, lost, 100.0 * ev / max(1, lost), r["pct_5cm_5deg_lost"],
+    r["pct_5cm_5deg_lost"] * ev / max(1, lost), r["pct_2cm_2deg_lost"], r["median_translation_cm_lost"],
+    r["wrong_accepted_lost"], r.get("inside_95_pct_lost", -1)))
+PY
