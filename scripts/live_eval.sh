@@ -3,7 +3,8 @@
 # (test/ros/slam_bag_writer: SLAM poses on tf except over the frames of LOST, the ground truth at every image),
 # replayed through `evaluate_bag.launch learn:=true` with no model and no structure, at RATE.
 # usage: scripts/live_eval.sh SCENE RATE NAME [PARAM=VALUE ...]
-#   SCENE  redkitchen (../shared/data/7scenes-redkitchen, lost over test.txt) or tum (tum-fr1-rpy, lost over test.txt)
+#   SCENE  redkitchen (../shared/data/7scenes-redkitchen, lost over test.txt), tum (tum-fr1-rpy, lost over test.txt:
+#          every fifth frame) or tum_far (lost over test_far.txt: the last 40 %, where SLAM never went)
 #   RATE   the bag's play rate (1.0: its own frame rate)
 #   NAME   out/live/SCENE_NAME.json (and .log); PARAM=VALUE: relocalizer parameters over config/relocalizer.yaml
 # The bags are written once (out/live/SCENE.bag). Prints one markdown row: lost frames evaluated, within 5 cm / 5 deg
@@ -12,17 +13,21 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 scene=$1 rate=$2 name=$3
 shift 3
+lost=test.txt
+intrinsics=()
 case $scene in
   redkitchen) data=$(cd ../shared/data/7scenes-redkitchen && pwd) ;;
-  tum) data=$(cd ../shared/data/tum-fr1-rpy && pwd) ;;
-  *) echo "live_eval: SCENE must be redkitchen or tum" >&2; exit 2 ;;
+  # The TUM scene's colour intrinsics (its README) in the bag's camera_info.
+  tum | tum_far) data=$(cd ../shared/data/tum-fr1-rpy && pwd); intrinsics=(--fx 517.3 --fy 516.5 --cx 318.6 --cy 255.3)
+    [ "$scene" = tum_far ] && lost=test_far.txt ;;
+  *) echo "live_eval: SCENE must be redkitchen, tum or tum_far" >&2; exit 2 ;;
 esac
 [ -f "$data/test.txt" ] || { echo "live_eval: no $data/test.txt (../shared/data beside the repository)" >&2; exit 1; }
 tools=build/devel/lib/btrf_relocalization
 out=out/live
 mkdir -p "$out"
 bag=$out/$scene.bag
-[ -f "$bag" ] || "$tools/slam_bag_writer" --dataset "$data" --lost "$data/test.txt" --out "$bag" --gt-tf
+[ -f "$bag" ] || "$tools/slam_bag_writer" --dataset "$data" --lost "$data/$lost" --out "$bag" --gt-tf "${intrinsics[@]}"
 config=$out/${scene}_$name.yaml
 cp config/relocalizer.yaml "$config"
 for kv in "$@"; do echo "${kv%%=*}: ${kv#*=}" >> "$config"; done
@@ -36,7 +41,7 @@ set +u  # the ROS setup scripts read unset variables
 source build/devel/setup.bash
 set -u
 timeout 900 roslaunch -p "$port" btrf_relocalization evaluate_bag.launch learn:=true bag:="$PWD/$bag" \
-  result_json:="$json" rate:="$rate" config:="$PWD/$config" > "$out/${scene}_$name.log" 2>&1 || true
+  result_json:="$json" result_csv:="${json%.json}.csv" rate:="$rate" config:="$PWD/$config" > "$out/${scene}_$name.log" 2>&1 || true
 pkill -f "rosmaster.*$port" 2>/dev/null || true
 [ -f "$json" ] || { echo "live_eval: no result (see $out/${scene}_$name.log)" >&2; tail -20 "$out/${scene}_$name.log" >&2; exit 1; }
 /usr/bin/python3 - "$json" "$scene" "$rate" "$name" <<'PY'

@@ -172,5 +172,26 @@ void FrameInput::watchdog(const ::ros::WallTimerEvent&) {
   }
 }
 
+void FrameInput::checkOnce(const InputFrame& in, const CameraModel& frame_camera, const CameraModel& model_camera) {
+  if (!camera_checked_.exchange(true)) {
+    const CameraNotes notes = cameraNotes(*in.info, frame_camera, model_camera);
+    if (!notes.info.empty()) ROS_INFO("%s", notes.info.c_str());
+    if (!notes.warning.empty()) ROS_WARN("%s", notes.warning.c_str());
+  }
+  if (!in.depth) return;
+  const std::string& color_frame = in.color->header.frame_id;
+  const std::string& depth_frame = in.depth->header.frame_id;
+  if (depth_frame == color_frame) return;
+  const std::string pair = color_frame + '\n' + depth_frame;
+  if (pair == unregistered_warned_) return;  // once per pair of frame ids
+  unregistered_warned_ = pair;
+  ROS_WARN(
+      "depth frame_id '%s' differs from the colour frame_id '%s': depth must be registered to the colour camera, "
+      "pixel for pixel, or every 3-D point is wrong. Subscribe the driver's registered depth (openni2 / realsense: "
+      "depth_registered/image_raw with depth registration on, azure_kinect_ros_driver: depth_to_rgb/image_raw); "
+      "if this depth is registered already, the driver only names it differently and this warning can be ignored",
+      depth_frame.c_str(), color_frame.c_str());
+}
+
 }  // namespace ros
 }  // namespace btrf

@@ -71,6 +71,11 @@ class FrameInput {
   // What the input looks like: "frames arrive", or which topic is missing / why nothing synchronizes.
   std::string diagnosis() const;
   std::string describe() const;  // "colour T, depth T, camera_info T, approximate sync"
+  // The checks of a frame about to be relocalized, each logged once: the camera_info against the frame's camera and
+  // the model's (cameraNotes; again after resetCameraCheck(), for a new model), and depth whose frame_id differs
+  // from the colour's (once per pair: likely unregistered). Called by one thread at a time.
+  void checkOnce(const InputFrame& in, const CameraModel& frame_camera, const CameraModel& model_camera);
+  void resetCameraCheck() { camera_checked_ = false; }
 
  private:
   using ApproxPolicy =
@@ -99,6 +104,8 @@ class FrameInput {
   std::atomic<double> last_color_s_{0.0}, last_depth_s_{0.0}, last_info_s_{0.0}, last_sync_s_{0.0};
   std::atomic<double> start_s_{0.0};  // the last subscription's start
   bool depth_missing_reported_ = false;
+  std::atomic<bool> camera_checked_{false};
+  std::string unregistered_warned_;  // the frame-id pair warned about
 
   image_transport::ImageTransport image_transport_;
   image_transport::SubscriberFilter color_sub_, depth_sub_;

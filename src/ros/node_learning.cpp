@@ -141,6 +141,37 @@ bool NodeLearning::learnFrom(const InputFrame& in, bool color_rectified, std::st
   return true;
 }
 
+void NodeLearning::advertise(::ros::NodeHandle& services) {
+  save_srv_ = services.advertiseService("save_model", &NodeLearning::saveService, this);
+  reset_srv_ = services.advertiseService("reset_model", &NodeLearning::resetService, this);
+}
+
+bool NodeLearning::saveService(btrf_relocalization::SaveModel::Request& req,
+                               btrf_relocalization::SaveModel::Response& res) {
+  try {
+    res.message = save(req.path);
+    res.success = true;
+    ROS_INFO("~save_model: %s", res.message.c_str());
+  } catch (const std::exception& e) {
+    res.success = false;
+    res.message = std::string("cannot save the learnt model: ") + e.what();
+    ROS_WARN("~save_model: %s", res.message.c_str());
+  }
+  return true;
+}
+
+bool NodeLearning::resetService(std_srvs::Trigger::Request&, std_srvs::Trigger::Response& res) {
+  try {
+    res.message = reset();
+    res.success = true;
+    ROS_INFO("~reset_model: %s", res.message.c_str());
+  } catch (const std::exception& e) {
+    res.success = false;
+    res.message = e.what();
+  }
+  return true;
+}
+
 std::string NodeLearning::save(const std::string& path) {
   if (path.empty()) throw Error("the path is empty");
   const Model model = learner_->snapshot();

@@ -8,7 +8,10 @@
 #include <mutex>
 #include <string>
 
+#include <btrf_relocalization/SaveModel.h>
 #include <diagnostic_updater/DiagnosticStatusWrapper.h>
+#include <ros/ros.h>
+#include <std_srvs/Trigger.h>
 
 #include "btrf/learning/live_learner.h"
 #include "btrf/learning/model_slot.h"
@@ -37,13 +40,17 @@ class NodeLearning {
   void flush();
   // tracking_lost from the SLAM; returns true when it changed.
   bool setTrackingLost(bool lost);
-  // ~save_model and ~reset_model: a line for the response; throw btrf::Error.
+  // ~save_model and ~reset_model on `services` (the node's private handle with its service queue).
+  void advertise(::ros::NodeHandle& services);
+  // What they do: a line for the response; throw btrf::Error.
   std::string save(const std::string& path);
   std::string reset();
   void diagnose(diagnostic_updater::DiagnosticStatusWrapper& status) const;
 
  private:
   void install(std::shared_ptr<const Model> model);
+  bool saveService(btrf_relocalization::SaveModel::Request& req, btrf_relocalization::SaveModel::Response& res);
+  bool resetService(std_srvs::Trigger::Request& req, std_srvs::Trigger::Response& res);
   void publishLearntMap();  // ~map_cloud: the installed model's map, when it is not the one published
 
   const NodeOptions options_;
@@ -60,6 +67,7 @@ class NodeLearning {
   std::atomic<bool> first_keyframe_logged_{false};
   std::mutex map_mutex_;
   std::shared_ptr<const MapCloud> published_map_;
+  ::ros::ServiceServer save_srv_, reset_srv_;
 };
 
 }  // namespace ros

@@ -19,9 +19,7 @@
 #include <btrf_relocalization/LoadModel.h>
 #include <btrf_relocalization/Relocalize.h>
 #include <btrf_relocalization/RelocalizerConfig.h>
-#include <btrf_relocalization/SaveModel.h>
 #include <std_msgs/Bool.h>
-#include <std_srvs/Trigger.h>
 
 #include "btrf/error.h"
 #include "btrf/learning/model_slot.h"
@@ -32,6 +30,7 @@
 #include "btrf/ros/relocalizer_nodelet.h"
 #include "btrf/ros/statistics.h"
 #include "frame_input.h"
+#include "lazy_subscription.h"
 #include "node_learning.h"
 #include "pose_publisher.h"
 
@@ -62,8 +61,6 @@ class RelocalizerNodelet : public nodelet::Nodelet {
   void startDiagnostics();
   void onFrame(const InputFrame& frame);
   void onTrackingLost(bool lost);
-  bool saveModelService(btrf_relocalization::SaveModel::Request& req, btrf_relocalization::SaveModel::Response& res);
-  bool resetModelService(std_srvs::Trigger::Request& req, std_srvs::Trigger::Response& res);
   bool relocalizeService(btrf_relocalization::Relocalize::Request& req, btrf_relocalization::Relocalize::Response& res);
   bool loadModelService(btrf_relocalization::LoadModel::Request& req, btrf_relocalization::LoadModel::Response& res);
   void reconfigureCallback(Config& config, uint32_t level);
@@ -71,26 +68,17 @@ class RelocalizerNodelet : public nodelet::Nodelet {
   // One frame at a time (worker and service share it); publishes and caches the outcome.
   // learn: the worker's call (a frame with a SLAM pose is learnt from, not relocalized); false: the service's.
   Outcome process(const Slot::Entry& entry, bool learn = false);
-  void checkCameraOnce(const sensor_msgs::CameraInfo& info, const CameraModel& frame_camera, const Relocalizer& r);
-  // A warning (once per pair) when depth and colour frame_ids differ: unregistered depth is a likely cause.
-  void warnUnregisteredOnce(const std::string& color_frame, const std::string& depth_frame);
   bool isFresh(const Slot::Entry& e) const { return ageSeconds(e.received) <= options_.max_frame_age; }
   void forgetOutcome() {
     std::lock_guard<std::mutex> lock(cache_mutex_);
     last_outcome_.reset();  // a frame relocalized with the old model or knobs is no answer for the new ones
   }
   void diagnose(diagnostic_updater::DiagnosticStatusWrapper& status);
-  // Lazy subscription (~lazy_subscribe): whether the camera topics are needed now, and (un)subscribing to them.
-  // Called by the subscription timer, the service and tracking_lost; never from a frame callback.
-  bool camerasNeeded() const;
-  void updateSubscription();
 
   NodeOptions options_;  // fixed after onInit (max_rate_hz lives in rate_)
   std::unique_ptr<ModelSlot> model_;
   std::unique_ptr<RateLimiter> rate_;
   std::unique_ptr<PosePublisher> publisher_;
-  std::atomic<bool> camera_checked_{false};
-  std::string unregistered_warned_;  // the frame-id pair warned about (under process_mutex_)
   Slot slot_;
   std::mutex process_mutex_;  // one relocalization at a time
   std::mutex cache_mutex_;
@@ -102,7 +90,7 @@ class RelocalizerNodelet : public nodelet::Nodelet {
   // holds a thread that the image callbacks need.
   ::ros::CallbackQueue service_queue_;
   std::unique_ptr<::ros::AsyncSpinner> service_spinner_;
-  ::ros::ServiceServer relocalize_srv_, load_model_srv_, save_model_srv_, reset_model_srv_;
+  ::ros::ServiceServer relocalize_srv_, load_model_srv_;
   ::ros::Publisher ready_pub_;
   std::thread map_thread_;                // the first ~map_cloud (onInit)
   std::mutex map_mutex_;                  // one ~map_cloud at a time
@@ -111,15 +99,8 @@ class RelocalizerNodelet : public nodelet::Nodelet {
   // Live learning (~learn): null when off.
   std::unique_ptr<NodeLearning> learning_;
   std::atomic<bool> relocalize_next_{false};  // on_demand and learning: tracking_lost asked for a relocalization
-  // Lazy subscription: on when ~lazy_subscribe and not learning. The cameras are needed while a ~relocalize call
-  // waits (service_waiting_), a tracking_lost trigger waits for its frame (trigger_pending_), until
-  // linger_until_s_ after either ended, and in continuous mode while tf is published or an output is subscribed.
-  std::atomic<bool> lazy_{false};
-  std::atomic<int> service_waiting_{0};
-  std::atomic<bool> trigger_pending_{false};
-  std::atomic<double> linger_until_s_{0.0};  // steady seconds
-  std::mutex subscription_mutex_;             // updateSubscription
-  ::ros::WallTimer subscription_timer_;
+  // Lazy subscription: on when ~lazy_subscribe and not learning (learning takes every frame).
+  std::unique_ptr<LazySubscription> lazy_;
   std::unique_ptr<diagnostic_updater::Updater> diagnostics_;
   ::ros::WallTimer diagnostics_timer_;
   boost::recursive_mutex reconfigure_mutex_;  // the server's own
@@ -130,7 +111,7 @@ class RelocalizerNodelet : public nodelet::Nodelet {
 
 RelocalizerNodelet::~RelocalizerNodelet() {
   // The timers' callbacks use input_ (destroyed first): stop() waits for a callback in progress.
-  subscription_timer_.stop();
+  if (lazy_) lazy_->stop();
   diagnostics_timer_.stop();
   slot_.stop();
   if (service_spinner_) service_spinner_->stop();
@@ -177,21 +158,18 @@ void RelocalizerNodelet::onInit() {
   // The RGB-only pipeline needs no depth: with ~use_depth false or an RGB model at start, depth is not
   // subscribed to and colour + camera_info are synchronized alone.
   const std::shared_ptr<const Relocalizer> r = model_->relocalizer();
-  const bool lazy = options_.lazy_subscribe && !learning_;
+  lazy_ = std::make_unique<LazySubscription>(options_.lazy_subscribe && !learning_,
+                                             options_.mode == Mode::kContinuous, kLazyLingerS, [this] {
+                                               return options_.publish_tf || publisher_->outputSubscribers() > 0;
+                                             });
   input_ = std::make_unique<FrameInput>(
       getMTNodeHandle(), getMTPrivateNodeHandle(), options_, options_.use_depth && !(r && !r->needsDepth()),
-      /*subscribe_now=*/!lazy || camerasNeeded(), [this](const InputFrame& f) { onFrame(f); },
+      /*subscribe_now=*/!lazy_->enabled() || lazy_->needed(), [this](const InputFrame& f) { onFrame(f); },
       [this](bool lost) { onTrackingLost(lost); });
-  lazy_ = lazy;  // from now on the callbacks (un)subscribe: input_ exists
+  ::ros::NodeHandle timers(getMTNodeHandle());
+  lazy_->start(*input_, timers);  // from now on the callbacks (un)subscribe: input_ exists
   advertiseServices();  // after input_: the services ask it what arrives
-  if (lazy) {
-    subscription_timer_ = getMTNodeHandle().createWallTimer(::ros::WallDuration(0.25), [this](const ::ros::WallTimerEvent&) {
-      try {
-        updateSubscription();
-      } catch (const std::exception& e) {
-        NODELET_WARN_THROTTLE(30.0, "lazy subscription: %s", e.what());
-      }
-    });
+  if (lazy_->enabled()) {
     if (options_.mode == Mode::kOnDemand)
       NODELET_INFO("lazy_subscribe: the cameras are subscribed to only while a relocalization is pending "
                    "(~relocalize, tracking_lost) and %g s after", kLazyLingerS);
@@ -241,43 +219,12 @@ void RelocalizerNodelet::loadInitialModel() {
   }
 }
 
-bool RelocalizerNodelet::saveModelService(btrf_relocalization::SaveModel::Request& req,
-                                          btrf_relocalization::SaveModel::Response& res) {
-  try {
-    if (!learning_) throw Error("~learn is false: there is no learnt model to save (the model in use is a file)");
-    res.message = learning_->save(req.path);
-    res.success = true;
-    NODELET_INFO("~save_model: %s", res.message.c_str());
-  } catch (const std::exception& e) {
-    res.success = false;
-    res.message = std::string("cannot save the learnt model: ") + e.what();
-    NODELET_WARN("~save_model: %s", res.message.c_str());
-  }
-  return true;
-}
-
-bool RelocalizerNodelet::resetModelService(std_srvs::Trigger::Request&, std_srvs::Trigger::Response& res) {
-  try {
-    if (!learning_) throw Error("~learn is false: nothing learnt to reset");
-    res.message = learning_->reset();
-    res.success = true;
-    NODELET_INFO("~reset_model: %s", res.message.c_str());
-  } catch (const std::exception& e) {
-    res.success = false;
-    res.message = e.what();
-  }
-  return true;
-}
-
 void RelocalizerNodelet::advertiseServices() {
   ::ros::NodeHandle services(getMTPrivateNodeHandle());
   services.setCallbackQueue(&service_queue_);
   relocalize_srv_ = services.advertiseService("relocalize", &RelocalizerNodelet::relocalizeService, this);
   load_model_srv_ = services.advertiseService("load_model", &RelocalizerNodelet::loadModelService, this);
-  if (learning_) {
-    save_model_srv_ = services.advertiseService("save_model", &RelocalizerNodelet::saveModelService, this);
-    reset_model_srv_ = services.advertiseService("reset_model", &RelocalizerNodelet::resetModelService, this);
-  }
+  if (learning_) learning_->advertise(services);  // ~save_model, ~reset_model
   service_spinner_ = std::make_unique<::ros::AsyncSpinner>(1, &service_queue_);
   service_spinner_->start();
 }
@@ -320,8 +267,7 @@ void RelocalizerNodelet::onTrackingLost(bool lost) {
     NODELET_DEBUG("tracking lost: already relocalizing every frame (continuous mode)");
     return;
   }
-  trigger_pending_ = true;  // lazy subscription: subscribed until the trigger's frame is processed
-  updateSubscription();
+  lazy_->triggerPending();  // subscribed until the trigger's frame is processed
   const std::optional<Slot::Entry> latest = slot_.latest();
   bool processed = false;
   {
@@ -336,20 +282,6 @@ void RelocalizerNodelet::onTrackingLost(bool lost) {
     slot_.requestNext();
 }
 
-bool RelocalizerNodelet::camerasNeeded() const {
-  if (service_waiting_ > 0 || trigger_pending_ || steadySeconds() < linger_until_s_) return true;
-  return options_.mode == Mode::kContinuous && (options_.publish_tf || publisher_->outputSubscribers() > 0);
-}
-
-void RelocalizerNodelet::updateSubscription() {
-  if (!lazy_) return;
-  std::lock_guard<std::mutex> lock(subscription_mutex_);
-  const bool needed = camerasNeeded();
-  if (needed == input_->subscribed()) return;
-  input_->setSubscribed(needed);
-  NODELET_DEBUG("lazy_subscribe: %s the cameras", needed ? "subscribed to" : "unsubscribed from");
-}
-
 bool RelocalizerNodelet::relocalizeService(btrf_relocalization::Relocalize::Request& req,
                                            btrf_relocalization::Relocalize::Response& res) {
   res.pose.header.frame_id = options_.map_frame;
@@ -361,18 +293,7 @@ bool RelocalizerNodelet::relocalizeService(btrf_relocalization::Relocalize::Requ
     const double timeout = req.timeout_s > 0.0 ? req.timeout_s : options_.relocalize_timeout;
     std::optional<Slot::Entry> entry = slot_.latest();
     if (!entry || !isFresh(*entry)) {
-      // Lazy subscription: subscribed while this call waits (and kLazyLingerS after).
-      struct Waiting {
-        RelocalizerNodelet* self;
-        explicit Waiting(RelocalizerNodelet* s) : self(s) {
-          ++self->service_waiting_;
-          self->updateSubscription();
-        }
-        ~Waiting() {
-          self->linger_until_s_ = steadySeconds() + kLazyLingerS;
-          --self->service_waiting_;
-        }
-      } waiting(this);
+      const LazySubscription::Waiting waiting(*lazy_);  // subscribed while this call waits (and kLazyLingerS after)
       entry = slot_.waitNewer(entry ? entry->seq : 0, std::chrono::duration<double>(timeout));
     }
     if (!entry) {
@@ -409,7 +330,7 @@ bool RelocalizerNodelet::loadModelService(btrf_relocalization::LoadModel::Reques
     if (res.success) {
       const std::shared_ptr<const Relocalizer> r = model_->relocalizer();
       if (r && !r->needsDepth() && input_->depthSubscribed()) res.message += " (depth is subscribed to but not used)";
-      camera_checked_ = false;
+      input_->resetCameraCheck();
       forgetOutcome();
       {
         std::lock_guard<std::mutex> lock(map_mutex_);
@@ -462,7 +383,7 @@ void RelocalizerNodelet::workerLoop() {
     } catch (const std::exception& e) {
       NODELET_WARN_THROTTLE(5.0, "processing a frame failed: %s", e.what());
     }
-    if (trigger_pending_.exchange(false)) linger_until_s_ = steadySeconds() + kLazyLingerS;
+    lazy_->triggerServed();
   }
 }
 
@@ -499,8 +420,7 @@ Outcome RelocalizerNodelet::process(const Slot::Entry& entry, bool learn) {
     if (!relocalizer) throw Error("no model loaded: " + model_->status());
     if (camera_frame.empty()) throw Error("the colour image has an empty frame_id: the pose would have no frame");
     const RgbdFrame frame = frameFromMessages(*in.color, *in.info, in.depth.get(), input_->colorRectified());
-    checkCameraOnce(*in.info, frame.camera, *relocalizer);
-    if (in.depth) warnUnregisteredOnce(camera_frame, in.depth->header.frame_id);
+    input_->checkOnce(in, frame.camera, relocalizer->camera());  // process_mutex_: one thread at a time
     std::string prior_note;
     const std::optional<PosePrior> prior = publisher_->takePrior(camera_frame, in.color->header.stamp, &prior_note);
     if (!prior_note.empty()) NODELET_WARN("%s", prior_note.c_str());
@@ -514,27 +434,6 @@ Outcome RelocalizerNodelet::process(const Slot::Entry& entry, bool learn) {
   if (outcome.result.success && !outcome.result.model.empty()) ++poses_per_model_[outcome.result.model];
   last_outcome_ = outcome;
   return outcome;
-}
-
-void RelocalizerNodelet::warnUnregisteredOnce(const std::string& color_frame, const std::string& depth_frame) {
-  if (depth_frame == color_frame) return;
-  const std::string pair = color_frame + '\n' + depth_frame;
-  if (pair == unregistered_warned_) return;  // once per pair of frame ids (process_mutex_ is held)
-  unregistered_warned_ = pair;
-  NODELET_WARN(
-      "depth frame_id '%s' differs from the colour frame_id '%s': depth must be registered to the colour camera, "
-      "pixel for pixel, or every 3-D point is wrong. Subscribe the driver's registered depth (openni2 / realsense: "
-      "depth_registered/image_raw with depth registration on, azure_kinect_ros_driver: depth_to_rgb/image_raw); "
-      "if this depth is registered already, the driver only names it differently and this warning can be ignored",
-      depth_frame.c_str(), color_frame.c_str());
-}
-
-void RelocalizerNodelet::checkCameraOnce(const sensor_msgs::CameraInfo& info, const CameraModel& frame_camera,
-                                         const Relocalizer& r) {
-  if (camera_checked_.exchange(true)) return;
-  const CameraNotes notes = cameraNotes(info, frame_camera, r.camera());
-  if (!notes.info.empty()) NODELET_INFO("%s", notes.info.c_str());
-  if (!notes.warning.empty()) NODELET_WARN("%s", notes.warning.c_str());
 }
 
 void RelocalizerNodelet::diagnose(diagnostic_updater::DiagnosticStatusWrapper& status) {

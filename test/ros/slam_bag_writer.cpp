@@ -11,7 +11,7 @@
 //  - every message is recorded at its stamp plus a transport latency (images 30 ms, tf 2 ms), as rosbag record;
 //  - with --gt-tf, the ground truth as a motion-capture system beside it would give it: map_gt -> camera_gt at
 //    each image stamp, for every frame (lost or not; what evaluate_bag.launch reads by default).
-// usage: slam_bag_writer --dataset DIR --out BAG [--lost FILE] [--rate HZ] [--gt-tf]
+// usage: slam_bag_writer --dataset DIR --out BAG [--lost FILE] [--rate HZ] [--gt-tf] [--fx F --fy F --cx C --cy C]
 #include <cmath>
 #include <cstdio>
 #include <fstream>
@@ -76,10 +76,17 @@ int run(int argc, char** argv) {
   bool gt_tf = false;
   for (int i = 1; i < argc; ++i) gt_tf = gt_tf || std::string(argv[i]) == "--gt-tf";
   if (dir.empty() || out.empty()) {
-    std::cerr << "usage: slam_bag_writer --dataset DIR --out BAG [--lost FILE] [--rate HZ] [--gt-tf]\n";
+    std::cerr << "usage: slam_bag_writer --dataset DIR --out BAG [--lost FILE] [--rate HZ] [--gt-tf] "
+                 "[--fx F --fy F --cx C --cy C]\n";
     return 2;
   }
-  const btrf::Dataset dataset = btrf::openDataset(dir);
+  btrf::DatasetOptions options;  // --fx ...: the camera_info's intrinsics (the TUM scene's are in its README)
+  for (const auto& [flag, field] : {std::pair{"fx", &options.intrinsics.fx}, std::pair{"fy", &options.intrinsics.fy},
+                                    std::pair{"cx", &options.intrinsics.cx}, std::pair{"cy", &options.intrinsics.cy}}) {
+    const std::string v = argument(argc, argv, flag, "");
+    if (!v.empty()) *field = std::stod(v);
+  }
+  const btrf::Dataset dataset = btrf::openDataset(dir, options);
   std::set<std::string> lost_names;
   if (!lost_file.empty()) {
     std::ifstream in(lost_file);
