@@ -8,7 +8,8 @@
 #   RATE   the bag's play rate (1.0: its own frame rate)
 #   NAME   out/live/SCENE_NAME.json (and .log); PARAM=VALUE: relocalizer parameters over config/relocalizer.yaml
 # The bags are written once (out/live/SCENE.bag). Prints one markdown row: lost frames evaluated, within 5 cm / 5 deg
-# (of the evaluated, and of all lost), 2 cm / 2 deg, median, wrong accepted, inside the 95 % ellipsoid.
+# (of the evaluated, and of all lost), 2 cm / 2 deg, median, wrong accepted, inside the 95 % ellipsoid, and the
+# nodelet manager's peak resident memory.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 scene=$1 rate=$2 name=$3
@@ -41,15 +42,27 @@ set +u  # the ROS setup scripts read unset variables
 source build/devel/setup.bash
 set -u
 timeout 900 roslaunch -p "$port" btrf_relocalization evaluate_bag.launch learn:=true bag:="$PWD/$bag" \
-  result_json:="$json" result_csv:="${json%.json}.csv" rate:="$rate" config:="$PWD/$config" > "$out/${scene}_$name.log" 2>&1 || true
+  result_json:="$json" result_csv:="${json%.json}.csv" rate:="$rate" config:="$PWD/$config" > "$out/${scene}_$name.log" 2>&1 &
+launch=$!
+# The peak resident memory of the nodelet manager (the relocalizer and its learner), from /proc while it runs.
+peak_kb=0
+while kill -0 "$launch" 2>/dev/null; do
+  pid=$(pgrep -f "nodelet manager __name:=relocalizer_manager" | head -1 || true)
+  if [ -n "$pid" ]; then
+    hwm=$(awk '/VmHWM/ {print $2}' "/proc/$pid/status" 2>/dev/null || echo 0)
+    [ "${hwm:-0}" -gt "$peak_kb" ] && peak_kb=$hwm
+  fi
+  sleep 0.5
+done
+wait "$launch" || true
 pkill -f "rosmaster.*$port" 2>/dev/null || true
 [ -f "$json" ] || { echo "live_eval: no result (see $out/${scene}_$name.log)" >&2; tail -20 "$out/${scene}_$name.log" >&2; exit 1; }
-/usr/bin/python3 - "$json" "$scene" "$rate" "$name" <<'PY'
+/usr/bin/python3 - "$json" "$scene" "$rate" "$name" "$peak_kb" <<'PY'
 import json, sys
 r = json.load(open(sys.argv[1]))
 ev, lost = r["frames_lost_evaluated"], r["frames_lost"]
-print("| %s | %s | %s | %d of %d (%.1f %%) | %.1f %% (%.1f %% of all) | %.1f %% | %.2f | %d | %.1f %% |" % (
+print("| %s | %s | %s | %d of %d (%.1f %%) | %.1f %% (%.1f %% of all) | %.1f %% | %.2f | %d | %.1f %% | %.2f GB |" % (
     sys.argv[2], sys.argv[3], sys.argv[4], ev, lost, 100.0 * ev / max(1, lost), r["pct_5cm_5deg_lost"],
     r["pct_5cm_5deg_lost"] * ev / max(1, lost), r["pct_2cm_2deg_lost"], r["median_translation_cm_lost"],
-    r["wrong_accepted_lost"], r.get("inside_95_pct_lost", -1)))
+    r["wrong_accepted_lost"], r.get("inside_95_pct_lost", -1), int(sys.argv[5]) / 1e6))
 PY

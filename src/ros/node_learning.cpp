@@ -69,7 +69,16 @@ NodeLearning::NodeLearning(const NodeOptions& options, ModelSlot& slot, PosePubl
 NodeLearning::~NodeLearning() { stop(); }
 
 void NodeLearning::stop() {
-  if (learner_) learner_->stop();
+  if (!learner_ || stopped_.exchange(true)) return;
+  learner_->stop();
+  const LiveLearner::Status s = learner_->status();
+  ROS_INFO("learning: stopped after %ld keyframes (%ld kept), %ld trainings (%ld adopted), %ld maps (the last of %ld "
+           "keyframes, %zu points), %zu keypoints, calibration %s",
+           static_cast<long>(s.keyframes), static_cast<long>(s.stored_keyframes), static_cast<long>(s.retrains),
+           static_cast<long>(s.retrains_adopted), static_cast<long>(s.map_builds),
+           static_cast<long>(s.mapped_keyframes), s.map_points, s.keypoints,
+           s.calibrated ? ("fitted on " + std::to_string(s.calibration_samples) + " held-out poses").c_str()
+                        : "not fitted");
 }
 
 void NodeLearning::install(std::shared_ptr<const Model> model) {

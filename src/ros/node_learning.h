@@ -65,6 +65,7 @@ class NodeLearning {
   std::string why_not_ = "no frame yet";
   bool learning_ = false;
   std::atomic<bool> first_keyframe_logged_{false};
+  std::atomic<bool> stopped_{false};
   std::mutex map_mutex_;
   std::shared_ptr<const MapCloud> published_map_;
   ::ros::ServiceServer save_srv_, reset_srv_;

@@ -94,13 +94,18 @@ int run(int argc, char** argv) {
     for (std::string line; std::getline(in, line);)
       if (!line.empty()) lost_names.insert(line);
   }
-  const int n = static_cast<int>(dataset.frames.size());
+  // The frames with ground truth, in order (a TUM recording has frames past the end of its motion capture: left
+  // out, the next frame follows at the next frame time).
+  std::vector<int> posed;
+  for (int i = 0; i < static_cast<int>(dataset.frames.size()); ++i)
+    if (dataset.frames[i].has_pose) posed.push_back(i);
+  if (posed.empty()) throw std::runtime_error("no frame with a pose in " + dir);
+  const int n = static_cast<int>(posed.size());
   std::vector<Isometry3d> truth(n);
   std::vector<bool> lost(n);
   for (int i = 0; i < n; ++i) {
-    if (!dataset.frames[i].has_pose) throw std::runtime_error("frame without pose: " + dataset.frames[i].name);
-    truth[i] = isometry(dataset.frames[i].world_from_camera);
-    lost[i] = lost_names.count(dataset.frames[i].name) > 0;
+    truth[i] = isometry(dataset.frames[posed[i]].world_from_camera);
+    lost[i] = lost_names.count(dataset.frames[posed[i]].name) > 0;
   }
   const double t0 = 1700000000.0;
   const auto frameTime = [&](double s) { return t0 + s / rate; };
@@ -163,7 +168,7 @@ int run(int argc, char** argv) {
   btrf::ros::FrameMessageOptions color_options;
   color_options.color_encoding = "rgb8";
   for (int i = 0; i < n; ++i) {
-    const btrf::RgbdFrame frame = dataset.load(i);
+    const btrf::RgbdFrame frame = dataset.load(posed[i]);
     std_msgs::Header header;
     header.stamp = ros::Time(frameTime(i));
     header.frame_id = "camera_rgb_optical_frame";

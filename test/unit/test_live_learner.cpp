@@ -46,6 +46,14 @@ const btrf::Forest& structure() {
   return forest;
 }
 
+// Waits up to `seconds` for the learner's trainings to reach `retrains`; whether they did.
+bool waitForRetrains(const btrf::LiveLearner& learner, int64_t retrains, int seconds) {
+  const auto t0 = std::chrono::steady_clock::now();
+  while (learner.status().retrains < retrains && std::chrono::steady_clock::now() - t0 < std::chrono::seconds(seconds))
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  return learner.status().retrains >= retrains;
+}
+
 }  // namespace
 
 TEST(LiveLearner, KeyframesByMotionCapSwapPeriodFlushAndReset) {
@@ -146,12 +154,7 @@ TEST(LiveLearner, RetrainsFromTheKeyframesWithoutAStructureAndCommitsTheForest) 
   EXPECT_EQ(learner.reset(), nullptr) << "no structure: nothing to relocalize with yet";
   EXPECT_THROW(learner.snapshot(), std::exception);
   EXPECT_FALSE(learner.status().has_structure);
-  const auto wait_for = [&](int64_t retrains) {
-    const auto t0 = std::chrono::steady_clock::now();
-    while (learner.status().retrains < retrains && std::chrono::steady_clock::now() - t0 < std::chrono::seconds(120))
-      std::this_thread::sleep_for(std::chrono::milliseconds(20));
-    return learner.status().retrains >= retrains;
-  };
+  const auto wait_for = [&](int64_t retrains) { return waitForRetrains(learner, retrains, 120); };
   bool keyframe = false;
   for (int i = 0; i < 3; ++i) EXPECT_FALSE(learner.addFrame([i] { return scene().render(i); }, scene().pose(i), &keyframe));
   std::this_thread::sleep_for(std::chrono::milliseconds(200));
@@ -251,12 +254,7 @@ TEST(LiveLearner, RetrainedModelIsCompleteAndReopensFromItsFilesWithTheSameResul
     std::lock_guard<std::mutex> lock(m);
     if (std::shared_ptr<const btrf::Model> f = l.commit(retrained)) last = f;
   });
-  const auto wait_for = [&](int64_t retrains) {
-    const auto t0 = std::chrono::steady_clock::now();
-    while (learner.status().retrains < retrains && std::chrono::steady_clock::now() - t0 < std::chrono::seconds(180))
-      std::this_thread::sleep_for(std::chrono::milliseconds(20));
-    return learner.status().retrains >= retrains;
-  };
+  const auto wait_for = [&](int64_t retrains) { return waitForRetrains(learner, retrains, 180); };
   bool keyframe = false;
   // The scene's frames over and over (each a keyframe), five at a time, each time until no training runs: the
   // retrainings come as the keyframes grow by 1.5x, and each holds out the newest (at most 10) and pools their poses.
