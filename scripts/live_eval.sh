@@ -7,6 +7,7 @@
 #          every fifth frame) or tum_far (lost over test_far.txt: the last 40 %, where SLAM never went)
 #   RATE   the bag's play rate (1.0: its own frame rate)
 #   NAME   out/live/SCENE_NAME.json (and .log); PARAM=VALUE: relocalizer parameters over config/relocalizer.yaml
+# SAVE=PATH: once the recording is evaluated, ~save_model PATH writes the live model (then the launch ends).
 # The bags are written once (out/live/SCENE.bag). Prints one markdown row: lost frames evaluated, within 5 cm / 5 deg
 # (of the evaluated, and of all lost), 2 cm / 2 deg, median, wrong accepted, inside the 95 % ellipsoid, and the
 # nodelet manager's peak resident memory.
@@ -42,8 +43,14 @@ set +u  # the ROS setup scripts read unset variables
 source build/devel/setup.bash
 set -u
 timeout 900 roslaunch -p "$port" btrf_relocalization evaluate_bag.launch learn:=true bag:="$PWD/$bag" \
-  result_json:="$json" result_csv:="${json%.json}.csv" rate:="$rate" config:="$PWD/$config" > "$out/${scene}_$name.log" 2>&1 &
+  result_json:="$json" result_csv:="${json%.json}.csv" rate:="$rate" config:="$PWD/$config" \
+  required:="$([ -n "${SAVE:-}" ] && echo false || echo true)" > "$out/${scene}_$name.log" 2>&1 &
 launch=$!
+if [ -n "${SAVE:-}" ]; then
+  ( while [ ! -f "$json" ] && kill -0 "$launch" 2>/dev/null; do sleep 0.5; done
+    rosservice call /relocalizer/save_model "path: '$SAVE'" >> "$out/${scene}_$name.log" 2>&1 || true
+    kill -INT "$launch" 2>/dev/null || true ) &
+fi
 # The peak resident memory of the nodelet manager (the relocalizer and its learner), from /proc while it runs.
 peak_kb=0
 while kill -0 "$launch" 2>/dev/null; do

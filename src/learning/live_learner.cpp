@@ -152,6 +152,7 @@ std::shared_ptr<const Model> LiveLearner::addFrame(const std::function<RgbdFrame
     try {
       frame = make_frame();
       frame.world_from_camera = model_from_camera;
+      frame.has_pose = true;
       if (adapter_) adapter_->addFrame(frame, model_from_camera);
     } catch (...) {
       keyframes_.reset();  // the frame was not learnt: the next one is a keyframe
@@ -167,6 +168,7 @@ std::shared_ptr<const Model> LiveLearner::addFrame(const std::function<RgbdFrame
       ++map_keyframes_;
       if (options_.keypoint_map && keypoint_keyframes_.accept(model_from_camera)) {
         RgbdFrame k = frame;  // the keypoint map's keyframes (5 cm or 5 deg apart), for the map thread's SIFT
+        k.has_pose = true;    // buildKeypointMap skips frames without (a frame from messages has none of its own)
         if (!k.color.empty() && !k.color.u) k.color = k.color.clone();
         if (!k.depth.empty() && !k.depth.u) k.depth = k.depth.clone();
         keypoint_pending_.push_back(std::move(k));

@@ -246,6 +246,7 @@ TEST(LiveLearner, RetrainedModelIsCompleteAndReopensFromItsFilesWithTheSameResul
   o.swap_period_s = 1000.0;
   o.map_voxel_m = 0.02;
   o.map_growth = 1.5;
+  o.keypoint_map = true;  // off by default (its cost at 30 Hz): on here, so that the saved model has one
   btrf::RgbdRelocalizerOptions r;
   r.threads = 1;
   std::mutex m;
@@ -261,7 +262,13 @@ TEST(LiveLearner, RetrainedModelIsCompleteAndReopensFromItsFilesWithTheSameResul
   int fed = 0;
   while (!learner.status().calibrated && fed < 200) {
     for (int k = 0; k < 5; ++k, ++fed)
-      learner.addFrame([i = fed % 20] { return scene().render(i); }, scene().pose(fed % 20), &keyframe);
+      learner.addFrame(
+          [i = fed % 20] {
+            btrf::RgbdFrame f = scene().render(i);
+            f.has_pose = false;  // as a frame converted from messages: the pose is the learner's argument
+            return f;
+          },
+          scene().pose(fed % 20), &keyframe);
     std::this_thread::sleep_for(std::chrono::milliseconds(50));
     const auto t0 = std::chrono::steady_clock::now();
     while (learner.status().retraining && std::chrono::steady_clock::now() - t0 < std::chrono::seconds(120))

@@ -56,7 +56,9 @@ struct LiveLearningOptions {
   int stored_keyframes = 250;      // learn_stored_keyframes: kept for retraining (2.1 MB each at 640 x 480); 0: none
   int retrain_threads = 1;         // learn_retrain_threads: the training thread's OpenMP threads (lower priority)
   int retrain_validation = 10;     // learn_retrain_validation: kept keyframes relocalized by the old and new forest
-  bool keypoint_map = true;        // learn_keypoint_map: the map thread keeps the keyframes' keypoint map
+  // learn_keypoint_map: the map thread keeps the keyframes' keypoint map. Off by default: at 30 Hz on 2 cores its
+  // SIFT (and the keypoint stage it enables) left 57 % of the lost frames evaluated against 91 % (docs/learning.md).
+  bool keypoint_map = false;
   double map_voxel_m = 0.02;       // learn_map_voxel: every keyframe's map cloud (0: none: no verifier, no refinement)
   double map_growth = 1.2;         // learn_map_growth: the map is rebuilt when the keyframes grew this many times
   int calibration_samples = 200;   // learn_calibration_samples: held-out poses pooled for the calibration fit
