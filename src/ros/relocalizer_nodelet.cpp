@@ -8,7 +8,6 @@
 #include <sstream>
 #include <thread>
 
-#include <diagnostic_updater/diagnostic_updater.h>
 #include <dynamic_reconfigure/server.h>
 #include <nodelet/nodelet.h>
 #include <ros/callback_queue.h>
@@ -28,9 +27,9 @@
 #include "btrf/util/allocator.h"
 #include "btrf/ros/latest_frame_slot.h"
 #include "btrf/ros/relocalizer_nodelet.h"
-#include "btrf/ros/statistics.h"
 #include "frame_input.h"
 #include "lazy_subscription.h"
+#include "node_diagnostics.h"
 #include "node_learning.h"
 #include "pose_publisher.h"
 
@@ -58,7 +57,6 @@ class RelocalizerNodelet : public nodelet::Nodelet {
   // the cameras set up); what feeds the node (evaluate_bag.launch's player, the rostests) waits for it.
   void publishReady();
   void advertiseServices();
-  void startDiagnostics();
   void onFrame(const InputFrame& frame);
   void onTrackingLost(bool lost);
   bool relocalizeService(btrf_relocalization::Relocalize::Request& req, btrf_relocalization::Relocalize::Response& res);
@@ -73,7 +71,6 @@ class RelocalizerNodelet : public nodelet::Nodelet {
     std::lock_guard<std::mutex> lock(cache_mutex_);
     last_outcome_.reset();  // a frame relocalized with the old model or knobs is no answer for the new ones
   }
-  void diagnose(diagnostic_updater::DiagnosticStatusWrapper& status);
 
   NodeOptions options_;  // fixed after onInit (max_rate_hz lives in rate_)
   std::unique_ptr<ModelSlot> model_;
@@ -84,8 +81,6 @@ class RelocalizerNodelet : public nodelet::Nodelet {
   std::mutex cache_mutex_;
   std::optional<Outcome> last_outcome_;
   std::thread worker_;
-  ProcessingStatistics statistics_;
-  std::map<std::string, long> poses_per_model_;  // several models: the accepted poses of each (cache_mutex_)
   // The services wait for frames: they run on a queue and thread of their own, so that a waiting call never
   // holds a thread that the image callbacks need.
   ::ros::CallbackQueue service_queue_;
@@ -101,8 +96,7 @@ class RelocalizerNodelet : public nodelet::Nodelet {
   std::atomic<bool> relocalize_next_{false};  // on_demand and learning: tracking_lost asked for a relocalization
   // Lazy subscription: on when ~lazy_subscribe and not learning (learning takes every frame).
   std::unique_ptr<LazySubscription> lazy_;
-  std::unique_ptr<diagnostic_updater::Updater> diagnostics_;
-  ::ros::WallTimer diagnostics_timer_;
+  std::unique_ptr<NodeDiagnostics> diagnostics_;  // /diagnostics
   boost::recursive_mutex reconfigure_mutex_;  // the server's own
   std::unique_ptr<dynamic_reconfigure::Server<Config>> reconfigure_server_;
   // Last: destroyed first, so that no subscriber callback runs into the slot or the cache being destroyed.
@@ -112,7 +106,7 @@ class RelocalizerNodelet : public nodelet::Nodelet {
 RelocalizerNodelet::~RelocalizerNodelet() {
   // The timers' callbacks use input_ (destroyed first): stop() waits for a callback in progress.
   if (lazy_) lazy_->stop();
-  diagnostics_timer_.stop();
+  if (diagnostics_) diagnostics_->stop();
   slot_.stop();
   if (service_spinner_) service_spinner_->stop();
   if (worker_.joinable()) worker_.join();
@@ -133,7 +127,6 @@ void RelocalizerNodelet::onInit() {
     throw;
   }
   for (const std::string& name : unknown) NODELET_WARN("unknown parameter ~%s ignored (a typo?)", name.c_str());
-  statistics_.setWindow(options_.diagnostics_window);
   // Advertised first (false), so that a client that waits for true connects while the model loads.
   ready_pub_ = getPrivateNodeHandle().advertise<std_msgs::Bool>("ready", 1, /*latch=*/true);
   publishReady();
@@ -166,8 +159,12 @@ void RelocalizerNodelet::onInit() {
       getMTNodeHandle(), getMTPrivateNodeHandle(), options_, options_.use_depth && !(r && !r->needsDepth()),
       /*subscribe_now=*/!lazy_->enabled() || lazy_->needed(), [this](const InputFrame& f) { onFrame(f); },
       [this](bool lost) { onTrackingLost(lost); });
-  ::ros::NodeHandle timers(getMTNodeHandle());
+  ::ros::NodeHandle nh(getNodeHandle()), pnh(getPrivateNodeHandle()), timers(getMTNodeHandle());
   lazy_->start(*input_, timers);  // from now on the callbacks (un)subscribe: input_ exists
+  // Before anything can process a frame (the services, the worker): process() records into it.
+  diagnostics_ = std::make_unique<NodeDiagnostics>(options_, *model_, *input_, learning_.get(),
+                                                   [this] { return static_cast<long>(slot_.dropped()); });
+  diagnostics_->start(nh, pnh, timers, getName());
   advertiseServices();  // after input_: the services ask it what arrives
   if (lazy_->enabled()) {
     if (options_.mode == Mode::kOnDemand)
@@ -178,7 +175,6 @@ void RelocalizerNodelet::onInit() {
                    "or ~inliers has a subscriber (or ~relocalize waits)");
   }
   worker_ = std::thread([this] { workerLoop(); });
-  startDiagnostics();
   const std::string tf = !options_.publish_tf          ? "off"
                          : options_.odom_frame.empty() ? options_.map_frame + " -> camera"
                                                        : options_.map_frame + " -> " + options_.odom_frame;
@@ -227,20 +223,6 @@ void RelocalizerNodelet::advertiseServices() {
   if (learning_) learning_->advertise(services);  // ~save_model, ~reset_model
   service_spinner_ = std::make_unique<::ros::AsyncSpinner>(1, &service_queue_);
   service_spinner_->start();
-}
-
-void RelocalizerNodelet::startDiagnostics() {
-  diagnostics_ = std::make_unique<diagnostic_updater::Updater>(getNodeHandle(), getPrivateNodeHandle(), getName());
-  diagnostics_->setHardwareID("none");
-  diagnostics_->add("relocalizer", this, &RelocalizerNodelet::diagnose);
-  diagnostics_timer_ =
-      getMTNodeHandle().createWallTimer(::ros::WallDuration(1.0), [this](const ::ros::WallTimerEvent&) {
-        try {
-          diagnostics_->update();
-        } catch (const std::exception& e) {
-          NODELET_WARN_THROTTLE(30.0, "diagnostics: %s", e.what());
-        }
-      });
 }
 
 void RelocalizerNodelet::onFrame(const InputFrame& frame) {
@@ -429,41 +411,11 @@ Outcome RelocalizerNodelet::process(const Slot::Entry& entry, bool learn) {
     outcome.result.failure_reason = e.what();
   }
   publisher_->publish(&outcome, slot_.dropped());
-  statistics_.add(outcome.result.success, outcome.result.latency_ms, outcome.result.total_ms);
+  diagnostics_->record(outcome.result.success, outcome.result.latency_ms, outcome.result.total_ms,
+                       outcome.result.model);
   std::lock_guard<std::mutex> lock(cache_mutex_);
-  if (outcome.result.success && !outcome.result.model.empty()) ++poses_per_model_[outcome.result.model];
   last_outcome_ = outcome;
   return outcome;
-}
-
-void RelocalizerNodelet::diagnose(diagnostic_updater::DiagnosticStatusWrapper& status) {
-  const ProcessingStatistics::Summary s = statistics_.summary();
-  const bool loaded = model_->relocalizer() != nullptr;
-  const std::string input = input_->diagnosis();
-  status.add("model loaded", loaded);
-  status.add("model", loaded ? model_->path() : model_->status());
-  status.add("mode", modeName(options_.mode));
-  status.add("input", input);
-  addToStatus(s, &status);
-  status.add("frames dropped", slot_.dropped());
-  {
-    std::lock_guard<std::mutex> lock(cache_mutex_);
-    long all = 0;
-    for (const auto& [name, n] : poses_per_model_) all += n;
-    std::string per;
-    for (const auto& [name, n] : poses_per_model_)
-      per += (per.empty() ? "" : ", ") + name + " " + std::to_string(n) + " (" + std::to_string(100 * n / all) + " %)";
-    if (all > 0) status.add("poses per model", per);
-  }
-  if (learning_) learning_->diagnose(status);
-  status.add("subscribed to the cameras", input_->subscribed());
-  if (loaded && !input_->subscribed())
-    status.summary(diagnostic_msgs::DiagnosticStatus::OK,
-                   options_.mode == Mode::kContinuous
-                       ? "idle: publish_tf is false and nobody subscribes to an output (lazy_subscribe)"
-                       : "waiting for a trigger (not subscribed to the cameras: lazy_subscribe)");
-  else
-    summarize(loaded, options_.mode == Mode::kContinuous, s, input, &status);
 }
 
 boost::shared_ptr<nodelet::Nodelet> makeRelocalizerNodelet() {
