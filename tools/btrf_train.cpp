@@ -84,6 +84,9 @@ const char* kUsage =
     "  --calibration-run N  frames left out per fold (default 40). RGB-only (--mode rgb, not from --colmap/--nvm):\n"
     "                       every block is a fold and runs are 48 frames (defaults 5 and 48: PnP errors grow\n"
     "                       faster with the distance to the training views); 0 folds: the RGB default fit\n"
+    "  --placement X,Y,Z,QX,QY,QZ,QW  also write MODEL without .btrf + .placement.yaml: where the model's world frame\n"
+    "                       lies in the map frame of a set of models (btrf_evaluate --model A --model B, the node's\n"
+    "                       model: \"a.btrf,b.btrf\"; metres and a unit quaternion; docs/tools.md)\n"
     "  --force              replace an existing model file (and the --write-dataset folder)\n"
     "  --quiet              no progress output\n"
     "RGB-only mode (--mode rgb): --trees, --max-depth, --lmax, --features, --min-samples, --seed, --threads as\n"
@@ -278,7 +281,8 @@ int run(int argc, char** argv) {
                         "point-map",
                         "augment-views",
                         "augment-roll",
-                        "augment-tilt"})
+                        "augment-tilt",
+                        "placement"})
     known.insert(f);
 #ifdef BTRF_HAVE_BAG
   for (const std::string& f : bag::bagFlagNames()) known.insert(f);
@@ -292,11 +296,29 @@ int run(int argc, char** argv) {
   }
   const std::string out = flags.required("out");
   if (std::filesystem::exists(out) && !flags.has("force")) throw Error(out + " exists; pass --force to replace it");
+  // --placement: parsed (and its file checked) before any training; written once the model is.
+  std::optional<Pose> placement;
+  if (flags.has("placement")) {
+    placement = parsePlacement(flags.str("placement"), "--placement");
+    if (std::filesystem::exists(placementPathFor(out)) && !flags.has("force"))
+      throw Error(placementPathFor(out) + " (the placement beside the model) exists; pass --force to replace it");
+  }
+  struct PlacementWriter {  // after the mode's run returns: the model is written
+    const std::optional<Pose>& placement;
+    const std::string& out;
+    int operator()(int rc) const {
+      if (rc == 0 && placement) {
+        writePlacement(placementPathFor(out), *placement);
+        std::printf("btrf_train: %s: map_from_model written\n", placementPathFor(out).c_str());
+      }
+      return rc;
+    }
+  } const with_placement{placement, out};
   const std::string mode = flags.str("mode", "rgbd");
   const cli::RegistrationChoice registration = cli::registrationChoice(flags);
   if (flags.has("bag") && registration == cli::RegistrationChoice::kGiven)
     throw Error("--register-depth applies to --dataset only (a driver's depth_registered topic is registered already)");
-  if (mode == "rgb") return runRgb(flags);
+  if (mode == "rgb") return with_placement(runRgb(flags));
   if (mode != "rgbd") throw Error("--mode must be rgbd or rgb (got " + mode + ")");
   if (flags.has("bag") && flags.has("dataset")) throw Error("--bag and --dataset exclude each other");
   if (flags.has("write-dataset") && !flags.has("bag")) throw Error("--write-dataset applies to --bag only");
@@ -404,7 +426,7 @@ int run(int argc, char** argv) {
   if (!report.map_warning.empty())
     std::fprintf(stderr, "btrf: warning: %s: not used for the map refinement (%s); the poses are not refined\n",
                  map_path.c_str(), report.map_warning.c_str());
-  return 0;
+  return with_placement(0);
 }
 
 // The RGB forest's training options from the flags (defaults: RgbTrainingOptions).

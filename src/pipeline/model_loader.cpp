@@ -55,6 +55,24 @@ std::string placementPathFor(const std::string& model_path) {
   return model_path + ".placement.yaml";
 }
 
+Pose parsePlacement(const std::string& text, const std::string& what) {
+  std::string rest = text;
+  for (char& c : rest)
+    if (c == '[' || c == ']' || c == ',') c = ' ';
+  std::istringstream values(rest);
+  double v[7];
+  for (double& x : v)
+    if (!(values >> x) || !std::isfinite(x)) throw Error(what + ": map_from_model needs 7 numbers [x, y, z, qx, qy, qz, qw]");
+  double extra;
+  if (values >> extra) throw Error(what + ": map_from_model needs 7 numbers, not more");
+  const Eigen::Quaterniond q(v[6], v[3], v[4], v[5]);
+  if (std::abs(q.norm() - 1.0) > 1e-3) throw Error(what + ": the quaternion of map_from_model is not of unit norm");
+  Pose m = Pose::Identity();
+  m.linear() = q.normalized().toRotationMatrix();
+  m.translation() = Eigen::Vector3d(v[0], v[1], v[2]);
+  return m;
+}
+
 Pose readPlacement(const std::string& path) {
   std::ifstream in(path);
   if (!in) throw Error("cannot open " + path + " (a model's placement)");
@@ -62,23 +80,7 @@ Pose readPlacement(const std::string& path) {
   while (std::getline(in, line)) {
     line = line.substr(0, line.find('#'));
     const size_t key = line.find("map_from_model:");
-    if (key == std::string::npos) continue;
-    std::string rest = line.substr(key + 15);
-    for (char& c : rest)
-      if (c == '[' || c == ']' || c == ',') c = ' ';
-    std::istringstream values(rest);
-    double v[7];
-    for (double& x : v)
-      if (!(values >> x) || !std::isfinite(x))
-        throw Error(path + ": map_from_model needs 7 numbers [x, y, z, qx, qy, qz, qw]");
-    double extra;
-    if (values >> extra) throw Error(path + ": map_from_model needs 7 numbers, not more");
-    const Eigen::Quaterniond q(v[6], v[3], v[4], v[5]);
-    if (std::abs(q.norm() - 1.0) > 1e-3) throw Error(path + ": the quaternion of map_from_model is not of unit norm");
-    Pose m = Pose::Identity();
-    m.linear() = q.normalized().toRotationMatrix();
-    m.translation() = Eigen::Vector3d(v[0], v[1], v[2]);
-    return m;
+    if (key != std::string::npos) return parsePlacement(line.substr(key + 15), path);
   }
   throw Error(path + ": no map_from_model line (map_from_model: [x, y, z, qx, qy, qz, qw])");
 }

@@ -6,6 +6,7 @@
 
 #include "btrf/error.h"
 #include "btrf/pipeline/model.h"
+#include "btrf/pipeline/model_loader.h"
 #include "btrf/ros/conversions.h"
 
 namespace btrf {
@@ -185,9 +186,14 @@ std::string NodeLearning::save(const std::string& path) {
   if (path.empty()) throw Error("the path is empty");
   const Model model = learner_->snapshot();
   saveModel(model, path, true);  // each file atomic: temporary file, then rename
+  // The learnt model's world is the node's model frame: map_from_model places it, in a set of models too.
+  const Pose map_from_model = options_.mapFromModel();
+  const bool placed = !map_from_model.matrix().isIdentity(1e-12);
+  if (placed) writePlacement(placementPathFor(path), map_from_model);
   const LiveLearner::Status s = learner_->status();
   std::ostringstream m;
-  m << "saved " << path << " (" << model.describe() << "): " << s.keyframes << " keyframes, "
+  m << "saved " << path << (placed ? " and its placement (map_from_model)" : "") << " (" << model.describe()
+    << "): " << s.keyframes << " keyframes, "
     << s.adapter.leaves_filled << " of " << s.adapter.leaves_total << " leaves filled"
     << (s.retrained_in_use ? " (a structure retrained on the kept keyframes)" : "");
   return m.str();

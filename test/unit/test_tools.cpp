@@ -245,6 +245,28 @@ TEST_F(Tools, EvaluateTakesSeveralModelsAndCountsPosesInTheWrongOne) {
   }
 }
 
+// --placement: the model's placement in a set's map frame, written beside it (MODEL.placement.yaml, read by
+// btrf_evaluate --model A --model B and the node's model list); checked before any training, never replaced
+// without --force.
+TEST_F(Tools, TrainWritesThePlacementBesideTheModel) {
+  const std::string model = (dir_ / "placed.btrf").string(), placement = (dir_ / "placed.placement.yaml").string();
+  const std::string train = tool("btrf_train") + " --dataset " + scene() + " --split " + scene() + "/train.txt --out " +
+                            model + " --trees 1 --pixels 200 --max-offset 30 --calibration-folds 0 --quiet";
+  CommandResult r = runCommand(train + " --placement 1,2,3,0,0,0,1");
+  ASSERT_EQ(r.status, 0) << r.output;
+  std::ifstream in(placement);
+  const std::string text((std::istreambuf_iterator<char>(in)), {});
+  EXPECT_NE(text.find("map_from_model: [1, 2, 3, 0, 0, 0, 1]"), std::string::npos) << text;
+  r = runCommand(train + " --force --placement 1,2,3");
+  EXPECT_EQ(r.status, 1);
+  EXPECT_NE(r.output.find("--placement: map_from_model needs 7 numbers"), std::string::npos) << r.output;
+  fs::remove(model);
+  r = runCommand(train + " --placement 0,0,0,0,0,0,1");
+  EXPECT_EQ(r.status, 1) << "an existing placement is kept";
+  EXPECT_NE(r.output.find("placement.yaml (the placement beside the model) exists"), std::string::npos) << r.output;
+  EXPECT_FALSE(fs::exists(model)) << "refused before training";
+}
+
 TEST_F(Tools, TrainRefusesToOverwriteWithoutForce) {
   const fs::path model = dir_ / "existing.btrf";
   std::ofstream(model) << "keep me";

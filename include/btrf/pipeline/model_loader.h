@@ -33,6 +33,9 @@ std::vector<std::string> splitModelList(const std::string& list);
 // (metres, the quaternion of the rotation; '#' starts a comment). Throws btrf::Error on a malformed file.
 std::string placementPathFor(const std::string& model_path);
 Pose readPlacement(const std::string& path);
+// The 7 numbers of a placement ("x, y, z, qx, qy, qz, qw", brackets and commas optional); `what` names the source
+// in the error (btrf::Error).
+Pose parsePlacement(const std::string& text, const std::string& what);
 // The placement of a model: readPlacement of the file beside it, identity without one.
 Pose placementOf(const std::string& model_path);
 void writePlacement(const std::string& path, const Pose& map_from_model);
