@@ -287,11 +287,14 @@ endif()
 if(CATKIN_ENABLE_TESTING AND BTRF_WITH_ROS)
 
   # -------------------------------------------------------------- ROS wrapper tests (test/ros)
-  # Without a master: conversions, covariance, latest-frame hand-over, statistics.
-  add_executable(btrf_ros_unit_tests test/ros/test_ros_units.cpp test/ros/test_reconfigure_defaults.cpp)
+  # Without a master: conversions, covariance, latest-frame hand-over, statistics; and the live learner's tests
+  # (test/unit, run by ctest from btrf_unit_tests), so that CI's ASan stage, which runs this binary whole, runs
+  # the learner's training and map threads too.
+  add_executable(btrf_ros_unit_tests test/ros/test_ros_units.cpp test/ros/test_reconfigure_defaults.cpp
+                 test/unit/test_live_learner.cpp)
   target_link_libraries(btrf_ros_unit_tests btrf_ros btrf_synthetic GTest::gtest_main)
   set_target_properties(btrf_ros_unit_tests PROPERTIES UNITY_BUILD OFF)  # as btrf_ros
-  gtest_discover_tests(btrf_ros_unit_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 120)
+  gtest_discover_tests(btrf_ros_unit_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 120 TEST_FILTER "-LiveLearner.*")
 
   # rostests. Fixture: a small model trained at build time by the package's own tools on the synthetic scene
   # (the test node renders the same scene with btrf::SyntheticScene).

@@ -12,7 +12,7 @@
 namespace btrf {
 namespace {
 
-double secondsSince(std::chrono::steady_clock::time_point t) {
+double elapsedSince(std::chrono::steady_clock::time_point t) {
   return std::chrono::duration<double>(std::chrono::steady_clock::now() - t).count();
 }
 
@@ -58,9 +58,9 @@ void completeModel(const std::vector<RgbdFrame>& frames, const ModelRecipe& reci
     const auto t0 = std::chrono::steady_clock::now();
     KeypointMap map = buildKeypointMap(frames, recipe.keypoints, [&](size_t, size_t) { checkStop(hooks); });
     out.keypoints = map.size();
-    out.keypoint_s = secondsSince(t0);
+    out.keypoint_s = elapsedSince(t0);
     say(hooks, "keypoints",
-        "keypoint map: " + std::to_string(map.size()) + " keypoints of the keyframes, " + fixed(secondsSince(t0), 1) +
+        "keypoint map: " + std::to_string(map.size()) + " keypoints of the keyframes, " + fixed(elapsedSince(t0), 1) +
             " s");
     auto shared = std::make_shared<const KeypointMap>(std::move(map));
     model->matcher = shared->size() > 0 ? std::make_shared<const KeypointMatcher>(shared) : nullptr;
@@ -80,10 +80,10 @@ void completeModel(const std::vector<RgbdFrame>& frames, const ModelRecipe& reci
     const RgbSampleSet samples = rgbSamplesFromFrames(frames, ro, &triangulation);
     say(hooks, "sift",
         "SIFT forest: " + std::to_string(samples.keypoints) + " keypoints of " + std::to_string(frames.size()) +
-            " frames, " + std::to_string(samples.world.size()) + " with depth, " + fixed(secondsSince(t0), 1) + " s");
+            " frames, " + std::to_string(samples.world.size()) + " with depth, " + fixed(elapsedSince(t0), 1) + " s");
     checkStop(hooks);
     model->sift = std::make_shared<const RgbForest>(trainRgbForest(samples, frames.front().camera, ro, &out.sift));
-    out.sift_s = secondsSince(t0);
+    out.sift_s = elapsedSince(t0);
   }
   if (recipe.map.voxel_m != 0.0) {
     checkStop(hooks);
@@ -103,10 +103,10 @@ void completeModel(const std::vector<RgbdFrame>& frames, const ModelRecipe& reci
     model->normals = normals;
     out.map_points = cloud->size();
     out.map_frames = builder.frames();
-    out.map_s = secondsSince(t0);
+    out.map_s = elapsedSince(t0);
     say(hooks, "map",
         "map: " + std::to_string(cloud->size()) + " points (voxel " + fixed(recipe.map.voxel_m, 3) + " m) from " +
-            std::to_string(builder.frames()) + " frames, " + fixed(secondsSince(t0), 1) + " s" +
+            std::to_string(builder.frames()) + " frames, " + fixed(elapsedSince(t0), 1) + " s" +
             (out.map_warning.empty() ? "" : " (not refined against: " + out.map_warning + ")"));
   }
   model->forest = std::make_shared<const Forest>(std::move(forest));
@@ -151,7 +151,7 @@ Model buildModel(const std::vector<RgbdFrame>& frames, const ModelRecipe& recipe
   Model model;
   model.forest = std::make_shared<const Forest>(std::move(forest));
   completeModel(frames, recipe, hooks, &model, &out);
-  out.seconds = secondsSince(t0);
+  out.seconds = elapsedSince(t0);
   say(hooks, "done", "model built in " + fixed(out.seconds, 1) + " s: " + model.describe());
   return model;
 }
