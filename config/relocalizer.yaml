@@ -84,6 +84,8 @@ learn_stored_keyframes: 250  # int: keyframes kept for retraining (random replac
 learn_retrain_threads: 1   # int: OpenMP threads of the training (the thread runs at nice 10)
 learn_retrain_validation: 10  # int: the newest kept keyframes, relocalized by the new and the old forest before
                            # the new one is adopted; their poses also fit the model's pose calibration
+learn_retrain_pixels: 1000 # int: training pixels per kept keyframe in each retraining (500: faster, lost 1-7 points in
+                           # cross-validation, docs/learning.md)
 learn_keypoint_map: false  # bool: also keep the keyframes' keypoint map (the far-view stage; costly at 30 Hz)
 learn_map_voxel: 0.02      # m: the map cloud of every keyframe, voxel-filtered to this (~map_cloud, the verifier,
                            # the refinement), rebuilt in a thread of its own; 0: no map

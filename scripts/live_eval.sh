@@ -22,14 +22,37 @@ case $scene in
   # The TUM scene's colour intrinsics (its README) in the bag's camera_info.
   tum | tum_far) data=$(cd ../shared/data/tum-fr1-rpy && pwd); intrinsics=(--fx 517.3 --fy 516.5 --cx 318.6 --cy 255.3)
     [ "$scene" = tum_far ] && lost=test_far.txt ;;
-  *) echo "live_eval: SCENE must be redkitchen, tum or tum_far" >&2; exit 2 ;;
+  # Cross-validation recordings (training frames only, to choose the learning defaults): redkitchen train.txt
+  # with tracking lost over the second half of each 50-frame block; the TUM scene's train_far.txt, lost over its
+  # last 40 %.
+  cv_redkitchen) data=$(cd ../shared/data/7scenes-redkitchen && pwd); split=train.txt ;;
+  cv_tum) data=$(cd ../shared/data/tum-fr1-rpy && pwd); split=train_far.txt
+    intrinsics=(--fx 517.3 --fy 516.5 --cx 318.6 --cy 255.3) ;;
+  *) echo "live_eval: SCENE must be redkitchen, tum, tum_far, cv_redkitchen or cv_tum" >&2; exit 2 ;;
 esac
 [ -f "$data/test.txt" ] || { echo "live_eval: no $data/test.txt (../shared/data beside the repository)" >&2; exit 1; }
 tools=build/devel/lib/btrf_relocalization
 out=out/live
 mkdir -p "$out"
 bag=$out/$scene.bag
-[ -f "$bag" ] || "$tools/slam_bag_writer" --dataset "$data" --lost "$data/$lost" --out "$bag" --gt-tf "${intrinsics[@]}"
+split_flags=()
+if [ -n "${split:-}" ]; then
+  lost_file=$PWD/$out/${scene}_lost.txt
+  /usr/bin/python3 - "$data/$split" "$lost_file" "$scene" <<'PY'
+import sys
+names = [l.strip() for l in open(sys.argv[1]) if l.strip()]
+if sys.argv[3] == "cv_redkitchen":  # the second half of each 50-frame block
+    lost = [n for i, n in enumerate(names) if i % 50 >= 25]
+else:  # the last 40 %
+    lost = names[int(0.6 * len(names)):]
+open(sys.argv[2], "w").write("\n".join(lost) + "\n")
+PY
+  split_flags=(--split "$data/$split")
+else
+  lost_file=$data/$lost
+fi
+[ -f "$bag" ] || "$tools/slam_bag_writer" --dataset "$data" --lost "$lost_file" --out "$bag" --gt-tf "${intrinsics[@]}" \
+  "${split_flags[@]}"
 config=$out/${scene}_$name.yaml
 cp config/relocalizer.yaml "$config"
 for kv in "$@"; do echo "${kv%%=*}: ${kv#*=}" >> "$config"; done

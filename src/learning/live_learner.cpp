@@ -74,6 +74,7 @@ void LiveLearningOptions::validate() const {
   if (stored_keyframes < 0) throw Error("learn_stored_keyframes must be >= 0");
   if (retrain_threads < 1) throw Error("learn_retrain_threads must be >= 1");
   if (retrain_validation < 0) throw Error("learn_retrain_validation must be >= 0");
+  if (retrain_pixels < 1) throw Error("learn_retrain_pixels must be >= 1");
   requireNonNegative(map_voxel_m, "learn_map_voxel");
   if (map_voxel_m != 0.0) {
     MapCloudOptions m;
@@ -346,6 +347,7 @@ void LiveLearner::retrainLoop() {
       ModelRecipe recipe;
       recipe.training.threads = options_.retrain_threads;
       recipe.training.seed = static_cast<uint64_t>(keyframes);
+      recipe.training.pixels_per_frame = options_.retrain_pixels;
       recipe.calibration.folds = 0;  // fitted below on the held-out keyframes
       recipe.relocalizer = relocalizer_;
       Forest trained = trainForest(training, recipe.training, [&](const TrainingProgress&) {

@@ -267,6 +267,7 @@ void readParameters(const ::ros::NodeHandle& private_nh, NodeOptions* node, Pipe
   r.read("learn_stored_keyframes", &node->learning.stored_keyframes, check);
   r.read("learn_retrain_threads", &node->learning.retrain_threads, check);
   r.read("learn_retrain_validation", &node->learning.retrain_validation, check);
+  r.read("learn_retrain_pixels", &node->learning.retrain_pixels, check);
   r.read("learn_keypoint_map", &node->learning.keypoint_map, check);
   r.read("learn_map_voxel", &node->learning.map_voxel_m, check);
   r.read("learn_map_growth", &node->learning.map_growth, check);

@@ -12,6 +12,7 @@
 //  - with --gt-tf, the ground truth as a motion-capture system beside it would give it: map_gt -> camera_gt at
 //    each image stamp, for every frame (lost or not; what evaluate_bag.launch reads by default).
 // usage: slam_bag_writer --dataset DIR --out BAG [--lost FILE] [--rate HZ] [--gt-tf] [--fx F --fy F --cx C --cy C]
+//        [--split FILE]   (only the frames of FILE, in the dataset's order)
 #include <cmath>
 #include <cstdio>
 #include <fstream>
@@ -77,10 +78,11 @@ int run(int argc, char** argv) {
   for (int i = 1; i < argc; ++i) gt_tf = gt_tf || std::string(argv[i]) == "--gt-tf";
   if (dir.empty() || out.empty()) {
     std::cerr << "usage: slam_bag_writer --dataset DIR --out BAG [--lost FILE] [--rate HZ] [--gt-tf] "
-                 "[--fx F --fy F --cx C --cy C]\n";
+                 "[--fx F --fy F --cx C --cy C] [--split FILE]\n";
     return 2;
   }
   btrf::DatasetOptions options;  // --fx ...: the camera_info's intrinsics (the TUM scene's are in its README)
+  options.split_file = argument(argc, argv, "split", "");  // only these frames (a cross-validation recording)
   for (const auto& [flag, field] : {std::pair{"fx", &options.intrinsics.fx}, std::pair{"fy", &options.intrinsics.fy},
                                     std::pair{"cx", &options.intrinsics.cx}, std::pair{"cy", &options.intrinsics.cy}}) {
     const std::string v = argument(argc, argv, flag, "");

@@ -1482,6 +1482,7 @@ TEST(Parameters, ConfigFileEqualsTheCompiledDefaults) {
   EXPECT_EQ(l.stored_keyframes, l0.stored_keyframes);
   EXPECT_EQ(l.retrain_threads, l0.retrain_threads);
   EXPECT_EQ(l.retrain_validation, l0.retrain_validation);
+  EXPECT_EQ(l.retrain_pixels, l0.retrain_pixels);
   EXPECT_EQ(l.keypoint_map, l0.keypoint_map);
   EXPECT_EQ(l.map_voxel_m, l0.map_voxel_m);
   EXPECT_EQ(l.map_growth, l0.map_growth);

@@ -56,6 +56,7 @@ struct LiveLearningOptions {
   int stored_keyframes = 250;      // learn_stored_keyframes: kept for retraining (2.1 MB each at 640 x 480); 0: none
   int retrain_threads = 1;         // learn_retrain_threads: the training thread's OpenMP threads (lower priority)
   int retrain_validation = 10;     // learn_retrain_validation: kept keyframes relocalized by the old and new forest
+  int retrain_pixels = 1000;       // learn_retrain_pixels: training pixels per keyframe (btrf_train --pixels)
   // learn_keypoint_map: the map thread keeps the keyframes' keypoint map. Off by default: at 30 Hz on 2 cores its
   // SIFT (and the keypoint stage it enables) left 57 % of the lost frames evaluated against 91 % (docs/learning.md).
   bool keypoint_map = false;
