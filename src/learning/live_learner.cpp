@@ -10,7 +10,7 @@
 
 #include "btrf/error.h"
 #include "btrf/geometry/pose.h"
-#include "btrf/learning/model_builder.h"
+#include "btrf/forest/trainer.h"
 #include "btrf/map/map_refinement.h"
 #include "btrf/pipeline/rgbd_relocalizer.h"
 
@@ -319,8 +319,6 @@ void LiveLearner::retrainLoop() {
       std::lock_guard<std::mutex> l(mutex_);
       return stop_;
     };
-    BuildHooks hooks;
-    hooks.stop = stopped;
     Retrained result;
     result.generation = generation;
     std::ostringstream message;
@@ -344,13 +342,13 @@ void LiveLearner::retrainLoop() {
       for (size_t i = 0; i < by_time.size(); ++i)
         (i < held ? check : i < held + gap ? gap_frames : training).push_back(frames[by_time[i].second]);
       std::reverse(training.begin(), training.end());  // time order
-      ModelRecipe recipe;
-      recipe.training.threads = options_.retrain_threads;
-      recipe.training.seed = static_cast<uint64_t>(keyframes);
-      recipe.training.pixels_per_frame = options_.retrain_pixels;
-      recipe.calibration.folds = 0;  // fitted below on the held-out keyframes
-      recipe.relocalizer = relocalizer_;
-      Forest trained = trainForest(training, recipe.training, [&](const TrainingProgress&) {
+      // The forest of btrf_train's recipe (the calibration is fitted below on the held-out keyframes, the map and
+      // the keypoint map are the map thread's).
+      TrainingOptions training_options;
+      training_options.threads = options_.retrain_threads;
+      training_options.seed = static_cast<uint64_t>(keyframes);
+      training_options.pixels_per_frame = options_.retrain_pixels;
+      const Forest trained = trainForest(training, training_options, [&](const TrainingProgress&) {
         if (stopped()) throw Abandoned();
       });
       const auto refill = [&](const Forest& structure) {
@@ -429,8 +427,6 @@ void LiveLearner::retrainLoop() {
         }
       }
     } catch (const Abandoned&) {
-      return;
-    } catch (const BuildStopped&) {
       return;
     } catch (const std::exception& e) {
       message << "retraining on " << frames.size() << " keyframes failed: " << e.what();
