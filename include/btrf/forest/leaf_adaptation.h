@@ -13,17 +13,10 @@
 #include <Eigen/Core>
 
 #include "btrf/forest/forest.h"
+#include "btrf/forest/leaf_adaptation_options.h"
 #include "btrf/geometry/frame.h"
 
 namespace btrf {
-
-struct LeafAdaptationOptions {
-  int reservoir_size = 64;      // samples kept per leaf, at most (memory: LeafAdapter::kBytesPerSample each)
-  int pixels_per_frame = 1000;  // pixels with valid depth sampled per frame, each added to one leaf of every tree
-  uint64_t seed = 1;            // same structure, frames, options and seed: same forest, whatever the threads
-  int threads = 0;              // 0: all (OpenMP default)
-  void validate() const;        // throws btrf::Error naming the bad field
-};
 
 struct LeafAdaptationStats {
   int64_t frames = 0;         // frames added since construction or reset()

@@ -10,7 +10,7 @@
 #include <btrf_relocalization/RelocalizerConfig.h>
 
 #include "btrf/geometry/pose.h"
-#include "btrf/learning/live_learner.h"
+#include "btrf/learning/live_learning_options.h"
 #include "btrf/pipeline/options.h"
 
 namespace btrf {
