@@ -64,6 +64,8 @@ learn_structure: ""        # string: RGB-D model file whose split nodes are kept
                            # with ~model empty too the first forest is trained from the first keyframes
 learn_max_tf_gap: 0.25     # double, s: no learning from a tf pose older than the image by more than this, or
                            # interpolated between samples further apart
+learn_frame_backlog: 4     # int: frames waiting for the worker while learning, at most (oldest dropped beyond): it
+                           # catches up after a tf wait at a loss of tracking or a model install; 1: the latest only
 learn_keyframe_distance: 0.0  # double, m: a frame is a keyframe when the camera moved this far since the last one
 learn_keyframe_angle: 0.0  # double, deg: ... or turned this much (both 0, the default chosen by cross-validation
                            # on training frames: every learning frame the worker gets to is a keyframe)
@@ -86,6 +88,8 @@ learn_retrain_validation: 10  # int: the newest kept keyframes, relocalized by t
                            # the new one is adopted; their poses also fit the model's pose calibration
 learn_retrain_pixels: 1000 # int: training pixels per kept keyframe in each retraining (500: faster, lost 1-7 points in
                            # cross-validation, docs/learning.md)
+learn_retrain_samples: 0   # int: a retraining's training pixels in all, at most (each kept keyframe's share shrinks as
+                           # they grow): trainings take about the same time however many keyframes; 0: no cap
 learn_keypoint_map: false  # bool: also keep the keyframes' keypoint map (the far-view stage; costly at 30 Hz)
 learn_map_voxel: 0.02      # m: the map cloud of every keyframe, voxel-filtered to this (~map_cloud, the verifier,
                            # the refinement), rebuilt in a thread of its own; 0: no map

@@ -1,5 +1,6 @@
 #include "btrf/learning/live_learner.h"
 
+#include <pthread.h>
 #include <sys/resource.h>
 #include <sys/syscall.h>
 #include <unistd.h>
@@ -16,6 +17,9 @@
 
 namespace btrf {
 namespace {
+
+// A keyframe gives at least this many training pixels to a capped retraining (learn_retrain_samples).
+constexpr int kMinRetrainPixels = 50;
 
 int64_t imageBytes(const RgbdFrame& f) {
   return static_cast<int64_t>(f.color.total() * f.color.elemSize() + f.depth.total() * f.depth.elemSize());
@@ -75,6 +79,7 @@ void LiveLearningOptions::validate() const {
   if (retrain_threads < 1) throw Error("learn_retrain_threads must be >= 1");
   if (retrain_validation < 0) throw Error("learn_retrain_validation must be >= 0");
   if (retrain_pixels < 1) throw Error("learn_retrain_pixels must be >= 1");
+  if (retrain_samples < 0) throw Error("learn_retrain_samples must be >= 0");
   requireNonNegative(map_voxel_m, "learn_map_voxel");
   if (map_voxel_m != 0.0) {
     MapCloudOptions m;
@@ -294,6 +299,7 @@ void LiveLearner::retrainLoop() {
   // A lower priority for this thread only (Linux: nice applies per thread): the relocalizer and the callbacks
   // come first on a busy machine.
   setpriority(PRIO_PROCESS, static_cast<id_t>(syscall(SYS_gettid)), 10);
+  pthread_setname_np(pthread_self(), "btrf_retrain");  // top -H, /proc/PID/task/*/comm
   std::unique_lock<std::mutex> lock(mutex_);
   while (true) {
     wake_.wait(lock, [this] { return stop_ || retrainDue(); });
@@ -348,6 +354,10 @@ void LiveLearner::retrainLoop() {
       training_options.threads = options_.retrain_threads;
       training_options.seed = static_cast<uint64_t>(keyframes);
       training_options.pixels_per_frame = options_.retrain_pixels;
+      if (options_.retrain_samples > 0 && !training.empty())
+        training_options.pixels_per_frame = std::max<int>(
+            kMinRetrainPixels, std::min<int64_t>(options_.retrain_pixels,
+                                                 options_.retrain_samples / static_cast<int64_t>(training.size())));
       const Forest trained = trainForest(training, training_options, [&](const TrainingProgress&) {
         if (stopped()) throw Abandoned();
       });
@@ -374,8 +384,8 @@ void LiveLearner::retrainLoop() {
       } else {
         adopt = !current;
       }
-      message << "trained on " << training.size() << " of " << keyframes << " keyframes in " << secondsSince(t0)
-              << " s; ";
+      message << "trained on " << training.size() << " of " << keyframes << " keyframes ("
+              << training_options.pixels_per_frame << " pixels each) in " << secondsSince(t0) << " s; ";
       if (held > 0)
         message << "refilled from them, " << new_good << " of " << held << " held-out newest keyframes (" << gap
                 << " keyframes before them left out) within 5 cm / 5 deg against " << old_good
@@ -457,6 +467,7 @@ bool LiveLearner::mapDue() const {
 
 void LiveLearner::mapLoop() {
   setpriority(PRIO_PROCESS, static_cast<id_t>(syscall(SYS_gettid)), 10);  // as the training thread
+  pthread_setname_np(pthread_self(), "btrf_map");
   std::unique_lock<std::mutex> lock(mutex_);
   while (true) {
     wake_.wait(lock, [this] { return stop_ || mapDue(); });

@@ -212,6 +212,7 @@ void NodeOptions::validate() const {
   requirePositive(diagnostics_window, "diagnostics_window");
   requireNonNegative(startup_delay, "startup_delay");
   requireNonNegative(learn_max_tf_gap, "learn_max_tf_gap");
+  if (learn_frame_backlog < 1) throw Error("learn_frame_backlog must be >= 1");
   learning.validate();
   if (learn && !use_depth) throw Error("learn needs depth: use_depth must be true");
 }
@@ -254,6 +255,7 @@ void readParameters(const ::ros::NodeHandle& private_nh, NodeOptions* node, Pipe
   r.read("learn", &node->learn, check);
   r.read("learn_structure", &node->learn_structure, check);
   r.read("learn_max_tf_gap", &node->learn_max_tf_gap, check);
+  r.read("learn_frame_backlog", &node->learn_frame_backlog, check);
   r.read("learn_keyframe_distance", &node->learning.keyframes.distance_m, check);
   r.read("learn_keyframe_angle", &node->learning.keyframes.angle_deg, check);
   r.read("learn_leaves_per_frame", &node->learning.leaves_per_frame, check);
@@ -268,6 +270,7 @@ void readParameters(const ::ros::NodeHandle& private_nh, NodeOptions* node, Pipe
   r.read("learn_retrain_threads", &node->learning.retrain_threads, check);
   r.read("learn_retrain_validation", &node->learning.retrain_validation, check);
   r.read("learn_retrain_pixels", &node->learning.retrain_pixels, check);
+  r.read("learn_retrain_samples", &node->learning.retrain_samples, check);
   r.read("learn_keypoint_map", &node->learning.keypoint_map, check);
   r.read("learn_map_voxel", &node->learning.map_voxel_m, check);
   r.read("learn_map_growth", &node->learning.map_growth, check);

@@ -1,6 +1,8 @@
 // RelocalizerNodelet: FrameInput -> LatestFrameSlot -> worker -> ModelSlot's relocalizer -> PosePublisher; serves
 // ~relocalize, ~load_model, dynamic_reconfigure and /diagnostics. With ~learn, the worker feeds the frames with
 // a SLAM pose in tf to a LiveLearner and swaps its refilled forest into the ModelSlot (~save_model, ~reset_model).
+#include <pthread.h>
+
 #include <atomic>
 #include <iomanip>
 #include <map>
@@ -137,10 +139,12 @@ void RelocalizerNodelet::onInit() {
   model_ = std::make_unique<ModelSlot>(pipeline);
   rate_ = std::make_unique<RateLimiter>(options_.max_rate_hz);
   publisher_ = std::make_unique<PosePublisher>(getMTNodeHandle(), getMTPrivateNodeHandle(), options_);
-  if (options_.learn)
+  if (options_.learn) {
     learning_ = std::make_unique<NodeLearning>(options_, *model_, *publisher_, process_mutex_, [this] { forgetOutcome(); });
-  else
+    slot_.setCapacity(static_cast<size_t>(options_.learn_frame_backlog));  // every frame learnt or relocalized
+  } else {
     loadInitialModel();
+  }
   reconfigure_server_ =
       std::make_unique<dynamic_reconfigure::Server<Config>>(reconfigure_mutex_, getPrivateNodeHandle());
   // The server starts from the cfg's defaults overridden by the parameter server (and clamped to the cfg's
@@ -174,7 +178,10 @@ void RelocalizerNodelet::onInit() {
       NODELET_INFO("lazy_subscribe: the cameras are subscribed to only while publish_tf is true or ~pose, ~result "
                    "or ~inliers has a subscriber (or ~relocalize waits)");
   }
-  worker_ = std::thread([this] { workerLoop(); });
+  worker_ = std::thread([this] {
+    pthread_setname_np(pthread_self(), "btrf_worker");
+    workerLoop();
+  });
   const std::string tf = !options_.publish_tf          ? "off"
                          : options_.odom_frame.empty() ? options_.map_frame + " -> camera"
                                                        : options_.map_frame + " -> " + options_.odom_frame;

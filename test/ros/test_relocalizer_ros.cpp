@@ -1467,6 +1467,7 @@ TEST(Parameters, ConfigFileEqualsTheCompiledDefaults) {
   EXPECT_EQ(node.learn, n0.learn);
   EXPECT_EQ(node.learn_structure, n0.learn_structure);
   EXPECT_EQ(node.learn_max_tf_gap, n0.learn_max_tf_gap);
+  EXPECT_EQ(node.learn_frame_backlog, n0.learn_frame_backlog);
   const btrf::LiveLearningOptions& l = node.learning;
   const btrf::LiveLearningOptions& l0 = n0.learning;
   EXPECT_EQ(l.keyframes.distance_m, l0.keyframes.distance_m);
@@ -1483,6 +1484,7 @@ TEST(Parameters, ConfigFileEqualsTheCompiledDefaults) {
   EXPECT_EQ(l.retrain_threads, l0.retrain_threads);
   EXPECT_EQ(l.retrain_validation, l0.retrain_validation);
   EXPECT_EQ(l.retrain_pixels, l0.retrain_pixels);
+  EXPECT_EQ(l.retrain_samples, l0.retrain_samples);
   EXPECT_EQ(l.keypoint_map, l0.keypoint_map);
   EXPECT_EQ(l.map_voxel_m, l0.map_voxel_m);
   EXPECT_EQ(l.map_growth, l0.map_growth);
@@ -1510,6 +1512,7 @@ TEST(Parameters, BadValuesNameTheParameter) {
       {"map_from_model", XmlRpc::XmlRpcValue("0 0 0 0 0 0 1")},
       {"learn", XmlRpc::XmlRpcValue("yes")},
       {"learn_max_tf_gap", XmlRpc::XmlRpcValue(-0.1)},
+      {"learn_frame_backlog", XmlRpc::XmlRpcValue(0)},
       {"learn_reservoir_size", XmlRpc::XmlRpcValue(0)},
   };
   XmlRpc::XmlRpcValue six, zero_quaternion;

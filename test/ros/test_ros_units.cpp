@@ -331,6 +331,31 @@ TEST(LatestFrameSlot, KeepsOnlyTheNewestPendingFrameAndCountsDrops) {
   EXPECT_FALSE(slot.takePending(&e)) << "stop() releases the worker";
 }
 
+TEST(LatestFrameSlot, WithACapacityFramesWaitInArrivalOrderAndTheOldestIsDropped) {
+  LatestFrameSlot<int> slot;
+  slot.setCapacity(3);
+  for (int i = 1; i <= 5; ++i) slot.offer(i, true);  // 1 and 2 dropped
+  slot.offer(6, false);                               // latest, not for processing
+  EXPECT_EQ(slot.dropped(), 2u);
+  LatestFrameSlot<int>::Entry e;
+  for (int want : {3, 4, 5}) {
+    ASSERT_TRUE(slot.takePending(&e));
+    EXPECT_EQ(e.job, want);
+  }
+  slot.submit(*slot.latest());  // the latest once, however often submitted
+  slot.submit(*slot.latest());
+  ASSERT_TRUE(slot.takePending(&e));
+  EXPECT_EQ(e.job, 6);
+  slot.offer(7, true);
+  slot.offer(8, true);
+  slot.setCapacity(1);  // back to the latest only: 7 is dropped
+  EXPECT_EQ(slot.dropped(), 3u);
+  ASSERT_TRUE(slot.takePending(&e));
+  EXPECT_EQ(e.job, 8);
+  slot.stop();
+  EXPECT_FALSE(slot.takePending(&e));
+}
+
 TEST(ProcessingStatistics, SummarizesTheWindow) {
   ProcessingStatistics s(10.0);
   s.add(true, 100.0, 80.0);

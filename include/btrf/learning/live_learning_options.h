@@ -21,6 +21,9 @@ struct LiveLearningOptions {
   int retrain_threads = 1;         // learn_retrain_threads: the training thread's OpenMP threads (lower priority)
   int retrain_validation = 10;     // learn_retrain_validation: kept keyframes relocalized by the old and new forest
   int retrain_pixels = 1000;       // learn_retrain_pixels: training pixels per keyframe (btrf_train --pixels)
+  // learn_retrain_samples: a retraining's training pixels in all, at most (each keyframe's share shrinks as they
+  // grow, retrain_pixels at most), so that a training takes about the same time however many keyframes; 0: no cap.
+  int retrain_samples = 0;
   // learn_keypoint_map: the map thread keeps the keyframes' keypoint map. Off by default: at 30 Hz on 2 cores its
   // SIFT (and the keypoint stage it enables) left 57 % of the lost frames evaluated against 91 % (docs/learning.md).
   bool keypoint_map = false;

@@ -1,12 +1,16 @@
 #pragma once
 // Hand-over of frames from the subscriber callback to the worker, keeping only the latest: a frame marked
 // for processing replaces one still waiting (which is counted as dropped), so the worker never builds a
-// backlog and the latency stays bounded by one processing time. It also keeps the latest frame whether or
+// backlog and the latency stays bounded by one processing time. setCapacity(n) lets up to n frames wait, in
+// arrival order (the oldest is dropped beyond): the live learner's node, whose worker at times waits on tf or
+// installs a model and then catches up (every frame is either learnt from or relocalized there). It also keeps the latest frame whether or
 // not it is processed, for the relocalize service, and lets a caller wait for the next one.
 // Independent of ROS (ages on the steady clock); thread-safe.
 #include <chrono>
 #include <condition_variable>
+#include <cstddef>
 #include <cstdint>
+#include <deque>
 #include <mutex>
 #include <optional>
 
@@ -38,6 +42,16 @@ class LatestFrameSlot {
     setPending(entry);
   }
 
+  // Frames that may wait for the worker, at most (1: the latest only, the default; 0 is taken as 1).
+  void setCapacity(size_t capacity) {
+    std::lock_guard<std::mutex> lock(mutex_);
+    capacity_ = capacity < 1 ? 1 : capacity;
+    while (pending_.size() > capacity_) {
+      pending_.pop_front();
+      ++dropped_;
+    }
+  }
+
   // The next offered frame will be processed whatever the offer says.
   void requestNext() {
     std::lock_guard<std::mutex> lock(mutex_);
@@ -47,10 +61,10 @@ class LatestFrameSlot {
   // Blocks until a frame is pending (true) or stop() was called (false).
   bool takePending(Entry* out) {
     std::unique_lock<std::mutex> lock(mutex_);
-    work_.wait(lock, [this] { return stopped_ || pending_.has_value(); });
+    work_.wait(lock, [this] { return stopped_ || !pending_.empty(); });
     if (stopped_) return false;
-    *out = std::move(*pending_);
-    pending_.reset();
+    *out = std::move(pending_.front());
+    pending_.pop_front();
     return true;
   }
 
@@ -86,15 +100,22 @@ class LatestFrameSlot {
 
  private:
   void setPending(const Entry& entry) {
-    if (pending_ && pending_->seq != entry.seq) ++dropped_;
-    pending_ = entry;
     next_requested_ = false;
+    for (const Entry& e : pending_)
+      if (e.seq == entry.seq) return;  // waiting already
+    if (pending_.size() >= capacity_) {
+      pending_.pop_front();
+      ++dropped_;
+    }
+    pending_.push_back(entry);
     work_.notify_one();
   }
 
   mutable std::mutex mutex_;
   std::condition_variable work_, arrived_;
-  std::optional<Entry> latest_, pending_;
+  std::optional<Entry> latest_;
+  std::deque<Entry> pending_;  // oldest first
+  size_t capacity_ = 1;
   uint64_t seq_ = 0, dropped_ = 0;
   bool next_requested_ = false, stopped_ = false;
 };

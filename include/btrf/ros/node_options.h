@@ -64,6 +64,9 @@ struct NodeOptions {
   bool learn = false;
   std::string learn_structure;          // RGB-D model file whose split nodes are kept; empty: ~model
   double learn_max_tf_gap = 0.25;       // s: no learning from a pose interpolated across a wider gap, or older
+  // Frames waiting for the worker while learning, at most (the oldest dropped beyond): it catches up after waiting
+  // on tf at a loss of tracking or installing a model, where it dropped all but the latest before. 1: the latest only.
+  int learn_frame_backlog = 4;
   // The learn_* parameters of the learner itself (keyframes, refilling, retraining, the complete model), one
   // field each in btrf::LiveLearningOptions (learning/live_learner.h) under the name in its comment.
   LiveLearningOptions learning;
