@@ -24,6 +24,7 @@ PosePublisher::PosePublisher(::ros::NodeHandle& nh, ::ros::NodeHandle& pnh, cons
   result_pub_ = pnh.advertise<btrf_relocalization::RelocalizationResult>("result", 10);
   inliers_pub_ = pnh.advertise<sensor_msgs::PointCloud2>("inliers", 2);
   map_pub_ = pnh.advertise<sensor_msgs::PointCloud2>("map_cloud", 1, true);
+  if (options_.gate_mahalanobis > 0.0) gate_.emplace(OdometryGateOptions{options_.gate_mahalanobis, options_.confirm_frames});
   if (options_.publish_tf && !options_.odom_frame.empty() && options_.tf_rate_hz > 0.0)
     resend_thread_ = std::thread([this] { resendLoop(); });
 }
@@ -147,8 +148,7 @@ void PosePublisher::onInitialPose(const geometry_msgs::PoseWithCovarianceStamped
   }
   std::lock_guard<std::mutex> lock(tf_mutex_);
   prior_msg_ = *msg;
-  gate_applied_.reset();  // the user says where the robot is: the old map -> odom is no reference any more
-  gate_streak_.clear();
+  if (gate_) gate_->reset();  // the user says where the robot is: the old map -> odom is no reference any more
   ROS_INFO("initialpose received: the next relocalization must agree with it");
 }
 
@@ -192,37 +192,24 @@ std::optional<PosePrior> PosePublisher::takePrior(const std::string& camera_fram
 }
 
 std::string PosePublisher::gate(const Outcome& outcome, const Pose& odom_from_camera) {
-  const GatedPose candidate{outcome.map_from_camera * odom_from_camera.inverse(), outcome.map_covariance};
-  // d^2 of the candidate's camera pose against the one `a` predicts through odometry. A world-side perturbation of
-  // a pose in map is one of its map -> odom too, so both covariances apply as they are.
-  const auto d2 = [&](const GatedPose& a) {
-    const Pose predicted = a.map_from_odom * odom_from_camera;
-    return poseNees(predicted, a.covariance + candidate.covariance, outcome.map_from_camera.matrix()).full;
-  };
-  std::lock_guard<std::mutex> lock(tf_mutex_);
-  const double to_applied = gate_applied_ ? d2(*gate_applied_) : 0.0;
-  if (!gate_applied_ || to_applied <= options_.gate_mahalanobis) {
-    gate_applied_ = candidate;
-    gate_streak_.clear();
-    return "";
+  OdometryGate::Verdict v;
+  {
+    std::lock_guard<std::mutex> lock(tf_mutex_);
+    if (!gate_) return "";
+    v = gate_->check(outcome.map_from_camera, outcome.map_covariance, odom_from_camera);
   }
-  if (!gate_streak_.empty() && d2(gate_streak_.back()) > options_.gate_mahalanobis) gate_streak_.clear();
-  gate_streak_.push_back(candidate);
-  if (static_cast<int>(gate_streak_.size()) >= options_.confirm_frames) {
+  if (v.jump)
     ROS_WARN(
         "%d consecutive poses agree with each other and not with %s -> %s and odometry (d^2 %.1f): a jump, "
         "applied",
-        options_.confirm_frames, options_.map_frame.c_str(), options_.odom_frame.c_str(), to_applied);
-    gate_applied_ = candidate;
-    gate_streak_.clear();
-    return "";
-  }
+        options_.confirm_frames, options_.map_frame.c_str(), options_.odom_frame.c_str(), v.d2);
+  if (v.applied) return "";
   char why[300];
   std::snprintf(why, sizeof why,
                 "rejected by the odometry gate: Mahalanobis d^2 %.1f from %s -> %s and odometry exceeds "
                 "gate_mahalanobis %.2f (%zu of confirm_frames %d consecutive poses agree)",
-                to_applied, options_.map_frame.c_str(), options_.odom_frame.c_str(), options_.gate_mahalanobis,
-                gate_streak_.size(), options_.confirm_frames);
+                v.d2, options_.map_frame.c_str(), options_.odom_frame.c_str(), options_.gate_mahalanobis,
+                v.agreeing, options_.confirm_frames);
   return why;
 }
 

@@ -20,6 +20,7 @@
 #include <btrf_relocalization/RelocalizationResult.h>
 
 #include "btrf/map/map_cloud.h"
+#include "btrf/pipeline/odometry_gate.h"
 #include "btrf/pipeline/result.h"
 #include "btrf/ros/node_options.h"
 #include "btrf/ros/sampled_tf_listener.h"
@@ -112,14 +113,8 @@ class PosePublisher {
   // transform arrives, the next lookups do not wait again (tracking is lost: every frame of the stretch would
   // wait tf_lookup_timeout and frames would be dropped). Under tf_mutex_.
   mutable ::ros::Time slam_waited_on_;
-  // The gate's state (under tf_mutex_): the map -> odom of the last pose that moved it, with that pose's
-  // covariance, and the consecutive rejected poses that agree with each other (as map -> odom candidates).
-  struct GatedPose {
-    Pose map_from_odom;
-    Covariance6d covariance;
-  };
-  std::optional<GatedPose> gate_applied_;
-  std::vector<GatedPose> gate_streak_;
+  // The odometry gate (pipeline/odometry_gate.h), under tf_mutex_; none when gate_mahalanobis is 0.
+  std::optional<OdometryGate> gate_;
   std::optional<geometry_msgs::PoseWithCovarianceStamped> prior_msg_;  // initialpose, under tf_mutex_
   ::ros::Subscriber prior_sub_;
   std::mutex resend_mutex_;
