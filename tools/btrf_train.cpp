@@ -19,6 +19,7 @@
 #include "btrf/forest/trainer.h"
 #include "btrf/learning/model_builder.h"
 #include "btrf/map/map_cloud.h"
+#include "btrf/map/map_refinement.h"
 #include "btrf/pipeline/calibration.h"
 #include "btrf/pipeline/model_loader.h"
 #include "btrf/pipeline/model.h"
@@ -424,8 +425,7 @@ int run(int argc, char** argv) {
     std::printf("btrf_train: %s: %zu points (voxel %.3f m) from %lld frames, %.1f s\n", map_path.c_str(),
                 report.map_points, recipe.map.voxel_m, static_cast<long long>(report.map_frames), report.map_s);
   if (!report.map_warning.empty())
-    std::fprintf(stderr, "btrf: warning: %s: not used for the map refinement (%s); the poses are not refined\n",
-                 map_path.c_str(), report.map_warning.c_str());
+    std::fprintf(stderr, "%s\n", mapNotRefinedWarning(map_path, report.map_warning).c_str());
   return with_placement(0);
 }
 

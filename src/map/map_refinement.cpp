@@ -358,25 +358,43 @@ MapAgreement MapRefiner::agreement(const cv::Mat& depth_m, const CameraModel& ca
   return a;
 }
 
-std::shared_ptr<const MapRefiner> openMapRefiner(const std::string& model_path) {
+std::shared_ptr<const MapRefiner> makeMapRefiner(const MapCloud& map, std::shared_ptr<const MapNormals>* normals,
+                                                 std::string* why) {
+  if (!*normals || (*normals)->size() != map.size())
+    *normals = std::make_shared<const MapNormals>(computeMapNormals(map));
+  try {
+    return std::make_shared<const MapRefiner>(map, **normals);
+  } catch (const Error& e) {
+    if (why) *why = e.what();
+    return nullptr;
+  }
+}
+
+std::string mapNotRefinedWarning(const std::string& map_path, const std::string& why) {
+  return "btrf: warning: " + map_path + ": not used for the map refinement (" + why + "); the poses are not refined";
+}
+
+MapBeside openMapBeside(const std::string& model_path) {
+  MapBeside out;
   const std::string path = mapPathFor(model_path);
   std::error_code ec;
-  if (!std::filesystem::exists(path, ec)) return nullptr;
-  MapCloud cloud;
-  MapNormals normals;
+  if (!std::filesystem::exists(path, ec)) return out;
+  auto normals = std::make_shared<MapNormals>();
   try {
-    cloud = loadMapCloud(path, &normals);
+    out.cloud = std::make_shared<const MapCloud>(loadMapCloud(path, normals.get()));
   } catch (const std::exception& e) {
     throw Error(std::string(e.what()) + " (the map beside the model " + model_path +
                 ", read for the map refinement: remove it to run without the refinement, or train again)");
   }
-  try {
-    return std::make_shared<const MapRefiner>(cloud, normals);
-  } catch (const Error& e) {  // a readable map too small or too coarse for surface normals: the forest's poses
-    std::fprintf(stderr, "btrf: warning: %s: not used for the map refinement (%s); the poses are not refined\n",
-                 path.c_str(), e.what());
-    return nullptr;
-  }
+  out.normals = std::move(normals);
+  std::string why;
+  out.refiner = makeMapRefiner(*out.cloud, &out.normals, &why);
+  if (!out.refiner) std::fprintf(stderr, "%s\n", mapNotRefinedWarning(path, why).c_str());
+  return out;
+}
+
+std::shared_ptr<const MapRefiner> openMapRefiner(const std::string& model_path) {
+  return openMapBeside(model_path).refiner;
 }
 
 }  // namespace btrf

@@ -37,18 +37,6 @@ std::string Model::describe() const {
   return s.str();
 }
 
-std::shared_ptr<const MapRefiner> makeMapRefiner(const MapCloud& map, std::shared_ptr<const MapNormals>* normals,
-                                                 std::string* why) {
-  if (!*normals || (*normals)->size() != map.size())
-    *normals = std::make_shared<const MapNormals>(computeMapNormals(map));
-  try {
-    return std::make_shared<const MapRefiner>(map, **normals);
-  } catch (const Error& e) {
-    if (why) *why = e.what();
-    return nullptr;
-  }
-}
-
 Model loadModel(const std::string& path, const std::string& given_sift_path) {
   if (!std::ifstream(path, std::ios::binary)) throw Error("cannot open " + path + " (a model file)");
   if (isRgbModelFile(path))
@@ -75,23 +63,10 @@ Model loadModel(const std::string& path, const std::string& given_sift_path) {
     }
   }
   model.forest = std::make_shared<const Forest>(loadForest(path));
-  const std::string map_path = mapPathFor(path);
-  std::error_code ec;
-  if (std::filesystem::exists(map_path, ec)) {
-    auto normals = std::make_shared<MapNormals>();
-    try {
-      model.map = std::make_shared<const MapCloud>(loadMapCloud(map_path, normals.get()));
-    } catch (const std::exception& e) {
-      throw Error(std::string(e.what()) + " (the map beside the model " + path +
-                  ", read for the map refinement: remove it to run without the refinement, or train again)");
-    }
-    model.normals = normals;
-    std::string why;
-    model.refiner = makeMapRefiner(*model.map, &model.normals, &why);
-    if (!model.refiner)  // a readable map too small or too coarse for surface normals: the forest's poses
-      std::fprintf(stderr, "btrf: warning: %s: not used for the map refinement (%s); the poses are not refined\n",
-                   map_path.c_str(), why.c_str());
-  }
+  MapBeside map = openMapBeside(path);
+  model.map = std::move(map.cloud);
+  model.normals = std::move(map.normals);
+  model.refiner = std::move(map.refiner);
   return model;
 }
 

@@ -5,6 +5,7 @@
 // several ways) the geometry decides; where it lets the pose slide (one plane, a corridor), the prior keeps it
 // (docs/results.md, "Refined against the training map").
 #include <memory>
+#include <string>
 #include <vector>
 
 #include <Eigen/Core>
@@ -83,11 +84,27 @@ class MapRefiner {
   std::unique_ptr<Impl> impl_;
 };
 
-// The refiner of the map beside a model (mapPathFor), or null when there is none; the map's stored normals are used
-// (computed when the file has none: a map written before 2026-12-25). Throws btrf::Error naming the
-// file when it exists but cannot be read. A readable map too small or too coarse for surface normals (fewer than
-// 100 points with a normal from their neighbours within 6 cm, e.g. btrf_train --map-voxel 0.1) gives a warning on
-// stderr and null: the model loads and its poses are not refined.
+// The refiner over a map (normals computed where they are not given, or not one per point), or null with *why set
+// when the map is too small or too coarse for surface normals (fewer than 100 points with a normal from their
+// neighbours within 6 cm, e.g. btrf_train --map-voxel 0.1).
+std::shared_ptr<const MapRefiner> makeMapRefiner(const MapCloud& map, std::shared_ptr<const MapNormals>* normals,
+                                                 std::string* why);
+
+// "btrf: warning: MAP: not used for the map refinement (WHY); the poses are not refined": what the loaders and
+// btrf_train print (stderr) for a map that makeMapRefiner refused.
+std::string mapNotRefinedWarning(const std::string& map_path, const std::string& why);
+
+// The map beside a model (mapPathFor) with its normals and refiner; all null when there is no such file. The map's
+// stored normals are used (computed when the file has none: a map written before 2026-12-25). Throws btrf::Error
+// naming the file when it exists but cannot be read. A readable map that makeMapRefiner refuses is kept, without a
+// refiner, and mapNotRefinedWarning goes to stderr: the model loads and its poses are not refined.
+struct MapBeside {
+  std::shared_ptr<const MapCloud> cloud;
+  std::shared_ptr<const MapNormals> normals;
+  std::shared_ptr<const MapRefiner> refiner;
+};
+MapBeside openMapBeside(const std::string& model_path);
+// openMapBeside(model_path).refiner.
 std::shared_ptr<const MapRefiner> openMapRefiner(const std::string& model_path);
 
 }  // namespace btrf

@@ -34,11 +34,6 @@ struct Model {
   std::string describe() const;
 };
 
-// The refiner over a map (normals computed where they are not given), or null with *why set when the map is too
-// small or too coarse for surface normals (fewer than 100 points with a normal).
-std::shared_ptr<const MapRefiner> makeMapRefiner(const MapCloud& map, std::shared_ptr<const MapNormals>* normals,
-                                                 std::string* why);
-
 // Reads the RGB-D model at path and the files beside it. sift_path: a SIFT forest from another file (empty: the one
 // beside the model, when there is one). Throws btrf::Error naming the file at fault (an RGB-only model at path
 // included: it is opened by openRelocalizer(path) only).
