@@ -5,6 +5,7 @@
 #include <functional>
 #include <set>
 #include <sstream>
+#include <variant>
 #include <vector>
 
 #include <Eigen/Geometry>
@@ -256,26 +257,8 @@ void readParameters(const ::ros::NodeHandle& private_nh, NodeOptions* node, Pipe
   r.read("learn_structure", &node->learn_structure, check);
   r.read("learn_max_tf_gap", &node->learn_max_tf_gap, check);
   r.read("learn_frame_backlog", &node->learn_frame_backlog, check);
-  r.read("learn_keyframe_distance", &node->learning.keyframes.distance_m, check);
-  r.read("learn_keyframe_angle", &node->learning.keyframes.angle_deg, check);
-  r.read("learn_leaves_per_frame", &node->learning.leaves_per_frame, check);
-  r.read("learn_swap_period", &node->learning.swap_period_s, check);
-  r.read("learn_max_keyframes", &node->learning.max_keyframes, check);
-  r.read("learn_reservoir_size", &node->learning.adaptation.reservoir_size, check);
-  r.read("learn_pixels_per_frame", &node->learning.adaptation.pixels_per_frame, check);
-  r.read("learn_retrain", &node->learning.retrain, check);
-  r.read("learn_retrain_growth", &node->learning.retrain_growth, check);
-  r.read("learn_retrain_min_keyframes", &node->learning.retrain_min_keyframes, check);
-  r.read("learn_stored_keyframes", &node->learning.stored_keyframes, check);
-  r.read("learn_retrain_threads", &node->learning.retrain_threads, check);
-  r.read("learn_retrain_validation", &node->learning.retrain_validation, check);
-  r.read("learn_retrain_pixels", &node->learning.retrain_pixels, check);
-  r.read("learn_retrain_samples", &node->learning.retrain_samples, check);
-  r.read("learn_keypoint_map", &node->learning.keypoint_map, check);
-  r.read("learn_map_voxel", &node->learning.map_voxel_m, check);
-  r.read("learn_map_growth", &node->learning.map_growth, check);
-  r.read("learn_calibration_samples", &node->learning.calibration_samples, check);
-  r.read("learn_calibration_gap", &node->learning.calibration_gap, check);
+  for (const LearningOptionSpec& spec : learningOptionsTable())  // the learner's rows (learn_keyframe_distance, ...)
+    std::visit([&](auto get) { r.read(spec.name, &get(node->learning), check); }, spec.field);
   readPipeline(r, pipeline);
   node->validate();
   pipeline->validate();

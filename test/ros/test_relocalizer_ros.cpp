@@ -1468,28 +1468,12 @@ TEST(Parameters, ConfigFileEqualsTheCompiledDefaults) {
   EXPECT_EQ(node.learn_structure, n0.learn_structure);
   EXPECT_EQ(node.learn_max_tf_gap, n0.learn_max_tf_gap);
   EXPECT_EQ(node.learn_frame_backlog, n0.learn_frame_backlog);
-  const btrf::LiveLearningOptions& l = node.learning;
-  const btrf::LiveLearningOptions& l0 = n0.learning;
-  EXPECT_EQ(l.keyframes.distance_m, l0.keyframes.distance_m);
-  EXPECT_EQ(l.keyframes.angle_deg, l0.keyframes.angle_deg);
-  EXPECT_EQ(l.leaves_per_frame, l0.leaves_per_frame);
-  EXPECT_EQ(l.swap_period_s, l0.swap_period_s);
-  EXPECT_EQ(l.max_keyframes, l0.max_keyframes);
-  EXPECT_EQ(l.adaptation.reservoir_size, l0.adaptation.reservoir_size);
-  EXPECT_EQ(l.adaptation.pixels_per_frame, l0.adaptation.pixels_per_frame);
-  EXPECT_EQ(l.retrain, l0.retrain);
-  EXPECT_EQ(l.retrain_growth, l0.retrain_growth);
-  EXPECT_EQ(l.retrain_min_keyframes, l0.retrain_min_keyframes);
-  EXPECT_EQ(l.stored_keyframes, l0.stored_keyframes);
-  EXPECT_EQ(l.retrain_threads, l0.retrain_threads);
-  EXPECT_EQ(l.retrain_validation, l0.retrain_validation);
-  EXPECT_EQ(l.retrain_pixels, l0.retrain_pixels);
-  EXPECT_EQ(l.retrain_samples, l0.retrain_samples);
-  EXPECT_EQ(l.keypoint_map, l0.keypoint_map);
-  EXPECT_EQ(l.map_voxel_m, l0.map_voxel_m);
-  EXPECT_EQ(l.map_growth, l0.map_growth);
-  EXPECT_EQ(l.calibration_samples, l0.calibration_samples);
-  EXPECT_EQ(l.calibration_gap, l0.calibration_gap);
+  // Every row of the learner's table is in the file, with the struct's default.
+  for (const btrf::LearningOptionSpec& spec : btrf::learningOptionsTable()) {
+    EXPECT_TRUE(ros::param::has(std::string("/yaml_check/") + spec.name)) << spec.name << " missing from the yaml";
+    EXPECT_EQ(spec.format(node.learning), spec.format(n0.learning)) << spec.name;
+  }
+  EXPECT_TRUE(btrf::sameLearningOptions(node.learning, n0.learning));
   // Every row of the options table is in the file, with the struct's default.
   const btrf::PipelineOptions defaults;
   for (const btrf::OptionSpec& spec : btrf::optionsTable()) {

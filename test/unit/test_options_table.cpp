@@ -8,8 +8,11 @@
 #include <set>
 #include <sstream>
 #include <string>
+#include <type_traits>
+#include <variant>
 
 #include "btrf/error.h"
+#include "btrf/learning/live_learning_options.h"
 #include "btrf/pipeline/options_table.h"
 
 namespace btrf {
@@ -117,6 +120,64 @@ TEST(OptionsTable, DocsParameterTablesAreTheTables) {
                      "options_table.md of the test's working folder:\n"
                   << expected;
   }
+}
+
+std::string expectedLearningDocs() {
+  const LiveLearningOptions d;
+  std::ostringstream out;
+  out << "| parameter | type | default | unit | |\n|---|---|---|---|---|\n";
+  for (const LearningOptionSpec& s : learningOptionsTable())
+    out << "| `" << s.name << "` | " << s.typeName() << " | " << s.format(d) << " | " << s.unit << " | " << s.doc
+        << " |\n";
+  return out.str();
+}
+
+TEST(OptionsTable, DocsLearningParametersAreTheLearnersTable) {
+  const std::string path = std::string(BTRF_SOURCE_DIR) + "/docs/ros.md";
+  std::ifstream in(path);
+  ASSERT_TRUE(in) << "cannot read " << path;
+  std::stringstream all;
+  all << in.rdbuf();
+  const std::string text = all.str();
+  const std::string begin = "<!-- learning options table: begin (test/unit/test_options_table.cpp checks it) -->\n";
+  const std::string end = "<!-- learning options table: end -->";
+  const size_t a = text.find(begin), b = text.find(end);
+  ASSERT_NE(a, std::string::npos) << path << " lacks the marker " << begin;
+  ASSERT_NE(b, std::string::npos) << path << " lacks the marker " << end;
+  const std::string expected = expectedLearningDocs();
+  if (text.substr(a + begin.size(), b - a - begin.size()) != expected) {
+    std::ofstream("learning_options_table.md") << expected;
+    ADD_FAILURE() << "docs/ros.md's learning parameters differ from the learner's table; the expected text is in "
+                     "learning_options_table.md of the test's working folder:\n"
+                  << expected;
+  }
+}
+
+TEST(OptionsTable, LearnersRowsReachTheirFieldsAndNamesAreUnique) {
+  std::set<std::string> names;
+  for (const LearningOptionSpec& spec : learningOptionsTable()) {
+    EXPECT_TRUE(names.insert(spec.name).second) << spec.name << " twice";
+    EXPECT_EQ(std::string(spec.name).rfind("learn_", 0), 0u) << spec.name;
+    EXPECT_EQ(findOption(spec.name), nullptr) << spec.name << " is a pipeline row too";
+    // Changing this row's field changes this row's value and no other row's.
+    LiveLearningOptions changed;
+    std::visit(
+        [&](auto get) {
+          auto& v = get(changed);
+          using T = std::decay_t<decltype(v)>;
+          if constexpr (std::is_same_v<T, bool>)
+            v = !v;
+          else
+            v = v + 3;
+        },
+        spec.field);
+    const LiveLearningOptions d;
+    for (const LearningOptionSpec& other : learningOptionsTable())
+      EXPECT_EQ(other.format(changed) != other.format(d), &other == &spec) << spec.name << " -> " << other.name;
+    EXPECT_FALSE(sameLearningOptions(changed, d)) << spec.name;
+  }
+  EXPECT_EQ(names.size(), 20u) << "every field of LiveLearningOptions has a row";
+  EXPECT_NE(describeLearningOptions(LiveLearningOptions{}).find("learn_retrain_pixels 1000"), std::string::npos);
 }
 
 }  // namespace

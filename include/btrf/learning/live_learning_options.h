@@ -1,6 +1,10 @@
 #pragma once
 // The live learner's options (learning/live_learner.h), alone: the node's options hold them, and what includes
 // those needs neither the learner, nor the model, nor PCL.
+#include <string>
+#include <variant>
+#include <vector>
+
 #include "btrf/dataset/keyframes.h"
 #include "btrf/forest/leaf_adaptation_options.h"
 
@@ -41,5 +45,26 @@ struct LiveLearningOptions {
     return a;
   }
 };
+
+// The learner's options table: one row per field of LiveLearningOptions, with its ROS parameter (learn_*), unit and
+// documentation. The node's parameter reader, the check of config/relocalizer.yaml's defaults, docs/ros.md's
+// learning rows (a unit test compares them) and the node's "learning options: ..." log line all come from it.
+// Defaults are the struct's in-class values. To add a field: the member with its default, one row in
+// src/learning/live_learning_options.cpp, a line in config/relocalizer.yaml, its check in validate().
+struct LearningOptionSpec {
+  using Field = std::variant<int& (*)(LiveLearningOptions&), double& (*)(LiveLearningOptions&),
+                             bool& (*)(LiveLearningOptions&)>;
+  const char* name;  // the ROS parameter
+  const char* unit;
+  const char* doc;
+  Field field;
+  const char* typeName() const;                             // "int", "double", "bool"
+  std::string format(const LiveLearningOptions& o) const;  // "1000", "0.02", "true"
+};
+const std::vector<LearningOptionSpec>& learningOptionsTable();
+// "learn_keyframe_distance 0, learn_keyframe_angle 0, ...": every row with its value (the log line).
+std::string describeLearningOptions(const LiveLearningOptions& options);
+// True when every row has the same value in a and b.
+bool sameLearningOptions(const LiveLearningOptions& a, const LiveLearningOptions& b);
 
 }  // namespace btrf
