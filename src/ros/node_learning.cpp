@@ -21,6 +21,7 @@ NodeLearning::NodeLearning(const NodeOptions& options, ModelSlot& slot, PosePubl
     ROS_FATAL("~learn is true, ~learn_retrain false and neither ~learn_structure nor ~model names a structure");
     throw Error("~learn_structure: empty (and ~model too): live learning without retraining needs a structure");
   }
+  ROS_INFO("learning options: %s", describeLearningOptions(options_.learning).c_str());
   if (!options_.learn_structure.empty() && !options_.model.empty())
     ROS_WARN("~learn: ~model %s is not used (the relocalizer uses what it learns on %s)", options_.model.c_str(),
              structure_.c_str());
@@ -243,6 +244,7 @@ void NodeLearning::diagnose(diagnostic_updater::DiagnosticStatusWrapper& status)
                                          : std::string("the structure's (none fitted yet)"));
   status.add("keypoint map points", static_cast<long>(l.keypoints));
   status.add("map points", static_cast<long>(l.map_points));
+  status.add("map keyframes", static_cast<long>(l.mapped_keyframes));  // in the last map built
 }
 
 }  // namespace ros

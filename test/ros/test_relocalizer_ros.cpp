@@ -420,7 +420,8 @@ TEST_F(Continuous, InitialPoseIsAPriorForTheNextRelocalizationOnly) {
 }
 
 TEST_F(Continuous, FramesArrivingWhileBusyAreDroppedNotQueued) {
-  // 15 frames at 100 Hz, prepared beforehand: far faster than a frame is processed.
+  // 15 frames at about 500 Hz, prepared beforehand: far faster than a frame is processed (at 100 Hz, 10 ms apart,
+  // the fixture's frames, processed in 9.5-11 ms on an idle machine, were at times all processed).
   std::vector<Input> inputs;
   for (int k = 0; k < 15; ++k) inputs.push_back(makeInput(kTestFrames[k % 10], ros::Time(0)));
   std::vector<ros::Time> stamps;
@@ -428,7 +429,7 @@ TEST_F(Continuous, FramesArrivingWhileBusyAreDroppedNotQueued) {
     stamps.push_back(ros::Time::now());
     in.color->header.stamp = in.info->header.stamp = in.depth->header.stamp = stamps.back();
     publish(in);
-    ros::WallDuration(0.01).sleep();
+    ros::WallDuration(0.002).sleep();
   }
   const std::optional<RelocalizationResult> last = waitResult(stamps.back());
   ASSERT_TRUE(last) << "the newest frame must always be processed";
@@ -436,7 +437,7 @@ TEST_F(Continuous, FramesArrivingWhileBusyAreDroppedNotQueued) {
   size_t processed = 0;
   for (const ros::Time& s : stamps) processed += waitResult(s, 0.0) ? 1 : 0;
   EXPECT_GE(processed, 2u);
-  EXPECT_LT(processed, stamps.size()) << "at 30 Hz every frame was processed: nothing to drop?";
+  EXPECT_LT(processed, stamps.size()) << "at 500 Hz every frame was processed: nothing to drop?";
   EXPECT_GT(last->frames_dropped, 0u);
   // One frame in processing and at most one waiting: the newest waits for at most two processing times.
   EXPECT_LT(last->latency_ms, 2.5 * last->total_ms + 500.0);
@@ -1262,8 +1263,28 @@ TEST_F(Learn, LearnsFromTfThenRelocalizesWithoutItSavesAndResets) {
     ros::WallDuration(0.047).sleep();
   }
   const double learning_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - first_keyframe).count();
-  // Without tf: the unseen test frames are relocalized with what was learnt.
+  // Without tf: the unseen test frames are relocalized with what was learnt. The first frame without tf ends the
+  // learning (flush): the map thread then builds the map of every keyframe, which the verifier scores against;
+  // under a loaded ctest it came after the next frames, whose poses the verifier refused on a partial map (63 % of
+  // a frame explained). So the frames are judged once the map has every keyframe.
   std::optional<double> first_success_s;
+  {
+    const ros::Time stamp = publishFrame(kTestFrames[0]);
+    const std::optional<RelocalizationResult> r = waitResult(stamp);
+    ASSERT_TRUE(r) << "no ~result for test frame " << kTestFrames[0];
+    if (r->success)
+      first_success_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - first_keyframe).count();
+    const ros::WallTime deadline = ros::WallTime::now() + ros::WallDuration(30.0);
+    bool mapped = false;
+    while (!mapped && ros::WallTime::now() < deadline) {
+      ros::WallDuration(0.1).sleep();
+      std::lock_guard<std::mutex> lock(diag_mutex);
+      mapped = !diag["map keyframes"].empty() && diag["map keyframes"] == diag["keyframes added"];
+    }
+    std::lock_guard<std::mutex> lock(diag_mutex);
+    ASSERT_TRUE(mapped) << "the learnt map never had every keyframe: " << diag["map keyframes"] << " of "
+                        << diag["keyframes added"];
+  }
   int successes = 0;
   for (int i : kTestFrames) {
     const ros::Time stamp = publishFrame(i);

@@ -314,17 +314,22 @@ TEST(LiveLearner, RetrainedModelIsCompleteAndReopensFromItsFilesWithTheSameResul
   p.rgbd.threads = 1;
   const auto a = btrf::openRelocalizer(live, p), b = btrf::openRelocalizer(path, p);
   int placed = 0;
+  std::string refused;
   // Half of 8 frames at least: the live model is whatever the retrainings that finished gave (timing: one run in
   // about a dozen under a loaded ctest placed 2 of 4 frames); the same poses from its files, always.
   for (int i : {1, 2, 5, 7, 10, 13, 16, 18}) {
     const btrf::RgbdFrame f = scene().render(i);
     const btrf::RelocalizationResult ra = a->relocalize(f), rb = b->relocalize(f);
     ASSERT_EQ(ra.success, rb.success) << i << ": " << ra.failure_reason << " / " << rb.failure_reason;
-    if (!ra.success) continue;
+    if (!ra.success) {
+      refused += " frame " + std::to_string(i) + ": " + ra.failure_reason + ";";
+      continue;
+    }
     ++placed;
     EXPECT_LT((ra.world_from_camera.matrix() - rb.world_from_camera.matrix()).norm(), 1e-6) << i;
     EXPECT_LT(btrf::poseError(ra.world_from_camera.matrix(), scene().pose(i)).translation_m, 0.05) << i;
   }
-  EXPECT_GE(placed, 4);
+  EXPECT_GE(placed, 4) << "the live model (" << live.describe() << "; last retraining: " << s.last_retrain
+                        << ") refused" << refused;
   std::filesystem::remove_all(dir);
 }
