@@ -100,26 +100,31 @@ std::string expectedDocs() {
   return out.str();
 }
 
-TEST(OptionsTable, DocsParameterTablesAreTheTables) {
+// docs/ros.md between "<!-- NAME: begin (test/unit/test_options_table.cpp checks it) -->" and "<!-- NAME: end -->"
+// must be `expected`; else the test fails and writes what it expected to FILE in its working folder.
+void expectDocsBlock(const std::string& name, const std::string& expected, const std::string& file,
+                     const std::string& what) {
   const std::string path = std::string(BTRF_SOURCE_DIR) + "/docs/ros.md";
   std::ifstream in(path);
   ASSERT_TRUE(in) << "cannot read " << path;
   std::stringstream all;
   all << in.rdbuf();
   const std::string text = all.str();
-  const std::string begin = "<!-- options table: begin (test/unit/test_options_table.cpp checks it) -->\n";
-  const std::string end = "<!-- options table: end -->";
+  const std::string begin = "<!-- " + name + ": begin (test/unit/test_options_table.cpp checks it) -->\n";
+  const std::string end = "<!-- " + name + ": end -->";
   const size_t a = text.find(begin), b = text.find(end);
   ASSERT_NE(a, std::string::npos) << path << " lacks the marker " << begin;
   ASSERT_NE(b, std::string::npos) << path << " lacks the marker " << end;
-  const std::string docs = text.substr(a + begin.size(), b - a - begin.size());
-  const std::string expected = expectedDocs();
-  if (docs != expected) {
-    std::ofstream("options_table.md") << expected;
-    ADD_FAILURE() << "docs/ros.md's pipeline parameters differ from the options table; the expected text is in "
-                     "options_table.md of the test's working folder:\n"
+  if (text.substr(a + begin.size(), b - a - begin.size()) != expected) {
+    std::ofstream(file) << expected;
+    ADD_FAILURE() << "docs/ros.md's " << what << " differ from the table; the expected text is in " << file
+                  << " of the test's working folder:\n"
                   << expected;
   }
+}
+
+TEST(OptionsTable, DocsParameterTablesAreTheTables) {
+  expectDocsBlock("options table", expectedDocs(), "options_table.md", "pipeline parameters");
 }
 
 std::string expectedLearningDocs() {
@@ -133,24 +138,8 @@ std::string expectedLearningDocs() {
 }
 
 TEST(OptionsTable, DocsLearningParametersAreTheLearnersTable) {
-  const std::string path = std::string(BTRF_SOURCE_DIR) + "/docs/ros.md";
-  std::ifstream in(path);
-  ASSERT_TRUE(in) << "cannot read " << path;
-  std::stringstream all;
-  all << in.rdbuf();
-  const std::string text = all.str();
-  const std::string begin = "<!-- learning options table: begin (test/unit/test_options_table.cpp checks it) -->\n";
-  const std::string end = "<!-- learning options table: end -->";
-  const size_t a = text.find(begin), b = text.find(end);
-  ASSERT_NE(a, std::string::npos) << path << " lacks the marker " << begin;
-  ASSERT_NE(b, std::string::npos) << path << " lacks the marker " << end;
-  const std::string expected = expectedLearningDocs();
-  if (text.substr(a + begin.size(), b - a - begin.size()) != expected) {
-    std::ofstream("learning_options_table.md") << expected;
-    ADD_FAILURE() << "docs/ros.md's learning parameters differ from the learner's table; the expected text is in "
-                     "learning_options_table.md of the test's working folder:\n"
-                  << expected;
-  }
+  expectDocsBlock("learning options table", expectedLearningDocs(), "learning_options_table.md",
+                  "learning parameters");
 }
 
 TEST(OptionsTable, LearnersRowsReachTheirFieldsAndNamesAreUnique) {
