@@ -77,9 +77,10 @@
   <node pkg="nodelet" type="nodelet" name="relocalizer" output="screen"
         args="load btrf_relocalization/RelocalizerNodelet relocalizer_manager --no-bond">
     <rosparam command="load" file="$(arg config)"/>
-    <param name="model" value="$(arg model_path)"/>
+    <!-- model, learn_structure: an empty argument leaves the config's value (one set in config:=FILE stays) -->
+    <param if="$(eval arg('model_path') != '')" name="model" value="$(arg model_path)"/>
     <param name="learn" value="$(arg learn)"/>
-    <param name="learn_structure" value="$(arg learn_structure_path)"/>
+    <param if="$(eval arg('learn_structure_path') != '')" name="learn_structure" value="$(arg learn_structure_path)"/>
     <param if="$(eval arg('slam_parent') != '')" name="map_frame" value="$(arg slam_parent)"/>
     <param name="mode" value="continuous"/>
     <param name="startup_delay" value="$(arg startup_delay)"/>

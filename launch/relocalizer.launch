@@ -68,9 +68,10 @@
   <node pkg="nodelet" type="nodelet" name="$(arg name)" output="screen"
         args="load btrf_relocalization/RelocalizerNodelet $(arg manager_name)">
     <rosparam command="load" file="$(arg config)"/>
-    <param name="model" value="$(arg model_path)"/>
+    <!-- model, learn_structure: an empty argument leaves the config's value (one set in config:=FILE stays) -->
+    <param if="$(eval arg('model_path') != '')" name="model" value="$(arg model_path)"/>
     <param name="learn" value="$(arg learn)"/>
-    <param name="learn_structure" value="$(arg learn_structure_path)"/>
+    <param if="$(eval arg('learn_structure_path') != '')" name="learn_structure" value="$(arg learn_structure_path)"/>
     <param name="mode" value="$(arg mode)"/>
     <param name="map_frame" value="$(arg map_frame)"/>
     <param name="odom_frame" value="$(eval '' if arg('odom_frame') == 'none' else arg('odom_frame'))"/>

@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # relocalizer.launch's driver presets and arguments, as roslaunch resolves them (no master needed): the topics
-# each driver preset subscribes to, an explicit *_topic overriding the preset, and the parameters of the
-# use_depth / publish_tf / image_transport arguments.
+# each driver preset subscribes to, an explicit *_topic overriding the preset, the parameters of the
+# use_depth / publish_tf / image_transport arguments, and (both launch files) model and learn_structure from
+# config:=FILE unless given as arguments.
 #   test/ros/launch_presets.sh BUILD_DIR
 set -uo pipefail
 set +u
@@ -34,6 +35,22 @@ done
 params=$(cd /tmp && roslaunch --dump-params btrf_relocalization relocalizer.launch models:=/a/kitchen.btrf,rooms/office.btrf 2>&1)
 grep -q -- "/relocalizer/model: /a/kitchen.btrf,/tmp/rooms/office.btrf" <<<"$params" ||
   { echo "FAILED: models:= gave $(grep relocalizer/model: <<<"$params")"; fail=1; }
+# config:=FILE with model and learn_structure: empty arguments leave them, given ones win (both launch files).
+config=$(mktemp --suffix=.yaml)
+printf 'model: /c/model.btrf\nlearn_structure: /c/structure.btrf\n' >"$config"
+for launch in relocalizer.launch evaluate_bag.launch; do
+  params=$(roslaunch --dump-params btrf_relocalization $launch config:="$config" bag:=/b.bag result_json:=/r.json \
+           2>&1)
+  for want in "/relocalizer/model: /c/model.btrf" "/relocalizer/learn_structure: /c/structure.btrf"; do
+    grep -q -- "$want" <<<"$params" || { echo "FAILED: $launch config:= : no '$want' in the parameters"; fail=1; }
+  done
+  params=$(roslaunch --dump-params btrf_relocalization $launch config:="$config" bag:=/b.bag result_json:=/r.json \
+           model:=/a/m.btrf learn_structure:=/a/s.btrf 2>&1)
+  for want in "/relocalizer/model: /a/m.btrf" "/relocalizer/learn_structure: /a/s.btrf"; do
+    grep -q -- "$want" <<<"$params" || { echo "FAILED: $launch arguments over config:= : no '$want'"; fail=1; }
+  done
+done
+rm -f "$config"
 if roslaunch --args /relocalizer btrf_relocalization relocalizer.launch model:=/tmp/m.btrf driver:=nosuch >/dev/null 2>&1; then
   echo "FAILED: an unknown driver preset was accepted"; fail=1
 fi
