@@ -140,7 +140,8 @@ void RelocalizerNodelet::onInit() {
   rate_ = std::make_unique<RateLimiter>(options_.max_rate_hz);
   publisher_ = std::make_unique<PosePublisher>(getMTNodeHandle(), getMTPrivateNodeHandle(), options_);
   if (options_.learn) {
-    learning_ = std::make_unique<NodeLearning>(options_, *model_, *publisher_, process_mutex_, [this] { forgetOutcome(); });
+    learning_ =
+        std::make_unique<NodeLearning>(options_, *model_, *publisher_, process_mutex_, [this] { forgetOutcome(); });
     slot_.setCapacity(static_cast<size_t>(options_.learn_frame_backlog));  // every frame learnt or relocalized
   } else {
     loadInitialModel();

@@ -58,7 +58,8 @@ TEST(OdometryGate, FirstAndAgreeingPosesAreAppliedAndADisagreeingOneIsRejected) 
   EXPECT_LT((gate.mapFromOdom()->translation() - drift.translation()).norm(), 0.02);
   // A wrong pose 40 cm off: rejected, with its d^2, the map -> odom in use kept.
   const GateStep s = gateStep(5, drift);
-  const btrf::OdometryGate::Verdict v = gate.check(gatePose(0.4, 0.0) * s.map_from_camera, gateCovariance(), s.odom_from_camera);
+  const btrf::OdometryGate::Verdict v =
+      gate.check(gatePose(0.4, 0.0) * s.map_from_camera, gateCovariance(), s.odom_from_camera);
   EXPECT_FALSE(v.applied);
   EXPECT_GT(v.d2, gate.options().mahalanobis);
   EXPECT_EQ(v.agreeing, 1u);

@@ -3,8 +3,9 @@
 // for processing replaces one still waiting (which is counted as dropped), so the worker never builds a
 // backlog and the latency stays bounded by one processing time. setCapacity(n) lets up to n frames wait, in
 // arrival order (the oldest is dropped beyond): the live learner's node, whose worker at times waits on tf or
-// installs a model and then catches up (every frame is either learnt from or relocalized there). It also keeps the latest frame whether or
-// not it is processed, for the relocalize service, and lets a caller wait for the next one.
+// installs a model and then catches up (every frame is either learnt from or relocalized there). It also keeps
+// the latest frame whether or not it is processed, for the relocalize service, and lets a caller wait for the
+// next one.
 // Independent of ROS (ages on the steady clock); thread-safe.
 #include <chrono>
 #include <condition_variable>

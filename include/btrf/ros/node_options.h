@@ -68,7 +68,7 @@ struct NodeOptions {
   // on tf at a loss of tracking or installing a model, where it dropped all but the latest before. 1: the latest only.
   int learn_frame_backlog = 4;
   // The learn_* parameters of the learner itself (keyframes, refilling, retraining, the complete model), one
-  // field each in btrf::LiveLearningOptions (learning/live_learner.h) under the name in its comment.
+  // field each in btrf::LiveLearningOptions, read through its options table (learning/live_learning_options.h).
   LiveLearningOptions learning;
 
   void validate() const;  // throws btrf::Error naming the parameter
